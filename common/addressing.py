@@ -1,0 +1,45 @@
+"""Default UDP addresses on one machine (DESIGN.md, "Addresses on one machine").
+
+Simulated drone number n (1-based) lives at 127.0.1.n:8889; the driver talks
+to it from 127.0.2.n and receives its state on 127.0.2.n:8890. Each drone
+has its own address because Tello clients match replies and state by the
+drone's source address.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+
+TELLO_CMD_PORT = 8889
+TELLO_STATE_PORT = 8890
+REAL_TELLO_IP = "192.168.10.1"  # used only behind --real
+SIM_BASE_IP = "127.0.1.1"
+DRIVER_BASE_IP = "127.0.2.1"
+
+
+def nth_address(base: str, index: int) -> str:
+    """The address `index` places after `base` (index 0 is `base`), skipping .0 and .255.
+
+    Drone 254 after 127.0.1.1 is 127.0.2.1's neighbour range, so for large
+    fleets callers pass bases far enough apart (the defaults allow 254 drones).
+    """
+    if index < 0:
+        raise ValueError("index must be >= 0")
+    addr = ipaddress.IPv4Address(base)
+    host = int(addr) & 0xFF
+    if not 1 <= host <= 254:
+        raise ValueError(f"base address {base} must end in 1..254")
+    slot = host - 1 + index
+    net = (int(addr) & ~0xFF) + (slot // 254) * 256
+    return str(ipaddress.IPv4Address(net + 1 + slot % 254))
+
+
+def drone_numbers(ids: list[str]) -> dict[str, int]:
+    """Map each id to its drone number n: a numeric id is its own number, others count in order."""
+    if all(i.isdigit() and int(i) >= 1 for i in ids):
+        return {i: int(i) for i in ids}
+    return {i: k + 1 for k, i in enumerate(ids)}
+
+
+def is_loopback(ip: str) -> bool:
+    return ipaddress.ip_address(ip).is_loopback

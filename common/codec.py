@@ -1,0 +1,137 @@
+"""Encoding on the wire: msgpack for streams, JSON for query replies, SDK text for commands.
+
+Encode and decode only through the models of common.models. Decoding a
+command never raises: it returns the Command or a Rejection with a reason,
+because every input from the network is untrusted.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import TypeVar
+
+import msgpack
+from pydantic import BaseModel, ValidationError
+
+from common.models import Command
+
+MSGPACK = "application/msgpack"
+JSON = "application/json"
+TEXT = "text/plain"
+
+MAX_COMMAND_BYTES = 1024
+
+M = TypeVar("M", bound=BaseModel)
+
+
+class DecodeError(ValueError):
+    """A payload that is not a valid message of the expected model."""
+
+
+def to_msgpack(msg: BaseModel) -> bytes:
+    return msgpack.packb(msg.model_dump(mode="json"), use_bin_type=True)
+
+
+def to_json(msg: BaseModel) -> bytes:
+    return msg.model_dump_json().encode()
+
+
+def encode(msg: BaseModel, fmt: str = JSON) -> tuple[bytes, str]:
+    """Encode for a query reply in the asked format (`json` default, or `msgpack`)."""
+    if fmt in ("msgpack", MSGPACK):
+        return to_msgpack(msg), MSGPACK
+    return to_json(msg), JSON
+
+
+def encode_list(items: list[BaseModel], fmt: str = JSON) -> tuple[bytes, str]:
+    data = [m.model_dump(mode="json") for m in items]
+    if fmt in ("msgpack", MSGPACK):
+        return msgpack.packb(data, use_bin_type=True), MSGPACK
+    return json.dumps(data).encode(), JSON
+
+
+def decode_obj(payload: bytes) -> object:
+    """Decode msgpack or JSON bytes into plain Python data (JSON tried first for `{`/`[`)."""
+    if payload[:1] in (b"{", b"[", b'"'):
+        try:
+            return json.loads(payload)
+        except (ValueError, UnicodeDecodeError):
+            pass
+    try:
+        return msgpack.unpackb(payload, raw=False, strict_map_key=True)
+    except Exception as exc:  # msgpack raises several unrelated types for garbage
+        raise DecodeError(f"neither JSON nor msgpack: {exc.__class__.__name__}") from None
+
+
+def decode(payload: bytes, model: type[M]) -> M:
+    """Decode a msgpack or JSON payload into `model`; DecodeError on anything else."""
+    obj = decode_obj(payload)
+    try:
+        return model.model_validate(obj)
+    except ValidationError as exc:
+        raise DecodeError(validation_reason(exc)) from None
+
+
+def validation_reason(exc: ValidationError) -> str:
+    """One line naming each bad field and what is wrong with it."""
+    parts = []
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"]) or "payload"
+        msg = err["msg"].removeprefix("Value error, ")
+        parts.append(f"{loc}: {msg}")
+    return "; ".join(parts)
+
+
+@dataclass(frozen=True)
+class Rejection:
+    reason: str
+    token: str | int | None = None
+    source: str | None = None
+
+
+def decode_command(payload: bytes) -> Command | Rejection:
+    """A command from any of the three accepted forms: msgpack map, JSON object, SDK text."""
+    if len(payload) > MAX_COMMAND_BYTES:
+        return Rejection(f"payload too large ({len(payload)} bytes > {MAX_COMMAND_BYTES})")
+    if not payload:
+        return Rejection("empty payload")
+    obj: object
+    if payload[:1] == b"{":
+        try:
+            obj = json.loads(payload)
+        except (ValueError, UnicodeDecodeError):
+            return Rejection("malformed JSON")
+    elif _looks_like_text(payload):
+        try:
+            return Command.from_text(payload.decode("ascii"))
+        except ValidationError as exc:
+            return Rejection(validation_reason(exc))
+        except ValueError as exc:
+            return Rejection(str(exc))
+    else:
+        try:
+            obj = msgpack.unpackb(payload, raw=False, strict_map_key=True)
+        except Exception:
+            return Rejection("undecodable payload: not SDK text, JSON or msgpack")
+    if not isinstance(obj, dict):
+        return Rejection(f"command must be a map, got {type(obj).__name__}")
+    token = obj.get("token") if isinstance(obj.get("token"), (str, int)) else None
+    source = obj.get("source") if isinstance(obj.get("source"), str) else None
+    try:
+        return Command.model_validate(obj)
+    except ValidationError as exc:
+        return Rejection(validation_reason(exc), token=token, source=source)
+
+
+def _looks_like_text(payload: bytes) -> bool:
+    try:
+        text = payload.decode("ascii")
+    except UnicodeDecodeError:
+        return False
+    return text.strip() != "" and all(c.isprintable() or c in "\r\n\t" for c in text)
+
+
+def command_payload(command: Command) -> bytes:
+    """The msgpack form of a command, as teleop and rrn send it."""
+    return to_msgpack(command)

@@ -1,0 +1,110 @@
+"""The key table: every Zenoh key expression the project uses, built in one place.
+
+`<id>` is a plain token (`1`, `alpha`); `*` in place of an id addresses every
+drone at once. Nothing outside this module writes a `tello/...` string.
+"""
+
+from __future__ import annotations
+
+import re
+
+ROOT = "tello"
+ANY = "*"
+
+_ID_RE = re.compile(r"^[A-Za-z0-9_\-.]{1,64}$")
+
+
+class InvalidDroneId(ValueError):
+    """A drone id that cannot be a single key chunk."""
+
+
+def validate_id(drone_id: str) -> str:
+    """Return `drone_id` if it is a plain key chunk, else raise InvalidDroneId."""
+    if drone_id == ANY:
+        return drone_id
+    if not isinstance(drone_id, str) or not _ID_RE.match(drone_id) or drone_id in {".", ".."}:
+        raise InvalidDroneId(
+            f"invalid drone id {drone_id!r}: use letters, digits, '_', '-' or '.' "
+            "(no '/', '*', '$', '?', '#')"
+        )
+    return drone_id
+
+
+def _key(drone_id: str, *parts: str) -> str:
+    return "/".join((ROOT, validate_id(drone_id), *parts))
+
+
+def state(drone_id: str) -> str:
+    """Parsed SDK state frames, published by the driver (fixed)."""
+    return _key(drone_id, "state")
+
+
+def cmd(drone_id: str) -> str:
+    """Commands to the drone, from teleop, rrn or any client (fixed)."""
+    return _key(drone_id, "cmd")
+
+
+def events(drone_id: str) -> str:
+    return _key(drone_id, "events")
+
+
+def twin_pose(drone_id: str) -> str:
+    return _key(drone_id, "twin", "pose")
+
+
+def twin_state(drone_id: str) -> str:
+    return _key(drone_id, "twin", "state")
+
+
+def twin_trajectory(drone_id: str) -> str:
+    return _key(drone_id, "twin", "trajectory")
+
+
+def twin_record(drone_id: str) -> str:
+    return _key(drone_id, "twin", "record")
+
+
+def driver_status(drone_id: str) -> str:
+    return _key(drone_id, "driver", "status")
+
+
+def rrn_control(drone_id: str) -> str:
+    return _key(drone_id, "rrn", "control")
+
+
+def rrn_status(drone_id: str) -> str:
+    return _key(drone_id, "rrn", "status")
+
+
+def rrn_routes(drone_id: str) -> str:
+    return _key(drone_id, "rrn", "routes")
+
+
+def sim_truth(drone_id: str) -> str:
+    return _key(drone_id, "sim", "truth")
+
+
+def sim_faults(drone_id: str) -> str:
+    return _key(drone_id, "sim", "faults")
+
+
+def alive(drone_id: str, service: str) -> str:
+    """Presence token of a service serving this drone."""
+    return _key(drone_id, "alive", validate_id(service))
+
+
+def alive_control(drone_id: str, name: str) -> str:
+    """Controller token: "someone is flying this drone" (watched by the driver's deadman)."""
+    return _key(drone_id, "alive", "control", validate_id(name))
+
+
+def alive_control_all(drone_id: str) -> str:
+    return _key(drone_id, "alive", "control", "*")
+
+
+def drone_id_of(key: str) -> str:
+    """The id chunk of a concrete `tello/<id>/...` key."""
+    parts = str(key).split("/")
+    if len(parts) < 3 or parts[0] != ROOT:
+        raise ValueError(f"not a tello key: {key!r}")
+    return validate_id(parts[1])

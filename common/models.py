@@ -1,0 +1,229 @@
+"""Message models: every payload on the wire is one of these, encoded by common.codec.
+
+Field names are part of the contract (DESIGN.md, "Fields"): tests and
+clients rely on them. Units: state frames keep the SDK's units; poses and
+sim truth are SI in the REP-103 world frame (x forward, y left, z up, yaw
+counter-clockwise positive, degrees).
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from common import sdk
+
+
+class _Msg(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class _OpenMsg(BaseModel):
+    """A stream message that tolerates fields added by newer peers."""
+
+    model_config = ConfigDict(extra="ignore")
+
+
+class Command(_Msg):
+    """One SDK command, validated against the SDK ranges (common.sdk)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    cmd: str = Field(max_length=16)
+    args: tuple[int | str, ...] = ()
+    source: str | None = Field(default=None, max_length=64)
+    token: str | int | None = None
+
+    @field_validator("args", mode="before")
+    @classmethod
+    def _args_as_tuple(cls, v: object) -> object:
+        if isinstance(v, list):
+            return tuple(v)
+        return v
+
+    @field_validator("token")
+    @classmethod
+    def _short_token(cls, v: str | int | None) -> str | int | None:
+        if isinstance(v, str) and len(v) > 64:
+            raise ValueError("token longer than 64 characters")
+        if isinstance(v, bool):
+            raise ValueError("token must be a string or an integer")
+        return v
+
+    @model_validator(mode="after")
+    def _sdk_ranges(self) -> "Command":
+        try:
+            checked = sdk.check_args(self.cmd, self.args)
+        except sdk.CommandError as exc:
+            raise ValueError(str(exc)) from None
+        object.__setattr__(self, "args", checked)
+        return self
+
+    @property
+    def spec(self) -> sdk.CommandSpec:
+        return sdk.COMMANDS[self.cmd]
+
+    @property
+    def answered(self) -> bool:
+        return self.spec.reply is not sdk.Reply.NONE
+
+    def sdk_text(self) -> str:
+        """The datagram text sent to the drone, e.g. `forward 50`."""
+        return sdk.to_text(self.cmd, self.args)
+
+    @classmethod
+    def from_text(cls, text: str, source: str | None = None, token: str | int | None = None) -> "Command":
+        words = text.strip().split()
+        if not words:
+            raise ValueError("empty command")
+        return cls(cmd=words[0].lower(), args=sdk.parse_args_text(words[1:]), source=source, token=token)
+
+
+class StateFrame(_OpenMsg):
+    """One SDK state datagram, parsed, with the driver's receive time and sequence number."""
+
+    id: str
+    seq: int
+    recv_time: float  # Unix time, s, when the driver received the datagram
+    pitch: int
+    roll: int
+    yaw: int  # deg, clockwise positive (the Tello's own convention)
+    vgx: int
+    vgy: int
+    vgz: int
+    templ: int
+    temph: int
+    tof: int  # cm
+    h: int  # cm
+    bat: int  # %
+    baro: float
+    time: int  # motor-on time, s
+    agx: float
+    agy: float
+    agz: float
+    mid: int | None = None
+    out_of_range: tuple[str, ...] = ()  # fields whose values lie outside sdk.STATE_BOUNDS
+
+
+class FlightState(str, Enum):
+    UNKNOWN = "Unknown"
+    STANDBY = "Standby"
+    HOVERING = "Hovering"
+    TAKING_OFF = "TakingOff"
+    LANDING = "Landing"
+    MOVING_FORWARDS = "MovingForwards"
+    MOVING_BACKWARDS = "MovingBackwards"
+    MOVING_LEFT = "MovingLeft"
+    MOVING_RIGHT = "MovingRight"
+    ROTATING_CW = "RotatingClockwise"
+    ROTATING_CCW = "RotatingCounterClockwise"
+    RISING = "Rising"
+    SINKING = "Sinking"
+
+
+class Pose(_OpenMsg):
+    """The twin's estimate: published on tello/<id>/twin/pose and answered to z_get."""
+
+    id: str
+    t: float
+    x: float
+    y: float
+    z: float
+    yaw: float
+    vx: float
+    vy: float
+    vz: float
+    flight_state: FlightState
+    stale: bool
+    uncertainty: float = 0.0  # 1-sigma horizontal position uncertainty, m
+    battery: int | None = None
+    seq: int | None = None  # sequence number of the state frame behind this pose
+
+
+class SimTruth(_OpenMsg):
+    """Ground truth of a simulated drone, world frame, SI (tello/<id>/sim/truth)."""
+
+    id: str
+    t: float
+    x: float
+    y: float
+    z: float
+    yaw: float
+    vx: float
+    vy: float
+    vz: float
+    flying: bool
+    battery: float
+    flight_state: FlightState = FlightState.UNKNOWN  # what the sim is doing, in the twin's vocabulary
+
+
+class SimFaults(_Msg):
+    """Fault injection for one simulated drone. A put merges its fields; `clear` resets all first.
+
+    Unset fields (None) keep their current value.
+    """
+
+    clear: bool = False
+    drop_replies: float | None = Field(default=None, ge=0.0, le=1.0)  # probability; 1.0 drops all
+    reply_delay_s: float | None = Field(default=None, ge=0.0, le=60.0)
+    error_replies: bool | None = None  # answer `error` to every flight command
+    state_stream: bool | None = None  # False stops the state datagrams
+    battery: float | None = Field(default=None, ge=0.0, le=100.0)  # set the battery level now
+    latency_s: float | None = Field(default=None, ge=0.0, le=10.0)  # added to replies and state
+    link_cut: bool | None = None  # nothing in, nothing out
+    drift: tuple[float, float] | None = None  # horizontal wind, world frame, m/s
+
+    @field_validator("drop_replies", mode="before")
+    @classmethod
+    def _bool_is_all_or_nothing(cls, v: object) -> object:
+        if isinstance(v, bool):
+            return 1.0 if v else 0.0
+        return v
+
+
+EventType = Literal[
+    "accepted", "rejected", "sent", "answered", "retried", "failed", "failsafe",
+    "battery", "link", "stale", "fresh", "controller", "recording", "rrn", "info",
+]
+
+
+class Event(_OpenMsg):
+    """An outcome or alarm on tello/<id>/events."""
+
+    type: EventType
+    id: str
+    t: float
+    cmd: str | None = None  # SDK text of the command concerned
+    reason: str | None = None
+    reply: str | None = None
+    token: str | int | None = None
+    source: str | None = None
+    action: str | None = None  # fail-safe action taken: hover, land, ...
+    rtt_ms: float | None = None
+    attempt: int | None = None
+    level: int | None = None  # battery %, for battery events
+    state: str | None = None  # link state or similar, for link events
+
+
+LinkState = Literal["connecting", "up", "lost"]
+
+
+class DriverStatus(_OpenMsg):
+    """Answer of tello/<id>/driver/status."""
+
+    id: str
+    t: float
+    link: LinkState
+    state_age: float | None  # s since the last state frame, None if none yet
+    queue: int
+    battery: int | None
+    flying: bool
+    last_cmd: str | None
+    last_reply: str | None
+    controllers: tuple[str, ...] = ()
+    rejected: int = 0
+    retried: int = 0
+    failed: int = 0
+    foreign_datagrams: int = 0  # state datagrams from an address other than the drone's

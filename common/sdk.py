@@ -1,0 +1,240 @@
+"""The Tello SDK 2.0 as data: the command grammar with its ranges, and the state datagram.
+
+Both the driver (which validates and parses) and the simulator (which answers
+and formats) read the same table, so the two cannot disagree on a range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+
+class ArgKind(Enum):
+    INT = "int"
+    FLIP = "flip"
+    TEXT = "text"
+
+
+@dataclass(frozen=True)
+class Arg:
+    name: str
+    kind: ArgKind
+    lo: int = 0
+    hi: int = 0
+
+
+class Reply(Enum):
+    OK = "ok"  # answered with ok/error once finished
+    VALUE = "value"  # a read: answered with a value
+    NONE = "none"  # rc: never answered
+
+
+@dataclass(frozen=True)
+class CommandSpec:
+    name: str
+    args: tuple[Arg, ...]
+    reply: Reply
+    moves: bool  # a flight command: needs the drone in the air (or takes it there)
+    doc: str
+
+
+def _dist(n: str) -> Arg:
+    return Arg(n, ArgKind.INT, 20, 500)
+
+
+def _coord(n: str) -> Arg:
+    return Arg(n, ArgKind.INT, -500, 500)
+
+
+def _rc(n: str) -> Arg:
+    return Arg(n, ArgKind.INT, -100, 100)
+
+
+_SPECS = [
+    CommandSpec("command", (), Reply.OK, False, "enter SDK mode"),
+    CommandSpec("takeoff", (), Reply.OK, True, "take off to about 80 cm"),
+    CommandSpec("land", (), Reply.OK, True, "land"),
+    CommandSpec("emergency", (), Reply.OK, False, "stop the motors at once (the drone falls)"),
+    CommandSpec("stop", (), Reply.OK, True, "hover in place"),
+    CommandSpec("streamon", (), Reply.OK, False, "video on"),
+    CommandSpec("streamoff", (), Reply.OK, False, "video off"),
+    *(
+        CommandSpec(d, (_dist("x"),), Reply.OK, True, f"fly {d} x cm (20-500)")
+        for d in ("up", "down", "left", "right", "forward", "back")
+    ),
+    CommandSpec("cw", (Arg("x", ArgKind.INT, 1, 360),), Reply.OK, True, "rotate clockwise x deg (1-360)"),
+    CommandSpec("ccw", (Arg("x", ArgKind.INT, 1, 360),), Reply.OK, True, "rotate counter-clockwise x deg (1-360)"),
+    CommandSpec("flip", (Arg("x", ArgKind.FLIP),), Reply.OK, True, "flip l, r, f or b"),
+    CommandSpec(
+        "go",
+        (_coord("x"), _coord("y"), _coord("z"), Arg("speed", ArgKind.INT, 10, 100)),
+        Reply.OK,
+        True,
+        "fly to x y z cm in the drone frame at speed cm/s (10-100)",
+    ),
+    CommandSpec(
+        "curve",
+        (
+            _coord("x1"), _coord("y1"), _coord("z1"),
+            _coord("x2"), _coord("y2"), _coord("z2"),
+            Arg("speed", ArgKind.INT, 10, 60),
+        ),
+        Reply.OK,
+        True,
+        "fly a curve through x1 y1 z1 to x2 y2 z2 cm at speed cm/s (10-60)",
+    ),
+    CommandSpec("speed", (Arg("x", ArgKind.INT, 10, 100),), Reply.OK, False, "set speed cm/s (10-100)"),
+    CommandSpec("rc", (_rc("a"), _rc("b"), _rc("c"), _rc("d")), Reply.NONE, True,
+                "sticks: a left/right, b forward/back, c up/down, d yaw, each -100..100"),
+    CommandSpec("wifi", (Arg("ssid", ArgKind.TEXT), Arg("pass", ArgKind.TEXT)), Reply.OK, False, "set Wi-Fi"),
+    *(
+        CommandSpec(q, (), Reply.VALUE, False, f"read {q[:-1]}")
+        for q in ("speed?", "battery?", "time?", "wifi?", "sdk?", "sn?")
+    ),
+]
+
+COMMANDS: dict[str, CommandSpec] = {s.name: s for s in _SPECS}
+FLIP_DIRECTIONS = ("l", "r", "f", "b")
+MAX_TEXT_ARG = 32
+
+
+class CommandError(ValueError):
+    """A command that the SDK would refuse; the message says why."""
+
+
+def check_args(name: str, args: tuple[int | str, ...]) -> tuple[int | str, ...]:
+    """Validate `args` for command `name` against the SDK ranges; return them normalised."""
+    spec = COMMANDS.get(name)
+    if spec is None:
+        raise CommandError(f"unknown command {name!r}")
+    if len(args) != len(spec.args):
+        raise CommandError(f"{name} takes {len(spec.args)} argument(s), got {len(args)}")
+    out: list[int | str] = []
+    for arg, value in zip(spec.args, args):
+        if arg.kind is ArgKind.INT:
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise CommandError(f"{name}: {arg.name} must be an integer, got {value!r}")
+            if not arg.lo <= value <= arg.hi:
+                raise CommandError(f"{name}: {arg.name}={value} out of range {arg.lo}..{arg.hi}")
+        elif arg.kind is ArgKind.FLIP:
+            if value not in FLIP_DIRECTIONS:
+                raise CommandError(f"flip: direction must be one of l r f b, got {value!r}")
+        else:
+            if not isinstance(value, str) or not value or len(value) > MAX_TEXT_ARG or not value.isprintable() or " " in value:
+                raise CommandError(f"{name}: {arg.name} must be a short word without spaces")
+        out.append(value)
+    if name == "go" and all(-20 <= int(v) <= 20 for v in out[:3]):
+        raise CommandError("go: x, y and z may not all be within -20..20")
+    if name == "curve":
+        _check_curve(out)
+    return tuple(out)
+
+
+def _check_curve(a: list[int | str]) -> None:
+    p1 = [float(v) for v in a[0:3]]
+    p2 = [float(v) for v in a[3:6]]
+    if all(-20 <= v <= 20 for v in p1) or all(-20 <= v <= 20 for v in p2):
+        raise CommandError("curve: neither point may lie within -20..20 on every axis")
+    r = arc_radius_cm((0.0, 0.0, 0.0), tuple(p1), tuple(p2))
+    if r is None or not 50.0 <= r <= 1000.0:
+        raise CommandError("curve: the arc through the points must have a radius of 0.5-10 m")
+
+
+def arc_radius_cm(a: tuple[float, ...], b: tuple[float, ...], c: tuple[float, ...]) -> float | None:
+    """Radius of the circle through three points, None if they are collinear."""
+    ab = math.dist(a, b)
+    bc = math.dist(b, c)
+    ca = math.dist(c, a)
+    u = [b[i] - a[i] for i in range(3)]
+    v = [c[i] - a[i] for i in range(3)]
+    cross = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+    area2 = math.sqrt(sum(x * x for x in cross))
+    if area2 < 1e-9:
+        return None
+    return ab * bc * ca / (2.0 * area2)
+
+
+def parse_args_text(words: list[str]) -> tuple[int | str, ...]:
+    """Turn the words after a command name into typed arguments (integers where they look like them)."""
+    out: list[int | str] = []
+    for w in words:
+        try:
+            out.append(int(w))
+        except ValueError:
+            out.append(w)
+    return tuple(out)
+
+
+def to_text(name: str, args: tuple[int | str, ...]) -> str:
+    return " ".join([name, *(str(a) for a in args)])
+
+
+# ---- state datagram -------------------------------------------------------
+
+STATE_INT_FIELDS = ("pitch", "roll", "yaw", "vgx", "vgy", "vgz", "templ", "temph", "tof", "h", "bat", "time")
+STATE_FLOAT_FIELDS = ("baro", "agx", "agy", "agz")
+MISSION_PAD_FIELDS = ("mid", "x", "y", "z")
+STATE_FIELDS = STATE_INT_FIELDS + STATE_FLOAT_FIELDS
+MAX_STATE_DATAGRAM = 1024
+
+# Plausible bounds of each field: a value outside is reported, not published as truth.
+STATE_BOUNDS: dict[str, tuple[float, float]] = {
+    "pitch": (-180, 180), "roll": (-180, 180), "yaw": (-180, 180),
+    "vgx": (-1000, 1000), "vgy": (-1000, 1000), "vgz": (-1000, 1000),
+    "templ": (-40, 150), "temph": (-40, 150), "tof": (0, 10000), "h": (-1000, 10000),
+    "bat": (0, 100), "time": (0, 100000), "baro": (-1000, 10000),
+    "agx": (-20000, 20000), "agy": (-20000, 20000), "agz": (-20000, 20000),
+}
+
+
+class StateParseError(ValueError):
+    """A datagram that is not a Tello state line."""
+
+
+def parse_state_text(data: bytes) -> dict[str, float]:
+    """Parse `key:value;` pairs of a state datagram into numbers; unknown keys are ignored.
+
+    Raises StateParseError when the datagram is not text, is too long, or lacks
+    a field of the SDK 2.0 state (mission-pad fields are optional).
+    """
+    if len(data) > MAX_STATE_DATAGRAM:
+        raise StateParseError(f"state datagram too long ({len(data)} bytes)")
+    try:
+        text = data.decode("ascii").strip()
+    except UnicodeDecodeError as exc:
+        raise StateParseError("state datagram is not ASCII text") from exc
+    values: dict[str, float] = {}
+    for pair in text.split(";"):
+        if not pair:
+            continue
+        key, sep, raw = pair.partition(":")
+        if not sep:
+            raise StateParseError(f"malformed pair {pair[:20]!r}")
+        if key in STATE_FIELDS or key in MISSION_PAD_FIELDS:
+            try:
+                number = float(raw)
+            except ValueError as exc:
+                raise StateParseError(f"{key}: not a number: {raw[:20]!r}") from exc
+            if not math.isfinite(number):
+                raise StateParseError(f"{key}: not a finite number")
+            values[key] = number
+    missing = [f for f in STATE_FIELDS if f not in values]
+    if missing:
+        raise StateParseError(f"missing field(s): {', '.join(missing)}")
+    return values
+
+
+def format_state_text(values: dict[str, float], mission_pad: bool = False) -> bytes:
+    """The exact SDK text of one state datagram (integers where the drone sends integers)."""
+    parts: list[str] = []
+    if mission_pad:
+        parts += ["mid:-1", "x:0", "y:0", "z:0", "mpry:0,0,0"]
+    for f in STATE_INT_FIELDS[:-1]:
+        parts.append(f"{f}:{int(round(values[f]))}")
+    parts.append(f"baro:{values['baro']:.2f}")
+    parts.append(f"time:{int(values['time'])}")
+    for f in ("agx", "agy", "agz"):
+        parts.append(f"{f}:{values[f]:.2f}")
+    return (";".join(parts) + ";\r\n").encode("ascii")

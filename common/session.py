@@ -1,0 +1,123 @@
+"""Zenoh session set-up shared by every service, and the thin helpers around it.
+
+Default: a client of tcp/127.0.0.1:7447 that waits for the router forever
+(services start in any order) and retries with back-off. Multicast scouting
+is always off, so that nothing leaves loopback by default.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Callable, Iterator
+from contextlib import contextmanager
+
+import zenoh
+
+from common import codec
+from pydantic import BaseModel
+
+log = logging.getLogger(__name__)
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+RETRY = {"period_init_ms": 200, "period_max_ms": 1000, "period_increase_factor": 1.5}
+CONTROLLER_LEASE_MS = 2000
+
+
+class SessionConfigError(ValueError):
+    """A --zenoh value that is neither a readable config file nor an endpoint."""
+
+
+def make_config(zenoh_arg: str | None = None, lease_ms: int | None = None) -> zenoh.Config:
+    """Build a client config from `--zenoh`: a JSON5 file, or an endpoint such as tcp/127.0.0.1:7447.
+
+    `lease_ms` shortens the link lease, so that a frozen process loses its
+    liveliness tokens after that time (controllers use CONTROLLER_LEASE_MS).
+    """
+    if zenoh_arg and not _is_endpoint(zenoh_arg):
+        path = Path(zenoh_arg)
+        if not path.is_file():
+            raise SessionConfigError(f"--zenoh {zenoh_arg}: no such config file (or give an endpoint like {DEFAULT_ENDPOINT})")
+        try:
+            conf = zenoh.Config.from_file(str(path))
+        except Exception as exc:
+            raise SessionConfigError(f"--zenoh {zenoh_arg}: invalid Zenoh config: {exc}") from None
+    else:
+        conf = zenoh.Config()
+        conf.insert_json5("mode", '"client"')
+        conf.insert_json5("connect/endpoints", json.dumps([zenoh_arg or DEFAULT_ENDPOINT]))
+    _set_default(conf, "connect/timeout_ms", "-1")
+    _set_default(conf, "connect/retry", json.dumps(RETRY))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    if lease_ms is not None:
+        conf.insert_json5("transport/link/tx/lease", str(lease_ms))
+        conf.insert_json5("transport/link/tx/keep_alive", "4")
+    return conf
+
+
+def _is_endpoint(value: str) -> bool:
+    return value.split("/", 1)[0] in ("tcp", "udp", "tls", "quic", "unixsock-stream", "ws")
+
+
+def _set_default(conf: zenoh.Config, key: str, value: str) -> None:
+    current = conf.get_json(key)
+    if current in (None, "null") or (key == "connect/retry" and current in ("{}",)):
+        conf.insert_json5(key, value)
+
+
+@contextmanager
+def open_session(zenoh_arg: str | None = None, lease_ms: int | None = None) -> Iterator[zenoh.Session]:
+    """Open a session and always close it, so that the process can exit."""
+    zenoh.try_init_log_from_env()
+    session = zenoh.open(make_config(zenoh_arg, lease_ms))
+    try:
+        yield session
+    finally:
+        session.close()
+
+
+def put_msg(session: zenoh.Session, key: str, msg: BaseModel) -> None:
+    """Publish a stream message as msgpack."""
+    session.put(key, codec.to_msgpack(msg), encoding=zenoh.Encoding.APPLICATION_MSGPACK)
+
+
+def msgpack_publisher(session: zenoh.Session, key: str, block: bool = True) -> zenoh.Publisher:
+    """A declared publisher for a high-rate stream; BLOCK congestion control loses nothing (measured)."""
+    return session.declare_publisher(
+        key,
+        encoding=zenoh.Encoding.APPLICATION_MSGPACK,
+        congestion_control=zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP,
+    )
+
+
+def query_format(query: zenoh.Query) -> str:
+    """`json` (default) or `msgpack`, from `?format=` in the selector."""
+    fmt = query.selector.parameters.get("format")
+    return "msgpack" if fmt == "msgpack" else "json"
+
+
+def query_param(query: zenoh.Query, name: str) -> str | None:
+    return query.selector.parameters.get(name)
+
+
+def reply_msg(query: zenoh.Query, key: str, msg: BaseModel | list[BaseModel]) -> None:
+    """Answer a query on the concrete `key`, in the format the selector asks for."""
+    fmt = query_format(query)
+    if isinstance(msg, list):
+        payload, enc = codec.encode_list(msg, fmt)
+    else:
+        payload, enc = codec.encode(msg, fmt)
+    query.reply(key, payload, encoding=zenoh.Encoding(enc))
+
+
+def guarded(name: str, fn: Callable[[zenoh.Sample], None]) -> Callable[[zenoh.Sample], None]:
+    """Wrap a Zenoh callback so that one bad message is logged instead of killing the callback."""
+
+    def wrapper(arg):  # type: ignore[no-untyped-def]
+        try:
+            fn(arg)
+        except Exception:
+            log.exception("%s: callback failed", name)
+
+    return wrapper

@@ -1,0 +1,17 @@
+# Sourced by run_all.sh and run_tests.sh: create .venv and install the project when needed.
+ensure_venv() {
+  local extra="${1:-}"
+  local spec="."
+  [ -n "$extra" ] && spec=".[$extra]"
+  local stamp=".venv/.installed-${extra:-base}"
+  if [ ! -x .venv/bin/python ]; then
+    echo "creating .venv ..." >&2
+    python3 -m venv .venv
+  fi
+  if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
+    echo "installing tello-twin ${extra:+with [$extra] }into .venv ..." >&2
+    .venv/bin/python -m pip install -q --upgrade pip >/dev/null
+    .venv/bin/python -m pip install -q -e "$spec"
+    touch "$stamp"
+  fi
+}
