@@ -23,6 +23,8 @@ log = logging.getLogger(__name__)
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 RETRY = {"period_init_ms": 200, "period_max_ms": 1000, "period_increase_factor": 1.5}
 CONTROLLER_LEASE_MS = 2000
+# zenoh-python has no constant for it; the MIME string is what DESIGN.md asks for.
+MSGPACK_ENCODING = zenoh.Encoding(codec.MSGPACK)
 
 
 class SessionConfigError(ValueError):
@@ -79,14 +81,14 @@ def open_session(zenoh_arg: str | None = None, lease_ms: int | None = None) -> I
 
 def put_msg(session: zenoh.Session, key: str, msg: BaseModel) -> None:
     """Publish a stream message as msgpack."""
-    session.put(key, codec.to_msgpack(msg), encoding=zenoh.Encoding.APPLICATION_MSGPACK)
+    session.put(key, codec.to_msgpack(msg), encoding=MSGPACK_ENCODING)
 
 
 def msgpack_publisher(session: zenoh.Session, key: str, block: bool = True) -> zenoh.Publisher:
     """A declared publisher for a high-rate stream; BLOCK congestion control loses nothing (measured)."""
     return session.declare_publisher(
         key,
-        encoding=zenoh.Encoding.APPLICATION_MSGPACK,
+        encoding=MSGPACK_ENCODING,
         congestion_control=zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP,
     )
 
