@@ -227,3 +227,20 @@ class DriverStatus(_OpenMsg):
     retried: int = 0
     failed: int = 0
     foreign_datagrams: int = 0  # state datagrams from an address other than the drone's
+
+
+RrnState = Literal["idle", "recording", "repeating", "aborted", "done", "refused"]
+
+
+class RrnStatus(_OpenMsg):
+    """Record-and-repeat status, streamed and answered on tello/<id>/rrn/status."""
+
+    id: str
+    t: float
+    state: RrnState
+    route: str | None = None
+    mode: Literal["open", "closed"] | None = None
+    step: int | None = None  # 0-based index of the current (or aborting) command
+    steps: int | None = None
+    deviation: float | None = None  # m, twin pose vs recorded pose at the current step
+    reason: str | None = None
