@@ -43,3 +43,8 @@ def drone_numbers(ids: list[str]) -> dict[str, int]:
 
 def is_loopback(ip: str) -> bool:
     return ipaddress.ip_address(ip).is_loopback
+
+
+def drone_address(base: str, number: int) -> str:
+    """Address of drone number `number` (1-based) in the scheme that starts at `base`."""
+    return nth_address(base, number - 1)
