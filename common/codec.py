@@ -97,7 +97,7 @@ def decode_command(payload: bytes) -> Command | Rejection:
     if not payload:
         return Rejection("empty payload")
     obj: object
-    if payload[:1] == b"{":
+    if payload[:1] in (b"{", b"["):
         try:
             obj = json.loads(payload)
         except (ValueError, UnicodeDecodeError):

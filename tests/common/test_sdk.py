@@ -1,0 +1,56 @@
+import pytest
+
+from common import sdk
+
+REAL_STATE = b"pitch:0;roll:0;yaw:-12;vgx:0;vgy:0;vgz:0;templ:61;temph:63;tof:10;h:0;bat:87;baro:182.36;time:0;agx:-2.00;agy:1.00;agz:-999.00;\r\n"
+
+
+@pytest.mark.parametrize(
+    "name,args",
+    [("forward", (20,)), ("forward", (500,)), ("cw", (1,)), ("ccw", (360,)), ("rc", (-100, 0, 100, 5)),
+     ("go", (50, 0, 0, 10)), ("flip", ("l",)), ("speed", (100,)), ("battery?", ()), ("takeoff", ())],
+)
+def test_commands_within_the_sdk_ranges_pass(name, args):
+    assert sdk.check_args(name, args) == args
+
+
+@pytest.mark.parametrize(
+    "name,args,why",
+    [("forward", (19,), "out of range"), ("up", (501,), "out of range"), ("cw", (0,), "out of range"),
+     ("rc", (0, 0, 0, 101), "out of range"), ("go", (10, 10, 10, 50), "within -20..20"),
+     ("speed", (9,), "out of range"), ("flip", ("x",), "l r f b"), ("forward", ("50",), "integer"),
+     ("forward", (True,), "integer"), ("forward", (), "takes 1"), ("jump", (), "unknown")],
+)
+def test_commands_outside_the_sdk_ranges_are_refused_with_the_reason(name, args, why):
+    with pytest.raises(sdk.CommandError, match=why):
+        sdk.check_args(name, args)
+
+
+def test_curve_radius_must_be_between_half_a_metre_and_ten():
+    assert sdk.check_args("curve", (100, 100, 0, 200, 0, 0, 30))
+    with pytest.raises(sdk.CommandError, match="radius"):
+        sdk.check_args("curve", (100, 0, 0, 200, 0, 0, 30))
+
+
+def test_real_drone_state_line_parses():
+    v = sdk.parse_state_text(REAL_STATE)
+    assert v["yaw"] == -12 and v["bat"] == 87 and v["baro"] == pytest.approx(182.36)
+
+
+def test_mission_pad_prefix_and_unknown_keys_are_accepted():
+    line = b"mid:-1;x:0;y:0;z:0;mpry:0,0,0;" + REAL_STATE.replace(b"\r\n", b"extra:5;\r\n")
+    v = sdk.parse_state_text(line)
+    assert v["mid"] == -1 and v["tof"] == 10
+
+
+@pytest.mark.parametrize("bad", [b"", b"\xff\xfe", b"pitch:0;roll", REAL_STATE[:40], b"pitch:nan;" + REAL_STATE, b"x" * 2000])
+def test_broken_state_datagrams_raise_a_parse_error(bad):
+    with pytest.raises(sdk.StateParseError):
+        sdk.parse_state_text(bad)
+
+
+def test_format_then_parse_round_trips_with_integer_quantization():
+    values = sdk.parse_state_text(REAL_STATE)
+    values["vgx"] = 4.6
+    again = sdk.parse_state_text(sdk.format_state_text(values, mission_pad=True))
+    assert again["vgx"] == 5 and again["baro"] == pytest.approx(182.36)
