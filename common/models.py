@@ -106,6 +106,26 @@ class StateFrame(_OpenMsg):
     mid: int | None = None
     out_of_range: tuple[str, ...] = ()  # fields whose values lie outside sdk.STATE_BOUNDS
 
+    @classmethod
+    def from_datagram(cls, drone_id: str, seq: int, recv_time: float, data: bytes) -> "StateFrame":
+        """Parse one SDK state datagram; raises sdk.StateParseError if it is not one.
+
+        Values outside the plausible bounds are kept as sent and named in
+        `out_of_range`, so that a consumer can tell a glitch from a measurement.
+        """
+        values = sdk.parse_state_text(data)
+        fields: dict[str, object] = {}
+        for name in sdk.STATE_INT_FIELDS:
+            fields[name] = int(round(max(min(values[name], 2**31 - 1), -(2**31))))
+        for name in sdk.STATE_FLOAT_FIELDS:
+            fields[name] = values[name]
+        if "mid" in values:
+            fields["mid"] = int(max(min(values["mid"], 2**31 - 1), -(2**31)))
+        bad = tuple(
+            name for name, (lo, hi) in sdk.STATE_BOUNDS.items() if not lo <= values[name] <= hi
+        )
+        return cls(id=drone_id, seq=seq, recv_time=recv_time, out_of_range=bad, **fields)
+
 
 class FlightState(str, Enum):
     UNKNOWN = "Unknown"
