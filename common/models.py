@@ -78,7 +78,8 @@ class Command(_Msg):
         words = text.strip().split()
         if not words:
             raise ValueError("empty command")
-        return cls(cmd=words[0].lower(), args=sdk.parse_args_text(words[1:]), source=source, token=token)
+        name = words[0].lower()
+        return cls(cmd=name, args=sdk.parse_args_text(name, words[1:]), source=source, token=token)
 
 
 class StateFrame(_OpenMsg):

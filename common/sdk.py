@@ -156,10 +156,15 @@ def arc_radius_cm(a: tuple[float, ...], b: tuple[float, ...], c: tuple[float, ..
     return ab * bc * ca / (2.0 * area2)
 
 
-def parse_args_text(words: list[str]) -> tuple[int | str, ...]:
-    """Turn the words after a command name into typed arguments (integers where they look like them)."""
+def parse_args_text(name: str, words: list[str]) -> tuple[int | str, ...]:
+    """Type the words after a command name as the SDK table says: integers for INT arguments, else text."""
+    spec = COMMANDS.get(name)
+    kinds = [a.kind for a in spec.args] if spec else []
     out: list[int | str] = []
-    for w in words:
+    for k, w in enumerate(words):
+        if k < len(kinds) and kinds[k] is not ArgKind.INT:
+            out.append(w)
+            continue
         try:
             out.append(int(w))
         except ValueError:
