@@ -1,0 +1,224 @@
+"""The keyboard pilot: key presses in, SDK commands out. Pure: the clock is injected.
+
+Stick mode: a held motion key deflects one rc channel; while any key is held
+the pilot repeats `rc a b c d` at a steady rate, and once every key has
+fallen silent it sends one zero `rc`. Terminals report no key-up, so a key
+counts as held while its auto-repeat keeps arriving: until `hold_first_s`
+after the first press (the terminal's repeat delay), then `hold_repeat_s`
+after each repeat.
+
+Step mode: a motion key is one discrete move (`forward 50`, `cw 45`); the
+auto-repeat of a held key does not queue more moves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from typing import Callable
+
+from common.models import Command
+from services.teleop.keymap import MOTIONS, Action
+
+SOURCE = "teleop"
+ZERO = (0, 0, 0, 0)
+
+# rc channels: a left/right (right +), b forward/back (forward +), c up/down (up +), d yaw (cw +).
+RC_CHANNEL: dict[Action, tuple[int, int]] = {
+    Action.RIGHT: (0, 1), Action.LEFT: (0, -1),
+    Action.FORWARD: (1, 1), Action.BACK: (1, -1),
+    Action.UP: (2, 1), Action.DOWN: (2, -1),
+    Action.CW: (3, 1), Action.CCW: (3, -1),
+}
+STEP_COMMAND: dict[Action, str] = {
+    Action.FORWARD: "forward", Action.BACK: "back", Action.LEFT: "left", Action.RIGHT: "right",
+    Action.UP: "up", Action.DOWN: "down", Action.CW: "cw", Action.CCW: "ccw",
+}
+PILOT_ACTIONS = MOTIONS | {
+    Action.STOP, Action.TAKEOFF, Action.LAND, Action.EMERGENCY, Action.BATTERY,
+    Action.SPEED_UP, Action.SPEED_DOWN, Action.TOGGLE_MODE,
+}
+
+
+class Mode(str, Enum):
+    STICK = "stick"
+    STEP = "step"
+
+
+@dataclass(frozen=True)
+class PilotSettings:
+    stick_rate_hz: float = 15.0
+    hold_first_s: float = 0.6
+    hold_repeat_s: float = 0.3
+    speed: int = 50
+    speed_increment: int = 10
+    step_cm: int = 50
+    step_deg: int = 45
+    step_mode: bool = False
+    emergency_confirm: bool = True
+    emergency_window_s: float = 1.0
+
+
+@dataclass(frozen=True)
+class Output:
+    """What one key press or tick produced: commands to send (in order) and a line for the pilot."""
+
+    commands: tuple[Command, ...] = ()
+    notice: str | None = None
+
+
+@dataclass
+class _Hold:
+    last: float
+    repeated: bool
+
+
+def _cmd(name: str, *args: int) -> Command:
+    return Command(cmd=name, args=args, source=SOURCE)
+
+
+class KeyPilot:
+    """One drone's pilot: which keys are held, the mode, the speed, the emergency confirmation."""
+
+    def __init__(self, settings: PilotSettings, clock: Callable[[], float]):
+        self.settings = settings
+        self._clock = clock
+        self.mode = Mode.STEP if settings.step_mode else Mode.STICK
+        self.speed = settings.speed
+        self._held: dict[Action, _Hold] = {}
+        self._sent = ZERO  # sticks of the last rc sent
+        self._last_rc_at: float | None = None
+        self._emergency_armed_at: float | None = None
+
+    # ---- reading ---------------------------------------------------------
+
+    def sticks(self) -> tuple[int, int, int, int]:
+        """Current stick deflection, from the keys held now (step mode: always zero)."""
+        if self.mode is Mode.STEP:
+            return ZERO
+        values = [0, 0, 0, 0]
+        for action in self._held:
+            channel, sign = RC_CHANNEL[action]
+            values[channel] = sign * self.speed
+        return (values[0], values[1], values[2], values[3])
+
+    def held(self) -> tuple[Action, ...]:
+        return tuple(self._held)
+
+    @property
+    def emergency_armed(self) -> bool:
+        return self._emergency_armed_at is not None and self._clock() - self._emergency_armed_at <= self.settings.emergency_window_s
+
+    # ---- input -----------------------------------------------------------
+
+    def press(self, action: Action) -> Output:
+        """A key press (or an auto-repeat of a held key)."""
+        now = self._clock()
+        self._expire(now)
+        if action in MOTIONS:
+            return self._motion(action, now)
+        if action is not Action.EMERGENCY:
+            self._emergency_armed_at = None
+        if action is Action.STOP:
+            return Output(self._release(send_zero=True) + (_cmd("stop"),), "stop: hover")
+        if action is Action.TAKEOFF:
+            return Output((_cmd("takeoff"),), "take off")
+        if action is Action.LAND:
+            return Output(self._release(send_zero=False) + (_cmd("land"),), "land")
+        if action is Action.EMERGENCY:
+            return self._emergency(now)
+        if action is Action.BATTERY:
+            return Output((_cmd("battery?"),))
+        if action in (Action.SPEED_UP, Action.SPEED_DOWN):
+            return self._change_speed(action)
+        if action is Action.TOGGLE_MODE:
+            return self._toggle_mode()
+        return Output()
+
+    def tick(self) -> Output:
+        """Called often (at least at the stick rate): repeats rc while held, zero rc once released."""
+        now = self._clock()
+        self._expire(now)
+        if self.mode is Mode.STEP:
+            return Output()
+        sticks = self.sticks()
+        if sticks == ZERO:
+            if self._sent != ZERO:
+                return Output((self._rc(ZERO, now),))
+            return Output()
+        due = self._last_rc_at is None or now - self._last_rc_at >= 1.0 / self.settings.stick_rate_hz - 1e-9
+        if due or sticks != self._sent:
+            return Output((self._rc(sticks, now),))
+        return Output()
+
+    def release_all(self) -> Output:
+        """Let go of every key now (switching drones, quitting): a zero rc if the sticks were deflected."""
+        return Output(self._release(send_zero=True))
+
+    # ---- internals -------------------------------------------------------
+
+    def _motion(self, action: Action, now: float) -> Output:
+        hold = self._held.get(action)
+        if hold is not None:
+            hold.last = now
+            hold.repeated = True
+            if self.mode is Mode.STEP:
+                return Output()  # auto-repeat of a step key: one move per press
+            return self.tick()
+        channel, _ = RC_CHANNEL[action]
+        for other in [a for a in self._held if RC_CHANNEL[a][0] == channel]:
+            del self._held[other]  # the opposite key takes the channel over at once
+        self._held[action] = _Hold(now, False)
+        if self.mode is Mode.STEP:
+            size = self.settings.step_deg if action in (Action.CW, Action.CCW) else self.settings.step_cm
+            return Output((_cmd(STEP_COMMAND[action], size),))
+        return Output((self._rc(self.sticks(), now),))
+
+    def _expire(self, now: float) -> None:
+        s = self.settings
+        for action, hold in list(self._held.items()):
+            limit = s.hold_repeat_s if hold.repeated else s.hold_first_s
+            if now - hold.last > limit:
+                del self._held[action]
+
+    def _rc(self, sticks: tuple[int, int, int, int], now: float) -> Command:
+        self._sent = sticks
+        self._last_rc_at = now
+        return _cmd("rc", *sticks)
+
+    def _release(self, send_zero: bool) -> tuple[Command, ...]:
+        self._held.clear()
+        if self._sent == ZERO:
+            return ()
+        if not send_zero:
+            self._sent = ZERO
+            return ()
+        return (self._rc(ZERO, self._clock()),)
+
+    def _emergency(self, now: float) -> Output:
+        s = self.settings
+        if not s.emergency_confirm or self.emergency_armed:
+            self._emergency_armed_at = None
+            self._release(send_zero=False)
+            return Output((_cmd("emergency"),), "EMERGENCY: motors off")
+        self._emergency_armed_at = now
+        return Output((), f"EMERGENCY armed: press again within {s.emergency_window_s:g} s to stop the motors")
+
+    def _change_speed(self, action: Action) -> Output:
+        step = self.settings.speed_increment if action is Action.SPEED_UP else -self.settings.speed_increment
+        new = max(10, min(100, self.speed + step))
+        if new == self.speed:
+            return Output((), f"speed {self.speed} (limit)")
+        self.speed = new
+        if self.mode is Mode.STEP:
+            return Output((_cmd("speed", new),), f"speed {new} cm/s")
+        return Output((), f"stick speed {new}")
+
+    def _toggle_mode(self) -> Output:
+        if self.mode is Mode.STICK:
+            zero = self._release(send_zero=True)
+            self.mode = Mode.STEP
+            return Output(zero + (_cmd("speed", self.speed),), f"step mode: {self.settings.step_cm} cm / {self.settings.step_deg} deg per press")
+        self._held.clear()
+        self.mode = Mode.STICK
+        return Output((), "stick mode: hold keys to fly")
