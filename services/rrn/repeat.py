@@ -1,0 +1,324 @@
+"""Repeating a route, open or closed loop: pure decisions, clock and poses passed in.
+
+The node feeds a Repeater the twin's latest pose (`tick`) and the driver's
+outcome events (`on_outcome`); the Repeater returns the commands to send.
+
+Both modes, before each step: the twin's pose must be fresh and within the
+validation radius of the pose recorded with that step; if not, `stop`
+(hover) is sent at once, the repeat is `aborted` with the step and the
+deviation, and nothing more is flown. Each answered command's outcome
+(answered / failed / rejected event, matched by token) is awaited before the
+next command.
+
+- open loop (the thesis's method): the recorded commands, verbatim, with
+  the recorded time gaps between them.
+- closed loop (default): no time gaps; each translation (`forward`, `up`,
+  `go`, `curve`, ...) becomes a `go` from the twin's pose to the pose where
+  the recorded step ended, in the drone's body frame; each rotation becomes
+  `cw`/`ccw` to the recorded end yaw; before any other step (rotation,
+  `land`, `flip`, ...) in the air, a `go` steers back to the recorded pose
+  (before a translation too, if the drone is outside the radius); the check
+  comes after these corrections.
+  `go` cannot move less than 20 cm (the SDK refuses a `go` with x, y, z all
+  within -20..20), so smaller errors are left alone; they stay inside the
+  validation radius. `rc` steps are replayed as recorded in both modes.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from common.models import Command
+from services.rrn.route import Pose4, Route, Step
+
+log = logging.getLogger(__name__)
+
+Mode = Literal["open", "closed"]
+OutcomeKind = Literal["answered", "failed", "rejected"]
+RepeatState = Literal["repeating", "aborted", "done"]
+
+TRANSLATIONS = frozenset({"up", "down", "left", "right", "forward", "back", "go", "curve"})
+ROTATIONS = frozenset({"cw", "ccw"})
+GO_MIN_CM = 20  # the SDK refuses a go with x, y and z all within -20..20 cm
+GO_MAX_CM = 500
+SOURCE = "rrn"
+
+
+@dataclass(frozen=True)
+class Fix:
+    """The twin's latest pose, as the repeater sees it."""
+
+    t: float  # Unix s
+    pose: Pose4
+    airborne: bool
+    stale: bool
+
+
+@dataclass(frozen=True)
+class Settings:
+    validation_radius: float = 0.3  # m
+    correction_speed: int = 60  # cm/s, for go corrections
+    move_speed: int = 100  # cm/s, for converted moves when the route sets no `speed`
+    max_corrections: int = 2  # go corrections per step, at most
+    settle_s: float = 0.4  # wait after an answer, so that the twin's pose has caught up
+    pose_max_age_s: float = 1.0
+    outcome_timeout_s: float = 30.0
+
+
+@dataclass(frozen=True)
+class Outcome:
+    token: str | int
+    kind: OutcomeKind
+    detail: str | None = None  # the reply (answered) or the reason (failed, rejected)
+
+
+def wrap180(deg: float) -> float:
+    return (deg + 180.0) % 360.0 - 180.0
+
+
+def body_offset_cm(current: Pose4, target: Pose4) -> tuple[int, int, int]:
+    """The world-frame offset to `target`, in the drone's body frame (x forward, y left, z up), cm."""
+    dx, dy, dz = target.x - current.x, target.y - current.y, target.z - current.z
+    yaw = math.radians(current.yaw)
+    forward = math.cos(yaw) * dx + math.sin(yaw) * dy
+    left = -math.sin(yaw) * dx + math.cos(yaw) * dy
+    return round(forward * 100), round(left * 100), round(dz * 100)
+
+
+def go_commands(current: Pose4, target: Pose4, speed: int) -> list[Command]:
+    """`go` commands that fly from `current` to `target`: none if the offset is under the SDK's 20 cm.
+
+    Offsets over 500 cm on an axis are split into equal legs the SDK accepts.
+    """
+    offset = body_offset_cm(current, target)
+    if all(abs(v) <= GO_MIN_CM for v in offset):
+        return []
+    legs = math.ceil(max(abs(v) for v in offset) / GO_MAX_CM)
+    out: list[Command] = []
+    for k in range(legs):
+        leg = [round(v * (k + 1) / legs) - round(v * k / legs) for v in offset]
+        out.append(Command(cmd="go", args=(*leg, speed), source=SOURCE))
+    return out
+
+
+def rotation_to(current_yaw: float, target_yaw: float) -> Command | None:
+    """`cw`/`ccw` by the shorter way to `target_yaw` (counter-clockwise positive); None under 1 deg."""
+    delta = wrap180(target_yaw - current_yaw)
+    degrees = round(abs(delta))
+    if degrees < 1:
+        return None
+    return Command(cmd="ccw" if delta > 0 else "cw", args=(degrees,), source=SOURCE)
+
+
+def refusal(route: Route, fix: Fix | None, now: float, settings: Settings) -> str | None:
+    """Why a repeat of `route` may not start now, or None if it may."""
+    if fix is None:
+        return "no pose from the twin yet"
+    if fix.stale or now - fix.t > settings.pose_max_age_s:
+        return f"twin pose is stale ({now - fix.t:.1f} s old)"
+    here = "air" if fix.airborne else "ground"
+    if here != route.start_state:
+        return f"route starts on the {route.start_state} but the drone is {'in the air' if fix.airborne else 'on the ground'}"
+    deviation = fix.pose.distance(route.start)
+    if deviation > settings.validation_radius:
+        return (f"drone is {deviation:.2f} m from the route's start pose "
+                f"(validation radius {settings.validation_radius:.2f} m)")
+    return None
+
+
+@dataclass
+class Repeater:
+    """One repeat of one route; `start` first, then `tick` and `on_outcome` until it is no longer repeating."""
+
+    route: Route
+    mode: Mode
+    settings: Settings
+    token_prefix: str
+    state: RepeatState = "repeating"
+    step: int = 0
+    deviation: float | None = None
+    reason: str | None = None
+    deviations: list[float | None] = field(default_factory=list)  # per step, at its check
+    final_deviation: float | None = None  # after the last step, against the route's end pose
+    sent: list[Command] = field(default_factory=list)
+    _phase: Literal["wait", "outcome", "final"] = "wait"
+    _ready_at: float = 0.0
+    _queue: list[Command] = field(default_factory=list)
+    _purpose: Literal["correct", "step"] = "step"
+    _waiting: Command | None = None
+    _deadline: float = 0.0
+    _step_sent_at: float = 0.0
+    _corrections: int = 0
+    _speed: int = 0
+    _serial: int = 0
+
+    def __post_init__(self) -> None:
+        self.deviations = [None] * len(self.route.steps)
+        self._speed = self.settings.move_speed
+
+    @property
+    def steps(self) -> int:
+        return len(self.route.steps)
+
+    def start(self, now: float, fix: Fix | None) -> list[Command]:
+        log.info("route %s: repeat %s loop, %d steps", self.route.name, self.mode, self.steps)
+        self._ready_at = now
+        return self.tick(now, fix)
+
+    def tick(self, now: float, fix: Fix | None) -> list[Command]:
+        if self.state != "repeating":
+            return []
+        if self._phase == "outcome":
+            if now > self._deadline:
+                assert self._waiting is not None
+                return self._abort(f"no answer to {self._waiting.sdk_text()!r} within {self.settings.outcome_timeout_s:.0f} s", True)
+            return []
+        if now < self._ready_at:
+            return []
+        if fix is None or fix.stale or now - fix.t > self.settings.pose_max_age_s:
+            return self._abort("twin pose is stale", True)
+        if self._phase == "final":
+            if self.route.end is not None:
+                self.final_deviation = fix.pose.distance(self.route.end)
+                self.deviation = self.final_deviation
+            self.state = "done"
+            log.info("route %s: done, final deviation %s", self.route.name, _m(self.final_deviation))
+            return []
+        return self._check(now, fix)
+
+    def on_outcome(self, now: float, outcome: Outcome) -> list[Command]:
+        if self.state != "repeating" or self._phase != "outcome" or self._waiting is None:
+            return []
+        if outcome.token != self._waiting.token:
+            return []
+        text = self._waiting.sdk_text()
+        if outcome.kind == "rejected":
+            return self._abort(f"driver rejected {text!r}: {outcome.detail}", True)
+        if outcome.kind == "failed":
+            # The driver lands after a failed command; a stop now would only delay that.
+            return self._abort(f"{text!r} failed: {outcome.detail}", False)
+        if (outcome.detail or "").strip().lower().startswith("error"):
+            return self._abort(f"drone answered {outcome.detail!r} to {text!r}", False)
+        self._waiting = None
+        return self._next_in_queue(now)
+
+    def pilot(self, now: float, text: str) -> list[Command]:
+        """A pilot's command: the pilot always wins, so the repeat ends and nothing is sent over it."""
+        return self._abort(f"pilot command {text!r}", False)
+
+    def abort(self, now: float, reason: str) -> list[Command]:
+        return self._abort(reason, True)
+
+    # -- internals ------------------------------------------------------------
+
+    def _check(self, now: float, fix: Fix) -> list[Command]:
+        step = self.route.steps[self.step]
+        if self._wants_correction(step, fix, fix.pose.distance(step.pose)):
+            corrections = go_commands(fix.pose, step.pose, self.settings.correction_speed)
+            if corrections:
+                self._corrections += 1
+                return self._send_queue(now, "correct", corrections)
+        deviation = fix.pose.distance(step.pose)
+        self.deviation = deviation
+        self.deviations[self.step] = deviation
+        if deviation > self.settings.validation_radius:
+            return self._abort(
+                f"deviation {deviation:.2f} m > validation radius {self.settings.validation_radius:.2f} m "
+                f"before step {self.step} ({step.command.sdk_text()})",
+                True,
+            )
+        self._step_sent_at = now
+        return self._send_queue(now, "step", self._plan(step, fix))
+
+    def _wants_correction(self, step: Step, fix: Fix, deviation: float) -> bool:
+        # A translation flies to its recorded end pose anyway: steer back first only when outside the radius.
+        return (
+            self.mode == "closed"
+            and fix.airborne
+            and step.command.cmd != "rc"
+            and (step.command.cmd not in TRANSLATIONS or deviation > self.settings.validation_radius)
+            and self._corrections < self.settings.max_corrections
+        )
+
+    def _plan(self, step: Step, fix: Fix) -> list[Command]:
+        recorded = step.command.model_copy(update={"source": SOURCE, "token": None})
+        if step.command.cmd == "speed":
+            self._speed = int(step.command.args[0])
+        if self.mode == "open":
+            return [recorded]
+        target = self.route.end_pose_of(step.index)
+        if target is None:
+            return [recorded]
+        if step.command.cmd in TRANSLATIONS:
+            speed = int(step.command.args[-1]) if step.command.cmd in ("go", "curve") else self._speed
+            return go_commands(fix.pose, target, min(speed, 100)) or [recorded]
+        if step.command.cmd in ROTATIONS and int(step.command.args[0]) <= 180:
+            turn = rotation_to(fix.pose.yaw, target.yaw)
+            return [turn] if turn is not None else []
+        return [recorded]
+
+    def _send_queue(self, now: float, purpose: Literal["correct", "step"], commands: list[Command]) -> list[Command]:
+        self._purpose = purpose
+        self._queue = list(commands)
+        return self._next_in_queue(now)
+
+    def _next_in_queue(self, now: float) -> list[Command]:
+        out: list[Command] = []
+        while self._queue:
+            self._serial += 1
+            command = self._queue.pop(0).model_copy(update={"token": f"{self.token_prefix}-{self._serial}"})
+            out.append(command)
+            self.sent.append(command)
+            if command.answered:
+                self._waiting = command
+                self._phase = "outcome"
+                self._deadline = now + self.settings.outcome_timeout_s
+                return out
+        self._finish_part(now)
+        return out
+
+    def _finish_part(self, now: float) -> None:
+        self._phase = "wait"
+        settle = now + self.settings.settle_s
+        if self._purpose == "correct":
+            self._ready_at = settle
+            return
+        step = self.route.steps[self.step]
+        gap = self._gap_after(self.step)
+        if step.command.cmd == "rc":
+            self._ready_at = self._step_sent_at + gap
+        elif self.mode == "open":
+            self._ready_at = max(self._step_sent_at + gap, settle)
+        else:
+            self._ready_at = settle
+        self.step += 1
+        self._corrections = 0
+        if self.step >= self.steps:
+            self.step = self.steps - 1
+            self._phase = "final"
+            self._ready_at = settle
+
+    def _gap_after(self, index: int) -> float:
+        if index + 1 < len(self.route.steps):
+            return self.route.steps[index + 1].t - self.route.steps[index].t
+        return 0.0
+
+    def _abort(self, reason: str, send_stop: bool) -> list[Command]:
+        self.state = "aborted"
+        self.reason = reason
+        self._queue = []
+        self._waiting = None
+        log.warning("route %s: aborted at step %d: %s", self.route.name, self.step, reason)
+        if not send_stop:
+            return []
+        self._serial += 1
+        stop = Command(cmd="stop", source=SOURCE, token=f"{self.token_prefix}-{self._serial}")
+        self.sent.append(stop)
+        return [stop]
+
+
+def _m(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.2f} m"

@@ -1,0 +1,208 @@
+"""The repeat logic, against a fake drone that flies each command at once (no Zenoh, no sleeps)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+from common.models import Command
+from services.rrn.repeat import Outcome, Repeater, Settings, body_offset_cm, go_commands, refusal
+from services.rrn.route import Pose4, Route
+from tests.rrn.helpers import L_END, L_ROUTE, fix, write_route
+
+
+@dataclass
+class FakeDrone:
+    """Flies commands perfectly, plus a fixed world-frame push per command (the drift)."""
+
+    pose: Pose4 = Pose4(0.0, 0.0, 0.0, 0.0)
+    push: tuple[float, float] = (0.0, 0.0)
+    flown: list[str] = field(default_factory=list)
+
+    def fly(self, c: Command) -> None:
+        self.flown.append(c.sdk_text())
+        p = self.pose
+        yaw = math.radians(p.yaw)
+        body = {"forward": (1, 0, 0), "back": (-1, 0, 0), "left": (0, 1, 0), "right": (0, -1, 0), "up": (0, 0, 1), "down": (0, 0, -1)}
+        x, y, z, heading = p.x, p.y, p.z, p.yaw
+        if c.cmd == "takeoff":
+            z = 0.8
+        elif c.cmd in body:
+            f, l, u = (v * int(c.args[0]) / 100 for v in body[c.cmd])
+            x, y, z = x + f * math.cos(yaw) - l * math.sin(yaw), y + f * math.sin(yaw) + l * math.cos(yaw), z + u
+        elif c.cmd == "go":
+            f, l, u = (int(a) / 100 for a in c.args[:3])
+            x, y, z = x + f * math.cos(yaw) - l * math.sin(yaw), y + f * math.sin(yaw) + l * math.cos(yaw), z + u
+        elif c.cmd in ("cw", "ccw"):
+            heading = (heading + (-1 if c.cmd == "cw" else 1) * int(c.args[0]) + 180) % 360 - 180
+        if c.cmd not in ("stop", "speed") and z > 0.2:
+            x, y = x + self.push[0], y + self.push[1]
+        self.pose = Pose4(x, y, z, heading)
+
+
+def run(repeater: Repeater, drone: FakeDrone, until: float = 120.0) -> float:
+    now = 0.0
+    pending = repeater.start(now, fix(now, *vars_of(drone.pose)))
+    while repeater.state == "repeating" and now < until:
+        for c in pending:
+            drone.fly(c)
+        answers = [c for c in pending if c.answered and c.cmd != "stop"]
+        pending = []
+        now += 0.05
+        for c in answers:
+            pending += repeater.on_outcome(now, Outcome(c.token, "answered", "ok"))
+        if not pending:
+            pending = repeater.tick(now, fix(now, *vars_of(drone.pose)))
+    for c in pending:
+        drone.fly(c)
+    return now
+
+
+def vars_of(p: Pose4) -> tuple[float, float, float, float]:
+    return p.x, p.y, p.z, p.yaw
+
+
+@pytest.fixture
+def route(tmp_path: Path) -> Route:
+    return write_route(tmp_path / "l.csv")
+
+
+def test_open_loop_without_drift_replays_the_recorded_commands_and_completes(route: Route):
+    drone = FakeDrone()
+    rep = Repeater(route, "open", Settings(), "t")
+    run(rep, drone)
+    assert rep.state == "done"
+    assert drone.flown == ["takeoff", "forward 50", "cw 90", "forward 50"]
+    assert all(d is not None and d < 0.01 for d in rep.deviations)
+    assert rep.final_deviation is not None and rep.final_deviation < 0.01
+
+
+def test_open_loop_keeps_the_recorded_time_gaps(route: Route):
+    rep = Repeater(route, "open", Settings(settle_s=0.0), "t")
+    sent_at: list[float] = []
+    now = 0.0
+    drone = FakeDrone()
+    pending = rep.start(now, fix(now, *vars_of(drone.pose)))
+    while rep.state == "repeating" and now < 60:
+        for c in pending:
+            sent_at.append(now)
+            drone.fly(c)
+            pending = rep.on_outcome(now, Outcome(c.token, "answered", "ok"))
+        now += 0.01
+        pending += rep.tick(now, fix(now, *vars_of(drone.pose)))
+    gaps = [b - a for a, b in zip(sent_at, sent_at[1:])]
+    assert gaps == pytest.approx([5.0, 3.0, 3.0], abs=0.02)
+
+
+def test_open_loop_aborts_on_deviation_with_stop_and_reports_step_and_deviation(route: Route):
+    drone = FakeDrone(push=(0.0, 0.2))  # 0.2 m to the left per command
+    rep = Repeater(route, "open", Settings(validation_radius=0.3), "t")
+    run(rep, drone)
+    assert rep.state == "aborted"
+    assert drone.flown == ["takeoff", "forward 50", "stop"]  # nothing flown after the check failed
+    assert rep.step == 2
+    assert rep.deviation == pytest.approx(0.4, abs=0.01)
+    assert "step 2" in (rep.reason or "") and "0.40 m" in (rep.reason or "")
+    assert rep.sent[-1].cmd == "stop" and rep.sent[-1].source == "rrn"
+
+
+def test_closed_loop_with_drift_completes_within_the_radius_using_go_within_sdk_ranges(route: Route):
+    drone = FakeDrone(push=(0.0, 0.2))
+    rep = Repeater(route, "closed", Settings(validation_radius=0.3), "t")
+    run(rep, drone)
+    assert rep.state == "done", rep.reason
+    gos = [c for c in rep.sent if c.cmd == "go"]
+    assert gos, "closed loop flies go commands"
+    for g in gos:
+        x, y, z, speed = (int(a) for a in g.args)
+        assert all(-500 <= v <= 500 for v in (x, y, z)) and 10 <= speed <= 100
+        assert not all(-20 <= v <= 20 for v in (x, y, z))
+    assert all(d is not None and d <= 0.3 for d in rep.deviations)
+    assert rep.final_deviation is not None and rep.final_deviation <= 0.21
+
+
+def test_closed_loop_turns_to_the_recorded_yaw_not_by_the_recorded_angle(tmp_path: Path):
+    rows = [(0.0, "cw 90", Pose4(0, 0, 0.8, 0.0))]
+    route = write_route(tmp_path / "r.csv", rows=rows, end=Pose4(0, 0, 0.8, -90.0), start_state="air")
+    drone = FakeDrone(pose=Pose4(0, 0, 0.8, -10.0))
+    rep = Repeater(route, "closed", Settings(), "t")
+    run(rep, drone)
+    assert drone.flown == ["cw 80"]
+
+
+def test_closed_loop_steers_back_before_a_rotation(tmp_path: Path):
+    rows = [(0.0, "cw 90", Pose4(0, 0, 0.8, 0.0))]
+    route = write_route(tmp_path / "r.csv", rows=rows, end=Pose4(0, 0, 0.8, -90.0), start_state="air")
+    drone = FakeDrone(pose=Pose4(0.25, 0.0, 0.8, 0.0))
+    rep = Repeater(route, "closed", Settings(), "t")
+    run(rep, drone)
+    assert drone.flown == ["go -25 0 0 60", "cw 90"]
+
+
+def test_go_is_in_the_body_frame():
+    # facing -90 (right of the start heading): a target at world -y is straight ahead
+    assert body_offset_cm(Pose4(0, 0, 1, -90.0), Pose4(0, -0.5, 1, -90.0)) == (50, 0, 0)
+    # facing +90: world +x is to the drone's right (negative y in the body frame)
+    assert body_offset_cm(Pose4(0, 0, 1, 90.0), Pose4(0.3, 0, 1.2, 90.0)) == (0, -30, 20)
+
+
+def test_go_skips_offsets_under_20_cm_and_splits_long_ones():
+    here = Pose4(0, 0, 1, 0)
+    assert go_commands(here, Pose4(0.15, -0.19, 1.1, 0), 50) == []
+    legs = go_commands(here, Pose4(7.0, 0.3, 1.0, 0), 50)
+    assert [c.args for c in legs] == [(350, 15, 0, 50), (350, 15, 0, 50)]
+
+
+def test_a_pilot_command_aborts_the_repeat_without_sending_anything(route: Route):
+    rep = Repeater(route, "closed", Settings(), "t")
+    first = rep.start(0.0, fix(0.0, 0, 0, 0))
+    assert [c.cmd for c in first] == ["takeoff"]
+    assert rep.pilot(0.5, "forward 20") == []
+    assert rep.state == "aborted" and "pilot" in (rep.reason or "")
+    assert rep.on_outcome(1.0, Outcome(first[0].token, "answered", "ok")) == []
+    assert rep.tick(2.0, fix(2.0, 0, 0, 0.8)) == []
+
+
+def test_an_error_answer_aborts_the_repeat(route: Route):
+    rep = Repeater(route, "open", Settings(), "t")
+    first = rep.start(0.0, fix(0.0, 0, 0, 0))
+    rep.on_outcome(1.0, Outcome(first[0].token, "answered", "error Motor stop"))
+    assert rep.state == "aborted" and "error Motor stop" in (rep.reason or "")
+
+
+def test_no_answer_in_time_aborts_with_stop(route: Route):
+    rep = Repeater(route, "open", Settings(outcome_timeout_s=5.0), "t")
+    rep.start(0.0, fix(0.0, 0, 0, 0))
+    assert rep.tick(4.0, fix(4.0, 0, 0, 0.8)) == []
+    out = rep.tick(5.5, fix(5.5, 0, 0, 0.8))
+    assert [c.cmd for c in out] == ["stop"] and rep.state == "aborted"
+
+
+def test_a_stale_twin_aborts_with_stop_before_the_next_step(route: Route):
+    rep = Repeater(route, "open", Settings(), "t")
+    first = rep.start(0.0, fix(0.0, 0, 0, 0))
+    rep.on_outcome(1.0, Outcome(first[0].token, "answered", "ok"))
+    out = rep.tick(6.0, fix(6.0, 0, 0, 0.8, stale=True))
+    assert [c.cmd for c in out] == ["stop"] and "stale" in (rep.reason or "")
+
+
+@pytest.mark.parametrize(
+    "f, needle",
+    [
+        (None, "no pose"),
+        (fix(0.0, 0, 0, 0, stale=True), "stale"),
+        (fix(-5.0, 0, 0, 0), "stale"),
+        (fix(0.0, 0, 0, 0.8), "starts on the ground"),
+        (fix(0.0, 0.5, 0, 0), "0.50 m from the route's start"),
+    ],
+)
+def test_a_repeat_is_refused_with_a_reason(route: Route, f, needle: str):
+    reason = refusal(route, f, 0.0, Settings())
+    assert reason is not None and needle in reason
+
+
+def test_a_repeat_from_the_start_pose_is_not_refused(route: Route):
+    assert refusal(route, fix(0.0, 0.1, 0, 0), 0.0, Settings()) is None
