@@ -1,0 +1,35 @@
+"""tello-twin: the digital twin of one or many Tellos (pose, flight state, recordings, pose queries)."""
+
+from __future__ import annotations
+
+import logging
+
+from common.cli import base_parser, drone_ids, run_main, setup_logging, stop_event
+from common.config import load_section
+from common.session import open_session
+from services.twin.config import TwinConfig
+from services.twin.node import TwinNode
+
+log = logging.getLogger(__name__)
+
+
+def _main() -> int:
+    parser = base_parser("tello-twin", __doc__.splitlines()[0])
+    parser.add_argument("--record-dir", metavar="DIR", help="directory for trajectory and command-log CSVs "
+                        "(config [twin] record_dir; default ./recordings)")
+    args = parser.parse_args()
+    setup_logging(args.log_level)
+    ids = drone_ids(args)
+    cfg = load_section(TwinConfig, args.config, "twin", {"record_dir": args.record_dir})
+    stop = stop_event()
+    with open_session(args.zenoh) as session:
+        TwinNode(session, ids, cfg).run(stop)
+    return 0
+
+
+def main() -> None:
+    run_main(_main)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,179 @@
+"""Pose estimation from the Tello state stream: pure numpy, no Zenoh, no clock of its own.
+
+Horizontal position is dead reckoning: each frame's velocity is rotated into
+the world frame by that frame's yaw and integrated with the trapezoidal rule
+over the true time between frames (the driver's receive times), because
+frames do not arrive every 100 ms exactly. Height comes from a small Kalman
+filter over (z, vz, baro bias) that fuses h, tof (when valid), baro and vgz.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from common.models import StateFrame
+from services.twin.config import TwinConfig
+
+_UNIT = {"dm/s": 0.1, "cm/s": 0.01}
+
+
+def wrap_deg(angle: float) -> float:
+    """An angle in degrees brought into [-180, 180)."""
+    return (angle + 180.0) % 360.0 - 180.0
+
+
+@dataclass(frozen=True)
+class Estimate:
+    t: float  # Unix s, the frame's receive time
+    x: float  # world frame, m
+    y: float
+    z: float
+    yaw: float  # world, deg CCW positive
+    vx: float  # world frame, m/s
+    vy: float
+    vz: float  # up positive
+    v_forward: float  # body frame, m/s
+    v_left: float
+    vz_reading: float  # m/s up, as the frame reported it (vz is the filter's)
+    yaw_rate: float  # deg/s, CCW positive, between the last two frames
+    height: float  # m above the start height
+    sigma_xy: float  # 1-sigma horizontal position uncertainty, m
+    sigma_z: float  # 1-sigma height uncertainty, m
+    baro_bias: float  # m: baro reading minus z
+    distance: float  # m flown (Euclidean, 3D) since the start
+
+
+class HeightFilter:
+    """Kalman filter over s = (z, vz, baro bias), with scalar measurement updates."""
+
+    def __init__(self, cfg: TwinConfig, z0: float):
+        self._cfg = cfg
+        self._z0 = z0
+        self.s = np.array([z0, 0.0, 0.0])
+        self.P = np.diag([0.01**2, 0.1**2, 100.0**2])
+        self._baro_seeded = False
+
+    def predict(self, dt: float) -> None:
+        if dt <= 0.0:
+            return
+        F = np.array([[1.0, dt, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+        qa = self._cfg.accel_sigma**2
+        Q = np.array([
+            [qa * dt**4 / 4.0, qa * dt**3 / 2.0, 0.0],
+            [qa * dt**3 / 2.0, qa * dt**2, 0.0],
+            [0.0, 0.0, self._cfg.baro_bias_drift**2 * dt],
+        ])
+        self.s = F @ self.s
+        self.P = F @ self.P @ F.T + Q
+
+    def update(self, H: tuple[float, float, float], value: float, sigma: float) -> None:
+        h = np.array(H)
+        innovation = value - float(h @ self.s)
+        PHt = self.P @ h
+        S = float(h @ PHt) + sigma**2
+        K = PHt / S
+        self.s = self.s + K * innovation
+        self.P = self.P - np.outer(K, PHt)
+
+    def measure(self, frame: StateFrame, vz_up: float, airborne: bool) -> None:
+        cfg = self._cfg
+        if not self._baro_seeded:
+            self.s[2] = frame.baro - self.s[0]
+            self.P[2, 2] = cfg.baro_sigma**2
+            self._baro_seeded = True
+        if airborne:
+            self.update((0.0, 1.0, 0.0), vz_up, cfg.vz_sigma)
+            self.update((1.0, 0.0, 0.0), self._z0 + frame.h / 100.0, cfg.h_sigma)
+            if frame.tof < cfg.tof_max_cm:
+                self.update((1.0, 0.0, 0.0), self._z0 + frame.tof / 100.0 - cfg.tof_offset_m, cfg.tof_sigma)
+        else:
+            # On the ground the height is known; this is when the baro bias is learnt best.
+            self.update((1.0, 0.0, 0.0), self._z0, 0.005)
+            self.update((0.0, 1.0, 0.0), 0.0, 0.01)
+        self.update((1.0, 0.0, 1.0), frame.baro, cfg.baro_sigma)
+
+
+class PoseEstimator:
+    """Feed it every state frame in arrival order; it returns the pose estimate after each."""
+
+    def __init__(self, cfg: TwinConfig):
+        self._cfg = cfg
+        self._unit = _UNIT[cfg.velocity_unit]
+        self._x = cfg.x
+        self._y = cfg.y
+        self._var_xy = 0.0
+        self._path_xy = 0.0
+        self._distance = 0.0
+        self._height = HeightFilter(cfg, cfg.z)
+        self._last_t: float | None = None
+        self._last_vw: tuple[float, float] = (0.0, 0.0)
+        self._last_yaw: float | None = None
+        self._yaw_rate = 0.0
+        self.last: Estimate | None = None
+
+    def _world_yaw(self, tello_yaw: float) -> float:
+        return wrap_deg(self._cfg.yaw - tello_yaw)
+
+    def _velocities(self, frame: StateFrame, yaw_w: float) -> tuple[float, float, float, float, float]:
+        """World (vx, vy), body (forward, left) and vz up, in m/s."""
+        a = frame.vgx * self._unit
+        b = -frame.vgy * self._unit  # the SDK's y points right; ours points left
+        vz = (-frame.vgz if self._cfg.vgz_down else frame.vgz) * self._unit
+        psi = math.radians(yaw_w)
+        c, s = math.cos(psi), math.sin(psi)
+        if self._cfg.velocity_frame == "body":
+            return c * a - s * b, s * a + c * b, a, b, vz
+        # World-frame readings are along the power-on heading; our x axis is the configured start yaw.
+        psi0 = math.radians(self._cfg.yaw)
+        vx = math.cos(psi0) * a - math.sin(psi0) * b
+        vy = math.sin(psi0) * a + math.cos(psi0) * b
+        return vx, vy, c * vx + s * vy, -s * vx + c * vy, vz
+
+    def update(self, frame: StateFrame, airborne: bool) -> Estimate:
+        """Integrate one frame. `airborne` (from the flight-state classifier) gates the tof reading."""
+        cfg = self._cfg
+        yaw_w = self._world_yaw(frame.yaw)
+        vx, vy, vf, vl, vz = self._velocities(frame, yaw_w)
+        dt = 0.0 if self._last_t is None else frame.recv_time - self._last_t
+        if self._last_t is not None and dt <= 0.0:
+            dt = 0.0  # out of order or duplicate time: nothing to integrate, keep the newest velocity
+        if dt > cfg.max_gap_s:
+            # Across a long gap the motion is unknown: integrate what we can vouch for, widen the rest.
+            lost = dt - cfg.max_gap_s
+            self._var_xy += (max(math.hypot(vx, vy), math.hypot(*self._last_vw)) * lost) ** 2
+            dt = cfg.max_gap_s
+        dx = 0.5 * (self._last_vw[0] + vx) * dt
+        dy = 0.5 * (self._last_vw[1] + vy) * dt
+        self._x += dx
+        self._y += dy
+        step = math.hypot(dx, dy)
+        if step > 0.0:
+            # Reading noise adds up like a random walk; a scale error grows with the path, in step.
+            self._var_xy += (cfg.velocity_sigma * dt) ** 2
+            self._path_xy += step
+
+        z_before = float(self._height.s[0])
+        self._height.predict(dt)
+        self._height.measure(frame, vz, airborne)
+        z = float(self._height.s[0])
+        self._distance += math.sqrt(dx * dx + dy * dy + (z - z_before) ** 2)
+
+        if self._last_yaw is not None and dt > 0.0:
+            self._yaw_rate = wrap_deg(yaw_w - self._last_yaw) / dt
+        self._last_yaw = yaw_w
+        if dt > 0.0 or self._last_t is None:
+            self._last_t = frame.recv_time
+        self._last_vw = (vx, vy)
+
+        self.last = Estimate(
+            t=frame.recv_time, x=self._x, y=self._y, z=z, yaw=yaw_w,
+            vx=vx, vy=vy, vz=float(self._height.s[1]), v_forward=vf, v_left=vl, vz_reading=vz,
+            yaw_rate=self._yaw_rate, height=z - cfg.z,
+            sigma_xy=math.sqrt(self._var_xy + (cfg.velocity_scale_sigma * self._path_xy) ** 2),
+            sigma_z=math.sqrt(max(0.0, float(self._height.P[0, 0]))),
+            baro_bias=float(self._height.s[2]), distance=self._distance,
+        )
+        return self.last

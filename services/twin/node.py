@@ -1,0 +1,172 @@
+"""The twin's Zenoh edge: one process serves many drone ids.
+
+Listens to tello/<id>/state, /cmd, /events and /twin/record; publishes the pose
+on every frame and the stale/fresh and recording events; answers
+twin/pose, twin/state and twin/trajectory on each drone's concrete key, so
+that `tello/*/twin/pose` gets one reply per drone. A few ids get a subscriber
+and queryable each; a fleet shares wildcard ones filtered by id, which is
+cheaper than hundreds of declarations.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from pathlib import Path
+from typing import Callable
+
+import msgpack
+import zenoh
+from pydantic import ValidationError
+
+from common import codec, keys
+from common.models import Event, Pose, StateFrame
+from common.session import guarded, msgpack_publisher, put_msg, query_param, reply_msg
+from services.twin.config import TwinConfig
+from services.twin.recording import Recorder
+from services.twin.twin import DroneTwin
+
+log = logging.getLogger(__name__)
+
+PER_ID_LIMIT = 16  # above this many ids, one wildcard declaration per key serves them all
+SERVICE = "twin"
+
+
+class TwinNode:
+    def __init__(self, session: zenoh.Session, ids: list[str], cfg: TwinConfig):
+        self._session = session
+        self._cfg = cfg
+        record_dir = Path(cfg.record_dir)
+        self.twins: dict[str, DroneTwin] = {
+            i: DroneTwin(i, cfg, Recorder(record_dir, i, cfg.trajectory_memory)) for i in ids
+        }
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._declared: list[zenoh.Subscriber | zenoh.Queryable | zenoh.LivelinessToken] = []
+
+    def start(self) -> None:
+        s = self._session
+        for i in self.twins:
+            self._publishers[i] = msgpack_publisher(s, keys.twin_pose(i))
+            self._declared.append(s.liveliness().declare_token(keys.alive(i, SERVICE)))
+        self._listen(keys.state, self._on_state)
+        self._listen(keys.cmd, self._on_cmd)
+        self._listen(keys.events, self._on_event)
+        self._listen(keys.twin_record, self._on_record)
+        self._answer(keys.twin_pose, lambda q, t: reply_msg(q, keys.twin_pose(t.id), t.pose()))
+        self._answer(keys.twin_state, lambda q, t: reply_msg(q, keys.twin_state(t.id), t.state()))
+        self._answer(keys.twin_trajectory, self._reply_trajectory)
+        log.info("twin serving %d drone(s): %s", len(self.twins), " ".join(list(self.twins)[:20]))
+
+    def run(self, stop: threading.Event) -> None:
+        """Serve until `stop` is set, checking freshness `check_hz` times a second; then close."""
+        self.start()
+        try:
+            while not stop.wait(1.0 / self._cfg.check_hz):
+                self.check()
+        finally:
+            self.close()
+
+    def check(self) -> None:
+        for twin in self.twins.values():
+            stale = twin.check()
+            if stale is not None:
+                pose, event = stale
+                log.warning("drone %s: stale: %s", twin.id, event.reason)
+                self._publish(pose)
+                self._emit([event])
+
+    def close(self) -> None:
+        for d in reversed(self._declared):
+            d.undeclare()
+        self._declared.clear()
+        for p in self._publishers.values():
+            p.undeclare()
+        self._publishers.clear()
+        for twin in self.twins.values():
+            twin.close()
+        log.info("twin stopped, recordings closed")
+
+    # ---- declarations -----------------------------------------------------
+
+    def _listen(self, key_of: Callable[[str], str], handler: Callable[[DroneTwin, bytes], None]) -> None:
+        def on_sample(sample: zenoh.Sample) -> None:
+            twin = self.twins.get(_id_chunk(str(sample.key_expr)))
+            if twin is not None:
+                handler(twin, sample.payload.to_bytes())
+
+        name = key_of(keys.ANY)
+        if len(self.twins) > PER_ID_LIMIT:
+            self._declared.append(self._session.declare_subscriber(name, guarded(name, on_sample)))
+            return
+        for i in self.twins:
+            self._declared.append(self._session.declare_subscriber(key_of(i), guarded(name, on_sample)))
+
+    def _answer(self, key_of: Callable[[str], str], handler: Callable[[zenoh.Query, DroneTwin], None]) -> None:
+        def on_query(query: zenoh.Query, ids: list[str]) -> None:
+            asked = zenoh.KeyExpr(str(query.key_expr))
+            for i in ids:
+                if asked.intersects(zenoh.KeyExpr(key_of(i))):
+                    handler(query, self.twins[i])
+
+        name = key_of(keys.ANY)
+        if len(self.twins) > PER_ID_LIMIT:
+            every = list(self.twins)
+            self._declared.append(self._session.declare_queryable(name, guarded(name, lambda q: on_query(q, every))))
+            return
+        for i in self.twins:
+            self._declared.append(self._session.declare_queryable(
+                key_of(i), guarded(name, lambda q, only=[i]: on_query(q, only))))
+
+    # ---- handlers -----------------------------------------------------------
+
+    def _on_state(self, twin: DroneTwin, payload: bytes) -> None:
+        try:
+            frame = StateFrame.model_validate(msgpack.unpackb(payload, raw=False))
+        except (ValueError, ValidationError, msgpack.UnpackException, TypeError) as exc:
+            log.warning("drone %s: undecodable state frame dropped: %s", twin.id, exc)
+            return
+        pose, events = twin.on_frame(frame)
+        self._publish(pose)
+        if events:
+            for e in events:
+                if e.type == "fresh":
+                    log.info("drone %s: fresh again", twin.id)
+            self._emit(events)
+
+    def _on_cmd(self, twin: DroneTwin, payload: bytes) -> None:
+        self._emit(twin.on_command(codec.decode_command(payload)))
+
+    def _on_event(self, twin: DroneTwin, payload: bytes) -> None:
+        try:
+            event = codec.decode(payload, Event)
+        except codec.DecodeError:
+            return  # not ours to police; the publisher's problem
+        self._emit(twin.on_event(event))
+
+    def _on_record(self, twin: DroneTwin, payload: bytes) -> None:
+        self._emit(twin.on_record(payload.decode("utf-8", errors="replace")))
+
+    def _reply_trajectory(self, query: zenoh.Query, twin: DroneTwin) -> None:
+        raw = query_param(query, "last")
+        try:
+            last = None if raw is None else int(raw)
+        except ValueError:
+            query.reply_err(f"last must be an integer, got {raw[:16]!r}".encode())
+            return
+        reply_msg(query, keys.twin_trajectory(twin.id), twin.trajectory(last))
+
+    def _publish(self, pose: Pose) -> None:
+        publisher = self._publishers.get(pose.id)
+        if publisher is not None:
+            publisher.put(codec.to_msgpack(pose))
+
+    def _emit(self, events: list[Event]) -> None:
+        for e in events:
+            if e.type == "recording":
+                log.info("drone %s: recording %s: %s", e.id, e.action, e.reason)
+            put_msg(self._session, keys.events(e.id), e)
+
+
+def _id_chunk(key: str) -> str:
+    parts = key.split("/", 2)
+    return parts[1] if len(parts) > 2 else ""
