@@ -1,0 +1,246 @@
+"""tello-cli: a small Zenoh client for people; it decodes msgpack, which generic Zenoh tools cannot.
+
+  tello-cli watch 'tello/*/state' [--count N] [--duration S]   samples as JSON lines
+  tello-cli send 1 forward 50                                 a validated command
+  tello-cli get 'tello/*/twin/pose'                           every reply as a JSON line
+  tello-cli fault 1 '{"drop_replies": true}'                  simulator fault injection
+  tello-cli rrn 1 record|stop|abort|repeat last [open|closed] record-and-repeat control
+  tello-cli record 1 start|stop                               explicit trajectory recording
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import json
+import queue
+import sys
+import time
+from typing import Iterator
+
+import msgpack
+import zenoh
+from pydantic import ValidationError
+
+from common import codec, keys
+from common.cli import fail, run_main, setup_logging, stop_event
+from common.models import Command, SimFaults
+from common.session import DEFAULT_ENDPOINT, MSGPACK_ENCODING, SessionConfigError, make_config
+
+SOURCE = "cli"
+CONNECT_TIMEOUT_MS = 5000
+RRN_ACTIONS = ("record", "stop", "abort", "repeat")
+REPEAT_MODES = ("open", "closed")
+
+
+def decode_payload(payload: bytes, encoding: str) -> object:
+    """Plain data from a sample: by its encoding, else msgpack/JSON by content, else text or base64."""
+    if encoding.startswith(codec.MSGPACK):
+        try:
+            return msgpack.unpackb(payload, raw=False)
+        except Exception:
+            pass
+    if encoding.startswith(codec.JSON):
+        try:
+            return json.loads(payload)
+        except ValueError:
+            pass
+    if not encoding.startswith(codec.TEXT):
+        try:
+            return codec.decode_obj(payload)
+        except codec.DecodeError:
+            pass
+    try:
+        return payload.decode("utf-8")
+    except UnicodeDecodeError:
+        return {"base64": base64.b64encode(payload).decode()}
+
+
+def json_line(key: str, value: object) -> str:
+    return json.dumps({"key": key, "value": value}, default=_jsonable, separators=(",", ":"))
+
+
+def _jsonable(obj: object) -> object:
+    if isinstance(obj, bytes):
+        return {"base64": base64.b64encode(obj).decode()}
+    return str(obj)
+
+
+def parse_rrn(action: str, rest: list[str]) -> str:
+    """The text put on tello/<id>/rrn/control; ValueError with a reason for a bad one."""
+    if action not in RRN_ACTIONS:
+        raise ValueError(f"rrn: unknown action {action!r} (choose from {', '.join(RRN_ACTIONS)})")
+    if action != "repeat":
+        if rest:
+            raise ValueError(f"rrn {action}: takes no arguments")
+        return action
+    if not 1 <= len(rest) <= 2:
+        raise ValueError("rrn repeat: give a route name (e.g. last) and optionally open|closed")
+    if len(rest) == 2 and rest[1] not in REPEAT_MODES:
+        raise ValueError(f"rrn repeat: mode must be open or closed, not {rest[1]!r}")
+    return " ".join(["repeat", *rest])
+
+
+def parse_faults(text: str) -> SimFaults:
+    try:
+        return SimFaults.model_validate_json(text)
+    except ValidationError as exc:
+        raise ValueError(f"fault: {codec.validation_reason(exc)}") from None
+
+
+def _drone(drone_id: str) -> str:
+    if drone_id == keys.ANY:
+        raise keys.InvalidDroneId("give one drone id, not '*'")
+    return keys.validate_id(drone_id)
+
+
+class Client:
+    """One session and the operations of the command line."""
+
+    def __init__(self, session: zenoh.Session):
+        self.session = session
+
+    def watch(self, key: str, count: int | None, duration: float | None) -> Iterator[str]:
+        """JSON lines of the samples on `key` until `count` samples, `duration` s or Ctrl-C."""
+        samples: queue.Queue[str] = queue.Queue()
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            value = decode_payload(sample.payload.to_bytes(), str(sample.encoding))
+            samples.put(json_line(str(sample.key_expr), value))
+
+        stop = stop_event()
+        deadline = time.monotonic() + duration if duration is not None else None
+        seen = 0
+        sub = self.session.declare_subscriber(key, on_sample)
+        try:
+            while not stop.is_set() and (count is None or seen < count):
+                timeout = 0.1 if deadline is None else min(0.1, deadline - time.monotonic())
+                if timeout <= 0:
+                    break
+                try:
+                    line = samples.get(timeout=timeout)
+                except queue.Empty:
+                    continue
+                seen += 1
+                yield line
+        finally:
+            sub.undeclare()
+
+    def get(self, selector: str, timeout: float) -> Iterator[str]:
+        for reply in self.session.get(selector, timeout=timeout):
+            if reply.ok is not None:
+                sample = reply.ok
+                yield json_line(str(sample.key_expr), decode_payload(sample.payload.to_bytes(), str(sample.encoding)))
+            else:
+                err = reply.err
+                yield json.dumps({"key": None, "error": decode_payload(err.payload.to_bytes(), str(err.encoding))},
+                                 default=_jsonable)
+
+    def send(self, drone_id: str, command: Command) -> None:
+        self.session.put(keys.cmd(drone_id), codec.command_payload(command), encoding=MSGPACK_ENCODING)
+
+    def put_json(self, key: str, data: dict[str, object]) -> None:
+        self.session.put(key, json.dumps(data).encode(), encoding=zenoh.Encoding(codec.JSON))
+
+    def put_text(self, key: str, text: str) -> None:
+        self.session.put(key, text.encode(), encoding=zenoh.Encoding(codec.TEXT))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="tello-cli", description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     epilog="\n".join(__doc__.splitlines()[2:]))
+    parser.add_argument("--zenoh", metavar="CONFIG",
+                        help=f"Zenoh JSON5 config file, or a router endpoint (default: client of {DEFAULT_ENDPOINT})")
+    parser.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_MS / 1000, metavar="S",
+                        help="give up when no router answers within S seconds (default 5)")
+    parser.add_argument("--log-level", default="WARNING", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    watch = sub.add_parser("watch", help="print samples on KEY as JSON lines (msgpack and JSON decoded)")
+    watch.add_argument("key", help="key expression, e.g. 'tello/*/state'")
+    watch.add_argument("--count", type=int, metavar="N", help="stop after N samples")
+    watch.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+
+    get = sub.add_parser("get", help="query SELECTOR and print every reply as a JSON line")
+    get.add_argument("selector", help="e.g. 'tello/*/twin/pose' or 'tello/1/driver/status'")
+    get.add_argument("--timeout", type=float, default=3.0, metavar="S", help="query timeout (default 3 s)")
+
+    send = sub.add_parser("send", help="send an SDK command to a drone (validated, source 'cli')")
+    send.add_argument("id", help="drone id")
+    send.add_argument("words", nargs="+", metavar="WORD", help="SDK command, e.g. forward 50")
+    send.add_argument("--token", help="request id echoed in the driver's events")
+
+    fault = sub.add_parser("fault", help="inject faults into a simulated drone (JSON map of SimFaults)")
+    fault.add_argument("id", help="drone id")
+    fault.add_argument("faults", help='e.g. \'{"drop_replies": true}\' or \'{"clear": true}\'')
+
+    rrn = sub.add_parser("rrn", help="record-and-repeat: record | stop | abort | repeat ROUTE [open|closed]")
+    rrn.add_argument("id", help="drone id")
+    rrn.add_argument("action", choices=RRN_ACTIONS)
+    rrn.add_argument("rest", nargs="*", metavar="ARG", help="for repeat: route name and mode")
+
+    record = sub.add_parser("record", help="start or stop the twin's explicit trajectory recording")
+    record.add_argument("id", help="drone id")
+    record.add_argument("action", choices=("start", "stop"))
+    return parser
+
+
+def run(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    setup_logging(args.log_level)
+    # Validate everything before connecting, so that a typo fails at once.
+    try:
+        if args.command in ("send", "fault", "rrn", "record"):
+            drone = _drone(args.id)
+        if args.command == "send":
+            command = Command.from_text(" ".join(args.words), source=SOURCE, token=args.token)
+        elif args.command == "fault":
+            faults = parse_faults(args.faults)
+        elif args.command == "rrn":
+            rrn_text = parse_rrn(args.action, args.rest)
+    except ValidationError as exc:
+        fail(f"{args.command}: {codec.validation_reason(exc)}")
+    except ValueError as exc:
+        fail(str(exc))
+
+    conf = make_config(args.zenoh)
+    conf.insert_json5("connect/timeout_ms", str(int(args.connect_timeout * 1000)))
+    zenoh.try_init_log_from_env()
+    try:
+        session = zenoh.open(conf)
+    except zenoh.ZError:
+        fail(f"cannot reach a Zenoh router ({args.zenoh or DEFAULT_ENDPOINT}) within {args.connect_timeout:g} s: "
+             "is it running (./deploy/run_all.sh)? are the credentials right?", code=1)
+    try:
+        client = Client(session)
+        if args.command == "watch":
+            for line in client.watch(args.key, args.count, args.duration):
+                print(line, flush=True)
+        elif args.command == "get":
+            replies = 0
+            for line in client.get(args.selector, args.timeout):
+                print(line, flush=True)
+                replies += 1
+            if replies == 0:
+                print(f"no replies to {args.selector}", file=sys.stderr)
+                return 1
+        elif args.command == "send":
+            client.send(drone, command)
+        elif args.command == "fault":
+            client.put_json(keys.sim_faults(drone), faults.model_dump(mode="json", exclude_unset=True))
+        elif args.command == "rrn":
+            client.put_text(keys.rrn_control(drone), rrn_text)
+        elif args.command == "record":
+            client.put_text(keys.twin_record(drone), args.action)
+    finally:
+        session.close()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> None:
+    run_main(lambda: run(argv))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,148 @@
+"""tello-cli against a real router: what a person types reaches the right key, decoded output is JSON."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import pytest
+import zenoh
+
+from common import codec, keys
+from common.client import decode_payload, parse_rrn, run
+from common.models import Command, FlightState, Pose, SimFaults
+from common.session import put_msg
+from tests.support import Processes, wait_until
+
+
+class Inbox:
+    """Raw samples received on a key."""
+
+    def __init__(self, session: zenoh.Session, key: str):
+        self.samples: list[tuple[str, bytes, str]] = []
+        self._lock = threading.Lock()
+        self._sub = session.declare_subscriber(key, self._on)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        with self._lock:
+            self.samples.append((str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding)))
+
+    def wait(self, timeout: float = 5.0) -> list[tuple[str, bytes, str]]:
+        wait_until(lambda: self.samples, timeout, what="a sample")
+        with self._lock:
+            return list(self.samples)
+
+
+def cli(router: str, *argv: str) -> int:
+    try:
+        return run(["--zenoh", router, *argv])
+    except SystemExit as exc:
+        return int(exc.code or 0)
+
+
+def test_send_puts_a_msgpack_command_with_source_cli(router: str, zsession: zenoh.Session):
+    inbox = Inbox(zsession, keys.cmd("1"))
+    time.sleep(0.3)  # let the subscription reach the router
+    assert cli(router, "send", "1", "forward", "50") == 0
+    key, payload, encoding = inbox.wait()[0]
+    assert key == "tello/1/cmd"
+    assert encoding.startswith(codec.MSGPACK)
+    command = codec.decode(payload, Command)
+    assert (command.sdk_text(), command.source) == ("forward 50", "cli")
+
+
+def test_send_out_of_range_fails_in_one_line_and_sends_nothing(router: str, zsession: zenoh.Session, capsys):
+    inbox = Inbox(zsession, keys.cmd("1"))
+    time.sleep(0.3)
+    assert cli(router, "send", "1", "forward", "5000") == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and "5000" in err and "\n" not in err
+    time.sleep(0.3)
+    assert inbox.samples == []
+
+
+def test_get_prints_one_json_line_per_reply(router: str, zsession: zenoh.Session, capsys):
+    def answer(drone: str):
+        def on_query(query: zenoh.Query) -> None:
+            pose = Pose(id=drone, t=1.0, x=0.5, y=0.0, z=0.8, yaw=0.0, vx=0.0, vy=0.0, vz=0.0,
+                        flight_state=FlightState.HOVERING, stale=False)
+            payload, enc = codec.encode(pose)
+            query.reply(keys.twin_pose(drone), payload, encoding=zenoh.Encoding(enc))
+        return on_query
+
+    queryables = [zsession.declare_queryable(keys.twin_pose(d), answer(d)) for d in ("1", "2")]
+    time.sleep(0.3)
+    assert cli(router, "get", "tello/*/twin/pose") == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert sorted(line["key"] for line in lines) == ["tello/1/twin/pose", "tello/2/twin/pose"]
+    assert all(line["value"]["flight_state"] == "Hovering" for line in lines)
+    for q in queryables:
+        q.undeclare()
+
+
+def test_get_without_replies_says_so_and_fails(router: str, capsys):
+    assert cli(router, "get", "tello/nobody/twin/pose", "--timeout", "0.5") == 1
+    assert "no replies" in capsys.readouterr().err
+
+
+def test_fault_is_validated_and_sent_as_a_json_map(router: str, zsession: zenoh.Session, capsys):
+    inbox = Inbox(zsession, keys.sim_faults("3"))
+    time.sleep(0.3)
+    assert cli(router, "fault", "3", '{"bogus": 1}') == 2
+    assert "bogus" in capsys.readouterr().err
+    assert cli(router, "fault", "3", '{"drop_replies": true}') == 0
+    _, payload, _ = inbox.wait()[0]
+    assert SimFaults.model_validate_json(payload).drop_replies == 1.0
+    assert len(inbox.samples) == 1
+
+
+def test_rrn_and_record_put_their_text_on_the_control_keys(router: str, zsession: zenoh.Session):
+    rrn = Inbox(zsession, keys.rrn_control("1"))
+    record = Inbox(zsession, keys.twin_record("1"))
+    time.sleep(0.3)
+    assert cli(router, "rrn", "1", "repeat", "last", "closed") == 0
+    assert cli(router, "record", "1", "start") == 0
+    assert rrn.wait()[0][1] == b"repeat last closed"
+    assert record.wait()[0][1] == b"start"
+
+
+@pytest.mark.parametrize("action,rest,expected", [
+    ("record", [], "record"), ("abort", [], "abort"), ("repeat", ["last"], "repeat last"),
+    ("repeat", ["r1", "open"], "repeat r1 open"),
+])
+def test_rrn_control_text(action: str, rest: list[str], expected: str):
+    assert parse_rrn(action, rest) == expected
+
+
+@pytest.mark.parametrize("action,rest", [("repeat", []), ("repeat", ["last", "sideways"]), ("stop", ["x"])])
+def test_rrn_control_refuses_bad_arguments(action: str, rest: list[str]):
+    with pytest.raises(ValueError):
+        parse_rrn(action, rest)
+
+
+def test_decode_payload_handles_msgpack_json_text_and_binary():
+    assert decode_payload(codec.to_msgpack(Command.from_text("up 20")), codec.MSGPACK)["cmd"] == "up"
+    assert decode_payload(b'{"a": 1}', codec.JSON) == {"a": 1}
+    assert decode_payload(b"takeoff", "zenoh/bytes") == "takeoff"
+    assert decode_payload(b"\xff\xfe\x00", "zenoh/bytes") == {"base64": "//4A"}
+
+
+@pytest.mark.timeout(60)
+def test_watch_prints_msgpack_and_json_samples_with_their_keys_and_ends_after_count(
+        router: str, zsession: zenoh.Session, procs: Processes):
+    watcher = procs.start("watch", "-m", "common.client", "--zenoh", router, "watch", "tello/*/twin/pose", "--count", "2")
+    pose = Pose(id="1", t=1.0, x=0.1, y=0.2, z=0.3, yaw=4.0, vx=0.0, vy=0.0, vz=0.0,
+                flight_state=FlightState.STANDBY, stale=False)
+    # The watcher subscribes some time after it starts: publish until it has seen two samples.
+    deadline = time.monotonic() + 30
+    while watcher.alive() and time.monotonic() < deadline:
+        put_msg(zsession, keys.twin_pose("1"), pose)
+        zsession.put(keys.twin_pose("2"), codec.to_json(pose.model_copy(update={"id": "2"})),
+                     encoding=zenoh.Encoding(codec.JSON))
+        time.sleep(0.1)
+    assert watcher.popen.wait(10) == 0
+    lines = [json.loads(line) for line in watcher.log().splitlines() if line.startswith("{")]
+    assert len(lines) == 2
+    assert {line["key"] for line in lines} <= {"tello/1/twin/pose", "tello/2/twin/pose"}
+    assert all(line["value"]["x"] == 0.1 for line in lines)
