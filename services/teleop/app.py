@@ -1,0 +1,219 @@
+"""The Textual cockpit: keys go to the pilot of the selected drone, panels redraw from the model."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import signal
+import time
+from typing import Callable
+
+from rich.markup import escape
+from textual import events
+from textual.app import App, ComposeResult
+from textual.containers import Horizontal, Vertical
+from textual.widgets import Static
+
+from common.models import Command
+from services.teleop import view
+from services.teleop.config import TeleopConfig
+from services.teleop.keymap import SELECT_DRONE, Action, Keymap
+from services.teleop.model import Fleet
+from services.teleop.node import TeleopNode
+from services.teleop.pilot import PILOT_ACTIONS, KeyPilot, Output, PilotSettings
+from services.teleop.plot import render_track
+
+log = logging.getLogger(__name__)
+
+RRN_TEXT = {
+    Action.RRN_RECORD: "record",
+    Action.RRN_STOP_RECORDING: "stop",
+    Action.RRN_REPEAT: "repeat last",
+    Action.RRN_ABORT: "abort",
+}
+REFRESH_S = 0.2
+LAND_FLUSH_S = 0.3  # let the land puts leave before the session closes
+
+
+def pilot_settings(cfg: TeleopConfig) -> PilotSettings:
+    return PilotSettings(
+        stick_rate_hz=cfg.stick_rate_hz, hold_first_s=cfg.hold_first_s, hold_repeat_s=cfg.hold_repeat_s,
+        speed=cfg.speed, speed_increment=cfg.speed_increment, step_cm=cfg.step_cm, step_deg=cfg.step_deg,
+        step_mode=cfg.step_mode, emergency_confirm=cfg.emergency_confirm, emergency_window_s=cfg.emergency_window_s,
+    )
+
+
+class CockpitApp(App[None]):
+    """One cockpit for one or more drones; keys fly the selected one."""
+
+    TITLE = "tello-teleop"
+    INHERIT_BINDINGS = False  # every key, Ctrl-C and Ctrl-Q included, goes through the keymap
+    ENABLE_COMMAND_PALETTE = False
+    CSS = """
+    Screen { layout: vertical; }
+    #header { height: 1; background: $boost; }
+    #main { height: 1fr; }
+    #left { width: 52; }
+    #flight, #link, #track, #commands { border: round $primary; padding: 0 1; }
+    #flight { height: auto; border-title-align: left; }
+    #battery { height: 1; padding: 0 1; }
+    #battery-warning { height: 1; padding: 0 1; background: red; color: white; text-style: bold; display: none; }
+    #battery-warning.shown { display: block; }
+    #link { height: auto; }
+    #track { height: 1fr; width: 1fr; }
+    #commands { height: auto; }
+    #notice { height: 1; padding: 0 1; }
+    #confirm { height: 1; padding: 0 1; background: $warning; color: black; text-style: bold; display: none; }
+    #confirm.shown { display: block; }
+    #help { display: none; border: round $accent; padding: 0 1; height: auto; max-height: 60%; }
+    #help.shown { display: block; }
+    #footer { height: 1; color: $text-muted; }
+    """
+
+    def __init__(self, ids: list[str], cfg: TeleopConfig, keymap: Keymap, node: TeleopNode, fleet: Fleet,
+                 clock: Callable[[], float] = time.monotonic):
+        super().__init__()
+        self.ids = ids
+        self.cfg = cfg
+        self.keymap = keymap
+        self.node = node
+        self.fleet = fleet
+        self.pilots = {i: KeyPilot(pilot_settings(cfg), clock) for i in ids}
+        self.active = ids[0]
+        self.notice = ""
+        self.confirming_quit = False
+
+    # ---- layout ----------------------------------------------------------
+
+    def compose(self) -> ComposeResult:
+        yield Static(id="header")
+        with Horizontal(id="main"):
+            with Vertical(id="left"):
+                yield Static(id="flight")
+                yield Static(id="battery")
+                yield Static(id="battery-warning")
+                yield Static(id="link")
+            yield Static(id="track")
+        yield Static(id="commands")
+        yield Static(id="notice")
+        yield Static(id="confirm")
+        yield Static(view.help_text(self.keymap), id="help")
+        help_keys = "/".join(self.keymap.keys_for(Action.HELP)[:1])
+        quit_keys = "/".join(self.keymap.keys_for(Action.QUIT))
+        yield Static(f" {help_keys} help · {quit_keys} quit · T take off · L land · Space hover", id="footer")
+
+    def on_mount(self) -> None:
+        self.query_one("#flight").border_title = "flight"
+        self.query_one("#link").border_title = "link"
+        self.query_one("#track").border_title = "track (top view: x up, y left)"
+        self.query_one("#commands").border_title = "commands"
+        self.set_interval(1.0 / (2 * self.cfg.stick_rate_hz), self._tick)
+        self.set_interval(REFRESH_S, self.refresh_view)
+        try:
+            loop = asyncio.get_running_loop()
+            loop.add_signal_handler(signal.SIGTERM, self.exit)
+        except (NotImplementedError, RuntimeError, ValueError):
+            pass  # not the main thread (tests) or no signals here
+        self.refresh_view()
+
+    # ---- input -----------------------------------------------------------
+
+    def on_key(self, event: events.Key) -> None:
+        event.stop()
+        event.prevent_default()
+        if self.confirming_quit:
+            self._answer_quit(event.key)
+            return
+        action = self.keymap.action_for(event.key)
+        if action is None:
+            return
+        self.handle(action)
+
+    def handle(self, action: Action) -> None:
+        if action in PILOT_ACTIONS:
+            self._apply(self.active, self.pilots[self.active].press(action))
+        elif action in RRN_TEXT:
+            text = RRN_TEXT[action]
+            ok = self.node.rrn_control(self.active, text)
+            self.notice = f"rrn: {text}" if ok else f"[red]no link[/]: rrn {text} not sent"
+        elif action is Action.NEXT_DRONE:
+            self._select(self.ids[(self.ids.index(self.active) + 1) % len(self.ids)])
+        elif action in SELECT_DRONE:
+            index = SELECT_DRONE[action]
+            if index < len(self.ids):
+                self._select(self.ids[index])
+        elif action is Action.HELP:
+            self.query_one("#help").toggle_class("shown")
+        elif action is Action.QUIT:
+            self.request_quit()
+        self.refresh_view()
+
+    def request_quit(self) -> None:
+        flying = [i for i in self.ids if self.fleet.flying(i)]
+        if not flying:
+            self.exit()
+            return
+        self.confirming_quit = True
+        confirm = self.query_one("#confirm", Static)
+        confirm.update(f"drone {', '.join(flying)} flying: land first? y/n (Esc: keep flying)")
+        confirm.add_class("shown")
+
+    def _answer_quit(self, key: str) -> None:
+        confirm = self.query_one("#confirm", Static)
+        if key in ("y", "Y"):
+            for i in self.ids:
+                if self.fleet.flying(i):
+                    self._apply(i, self.pilots[i].press(Action.LAND))
+            self.set_timer(LAND_FLUSH_S, self.exit)
+        elif key in ("n", "N"):
+            log.info("teleop: quitting without landing; the driver's deadman takes over")
+            for i in self.ids:
+                self._apply(i, self.pilots[i].release_all())
+            self.set_timer(LAND_FLUSH_S, self.exit)
+        else:
+            self.confirming_quit = False
+            confirm.remove_class("shown")
+
+    def _select(self, drone_id: str) -> None:
+        if drone_id == self.active:
+            return
+        self._apply(self.active, self.pilots[self.active].release_all())
+        self.active = drone_id
+        self.notice = f"flying drone {drone_id}"
+
+    def _tick(self) -> None:
+        for i, pilot in self.pilots.items():
+            self._apply(i, pilot.tick())
+
+    def _apply(self, drone_id: str, out: Output) -> None:
+        for command in out.commands:
+            self._send(drone_id, command)
+        if out.notice:
+            self.notice = out.notice
+
+    def _send(self, drone_id: str, command: Command) -> None:
+        if self.node.send(drone_id, command) is None:
+            self.notice = f"[red]no link[/]: {escape(command.sdk_text())} not sent"
+
+    # ---- output ----------------------------------------------------------
+
+    def refresh_view(self) -> None:
+        s = self.fleet.snapshot(self.active)
+        pilot = self.pilots[self.active]
+        self.query_one("#header", Static).update(view.header(self.ids, self.active, pilot.mode, pilot.speed, s.router))
+        self.query_one("#flight", Static).update(view.flight(s, self.cfg))
+        bat = view.battery(s, self.cfg)
+        self.query_one("#battery", Static).update(bat.bar)
+        warning = self.query_one("#battery-warning", Static)
+        warning.update(bat.warning)
+        warning.set_class(bool(bat.warning), "shown")
+        for grade in ("ok", "warn", "critical", "unknown"):
+            self.query_one("#battery").set_class(grade == bat.grade, grade)
+        self.query_one("#link", Static).update(view.link(s, self.cfg))
+        track = self.query_one("#track", Static)
+        size = track.content_size
+        yaw = s.pose.yaw if s.pose is not None else None
+        track.update("\n".join(render_track(list(s.trail), max(size.width, 3), max(size.height, 3), yaw)))
+        self.query_one("#commands", Static).update(view.commands(s) + "\n" + view.rrn(s))
+        armed = "  [red b]EMERGENCY ARMED[/]" if pilot.emergency_armed else ""
+        self.query_one("#notice", Static).update((self.notice or "") + armed)
