@@ -1,0 +1,180 @@
+"""Command latency: Zenoh put on tello/1/cmd -> the datagram's arrival at the drone, vs a raw UDP socket and djitellopy.
+
+The "drone" is a FakeDrone in this process on a private loopback address, so
+the put and the arrival are timed on one clock (perf_counter). rc is
+latest-wins in the driver, so puts are paced at twice the driver's pacing
+interval and each datagram is timed on its own; the driver runs with a
+shorter pacing interval than its default (flag --pacing-ms) so that 1000
+commands fit in half a minute. Pacing does not enter the latency while the
+puts are slower than it.
+
+    python bench/cmd_latency.py [-n 1000] [--pacing-ms 20] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import socket
+import sys
+import tempfile
+import time
+import types
+from pathlib import Path
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench import harness  # noqa: E402
+from common import keys  # noqa: E402
+from common.addressing import nth_address  # noqa: E402
+
+
+def rc_text(k: int) -> str:
+    """A distinct rc command for each k (never all zeros, which a driver may send itself)."""
+    return f"rc {1 + k % 99} {(k // 99) % 199 - 99} {(k // (99 * 199)) % 199 - 99} 0"
+
+
+def _latencies(drone: harness.FakeDrone, sent: dict[str, int]) -> tuple[list[float], int]:
+    """ms from send to arrival for every sent text that arrived; and how many never did."""
+    arrived: dict[str, int] = {}
+    for t, data in drone.arrivals:
+        text = data.decode("ascii", "replace").strip()
+        if text in sent and text not in arrived:
+            arrived[text] = t
+    lat = [(arrived[s] - t0) / 1e6 for s, t0 in sent.items() if s in arrived]
+    return lat, len(sent) - len(lat)
+
+
+def _settle(drone: harness.FakeDrone, sent: dict[str, int], timeout: float = 2.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        got = {d.decode("ascii", "replace").strip() for _, d in drone.arrivals}
+        if all(s in got for s in sent):
+            return
+        time.sleep(0.05)
+
+
+def measure_project(drone: harness.FakeDrone, bases: harness.Bases, n: int, pacing_ms: float, start_k: int) -> tuple[list[float], int]:
+    with harness.Stack("cmd_latency") as stack, tempfile.TemporaryDirectory() as tmp:
+        endpoint = stack.router()
+        config = Path(tmp) / "bench.toml"
+        config.write_text(f"[driver]\npacing_ms = {pacing_ms}\n")
+        stack.service("services.driver", "--id", "1", "--drone-ip", bases.sim, "--local-ip", bases.driver,
+                      "--state-port", "8890", "--config", str(config))
+        with harness.open_session(endpoint) as session:
+            token = session.liveliness().declare_token(keys.alive_control("1", "bench"))
+            drone.wait_for_command()
+            drone.streaming.set()
+            harness.wait_alive(session, ["1"], "driver")
+            session.put(keys.cmd("1"), "takeoff")
+            time.sleep(1.0)
+            sent: dict[str, int] = {}
+            interval = 2.0 * pacing_ms / 1000.0
+            next_t = time.perf_counter()
+            for k in range(start_k, start_k + n):
+                next_t += interval
+                while (delay := next_t - time.perf_counter()) > 0:
+                    time.sleep(delay)
+                text = rc_text(k)
+                sent[text] = time.perf_counter_ns()
+                session.put(keys.cmd("1"), text)
+            _settle(drone, sent)
+            stack.check_alive()
+            token.undeclare()
+    return _latencies(drone, sent)
+
+
+def measure_raw(drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int) -> tuple[list[float], int]:
+    """What djitellopy does underneath: sendto() of the SDK text from a plain UDP socket."""
+    sent: dict[str, int] = {}
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind((local_ip, 0))
+        next_t = time.perf_counter()
+        for k in range(start_k, start_k + n):
+            next_t += interval
+            while (delay := next_t - time.perf_counter()) > 0:
+                time.sleep(delay)
+            text = rc_text(k)
+            sent[text] = time.perf_counter_ns()
+            sock.sendto(text.encode(), (drone.ip, 8889))
+    _settle(drone, sent)
+    return _latencies(drone, sent)
+
+
+def measure_djitellopy(drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int) -> tuple[list[float], int]:
+    """djitellopy's send_rc_control, its wildcard binds redirected to a private address (never 0.0.0.0:8889)."""
+    import logging
+
+    import djitellopy.tello as dt
+
+    class _Socket(socket.socket):
+        def bind(self, address: tuple[str, int]) -> None:  # type: ignore[override]
+            super().bind((local_ip, address[1]) if address[0] in ("", "0.0.0.0") else address)
+
+    shim = types.SimpleNamespace(**{k: getattr(socket, k) for k in dir(socket) if not k.startswith("__")})
+    shim.socket = _Socket
+    dt.socket = shim  # this module only
+    dt.Tello.LOGGER.setLevel(logging.WARNING)
+    tello = dt.Tello(host=drone.ip)
+    sent: dict[str, int] = {}
+    next_t = time.perf_counter()
+    for k in range(start_k, start_k + n):
+        next_t += interval
+        while (delay := next_t - time.perf_counter()) > 0:
+            time.sleep(delay)
+        a, b, c, d = (int(v) for v in rc_text(k).split()[1:])
+        sent[rc_text(k)] = time.perf_counter_ns()
+        tello.send_rc_control(a, b, c, d)
+    _settle(drone, sent)
+    return _latencies(drone, sent)
+
+
+def run(n: int = 1000, pacing_ms: float = 20.0, djitellopy: bool = True) -> dict[str, object]:
+    bases = harness.private_bases()
+    interval = 2.0 * pacing_ms / 1000.0
+    with harness.FakeDrone(bases.sim) as drone:
+        project, project_lost = measure_project(drone, bases, n, pacing_ms, 0)
+        raw, raw_lost = measure_raw(drone, nth_address(bases.driver, 20), n, interval, n)
+        dji, dji_lost = measure_djitellopy(drone, nth_address(bases.driver, 21), n, interval, 2 * n) if djitellopy else ([], 0)
+    p, r = harness.percentiles(project), harness.percentiles(raw)
+    result: dict[str, object] = {
+        "n": n,
+        "project_ms": p,
+        "raw_ms": r,
+        "added_p50_ms": round(p["p50"] - r["p50"], 3),
+        "added_p99_ms": round(p["p99"] - r["p99"], 3),
+        "ratio_p50": round(p["p50"] / r["p50"], 1) if r["p50"] else None,
+        "ratio_p99": round(p["p99"] / r["p99"], 1) if r["p99"] else None,
+        "lost": {"project": project_lost, "raw": raw_lost, "djitellopy": dji_lost},
+        "pacing_ms": pacing_ms,
+        "put_interval_ms": interval * 1000.0,
+    }
+    if djitellopy:
+        result["djitellopy_ms"] = harness.percentiles(dji)
+    return result
+
+
+def report(result: dict[str, object]) -> None:
+    rows = [[name, *(result[key][q] for q in ("p50", "p90", "p99", "max"))]  # type: ignore[index]
+            for name, key in (("project (put -> datagram)", "project_ms"), ("raw UDP socket", "raw_ms"),
+                              ("djitellopy", "djitellopy_ms")) if key in result]
+    harness.print_table(f"Command latency, {result['n']} rc commands (ms)", ["path", "p50", "p90", "p99", "max"], rows)
+    print(f"added by the project: p50 {result['added_p50_ms']} ms, p99 {result['added_p99_ms']} ms "
+          f"(ratio p50 x{result['ratio_p50']}, p99 x{result['ratio_p99']}); lost {result['lost']}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("-n", type=int, default=1000, help="rc commands per path (default 1000)")
+    parser.add_argument("--pacing-ms", type=float, default=20.0, help="driver pacing interval; puts go at twice it")
+    parser.add_argument("--no-djitellopy", action="store_true")
+    parser.add_argument("--quick", action="store_true", help="1000 commands at 10 ms pacing (about 25 s in all)")
+    args = parser.parse_args(argv)
+    pacing = 10.0 if args.quick else args.pacing_ms
+    result = run(args.n, pacing, not args.no_djitellopy)
+    report(result)
+    print(f"wrote {harness.write_result('cmd_latency', result)}")
+
+
+if __name__ == "__main__":
+    main()
