@@ -1,0 +1,61 @@
+"""The `[sim]` config section: addresses, conventions of the state datagram, and the model's constants."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from common import addressing
+from common.config import Section
+from services.sim.drone import DroneParams
+from services.sim.physics import PhysicsParams
+from services.sim.power import PowerParams
+from services.sim.sensors import SensorParams
+from services.sim.world import WorldParams
+
+
+class SimConfig(Section):
+    ip: str = addressing.SIM_BASE_IP  # drone number n binds drone_address(ip, n)
+    port: int = Field(default=addressing.TELLO_CMD_PORT, ge=1, le=65535)
+    state_port: int = Field(default=addressing.TELLO_STATE_PORT, ge=1, le=65535)
+    seed: int = 0
+    mission_pad: bool = False  # prefix state datagrams with mid/x/y/z/mpry
+    noise: bool = True  # sensor noise, hover jitter and slow drift; False for determinism
+    velocity_unit: Literal["dm/s", "cm/s"] = "dm/s"
+    velocity_frame: Literal["body", "world"] = "body"
+    drift: tuple[float, float] = (0.0, 0.0)  # wind, world frame m/s (x, y)
+    slow_drift_mps: float = Field(default=0.01, ge=0.0, le=1.0)  # 1-sigma of the wandering drift
+    jitter_mps: float = Field(default=0.01, ge=0.0, le=1.0)  # 1-sigma of the hover wobble
+    state_hz: float = Field(default=10.0, gt=0.0, le=100.0)
+    physics_hz: float = Field(default=50.0, gt=0.0, le=1000.0)
+    accel: float = Field(default=2.0, gt=0.0)
+    yaw_rate: float = Field(default=90.0, gt=0.0)
+    takeoff_height: float = Field(default=0.8, gt=0.2, le=3.0)
+    rc_speed: float = Field(default=1.0, gt=0.0)
+    rc_yaw_rate: float = Field(default=100.0, gt=0.0)
+    watchdog_s: float = Field(default=15.0, gt=0.0)
+    battery_start: float = Field(default=100.0, ge=0.0, le=100.0)
+    flight_minutes: float = Field(default=12.0, gt=0.0)
+    land_battery_pct: float = Field(default=1.0, ge=0.0, le=100.0)
+    baro_base_m: float = 100.0
+
+    def world_params(self) -> WorldParams:
+        return WorldParams(
+            physics=PhysicsParams(
+                accel=self.accel, yaw_rate=self.yaw_rate,
+                jitter=self.jitter_mps if self.noise else 0.0,
+                slow_drift=self.slow_drift_mps if self.noise else 0.0,
+            ),
+            power=PowerParams(battery_start=self.battery_start, flight_minutes=self.flight_minutes),
+            sensors=SensorParams(
+                velocity_unit=self.velocity_unit, velocity_frame=self.velocity_frame,
+                mission_pad=self.mission_pad, noise=self.noise, baro_base_m=self.baro_base_m,
+            ),
+            drone=DroneParams(
+                takeoff_height=self.takeoff_height, rc_speed=self.rc_speed, rc_yaw_rate=self.rc_yaw_rate,
+                watchdog_s=self.watchdog_s, land_battery_pct=self.land_battery_pct, state_port=self.state_port,
+            ),
+            seed=self.seed,
+            wind=self.drift,
+        )

@@ -1,0 +1,337 @@
+"""One simulated Tello's SDK state machine: commands in, replies out, clock injected.
+
+It validates with common.sdk (the driver reads the same table), drives its
+row of the shared Physics, answers a move when the move has finished, and
+applies the drone's own safety rules (15 s no-command watchdog, landing on
+an empty battery) and the injected faults. No sockets here: `handle` and
+`update` return the replies for the UDP edge to send.
+"""
+
+from __future__ import annotations
+
+import logging
+import random
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from common import sdk
+from common.models import FlightState, SimFaults
+from services.sim import paths
+from services.sim.physics import OFF, Physics
+from services.sim.power import Power
+
+log = logging.getLogger(__name__)
+
+Addr = tuple[str, int]
+
+ERROR = "error"
+ERROR_BUSY = "error busy"
+ERROR_NOT_FLYING = "error Motor stop"
+ERROR_FLYING = "error already flying"
+ERROR_BATTERY = "error low battery"
+
+
+@dataclass(frozen=True)
+class DroneParams:
+    takeoff_height: float = 0.8  # m
+    climb_speed: float = 0.6  # m/s during take-off
+    land_speed: float = 0.5  # m/s during landing
+    default_speed_cms: int = 100
+    rc_speed: float = 1.0  # m/s at full stick, forward/back and left/right
+    rc_vertical: float = 0.8  # m/s at full stick, up/down
+    rc_yaw_rate: float = 100.0  # deg/s at full stick
+    watchdog_s: float = 15.0
+    land_battery_pct: float = 1.0  # the drone lands by itself below this
+    flip_s: float = 1.0
+    state_port: int = 8890
+    sdk_version: str = "20"
+    wifi_snr: int = 90
+
+
+@dataclass(frozen=True)
+class Reply:
+    text: str
+    addr: Addr
+    delay: float  # s from now
+
+
+class TaskKind(Enum):
+    TAKEOFF = "takeoff"
+    LAND = "land"
+    MOVE = "move"
+    TURN = "turn"
+    FLIP = "flip"
+
+
+@dataclass
+class Task:
+    kind: TaskKind
+    requester: Addr | None  # None: the drone's own decision (watchdog, battery)
+    waypoints: list[np.ndarray] = field(default_factory=list)  # odometry-frame targets still to fly
+    speed: float = 0.0  # m/s
+    until: float = 0.0  # FLIP: when it ends
+
+
+@dataclass
+class FaultState:
+    drop_replies: float = 0.0
+    reply_delay_s: float = 0.0
+    error_replies: bool = False
+    state_stream: bool = True
+    latency_s: float = 0.0
+    link_cut: bool = False
+
+
+_MOVES_BODY = {
+    "forward": (1.0, 0.0, 0.0), "back": (-1.0, 0.0, 0.0),
+    "left": (0.0, 1.0, 0.0), "right": (0.0, -1.0, 0.0),
+    "up": (0.0, 0.0, 1.0), "down": (0.0, 0.0, -1.0),
+}
+_INTERRUPTS = ("stop", "land", "emergency")
+
+
+class Drone:
+    def __init__(self, drone_id: str, index: int, physics: Physics, power: Power,
+                 params: DroneParams, rng: random.Random, now: float):
+        self.id = drone_id
+        self.i = index
+        self.physics = physics
+        self.power = power
+        self.p = params
+        self.rng = rng
+        self.faults = FaultState()
+        self.state_addr: Addr | None = None
+        self.speed_cms = params.default_speed_cms
+        self.last_cmd = now
+        self.task: Task | None = None
+
+    # ---- state ---------------------------------------------------------
+
+    @property
+    def flying(self) -> bool:
+        """Motors on and in the air (a falling drone is not flying: it takes no commands)."""
+        ph = self.physics
+        return bool(ph.mode[self.i] != OFF and (ph.odo[self.i, 2] > 0.0 or self.task is not None))
+
+    @property
+    def battery(self) -> float:
+        return float(self.power.battery[self.i])
+
+    def flight_state(self) -> FlightState:
+        ph = self.physics
+        i = self.i
+        if self.task is not None and self.task.kind is TaskKind.TAKEOFF:
+            return FlightState.TAKING_OFF
+        if self.task is not None and self.task.kind is TaskKind.LAND:
+            return FlightState.LANDING
+        if ph.mode[i] == OFF:
+            return FlightState.SINKING if ph.odo[i, 2] > 0.0 else FlightState.STANDBY
+        c, s = np.cos(np.radians(ph.yaw[i])), np.sin(np.radians(ph.yaw[i]))
+        v = ph.vel[i]
+        forward, left, up = c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]
+        rate = float(ph.yaw_rate_now[i])
+        # Compare m/s with deg/s on the scale of typical commands (1 m/s ~ 100 deg/s).
+        candidates = [
+            (abs(forward), FlightState.MOVING_FORWARDS if forward > 0 else FlightState.MOVING_BACKWARDS),
+            (abs(left), FlightState.MOVING_LEFT if left > 0 else FlightState.MOVING_RIGHT),
+            (abs(up), FlightState.RISING if up > 0 else FlightState.SINKING),
+            (abs(rate) / 100.0, FlightState.ROTATING_CCW if rate > 0 else FlightState.ROTATING_CW),
+        ]
+        size, state = max(candidates, key=lambda c: c[0])
+        return state if size > 0.05 else FlightState.HOVERING
+
+    # ---- faults ----------------------------------------------------------
+
+    def apply_faults(self, faults: SimFaults) -> None:
+        """Merge a fault injection (None fields keep their value; `clear` resets first)."""
+        if faults.clear:
+            self.faults = FaultState()
+            self.physics.wind[self.i] = 0.0
+        for name in ("drop_replies", "reply_delay_s", "error_replies", "state_stream", "latency_s", "link_cut"):
+            value = getattr(faults, name)
+            if value is not None:
+                setattr(self.faults, name, value)
+        if faults.drift is not None:
+            self.physics.wind[self.i] = faults.drift
+        if faults.battery is not None:
+            self.power.set_battery(self.i, faults.battery)
+        log.info("drone %s: faults now %s wind=%s", self.id, self.faults, self.physics.wind[self.i].tolist())
+
+    # ---- commands ----------------------------------------------------------
+
+    def handle(self, text: str, addr: Addr, now: float) -> list[Reply]:
+        """One command datagram's text from `addr`; returns the immediate replies."""
+        if self.faults.link_cut:
+            return []
+        words = text.split()
+        if not words:
+            return []
+        self.last_cmd = now
+        name = words[0].lower()
+        try:
+            args = sdk.check_args(name, sdk.parse_args_text(name, words[1:]))
+        except sdk.CommandError as exc:
+            log.info("drone %s: %r -> error (%s)", self.id, text[:40], exc)
+            return self._reply(ERROR, addr)
+        spec = sdk.COMMANDS[name]
+        if self.faults.error_replies and spec.moves:
+            return self._reply(ERROR, addr) if spec.reply is not sdk.Reply.NONE else []
+        if name == "rc":
+            self._rc(args)
+            return []
+        if self.task is not None and name not in _INTERRUPTS:
+            return self._reply(ERROR_BUSY, addr)
+        if spec.moves:
+            return self._motion(name, args, addr, now)
+        return self._other(name, args, addr)
+
+    def _rc(self, args: tuple[int | str, ...]) -> None:
+        if self.task is not None or not self.flying:
+            return
+        a, b, c, d = (int(v) / 100.0 for v in args)
+        p = self.p
+        self.physics.fly_velocity(self.i, b * p.rc_speed, -a * p.rc_speed, c * p.rc_vertical, -d * p.rc_yaw_rate)
+
+    def _motion(self, name: str, args: tuple[int | str, ...], addr: Addr, now: float) -> list[Reply]:
+        ph, i = self.physics, self.i
+        if name == "takeoff":
+            if self.flying or ph.odo[i, 2] > 0.0:
+                return self._reply(ERROR_FLYING, addr)
+            if self.battery < self.p.land_battery_pct:
+                return self._reply(ERROR_BATTERY, addr)
+            target = ph.odo[i].copy()
+            target[2] = self.p.takeoff_height
+            ph.go_to(i, target, self.p.climb_speed, floor=0.0)
+            self._start(Task(TaskKind.TAKEOFF, addr), "takeoff")
+            return []
+        if not self.flying:
+            return self._reply(ERROR_NOT_FLYING, addr)
+        if name == "stop":
+            self._interrupt("stop")
+            ph.hover(i)
+            return self._reply("ok", addr)
+        if name == "land":
+            self._interrupt("land")
+            self._land(addr)
+            return []
+        speed = self.speed_cms / 100.0
+        if name in _MOVES_BODY:
+            d = int(args[0]) / 100.0
+            ph.hover(i)
+            ph.go_body(i, tuple(d * u for u in _MOVES_BODY[name]), speed)  # type: ignore[arg-type]
+            self._start(Task(TaskKind.MOVE, addr, speed=speed), name)
+        elif name in ("cw", "ccw"):
+            ph.hover(i)
+            ph.turn(i, -float(args[0]) if name == "cw" else float(args[0]))
+            self._start(Task(TaskKind.TURN, addr), name)
+        elif name == "flip":
+            ph.hover(i)
+            self._start(Task(TaskKind.FLIP, addr, until=now + self.p.flip_s), name)
+        else:
+            ints = [int(v) for v in args]
+            if name == "go":
+                body = paths.go_waypoints(ints[0], ints[1], ints[2])
+            else:
+                body = paths.curve_waypoints((ints[0], ints[1], ints[2]), (ints[3], ints[4], ints[5]))
+            speed = ints[-1] / 100.0
+            start = ph.odo[i].copy()
+            points = [start + ph.body_to_world(i, b) for b in body]
+            ph.hover(i)
+            self._start(Task(TaskKind.MOVE, addr, waypoints=points[1:], speed=speed), name)
+            ph.go_to(i, points[0], speed)
+        return []
+
+    def _other(self, name: str, args: tuple[int | str, ...], addr: Addr) -> list[Reply]:
+        if name == "command":
+            self.state_addr = (addr[0], self.p.state_port)
+            return self._reply("ok", addr)
+        if name == "emergency":
+            self._interrupt("emergency")
+            self.physics.motors_off(self.i)
+            log.info("drone %s: emergency, motors off", self.id)
+            return self._reply("ok", addr)
+        if name == "speed":
+            self.speed_cms = int(args[0])
+            return self._reply("ok", addr)
+        if name in ("streamon", "streamoff", "wifi"):
+            return self._reply("ok", addr)
+        return self._reply(self._read(name), addr)
+
+    def _read(self, name: str) -> str:
+        if name == "speed?":
+            return f"{float(self.speed_cms):.1f}"
+        if name == "battery?":
+            return str(int(round(self.battery)))
+        if name == "time?":
+            return f"{int(self.power.motor_time[self.i])}s"
+        if name == "wifi?":
+            return str(self.p.wifi_snr)
+        if name == "sdk?":
+            return self.p.sdk_version
+        return f"0TQSIM{self.id[:8].upper():0>8}"
+
+    # ---- time ----------------------------------------------------------------
+
+    def update(self, now: float) -> list[Reply]:
+        """Call after each physics step: finished tasks answer, safety rules act."""
+        out: list[Reply] = []
+        task = self.task
+        if task is not None:
+            out = self._progress(task, now)
+        if self.flying and (self.task is None or self.task.kind is not TaskKind.LAND):
+            if self.battery < self.p.land_battery_pct:
+                log.warning("drone %s: battery empty (%.1f %%), landing", self.id, self.battery)
+                self._interrupt("battery")
+                self._land(None)
+            elif self.task is None and now - self.last_cmd > self.p.watchdog_s:
+                log.warning("drone %s: no command for %.0f s, landing", self.id, self.p.watchdog_s)
+                self._land(None)
+        return out
+
+    def _progress(self, task: Task, now: float) -> list[Reply]:
+        ph, i = self.physics, self.i
+        if task.kind is TaskKind.TURN:
+            done = not ph.turning[i]
+        elif task.kind is TaskKind.FLIP:
+            done = now >= task.until
+        else:
+            done = bool(ph.arrived[i])
+            if done and task.waypoints:
+                ph.go_to(i, task.waypoints.pop(0), task.speed)
+                done = False
+        if not done:
+            return []
+        if task.kind is TaskKind.LAND:
+            ph.motors_off(i)
+        else:
+            ph.hover(i)
+        self.task = None
+        self.last_cmd = now
+        log.info("drone %s: %s done", self.id, task.kind.value)
+        return self._reply("ok", task.requester) if task.requester is not None else []
+
+    def _land(self, requester: Addr | None) -> None:
+        ph, i = self.physics, self.i
+        target = ph.odo[i].copy()
+        target[2] = 0.0
+        ph.hover(i)
+        ph.go_to(i, target, self.p.land_speed, floor=0.0)
+        self._start(Task(TaskKind.LAND, requester), "land")
+
+    def _start(self, task: Task, what: str) -> None:
+        self.task = task
+        log.info("drone %s: %s started", self.id, what)
+
+    def _interrupt(self, by: str) -> None:
+        if self.task is not None:
+            log.info("drone %s: %s interrupted by %s (no reply)", self.id, self.task.kind.value, by)
+            self.task = None
+
+    def _reply(self, text: str, addr: Addr) -> list[Reply]:
+        f = self.faults
+        if f.link_cut or (f.drop_replies > 0.0 and self.rng.random() < f.drop_replies):
+            log.debug("drone %s: reply %r dropped (fault)", self.id, text)
+            return []
+        return [Reply(text, addr, f.reply_delay_s + f.latency_s)]

@@ -1,0 +1,237 @@
+"""Motion model of every simulated drone of one process, vectorised over drones (numpy).
+
+Each drone flies in one of three modes:
+
+- OFF: motors stopped; on the ground it stays put, in the air it falls.
+- POSITION: fly to a target point (odometry frame) at most at the given speed.
+- VELOCITY: hold a commanded body-frame velocity (rc sticks; zero = hover).
+
+and its yaw either turns to a target (TURN) or follows a commanded rate.
+Velocity changes are acceleration-limited. The drone's own odometry
+(`odo`) integrates only its own velocity, as a real Tello's optical flow
+does when it "thinks" it flew 50 cm; the true position adds what the drone
+does not know about: wind, a seeded slow drift and seeded jitter. So a move
+ends exactly where the drone meant to go in its odometry, and wind shows up
+as error in the world, as on a real drone.
+
+Frames: world REP-103 (x forward at power-on, y left, z up, yaw counter-
+clockwise positive, degrees, kept unwrapped inside and wrapped on output).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+GRAVITY = 9.81
+
+OFF = 0
+POSITION = 1
+VELOCITY = 2
+
+
+@dataclass(frozen=True)
+class PhysicsParams:
+    accel: float = 2.0  # m/s^2, horizontal and vertical acceleration limit
+    yaw_rate: float = 90.0  # deg/s, rotation rate of cw/ccw
+    yaw_accel: float = 360.0  # deg/s^2
+    min_height: float = 0.2  # m, lowest height a flying drone descends to (except when landing)
+    fall_drag: float = 0.5  # 1/s, horizontal slow-down of a falling drone
+    jitter: float = 0.0  # m/s, 1-sigma of the random velocity wobble while flying
+    slow_drift: float = 0.0  # m/s, 1-sigma of the slowly wandering drift while flying
+    slow_drift_tau: float = 30.0  # s, correlation time of the slow drift
+    arrive_tol: float = 0.002  # m
+    arrive_yaw_tol: float = 0.2  # deg
+
+
+def wrap_deg(a: np.ndarray | float) -> np.ndarray | float:
+    """Angle in (-180, 180]."""
+    return -((-np.asarray(a) + 180.0) % 360.0 - 180.0)
+
+
+class Physics:
+    """Truth and control state of `n` drones; `step(dt)` advances all of them at once."""
+
+    def __init__(self, n: int, params: PhysicsParams, rng: np.random.Generator):
+        self.n = n
+        self.p = params
+        self.rng = rng
+        self.mode = np.full(n, OFF, dtype=np.int8)
+        self.odo = np.zeros((n, 3))  # where the drone believes it is (its own motion only)
+        self.offset = np.zeros((n, 2))  # what the drone does not know: wind, drift, jitter (x, y)
+        self.vel = np.zeros((n, 3))  # own velocity, world frame, m/s
+        self.acc = np.zeros((n, 3))  # own acceleration of the last step, world frame, m/s^2
+        self.yaw = np.zeros(n)  # deg, unwrapped, CCW positive
+        self.yaw_rate_now = np.zeros(n)  # deg/s
+        self.target = np.zeros((n, 3))
+        self.speed = np.ones(n)  # m/s, cap of POSITION moves
+        self.floor = np.full(n, params.min_height)  # lowest z of POSITION/VELOCITY flight
+        self.cmd_body = np.zeros((n, 3))  # VELOCITY mode: forward, left, up, m/s
+        self.turning = np.zeros(n, dtype=bool)
+        self.yaw_target = np.zeros(n)
+        self.yaw_cmd = np.zeros(n)  # deg/s when not turning
+        self.wind = np.zeros((n, 2))  # m/s, world x, y (fault injection)
+        self.drift_vel = np.zeros((n, 2))  # m/s, current slow drift
+        self.arrived = np.zeros(n, dtype=bool)  # POSITION target reached in the last step
+        self.turned = np.zeros(n, dtype=bool)  # yaw target reached in the last step
+
+    # ---- commands (one drone) ------------------------------------------
+
+    def go_to(self, i: int, target: np.ndarray, speed: float, floor: float | None = None) -> None:
+        self.mode[i] = POSITION
+        self.floor[i] = self.p.min_height if floor is None else floor
+        self.target[i] = target
+        self.target[i, 2] = max(self.target[i, 2], self.floor[i])
+        self.speed[i] = speed
+        self.arrived[i] = False
+
+    def go_body(self, i: int, delta_body: tuple[float, float, float], speed: float) -> None:
+        """Fly `delta_body` (forward, left, up, m) from where the drone believes it is."""
+        self.go_to(i, self.odo[i] + self.body_to_world(i, np.asarray(delta_body, dtype=float)), speed)
+
+    def turn(self, i: int, degrees_ccw: float) -> None:
+        self.turning[i] = True
+        self.yaw_target[i] = self.yaw[i] + degrees_ccw
+        self.turned[i] = False
+
+    def fly_velocity(self, i: int, forward: float, left: float, up: float, yaw_rate_ccw: float) -> None:
+        self.mode[i] = VELOCITY
+        self.floor[i] = self.p.min_height
+        self.cmd_body[i] = (forward, left, up)
+        self.turning[i] = False
+        self.yaw_cmd[i] = yaw_rate_ccw
+
+    def hover(self, i: int) -> None:
+        self.fly_velocity(i, 0.0, 0.0, 0.0, 0.0)
+
+    def motors_off(self, i: int) -> None:
+        self.mode[i] = OFF
+        self.turning[i] = False
+        self.yaw_cmd[i] = 0.0
+
+    # ---- queries -------------------------------------------------------
+
+    def flying(self) -> np.ndarray:
+        return (self.mode != OFF) | (self.odo[:, 2] > 0.0)
+
+    def position(self) -> np.ndarray:
+        """True position, world frame (n, 3)."""
+        out = self.odo.copy()
+        out[:, :2] += self.offset
+        return out
+
+    def true_velocity(self) -> np.ndarray:
+        out = self.vel.copy()
+        out[:, :2] += self._disturbance() * self._airborne()[:, None]
+        return out
+
+    def yaw_wrapped(self) -> np.ndarray:
+        return np.asarray(wrap_deg(self.yaw))
+
+    def body_to_world(self, i: int, v: np.ndarray) -> np.ndarray:
+        c, s = np.cos(np.radians(self.yaw[i])), np.sin(np.radians(self.yaw[i]))
+        return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
+
+    def world_to_body(self, v: np.ndarray) -> np.ndarray:
+        """Rotate world vectors (n, 3) into each drone's body frame (forward, left, up)."""
+        c, s = np.cos(np.radians(self.yaw)), np.sin(np.radians(self.yaw))
+        return np.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], v[:, 2]], axis=1)
+
+    # ---- the step --------------------------------------------------------
+
+    def step(self, dt: float) -> None:
+        if dt <= 0.0:
+            return
+        p = self.p
+        old_vel = self.vel.copy()
+        desired = np.zeros((self.n, 3))
+
+        pos_mode = self.mode == POSITION
+        err = self.target - self.odo
+        dist = np.linalg.norm(err, axis=1)
+        reach = np.minimum(self.speed, np.sqrt(2.0 * p.accel * dist))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            dir_ = np.where(dist[:, None] > 1e-9, err / dist[:, None], 0.0)
+        desired[pos_mode] = (dir_ * reach[:, None])[pos_mode]
+
+        vel_mode = self.mode == VELOCITY
+        if vel_mode.any():
+            c, s = np.cos(np.radians(self.yaw)), np.sin(np.radians(self.yaw))
+            b = self.cmd_body
+            world = np.stack([c * b[:, 0] - s * b[:, 1], s * b[:, 0] + c * b[:, 1], b[:, 2]], axis=1)
+            desired[vel_mode] = world[vel_mode]
+
+        powered = self.mode != OFF
+        dv = desired - self.vel
+        dvn = np.linalg.norm(dv, axis=1)
+        limit = p.accel * dt
+        scale = np.where(dvn > limit, limit / np.maximum(dvn, 1e-12), 1.0)
+        new_vel = self.vel + dv * scale[:, None]
+
+        off = ~powered
+        if off.any():
+            falling = off & (self.odo[:, 2] > 0.0)
+            new_vel[off, :2] = self.vel[off, :2] * max(0.0, 1.0 - p.fall_drag * dt)
+            new_vel[off, 2] = np.where(falling[off], self.vel[off, 2] - GRAVITY * dt, 0.0)
+            new_vel[off & ~falling] = 0.0
+
+        # Snapping onto a target or the ground below is a modelling step, not a felt jolt.
+        self.acc = (new_vel - old_vel) / dt
+        step = new_vel * dt
+        self.arrived[:] = False
+        overshoot = pos_mode & (np.linalg.norm(step, axis=1) >= dist)
+        done = pos_mode & ((dist <= p.arrive_tol) | overshoot)
+        self.odo += step
+        self.odo[done] = self.target[done]
+        new_vel[done] = 0.0
+        self.arrived[done] = True
+
+        # Powered flight never sinks below the floor; an unpowered drone stops on the ground.
+        low = powered & (self.odo[:, 2] < self.floor)
+        self.odo[low, 2] = self.floor[low]
+        new_vel[low, 2] = np.maximum(new_vel[low, 2], 0.0)
+        ground = self.odo[:, 2] < 0.0
+        self.odo[ground, 2] = 0.0
+        new_vel[ground] = 0.0
+
+        self.vel = new_vel
+        self._step_yaw(dt, powered)
+        self._step_disturbance(dt)
+
+    def _step_yaw(self, dt: float, powered: np.ndarray) -> None:
+        p = self.p
+        err = self.yaw_target - self.yaw
+        reach = np.minimum(p.yaw_rate, np.sqrt(2.0 * p.yaw_accel * np.abs(err)))
+        desired = np.where(self.turning, np.sign(err) * reach, self.yaw_cmd)
+        desired = np.where(powered, desired, 0.0)
+        rate = self.yaw_rate_now + np.clip(desired - self.yaw_rate_now, -p.yaw_accel * dt, p.yaw_accel * dt)
+        step = rate * dt
+        done = self.turning & ((np.abs(err) <= p.arrive_yaw_tol) | (np.abs(step) >= np.abs(err)))
+        self.yaw += step
+        self.yaw[done] = self.yaw_target[done]
+        rate[done] = 0.0
+        self.turned[:] = False
+        self.turned[done] = True
+        self.turning[done] = False
+        self.yaw_cmd[done] = 0.0
+        self.yaw_rate_now = rate
+
+    def _airborne(self) -> np.ndarray:
+        return (self.mode != OFF) & (self.odo[:, 2] > 0.0)
+
+    def _disturbance(self) -> np.ndarray:
+        return self.wind + self.drift_vel
+
+    def _step_disturbance(self, dt: float) -> None:
+        p = self.p
+        air = self._airborne()
+        if p.slow_drift > 0.0:
+            # Ornstein-Uhlenbeck: wanders slowly around zero with std p.slow_drift.
+            a = dt / p.slow_drift_tau
+            kick = self.rng.standard_normal((self.n, 2)) * p.slow_drift * np.sqrt(2.0 * a)
+            self.drift_vel += -a * self.drift_vel + kick
+        move = self._disturbance() * dt
+        if p.jitter > 0.0:
+            move = move + self.rng.standard_normal((self.n, 2)) * p.jitter * dt
+        self.offset += move * air[:, None]

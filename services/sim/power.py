@@ -1,0 +1,39 @@
+"""Battery, motor-on time and motor-board temperature of every simulated drone (numpy, pure)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PowerParams:
+    battery_start: float = 100.0  # %
+    flight_minutes: float = 12.0  # a full battery lasts this long with the motors on
+    idle_drain_per_min: float = 0.1  # % per minute with the motors off (Wi-Fi, IMU)
+    temp_start: float = 50.0  # deg C at power-on
+    temp_motors: float = 88.0  # deg C the boards settle at with the motors on
+    temp_idle: float = 62.0  # deg C they settle at powered but idle
+    temp_tau_s: float = 240.0  # s, thermal time constant
+
+
+class Power:
+    def __init__(self, n: int, params: PowerParams):
+        self.p = params
+        self.battery = np.full(n, params.battery_start)
+        self.motor_time = np.zeros(n)  # s, motors on
+        self.temperature = np.full(n, params.temp_start)
+
+    def step(self, dt: float, motors_on: np.ndarray) -> None:
+        if dt <= 0.0:
+            return
+        p = self.p
+        drain = np.where(motors_on, 100.0 / (p.flight_minutes * 60.0), p.idle_drain_per_min / 60.0)
+        self.battery = np.maximum(0.0, self.battery - drain * dt)
+        self.motor_time += np.where(motors_on, dt, 0.0)
+        settle = np.where(motors_on, p.temp_motors, p.temp_idle)
+        self.temperature += (settle - self.temperature) * min(1.0, dt / p.temp_tau_s)
+
+    def set_battery(self, i: int, level: float) -> None:
+        self.battery[i] = level

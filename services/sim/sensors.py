@@ -1,0 +1,104 @@
+"""State datagram values from the truth, with the real drone's conventions, quantization and noise.
+
+Conventions (README.md, CONTRACTS.md): vgx/vgy/vgz are integers in dm/s
+(configurable cm/s) in the body frame, NED-like: vgx forward, vgy right,
+vgz down (configurable "world": x along the power-on heading, y to its
+right, z down). yaw: integer deg, clockwise positive, -180..180 from the
+power-on heading. tof and h in cm (tof ~10 on the ground, 6553 out of
+range), baro in metres, agx..agz in 0.001 g with agz ~ -1000 when still.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from common import sdk
+from services.sim.physics import GRAVITY, Physics, wrap_deg
+from services.sim.power import Power
+
+VelocityUnit = Literal["dm/s", "cm/s"]
+VelocityFrame = Literal["body", "world"]
+
+TOF_GROUND_CM = 10.0
+TOF_MAX_CM = 800.0  # beyond this the time-of-flight sensor reports out of range
+TOF_OUT_OF_RANGE = 6553.0
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    velocity_unit: VelocityUnit = "dm/s"
+    velocity_frame: VelocityFrame = "body"
+    mission_pad: bool = False
+    noise: bool = True
+    baro_base_m: float = 100.0  # barometric altitude of the take-off spot
+    baro_noise_m: float = 0.04
+    tof_noise_cm: float = 1.0
+    vel_noise_mps: float = 0.02
+    acc_noise_g: float = 0.004
+    att_noise_deg: float = 0.3
+
+
+class Sensors:
+    def __init__(self, params: SensorParams, rng: np.random.Generator):
+        self.p = params
+        self.rng = rng
+
+    def sample(self, physics: Physics, power: Power) -> list[dict[str, float]]:
+        """The state values of every drone now, in SDK units (numbers, before formatting)."""
+        p = self.p
+        n = physics.n
+        noise = p.noise
+        rng = self.rng
+
+        def jitter(sigma: float, shape: tuple[int, ...] = (n,)) -> np.ndarray:
+            return rng.standard_normal(shape) * sigma if noise and sigma > 0 else np.zeros(shape)
+
+        pos = physics.position()
+        vel = physics.true_velocity() + jitter(p.vel_noise_mps, (n, 3))
+        if p.velocity_frame == "body":
+            v = physics.world_to_body(vel)
+        else:
+            v = vel
+        scale = 10.0 if p.velocity_unit == "dm/s" else 100.0
+        # SDK axes are forward, right, down: flip y and z of the REP-103 vectors.
+        vgx, vgy, vgz = v[:, 0] * scale, -v[:, 1] * scale, -v[:, 2] * scale
+
+        acc_body = physics.world_to_body(physics.acc)
+        airborne = physics.flying()
+        # A multicopter tilts to accelerate: nose down (pitch < 0) to speed up forwards,
+        # right side down (roll > 0) to speed up to the right.
+        pitch = -np.degrees(np.arctan2(acc_body[:, 0], GRAVITY)) + jitter(p.att_noise_deg)
+        roll = np.degrees(np.arctan2(-acc_body[:, 1], GRAVITY)) + jitter(p.att_noise_deg)
+        pitch = np.where(airborne, pitch, 0.0)
+        roll = np.where(airborne, roll, 0.0)
+        agx = acc_body[:, 0] / GRAVITY * 1000.0 + jitter(p.acc_noise_g * 1000.0)
+        agy = -acc_body[:, 1] / GRAVITY * 1000.0 + jitter(p.acc_noise_g * 1000.0)
+        agz = -(1000.0 + acc_body[:, 2] / GRAVITY * 1000.0) + jitter(p.acc_noise_g * 1000.0)
+
+        z = np.maximum(pos[:, 2], 0.0)
+        h = np.round(z * 100.0)
+        tof = z * 100.0 + TOF_GROUND_CM + jitter(p.tof_noise_cm)
+        tof = np.where(tof > TOF_MAX_CM, TOF_OUT_OF_RANGE, np.maximum(tof, 0.0))
+        baro = p.baro_base_m + z + jitter(p.baro_noise_m)
+        yaw_cw = -np.asarray(wrap_deg(physics.yaw))
+        templ = np.floor(power.temperature)
+        temph = templ + 2.0
+        bat = np.round(power.battery)
+        tim = np.floor(power.motor_time)
+
+        columns = {
+            "pitch": np.round(pitch), "roll": np.round(roll), "yaw": np.round(yaw_cw),
+            "vgx": np.round(vgx), "vgy": np.round(vgy), "vgz": np.round(vgz),
+            "templ": templ, "temph": temph, "tof": np.round(tof), "h": h, "bat": bat,
+            "baro": np.round(baro, 2), "time": tim, "agx": np.round(agx), "agy": np.round(agy),
+            "agz": np.round(agz),
+        }
+        # One tolist() per column is far cheaper than indexing numpy scalars per drone.
+        lists = {k: c.tolist() for k, c in columns.items()}
+        return [{k: lists[k][i] for k in sdk.STATE_FIELDS} for i in range(n)]
+
+    def datagram(self, values: dict[str, float]) -> bytes:
+        return sdk.format_state_text(values, mission_pad=self.p.mission_pad)

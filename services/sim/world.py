@@ -1,0 +1,88 @@
+"""Every simulated drone of one process, stepped together: physics, power, sensors, state machines.
+
+Pure (no sockets, no Zenoh): the caller passes the clock. The UDP edge
+calls `handle` per datagram, `step` on its physics tick and `states`
+on its state tick.
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from common.models import SimTruth
+from services.sim.drone import Addr, Drone, DroneParams, Reply
+from services.sim.physics import OFF, Physics, PhysicsParams
+from services.sim.power import Power, PowerParams
+from services.sim.sensors import SensorParams, Sensors
+
+MAX_STEP_S = 0.1  # a longer gap (a stalled process) is simulated as this much time
+
+
+@dataclass(frozen=True)
+class WorldParams:
+    physics: PhysicsParams = PhysicsParams()
+    power: PowerParams = PowerParams()
+    sensors: SensorParams = SensorParams()
+    drone: DroneParams = DroneParams()
+    seed: int = 0
+    wind: tuple[float, float] = (0.0, 0.0)
+
+
+class World:
+    def __init__(self, ids: list[str], params: WorldParams, now: float):
+        n = len(ids)
+        self.params = params
+        rng = np.random.default_rng(params.seed)
+        self.physics = Physics(n, params.physics, rng)
+        self.physics.wind[:] = params.wind
+        self.power = Power(n, params.power)
+        self.sensors = Sensors(params.sensors, rng)
+        self.drones = [
+            Drone(drone_id, i, self.physics, self.power, params.drone, random.Random(f"{params.seed}/{drone_id}"), now)
+            for i, drone_id in enumerate(ids)
+        ]
+        self.by_id = {d.id: d for d in self.drones}
+        self.last_step = now
+
+    def handle(self, index: int, text: str, addr: Addr, now: float) -> list[Reply]:
+        return self.drones[index].handle(text, addr, now)
+
+    def step(self, now: float) -> list[tuple[Drone, Reply]]:
+        """Advance to `now`; returns the replies of moves that finished."""
+        dt = min(now - self.last_step, MAX_STEP_S)
+        self.last_step = now
+        if dt <= 0.0:
+            return []
+        self.physics.step(dt)
+        self.power.step(dt, self.physics.mode != OFF)
+        out: list[tuple[Drone, Reply]] = []
+        for drone in self.drones:
+            for reply in drone.update(now):
+                out.append((drone, reply))
+        return out
+
+    def states(self) -> list[dict[str, float]]:
+        """State datagram values of every drone, in drone order."""
+        return self.sensors.sample(self.physics, self.power)
+
+    def datagram(self, values: dict[str, float]) -> bytes:
+        return self.sensors.datagram(values)
+
+    def truths(self, t: float | None = None) -> list[SimTruth]:
+        t = time.time() if t is None else t
+        pos = self.physics.position().tolist()
+        vel = self.physics.true_velocity().tolist()
+        yaw = self.physics.yaw_wrapped().tolist()
+        bat = self.power.battery.tolist()
+        return [
+            SimTruth(
+                id=d.id, t=t, x=pos[i][0], y=pos[i][1], z=pos[i][2], yaw=yaw[i],
+                vx=vel[i][0], vy=vel[i][1], vz=vel[i][2], flying=d.flying, battery=bat[i],
+                flight_state=d.flight_state(),
+            )
+            for i, d in enumerate(self.drones)
+        ]
