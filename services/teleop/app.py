@@ -65,8 +65,9 @@ class CockpitApp(App[None]):
     #notice { height: 1; padding: 0 1; }
     #confirm { height: 1; padding: 0 1; background: $warning; color: black; text-style: bold; display: none; }
     #confirm.shown { display: block; }
-    #help { display: none; border: round $accent; padding: 0 1; height: auto; max-height: 60%; }
+    #help { display: none; border: round $accent; padding: 0 1; height: 1fr; width: 1fr; }
     #help.shown { display: block; }
+    #track.hidden { display: none; }
     #footer { height: 1; color: $text-muted; }
     """
 
@@ -94,10 +95,10 @@ class CockpitApp(App[None]):
                 yield Static(id="battery-warning")
                 yield Static(id="link")
             yield Static(id="track")
+            yield Static(view.help_text(self.keymap), id="help")
         yield Static(id="commands")
         yield Static(id="notice")
         yield Static(id="confirm")
-        yield Static(view.help_text(self.keymap), id="help")
         help_keys = "/".join(self.keymap.keys_for(Action.HELP)[:1])
         quit_keys = "/".join(self.keymap.keys_for(Action.QUIT))
         yield Static(f" {help_keys} help · {quit_keys} quit · T take off · L land · Space hover", id="footer")
@@ -106,6 +107,7 @@ class CockpitApp(App[None]):
         self.query_one("#flight").border_title = "flight"
         self.query_one("#link").border_title = "link"
         self.query_one("#track").border_title = "track (top view: x up, y left)"
+        self.query_one("#help").border_title = "help"
         self.query_one("#commands").border_title = "commands"
         self.set_interval(1.0 / (2 * self.cfg.stick_rate_hz), self._tick)
         self.set_interval(REFRESH_S, self.refresh_view)
@@ -143,7 +145,9 @@ class CockpitApp(App[None]):
             if index < len(self.ids):
                 self._select(self.ids[index])
         elif action is Action.HELP:
-            self.query_one("#help").toggle_class("shown")
+            shown = not self.query_one("#help").has_class("shown")
+            self.query_one("#help").set_class(shown, "shown")
+            self.query_one("#track").set_class(shown, "hidden")
         elif action is Action.QUIT:
             self.request_quit()
         self.refresh_view()

@@ -144,6 +144,6 @@ def rrn(s: Snapshot) -> str:
 def help_text(keymap: Keymap) -> str:
     rows = keymap.help_rows()
     width = max(len(k) for k, _ in rows)
-    lines = ["[b]keys[/] (stick mode: hold; step mode: one move per press)"]
+    lines = ["[b]stick mode[/]: hold a key to fly  [b]step mode[/]: one move per press"]
     lines += [f"[b]{escape(k.ljust(width))}[/]  {escape(d)}" for k, d in rows]
     return "\n".join(lines)
