@@ -1,0 +1,169 @@
+"""Fly the thesis's test routes in the sim's pure model, in-process, and feed the twin its state stream.
+
+No sockets and no sleeps: the sim's World is stepped at its physics rate on
+a simulated clock; every 100 ms (with a little receive jitter, as over Wi-Fi)
+a state datagram is formatted by the sim, parsed by common.sdk as the driver
+does, and handed to a DroneTwin, next to the sim's ground truth at the same
+instant. Commands go to the twin the way the driver reports them (seen on
+tello/<id>/cmd, then an `answered` event). bench/ may import this module.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, field
+
+from common import sdk
+from common.models import Command, Event, FlightState, Pose, SimTruth, StateFrame
+from services.sim.config import SimConfig
+from services.sim.world import World
+from services.twin.config import TwinConfig
+from services.twin.twin import DroneTwin
+
+ADDR = ("127.0.0.1", 9000)
+T0 = 1_800_000_000.0
+
+
+@dataclass(frozen=True)
+class Cmd:
+    """An SDK command sent when the previous one is done; answered ones wait for their reply."""
+
+    text: str
+
+
+@dataclass(frozen=True)
+class Hold:
+    """Send `text` (an rc command) and let it act for `seconds`."""
+
+    text: str
+    seconds: float
+
+
+Step = Cmd | Hold
+
+
+# Thesis routes in a 2 x 3 m room, at 0.5 m/s at most.
+ROUTES: dict[str, list[Step]] = {
+    "rectangle_stops": [
+        Cmd("takeoff"), Cmd("speed 50"),
+        Cmd("forward 300"), Hold("rc 0 0 0 0", 1.0),
+        Cmd("left 200"), Hold("rc 0 0 0 0", 1.0),
+        Cmd("back 300"), Hold("rc 0 0 0 0", 1.0),
+        Cmd("right 200"), Hold("rc 0 0 0 0", 1.0),
+        Cmd("land"),
+    ],
+    "rectangle": [
+        Cmd("takeoff"),
+        Hold("rc 0 50 0 0", 6.0), Hold("rc -50 0 0 0", 4.0), Hold("rc 0 -50 0 0", 6.0), Hold("rc 50 0 0 0", 4.0),
+        Hold("rc 0 0 0 0", 1.0),
+        Cmd("land"),
+    ],
+    "l_shape": [
+        Cmd("takeoff"), Cmd("speed 50"),
+        Cmd("forward 300"), Cmd("ccw 90"), Cmd("forward 200"), Hold("rc 0 0 0 0", 1.0),
+        Cmd("land"),
+    ],
+}
+
+
+@dataclass
+class Sample:
+    truth: SimTruth
+    pose: Pose
+
+
+@dataclass
+class Flight:
+    samples: list[Sample] = field(default_factory=list)
+    transitions: list[float] = field(default_factory=list)  # times the truth's flight state changed
+
+    def errors(self) -> list[float]:
+        return [math.dist((s.pose.x, s.pose.y, s.pose.z), (s.truth.x, s.truth.y, s.truth.z)) for s in self.samples]
+
+    def path_length(self) -> float:
+        pts = [(s.truth.x, s.truth.y, s.truth.z) for s in self.samples]
+        return sum(math.dist(a, b) for a, b in zip(pts, pts[1:]))
+
+    def flown(self) -> list[float]:
+        """Truth distance flown up to each sample."""
+        out, total = [0.0], 0.0
+        for a, b in zip(self.samples, self.samples[1:]):
+            total += math.dist((a.truth.x, a.truth.y, a.truth.z), (b.truth.x, b.truth.y, b.truth.z))
+            out.append(total)
+        return out
+
+    def agreement(self, margin_s: float = 0.3) -> float:
+        """Share of frames whose twin flight state equals the truth's, away from truth transitions."""
+        kept = [s for s in self.samples
+                if all(abs(s.truth.t - t) > margin_s for t in self.transitions)]
+        return sum(s.pose.flight_state is s.truth.flight_state for s in kept) / len(kept)
+
+    def disagreements(self, margin_s: float = 0.3) -> list[tuple[float, str, str]]:
+        return [(round(s.truth.t - T0, 2), s.truth.flight_state.value, s.pose.flight_state.value)
+                for s in self.samples
+                if all(abs(s.truth.t - t) > margin_s for t in self.transitions)
+                and s.pose.flight_state is not s.truth.flight_state]
+
+
+def fly(route: list[Step], seed: int = 0, twin_cfg: TwinConfig | None = None,
+        sim_cfg: SimConfig | None = None, state_hz: float = 10.0, physics_hz: float = 50.0,
+        recv_jitter_s: float = 0.008) -> Flight:
+    sim_cfg = sim_cfg or SimConfig(seed=seed)
+    clock = [T0]
+    world = World(["1"], sim_cfg.world_params(), T0)
+    twin = DroneTwin("1", twin_cfg or TwinConfig(), None, wall=lambda: clock[0], mono=lambda: clock[0])
+    jitter = random.Random(seed)
+    flight = Flight()
+    dt = 1.0 / physics_hz
+    next_state = T0
+    seq = 0
+    last_truth_state: FlightState | None = None
+
+    def advance(until: float) -> list[str]:
+        nonlocal next_state, seq, last_truth_state
+        replies: list[str] = []
+        while clock[0] < until - 1e-9:
+            clock[0] += dt
+            now = clock[0]
+            replies += [r.text for _, r in world.step(now)]
+            truth_state = world.drones[0].flight_state()
+            if last_truth_state is not None and truth_state is not last_truth_state:
+                flight.transitions.append(now)
+            last_truth_state = truth_state
+            if now >= next_state - 1e-9:
+                next_state += 1.0 / state_hz
+                values = world.states()[0]
+                truth = world.truths(now)[0]
+                parsed = sdk.parse_state_text(world.datagram(values))
+                frame = StateFrame.model_validate({
+                    **{k: int(v) if k in sdk.STATE_INT_FIELDS else v for k, v in parsed.items()},
+                    "id": "1", "seq": seq, "recv_time": now + abs(jitter.gauss(0.002, recv_jitter_s)),
+                })
+                seq += 1
+                pose, _ = twin.on_frame(frame)
+                flight.samples.append(Sample(truth, pose))
+        return replies
+
+    def send(text: str) -> list[str]:
+        twin.on_command(Command.from_text(text))
+        return [r.text for r in world.handle(0, text, ADDR, clock[0])]
+
+    world.handle(0, "command", ADDR, clock[0])
+    advance(T0 + 1.0)
+    for step in route:
+        if isinstance(step, Hold):
+            send(step.text)
+            advance(clock[0] + step.seconds)
+            continue
+        replies = send(step.text)
+        deadline = clock[0] + 30.0
+        while not replies:
+            if clock[0] > deadline:
+                raise AssertionError(f"no reply to {step.text!r}")
+            replies = advance(clock[0] + dt)
+        twin.on_event(Event(type="answered", id="1", t=clock[0], cmd=step.text, reply=replies[0]))
+        if replies[0] != "ok":
+            raise AssertionError(f"{step.text!r} answered {replies[0]!r}")
+    advance(clock[0] + 1.0)
+    return flight
