@@ -1,0 +1,191 @@
+"""deploy/run_all.sh end to end on a private port and private addresses: start, restart, stop, run again."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import time
+from pathlib import Path
+from typing import Iterator
+
+import pytest
+import zenoh
+
+from deploy.supervisor import Options, RestartBudget, build_specs, port_in_use, service_exists
+from tests.support import ROOT, client_config, free_tcp_port, private_loopback_base, wait_for_port, wait_until
+
+STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")
+
+
+class RunAll:
+    """One ./deploy/run_all.sh process, its output, and the pids it reports."""
+
+    def __init__(self, tmp: Path, port: int, *flags: str):
+        self.out_path = tmp / f"run_all-{port}-{time.monotonic_ns()}.out"
+        self.log_dir = tmp / "logs"
+        out = open(self.out_path, "wb")
+        self.popen = subprocess.Popen(
+            ["bash", str(ROOT / "deploy" / "run_all.sh"), "--port", str(port), "--log-dir", str(self.log_dir),
+             "--sim-ip", private_loopback_base(), "--local-ip", private_loopback_base(), *flags],
+            cwd=ROOT, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
+        )
+        out.close()
+
+    def output(self) -> str:
+        return self.out_path.read_text(errors="replace")
+
+    def pids(self, name: str) -> list[int]:
+        return [int(pid) for n, pid in STARTED.findall(self.output()) if n == name]
+
+    def all_pids(self) -> list[int]:
+        return [int(pid) for _, pid in STARTED.findall(self.output())]
+
+    def stop(self) -> None:
+        if self.popen.poll() is None:
+            os.kill(self.popen.pid, signal.SIGTERM)
+            try:
+                self.popen.wait(15)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait(5)
+        for pid in self.all_pids():
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+
+
+def alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@pytest.fixture
+def runs(tmp_path: Path) -> Iterator[list[RunAll]]:
+    started: list[RunAll] = []
+    try:
+        yield started
+    finally:
+        for run in started:
+            run.stop()
+
+
+def background_services() -> list[str]:
+    return [name for name in ("sim", "driver", "twin", "rrn") if service_exists(name)]
+
+
+def tokens(endpoint: str) -> set[str]:
+    with zenoh.open(client_config(endpoint)) as session:
+        return {str(r.ok.key_expr) for r in session.liveliness().get("tello/*/alive/**", timeout=1.0) if r.ok}
+
+
+@pytest.mark.timeout(90)
+def test_run_all_restarts_crashes_stops_everything_on_sigint_and_runs_again(tmp_path: Path, runs: list[RunAll]):
+    port = free_tcp_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    services = background_services()
+    run = RunAll(tmp_path, port, "--headless", "--drones", "2")
+    runs.append(run)
+    wait_for_port(port, 60.0)
+    wait_until(lambda: all(run.pids(s) for s in services), 30.0, what=f"{services} started")
+    assert "logs in" in run.output()
+    assert "teleop" not in [n for n, _ in STARTED.findall(run.output())]
+    for name in ["router", *services]:
+        assert (run.log_dir / f"{name}.log").exists()
+    presence = {f"tello/{i}/alive/{s}" for i in ("1", "2") for s in services if s in ("driver", "twin", "rrn")}
+    if presence:
+        wait_until(lambda: presence <= tokens(endpoint), 30.0, what=f"presence tokens {presence}")
+
+    # A crashed router comes back on the same port.
+    os.kill(run.pids("router")[0], signal.SIGKILL)
+    wait_until(lambda: len(run.pids("router")) == 2, 15.0, what="router restarted")
+    wait_for_port(port, 15.0)
+    assert "router (pid" in run.output() and "restarting" in run.output()
+    # A crashed service comes back too (and so does its presence).
+    for name in services[:1]:
+        os.kill(run.pids(name)[0], signal.SIGKILL)
+        wait_until(lambda: len(run.pids(name)) == 2, 15.0, what=f"{name} restarted")
+    if presence:
+        wait_until(lambda: presence <= tokens(endpoint), 30.0, what="presence after the restarts")
+
+    # Ctrl-C stops every process it started, and the port is free again.
+    os.kill(run.popen.pid, signal.SIGINT)
+    assert run.popen.wait(20) == 0
+    pids = run.all_pids()
+    assert pids and not [p for p in pids if alive(p)]
+    assert "all processes stopped" in run.output()
+
+    # Right after, a second run (no --headless, no terminal: headless by itself) gets the same port.
+    again = RunAll(tmp_path, port, "--drones", "2")
+    runs.append(again)
+    wait_until(lambda: again.pids("router"), 30.0, what="second router")
+    wait_for_port(port, 30.0)
+    assert "no terminal: running headless" in again.output()
+    wait_until(lambda: all(again.pids(s) for s in services), 30.0, what="second run's services")
+    # Even when the supervisor is killed outright, its children do not outlive it.
+    children = again.all_pids()
+    os.kill(again.popen.pid, signal.SIGKILL)
+    again.popen.wait(5)
+    wait_until(lambda: not [p for p in children if alive(p)], 15.0, what="children gone after SIGKILL")
+    wait_until(lambda: not port_in_use(port), 10.0, what="port free")
+
+
+def test_run_all_help_documents_every_flag():
+    out = subprocess.run(["bash", str(ROOT / "deploy" / "run_all.sh"), "--help"], capture_output=True, text=True,
+                         timeout=30, stdin=subprocess.DEVNULL)
+    assert out.returncode == 0
+    for flag in ("--drones", "--headless", "--real", "--secure", "--config", "--port", "--sim-ip", "--local-ip",
+                 "--log-dir", "--max-restarts"):
+        assert flag in out.stdout
+
+
+def test_run_all_refuses_a_busy_port(tmp_path: Path, runs: list[RunAll]):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        run = RunAll(tmp_path, s.getsockname()[1], "--headless")
+        runs.append(run)
+        assert run.popen.wait(60) == 2
+    assert "already in use" in run.output()
+
+
+def test_restart_budget_gives_up_after_k_restarts_within_the_window():
+    budget = RestartBudget(max_restarts=3, window_s=60.0)
+    assert [budget.allow(t) for t in (0.0, 1.0, 2.0, 3.0)] == [True, True, True, False]
+    assert budget.allow(61.5)  # the first restart has left the window
+
+
+def opts(**changes: object) -> Options:
+    base = dict(drones=3, headless=False, real=False, secure=False, config="/x/stack.toml", port=7500,
+                sim_ip="127.9.1.1", local_ip="127.9.2.1", log_dir=Path("/tmp"), only=None,
+                max_restarts=5, restart_window=60.0)
+    base.update(changes)
+    return Options(**base)  # type: ignore[arg-type]
+
+
+def test_every_service_serves_all_drones_with_the_stack_config():
+    zenoh_for = {n: "tcp/127.0.0.1:7500" for n in ("sim", "driver", "twin", "rrn", "teleop")}
+    router, services, teleop = build_specs(opts(), zenoh_for, "deploy/router.json5")
+    assert router.argv[-2:] == ["--listen", "tcp/127.0.0.1:7500"]
+    for spec in services:
+        assert spec.argv[spec.argv.index("--drones") + 1] == "3"
+        assert spec.argv[-2:] == ["--config", "/x/stack.toml"]
+    by_name = {s.name: s.argv for s in services}
+    if "driver" in by_name:
+        assert "--drone-ip" in by_name["driver"] and "127.9.1.1" in by_name["driver"]
+    if teleop is not None:
+        assert teleop.argv[teleop.argv.index("--id") + 1:][:3] == ["1", "2", "3"]
+
+
+def test_real_mode_has_no_simulator_and_a_real_driver():
+    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "teleop")}
+    _, services, _ = build_specs(opts(real=True, headless=True), zenoh_for, "r")
+    assert "sim" not in [s.name for s in services]
+    for spec in services:
+        if spec.name == "driver":
+            assert "--real" in spec.argv and "--drone-ip" not in spec.argv
