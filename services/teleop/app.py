@@ -43,11 +43,11 @@ def pilot_settings(cfg: TeleopConfig) -> PilotSettings:
     )
 
 
-class CockpitApp(App[None]):
+class CockpitApp(App[None], inherit_bindings=False):
     """One cockpit for one or more drones; keys fly the selected one."""
 
     TITLE = "tello-teleop"
-    INHERIT_BINDINGS = False  # every key, Ctrl-C and Ctrl-Q included, goes through the keymap
+    # inherit_bindings=False: every key, Ctrl-C and Ctrl-Q included, goes through the keymap
     ENABLE_COMMAND_PALETTE = False
     CSS = """
     Screen { layout: vertical; }
