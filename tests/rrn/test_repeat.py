@@ -2,45 +2,13 @@
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
 
-from common.models import Command
 from services.rrn.repeat import Outcome, Repeater, Settings, body_offset_cm, go_commands, refusal
 from services.rrn.route import Pose4, Route
-from tests.rrn.helpers import L_END, L_ROUTE, fix, write_route
-
-
-@dataclass
-class FakeDrone:
-    """Flies commands perfectly, plus a fixed world-frame push per command (the drift)."""
-
-    pose: Pose4 = Pose4(0.0, 0.0, 0.0, 0.0)
-    push: tuple[float, float] = (0.0, 0.0)
-    flown: list[str] = field(default_factory=list)
-
-    def fly(self, c: Command) -> None:
-        self.flown.append(c.sdk_text())
-        p = self.pose
-        yaw = math.radians(p.yaw)
-        body = {"forward": (1, 0, 0), "back": (-1, 0, 0), "left": (0, 1, 0), "right": (0, -1, 0), "up": (0, 0, 1), "down": (0, 0, -1)}
-        x, y, z, heading = p.x, p.y, p.z, p.yaw
-        if c.cmd == "takeoff":
-            z = 0.8
-        elif c.cmd in body:
-            f, l, u = (v * int(c.args[0]) / 100 for v in body[c.cmd])
-            x, y, z = x + f * math.cos(yaw) - l * math.sin(yaw), y + f * math.sin(yaw) + l * math.cos(yaw), z + u
-        elif c.cmd == "go":
-            f, l, u = (int(a) / 100 for a in c.args[:3])
-            x, y, z = x + f * math.cos(yaw) - l * math.sin(yaw), y + f * math.sin(yaw) + l * math.cos(yaw), z + u
-        elif c.cmd in ("cw", "ccw"):
-            heading = (heading + (-1 if c.cmd == "cw" else 1) * int(c.args[0]) + 180) % 360 - 180
-        if c.cmd not in ("stop", "speed") and z > 0.2:
-            x, y = x + self.push[0], y + self.push[1]
-        self.pose = Pose4(x, y, z, heading)
+from tests.rrn.helpers import FakeDrone, fix, write_route
 
 
 def run(repeater: Repeater, drone: FakeDrone, until: float = 120.0) -> float:

@@ -1,0 +1,90 @@
+"""Parsing what arrives on tello/<id>/rrn/control: plain text or a JSON object.
+
+Text: `record [name]`, `stop`, `repeat [<name>|last] [open|closed]`, `abort`.
+JSON: {"action": "repeat", "route": "last", "mode": "closed"}; {"action": "record", "route": "name"}.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Literal
+
+from services.rrn.repeat import Mode
+
+Action = Literal["record", "stop", "repeat", "abort"]
+ACTIONS: tuple[Action, ...] = ("record", "stop", "repeat", "abort")
+MAX_CONTROL_BYTES = 512
+
+
+class ControlError(ValueError):
+    """A control message that means nothing; the message says what was expected."""
+
+
+@dataclass(frozen=True)
+class Control:
+    action: Action
+    route: str | None = None  # repeat: a route name or "last"; record: an optional name
+    mode: Mode | None = None  # repeat: None means the configured default
+
+
+def parse_control(payload: bytes) -> Control:
+    if len(payload) > MAX_CONTROL_BYTES:
+        raise ControlError(f"control payload too large ({len(payload)} bytes)")
+    try:
+        text = payload.decode("utf-8").strip()
+    except UnicodeDecodeError:
+        raise ControlError("control payload is not UTF-8 text or JSON") from None
+    if text.startswith("{"):
+        return _from_json(text)
+    words = text.split()
+    if not words:
+        raise ControlError("empty control message")
+    action, rest = words[0].lower(), words[1:]
+    if action in ("stop", "abort"):
+        if rest:
+            raise ControlError(f"{action} takes no arguments")
+        return Control(action)  # type: ignore[arg-type]
+    if action == "record":
+        if len(rest) > 1:
+            raise ControlError("usage: record [name]")
+        return Control("record", rest[0] if rest else None)
+    if action == "repeat":
+        if len(rest) > 2:
+            raise ControlError("usage: repeat [<route>|last] [open|closed]")
+        route = rest[0] if rest else "last"
+        mode = rest[1].lower() if len(rest) > 1 else None
+        return Control("repeat", route, _mode(mode))
+    raise ControlError(f"unknown control {action[:20]!r}: expected one of {', '.join(ACTIONS)}")
+
+
+def _from_json(text: str) -> Control:
+    try:
+        obj = json.loads(text)
+    except ValueError:
+        raise ControlError("malformed JSON") from None
+    if not isinstance(obj, dict):
+        raise ControlError("JSON control must be an object")
+    unknown = set(obj) - {"action", "route", "mode"}
+    if unknown:
+        raise ControlError(f"unknown field(s): {', '.join(sorted(unknown))}")
+    action = obj.get("action")
+    if action not in ACTIONS:
+        raise ControlError(f"action must be one of {', '.join(ACTIONS)}, got {action!r}")
+    route = obj.get("route")
+    if route is not None and not isinstance(route, str):
+        raise ControlError("route must be a string")
+    mode = obj.get("mode")
+    if mode is not None and not isinstance(mode, str):
+        raise ControlError("mode must be 'open' or 'closed'")
+    if action == "repeat":
+        return Control("repeat", route or "last", _mode(mode))
+    return Control(action, route if action == "record" else None)
+
+
+def _mode(mode: str | None) -> Mode | None:
+    if mode is None:
+        return None
+    if mode not in ("open", "closed"):
+        raise ControlError(f"mode must be 'open' or 'closed', got {mode[:20]!r}")
+    return mode  # type: ignore[return-value]

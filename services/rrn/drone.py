@@ -1,0 +1,271 @@
+"""One drone's record-and-repeat: recording, repeating and status behind one lock. No Zenoh here.
+
+The node hands in decoded messages and the clock's ticks; each call returns
+an Outbox of what to publish (commands, events) and whether the status changed.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Callable
+
+from pydantic import ValidationError
+
+from common.codec import Rejection
+from common.models import Command, Event, FlightState, Pose, RrnState, RrnStatus
+from services.rrn.config import RrnConfig
+from services.rrn.control import Control, ControlError, parse_control
+from services.rrn.models import RouteInfo
+from services.rrn.recorder import RRN_SOURCE, Recorder
+from services.rrn.repeat import Fix, Mode, Outcome, Repeater, refusal
+from services.rrn.route import Pose4, RouteError, RouteStore, RouteWriter, load_route
+
+log = logging.getLogger(__name__)
+
+GROUND_STATES = frozenset({FlightState.STANDBY})
+GROUND_HEIGHT_M = 0.2  # with an Unknown flight state, lower than this counts as on the ground
+TOKEN_CACHE = 64
+
+
+def fix_of(pose: Pose) -> Fix:
+    if pose.flight_state in GROUND_STATES:
+        airborne = False
+    elif pose.flight_state is FlightState.UNKNOWN:
+        airborne = pose.z > GROUND_HEIGHT_M
+    else:
+        airborne = True
+    return Fix(pose.t, Pose4(pose.x, pose.y, pose.z, pose.yaw), airborne, pose.stale)
+
+
+@dataclass
+class Outbox:
+    commands: list[Command] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
+    status_changed: bool = False
+
+
+class DroneRrn:
+    def __init__(self, drone_id: str, cfg: RrnConfig, clock: Callable[[], float] = time.time):
+        self.id = drone_id
+        self.cfg = cfg
+        self.store = RouteStore(cfg.routes_dir, drone_id)
+        self._clock = clock
+        self._lock = threading.RLock()
+        self._fix: Fix | None = None
+        self._recorder: Recorder | None = None
+        self._writer: RouteWriter | None = None
+        self._repeater: Repeater | None = None
+        self._runs = 0
+        self._tokens: OrderedDict[str | int, Command] = OrderedDict()
+        self._state: RrnState = "idle"
+        self._route: str | None = None
+        self._mode: Mode | None = None
+        self._steps: int | None = None
+        self._reason: str | None = None
+
+    # ---- inputs -----------------------------------------------------------
+
+    def on_pose(self, pose: Pose) -> None:
+        with self._lock:
+            self._fix = fix_of(pose)
+
+    def on_cmd(self, decoded: Command | Rejection) -> Outbox:
+        """A sample on tello/<id>/cmd: any pilot's command ends a repeat (the pilot always wins)."""
+        with self._lock:
+            if isinstance(decoded, Command) and decoded.token is not None:
+                self._tokens[decoded.token] = decoded
+                while len(self._tokens) > TOKEN_CACHE:
+                    self._tokens.popitem(last=False)
+            if decoded.source == RRN_SOURCE or not self.repeating:
+                return Outbox()
+            assert self._repeater is not None
+            text = decoded.sdk_text() if isinstance(decoded, Command) else "undecodable command"
+            self._repeater.pilot(self._clock(), text)
+            return self._follow_repeat()
+
+    def on_event(self, event: Event) -> Outbox:
+        with self._lock:
+            if event.type == "accepted" and self._recorder is not None:
+                self._record(event)
+                return Outbox(status_changed=True)
+            if event.type in ("answered", "failed", "rejected") and self.repeating and event.token is not None:
+                assert self._repeater is not None
+                detail = event.reply if event.type == "answered" else event.reason
+                commands = self._repeater.on_outcome(self._clock(), Outcome(event.token, event.type, detail))
+                return self._follow_repeat(commands)
+            return Outbox()
+
+    def on_control(self, payload: bytes) -> Outbox:
+        with self._lock:
+            try:
+                control = parse_control(payload)
+            except ControlError as exc:
+                log.warning("drone %s: rrn/control: %s", self.id, exc)
+                return Outbox(events=[self._event("rejected", f"rrn/control: {exc}")])
+            return self._control(control)
+
+    def tick(self) -> Outbox:
+        with self._lock:
+            if not self.repeating:
+                return Outbox()
+            assert self._repeater is not None
+            return self._follow_repeat(self._repeater.tick(self._clock(), self._fix))
+
+    # ---- answers ------------------------------------------------------------
+
+    @property
+    def repeating(self) -> bool:
+        return self._repeater is not None and self._repeater.state == "repeating"
+
+    def status(self) -> RrnStatus:
+        with self._lock:
+            rep = self._repeater
+            step = deviation = None
+            if rep is not None and self._state in ("repeating", "aborted", "done"):
+                step, deviation = rep.step, rep.deviation
+            elif self._recorder is not None:
+                step = self._recorder.commands
+            return RrnStatus(
+                id=self.id, t=self._clock(), state=self._state, route=self._route, mode=self._mode,
+                step=step, steps=self._steps, deviation=deviation, reason=self._reason,
+            )
+
+    def routes(self) -> list[RouteInfo]:
+        out: list[RouteInfo] = []
+        for name in self.store.names():
+            path = self.store.path_of(name)
+            try:
+                out.append(RouteInfo.of(load_route(path)))
+            except RouteError as exc:
+                out.append(RouteInfo(name=name, created=None, commands=None, start=None, path=str(path), error=str(exc)))
+        return out
+
+    def close(self) -> None:
+        with self._lock:
+            if self._writer is not None:
+                self._writer.close()
+
+    # ---- internals ------------------------------------------------------------
+
+    def _control(self, control: Control) -> Outbox:
+        if control.action == "record":
+            return self._start_recording(control.route)
+        if control.action == "repeat":
+            return self._start_repeat(control.route or "last", control.mode or self.cfg.mode)
+        if self._recorder is not None:
+            return self._stop_recording()
+        if self.repeating:
+            assert self._repeater is not None
+            commands = self._repeater.abort(self._clock(), f"{control.action} on rrn/control")
+            return self._follow_repeat(commands)
+        return Outbox()
+
+    def _start_recording(self, name: str | None) -> Outbox:
+        if self._recorder is not None:
+            return Outbox(events=[self._event("rejected", f"already recording {self._route}")])
+        if self.repeating:
+            return Outbox(events=[self._event("rejected", f"cannot record while repeating {self._route}")])
+        now = self._clock()
+        fix = self._fix
+        if fix is None or fix.stale or now - fix.t > self.cfg.pose_max_age_s:
+            return self._refuse("record", "the twin's pose is not fresh: is the twin running?")
+        try:
+            name = name or self.store.new_name(now)
+            path = self.store.path_of(name)
+            if path.exists():
+                raise RouteError(f"route {name!r} exists already")
+        except RouteError as exc:
+            return self._refuse("record", str(exc))
+        start_state = "air" if fix.airborne else "ground"
+        self._writer = RouteWriter(path, self.id, now, start_state, fix.pose)
+        self._recorder = Recorder(self.id, name, self._writer, now, start_state)
+        self._repeater = None
+        self._set("recording", route=name, mode=None, steps=None, reason=None)
+        log.info("drone %s: recording route %s from the %s", self.id, name, start_state)
+        return Outbox(events=[self._event("recording", f"route {name} ({start_state})")], status_changed=True)
+
+    def _record(self, event: Event) -> None:
+        assert self._recorder is not None and self._fix is not None
+        command = self._tokens.get(event.token) if event.token is not None else None
+        if event.cmd:
+            try:
+                command = Command.from_text(event.cmd, source=event.source, token=event.token)
+            except (ValidationError, ValueError):
+                log.warning("drone %s: accepted command %r does not parse; not recorded", self.id, event.cmd)
+                return
+        if command is None:
+            log.warning("drone %s: accepted event without command text or known token; not recorded", self.id)
+            return
+        if command.source is None and event.source is not None:
+            command = command.model_copy(update={"source": event.source})
+        self._recorder.on_accepted(event.t, command, self._fix.pose)
+
+    def _stop_recording(self) -> Outbox:
+        assert self._recorder is not None and self._writer is not None
+        rec, writer = self._recorder, self._writer
+        self._recorder = self._writer = None
+        end = self._fix.pose if self._fix is not None else Pose4(0.0, 0.0, 0.0, 0.0)
+        if rec.commands == 0:
+            writer.close()
+            writer.path.unlink(missing_ok=True)
+            self._set("idle", route=None, steps=None, reason="nothing recorded: no command was accepted")
+            return Outbox(events=[self._event("recording", f"route {rec.name}: nothing recorded, discarded")],
+                          status_changed=True)
+        rec.stop(self._clock(), end)
+        self._set("idle", route=rec.name, steps=rec.commands, reason=None)
+        log.info("drone %s: route %s recorded, %d commands", self.id, rec.name, rec.commands)
+        return Outbox(events=[self._event("recording", f"route {rec.name} recorded: {rec.commands} commands")],
+                      status_changed=True)
+
+    def _start_repeat(self, name: str, mode: Mode) -> Outbox:
+        if self._recorder is not None:
+            return self._refuse("repeat", f"recording {self._route} in progress: stop it first", name, mode)
+        if self.repeating:
+            return Outbox(events=[self._event("rejected", f"already repeating {self._route}")])
+        try:
+            route = self.store.load(name)
+        except RouteError as exc:
+            return self._refuse("repeat", str(exc), name, mode)
+        now = self._clock()
+        reason = refusal(route, self._fix, now, self.cfg.settings())
+        if reason is not None:
+            return self._refuse("repeat", reason, route.name, mode)
+        self._runs += 1
+        self._repeater = Repeater(route, mode, self.cfg.settings(), f"rrn-{self.id}-{self._runs}")
+        self._set("repeating", route=route.name, mode=mode, steps=len(route.steps), reason=None)
+        out = self._follow_repeat(self._repeater.start(now, self._fix))
+        out.events.insert(0, self._event("started", f"repeat {route.name} ({mode} loop, {len(route.steps)} steps)"))
+        return out
+
+    def _follow_repeat(self, commands: list[Command] | None = None) -> Outbox:
+        """Bring the status in line with the repeater after it acted."""
+        rep = self._repeater
+        assert rep is not None
+        out = Outbox(commands=list(commands or []), status_changed=True)
+        if rep.state == "repeating" or self._state != "repeating":
+            return out
+        self._set(rep.state, reason=rep.reason)
+        if rep.state == "aborted":
+            out.events.append(self._event("aborted", f"{rep.route.name} step {rep.step}: {rep.reason}"))
+        else:
+            out.events.append(self._event("done", f"{rep.route.name}: final deviation "
+                                          + ("n/a" if rep.deviation is None else f"{rep.deviation:.2f} m")))
+        return out
+
+    def _refuse(self, what: str, reason: str, route: str | None = None, mode: Mode | None = None) -> Outbox:
+        log.warning("drone %s: %s refused: %s", self.id, what, reason)
+        self._repeater = None
+        self._set("refused", route=route, mode=mode, steps=None, reason=f"{what} refused: {reason}")
+        return Outbox(events=[self._event("refused", f"{what} refused: {reason}")], status_changed=True)
+
+    def _set(self, state: RrnState, **fields: object) -> None:
+        self._state = state
+        for k, v in fields.items():
+            setattr(self, f"_{k}", v)
+
+    def _event(self, action: str, reason: str) -> Event:
+        return Event(type="rrn", id=self.id, t=self._clock(), action=action, reason=reason, source=RRN_SOURCE)

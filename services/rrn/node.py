@@ -1,0 +1,119 @@
+"""The Zenoh edge of rrn: subscriptions, publications, queryables and tokens for every served drone."""
+
+from __future__ import annotations
+
+import logging
+import threading
+
+import zenoh
+
+from common import codec, keys
+from common.models import Event, Pose
+from common.session import CONTROLLER_LEASE_MS, MSGPACK_ENCODING, guarded, open_session, put_msg, reply_msg
+from services.rrn.config import RrnConfig
+from services.rrn.drone import DroneRrn, Outbox
+
+log = logging.getLogger(__name__)
+
+
+class DroneNode:
+    """One drone's keys, wired to its DroneRrn."""
+
+    def __init__(self, session: zenoh.Session, rrn: DroneRrn):
+        self.session = session
+        self.rrn = rrn
+        i = rrn.id
+        self._cmd_key = keys.cmd(i)
+        self._events_key = keys.events(i)
+        self._status_key = keys.rrn_status(i)
+        self._send_lock = threading.RLock()  # a put may deliver to our own subscribers on this thread
+        self._controller: zenoh.LivelinessToken | None = None
+        self._handles = [
+            session.declare_subscriber(keys.twin_pose(i), guarded(f"{i} pose", self._on_pose)),
+            session.declare_subscriber(self._events_key, guarded(f"{i} events", self._on_event)),
+            session.declare_subscriber(self._cmd_key, guarded(f"{i} cmd", self._on_cmd)),
+            session.declare_subscriber(keys.rrn_control(i), guarded(f"{i} control", self._on_control)),
+            session.declare_queryable(self._status_key, guarded(f"{i} status query", self._on_status_query)),
+            session.declare_queryable(keys.rrn_routes(i), guarded(f"{i} routes query", self._on_routes_query)),
+        ]
+        self._presence = session.liveliness().declare_token(keys.alive(i, "rrn"))
+        self.publish_status()
+
+    def _on_pose(self, sample: zenoh.Sample) -> None:
+        self.rrn.on_pose(codec.decode(sample.payload.to_bytes(), Pose))
+
+    def _on_event(self, sample: zenoh.Sample) -> None:
+        try:
+            event = codec.decode(sample.payload.to_bytes(), Event)
+        except codec.DecodeError:
+            return
+        if event.type != "rrn":
+            self.apply(self.rrn.on_event(event))
+
+    def _on_cmd(self, sample: zenoh.Sample) -> None:
+        self.apply(self.rrn.on_cmd(codec.decode_command(sample.payload.to_bytes())))
+
+    def _on_control(self, sample: zenoh.Sample) -> None:
+        self.apply(self.rrn.on_control(sample.payload.to_bytes()))
+
+    def _on_status_query(self, query: zenoh.Query) -> None:
+        reply_msg(query, self._status_key, self.rrn.status())
+
+    def _on_routes_query(self, query: zenoh.Query) -> None:
+        reply_msg(query, keys.rrn_routes(self.rrn.id), self.rrn.routes())
+
+    def tick(self) -> None:
+        self.apply(self.rrn.tick())
+
+    def apply(self, out: Outbox) -> None:
+        # One sender at a time, so that commands leave in the order the repeater decided them.
+        with self._send_lock:
+            for command in out.commands:
+                log.info("drone %s: rrn sends %s (token %s)", self.rrn.id, command.sdk_text(), command.token)
+                self.session.put(self._cmd_key, codec.command_payload(command), encoding=MSGPACK_ENCODING)
+            for event in out.events:
+                put_msg(self.session, self._events_key, event)
+            self._follow_controller()
+            if out.status_changed:
+                self.publish_status()
+
+    def publish_status(self) -> None:
+        put_msg(self.session, self._status_key, self.rrn.status())
+
+    def _follow_controller(self) -> None:
+        """Hold the controller token exactly while repeating, so the driver's deadman covers a dead rrn."""
+        if self.rrn.repeating and self._controller is None:
+            self._controller = self.session.liveliness().declare_token(keys.alive_control(self.rrn.id, "rrn"))
+        elif not self.rrn.repeating and self._controller is not None:
+            self._controller.undeclare()
+            self._controller = None
+
+    def close(self) -> None:
+        with self._send_lock:
+            if self._controller is not None:
+                self._controller.undeclare()
+                self._controller = None
+        for h in self._handles:
+            h.undeclare()
+        self._presence.undeclare()
+        self.rrn.close()
+
+
+def run(ids: list[str], cfg: RrnConfig, zenoh_arg: str | None, stop: threading.Event) -> None:
+    """Serve every id until `stop` is set; the session has the controllers' short lease."""
+    with open_session(zenoh_arg, lease_ms=CONTROLLER_LEASE_MS) as session:
+        nodes = [DroneNode(session, DroneRrn(i, cfg)) for i in ids]
+        log.info("rrn serving %s, routes in %s", ", ".join(ids), cfg.routes_dir)
+        try:
+            ticks_per_status = max(1, round(cfg.status_period_s / cfg.tick_s))
+            n = 0
+            while not stop.wait(cfg.tick_s):
+                n += 1
+                for node in nodes:
+                    node.tick()
+                    if n % ticks_per_status == 0:
+                        node.publish_status()
+        finally:
+            for node in nodes:
+                node.close()
+            log.info("rrn stopped")
