@@ -4,6 +4,13 @@ from __future__ import annotations
 
 import asyncio
 import csv
+import fcntl
+import os
+import struct
+import subprocess
+import sys
+import termios
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +22,7 @@ from services.teleop.config import TeleopConfig
 from services.teleop.keymap import build_keymap
 from services.teleop.model import Fleet
 from services.teleop.node import TeleopNode
+from tests.support import ROOT, Proc, Processes
 
 SIZE = (120, 36)
 
@@ -68,3 +76,46 @@ async def until(pilot, predicate: Callable[[], object], timeout: float, what: st
 def text_of(app: CockpitApp, selector: str) -> str:
     """The plain text a Static shows (markup stripped)."""
     return str(app.query_one(selector).render())
+
+
+class PtyTeleop:
+    """`python -m services.teleop` on a pseudo-terminal, as a person runs it; keys are typed into the pty.
+
+    The process is registered with the `procs` fixture, so it is stopped at teardown even on failure.
+    """
+
+    def __init__(self, procs: Processes, *args: str, cols: int = 120, rows: int = 36):
+        master, slave = os.openpty()
+        fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, cols, 0, 0))
+        self.log_path = procs.log_dir / f"teleop-pty-{len(procs.procs)}.log"
+        env = {**os.environ, "TERM": "xterm-256color", "PYTHONUNBUFFERED": "1"}
+        self.popen = subprocess.Popen([sys.executable, "-m", "services.teleop", *args], cwd=ROOT,
+                                      stdin=slave, stdout=slave, stderr=slave, env=env, start_new_session=True)
+        os.close(slave)
+        self._master = master
+        self._screen = bytearray()
+        self._lock = threading.Lock()
+        self._reader = threading.Thread(target=self._drain, daemon=True)
+        self._reader.start()
+        procs.procs.append(Proc("teleop-pty", self.popen, self.log_path))
+
+    def _drain(self) -> None:
+        with open(self.log_path, "wb") as log:
+            while True:
+                try:
+                    data = os.read(self._master, 65536)
+                except OSError:
+                    return
+                if not data:
+                    return
+                log.write(data)
+                with self._lock:
+                    self._screen += data
+
+    def type(self, keys: str | bytes) -> None:
+        os.write(self._master, keys.encode() if isinstance(keys, str) else keys)
+
+    def output(self) -> str:
+        with self._lock:
+            return self._screen.decode(errors="replace")
+
