@@ -1,17 +1,19 @@
 """Twin accuracy on the thesis's three routes, against the sim's truth, with the thesis's estimator as the baseline.
 
-The sim's pure model (default noise: velocity noise, hover jitter, slow drift)
-and the twin's DroneTwin run in-process on a simulated clock (bench/flight.py),
-so a run takes seconds and is reproducible by seed. Every figure is the mean
-over --seeds runs (seeds 0..N-1); `worst_final_error_m` is the worst of them.
-
-Routes: the thesis's three (bench/flight.py) and an extra diagonal one.
-Path length is the truth's 3D path, take-off and landing included.
+The flights come from tests/twin/routes.py (the twin's accuracy test flies
+the same routes): the sim's pure model with its default noise (velocity
+noise, hover jitter, slow drift) and a DroneTwin, in-process on a simulated
+clock, so a run takes seconds and is reproducible by seed. Every figure is
+the mean over --seeds runs (seeds 0..N-1); `worst_final_error_m` is the worst.
+Path length is the truth's 3D path, take-off and landing included. An extra
+diagonal route (not the thesis's) shows where the Manhattan sum goes wrong.
 
 Baseline ("thesis"): a fixed 100 ms step per frame whatever the real gap,
-and the frame's speed taken as |vx| + |vy| (Manhattan) along the dominant
-body axis (the flight state MovingForwards/Left/...), so noise on the other
-axis always adds distance; height from `h`.
+and the frame's speed taken as |forward| + |left| (Manhattan) along the
+dominant body axis (the flight state MovingForwards/Left/...), rotated by
+the frame's yaw. It reads the same velocities as the twin (the pose's vx/vy
+are the frame's readings in the world frame) and takes the twin's height,
+so the two differ only in the horizontal dead reckoning.
 
     python bench/twin_accuracy.py [--seeds 5] [--no-plots]
 """
@@ -29,15 +31,26 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench import flight, harness  # noqa: E402
-from common.models import StateFrame  # noqa: E402
-from services.sim.config import SimConfig  # noqa: E402
+from bench import harness  # noqa: E402
+from common.models import Pose  # noqa: E402
+from tests.twin import routes  # noqa: E402
 
 TRANSITION_MARGIN_S = 0.3  # frames this close to a truth state change are not scored
 
+THESIS_ROUTES: dict[str, list[routes.Step]] = {
+    "rectangle_stops": routes.ROUTES["rectangle_stops"],
+    "rectangle_no_stops": routes.ROUTES["rectangle"],
+    "l_shape": routes.ROUTES["l_shape"],
+}
+# Not the thesis's: out and back along a diagonal, where |forward| + |left| overstates the speed by 41 %.
+EXTRA_ROUTES: dict[str, list[routes.Step]] = {
+    "diagonal": [routes.Cmd("takeoff"), routes.Hold("rc -35 35 0 0", 5.0), routes.Hold("rc 0 0 0 0", 1.0),
+                 routes.Hold("rc 35 -35 0 0", 5.0), routes.Hold("rc 0 0 0 0", 1.0), routes.Cmd("land")],
+}
+
 
 class ThesisEstimator:
-    """The thesis's dead reckoning: x += (|vx| + |vy|) * 0.1 along the way the drone is moving."""
+    """The thesis's dead reckoning: x += (|forward| + |left|) * 0.1 along the way the drone is moving."""
 
     STEP_S = 0.1
 
@@ -45,18 +58,16 @@ class ThesisEstimator:
         self.x = 0.0
         self.y = 0.0
 
-    def update(self, frame: StateFrame) -> tuple[float, float, float]:
-        forward, left = frame.vgx * 0.1, -frame.vgy * 0.1  # dm/s -> m/s; the SDK's y points right
+    def update(self, pose: Pose) -> tuple[float, float, float]:
+        psi = math.radians(pose.yaw)
+        c, s = math.cos(psi), math.sin(psi)
+        forward, left = c * pose.vx + s * pose.vy, -s * pose.vx + c * pose.vy
         speed = abs(forward) + abs(left)
         if speed > 0.0:
-            if abs(forward) >= abs(left):
-                bf, bl = math.copysign(1.0, forward), 0.0
-            else:
-                bf, bl = 0.0, math.copysign(1.0, left)
-            psi = math.radians(-frame.yaw)  # the Tello's yaw is clockwise positive
-            self.x += speed * self.STEP_S * (math.cos(psi) * bf - math.sin(psi) * bl)
-            self.y += speed * self.STEP_S * (math.sin(psi) * bf + math.cos(psi) * bl)
-        return self.x, self.y, frame.h / 100.0
+            bf, bl = (math.copysign(1.0, forward), 0.0) if abs(forward) >= abs(left) else (0.0, math.copysign(1.0, left))
+            self.x += speed * self.STEP_S * (c * bf - s * bl)
+            self.y += speed * self.STEP_S * (s * bf + c * bl)
+        return self.x, self.y, pose.z
 
 
 @dataclass
@@ -70,27 +81,20 @@ class RouteScore:
     flight_state_agreement: float  # % of scored frames
 
 
-def score(f: flight.Flight) -> RouteScore:
+def baseline_track(f: routes.Flight) -> np.ndarray:
+    est = ThesisEstimator()
+    return np.array([est.update(s.pose) for s in f.samples])
+
+
+def score(f: routes.Flight) -> RouteScore:
     truth = np.array([[s.truth.x, s.truth.y, s.truth.z] for s in f.samples])
-    twin = np.array([[s.pose.x, s.pose.y, s.pose.z] for s in f.samples])
-    base = np.array([s.other for s in f.samples])
-    err = np.linalg.norm(twin - truth, axis=1)
-    base_err = np.linalg.norm(base - truth, axis=1)
-    path = float(np.linalg.norm(np.diff(truth, axis=0), axis=1).sum())
-    t = np.array([s.truth.t for s in f.samples])
-    states = [s.truth.flight_state for s in f.samples]
-    changes = [t[k] for k in range(1, len(states)) if states[k] != states[k - 1]]
-    scored = agree = 0
-    for k, s in enumerate(f.samples):
-        if any(abs(t[k] - c) <= TRANSITION_MARGIN_S for c in changes):
-            continue
-        scored += 1
-        agree += s.pose.flight_state == s.truth.flight_state
-    return RouteScore(path, float(err[-1]), float(err.mean()), float(err.max()),
-                      float(base_err[-1]), float(base_err.mean()), 100.0 * agree / max(scored, 1))
+    err = np.array(f.errors())
+    base_err = np.linalg.norm(baseline_track(f) - truth, axis=1)
+    return RouteScore(f.path_length(), float(err[-1]), float(err.mean()), float(err.max()),
+                      float(base_err[-1]), float(base_err.mean()), 100.0 * f.agreement(TRANSITION_MARGIN_S))
 
 
-def plot(name: str, f: flight.Flight, out: Path) -> None:
+def plot(name: str, f: routes.Flight, out: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -98,7 +102,7 @@ def plot(name: str, f: flight.Flight, out: Path) -> None:
 
     truth = np.array([[s.truth.x, s.truth.y] for s in f.samples])
     twin = np.array([[s.pose.x, s.pose.y] for s in f.samples])
-    base = np.array([s.other[:2] for s in f.samples if s.other is not None])
+    base = baseline_track(f)
     fig, ax = plt.subplots(figsize=(5, 6))
     # Top-down with x forward pointing up and y left pointing left, as seen from above.
     ax.plot(-truth[:, 1], truth[:, 0], "k-", lw=2, label="sim truth")
@@ -116,11 +120,11 @@ def plot(name: str, f: flight.Flight, out: Path) -> None:
 
 
 def run(seeds: int = 5, plots: bool = True) -> dict[str, object]:
-    routes: dict[str, dict[str, float]] = {}
-    for name, route in flight.ROUTES.items():
+    scored: dict[str, dict[str, float | None]] = {}
+    for name, route in {**THESIS_ROUTES, **EXTRA_ROUTES}.items():
         scores = []
         for seed in range(seeds):
-            f = flight.fly(route, sim=SimConfig(seed=seed), other=ThesisEstimator(), seed=seed)
+            f = routes.fly(route, seed=seed)
             scores.append(score(f))
             if plots and seed == 0:
                 harness.RESULTS.mkdir(parents=True, exist_ok=True)
@@ -130,28 +134,28 @@ def run(seeds: int = 5, plots: bool = True) -> dict[str, object]:
             return round(float(np.mean([getattr(s, attr) for s in scores])), 4)
 
         path = mean("path_m")
-        routes[name] = {
+        scored[name] = {
             "path_m": round(path, 3),
             "final_error_m": mean("final_error_m"),
             "mean_error_m": mean("mean_error_m"),
             "max_error_m": mean("max_error_m"),
             "baseline_final_error_m": mean("baseline_final_error_m"),
             # On a diagonal no one state of the thesis's table is right, so it is not scored there.
-            "flight_state_agreement": round(mean("flight_state_agreement"), 1) if name in flight.THESIS_ROUTES else None,
+            "flight_state_agreement": round(mean("flight_state_agreement"), 1) if name in THESIS_ROUTES else None,
             "baseline_mean_error_m": mean("baseline_mean_error_m"),
             "final_error_pct_of_path": round(100.0 * mean("final_error_m") / path, 2),
             "max_error_pct_of_path": round(100.0 * mean("max_error_m") / path, 2),
             "improvement_final": round(mean("baseline_final_error_m") / max(mean("final_error_m"), 1e-4), 1),
             "worst_final_error_m": round(max(s.final_error_m for s in scores), 4),
         }
-    return {"routes": routes, "seeds": seeds}
+    return {"routes": scored, "seeds": seeds}
 
 
 def report(result: dict[str, object]) -> None:
-    routes: dict[str, dict[str, float]] = result["routes"]  # type: ignore[assignment]
+    table: dict[str, dict[str, float]] = result["routes"]  # type: ignore[assignment]
     rows = [[name, r["path_m"], r["final_error_m"], r["mean_error_m"], r["max_error_m"],
              r["max_error_pct_of_path"], r["baseline_final_error_m"], f"x{r['improvement_final']}",
-             r["flight_state_agreement"]] for name, r in routes.items()]
+             r["flight_state_agreement"]] for name, r in table.items()]
     harness.print_table(f"Twin accuracy vs sim truth, mean of {result['seeds']} seeds (m)",
                         ["route", "path", "final", "mean", "max", "max %path", "thesis final", "better",
                          "state agree %"], rows)
