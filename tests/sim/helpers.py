@@ -1,10 +1,16 @@
-"""A simulated world driven tick by tick with a fake clock, no sockets."""
+"""Sim test helpers: a world driven tick by tick with a fake clock, and an in-process UDP sim."""
 
 from __future__ import annotations
 
+import socket
+import threading
+import time
 
+from common import addressing
+from common.models import SimFaults, SimTruth
 from services.sim.config import SimConfig
 from services.sim.drone import Reply
+from services.sim.udp import UdpServer
 from services.sim.world import World
 
 CLIENT = ("127.0.0.1", 40000)
@@ -14,7 +20,7 @@ DT = 0.02
 class Clocked:
     def __init__(self, ids: list[str] | None = None, **config: object):
         self.now = 1000.0
-        cfg = SimConfig(noise=False, **config)  # type: ignore[arg-type]
+        cfg = SimConfig(**{"noise": False, **config})  # type: ignore[arg-type]
         self.world = World(ids or ["1"], cfg.world_params(), self.now)
         self.replies: list[tuple[str, str]] = []  # (drone id, text)
 
@@ -60,3 +66,103 @@ class Clocked:
         return self
 
 
+
+
+class RecordingEdge:
+    """An in-process stand-in for SimNode: keeps every truth, feeds faults from the test."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self.truths: list[SimTruth] = []
+        self._faults: list[tuple[int, SimFaults]] = []
+
+    def ready(self) -> bool:
+        return True
+
+    def publish_truths(self, truths: list[SimTruth]) -> None:
+        with self._lock:
+            self.truths.extend(truths)
+
+    def pending_faults(self) -> list[tuple[int, SimFaults]]:
+        with self._lock:
+            out, self._faults = self._faults, []
+        return out
+
+    def inject(self, index: int, faults: SimFaults) -> None:
+        with self._lock:
+            self._faults.append((index, faults))
+
+    def last(self, drone_id: str) -> SimTruth:
+        with self._lock:
+            for truth in reversed(self.truths):
+                if truth.id == drone_id:
+                    return truth
+        raise AssertionError(f"no truth of drone {drone_id} yet")
+
+
+class RunningSim:
+    """A UdpServer on real loopback sockets, its loop in a thread; stopped by close()."""
+
+    def __init__(self, ids: list[str], base: str, port: int, state_port: int, **config: object):
+        cfg = SimConfig(**{"noise": False, "ip": base, "port": port, "state_port": state_port, **config})  # type: ignore[arg-type]
+        numbers = addressing.drone_numbers(ids)
+        self.addresses = [(addressing.drone_address(base, numbers[i]), port) for i in ids]
+        self.edge = RecordingEdge()
+        self.world = World(ids, cfg.world_params(), time.monotonic())
+        self.server = UdpServer(self.world, self.addresses, cfg.physics_hz, cfg.state_hz, edge=self.edge)
+        self.server.open()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self.server.run, args=(self._stop,), daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5)
+        self.server.close()
+
+
+class UdpClient:
+    """A plain UDP socket talking to one simulated drone."""
+
+    def __init__(self, drone: tuple[str, int], timeout: float = 5.0):
+        self.drone = drone
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(timeout)
+
+    def send(self, data: bytes | str) -> None:
+        self.sock.sendto(data.encode() if isinstance(data, str) else data, self.drone)
+
+    def ask(self, data: bytes | str, timeout: float | None = None) -> str | None:
+        """Send and wait for one reply from the drone's address; None on timeout."""
+        self.send(data)
+        return self.receive(timeout)
+
+    def receive(self, timeout: float | None = None) -> str | None:
+        if timeout is not None:
+            self.sock.settimeout(timeout)
+        try:
+            while True:
+                data, addr = self.sock.recvfrom(4096)
+                if addr == self.drone:
+                    return data.decode()
+        except TimeoutError:
+            return None
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def udp_port_free(ip: str, port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind((ip, port))
+        except OSError:
+            return False
+    return True
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
