@@ -142,9 +142,9 @@ def test_a_repeat_far_from_the_start_is_refused_with_a_reason_and_an_event(
     stack.pose = pose(2.0, 0, 0, state=FlightState.STANDBY)
     time.sleep(0.3)
     zsession.put(keys.rrn_control("1"), "repeat last")
-    refused = status.wait_for(lambda s: s.state == "refused", 5, "refused")
+    refused = status.wait_for(lambda s: s.state == "refused" and "repeat" in (s.reason or ""), 5, "repeat refused")
     assert "2.00 m from the route's start" in (refused.reason or "")
-    events.wait_for(lambda e: e.type == "rrn" and e.action == "refused", 5, "refused event")
+    events.wait_for(lambda e: e.type == "rrn" and e.action == "refused" and "2.00 m" in (e.reason or ""), 5, "refused event")
     assert stack.sent_by_rrn() == []
 
 
@@ -180,6 +180,6 @@ def test_a_corrupted_route_is_refused_with_its_line_and_nothing_is_flown(
     stack.pose = pose(0, 0, 0, state=FlightState.STANDBY)
     time.sleep(0.3)
     zsession.put(keys.rrn_control("1"), f"repeat {path.stem} open")
-    refused = status.wait_for(lambda s: s.state == "refused", 5, "refused")
+    refused = status.wait_for(lambda s: s.state == "refused" and "repeat" in (s.reason or ""), 5, "repeat refused")
     assert f"{path.name}:4:" in (refused.reason or "") and "forward 5000" in (refused.reason or "")
     assert stack.sent_by_rrn() == []
