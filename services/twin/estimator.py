@@ -81,16 +81,18 @@ class HeightFilter:
     def measure(self, frame: StateFrame, vz_up: float, airborne: bool) -> None:
         cfg = self._cfg
         if not self._baro_seeded:
+            if frame.h > 0:
+                self.s[0] = self._z0 + frame.h / 100.0  # started in the air: trust h from the first frame
             self.s[2] = frame.baro - self.s[0]
             self.P[2, 2] = cfg.baro_sigma**2
             self._baro_seeded = True
-        if airborne:
+        if airborne or frame.h > 0:
             self.update((0.0, 1.0, 0.0), vz_up, cfg.vz_sigma)
             self.update((1.0, 0.0, 0.0), self._z0 + frame.h / 100.0, cfg.h_sigma)
-            if frame.tof < cfg.tof_max_cm:
+            if airborne and frame.tof < cfg.tof_max_cm:
                 self.update((1.0, 0.0, 0.0), self._z0 + frame.tof / 100.0 - cfg.tof_offset_m, cfg.tof_sigma)
         else:
-            # On the ground the height is known; this is when the baro bias is learnt best.
+            # Not flying and h says down: the height is known; this is when the baro bias is learnt best.
             self.update((1.0, 0.0, 0.0), self._z0, 0.005)
             self.update((0.0, 1.0, 0.0), 0.0, 0.01)
         self.update((1.0, 0.0, 1.0), frame.baro, cfg.baro_sigma)

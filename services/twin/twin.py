@@ -165,6 +165,9 @@ class DroneTwin:
 
     def _follow_phase(self, was_airborne: bool) -> list[Event]:
         """Open a recording at take-off and close it on the ground (explicit recordings run on)."""
+        state = self._classifier.state
+        if not self._pose.stale and state is not self._pose.flight_state:
+            self._pose = self._pose.model_copy(update={"flight_state": state})  # a command's effect shows at once
         rec = self._recorder
         airborne = self._classifier.airborne
         if rec is None or airborne == was_airborne:
