@@ -1,0 +1,173 @@
+"""Many machines on one: router A near the drone (sim + driver), router B elsewhere (twin + a client).
+
+A command put on B flies the drone on A; `get tello/1/twin/pose` on A is answered by
+the twin on B; after router B is killed and restarted, everything on B reconnects by
+itself and the flow resumes. Two variants: two routers on loopback ports of this
+host, and (where `ip netns` is permitted) two network namespaces joined by a veth
+pair, so that A and B are separate hosts with separate loopbacks.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from typing import Iterator
+
+import pytest
+
+from common.models import Pose, SimTruth
+from tests.support import ROOT, Proc, Processes, free_tcp_port, private_loopback_base, wait_until
+
+pytestmark = [
+    pytest.mark.timeout(120),
+    pytest.mark.skipif(not all((ROOT / "services" / s / "__main__.py").is_file() for s in ("sim", "driver", "twin")),
+                       reason="needs services/sim, services/driver and services/twin"),
+]
+
+
+@dataclass
+class Side:
+    """One "machine": a network namespace (or none: this host) and its router's endpoint."""
+
+    netns: str | None
+    listen: str
+    extra_addresses: list[str] = field(default_factory=list)
+
+    def argv(self, *args: str) -> list[str]:
+        cmd = [sys.executable, *args]
+        return ["ip", "netns", "exec", self.netns, *cmd] if self.netns else cmd
+
+
+@dataclass
+class Topology:
+    procs: Processes
+    a: Side
+    b: Side
+    connect_b_to_a: str  # the endpoint of router A as seen from B
+
+    def start(self, side: Side, name: str, *args: str) -> Proc:
+        log_path = self.procs.log_dir / f"{name}-{len(self.procs.procs)}.log"
+        out = open(log_path, "wb")
+        popen = subprocess.Popen(side.argv(*args), cwd=ROOT, stdout=out, stderr=subprocess.STDOUT,
+                                 env={**os.environ, "PYTHONUNBUFFERED": "1"}, start_new_session=True)
+        out.close()
+        proc = Proc(name, popen, log_path)
+        self.procs.procs.append(proc)
+        return proc
+
+    def router_a(self) -> Proc:
+        return self.start(self.a, "router-a", "-m", "deploy.router", "--listen", self.a.listen)
+
+    def router_b(self) -> Proc:
+        return self.start(self.b, "router-b", "-m", "deploy.router", "--listen", self.b.listen,
+                          "--connect", self.connect_b_to_a)
+
+    def cli(self, side: Side, *args: str, timeout: float = 20.0) -> list[dict[str, object]]:
+        out = subprocess.run(side.argv("-m", "common.client", "--zenoh", side.listen, *args), cwd=ROOT,
+                             capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+        return [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+
+
+def truth(topo: Topology) -> SimTruth | None:
+    lines = topo.cli(topo.a, "watch", "tello/1/sim/truth", "--count", "1", "--duration", "3")
+    return SimTruth.model_validate(lines[0]["value"]) if lines else None
+
+
+def pose_from_a(topo: Topology) -> Pose | None:
+    lines = topo.cli(topo.a, "get", "tello/1/twin/pose", "--timeout", "2")
+    return Pose.model_validate(lines[0]["value"]) if lines else None
+
+
+def fly_across(topo: Topology) -> None:
+    sim_ip, local_ip = private_loopback_base(), private_loopback_base()
+    for side, addr in ((topo.a, sim_ip), (topo.a, local_ip)):
+        if side.netns:
+            subprocess.run(["ip", "-n", side.netns, "addr", "add", f"{addr}/32", "dev", "lo"], check=True)
+    topo.router_a()
+    topo.start(topo.a, "sim", "-m", "services.sim", "--id", "1", "--ip", sim_ip, "--no-noise", "--zenoh", topo.a.listen)
+    topo.start(topo.a, "driver", "-m", "services.driver", "--id", "1", "--drone-ip", sim_ip, "--local-ip", local_ip,
+               "--zenoh", topo.a.listen)
+    router_b = topo.router_b()
+    topo.start(topo.b, "twin", "-m", "services.twin", "--id", "1", "--zenoh", topo.b.listen)
+
+    # The twin on B answers a query made on A once state flows A -> B.
+    wait_until(lambda: pose_from_a(topo), 45.0, interval=0.5, what="pose from the twin on B, asked on A")
+    # A command put on B flies the drone on A.
+    wait_until(lambda: (topo.cli(topo.b, "send", "1", "takeoff") is not None
+                        and (t := truth(topo)) is not None and t.flying and t.z > 0.5),
+               40.0, interval=1.0, what="the drone on A flying after takeoff put on B")
+    wait_until(lambda: (p := pose_from_a(topo)) is not None and p.z > 0.5, 20.0, interval=0.5,
+               what="the twin on B seeing the drone fly")
+
+    # Router B dies and comes back on the same port: B's twin and clients reconnect by themselves.
+    router_b.signal(9)
+    router_b.popen.wait(5)
+    topo.router_b()
+    wait_until(lambda: pose_from_a(topo), 30.0, interval=0.5, what="pose from B after router B restarted")
+    wait_until(lambda: (topo.cli(topo.b, "send", "1", "cw", "90") is not None
+                        and (t := truth(topo)) is not None and t.yaw < -60),
+               40.0, interval=1.5, what="cw 90 put on B turning the drone on A after the restart")
+    wait_until(lambda: (p := pose_from_a(topo)) is not None and p.yaw < -60, 20.0, interval=0.5,
+               what="the twin on B following the turn after the restart")
+    topo.cli(topo.b, "send", "1", "land")
+
+
+def test_two_routers_on_loopback_ports(procs: Processes):
+    pa, pb = free_tcp_port(), free_tcp_port()
+    a = Side(None, f"tcp/127.0.0.1:{pa}")
+    b = Side(None, f"tcp/127.0.0.1:{pb}")
+    fly_across(Topology(procs, a, b, a.listen))
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True, capture_output=True)
+
+
+@pytest.fixture
+def namespaces(procs: Processes) -> Iterator[tuple[str, str]]:
+    """Two namespaces joined by a veth pair: A has 127.0.0.2, B has 127.0.0.1, each reaching the other."""
+    if shutil.which("ip") is None:
+        pytest.skip("no `ip` command")
+    tag = f"{os.getpid() % 10000}{random.randint(0, 999)}"
+    ns_a, ns_b, veth_a, veth_b = f"ttA{tag}", f"ttB{tag}", f"tva{tag}", f"tvb{tag}"
+    try:
+        _ip("netns", "add", ns_a)
+    except (subprocess.CalledProcessError, OSError) as exc:
+        pytest.skip(f"`ip netns add` is not permitted here: {getattr(exc, 'stderr', b'')!r}")
+    try:
+        _ip("netns", "add", ns_b)
+        _ip("link", "add", veth_a, "type", "veth", "peer", "name", veth_b)
+        _ip("link", "set", veth_a, "netns", ns_a)
+        _ip("link", "set", veth_b, "netns", ns_b)
+        for ns, veth, mine, other in ((ns_a, veth_a, "127.0.0.2", "127.0.0.1"), (ns_b, veth_b, "127.0.0.1", "127.0.0.2")):
+            _ip("-n", ns, "link", "set", "lo", "up")
+            # Only this side's own addresses are local: the other side's 127.x lies across the veth.
+            if mine == "127.0.0.1":
+                _ip("-n", ns, "route", "del", "local", "127.0.0.0/8", "dev", "lo", "table", "local")
+            else:
+                _ip("-n", ns, "addr", "del", "127.0.0.1/8", "dev", "lo")
+                _ip("-n", ns, "addr", "add", f"{mine}/32", "dev", "lo")
+            _ip("-n", ns, "link", "set", veth, "up")
+            _ip("-n", ns, "route", "add", f"{other}/32", "dev", veth, "src", mine)
+            for conf in ("all", veth, "lo"):
+                _ip("netns", "exec", ns, "sysctl", "-q", "-w", f"net.ipv4.conf.{conf}.route_localnet=1")
+                _ip("netns", "exec", ns, "sysctl", "-q", "-w", f"net.ipv4.conf.{conf}.rp_filter=0")
+        yield ns_a, ns_b
+    finally:
+        procs.stop_all()
+        for ns in (ns_a, ns_b):
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+
+
+def test_two_routers_in_two_network_namespaces(procs: Processes, namespaces: tuple[str, str]):
+    ns_a, ns_b = namespaces
+    pa, pb = free_tcp_port(), free_tcp_port()
+    a = Side(ns_a, f"tcp/127.0.0.2:{pa}")
+    b = Side(ns_b, f"tcp/127.0.0.1:{pb}")
+    # B's processes reach A only across the veth: nothing on A listens on B's loopback.
+    fly_across(Topology(procs, a, b, a.listen))
