@@ -55,13 +55,16 @@ class DroneTwin:
             est = self._estimator.update(frame, airborne)
             state = self._classifier.update(Motion(t=est.t, v_forward=est.v_forward, v_left=est.v_left,
                                                    vz=est.vz_reading, yaw_rate=est.yaw_rate, height=est.height))
-            events += self._follow_phase(airborne)
             self._pose = self._pose_of(est, state, frame)
-            if self._recorder is not None:
-                self._recorder.point(TrajectoryRow(
-                    t=est.t, x=est.x, y=est.y, z=est.z, yaw=est.yaw, vx=est.vx, vy=est.vy, vz=est.vz,
-                    flight_state=state, battery=frame.bat,
-                ))
+            row = TrajectoryRow(t=est.t, x=est.x, y=est.y, z=est.z, yaw=est.yaw, vx=est.vx, vy=est.vy, vz=est.vz,
+                                flight_state=state, battery=frame.bat)
+            # The frame that ends a flight belongs to it, and so does the one that starts it.
+            recording = self._recorder is not None and self._recorder.active
+            if recording:
+                self._recorder.point(row)
+            events += self._follow_phase(airborne)
+            if not recording and self._recorder is not None and self._recorder.active:
+                self._recorder.point(row)
             return self._pose, events
 
     def on_command(self, command: Command | Rejection) -> list[Event]:
