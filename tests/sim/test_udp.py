@@ -1,0 +1,114 @@
+"""The UDP edge on a private loopback base, with plain sockets."""
+
+from __future__ import annotations
+
+import socket
+
+import pytest
+
+from common import sdk
+from common.models import SimFaults
+from services.sim.udp import SimBindError, UdpServer
+from services.sim.world import World, WorldParams
+from tests.sim.helpers import RunningSim, UdpClient, free_udp_port
+from tests.support import private_loopback_base, wait_until
+
+
+@pytest.fixture
+def state_sock():
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", free_udp_port()))
+    sock.settimeout(3.0)
+    yield sock
+    sock.close()
+
+
+@pytest.fixture
+def sim(state_sock):
+    running = RunningSim(["1", "2"], private_loopback_base(), 8889, state_sock.getsockname()[1])
+    yield running
+    running.close()
+
+
+@pytest.mark.timeout(20)
+def test_replies_and_state_come_from_the_drones_own_address(sim, state_sock):
+    client = UdpClient(sim.addresses[0])
+    try:
+        assert client.ask("command") == "ok"
+        data, src = state_sock.recvfrom(2048)
+        assert src == sim.addresses[0]
+        assert sdk.parse_state_text(data)["bat"] == 100
+        assert client.ask("takeoff") == "ok"
+        assert client.ask("forward 50") == "ok"
+        wait_until(lambda: sim.edge.last("1").x > 0.45, 2.0, what="truth after forward 50")
+        assert not sim.edge.last("2").flying
+        heights = [sdk.parse_state_text(state_sock.recvfrom(2048)[0])["h"]]
+        while heights[-1] != 80 and len(heights) < 100:
+            heights.append(sdk.parse_state_text(state_sock.recvfrom(2048)[0])["h"])
+        assert heights[0] < 40 and heights[-1] == 80 and heights == sorted(heights)  # the climb, in order
+    finally:
+        client.close()
+
+
+@pytest.mark.timeout(20)
+def test_state_runs_at_about_10_hz(sim, state_sock):
+    client = UdpClient(sim.addresses[1])
+    try:
+        assert client.ask("command") == "ok"
+        sources = [state_sock.recvfrom(2048)[1] for _ in range(11)]
+        assert set(sources) == {sim.addresses[1]}
+    finally:
+        client.close()
+    truths = [t for t in sim.edge.truths if t.id == "2"]
+    span = truths[-1].t - truths[-6].t
+    assert 0.35 < span < 0.75
+
+
+@pytest.mark.timeout(20)
+def test_garbage_gets_error_or_is_ignored_and_the_sim_keeps_answering(sim):
+    client = UdpClient(sim.addresses[0])
+    try:
+        assert client.ask(b"\xff\xfe\x00garbage") == "error"
+        assert client.ask(b"bat\x00tery?") == "error"
+        assert client.ask(b"", timeout=0.3) is None
+        assert client.ask(b"   \r\n", timeout=0.3) is None
+        assert client.ask(b"x" * 60000, timeout=0.3) is None
+        assert client.ask("forward 9999") == "error"
+        assert client.ask("flip " + "z" * 500) == "error"
+        client.sock.settimeout(5.0)
+        assert client.ask("battery?") == "100"
+    finally:
+        client.close()
+
+
+@pytest.mark.timeout(20)
+def test_injected_faults_change_what_a_client_sees(sim, state_sock):
+    client = UdpClient(sim.addresses[0])
+    try:
+        assert client.ask("command") == "ok"
+        sim.edge.inject(0, SimFaults(drop_replies=True))
+        wait_until(lambda: sim.world.drones[0].faults.drop_replies == 1.0, 2.0)
+        assert client.ask("battery?", timeout=0.5) is None
+        sim.edge.inject(0, SimFaults(clear=True, state_stream=False))
+        client.sock.settimeout(3.0)
+        assert client.ask("battery?") == "100"
+        state_sock.settimeout(0.4)
+        while True:  # drain what was sent before the fault
+            try:
+                state_sock.recvfrom(2048)
+            except TimeoutError:
+                break
+        sim.edge.inject(0, SimFaults(state_stream=True))
+        state_sock.settimeout(3.0)
+        assert state_sock.recvfrom(2048)[1] == sim.addresses[0]
+    finally:
+        client.close()
+
+
+def test_a_taken_address_is_a_clear_error():
+    base = private_loopback_base()
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind((base, 8889))
+        server = UdpServer(World(["1"], WorldParams(), 0.0), [(base, 8889)], 50.0, 10.0)
+        with pytest.raises(SimBindError, match="in use"):
+            server.open()
