@@ -296,14 +296,19 @@ def write_result(name: str, data: dict[str, object]) -> Path:
     return path
 
 
-def print_table(title: str, headers: Sequence[str], rows: Sequence[Sequence[object]]) -> None:
+def print_table(title: str, headers: Sequence[str], rows: Sequence[Sequence[object]], left: int = 1) -> None:
+    """A plain-text table; the first `left` columns are aligned left, the others right."""
     cells = [[_fmt(c) for c in r] for r in rows]
     widths = [max(len(h), *(len(r[k]) for r in cells)) if cells else len(h) for k, h in enumerate(headers)]
+
+    def line(values: Sequence[str]) -> str:
+        return "  ".join(v.ljust(w) if k < left else v.rjust(w) for k, (v, w) in enumerate(zip(values, widths)))
+
     print(f"\n{title}")
-    print("  ".join(h.rjust(w) for h, w in zip(headers, widths)))
-    print("  ".join("-" * w for w in widths))
+    print(line(headers))
+    print(line(["-" * w for w in widths]))
     for r in cells:
-        print("  ".join(c.rjust(w) for c, w in zip(r, widths)))
+        print(line(r))
 
 
 def _fmt(value: object) -> str:

@@ -1,0 +1,194 @@
+"""Scale: N simulated drones at 10 Hz through one sim, one driver and one twin process; loss, pose lag, CPU, RSS.
+
+For each N a fresh stack (router, `tello-sim --drones N`, `tello-driver
+--drones N`, `tello-twin --drones N`) runs on private addresses. Over a
+measuring window this process counts, per drone, the frames the sim sent
+(its truth messages, published right after each datagram with t = send
+time), the StateFrames the driver published and the Poses the twin
+published. A pose's lag is its arrival here minus the send time of the
+datagram behind it: the newest truth sent before the driver received the
+frame (Pose.t is the driver's receive time), so the match holds while the
+sim -> driver delay stays under the 100 ms between frames. Callbacks only
+store bytes; decoding waits until the window is over.
+
+    python bench/scale.py [--drones 1 10 50 100 200] [--seconds 20] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import bisect
+import os
+import sys
+import threading
+import time
+from collections import defaultdict
+from pathlib import Path
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import zenoh  # noqa: E402
+
+from bench import harness  # noqa: E402
+from common import keys  # noqa: E402
+from common.models import Pose, SimTruth  # noqa: E402
+
+GOAL_LAG_P99_MS = 50.0
+SATURATED_CPU = 90.0  # % of one core: a single Python process cannot do much more (GIL)
+
+
+class Tap:
+    """(arrival, key, payload) of every sample, kept only while `on` is set."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[float, str, bytes]] = []
+        self.on = False
+        self._lock = threading.Lock()
+
+    def __call__(self, sample: zenoh.Sample) -> None:
+        if not self.on:
+            return
+        now = time.time()
+        item = (now, str(sample.key_expr), sample.payload.to_bytes())
+        with self._lock:
+            self.items.append(item)
+
+
+def _by_drone(items: list[tuple[float, str, bytes]], model: type) -> dict[str, list[tuple[float, object]]]:
+    out: dict[str, list[tuple[float, object]]] = defaultdict(list)
+    for arrival, msg in harness.decode_all([(t, p) for t, _, p in items], model):
+        out[msg.id].append((arrival, msg))  # type: ignore[attr-defined]
+    return out
+
+
+def measure(n: int, seconds: float) -> dict[str, object]:
+    bases = harness.private_bases()
+    ids = [str(i) for i in range(1, n + 1)]
+    with harness.Stack(f"scale{n}") as stack:
+        endpoint = stack.router()
+        stack.service("services.sim", "--drones", str(n), "--ip", bases.sim, "--port", "8889", "--state-port", "8890")
+        stack.service("services.driver", "--drones", str(n), "--drone-ip", bases.sim, "--local-ip", bases.driver,
+                      "--state-port", "8890")
+        stack.service("services.twin", "--drones", str(n), "--record-dir", str(stack.procs.log_dir / "rec"))
+        with harness.open_session(endpoint) as session:
+            truths, frames, poses = Tap(), Tap(), Tap()
+            subs = [session.declare_subscriber(keys.sim_truth(keys.ANY), truths),
+                    session.declare_subscriber(keys.state(keys.ANY), frames),
+                    session.declare_subscriber(keys.twin_pose(keys.ANY), poses)]
+            harness.wait_alive(session, ids, "driver", timeout=60.0)
+            harness.wait_alive(session, ids, "twin", timeout=60.0)
+            time.sleep(2.0)  # links up and the first frames through before counting
+            pids = {**stack.pids(), "bench": os.getpid()}
+            with harness.ProcSampler(pids) as sampler:
+                for tap in (truths, frames, poses):
+                    tap.on = True
+                t_start = time.time()
+                time.sleep(seconds)
+                t_end = time.time()
+                time.sleep(0.5)  # the frames sent just before t_end are still on their way
+                for tap in (truths, frames, poses):
+                    tap.on = False
+            usage = sampler.usage()
+            stack.check_alive()
+            for sub in subs:
+                sub.undeclare()
+    return _row(n, truths, frames, poses, t_start, t_end, usage)
+
+
+def _row(n: int, truths: Tap, frames: Tap, poses: Tap, t_start: float, t_end: float,
+         usage: harness.Usage) -> dict[str, object]:
+    sent_times: dict[str, list[float]] = {}
+    for drone_id, items in _by_drone(truths.items, SimTruth).items():
+        sent_times[drone_id] = sorted(m.t for _, m in items if t_start <= m.t < t_end)  # type: ignore[attr-defined]
+    frames_sent = sum(len(v) for v in sent_times.values())
+    state_frames = sum(1 for t, _, _ in frames.items if t_start <= t < t_end + 0.5)
+    lags: list[float] = []
+    received = 0
+    for drone_id, items in _by_drone(poses.items, Pose).items():
+        sends = sent_times.get(drone_id, [])
+        seen: set[float] = set()
+        for arrival, pose in items:
+            k = bisect.bisect_right(sends, pose.t) - 1  # type: ignore[attr-defined]
+            if k < 0 or pose.t >= t_end + 0.1 or sends[k] in seen:  # type: ignore[attr-defined]
+                continue
+            seen.add(sends[k])
+            received += 1
+            lags.append((arrival - sends[k]) * 1000.0)
+    lag = harness.percentiles(lags)
+    return {
+        "drones": n,
+        "frames_sent": frames_sent,
+        "frames_received": received,
+        "lag_p50_ms": lag["p50"],
+        "lag_p99_ms": lag["p99"],
+        "cpu": usage.cpu_percent,
+        "rss_mb": usage.rss_mb,
+        "state_frames_published": state_frames,
+        "lag_max_ms": lag["max"],
+        "seconds": round(t_end - t_start, 2),
+    }
+
+
+def verdict(rows: list[dict[str, object]]) -> str:
+    """Where the goal (0 lost frames, pose lag p99 <= 50 ms) first fails, and the likeliest reason."""
+    for row in rows:
+        lost = int(row["frames_sent"]) - int(row["frames_received"])  # type: ignore[arg-type]
+        if lost <= 0 and float(row["lag_p99_ms"]) <= GOAL_LAG_P99_MS:  # type: ignore[arg-type]
+            continue
+        cpu: dict[str, float] = row["cpu"]  # type: ignore[assignment]
+        busy = [f"{name} {pct:.0f} %" for name, pct in sorted(cpu.items(), key=lambda kv: -kv[1])
+                if pct >= SATURATED_CPU and name != "bench"]
+        total = sum(v for k, v in cpu.items() if k != "bench")
+        why = (f"saturated: {', '.join(busy)} of one core" if busy else
+               f"stack total {total:.0f} % of the machine's {harness.machine()['cores']} cores" if total >= 150 else
+               "no process saturated: look at loss on the way (UDP buffers, Zenoh congestion)")
+        return (f"breaks at {row['drones']} drones: {lost} of {row['frames_sent']} frames lost, "
+                f"lag p99 {row['lag_p99_ms']} ms; {why}")
+    return f"meets the goal up to {rows[-1]['drones']} drones (0 lost, lag p99 <= {GOAL_LAG_P99_MS:.0f} ms)"
+
+
+def run(counts: list[int], seconds: float) -> dict[str, object]:
+    rows = []
+    for n in counts:
+        rows.append(measure(n, seconds))
+        report_row(rows[-1])
+    return {"rows": rows, "verdict": verdict(rows), "seconds": seconds}
+
+
+def report_row(row: dict[str, object]) -> None:
+    cpu: dict[str, float] = row["cpu"]  # type: ignore[assignment]
+    rss: dict[str, float] = row["rss_mb"]  # type: ignore[assignment]
+    print(f"  {row['drones']:>3} drones: sent {row['frames_sent']}, received {row['frames_received']}, "
+          f"lag p50 {row['lag_p50_ms']} p99 {row['lag_p99_ms']} ms, cpu {cpu}, rss {rss}", flush=True)
+
+
+def report(result: dict[str, object]) -> None:
+    rows: list[dict[str, object]] = result["rows"]  # type: ignore[assignment]
+    names = ["router", "sim", "driver", "twin"]
+    table = []
+    for r in rows:
+        cpu: dict[str, float] = r["cpu"]  # type: ignore[assignment]
+        rss: dict[str, float] = r["rss_mb"]  # type: ignore[assignment]
+        lost = int(r["frames_sent"]) - int(r["frames_received"])  # type: ignore[arg-type]
+        table.append([r["drones"], r["frames_sent"], r["frames_received"], lost, r["lag_p50_ms"], r["lag_p99_ms"],
+                      *(cpu.get(k, float("nan")) for k in names), *(rss.get(k, float("nan")) for k in names)])
+    harness.print_table(f"Scale: drones at 10 Hz, {result['seconds']} s windows",
+                        ["drones", "sent", "received", "lost", "lag p50", "lag p99",
+                         *(f"cpu% {k}" for k in names), *(f"MB {k}" for k in names)], table)
+    print(result["verdict"])
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--drones", type=int, nargs="+", default=[1, 10, 50, 100, 200])
+    parser.add_argument("--seconds", type=float, default=20.0, help="measuring window per N (default 20 s)")
+    parser.add_argument("--quick", action="store_true", help="8 s windows")
+    args = parser.parse_args(argv)
+    result = run(args.drones, 8.0 if args.quick else args.seconds)
+    report(result)
+    print(f"wrote {harness.write_result('scale', result)}")
+
+
+if __name__ == "__main__":
+    main()

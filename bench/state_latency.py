@@ -1,0 +1,119 @@
+"""State-to-pose latency: a state datagram's send time at the drone -> driver StateFrame publish -> twin Pose publish.
+
+The drone is a FakeDrone in this process that streams hovering state at
+10 Hz and stamps each datagram with a counter in its `time` field, so every
+StateFrame names the datagram behind it; the twin's Pose carries the
+StateFrame's seq. Send and arrival times are read in this process
+(time.time()), so no clock sync is involved; the driver's own receive time
+(StateFrame.recv_time) splits the path into UDP + driver and Zenoh + twin.
+
+    python bench/state_latency.py [--seconds 60] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+import time
+from pathlib import Path
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import zenoh  # noqa: E402
+
+from bench import harness  # noqa: E402
+from common import keys  # noqa: E402
+from common.models import Pose, StateFrame  # noqa: E402
+
+
+class Arrivals:
+    """Payloads with their arrival time; decoded only after the measurement."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[float, bytes]] = []
+        self._lock = threading.Lock()
+
+    def __call__(self, sample: zenoh.Sample) -> None:
+        now = time.time()
+        data = sample.payload.to_bytes()
+        with self._lock:
+            self.items.append((now, data))
+
+    def snapshot(self) -> list[tuple[float, bytes]]:
+        with self._lock:
+            return list(self.items)
+
+
+def run(seconds: float = 60.0) -> dict[str, object]:
+    bases = harness.private_bases()
+    with harness.FakeDrone(bases.sim) as drone, harness.Stack("state_latency") as stack:
+        endpoint = stack.router()
+        stack.service("services.driver", "--id", "1", "--drone-ip", bases.sim, "--local-ip", bases.driver,
+                      "--state-port", "8890")
+        stack.service("services.twin", "--id", "1", "--record-dir", str(stack.procs.log_dir / "rec"))
+        with harness.open_session(endpoint) as session:
+            frames, poses = Arrivals(), Arrivals()
+            subs = [session.declare_subscriber(keys.state("1"), frames),
+                    session.declare_subscriber(keys.twin_pose("1"), poses)]
+            drone.wait_for_command()
+            harness.wait_alive(session, ["1"], "twin")
+            drone.streaming.set()
+            time.sleep(1.0)  # let the twin see its first frames (and the driver its link) before counting
+            first = max(drone.state_sent) if drone.state_sent else 0
+            time.sleep(seconds)
+            last = max(drone.state_sent)
+            time.sleep(0.5)
+            stack.check_alive()
+            for sub in subs:
+                sub.undeclare()
+    sent = {c: t for c, t in drone.state_sent.items() if first < c <= last}
+    by_seq: dict[int, tuple[int, float, float]] = {}  # seq -> (counter, driver recv_time, frame arrival here)
+    for arrival, frame in harness.decode_all(frames.snapshot(), StateFrame):
+        by_seq[frame.seq] = (frame.time, frame.recv_time, arrival)  # type: ignore[attr-defined]
+    to_pose, to_frame, to_driver = [], [], []
+    for arrival, pose in harness.decode_all(poses.snapshot(), Pose):
+        seq = pose.seq  # type: ignore[attr-defined]
+        if seq not in by_seq:
+            continue
+        counter, recv_time, frame_arrival = by_seq[seq]
+        if counter not in sent:
+            continue
+        t0 = sent[counter]
+        to_pose.append((arrival - t0) * 1000.0)
+        to_frame.append((frame_arrival - t0) * 1000.0)
+        to_driver.append((recv_time - t0) * 1000.0)
+    pose_ms, frame_ms, driver_ms = (harness.percentiles(v) for v in (to_pose, to_frame, to_driver))
+    return {
+        "n": len(to_pose),
+        "p50_ms": pose_ms["p50"],
+        "p99_ms": pose_ms["p99"],
+        "sent": len(sent),
+        "pose_ms": pose_ms,
+        "state_frame_ms": frame_ms,
+        "driver_receive_ms": driver_ms,
+    }
+
+
+def report(result: dict[str, object]) -> None:
+    rows = [[label, *(result[key][q] for q in ("p50", "p90", "p99", "max"))]  # type: ignore[index]
+            for label, key in (("datagram -> driver receive", "driver_receive_ms"),
+                               ("datagram -> StateFrame on Zenoh", "state_frame_ms"),
+                               ("datagram -> twin Pose on Zenoh", "pose_ms"))]
+    harness.print_table(f"State-to-pose latency, {result['n']} of {result['sent']} frames (ms)",
+                        ["stage", "p50", "p90", "p99", "max"], rows)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="measuring time at 10 Hz (default 60 s)")
+    parser.add_argument("--quick", action="store_true", help="15 s")
+    args = parser.parse_args(argv)
+    result = run(15.0 if args.quick else args.seconds)
+    report(result)
+    print(f"wrote {harness.write_result('state_latency', result)}")
+
+
+if __name__ == "__main__":
+    main()
