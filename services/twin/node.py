@@ -47,7 +47,6 @@ class TwinNode:
         s = self._session
         for i in self.twins:
             self._publishers[i] = msgpack_publisher(s, keys.twin_pose(i))
-            self._declared.append(s.liveliness().declare_token(keys.alive(i, SERVICE)))
         self._listen(keys.state, self._on_state)
         self._listen(keys.cmd, self._on_cmd)
         self._listen(keys.events, self._on_event)
@@ -55,6 +54,8 @@ class TwinNode:
         self._answer(keys.twin_pose, lambda q, t: reply_msg(q, keys.twin_pose(t.id), t.pose()))
         self._answer(keys.twin_state, lambda q, t: reply_msg(q, keys.twin_state(t.id), t.state()))
         self._answer(keys.twin_trajectory, self._reply_trajectory)
+        for i in self.twins:  # last: a token means this twin listens and answers
+            self._declared.append(s.liveliness().declare_token(keys.alive(i, SERVICE)))
         log.info("twin serving %d drone(s): %s", len(self.twins), " ".join(list(self.twins)[:20]))
 
     def run(self, stop: threading.Event) -> None:
