@@ -17,11 +17,13 @@ from services.teleop.node import TeleopNode
 
 log = logging.getLogger(__name__)
 
+RUN_LOG = "teleop-run.log"  # not teleop.log: run_all.sh writes teleop's stderr there
+
 
 def _main() -> int:
     parser = base_parser("tello-teleop", __doc__.splitlines()[0])
     parser.add_argument("--log-dir", default="logs", metavar="DIR",
-                        help="where the command-log CSV and teleop.log go (default: ./logs)")
+                        help=f"where the command-log CSV and {RUN_LOG} go (default: ./logs)")
     parser.add_argument("--step-mode", action="store_true", help="start in step mode (one move per key press)")
     args = parser.parse_args()
     ids = drone_ids(args)
@@ -38,7 +40,7 @@ def _main() -> int:
         fail(f"--log-dir {args.log_dir}: {exc.strerror}")
     # The screen belongs to the cockpit: log lines go to a file next to the command log.
     logging.basicConfig(level=getattr(logging, args.log_level), format=LOG_FORMAT,
-                        filename=str(Path(args.log_dir) / "teleop.log"))
+                        filename=str(Path(args.log_dir) / RUN_LOG))
     fleet = Fleet(ids, trail_limit=cfg.trail_points)
     node = TeleopNode(ids, args.zenoh, fleet, cmdlog, poll_s=cfg.status_poll_s)
     log.info("teleop: ids %s, command log %s", ", ".join(ids), cmdlog.path)

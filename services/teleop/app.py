@@ -204,7 +204,8 @@ class CockpitApp(App[None], inherit_bindings=False):
     def refresh_view(self) -> None:
         s = self.fleet.snapshot(self.active)
         pilot = self.pilots[self.active]
-        self.query_one("#header", Static).update(view.header(self.ids, self.active, pilot.mode, pilot.speed, s.router))
+        batteries = {i: view.battery_level(self.fleet.snapshot(i)) for i in self.ids} if len(self.ids) > 1 else None
+        self.query_one("#header", Static).update(view.header(self.ids, self.active, pilot.mode, pilot.speed, s.router, batteries))
         self.query_one("#flight", Static).update(view.flight(s, self.cfg))
         bat = view.battery(s, self.cfg)
         self.query_one("#battery", Static).update(bat.bar)

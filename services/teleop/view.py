@@ -23,8 +23,16 @@ class BatteryView:
     warning: str  # empty unless critical
 
 
-def header(ids: list[str], active: str, mode: Mode, speed: int, router: str) -> str:
-    tabs = " ".join(f"[reverse b] {escape(i)} [/]" if i == active else f" {escape(i)} " for i in ids)
+def header(ids: list[str], active: str, mode: Mode, speed: int, router: str, batteries: dict[str, int | None] | None = None) -> str:
+    """The top line: drone tabs (the selected one reversed, with battery when known), mode, speed, router."""
+    batteries = batteries or {}
+
+    def tab(i: str) -> str:
+        level = batteries.get(i)
+        label = escape(i) if level is None or len(ids) == 1 else f"{escape(i)} {level}%"
+        return f"[reverse b] {label} [/]" if i == active else f" {label} "
+
+    tabs = " ".join(tab(i) for i in ids)
     unit = "cm/s" if mode is Mode.STEP else "rc"
     link = {"up": "[green]router up[/]", "connecting": "[red]no link[/] (connecting)", "lost": "[red]no link[/] (router lost)"}.get(router, router)
     return f"[b]tello-teleop[/]  drone {tabs}   mode [b]{mode.value.upper()}[/]  speed [b]{speed}[/] {unit}   {link}"
