@@ -68,7 +68,7 @@ class Spec:
 
     name: str
     argv: list[str]
-    foreground: bool = False  # teleop: keeps the terminal (stdin/stdout), logs only stderr
+    foreground: bool = False  # teleop: owns the terminal (all of stdin/stdout/stderr) and writes its own log
 
 
 @dataclass
@@ -220,12 +220,14 @@ class Supervisor:
         self.out = out
         self.children: list[Child] = []
         self.stopping = False
+        self.quiet = False  # while the cockpit owns the screen, events go to run_all.log only
         log_dir.mkdir(parents=True, exist_ok=True)
         self._log = open(log_dir / "run_all.log", "a", buffering=1)
 
     def say(self, message: str) -> None:
         line = f"{time.strftime('%H:%M:%S')} run_all: {message}"
-        print(line, file=self.out, flush=True)
+        if not self.quiet:
+            print(line, file=self.out, flush=True)
         self._log.write(line + "\n")
 
     def add(self, spec: Spec) -> Child:
@@ -237,22 +239,23 @@ class Supervisor:
     def _start(self, child: Child) -> None:
         spec = child.spec
         log_path = self.log_dir / f"{spec.name}.log"
-        log = open(log_path, "ab")
-        log.write(f"===== {time.strftime('%Y-%m-%d %H:%M:%S')} start #{child.starts + 1}: {' '.join(spec.argv)}\n".encode())
-        log.flush()
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         if spec.foreground:
-            popen = subprocess.Popen(spec.argv, cwd=ROOT, stderr=log, env=env, preexec_fn=_set_pdeathsig)
+            popen = subprocess.Popen(spec.argv, cwd=ROOT, env=env, preexec_fn=_set_pdeathsig)
         else:
+            log = open(log_path, "ab")
+            log.write(f"===== {time.strftime('%Y-%m-%d %H:%M:%S')} start #{child.starts + 1}: {' '.join(spec.argv)}\n".encode())
+            log.flush()
             popen = subprocess.Popen(
                 spec.argv, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env,
                 start_new_session=True, preexec_fn=_set_pdeathsig,
             )
-        log.close()
+            log.close()
         child.popen = popen
         child.starts += 1
         child.restart_at = None
-        self.say(f"started {spec.name} (pid {popen.pid}), log {log_path}")
+        where = "in the foreground" if spec.foreground else f"log {log_path}"
+        self.say(f"started {spec.name} (pid {popen.pid}), {where}")
 
     def poll(self, now: float) -> None:
         """Notice exits and (re)start what is due; call every POLL_S seconds."""
@@ -332,7 +335,7 @@ def build_specs(opts: Options, zenoh_for: dict[str, str], router_config: str) ->
     teleop = None
     if not opts.headless and "teleop" in wanted and service_exists("teleop"):
         teleop = Spec("teleop", [py, "-m", "services.teleop", "--id", *ids, "--zenoh", zenoh_for["teleop"],
-                                 *common_flags], foreground=True)
+                                 "--log-dir", str(opts.log_dir), *common_flags], foreground=True)
     return router, services, teleop
 
 
@@ -378,6 +381,9 @@ def main(argv: list[str] | None = None) -> int:
         _wait_for_router(sup, opts.port, stop_requested)
         for spec in services:
             sup.add(spec)
+        if teleop:
+            sup.say(f"starting the cockpit (quit it to stop everything); events go to {opts.log_dir / 'run_all.log'}")
+            sup.quiet = True
         fg = sup.add(teleop) if teleop else None
         if fg is None:
             sup.say("running; Ctrl-C stops everything")
@@ -393,6 +399,7 @@ def main(argv: list[str] | None = None) -> int:
                 break
             time.sleep(POLL_S)
     finally:
+        sup.quiet = False
         if stop_requested:
             sup.say(f"got {signal.Signals(stop_requested[0]).name}: stopping")
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
