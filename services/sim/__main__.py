@@ -1,0 +1,80 @@
+"""tello-sim: simulated Tello drones speaking the SDK over UDP on loopback."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+
+from common import addressing
+from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
+from common.config import load_section
+from services.sim.config import SimConfig
+from services.sim.node import SimNode
+from services.sim.udp import SimBindError, UdpServer
+from services.sim.world import World
+
+log = logging.getLogger(__name__)
+
+
+def parser() -> argparse.ArgumentParser:
+    p = base_parser("tello-sim", "Simulated Tello drones: the real SDK over UDP on loopback, truth and faults over Zenoh.")
+    p.add_argument("--ip", metavar="BASE", help=f"address of drone 1; drone n at BASE+n-1 (default {addressing.SIM_BASE_IP})")
+    p.add_argument("--port", type=int, help=f"command port of every drone (default {addressing.TELLO_CMD_PORT})")
+    p.add_argument("--state-port", type=int, help=f"port state is sent to (default {addressing.TELLO_STATE_PORT})")
+    p.add_argument("--seed", type=int, help="seed of noise, drift and fault dice (default 0)")
+    p.add_argument("--mission-pad", action="store_true", default=None, help="prefix state with the mission-pad fields")
+    p.add_argument("--drift", type=float, nargs=2, metavar=("VX", "VY"), help="wind, world frame m/s")
+    p.add_argument("--no-noise", action="store_true", help="no sensor noise, jitter or slow drift (deterministic)")
+    return p
+
+
+def config_from(args: argparse.Namespace) -> SimConfig:
+    overrides: dict[str, object] = {
+        "ip": args.ip, "port": args.port, "state_port": args.state_port, "seed": args.seed,
+        "mission_pad": args.mission_pad, "drift": tuple(args.drift) if args.drift else None,
+        "noise": False if args.no_noise else None,
+    }
+    return load_section(SimConfig, args.config, "sim", overrides)
+
+
+def addresses(cfg: SimConfig, ids: list[str]) -> list[tuple[str, int]]:
+    numbers = addressing.drone_numbers(ids)
+    try:
+        out = [(addressing.drone_address(cfg.ip, numbers[i]), cfg.port) for i in ids]
+    except ValueError as exc:
+        fail(f"--ip {cfg.ip}: {exc}")
+    if not all(addressing.is_loopback(a) for a, _ in out):
+        fail(f"--ip {cfg.ip}: the sim binds loopback addresses only (127.x.y.z)")
+    return out
+
+
+def main() -> None:
+    run_main(_main)
+
+
+def _main() -> int:
+    args = parser().parse_args()
+    setup_logging(args.log_level)
+    ids = drone_ids(args)
+    cfg = config_from(args)
+    stop = stop_event()
+    world = World(ids, cfg.world_params(), time.monotonic())
+    node = SimNode(args.zenoh, ids)
+    server = UdpServer(world, addresses(cfg, ids), cfg.physics_hz, cfg.state_hz, edge=node)
+    try:
+        server.open()
+    except SimBindError as exc:
+        fail(str(exc))
+    node.start()
+    try:
+        server.run(stop)
+    finally:
+        server.close()
+        node.close()
+    log.info("sim: stopped")
+    return 0
+
+
+if __name__ == "__main__":
+    main()

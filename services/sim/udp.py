@@ -1,0 +1,193 @@
+"""The UDP edge: one socket per simulated drone on its own address, all served by one selector loop.
+
+Replies and state leave from the drone's own socket (clients match them by
+the drone's source address). State goes to (ip that last sent `command`,
+state_port) at state_hz. Bad datagrams get `error` (not text) or are
+ignored (empty, oversize); nothing a client sends can stop the loop.
+"""
+
+from __future__ import annotations
+
+import errno
+import heapq
+import logging
+import selectors
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+from common.models import SimFaults, SimTruth
+from services.sim.drone import Addr, Reply
+from services.sim.world import World
+
+log = logging.getLogger(__name__)
+
+MAX_DATAGRAM = 1024  # longer command datagrams are ignored
+RECV_BUFFER = 65536
+MAX_READS_PER_WAKE = 64  # per socket, so one flooding client cannot starve the others
+
+
+class SimBindError(RuntimeError):
+    """A drone address that cannot be bound; the message says which and why."""
+
+
+class Edge(Protocol):
+    """What the loop needs from the Zenoh side (services.sim.node.SimNode)."""
+
+    def ready(self) -> bool: ...
+
+    def publish_truths(self, truths: list[SimTruth]) -> None: ...
+
+    def pending_faults(self) -> list[tuple[int, SimFaults]]: ...
+
+
+@dataclass(order=True)
+class _Outgoing:
+    due: float
+    seq: int
+    index: int = field(compare=False)
+    data: bytes = field(compare=False)
+    addr: Addr = field(compare=False)
+
+
+class UdpServer:
+    def __init__(self, world: World, addresses: list[Addr], physics_hz: float, state_hz: float,
+                 edge: Edge | None = None, clock: Callable[[], float] = time.monotonic,
+                 wall: Callable[[], float] = time.time):
+        self.world = world
+        self.addresses = addresses
+        self.physics_period = 1.0 / physics_hz
+        self.state_period = 1.0 / state_hz
+        self.edge = edge
+        self.clock = clock
+        self.wall = wall
+        self.socks: list[socket.socket] = []
+        self.selector = selectors.DefaultSelector()
+        self._out: list[_Outgoing] = []
+        self._seq = 0
+
+    def open(self) -> None:
+        for index, addr in enumerate(self.addresses):
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            try:
+                sock.bind(addr)
+            except OSError as exc:
+                sock.close()
+                self.close()
+                why = "in use (is another sim running?)" if exc.errno == errno.EADDRINUSE else exc.strerror
+                raise SimBindError(f"cannot bind {addr[0]}:{addr[1]}: {why}") from None
+            sock.setblocking(False)
+            self.selector.register(sock, selectors.EVENT_READ, index)
+            self.socks.append(sock)
+        log.info("sim: %d drone(s) on %s:%d .. %s:%d", len(self.socks), *self.addresses[0], *self.addresses[-1])
+
+    def close(self) -> None:
+        for sock in self.socks:
+            try:
+                self.selector.unregister(sock)
+            except (KeyError, ValueError):
+                pass
+            sock.close()
+        self.socks = []
+        self.selector.close()
+
+    def run(self, stop: threading.Event) -> None:
+        now = self.clock()
+        next_physics = now
+        next_state = now
+        while not stop.is_set():
+            due = min(next_physics, next_state, self._out[0].due if self._out else next_state)
+            timeout = max(0.0, due - self.clock())
+            ready = self.selector.select(timeout)
+            self._apply_faults()  # first: a fault put before a datagram arrived applies to it
+            for key, _ in ready:
+                self._receive(key.fileobj, key.data)  # type: ignore[arg-type]
+            now = self.clock()
+            if now >= next_physics:
+                for drone, reply in self.world.step(now):
+                    self._queue_reply(drone.i, reply, now)
+                next_physics += self.physics_period
+                if next_physics < now:
+                    next_physics = now + self.physics_period
+            if now >= next_state:
+                self._state_tick(now)
+                next_state += self.state_period
+                if next_state < now:
+                    next_state = now + self.state_period
+            self._flush(self.clock())
+
+    # ---- inbound -------------------------------------------------------
+
+    def _receive(self, sock: socket.socket, index: int) -> None:
+        for _ in range(MAX_READS_PER_WAKE):
+            try:
+                data, addr = sock.recvfrom(RECV_BUFFER)
+            except BlockingIOError:
+                return
+            except OSError as exc:
+                log.debug("drone %s: recv: %s", self.world.drones[index].id, exc)
+                return
+            self._datagram(index, data, addr, self.clock())
+
+    def _datagram(self, index: int, data: bytes, addr: Addr, now: float) -> None:
+        drone = self.world.drones[index]
+        if drone.faults.link_cut or not data.strip():
+            return
+        if len(data) > MAX_DATAGRAM:
+            log.warning("drone %s: ignored a %d-byte datagram from %s:%d", drone.id, len(data), *addr)
+            return
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError:
+            text = ""
+        if not text or not all(c.isprintable() or c in "\r\n\t" for c in text):
+            log.warning("drone %s: datagram from %s:%d is not SDK text -> error", drone.id, *addr)
+            self._queue_reply(index, Reply("error", addr, 0.0), now)
+            return
+        try:
+            replies = self.world.handle(index, text, addr, now)
+        except Exception:
+            log.exception("drone %s: command %r failed", drone.id, text[:40])
+            replies = [Reply("error", addr, 0.0)]
+        for reply in replies:
+            self._queue_reply(index, reply, now)
+
+    def _apply_faults(self) -> None:
+        if self.edge is None:
+            return
+        for index, faults in self.edge.pending_faults():
+            self.world.drones[index].apply_faults(faults)
+
+    # ---- outbound ------------------------------------------------------
+
+    def _queue_reply(self, index: int, reply: Reply, now: float) -> None:
+        self._push(index, reply.text.encode(), reply.addr, now + reply.delay)
+
+    def _push(self, index: int, data: bytes, addr: Addr, due: float) -> None:
+        self._seq += 1
+        heapq.heappush(self._out, _Outgoing(due, self._seq, index, data, addr))
+
+    def _state_tick(self, now: float) -> None:
+        states = self.world.states()
+        for drone, values in zip(self.world.drones, states):
+            f = drone.faults
+            if drone.state_addr is None or not f.state_stream or f.link_cut:
+                continue
+            self._push(drone.i, self.world.datagram(values), drone.state_addr, now + f.latency_s)
+        if self.edge is not None and self.edge.ready():
+            # Sent now when there is no latency: flush first, so truth follows its datagram.
+            self._flush(now)
+            self.edge.publish_truths(self.world.truths(self.wall()))
+
+    def _flush(self, now: float) -> None:
+        while self._out and self._out[0].due <= now:
+            item = heapq.heappop(self._out)
+            drone = self.world.drones[item.index]
+            if drone.faults.link_cut:
+                continue
+            try:
+                self.socks[item.index].sendto(item.data, item.addr)
+            except OSError as exc:
+                log.debug("drone %s: send to %s:%d failed: %s", drone.id, *item.addr, exc)

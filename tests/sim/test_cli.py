@@ -1,0 +1,27 @@
+"""User errors on the sim's command line end in one line, not a traceback."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from tests.support import ROOT
+
+
+def run_sim(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "services.sim", *args], cwd=ROOT, capture_output=True,
+                          text=True, timeout=20)
+
+
+def test_a_non_loopback_address_is_refused_in_one_line():
+    out = run_sim("--ip", "10.1.2.3")
+    assert out.returncode == 2
+    assert out.stderr.strip().splitlines()[-1].startswith("error: --ip 10.1.2.3")
+    assert "Traceback" not in out.stderr
+
+
+def test_a_bad_config_value_names_the_field(tmp_path):
+    cfg = tmp_path / "sim.toml"
+    cfg.write_text('[sim]\nvelocity_unit = "mph"\n')
+    out = run_sim("--config", str(cfg))
+    assert out.returncode == 2 and "velocity_unit" in out.stderr and "Traceback" not in out.stderr
