@@ -6,6 +6,7 @@
   tello-cli fault 1 '{"drop_replies": true}'                  simulator fault injection
   tello-cli rrn 1 record|stop|abort|repeat last [open|closed] record-and-repeat control
   tello-cli record 1 start|stop                               explicit trajectory recording
+  tello-cli alive ['tello/*/alive/**']                        who is up: liveliness tokens
 """
 
 from __future__ import annotations
@@ -136,6 +137,9 @@ class Client:
                 yield json.dumps({"key": None, "error": decode_payload(err.payload.to_bytes(), str(err.encoding))},
                                  default=_jsonable)
 
+    def alive(self, key: str, timeout: float) -> list[str]:
+        return sorted(str(r.ok.key_expr) for r in self.session.liveliness().get(key, timeout=timeout) if r.ok)
+
     def send(self, drone_id: str, command: Command) -> None:
         self.session.put(keys.cmd(drone_id), codec.command_payload(command), encoding=MSGPACK_ENCODING)
 
@@ -179,6 +183,10 @@ def build_parser() -> argparse.ArgumentParser:
     rrn.add_argument("id", help="drone id")
     rrn.add_argument("action", choices=RRN_ACTIONS)
     rrn.add_argument("rest", nargs="*", metavar="ARG", help="for repeat: route name and mode")
+
+    alive = sub.add_parser("alive", help="list the liveliness tokens (services, controllers) as JSON lines")
+    alive.add_argument("key", nargs="?", default="tello/*/alive/**", help="default 'tello/*/alive/**'")
+    alive.add_argument("--timeout", type=float, default=2.0, metavar="S", help="query timeout (default 2 s)")
 
     record = sub.add_parser("record", help="start or stop the twin's explicit trajectory recording")
     record.add_argument("id", help="drone id")
@@ -225,6 +233,9 @@ def run(argv: list[str] | None = None) -> int:
             if replies == 0:
                 print(f"no replies to {args.selector}", file=sys.stderr)
                 return 1
+        elif args.command == "alive":
+            for key in client.alive(args.key, args.timeout):
+                print(json.dumps({"key": key}), flush=True)
         elif args.command == "send":
             client.send(drone, command)
         elif args.command == "fault":

@@ -146,3 +146,11 @@ def test_watch_prints_msgpack_and_json_samples_with_their_keys_and_ends_after_co
     assert len(lines) == 2
     assert {line["key"] for line in lines} <= {"tello/1/twin/pose", "tello/2/twin/pose"}
     assert all(line["value"]["x"] == 0.1 for line in lines)
+
+
+def test_alive_lists_the_liveliness_tokens(router: str, zsession: zenoh.Session, capsys):
+    token = zsession.liveliness().declare_token(keys.alive("4", "twin"))
+    time.sleep(0.3)
+    assert cli(router, "alive") == 0
+    assert [json.loads(line)["key"] for line in capsys.readouterr().out.splitlines()] == ["tello/4/alive/twin"]
+    token.undeclare()
