@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import signal
 import sys
 from pathlib import Path
 
@@ -18,6 +19,10 @@ from services.teleop.node import TeleopNode
 log = logging.getLogger(__name__)
 
 RUN_LOG = "teleop-run.log"  # not teleop.log: run_all.sh writes teleop's stderr there
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt  # until the cockpit takes SIGTERM over: close the session on the way out
 
 
 def _main() -> int:
@@ -44,6 +49,7 @@ def _main() -> int:
     fleet = Fleet(ids, trail_limit=cfg.trail_points)
     node = TeleopNode(ids, args.zenoh, fleet, cmdlog, poll_s=cfg.status_poll_s)
     log.info("teleop: ids %s, command log %s", ", ".join(ids), cmdlog.path)
+    signal.signal(signal.SIGTERM, _interrupt)
     node.start()
     try:
         CockpitApp(ids, cfg, keymap, node, fleet).run()

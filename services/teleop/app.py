@@ -113,7 +113,8 @@ class CockpitApp(App[None], inherit_bindings=False):
         self.set_interval(REFRESH_S, self.refresh_view)
         try:
             loop = asyncio.get_running_loop()
-            loop.add_signal_handler(signal.SIGTERM, self.exit)
+            for sig in (signal.SIGTERM, signal.SIGINT):  # from kill: quit at once, the deadman covers flight
+                loop.add_signal_handler(sig, self.exit)
         except (NotImplementedError, RuntimeError, ValueError):
             pass  # not the main thread (tests) or no signals here
         self.refresh_view()

@@ -58,3 +58,13 @@ def test_a_bad_keymap_in_the_config_is_a_one_line_error(tmp_path):
                          stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=30)
     assert res.returncode == 2
     assert res.stderr.strip() == "error: config [teleop] keys: 't' is bound to both takeoff and land"
+
+
+@pytest.mark.timeout(40)
+def test_sigterm_quits_cleanly_and_drops_the_tokens(procs, router: str, zsession: zenoh.Session, tmp_path):
+    tp = PtyTeleop(procs, "--id", "1", "--zenoh", router, "--log-dir", str(tmp_path))
+    wait_until(lambda: control_tokens(zsession, "1"), 15.0, what="controller token")
+    wait_until(lambda: "router up" in tp.output(), 10.0, what="cockpit drawn")
+    tp.popen.send_signal(signal.SIGTERM)
+    assert tp.popen.wait(10) == 0
+    assert control_tokens(zsession, "1") == set()
