@@ -12,8 +12,8 @@ class TeleopConfig(Section):
 
     stick_rate_hz: float = Field(15.0, gt=0.0, le=50.0)  # rc commands per second while a key is held
     # Terminals send no key-up: a key counts as held until its auto-repeat falls silent this long.
-    # The first repeat comes only after the terminal's repeat delay (often 0.25-0.6 s), hence two values.
-    hold_first_s: float = Field(0.6, gt=0.0, le=2.0)
+    # The first repeat comes only after the terminal's repeat delay (0.25-0.66 s: X11 defaults to 660 ms), hence two values.
+    hold_first_s: float = Field(0.7, gt=0.0, le=2.0)
     hold_repeat_s: float = Field(0.3, gt=0.0, le=2.0)
     speed: int = Field(50, ge=10, le=100)  # stick deflection (rc units) and step-mode speed (cm/s)
     speed_increment: int = Field(10, ge=1, le=50)

@@ -48,7 +48,7 @@ class Mode(str, Enum):
 @dataclass(frozen=True)
 class PilotSettings:
     stick_rate_hz: float = 15.0
-    hold_first_s: float = 0.6
+    hold_first_s: float = 0.7
     hold_repeat_s: float = 0.3
     speed: int = 50
     speed_increment: int = 10
