@@ -18,8 +18,10 @@ import pytest
 import zenoh
 
 from common import keys
+from common.models import SimTruth, StateFrame
 from deploy.secure_setup import SecureFiles, ensure, read_credentials
-from tests.support import Processes, free_tcp_port, wait_for_port, wait_until
+from tests.support import (ROOT, Collector, Processes, free_tcp_port, private_loopback_base, wait_for_port,
+                           wait_until)
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -137,3 +139,25 @@ def test_an_observer_cannot_pose_as_a_controller(sessions: dict[str, zenoh.Sessi
     for token in tokens:
         token.undeclare()
     watcher.undeclare()
+
+
+@pytest.mark.timeout(90)
+@pytest.mark.skipif(not all((ROOT / "services" / s / "__main__.py").is_file() for s in ("sim", "driver")),
+                    reason="needs services/sim and services/driver")
+def test_through_the_real_driver_only_the_operator_flies_the_drone(procs: Processes, secure: SecureFiles):
+    sim_ip, local_ip = private_loopback_base(), private_loopback_base()
+    procs.service("services.sim", "--id", "1", "--ip", sim_ip, "--no-noise", "--zenoh", str(secure.clients["sim"]))
+    procs.service("services.driver", "--id", "1", "--drone-ip", sim_ip, "--local-ip", local_ip,
+                  "--zenoh", str(secure.clients["driver"]))
+    with zenoh.open(config_of(secure, "observer")) as observer, zenoh.open(config_of(secure, "operator")) as operator:
+        truth = Collector(observer, keys.sim_truth("1"), SimTruth)
+        state = Collector(observer, keys.state("1"), StateFrame)
+        state.wait_for(lambda f: True, 30.0, what="state published by the driver")
+        for _ in range(10):
+            observer.put(keys.cmd("1"), b"takeoff")
+            time.sleep(0.2)
+        time.sleep(3.0)  # a takeoff that got through would have lifted the drone by now
+        assert not any(t.flying or t.z > 0.1 for t in truth.snapshot())
+        operator.put(keys.cmd("1"), b"takeoff")
+        truth.wait_for(lambda t: t.flying and t.z > 0.5, 20.0, what="the operator's takeoff")
+        operator.put(keys.cmd("1"), b"land")
