@@ -69,14 +69,15 @@ class HeightFilter:
         self.s = F @ self.s
         self.P = F @ self.P @ F.T + Q
 
-    def update(self, H: tuple[float, float, float], value: float, sigma: float) -> None:
-        h = np.array(H)
-        innovation = value - float(h @ self.s)
-        PHt = self.P @ h
-        S = float(h @ PHt) + sigma**2
-        K = PHt / S
-        self.s = self.s + K * innovation
-        self.P = self.P - np.outer(K, PHt)
+    def update(self, rows: list[tuple[tuple[float, float, float], float, float]]) -> None:
+        """One update with all of a frame's measurements: rows of (H row, value, 1-sigma)."""
+        H = np.array([r[0] for r in rows])
+        z = np.array([r[1] for r in rows])
+        R = np.diag([r[2] ** 2 for r in rows])
+        PHt = self.P @ H.T
+        K = np.linalg.solve(H @ PHt + R, PHt.T).T
+        self.s = self.s + K @ (z - H @ self.s)
+        self.P = self.P - K @ PHt.T
 
     def measure(self, frame: StateFrame, vz_up: float, airborne: bool) -> None:
         cfg = self._cfg
@@ -86,16 +87,16 @@ class HeightFilter:
             self.s[2] = frame.baro - self.s[0]
             self.P[2, 2] = cfg.baro_sigma**2
             self._baro_seeded = True
+        z_row, vz_row = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
         if airborne or frame.h > 0:
-            self.update((0.0, 1.0, 0.0), vz_up, cfg.vz_sigma)
-            self.update((1.0, 0.0, 0.0), self._z0 + frame.h / 100.0, cfg.h_sigma)
+            rows = [(vz_row, vz_up, cfg.vz_sigma), (z_row, self._z0 + frame.h / 100.0, cfg.h_sigma)]
             if airborne and frame.tof < cfg.tof_max_cm:
-                self.update((1.0, 0.0, 0.0), self._z0 + frame.tof / 100.0 - cfg.tof_offset_m, cfg.tof_sigma)
+                rows.append((z_row, self._z0 + frame.tof / 100.0 - cfg.tof_offset_m, cfg.tof_sigma))
         else:
             # Not flying and h says down: the height is known; this is when the baro bias is learnt best.
-            self.update((1.0, 0.0, 0.0), self._z0, 0.005)
-            self.update((0.0, 1.0, 0.0), 0.0, 0.01)
-        self.update((1.0, 0.0, 1.0), frame.baro, cfg.baro_sigma)
+            rows = [(z_row, self._z0, 0.005), (vz_row, 0.0, 0.01)]
+        rows.append(((1.0, 0.0, 1.0), frame.baro, cfg.baro_sigma))
+        self.update(rows)
 
 
 class PoseEstimator:
