@@ -72,7 +72,6 @@ class TwinNode:
             stale = twin.check()
             if stale is not None:
                 pose, event = stale
-                log.warning("drone %s: stale: %s", twin.id, event.reason)
                 self._publish(pose)
                 self._emit([event])
 
@@ -129,9 +128,6 @@ class TwinNode:
         pose, events = twin.on_frame(frame)
         self._publish(pose)
         if events:
-            for e in events:
-                if e.type == "fresh":
-                    log.info("drone %s: fresh again", twin.id)
             self._emit(events)
 
     def _on_cmd(self, twin: DroneTwin, payload: bytes) -> None:
@@ -163,8 +159,12 @@ class TwinNode:
 
     def _emit(self, events: list[Event]) -> None:
         for e in events:
-            if e.type == "recording":
-                log.info("drone %s: recording %s: %s", e.id, e.action, e.reason)
+            if e.type == "stale":
+                log.warning("drone %s: stale: %s", e.id, e.reason)
+            elif e.type == "fresh":
+                log.info("drone %s: fresh again", e.id)
+            elif e.type == "info":
+                log.warning("drone %s: %s", e.id, e.reason)
             put_msg(self._session, keys.events(e.id), e)
 
 
