@@ -15,13 +15,14 @@ next command.
 - closed loop (default): no time gaps; each translation (`forward`, `up`,
   `go`, `curve`, ...) becomes a `go` from the twin's pose to the pose where
   the recorded step ended, in the drone's body frame; each rotation becomes
-  `cw`/`ccw` to the recorded end yaw; before any other step (rotation,
-  `land`, `flip`, ...) in the air, a `go` steers back to the recorded pose
-  (before a translation too, if the drone is outside the radius); the check
-  comes after these corrections.
+  `cw`/`ccw` to the recorded end yaw; and before every step in the air, a
+  `go` steers back to the pose recorded with that step; the check comes
+  after these corrections.
   `go` cannot move less than 20 cm (the SDK refuses a `go` with x, y, z all
-  within -20..20), so smaller errors are left alone; they stay inside the
-  validation radius. `rc` steps are replayed as recorded in both modes.
+  within -20..20), so what is left (and anything the `go` missed) is held
+  out with the sticks: `rc` velocities proportional to the twin's error,
+  until within `hold_tolerance` or `hold_timeout_s`, then `rc 0 0 0 0`.
+  `rc` steps are replayed as recorded in both modes.
 """
 
 from __future__ import annotations
@@ -66,6 +67,13 @@ class Settings:
     settle_s: float = 0.4  # wait after an answer, so that the twin's pose has caught up
     pose_max_age_s: float = 1.0
     outcome_timeout_s: float = 30.0
+    hold_tolerance: float = 0.05  # m: the stick hold ends this close to the recorded pose (0 disables it)
+    hold_timeout_s: float = 4.0
+    hold_gain: float = 1.2  # 1/s: stick velocity per metre of error
+    hold_max_speed: float = 0.3  # m/s
+    rc_full_speed: float = 1.0  # m/s of a full stick (100), horizontal
+    rc_full_climb: float = 0.8  # m/s of a full stick, vertical
+    rc_period_s: float = 0.1  # the hold sends sticks at most this often
 
 
 @dataclass(frozen=True)
@@ -113,6 +121,20 @@ def rotation_to(current_yaw: float, target_yaw: float) -> Command | None:
     return Command(cmd="ccw" if delta > 0 else "cw", args=(degrees,), source=SOURCE)
 
 
+def hold_sticks(current: Pose4, target: Pose4, s: Settings) -> Command:
+    """`rc` sticks that fly towards `target` at a speed proportional to the distance (capped)."""
+    forward, left, up = (v / 100.0 for v in body_offset_cm(current, target))
+    dist = math.sqrt(forward * forward + left * left + up * up)
+    speed = min(s.hold_gain * dist, s.hold_max_speed)
+    k = speed / dist if dist > 1e-9 else 0.0
+
+    def stick(v: float, full: float) -> int:
+        return max(-100, min(100, round(100.0 * v * k / full)))
+
+    return Command(cmd="rc", args=(stick(-left, s.rc_full_speed), stick(forward, s.rc_full_speed),
+                                   stick(up, s.rc_full_climb), 0), source=SOURCE)
+
+
 def refusal(route: Route, fix: Fix | None, now: float, settings: Settings) -> str | None:
     """Why a repeat of `route` may not start now, or None if it may."""
     if fix is None:
@@ -144,7 +166,7 @@ class Repeater:
     deviations: list[float | None] = field(default_factory=list)  # per step, at its check
     final_deviation: float | None = None  # after the last step, against the route's end pose
     sent: list[Command] = field(default_factory=list)
-    _phase: Literal["wait", "outcome", "final"] = "wait"
+    _phase: Literal["wait", "outcome", "hold", "final"] = "wait"
     _ready_at: float = 0.0
     _queue: list[Command] = field(default_factory=list)
     _purpose: Literal["correct", "step"] = "step"
@@ -152,6 +174,9 @@ class Repeater:
     _deadline: float = 0.0
     _step_sent_at: float = 0.0
     _corrections: int = 0
+    _held: bool = False
+    _hold_until: float = 0.0
+    _last_rc: float = -1e9
     _speed: int = 0
     _serial: int = 0
 
@@ -176,10 +201,12 @@ class Repeater:
                 assert self._waiting is not None
                 return self._abort(f"no answer to {self._waiting.sdk_text()!r} within {self.settings.outcome_timeout_s:.0f} s", True)
             return []
-        if now < self._ready_at:
+        if self._phase != "hold" and now < self._ready_at:
             return []
         if fix is None or fix.stale or now - fix.t > self.settings.pose_max_age_s:
             return self._abort("twin pose is stale", True)
+        if self._phase == "hold":
+            return self._hold(now, fix)
         if self._phase == "final":
             if self.route.end is not None:
                 self.final_deviation = fix.pose.distance(self.route.end)
@@ -216,32 +243,51 @@ class Repeater:
 
     def _check(self, now: float, fix: Fix) -> list[Command]:
         step = self.route.steps[self.step]
-        if self._wants_correction(step, fix, fix.pose.distance(step.pose)):
-            corrections = go_commands(fix.pose, step.pose, self.settings.correction_speed)
-            if corrections:
-                self._corrections += 1
-                return self._send_queue(now, "correct", corrections)
-        deviation = fix.pose.distance(step.pose)
-        self.deviation = deviation
-        self.deviations[self.step] = deviation
-        if deviation > self.settings.validation_radius:
+        error = fix.pose.distance(step.pose)
+        if self._may_correct(step, fix):
+            if self._corrections < self.settings.max_corrections:
+                corrections = go_commands(fix.pose, step.pose, self.settings.correction_speed)
+                if corrections:
+                    self._corrections += 1
+                    return self._send_queue(now, "correct", corrections)
+            if not self._held and error > self.settings.hold_tolerance > 0.0:
+                self._held = True
+                self._phase = "hold"
+                self._hold_until = now + self.settings.hold_timeout_s
+                return self._hold(now, fix)
+        self.deviation = error
+        self.deviations[self.step] = error
+        if error > self.settings.validation_radius:
             return self._abort(
-                f"deviation {deviation:.2f} m > validation radius {self.settings.validation_radius:.2f} m "
+                f"deviation {error:.2f} m > validation radius {self.settings.validation_radius:.2f} m "
                 f"before step {self.step} ({step.command.sdk_text()})",
                 True,
             )
         self._step_sent_at = now
         return self._send_queue(now, "step", self._plan(step, fix))
 
-    def _wants_correction(self, step: Step, fix: Fix, deviation: float) -> bool:
-        # A translation flies to its recorded end pose anyway: steer back first only when outside the radius.
-        return (
-            self.mode == "closed"
-            and fix.airborne
-            and step.command.cmd != "rc"
-            and (step.command.cmd not in TRANSLATIONS or deviation > self.settings.validation_radius)
-            and self._corrections < self.settings.max_corrections
-        )
+    def _hold(self, now: float, fix: Fix) -> list[Command]:
+        target = self.route.steps[self.step].pose
+        if fix.pose.distance(target) <= self.settings.hold_tolerance or now >= self._hold_until:
+            self._phase = "wait"
+            self._ready_at = now + self.settings.settle_s
+            return self._stamp([Command(cmd="rc", args=(0, 0, 0, 0), source=SOURCE)])
+        if now - self._last_rc < self.settings.rc_period_s:
+            return []
+        self._last_rc = now
+        return self._stamp([hold_sticks(fix.pose, target, self.settings)])
+
+    def _stamp(self, commands: list[Command]) -> list[Command]:
+        out = []
+        for c in commands:
+            self._serial += 1
+            c = c.model_copy(update={"token": f"{self.token_prefix}-{self._serial}"})
+            self.sent.append(c)
+            out.append(c)
+        return out
+
+    def _may_correct(self, step: Step, fix: Fix) -> bool:
+        return self.mode == "closed" and fix.airborne and step.command.cmd != "rc"
 
     def _plan(self, step: Step, fix: Fix) -> list[Command]:
         recorded = step.command.model_copy(update={"source": SOURCE, "token": None})
@@ -268,10 +314,8 @@ class Repeater:
     def _next_in_queue(self, now: float) -> list[Command]:
         out: list[Command] = []
         while self._queue:
-            self._serial += 1
-            command = self._queue.pop(0).model_copy(update={"token": f"{self.token_prefix}-{self._serial}"})
+            command = self._stamp([self._queue.pop(0)])[0]
             out.append(command)
-            self.sent.append(command)
             if command.answered:
                 self._waiting = command
                 self._phase = "outcome"
@@ -296,6 +340,7 @@ class Repeater:
             self._ready_at = settle
         self.step += 1
         self._corrections = 0
+        self._held = False
         if self.step >= self.steps:
             self.step = self.steps - 1
             self._phase = "final"
@@ -314,10 +359,7 @@ class Repeater:
         log.warning("route %s: aborted at step %d: %s", self.route.name, self.step, reason)
         if not send_stop:
             return []
-        self._serial += 1
-        stop = Command(cmd="stop", source=SOURCE, token=f"{self.token_prefix}-{self._serial}")
-        self.sent.append(stop)
-        return [stop]
+        return self._stamp([Command(cmd="stop", source=SOURCE)])
 
 
 def _m(value: float | None) -> str:

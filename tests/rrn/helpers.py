@@ -63,6 +63,6 @@ class FakeDrone:
             x, y, z = x + f * math.cos(yaw) - l * math.sin(yaw), y + f * math.sin(yaw) + l * math.cos(yaw), z + u
         elif c.cmd in ("cw", "ccw"):
             heading = (heading + (-1 if c.cmd == "cw" else 1) * int(c.args[0]) + 180) % 360 - 180
-        if c.cmd not in ("stop", "speed") and z > 0.2:
+        if c.cmd not in ("stop", "speed", "rc") and z > 0.2:
             x, y = x + self.push[0], y + self.push[1]
         self.pose = Pose4(x, y, z, heading)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from services.rrn.repeat import Outcome, Repeater, Settings, body_offset_cm, go_commands, refusal
+from services.rrn.repeat import Outcome, Repeater, Settings, body_offset_cm, go_commands, hold_sticks, refusal
 from services.rrn.route import Pose4, Route
 from tests.rrn.helpers import FakeDrone, fix, write_route
 
@@ -174,3 +174,21 @@ def test_a_repeat_is_refused_with_a_reason(route: Route, f, needle: str):
 
 def test_a_repeat_from_the_start_pose_is_not_refused(route: Route):
     assert refusal(route, fix(0.0, 0.1, 0, 0), 0.0, Settings()) is None
+
+
+def test_the_stick_hold_pushes_towards_the_recorded_pose_within_stick_ranges():
+    s = Settings(hold_gain=1.0, hold_max_speed=0.3)
+    # facing the start heading, the target 10 cm to the left: left stick (a < 0), nothing else
+    assert hold_sticks(Pose4(0, 0, 1, 0), Pose4(0, 0.1, 1, 0), s).args == (-10, 0, 0, 0)
+    # facing -90, a target far ahead in world -y: forward stick, capped at 0.3 m/s
+    assert hold_sticks(Pose4(0, 0, 1, -90), Pose4(0, -2.0, 1, -90), s).args == (0, 30, 0, 0)
+
+
+def test_closed_loop_releases_the_sticks_before_the_next_command(route: Route):
+    drone = FakeDrone(push=(0.0, 0.1))
+    rep = Repeater(route, "closed", Settings(hold_timeout_s=1.0), "t")
+    run(rep, drone)
+    texts = [c.sdk_text() for c in rep.sent]
+    for i, text in enumerate(texts):
+        if text.startswith("rc ") and i + 1 < len(texts) and not texts[i + 1].startswith("rc "):
+            assert text == "rc 0 0 0 0"
