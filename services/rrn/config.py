@@ -21,6 +21,10 @@ class RrnConfig(Section):
     settle_s: float = Field(0.4, ge=0.0, le=5.0)  # wait after each answer before the next check
     pose_max_age_s: float = Field(1.0, gt=0.0, le=10.0)  # older twin poses count as stale
     outcome_timeout_s: float = Field(30.0, gt=0.0, le=300.0)  # no answer within it: abort
+    hold_tolerance: float = Field(0.05, ge=0.0, le=1.0)  # m: the closed-loop stick hold ends this close (0: none)
+    hold_timeout_s: float = Field(4.0, ge=0.0, le=30.0)
+    hold_gain: float = Field(1.2, gt=0.0, le=5.0)  # 1/s: stick velocity per metre of error
+    hold_max_speed: float = Field(0.3, gt=0.0, le=1.0)  # m/s
     tick_s: float = Field(0.05, gt=0.0, le=1.0)  # how often a repeat checks its clock
     status_period_s: float = Field(1.0, gt=0.0, le=60.0)  # status is also re-published this often
 
@@ -33,4 +37,8 @@ class RrnConfig(Section):
             settle_s=self.settle_s,
             pose_max_age_s=self.pose_max_age_s,
             outcome_timeout_s=self.outcome_timeout_s,
+            hold_tolerance=self.hold_tolerance,
+            hold_timeout_s=self.hold_timeout_s,
+            hold_gain=self.hold_gain,
+            hold_max_speed=self.hold_max_speed,
         )
