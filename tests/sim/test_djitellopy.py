@@ -14,7 +14,9 @@ import types
 import pytest
 
 from common import addressing
+from common.models import SimTruth
 from tests.sim.helpers import RunningSim, udp_port_free
+from tests.support import wait_until
 
 djitellopy_tello = pytest.importorskip("djitellopy.tello")
 
@@ -48,6 +50,8 @@ def djitellopy_on_loopback(monkeypatch):
     try:
         yield djitellopy_tello.Tello
     finally:
+        # Its receiver threads log an error when their socket goes away; that is the intended exit.
+        monkeypatch.setattr(djitellopy_tello.Tello.LOGGER, "disabled", True)
         for sock in _LoopbackSocket.made:
             try:
                 sock.shutdown(socket.SHUT_RDWR)  # wakes djitellopy's receiver threads, which then exit
@@ -55,33 +59,36 @@ def djitellopy_on_loopback(monkeypatch):
                 pass
             sock.close()
         _LoopbackSocket.made.clear()
+        time.sleep(0.2)
 
 
 @pytest.mark.timeout(45)
 def test_djitellopy_flies_the_sim(djitellopy_on_loopback):
     Tello = djitellopy_on_loopback
     sim = RunningSim(["1"], SIM_IP, 8889, 8890)
+
+    def truth_soon(predicate, what: str) -> SimTruth:  # type: ignore[no-untyped-def]
+        """Truth is published at 10 Hz: the sample after an `ok` may still be on its way."""
+        return wait_until(lambda: predicate(sim.edge.last("1")) and sim.edge.last("1"), 1.0, what=what)
+
     try:
         tello = Tello(host=SIM_IP)
         tello.connect()
         assert tello.get_battery() == 100
         tello.takeoff()
-        assert sim.edge.last("1").z == pytest.approx(0.8, abs=0.05)
+        truth_soon(lambda t: t.z == pytest.approx(0.8, abs=0.02), "take-off to 0.8 m")
         tello.move_forward(50)
-        after_forward = sim.edge.last("1")
-        assert after_forward.x == pytest.approx(0.5, abs=0.05)
-        assert after_forward.y == pytest.approx(0.0, abs=0.05)
+        truth_soon(lambda t: (t.x, t.y) == pytest.approx((0.5, 0.0), abs=0.02), "forward 50 -> x 0.5")
         tello.rotate_clockwise(90)
-        assert sim.edge.last("1").yaw == pytest.approx(-90.0, abs=3.0)
+        truth_soon(lambda t: t.yaw == pytest.approx(-90.0, abs=1.0), "cw 90 -> yaw -90")
         tello.send_rc_control(0, 50, 0, 0)  # forward, which is now world -y
         time.sleep(1.0)
         tello.send_rc_control(0, 0, 0, 0)
-        time.sleep(0.5)
-        after_rc = sim.edge.last("1")
-        assert after_rc.y < -0.2 and after_rc.x == pytest.approx(0.5, abs=0.05)
+        after_rc = truth_soon(lambda t: t.vy == pytest.approx(0.0, abs=0.01), "hover after rc")
+        assert after_rc.y < -0.2 and after_rc.x == pytest.approx(0.5, abs=0.02)
         assert tello.get_height() == 80 and tello.get_yaw() == 90
         tello.land()
-        assert not sim.edge.last("1").flying and sim.edge.last("1").z == 0.0
+        truth_soon(lambda t: not t.flying and t.z == 0.0, "landed")
         tello.end()
     finally:
         sim.close()
