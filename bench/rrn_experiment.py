@@ -18,6 +18,11 @@ Figures:
 - completed at r: repeats that rrn finished with validation radius r (a
   real repeat with that radius: it aborts on the twin's deviation).
 
+It runs twice: with the state's velocities in dm/s (the sim's default, as
+real Tellos report them) and in cm/s (sim and twin configured so; --no-cm
+skips it). dm/s rounds a slow drift (under about 0.05 m/s) mostly to zero, so
+the twin, and with it the closed loop, sees only part of it.
+
     python bench/rrn_experiment.py [--repeats 10] [--seed 7] [--quick] [--no-plot]
 
 Writes bench/results/rrn_experiment.json, rrn_experiment.png and the recorded
@@ -257,7 +262,7 @@ def _fmt(v: float | None) -> str:
     return "-" if v is None else f"{v:.3f}"
 
 
-def plot(results: dict[Mode, ModeResult], path: Path) -> None:
+def plot(results: dict[Mode, ModeResult], path: Path, cm: dict[Mode, ModeResult] | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -272,6 +277,11 @@ def plot(results: dict[Mode, ModeResult], path: Path) -> None:
         means = mean_per_command(runs)
         ax.plot(xs, [m if m is not None else float("nan") for m in means], color=colour, marker="o", lw=2,
                 label=f"{mode} loop (mean of {len(runs)})")
+    if cm is not None:
+        for mode, colour in (("open", "tab:red"), ("closed", "tab:blue")):
+            means = mean_per_command(cm[mode].measured)
+            ax.plot(xs, [m if m is not None else float("nan") for m in means], color=colour, ls="--", lw=1.5,
+                    label=f"{mode} loop, velocities in cm/s")
     for r in RADII:
         ax.axhline(r, color="grey", ls=":", lw=1)
     ax.set_xticks(xs, [f"{i}\n{t}" for i, t in enumerate(L_TRAJECTORY)], fontsize=8)
@@ -309,6 +319,7 @@ def main(argv: list[str] | None = None) -> int:
         "deviation": "sim truth at each command's check vs truth at the same command of the recording",
         "route": "rrn_experiment_route.csv",
     }
+    cm: dict[Mode, ModeResult] | None = None
     if not args.no_cm:
         # The same experiment with cm/s velocities: the twin then sees drifts under 0.05 m/s that dm/s rounds away.
         with tempfile.TemporaryDirectory() as tmp:
@@ -319,7 +330,7 @@ def main(argv: list[str] | None = None) -> int:
     doc["wall_seconds"] = round(time.monotonic() - began, 1)
     (args.out / "rrn_experiment.json").write_text(json.dumps(doc, indent=2) + "\n")
     if not args.no_plot:
-        plot(results, args.out / "rrn_experiment.png")
+        plot(results, args.out / "rrn_experiment.png", cm)
     print(f"wrote {args.out / 'rrn_experiment.json'} in {doc['wall_seconds']} s")
     return 0
 
