@@ -25,7 +25,7 @@ class SimConfig(Section):
     velocity_unit: Literal["dm/s", "cm/s"] = "dm/s"
     velocity_frame: Literal["body", "world"] = "body"
     drift: tuple[float, float] = (0.0, 0.0)  # wind, world frame m/s (x, y)
-    slow_drift_mps: float = Field(default=0.01, ge=0.0, le=1.0)  # 1-sigma of the wandering drift
+    slow_drift_mps: float = Field(default=0.003, ge=0.0, le=1.0)  # 1-sigma of the wandering drift
     jitter_mps: float = Field(default=0.01, ge=0.0, le=1.0)  # 1-sigma of the hover wobble
     state_hz: float = Field(default=10.0, gt=0.0, le=100.0)
     physics_hz: float = Field(default=50.0, gt=0.0, le=1000.0)

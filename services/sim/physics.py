@@ -40,7 +40,7 @@ class PhysicsParams:
     fall_drag: float = 0.5  # 1/s, horizontal slow-down of a falling drone
     jitter: float = 0.0  # m/s, 1-sigma of the random velocity wobble while flying
     slow_drift: float = 0.0  # m/s, 1-sigma of the slowly wandering drift while flying
-    slow_drift_tau: float = 30.0  # s, correlation time of the slow drift
+    slow_drift_tau: float = 20.0  # s, correlation time of the slow drift
     arrive_tol: float = 0.002  # m
     arrive_yaw_tol: float = 0.2  # deg
 
