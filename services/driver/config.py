@@ -1,0 +1,127 @@
+"""The driver's config section `[driver]`: pacing, timeouts, fail-safe timers, addresses."""
+
+from __future__ import annotations
+
+import ipaddress
+from dataclasses import dataclass
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from common import addressing
+from common.config import ConfigError, Section
+from services.driver.safety import Limits
+
+
+WILDCARD = "0.0.0.0"
+
+
+@dataclass(frozen=True)
+class DroneAddress:
+    """Where one drone is and which local address the driver uses for it."""
+
+    drone_ip: str
+    drone_port: int
+    local_ip: str
+    state_port: int
+
+
+class DriverConfig(Section):
+    """`[driver]` in a TOML/JSON config file; command-line flags override single keys."""
+
+    pacing_s: float = Field(0.1, ge=0.02, le=5.0)  # at most one datagram per interval
+    tries: int = Field(3, ge=1, le=10)  # an answered command is sent this many times in all
+    timeout_short_s: float = Field(1.0, gt=0.0, le=30.0)  # reads and simple commands
+    timeout_takeoff_land_s: float = Field(10.0, gt=0.0, le=60.0)
+    timeout_move_s: float = Field(5.0, gt=0.0, le=60.0)  # base of a move's timeout, plus distance / speed
+    move_speed_cm_s: float = Field(50.0, ge=10.0, le=100.0)  # assumed until `speed x` is answered
+    rotate_deg_s: float = Field(30.0, gt=0.0, le=360.0)
+    queue_max: int = Field(32, ge=1, le=1000)
+    battery_warn: int = Field(10, ge=0, le=100)  # warnings below this %
+    battery_critical: int = Field(5, ge=0, le=100)  # land below this %
+    grace_s: float = Field(5.0, ge=0.0, le=120.0)  # hover this long before landing when control is lost
+    idle_limit_s: float = Field(60.0, gt=0.0, le=3600.0)  # no controller and no command: hover, then land
+    keepalive_s: float = Field(5.0, gt=0.0, le=14.0)  # below the drone's own 15 s watchdog
+    keepalive_cmd: Literal["battery?", "command", "rc 0 0 0 0"] = "battery?"
+    land_repeat_s: float = Field(1.0, gt=0.0, le=10.0)  # interval of repeated fail-safe landings
+    gone_s: float = Field(20.0, gt=0.0, le=600.0)  # nothing heard this long: stop landing, reconnect
+    connect_retry_s: float = Field(1.0, gt=0.0, le=30.0)  # `command` re-sent until answered
+    land_wait_s: float = Field(10.0, ge=0.0, le=60.0)  # on SIGINT/SIGTERM: wait this long for landing
+    tick_s: float = Field(0.01, ge=0.001, le=0.1)
+    router_check_s: float = Field(0.5, gt=0.0, le=10.0)
+    drone_ip: str | None = None  # base of the drone scheme (default 127.0.1.1; --real: the drone itself)
+    drone_port: int = Field(addressing.TELLO_CMD_PORT, ge=1, le=65535)
+    local_ip: list[str] | None = None  # one base address, or one address per drone
+    state_port: int = Field(addressing.TELLO_STATE_PORT, ge=1, le=65535)
+    real: bool = False
+
+    @field_validator("drone_ip")
+    @classmethod
+    def _ipv4(cls, v: str | None) -> str | None:
+        if v is not None:
+            ipaddress.IPv4Address(v)
+        return v
+
+    @field_validator("local_ip")
+    @classmethod
+    def _ipv4_list(cls, v: list[str] | None) -> list[str] | None:
+        for ip in v or []:
+            ipaddress.IPv4Address(ip)
+        return v
+
+    @model_validator(mode="after")
+    def _levels(self) -> "DriverConfig":
+        if self.battery_critical > self.battery_warn:
+            raise ValueError("battery_critical must not exceed battery_warn")
+        return self
+
+    def limits(self) -> Limits:
+        return Limits(
+            pacing_s=self.pacing_s,
+            tries=self.tries,
+            timeout_short_s=self.timeout_short_s,
+            timeout_takeoff_land_s=self.timeout_takeoff_land_s,
+            timeout_move_s=self.timeout_move_s,
+            move_speed_cm_s=self.move_speed_cm_s,
+            rotate_deg_s=self.rotate_deg_s,
+            queue_max=self.queue_max,
+            battery_warn=self.battery_warn,
+            battery_critical=self.battery_critical,
+            grace_s=self.grace_s,
+            idle_limit_s=self.idle_limit_s,
+            keepalive_s=self.keepalive_s,
+            keepalive_cmd=self.keepalive_cmd,
+            land_repeat_s=self.land_repeat_s,
+            gone_s=self.gone_s,
+            connect_retry_s=self.connect_retry_s,
+            land_wait_s=self.land_wait_s,
+        )
+
+    def addresses(self, ids: list[str]) -> dict[str, DroneAddress]:
+        """Each drone's addresses: the loopback scheme by default, the real Tello with `real`."""
+        numbers = addressing.drone_numbers(ids)
+        locals_ = self.local_ip or []
+        out: dict[str, DroneAddress] = {}
+        for k, drone_id in enumerate(ids):
+            n = numbers[drone_id]
+            if self.real:
+                drone_ip = self.drone_ip or addressing.REAL_TELLO_IP
+                if len(locals_) == len(ids):
+                    local = locals_[k]
+                elif not locals_ and len(ids) == 1:
+                    local = WILDCARD  # one real drone on the machine's one Wi-Fi adapter
+                else:
+                    raise ConfigError(f"--real with {len(ids)} drones needs one --local-ip per drone")
+            else:
+                drone_ip = addressing.drone_address(self.drone_ip or addressing.SIM_BASE_IP, n)
+                if len(locals_) == len(ids) and len(ids) > 1:
+                    local = locals_[k]
+                elif len(locals_) <= 1:
+                    local = addressing.drone_address(locals_[0] if locals_ else addressing.DRIVER_BASE_IP, n)
+                else:
+                    raise ConfigError("--local-ip takes one base address, or one address per drone")
+                for ip in (drone_ip, local):
+                    if not addressing.is_loopback(ip):
+                        raise ConfigError(f"{ip} is not a loopback address: use --real for a real drone")
+            out[drone_id] = DroneAddress(drone_ip, self.drone_port, local, self.state_port)
+        return out

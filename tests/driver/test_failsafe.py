@@ -1,0 +1,181 @@
+"""The driver's fail-safes, tick by tick: error answers, battery, deadman, router loss, idle, keepalive, stop."""
+
+from __future__ import annotations
+
+from services.driver.safety import Limits
+from tests.driver.harness import Harness
+
+
+def test_error_answer_to_a_flight_command_lands() -> None:
+    h = Harness()
+    h.fly()
+    h.cmd("forward 50")
+    h.advance(0.2)
+    h.reply("error")
+    h.advance(0.2)
+    assert h.last_sent() == "land"
+    fs = h.of("failsafe")[-1]
+    assert (fs.action, fs.reason) == ("land", "error answer to forward 50")
+    assert h.cmd("forward 50")[0].type == "rejected"  # no new moves while the fail-safe lands
+
+
+def test_error_answer_on_the_ground_does_not_land() -> None:
+    h = Harness()
+    h.connect()
+    h.cmd("forward 50")
+    h.advance(0.2)
+    h.reply("error Not flying")
+    h.advance(0.5)
+    assert "land" not in h.texts()
+    assert h.of("failed")[-1].reason == "drone answered 'error Not flying'"
+
+
+def test_error_answer_to_land_lands_again() -> None:
+    h = Harness(Limits(land_repeat_s=1.0))
+    h.fly()
+    h.cmd("forward 50")
+    h.advance(0.2)
+    h.reply("error")
+    h.advance(0.2)
+    h.reply("error")  # to the land
+    h.advance(1.2)
+    assert h.texts(since=h.now - 1.2) == ["land"]
+
+
+def test_battery_warns_once_per_level_and_lands_when_critical() -> None:
+    h = Harness()
+    h.fly()
+    for _ in range(5):
+        h.state(h=80, bat=9)
+    h.state(h=80, bat=10)
+    h.state(h=80, bat=9)
+    assert [n.level for n in h.of("battery")] == [9]
+    assert not h.of("failsafe")
+    h.state(h=80, bat=4)
+    assert [(n.level, n.reason) for n in h.of("battery")] == [(9, "low"), (4, "critical")]
+    h.advance(0.2)
+    assert h.last_sent() == "land"
+    assert h.of("failsafe")[-1].reason == "battery critical (4 %)"
+
+
+def test_deadman_hovers_at_once_then_lands_after_grace() -> None:
+    h = Harness(Limits(grace_s=5.0))
+    h.controllers("teleop")
+    h.fly()
+    h.answer_until_quiet(1.0)
+    h.controllers()
+    assert h.of("failsafe")[-1].action == "hover"
+    h.advance(0.11)
+    assert h.last_sent() == "stop"
+    h.reply("ok")
+    h.answer_until_quiet(4.7)
+    assert "land" not in h.texts()
+    h.answer_until_quiet(0.5)
+    assert "land" in h.texts()
+    assert h.of("failsafe")[-1].reason == "controller lost for 5 s"
+
+
+def test_controller_return_within_grace_cancels_landing() -> None:
+    h = Harness(Limits(grace_s=5.0))
+    h.controllers("teleop")
+    h.fly()
+    h.controllers()
+    h.answer_until_quiet(3.0)
+    h.controllers("teleop")
+    assert h.of("failsafe")[-1].action == "cancel"
+    h.answer_until_quiet(5.0)
+    assert "land" not in h.texts()
+
+
+def test_router_loss_counts_as_controller_loss() -> None:
+    h = Harness(Limits(grace_s=5.0))
+    h.fly()
+    h.take(h.safety.set_router(False, h.now))
+    assert (h.of("failsafe")[-1].action, h.of("failsafe")[-1].reason) == ("hover", "router lost")
+    h.answer_until_quiet(6.0)
+    assert "land" in h.texts()
+
+
+def test_router_restart_within_grace_does_not_land() -> None:
+    h = Harness(Limits(grace_s=5.0))
+    h.controllers("teleop")
+    h.fly()
+    h.controllers()  # tokens vanish within ms of the router's death
+    h.take(h.safety.set_router(False, h.now))
+    h.answer_until_quiet(2.0)
+    h.take(h.safety.set_router(True, h.now))
+    h.answer_until_quiet(1.0)
+    h.controllers("teleop")  # about 1 s after the router is back
+    h.answer_until_quiet(5.0)
+    assert "land" not in h.texts()
+    assert h.of("failsafe")[-1].action == "cancel"
+
+
+def test_idle_policy_hovers_then_lands() -> None:
+    h = Harness(Limits(idle_limit_s=10.0, grace_s=2.0))
+    h.fly()
+    h.answer_until_quiet(9.8)
+    assert "stop" not in h.texts()
+    h.answer_until_quiet(0.5)
+    assert "stop" in h.texts()
+    assert h.of("failsafe")[-1].action == "hover"
+    h.answer_until_quiet(2.1)
+    assert h.last_sent() == "land" or "land" in h.texts(since=h.now - 0.5)
+    assert h.of("failsafe")[-1].reason == "idle for 10 s"
+
+
+def test_a_command_during_the_idle_hover_cancels_the_landing() -> None:
+    h = Harness(Limits(idle_limit_s=10.0, grace_s=2.0))
+    h.fly()
+    h.answer_until_quiet(10.5)
+    h.cmd("up 30")
+    h.answer_until_quiet(3.0)
+    assert "land" not in h.texts()
+
+
+def test_idle_policy_does_not_apply_with_a_controller() -> None:
+    h = Harness(Limits(idle_limit_s=10.0, grace_s=2.0))
+    h.controllers("rrn")
+    h.fly()
+    h.answer_until_quiet(20.0)
+    assert "stop" not in h.texts() and "land" not in h.texts()
+
+
+def test_keepalive_keeps_the_drone_watchdog_away() -> None:
+    h = Harness(Limits(keepalive_s=5.0))
+    h.controllers("teleop")
+    h.fly()
+    h.answer_until_quiet(30.0)
+    times = [t for t, _ in h.sent]
+    gaps = [b - a for a, b in zip(times, times[1:])]
+    assert max(gaps) < 5.1
+    assert h.texts(since=h.now - 30.0).count("battery?") >= 5
+    assert h.safety.flying
+
+
+def test_clean_stop_lands_first() -> None:
+    h = Harness(Limits(land_wait_s=10.0))
+    h.fly()
+    h.take(h.safety.begin_stop(h.now))
+    h.advance(0.2)
+    assert h.last_sent() == "land"
+    assert not h.safety.stop_done(h.now)
+    h.reply("ok")
+    assert h.safety.stop_done(h.now)
+
+
+def test_clean_stop_wait_is_bounded() -> None:
+    h = Harness(Limits(land_wait_s=3.0))
+    h.fly()
+    h.take(h.safety.begin_stop(h.now))
+    h.advance(2.9)
+    assert not h.safety.stop_done(h.now)
+    h.advance(0.2)
+    assert h.safety.stop_done(h.now)
+
+
+def test_drone_landed_by_itself_is_seen_in_the_state() -> None:
+    h = Harness()
+    h.fly()
+    h.state(h=0)
+    assert not h.safety.flying

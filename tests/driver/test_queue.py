@@ -1,0 +1,177 @@
+"""The driver's command queue, tick by tick: pacing, one in flight, priorities, rc, retries."""
+
+from __future__ import annotations
+
+from services.driver.safety import Limits, Send
+from tests.driver.harness import Harness
+
+
+def test_command_is_resent_until_answered_then_link_up() -> None:
+    h = Harness()
+    h.advance(3.5)
+    assert h.texts() == ["command"] * 4  # at 0, 1, 2, 3 s: the drone may start after the driver
+    assert h.safety.link == "connecting"
+    h.reply("ok")
+    assert h.safety.link == "up"
+    assert [n.state for n in h.of("link")] == ["up"]
+
+
+def test_commands_wait_for_the_link() -> None:
+    h = Harness()
+    h.cmd("takeoff")
+    h.advance(0.5)
+    assert h.texts() == ["command"]
+    h.reply("ok")
+    h.advance(0.2)
+    assert h.texts() == ["command", "takeoff"]
+
+
+def test_pacing_gaps_between_datagrams() -> None:
+    h = Harness()
+    h.connect()
+    for _ in range(20):
+        h.cmd("speed 50")
+    h.answer_until_quiet(4.0)
+    times = [t for t, text in h.sent if text == "speed 50"]
+    assert len(times) == 20
+    gaps = [b - a for a, b in zip(times, times[1:])]
+    assert min(gaps) >= 0.1 - 1e-6
+
+
+def test_one_answered_command_in_flight() -> None:
+    h = Harness()
+    h.fly()
+    h.cmd("forward 50")
+    h.cmd("cw 90")
+    h.advance(2.0)
+    assert h.texts(since=h.now - 2.0) == ["forward 50"]
+    h.reply("ok")
+    h.advance(0.2)
+    assert h.last_sent() == "cw 90"
+
+
+def test_land_jumps_the_queue() -> None:
+    h = Harness()
+    h.fly()
+    for d in (50, 60, 70):
+        h.cmd(f"forward {d}")
+    h.advance(0.2)
+    assert h.last_sent() == "forward 50"
+    h.cmd("land", token="L")
+    h.advance(0.2)
+    assert h.last_sent() == "land"
+    failed = {n.cmd: n.reason for n in h.of("failed")}
+    assert failed == {"forward 50": "superseded by land", "forward 60": "superseded by land",
+                      "forward 70": "superseded by land"}
+    h.advance(2.0)
+    assert "forward 60" not in h.texts()
+
+
+def test_stop_supersedes_a_long_move() -> None:
+    h = Harness()
+    h.fly()
+    h.cmd("forward 500")
+    h.advance(0.5)
+    h.cmd("stop")
+    h.advance(0.2)
+    assert h.last_sent() == "stop"
+    assert h.of("failed")[-1].reason == "superseded by stop"
+
+
+def test_emergency_is_sent_at_once() -> None:
+    h = Harness()
+    h.fly()
+    h.cmd("forward 50")
+    h.advance(0.11)
+    assert h.last_sent() == "forward 50"
+    actions = h.cmd("emergency")  # within the pacing interval of the move
+    assert Send("emergency") in actions
+    assert not h.safety.flying
+
+
+def test_rc_is_latest_wins() -> None:
+    h = Harness()
+    h.fly()
+    h.advance(0.2)
+    for k in range(50):
+        h.cmd(f"rc 0 {k} 0 0")
+    h.advance(0.3)
+    rcs = [t for t in h.texts() if t.startswith("rc")]
+    assert rcs == ["rc 0 49 0 0"]
+    assert len([n for n in h.of("failed") if n.reason == "replaced by a newer rc"]) == 49
+
+
+def test_rc_never_waits_behind_a_long_move() -> None:
+    h = Harness()
+    h.fly()
+    h.cmd("forward 500")
+    h.advance(0.2)
+    h.cmd("rc 10 0 0 0")
+    h.advance(0.2)
+    assert h.last_sent() == "rc 10 0 0 0"
+    assert h.safety.inflight is not None and h.safety.inflight.name == "forward"
+
+
+def test_queue_bound_rejects_with_a_reason() -> None:
+    h = Harness(Limits(queue_max=3))
+    h.fly()
+    results = [h.cmd(f"forward {20 + k}") for k in range(5)]
+    h.advance(0.2)
+    assert h.last_sent() == "forward 20"
+    # forward 20 is queued until the next tick sends it, so the 4th and 5th find the queue full
+    rejected = h.of("rejected")
+    assert [n.cmd for n in rejected] == ["forward 23", "forward 24"]
+    assert all("queue full" in (n.reason or "") for n in rejected)
+    assert results[4][0].type == "rejected"
+    assert h.safety.rejected == 2
+
+
+def test_three_tries_then_link_lost_and_land() -> None:
+    h = Harness(Limits(timeout_short_s=1.0))
+    h.fly()
+    h.cmd("battery?", token=7)
+    h.advance(3.5)
+    assert h.texts(since=h.now - 3.5).count("battery?") == 3
+    assert [n.attempt for n in h.of("retried")] == [2, 3]
+    assert h.of("failed")[-1].reason == "no answer after 3 tries"
+    assert h.of("failed")[-1].token == 7
+    assert [n.reason for n in h.of("link")] == ["drone answered command", "link_lost"]
+    assert h.safety.link == "lost"
+    assert h.of("failsafe")[-1].action == "land"
+    assert h.of("failsafe")[-1].reason == "link_lost"
+    t_lost = h.now
+    for _ in range(30):  # state keeps coming: keep landing every land_repeat_s
+        h.advance(0.1)
+        h.state(h=80)
+    lands = h.texts(since=t_lost - 0.6).count("land")
+    assert lands >= 3
+    h.state(h=0)
+    h.advance(2.0)
+    assert "land" not in h.texts(since=h.now - 1.9)
+    assert "command" in h.texts(since=h.now - 1.9)  # reconnecting on the ground
+    assert h.safety.status().link == "lost"
+    assert h.cmd("takeoff")[0].type == "rejected"
+
+
+def test_timeout_depends_on_the_kind_of_command() -> None:
+    h = Harness()
+    h.fly()
+    h.cmd("forward 500")
+    h.advance(8.0)  # 5 s base + 500 cm at 50 cm/s: no retry before 15 s
+    assert not h.of("retried")
+    h.advance(8.0)
+    assert len(h.of("retried")) == 1
+
+
+def test_late_answer_of_a_superseded_read_is_not_the_land_answer() -> None:
+    h = Harness()
+    h.fly()
+    h.advance(5.5)
+    assert h.last_sent() == "battery?"  # keepalive in flight
+    h.cmd("land")
+    h.advance(0.2)
+    assert h.last_sent() == "land"
+    h.reply("80")  # the read's answer arrives late
+    assert h.safety.flying
+    h.reply("ok")
+    assert not h.safety.flying
