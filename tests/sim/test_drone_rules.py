@@ -177,3 +177,29 @@ def test_two_drones_fly_independently():
     one, two = sim.world.truths(sim.now)
     assert not one.flying and one.x == 0.0
     assert two.flying and two.x == pytest.approx(0.5, abs=0.01)
+
+
+def test_the_watchdog_waits_for_a_long_move_to_finish():
+    sim = Clocked().airborne()
+    sim.send("speed 10")
+    elapsed = sim.until_reply("forward 200", limit=40.0)
+    assert elapsed > 15.0
+    assert sim.truth().flying and sim.truth().x == pytest.approx(2.0, abs=0.01)
+    sim.run(14.0)
+    assert sim.truth().flying  # the timer started when the move ended
+    sim.run(4.0)
+    assert not sim.truth().flying
+
+
+def test_fault_payloads_are_json_msgpack_or_the_word_clear():
+    import msgpack
+
+    from common import codec
+    from services.sim.node import decode_faults
+
+    assert decode_faults(b"clear").clear
+    assert decode_faults(b'{"drop_replies": 0.25}').drop_replies == 0.25
+    assert decode_faults(msgpack.packb({"drift": [0.1, 0.0]})).drift == (0.1, 0.0)
+    for bad in (b'{"drop_replies": 2}', b'{"nonsense": 1}', b"\xc1", b"[1, 2]"):
+        with pytest.raises(codec.DecodeError):
+            decode_faults(bad)

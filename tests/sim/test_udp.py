@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import socket
+import time
 
 import pytest
 
@@ -112,3 +113,17 @@ def test_a_taken_address_is_a_clear_error():
         server = UdpServer(World(["1"], WorldParams(), 0.0), [(base, 8889)], 50.0, 10.0)
         with pytest.raises(SimBindError, match="in use"):
             server.open()
+
+
+@pytest.mark.timeout(20)
+def test_latency_delays_replies_and_state(sim, state_sock):
+    client = UdpClient(sim.addresses[0])
+    try:
+        assert client.ask("command") == "ok"
+        sim.edge.inject(0, SimFaults(latency_s=0.6))
+        wait_until(lambda: sim.world.drones[0].faults.latency_s == 0.6, 2.0)
+        sent = time.monotonic()
+        assert client.ask("battery?") == "100"
+        assert time.monotonic() - sent >= 0.55
+    finally:
+        client.close()
