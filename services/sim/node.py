@@ -31,7 +31,9 @@ def decode_faults(payload: bytes) -> SimFaults:
 
 class SimNode:
     def __init__(self, zenoh_arg: str | None, ids: list[str]):
-        self.zenoh_arg = zenoh_arg
+        # Built here, not in the thread: a bad --zenoh is the caller's one-line error.
+        self.conf = make_config(zenoh_arg)
+        self.conf.insert_json5("connect/timeout_ms", str(CONNECT_ATTEMPT_MS))
         self.ids = ids
         self._faults: queue.SimpleQueue[tuple[int, SimFaults]] = queue.SimpleQueue()
         self._publishers: list[zenoh.Publisher] = []
@@ -71,13 +73,11 @@ class SimNode:
 
     def _main(self) -> None:
         zenoh.try_init_log_from_env()
-        conf = make_config(self.zenoh_arg)
-        conf.insert_json5("connect/timeout_ms", str(CONNECT_ATTEMPT_MS))
         waiting_logged = False
         while not self._stop.is_set():
             try:
-                session = zenoh.open(conf)
-            except zenoh.ZError as exc:
+                session = zenoh.open(self.conf)
+            except Exception as exc:  # zenoh.ZError, or a config zenoh refuses only at open
                 if not waiting_logged:
                     log.info("sim: no Zenoh router yet (%s); UDP runs, retrying", str(exc).split(" at ")[0])
                     waiting_logged = True

@@ -25,3 +25,8 @@ def test_a_bad_config_value_names_the_field(tmp_path):
     cfg.write_text('[sim]\nvelocity_unit = "mph"\n')
     out = run_sim("--config", str(cfg))
     assert out.returncode == 2 and "velocity_unit" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_a_missing_zenoh_config_file_is_a_one_line_error(tmp_path):
+    out = run_sim("--zenoh", str(tmp_path / "nope.json5"), "--ip", "127.201.7.1")
+    assert out.returncode == 2 and "--zenoh" in out.stderr and "Traceback" not in out.stderr
