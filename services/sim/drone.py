@@ -270,6 +270,7 @@ class Drone:
             return str(self.p.wifi_snr)
         if name == "sdk?":
             return self.p.sdk_version
+        assert name == "sn?", name  # the last read of sdk.COMMANDS
         return f"0TQSIM{self.id[:8].upper():0>8}"
 
     # ---- time ----------------------------------------------------------------
