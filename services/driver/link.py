@@ -1,0 +1,100 @@
+"""UDP to one drone: send commands, receive its replies and its state datagrams.
+
+Both sockets bind one specific local address (never the wildcard, except for
+one real drone without --local-ip), because Tello clients tell drones apart
+by address. Only datagrams from the configured drone address are accepted;
+anything else is counted and dropped, so that a spoofed state datagram from
+another address never becomes published state.
+"""
+
+from __future__ import annotations
+
+import logging
+import socket
+
+from services.driver.config import DroneAddress
+
+log = logging.getLogger(__name__)
+
+MAX_DATAGRAM = 2048
+
+
+class LinkError(OSError):
+    """A socket the driver cannot open (address in use, address not on this machine)."""
+
+
+class DroneLink:
+    def __init__(self, drone_id: str, addr: DroneAddress):
+        self.drone_id = drone_id
+        self.addr = addr
+        self.target = (addr.drone_ip, addr.drone_port)
+        self.foreign = 0  # datagrams from anyone but the drone
+        self.send_errors = 0
+        self.cmd_sock = _bind(drone_id, addr.local_ip, 0, "command")
+        try:
+            self.state_sock = _bind(drone_id, addr.local_ip, addr.state_port, "state")
+        except LinkError:
+            self.cmd_sock.close()
+            raise
+
+    def send(self, text: str) -> None:
+        try:
+            self.cmd_sock.sendto(text.encode("ascii"), self.target)
+        except OSError as exc:
+            self.send_errors += 1
+            if self.send_errors == 1 or self.send_errors % 100 == 0:
+                log.warning("drone %s: cannot send to %s:%d: %s (%d errors)", self.drone_id, *self.target,
+                            exc.strerror, self.send_errors)
+
+    def replies(self) -> list[str]:
+        """Pending replies from the drone's command port."""
+        out: list[str] = []
+        for data, source in _drain(self.cmd_sock):
+            if source != self.target:
+                self._foreign(source, "reply")
+                continue
+            out.append(data.decode("ascii", errors="replace"))
+        return out
+
+    def states(self) -> list[bytes]:
+        """Pending state datagrams sent by the drone's address (from any of its ports)."""
+        out: list[bytes] = []
+        for data, source in _drain(self.state_sock):
+            if source[0] != self.addr.drone_ip:
+                self._foreign(source, "state")
+                continue
+            out.append(data)
+        return out
+
+    def _foreign(self, source: tuple[str, int], what: str) -> None:
+        self.foreign += 1
+        if self.foreign == 1 or self.foreign % 100 == 0:
+            log.warning("drone %s: dropped %s datagram from %s:%d, not the drone (%d so far)",
+                        self.drone_id, what, source[0], source[1], self.foreign)
+
+    def close(self) -> None:
+        self.cmd_sock.close()
+        self.state_sock.close()
+
+
+def _bind(drone_id: str, ip: str, port: int, what: str) -> socket.socket:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind((ip, port))
+    except OSError as exc:
+        sock.close()
+        raise LinkError(f"drone {drone_id}: cannot bind the {what} socket to {ip}:{port}: {exc.strerror}") from None
+    sock.setblocking(False)
+    return sock
+
+
+def _drain(sock: socket.socket) -> list[tuple[bytes, tuple[str, int]]]:
+    out: list[tuple[bytes, tuple[str, int]]] = []
+    while True:
+        try:
+            data, source = sock.recvfrom(MAX_DATAGRAM)
+        except (BlockingIOError, InterruptedError):
+            return out
+        except OSError:  # e.g. an ICMP error reported on the socket: nothing to read
+            return out
+        out.append((data, source))

@@ -1,0 +1,305 @@
+"""The driver process: one I/O thread over every drone's UDP sockets, and the Zenoh edge.
+
+The I/O thread waits on all sockets with `selectors`, ticks every drone's
+safety core every `tick_s`, and executes what the core decides. Zenoh
+callbacks only put what arrived into a queue (commands, controller tokens);
+the status queryable reads a snapshot under a lock. The Zenoh session is
+opened on a helper thread, because opening blocks until a router answers:
+the drones' links (and their safety) run from the first moment, router or not.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import selectors
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import zenoh
+
+from common import codec, keys, sdk
+from common.models import DriverStatus, Event, StateFrame
+from common.session import MSGPACK_ENCODING, msgpack_publisher, reply_msg
+from services.driver.config import DriverConfig
+from services.driver.link import DroneLink
+from services.driver.safety import Action, DroneSafety, Note, Send
+
+log = logging.getLogger(__name__)
+
+_QUIET = {"accepted", "sent", "answered"}
+_LOUD = {"failed", "failsafe", "battery"}
+
+
+@dataclass
+class Drone:
+    """Everything the driver keeps for one drone."""
+
+    id: str
+    link: DroneLink
+    safety: DroneSafety
+    seq: int = 0
+    controllers: set[str] = field(default_factory=set)
+    bad_states: int = 0
+    state_pub: zenoh.Publisher | None = None
+    events_pub: zenoh.Publisher | None = None
+
+
+@dataclass(frozen=True)
+class Inbound:
+    """Something a Zenoh callback received, handled later on the I/O thread."""
+
+    kind: str  # "cmd" or "control"
+    key: str
+    payload: bytes = b""
+    present: bool = True
+
+
+class Driver:
+    def __init__(self, cfg: DriverConfig, ids: list[str], zconf: zenoh.Config):
+        self.cfg = cfg
+        self.zconf = zconf
+        self.inbox: queue.SimpleQueue[Inbound] = queue.SimpleQueue()
+        self.lock = threading.Lock()
+        self.session: zenoh.Session | None = None
+        self._zlock = threading.Lock()
+        self._closing = False
+        self._decls: list[object] = []
+        self._had_router = False
+        self._router_up = True
+        self.drones: dict[str, Drone] = {}
+        limits = cfg.limits()
+        try:
+            for drone_id, addr in cfg.addresses(ids).items():
+                link = DroneLink(drone_id, addr)
+                self.drones[drone_id] = Drone(drone_id, link, DroneSafety(limits))
+                log.info("drone %s: %s -> %s:%d, state on %s:%d", drone_id, addr.local_ip, addr.drone_ip,
+                         addr.drone_port, addr.local_ip, addr.state_port)
+        except Exception:
+            self._close_links()
+            raise
+
+    # ---- the I/O thread ----------------------------------------------------
+
+    def run(self, stop: threading.Event) -> None:
+        threading.Thread(target=self._open_zenoh, name="zenoh-open", daemon=True).start()
+        sel = selectors.DefaultSelector()
+        for drone in self.drones.values():
+            sel.register(drone.link.cmd_sock, selectors.EVENT_READ, (drone, True))
+            sel.register(drone.link.state_sock, selectors.EVENT_READ, (drone, False))
+        tick_s = self.cfg.tick_s
+        next_tick = next_router = time.monotonic()
+        stopping = False
+        try:
+            while True:
+                for key, _ in sel.select(max(0.0, next_tick - time.monotonic())):
+                    drone, is_cmd = key.data
+                    if is_cmd:
+                        for reply in drone.link.replies():
+                            self._apply(drone, lambda d=drone, r=reply: d.safety.on_reply(r, time.monotonic()))
+                    else:
+                        for data in drone.link.states():
+                            self._state(drone, data)
+                self._drain_inbox()
+                now = time.monotonic()
+                if now >= next_tick:
+                    next_tick = now + tick_s
+                    for drone in self.drones.values():
+                        self._apply(drone, lambda d=drone: d.safety.tick(now))
+                if now >= next_router:
+                    next_router = now + self.cfg.router_check_s
+                    self._check_router(now)
+                if stop.is_set() and not stopping:
+                    stopping = True
+                    log.info("stopping: landing every flying drone first (at most %g s)", self.cfg.land_wait_s)
+                    for drone in self.drones.values():
+                        self._apply(drone, lambda d=drone: d.safety.begin_stop(now))
+                if stopping and all(d.safety.stop_done(now) for d in self.drones.values()):
+                    break
+        finally:
+            sel.close()
+            self._close_zenoh()
+            self._close_links()
+            log.info("driver stopped")
+
+    def _apply(self, drone: Drone, step: Callable[[], list[Action]]) -> None:
+        with self.lock:
+            actions = step()
+        self._execute(drone, actions)
+
+    def _execute(self, drone: Drone, actions: list[Action]) -> None:
+        for action in actions:
+            if isinstance(action, Send):
+                drone.link.send(action.text)
+            else:
+                self._event(drone, action)
+
+    def _event(self, drone: Drone, note: Note) -> None:
+        loud = note.type in _LOUD or note.state == "lost"
+        level = logging.DEBUG if note.type in _QUIET else logging.WARNING if loud else logging.INFO
+        if log.isEnabledFor(level):
+            details = " ".join(f"{k}={v}" for k, v in vars(note).items() if v is not None and k != "type")
+            log.log(level, "drone %s: %s %s", drone.id, note.type, details)
+        pub = drone.events_pub
+        if pub is None:
+            return
+        event = Event(id=drone.id, t=time.time(), **vars(note))
+        try:
+            pub.put(codec.to_msgpack(event))
+        except zenoh.ZError as exc:
+            log.debug("drone %s: event not published: %s", drone.id, exc)
+
+    def _state(self, drone: Drone, data: bytes) -> None:
+        now = time.monotonic()
+        try:
+            values = sdk.parse_state_text(data)
+        except sdk.StateParseError as exc:
+            drone.bad_states += 1
+            if drone.bad_states == 1 or drone.bad_states % 100 == 0:
+                log.warning("drone %s: bad state datagram (%d so far): %s", drone.id, drone.bad_states, exc)
+            return
+        frame = state_frame(drone.id, drone.seq, time.time(), values)
+        drone.seq += 1
+        self._apply(drone, lambda: drone.safety.on_state(frame.bat, frame.h, now))
+        pub = drone.state_pub
+        if pub is not None:
+            try:
+                pub.put(codec.to_msgpack(frame))
+            except zenoh.ZError as exc:
+                log.debug("drone %s: state not published: %s", drone.id, exc)
+
+    def _drain_inbox(self) -> None:
+        while True:
+            try:
+                item = self.inbox.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                drone_id = keys.drone_id_of(item.key)
+            except (ValueError, keys.InvalidDroneId):
+                continue
+            drone = self.drones.get(drone_id)
+            if drone is None:
+                continue  # another driver's drone
+            now = time.monotonic()
+            if item.kind == "cmd":
+                self._apply(drone, lambda: drone.safety.submit_payload(item.payload, now))
+            else:
+                name = item.key.rsplit("/", 1)[-1]
+                if item.present:
+                    drone.controllers.add(name)
+                else:
+                    drone.controllers.discard(name)
+                names = frozenset(drone.controllers)
+                self._apply(drone, lambda: drone.safety.set_controllers(names, now))
+
+    def _check_router(self, now: float) -> None:
+        session = self.session
+        if session is None:
+            return
+        try:
+            up = bool(session.info.routers_zid())
+        except zenoh.ZError:
+            return
+        if up:
+            self._had_router = True
+        if not self._had_router or up == self._router_up:
+            return  # a peer-mode session without a router has none to lose
+        self._router_up = up
+        if up:
+            log.info("router back: waiting for the controllers' tokens")
+        else:
+            log.warning("router lost: every controller counts as lost (hover, land after %g s)", self.cfg.grace_s)
+        for drone in self.drones.values():
+            self._apply(drone, lambda d=drone: d.safety.set_router(up, now))
+
+    # ---- the Zenoh edge ----------------------------------------------------
+
+    def _open_zenoh(self) -> None:
+        zenoh.try_init_log_from_env()
+        try:
+            session = zenoh.open(self.zconf)
+        except zenoh.ZError as exc:
+            log.error("cannot open the Zenoh session: %s (the drones' links keep running)", exc)
+            return
+        with self._zlock:
+            if self._closing:
+                session.close()
+                return
+            try:
+                self._declare(session)
+            except zenoh.ZError as exc:
+                log.error("cannot declare on Zenoh: %s", exc)
+                session.close()
+                return
+            self.session = session
+        log.info("Zenoh session %s open, serving %d drone(s)", session.zid(), len(self.drones))
+
+    def _declare(self, session: zenoh.Session) -> None:
+        inbox = self.inbox
+
+        def on_cmd(sample: zenoh.Sample) -> None:
+            inbox.put(Inbound("cmd", str(sample.key_expr), sample.payload.to_bytes()))
+
+        def on_control(sample: zenoh.Sample) -> None:
+            inbox.put(Inbound("control", str(sample.key_expr), present=sample.kind == zenoh.SampleKind.PUT))
+
+        self._decls.append(session.declare_subscriber(keys.cmd(keys.ANY), on_cmd))
+        self._decls.append(session.liveliness().declare_subscriber(keys.alive_control_all(keys.ANY), on_control,
+                                                                   history=True))
+        self._decls.append(session.declare_queryable(keys.driver_status(keys.ANY), self._on_status_query))
+        for drone in self.drones.values():
+            self._decls.append(session.liveliness().declare_token(keys.alive(drone.id, "driver")))
+            drone.state_pub = msgpack_publisher(session, keys.state(drone.id))
+            drone.events_pub = session.declare_publisher(keys.events(drone.id), encoding=MSGPACK_ENCODING)
+
+    def _on_status_query(self, query: zenoh.Query) -> None:
+        asked = zenoh.KeyExpr(str(query.key_expr))
+        for drone in self.drones.values():
+            key = keys.driver_status(drone.id)
+            if asked.intersects(zenoh.KeyExpr(key)):
+                reply_msg(query, key, self.status(drone))
+
+    def status(self, drone: Drone) -> DriverStatus:
+        with self.lock:
+            s = drone.safety.status()
+        age = None if s.last_state is None else round(time.monotonic() - s.last_state, 3)
+        return DriverStatus(
+            id=drone.id, t=time.time(), link=s.link, state_age=age, queue=s.queue, battery=s.battery,
+            flying=s.flying, last_cmd=s.last_cmd, last_reply=s.last_reply, controllers=s.controllers,
+            rejected=s.rejected, retried=s.retried, failed=s.failed, foreign_datagrams=drone.link.foreign,
+        )
+
+    def _close_zenoh(self) -> None:
+        with self._zlock:
+            self._closing = True
+            session, self.session = self.session, None
+        for drone in self.drones.values():
+            drone.state_pub = drone.events_pub = None
+        if session is not None:
+            self._decls.clear()
+            session.close()
+
+    def _close_links(self) -> None:
+        for drone in self.drones.values():
+            drone.link.close()
+
+
+def state_frame(drone_id: str, seq: int, recv_time: float, values: dict[str, float]) -> StateFrame:
+    """A StateFrame from parsed datagram values; a value outside sdk.STATE_BOUNDS is clamped and listed."""
+    out_of_range: list[str] = []
+    fields: dict[str, float] = {}
+    for name in sdk.STATE_FIELDS:
+        lo, hi = sdk.STATE_BOUNDS[name]
+        v = values[name]
+        if not lo <= v <= hi:
+            out_of_range.append(name)
+            v = min(max(v, lo), hi)
+        fields[name] = v
+    ints = {name: int(round(fields[name])) for name in sdk.STATE_INT_FIELDS}
+    floats = {name: fields[name] for name in sdk.STATE_FLOAT_FIELDS}
+    mid = values.get("mid")
+    return StateFrame(id=drone_id, seq=seq, recv_time=recv_time, **ints, **floats,
+                      mid=int(mid) if mid is not None and -1 <= mid <= 8 else None, out_of_range=tuple(out_of_range))

@@ -1,0 +1,99 @@
+"""Every invalid command is rejected with a reason, nothing reaches the drone, the next valid one flies."""
+
+from __future__ import annotations
+
+import json
+
+import msgpack
+import pytest
+
+from services.driver.safety import Send
+from tests.driver.harness import Harness
+
+INVALID: list[tuple[str, bytes]] = [
+    ("distance too short", b"forward 19"),
+    ("distance too long", b"forward 501"),
+    ("negative distance", b"up -50"),
+    ("angle zero", b"cw 0"),
+    ("angle too large", b"ccw 361"),
+    ("speed too low", b"speed 9"),
+    ("speed too high", b"speed 101"),
+    ("rc channel too high", b"rc 0 101 0 0"),
+    ("rc channel too low", b"rc -101 0 0 0"),
+    ("rc too few channels", b"rc 0 0 0"),
+    ("rc too many channels", b"rc 0 0 0 0 0"),
+    ("float distance", b"forward 50.5"),
+    ("word as distance", b"forward fifty"),
+    ("missing argument", b"forward"),
+    ("extra argument", b"takeoff now"),
+    ("bad flip direction", b"flip x"),
+    ("go all within 20", b"go 10 10 10 50"),
+    ("go speed too high", b"go 100 0 0 101"),
+    ("curve speed too high", b"curve 100 0 0 200 100 0 61"),
+    ("curve collinear", b"curve 50 0 0 100 0 0 30"),
+    ("unknown word", b"barrel-roll"),
+    ("unknown word with args", b"hover 5"),
+    ("empty payload", b""),
+    ("whitespace only", b"   "),
+    ("garbage bytes", bytes(range(128, 256))),
+    ("nul bytes", b"\x00\x01\x02takeoff"),
+    ("1 MB payload", b"forward 50 " * 100_000),
+    ("malformed JSON", b'{"cmd": "forward", "args": [50'),
+    ("JSON array", b'["forward", 50]'),
+    ("JSON unknown field", json.dumps({"cmd": "forward", "args": [50], "speed": 3}).encode()),
+    ("JSON string distance", json.dumps({"cmd": "forward", "args": ["50"]}).encode()),
+    ("JSON bool distance", json.dumps({"cmd": "forward", "args": [True]}).encode()),
+    ("JSON null cmd", json.dumps({"cmd": None}).encode()),
+    ("JSON out of range", json.dumps({"cmd": "cw", "args": [720]}).encode()),
+    ("JSON missing cmd", json.dumps({"args": [50]}).encode()),
+    ("JSON long token", json.dumps({"cmd": "takeoff", "token": "x" * 100}).encode()),
+    ("msgpack unknown field", msgpack.packb({"cmd": "land", "force": 1})),
+    ("msgpack out of range", msgpack.packb({"cmd": "rc", "args": [0, 0, 200, 0]})),
+    ("msgpack list", msgpack.packb(["takeoff"])),
+    ("msgpack integer", msgpack.packb(42)),
+    ("msgpack nested args", msgpack.packb({"cmd": "forward", "args": [[50]]})),
+    ("wifi is not forwarded", b"wifi myssid mypassword"),
+]
+
+
+def test_the_table_is_large_enough() -> None:
+    assert len(INVALID) >= 30
+
+
+@pytest.mark.parametrize("why,payload", INVALID, ids=[w for w, _ in INVALID])
+def test_invalid_command_is_rejected_with_a_reason(why: str, payload: bytes) -> None:
+    h = Harness()
+    h.fly()
+    h.advance(0.3)
+    sent_before = len(h.sent)
+    actions = h.payload(payload)
+    h.advance(0.3)
+    assert [a.type for a in actions if not isinstance(a, Send)] == ["rejected"], why
+    assert actions[0].reason, why
+    assert not any(isinstance(a, Send) for a in actions)
+    assert len(h.sent) == sent_before, f"{why}: something was sent: {h.sent[sent_before:]}"
+    assert h.safety.rejected == 1
+    h.payload(b"forward 50")
+    h.advance(0.2)
+    assert h.last_sent() == "forward 50"
+
+
+def test_rejection_keeps_the_clients_token() -> None:
+    h = Harness()
+    h.connect()
+    h.payload(json.dumps({"cmd": "forward", "args": [5], "token": "abc", "source": "rrn"}).encode())
+    note = h.of("rejected")[-1]
+    assert (note.token, note.source) == ("abc", "rrn")
+    assert "out of range" in (note.reason or "")
+
+
+@pytest.mark.parametrize("payload", [
+    b"takeoff",
+    b"  forward 50\r\n",
+    json.dumps({"cmd": "forward", "args": [50]}).encode(),
+    msgpack.packb({"cmd": "forward", "args": [50], "source": "teleop", "token": 3}),
+])
+def test_all_three_forms_are_accepted(payload: bytes) -> None:
+    h = Harness()
+    h.connect()
+    assert h.payload(payload)[0].type == "accepted"
