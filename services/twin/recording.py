@@ -32,7 +32,7 @@ class RecordingFileError(ValueError):
 
 
 class TrajectoryRow(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     t: float  # Unix s
     x: float  # world frame, m
@@ -54,7 +54,7 @@ class TrajectoryRow(BaseModel):
 class CommandLogRow(BaseModel):
     """A command seen on tello/<id>/cmd (event `cmd`), or an outcome of one from tello/<id>/events."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     t: float  # Unix s, when the twin saw it
     event: str  # `cmd`, or the event type: accepted, rejected, sent, answered, retried, failed, failsafe
@@ -177,20 +177,27 @@ def load_command_log(path: str | Path) -> list[CommandLogRow]:
 
 def _load(path: Path, columns: tuple[str, ...], model: type[R]) -> list[R]:
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RecordingFileError(f"{path}: cannot read: {exc}") from None
-    lines = text.split("\n")
-    if lines and lines[-1] != "":
-        log.warning("%s:%d: last line has no newline (cut off while being written): skipped", path, len(lines))
-    lines = lines[:-1]  # the part after the last newline: empty, or cut off
+        data = path.read_bytes()
+    except OSError as exc:
+        raise RecordingFileError(f"{path}: cannot read: {exc.strerror}") from None
+    # The part after the last newline is empty, or a line cut off mid-write (maybe mid-character).
+    complete, newline, cut = data.rpartition(b"\n")
+    lines = complete.split(b"\n") if newline else []
+    if cut:
+        log.warning("%s:%d: last line has no newline (cut off while being written): skipped", path, len(lines) + 1)
     if not lines:
         raise RecordingFileError(f"{path}:1: no header row")
-    header = next(csv.reader([lines[0]]))
+    text_lines: list[str] = []
+    for lineno, raw in enumerate(lines, start=1):
+        try:
+            text_lines.append(raw.decode("utf-8"))
+        except UnicodeDecodeError:
+            raise RecordingFileError(f"{path}:{lineno}: not UTF-8 text") from None
+    header = next(csv.reader([text_lines[0]]))
     if tuple(header) != columns:
         raise RecordingFileError(f"{path}:1: header must be {','.join(columns)}, got {','.join(header)}")
     rows: list[R] = []
-    for lineno, line in enumerate(lines[1:], start=2):
+    for lineno, line in enumerate(text_lines[1:], start=2):
         cells = next(csv.reader(io.StringIO(line)), [])
         if len(cells) != len(columns):
             raise RecordingFileError(f"{path}:{lineno}: expected {len(columns)} fields, got {len(cells)}")
@@ -199,3 +206,4 @@ def _load(path: Path, columns: tuple[str, ...], model: type[R]) -> list[R]:
         except ValidationError as exc:
             raise RecordingFileError(f"{path}:{lineno}: {validation_reason(exc)}") from None
     return rows
+

@@ -142,3 +142,21 @@ def test_an_undecodable_command_is_logged_with_the_reason(tmp_path: Path):
     f.twin.on_command(decode_command(b"forward 5000"))
     [row] = load_command_log(f.rec.command_file)
     assert row.event == "cmd" and row.cmd is None and "out of range" in (row.reason or "")
+
+
+def test_a_non_finite_number_is_a_bad_row(tmp_path: Path):
+    path = tmp_path / "t.csv"
+    path.write_text(",".join(TRAJECTORY_COLUMNS) + "\n1800000000.000,nan,0,0,0,0,0,0,Hovering,90\n")
+    with pytest.raises(RecordingFileError, match=rf"{path}:2: x"):
+        load_trajectory(path)
+
+
+def test_a_last_line_cut_inside_a_character_is_skipped_too(tmp_path: Path):
+    rec = Recorder(tmp_path, "1", clock=lambda: T0)
+    rec.start()
+    rec.command(CommandLogRow(t=T0, event="cmd", cmd="takeoff"))
+    rec.command(CommandLogRow(t=T0, event="rejected", cmd="takeoff", reason="batterie épuisée"))
+    rec.stop()
+    data = rec.command_file.read_bytes()
+    rec.command_file.write_bytes(data[: data.index("é".encode()) + 1])
+    assert [r.event for r in load_command_log(rec.command_file)] == ["cmd"]
