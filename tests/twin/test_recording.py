@@ -156,7 +156,8 @@ def test_a_last_line_cut_inside_a_character_is_skipped_too(tmp_path: Path):
     rec.start()
     rec.command(CommandLogRow(t=T0, event="cmd", cmd="takeoff"))
     rec.command(CommandLogRow(t=T0, event="rejected", cmd="takeoff", reason="batterie épuisée"))
+    path = rec.command_file
     rec.stop()
-    data = rec.command_file.read_bytes()
-    rec.command_file.write_bytes(data[: data.index("é".encode()) + 1])
-    assert [r.event for r in load_command_log(rec.command_file)] == ["cmd"]
+    data = path.read_bytes()
+    path.write_bytes(data[: data.index("é".encode()) + 1])
+    assert [r.event for r in load_command_log(path)] == ["cmd"]
