@@ -1,0 +1,159 @@
+"""End-to-end set-up for driver tests: router, sim, driver on private loopback addresses, and probes."""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+
+from common import keys
+from common.addressing import drone_address
+from common.models import DriverStatus, Event, SimFaults, SimTruth
+from tests.support import Collector, Proc, Processes, get_one, private_loopback_base, wait_until
+
+
+@dataclass
+class Stack:
+    """Handles on one running driver (and usually a sim) for drones `ids`."""
+
+    procs: Processes
+    router: str
+    session: zenoh.Session
+    ids: list[str]
+    sim_base: str
+    local_base: str
+    driver: Proc | None = None
+    events: dict[str, Collector[Event]] = field(default_factory=dict)
+    truth: dict[str, Collector[SimTruth]] = field(default_factory=dict)
+
+    def start_sim(self) -> Proc:
+        proc = self.procs.service("services.sim", "--id", *self.ids, "--ip", self.sim_base, "--zenoh", self.router,
+                                  "--no-noise")
+        for i in self.ids:
+            self.truth[i] = Collector(self.session, keys.sim_truth(i), SimTruth)
+            wait_until(lambda i=i: self.truth[i].last(), 15.0, what=f"sim truth of drone {i}")
+        return proc
+
+    def start_driver(self, *flags: str, config: dict[str, object] | None = None, tmp: Path | None = None) -> Proc:
+        args = ["--id", *self.ids, "--drone-ip", self.sim_base, "--local-ip", self.local_base,
+                "--zenoh", self.router, "--log-level", "DEBUG", *flags]
+        if config:
+            assert tmp is not None
+            path = tmp / "driver.json"
+            path.write_text(json.dumps({"driver": config}))
+            args += ["--config", str(path)]
+        for i in self.ids:
+            self.events.setdefault(i, Collector(self.session, keys.events(i), Event))
+        self.driver = self.procs.service("services.driver", *args)
+        for i in self.ids:
+            wait_until(lambda i=i: self.status(i) is not None and self.status(i).link == "up", 15.0,
+                       what=f"driver link up for drone {i}")
+        return self.driver
+
+    def put(self, text: str, drone: str = "1") -> None:
+        self.session.put(keys.cmd(drone), text.encode())
+
+    def fault(self, faults: SimFaults, drone: str = "1") -> None:
+        self.session.put(keys.sim_faults(drone), faults.model_dump_json(exclude_none=True).encode())
+
+    def status(self, drone: str = "1") -> DriverStatus | None:
+        got = get_one(self.session, keys.driver_status(drone), DriverStatus, timeout=2.0)
+        return got[0] if got else None
+
+    def wait_event(self, drone: str, timeout: float, what: str, **match: object) -> Event:
+        def ok(e: Event) -> bool:
+            return all(getattr(e, k) == v for k, v in match.items())
+
+        return self.events[drone].wait_for(ok, timeout, what=what)
+
+    def has_event(self, drone: str, **match: object) -> bool:
+        return any(all(getattr(e, k) == v for k, v in match.items()) for e in self.events[drone].snapshot())
+
+    def flying(self, drone: str = "1") -> bool:
+        last = self.truth[drone].last()
+        return bool(last and last.flying)
+
+    def take_off(self, drone: str = "1") -> None:
+        self.put("takeoff", drone)
+        wait_until(lambda: (t := self.truth[drone].last()) and t.flying and t.z > 0.7, 10.0,
+                   what=f"drone {drone} in the air")
+        wait_until(lambda: self.has_event(drone, type="answered", cmd="takeoff"), 5.0, what="takeoff answered")
+
+    def wait_landed(self, drone: str = "1", timeout: float = 10.0) -> None:
+        wait_until(lambda: (t := self.truth[drone].last()) and not t.flying, timeout, what=f"drone {drone} landed")
+
+
+def new_stack(procs: Processes, router: str, session: zenoh.Session, ids: list[str] | None = None) -> Stack:
+    return Stack(procs, router, session, ids or ["1"], private_loopback_base(), private_loopback_base())
+
+
+@dataclass
+class FakeDrone:
+    """A UDP socket standing in for drone 1: records what arrives when, answers reads and simple commands."""
+
+    ip: str
+    driver_ip: str
+    port: int = 8889
+    state_port: int = 8890
+    bat: int = 55
+    arrivals: list[tuple[float, str]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((self.ip, self.port))
+        self.sock.settimeout(0.05)
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._threads = [threading.Thread(target=self._serve, daemon=True),
+                         threading.Thread(target=self._stream, daemon=True)]
+        for t in self._threads:
+            t.start()
+
+    def _serve(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, source = self.sock.recvfrom(2048)
+            except socket.timeout:
+                continue
+            text = data.decode()
+            with self._lock:
+                self.arrivals.append((time.monotonic(), text))
+            word = text.split()[0]
+            if word.endswith("?"):
+                self.sock.sendto(str(self.bat).encode(), source)
+            elif word in ("command", "speed", "land", "stop", "emergency"):
+                self.sock.sendto(b"ok", source)
+            # moves are never answered here: they stay in flight
+
+    def _stream(self) -> None:
+        while not self._stop.is_set():
+            self.sock.sendto(state_text(self.bat), (self.driver_ip, self.state_port))
+            time.sleep(0.1)
+
+    def texts(self) -> list[str]:
+        with self._lock:
+            return [t for _, t in self.arrivals]
+
+    def times(self) -> list[float]:
+        with self._lock:
+            return [t for t, _ in self.arrivals]
+
+    def close(self) -> None:
+        self._stop.set()
+        for t in self._threads:
+            t.join(1.0)
+        self.sock.close()
+
+
+def state_text(bat: int, h: int = 0) -> bytes:
+    return (f"pitch:0;roll:0;yaw:0;vgx:0;vgy:0;vgz:0;templ:60;temph:62;tof:{h + 10};h:{h};bat:{bat};"
+            "baro:100.00;time:0;agx:0.00;agy:0.00;agz:-1000.00;\r\n").encode()
+
+
+def fake_drone(local_base: str, sim_base: str) -> FakeDrone:
+    return FakeDrone(drone_address(sim_base, 1), drone_address(local_base, 1))

@@ -1,0 +1,68 @@
+"""The driver process against a fake drone socket: pacing, rc latest-wins, land jumps, spoofed state."""
+
+from __future__ import annotations
+
+import socket
+
+import pytest
+import zenoh
+
+from common import keys
+from common.addressing import nth_address
+from common.models import StateFrame
+from tests.driver.stack import fake_drone, new_stack, state_text
+from tests.support import Collector, Processes, wait_until
+
+
+@pytest.mark.timeout(60)
+def test_burst_is_paced_rc_is_latest_wins_land_jumps_and_spoofs_are_dropped(
+        procs: Processes, router: str, zsession: zenoh.Session) -> None:
+    stack = new_stack(procs, router, zsession)
+    drone = fake_drone(stack.local_base, stack.sim_base)
+    try:
+        states = Collector(zsession, keys.state("1"), StateFrame)
+        stack.start_driver("--pacing", "0.1", "--keepalive", "10")
+
+        start = len(drone.texts())
+        for _ in range(20):
+            stack.put("speed 50")
+        wait_until(lambda: drone.texts()[start:].count("speed 50") == 20, 10.0, what="20 speed commands at the drone")
+        times = drone.times()[start:]
+        gaps = [b - a for a, b in zip(times, times[1:])]
+        assert min(gaps) >= 0.09, gaps  # 0.1 s pacing, minus scheduling jitter
+
+        start = len(drone.texts())
+        for k in range(50):
+            stack.put(f"rc 0 {k} 0 0")
+        wait_until(lambda: "rc 0 49 0 0" in drone.texts()[start:], 5.0, what="the newest rc")
+        rcs = [t for t in drone.texts()[start:] if t.startswith("rc")]
+        assert rcs[-1] == "rc 0 49 0 0"
+        assert len(rcs) < 25, rcs  # older ones were replaced while waiting for their slot
+
+        start = len(drone.texts())
+        for d in (100, 110, 120, 130):
+            stack.put(f"forward {d}")
+        wait_until(lambda: "forward 100" in drone.texts()[start:], 5.0, what="the first move")
+        stack.put("land")
+        wait_until(lambda: "land" in drone.texts()[start:], 5.0, what="land")
+        sent = drone.texts()[start:]
+        assert sent[sent.index("forward 100") + 1] == "land"
+        assert not {"forward 110", "forward 120", "forward 130"} & set(sent)
+        assert stack.has_event("1", type="failed", cmd="forward 100", reason="superseded by land")
+
+        spoofer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        spoofer.bind((nth_address(stack.sim_base, 100), 0))
+        try:
+            for _ in range(5):
+                spoofer.sendto(state_text(bat=11, h=300), (drone.driver_ip, 8890))
+        finally:
+            spoofer.close()
+        wait_until(lambda: (s := stack.status()) and s.foreign_datagrams >= 5, 5.0, what="foreign datagrams counted")
+        n = len(states.snapshot())
+        wait_until(lambda: len(states.snapshot()) >= n + 5, 5.0, what="more state frames")
+        frames = states.snapshot()
+        assert frames and all(f.bat == 55 and f.h == 0 for f in frames)
+        assert [f.seq for f in frames] == sorted(f.seq for f in frames)
+        assert not stack.has_event("1", type="battery")
+    finally:
+        drone.close()
