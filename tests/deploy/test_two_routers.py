@@ -169,5 +169,8 @@ def test_two_routers_in_two_network_namespaces(procs: Processes, namespaces: tup
     pa, pb = free_tcp_port(), free_tcp_port()
     a = Side(ns_a, f"tcp/127.0.0.2:{pa}")
     b = Side(ns_b, f"tcp/127.0.0.1:{pb}")
-    # B's processes reach A only across the veth: nothing on A listens on B's loopback.
+    # From B, A's address lies across the veth (not on B's own loopback), and the other way round.
+    for ns, other in ((ns_b, "127.0.0.2"), (ns_a, "127.0.0.1")):
+        route = subprocess.run(["ip", "-n", ns, "route", "get", other], capture_output=True, text=True).stdout
+        assert "dev tv" in route and not route.startswith("local"), route
     fly_across(Topology(procs, a, b, a.listen))
