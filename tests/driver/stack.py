@@ -40,20 +40,26 @@ class Stack:
         return proc
 
     def start_driver(self, *flags: str, config: dict[str, object] | None = None, tmp: Path | None = None) -> Proc:
-        args = ["--id", *self.ids, "--drone-ip", self.sim_base, "--local-ip", self.local_base,
+        self.driver = self.new_driver(self.ids, *flags, config=config, tmp=tmp)
+        return self.driver
+
+    def new_driver(self, ids: list[str], *flags: str, config: dict[str, object] | None = None,
+                   tmp: Path | None = None) -> Proc:
+        """A driver for `ids`, started and waited for until its link to every drone is up."""
+        args = ["--id", *ids, "--drone-ip", self.sim_base, "--local-ip", self.local_base,
                 "--zenoh", self.router, "--log-level", "DEBUG", *flags]
         if config:
             assert tmp is not None
             path = tmp / "driver.json"
             path.write_text(json.dumps({"driver": config}))
             args += ["--config", str(path)]
-        for i in self.ids:
+        for i in ids:
             self.events.setdefault(i, Collector(self.session, keys.events(i), Event))
-        self.driver = self.procs.service("services.driver", *args)
-        for i in self.ids:
-            wait_until(lambda i=i: self.status(i) is not None and self.status(i).link == "up", 15.0,
+        proc = self.procs.service("services.driver", *args)
+        for i in ids:
+            wait_until(lambda i=i: (s := self.status(i)) is not None and s.link == "up", 15.0,
                        what=f"driver link up for drone {i}")
-        return self.driver
+        return proc
 
     def put(self, text: str, drone: str = "1") -> None:
         self.session.put(keys.cmd(drone), text.encode())
