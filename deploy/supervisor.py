@@ -31,6 +31,7 @@ DEFAULT_PORT = 7447
 DEFAULT_SIM_IP = "127.0.1.1"
 DEFAULT_LOCAL_IP = "127.0.2.1"
 STOP_GRACE_S = 5.0
+DRIVER_STOP_GRACE_S = 15.0  # the driver lands flying drones on SIGTERM (its land_wait_s, default 10 s)
 POLL_S = 0.2
 RESTART_DELAY_S = 1.0
 _PR_SET_PDEATHSIG = 1
@@ -69,6 +70,7 @@ class Spec:
     name: str
     argv: list[str]
     foreground: bool = False  # teleop: owns the terminal (all of stdin/stdout/stderr) and writes its own log
+    stop_grace_s: float = STOP_GRACE_S  # SIGKILL after this long without exiting
 
 
 @dataclass
@@ -286,18 +288,21 @@ class Supervisor:
         return next((c for c in self.children if c.spec.name == name), None)
 
     def stop_all(self) -> None:
-        """Stop every child: foreground first, then services in reverse start order (router last)."""
+        """Stop every child, one after the other in reverse start order (teleop first, router last).
+
+        One at a time, so that the driver can still land its drones while the
+        simulator (started before it) keeps answering.
+        """
         self.stopping = True
-        order = sorted(reversed(self.children), key=lambda c: not c.spec.foreground)
-        running = [c.popen for c in order if c.popen is not None and c.popen.poll() is None]
-        for popen in running:
+        for child in sorted(reversed(self.children), key=lambda c: not c.spec.foreground):
+            popen = child.popen
+            if popen is None or popen.poll() is not None:
+                continue
             _signal(popen, signal.SIGTERM)
-        deadline = time.monotonic() + STOP_GRACE_S
-        for popen in running:
             try:
-                popen.wait(max(0.0, deadline - time.monotonic()))
+                popen.wait(child.spec.stop_grace_s)
             except subprocess.TimeoutExpired:
-                self.say(f"pid {popen.pid} ignored SIGTERM for {STOP_GRACE_S:g} s: SIGKILL")
+                self.say(f"{child.spec.name} (pid {popen.pid}) ignored SIGTERM for {child.spec.stop_grace_s:g} s: SIGKILL")
                 _signal(popen, signal.SIGKILL)
                 popen.wait(5)
         self.say("all processes stopped")
@@ -331,7 +336,8 @@ def build_specs(opts: Options, zenoh_for: dict[str, str], router_config: str) ->
         if name not in wanted or not service_exists(name) or (name == "sim" and opts.real):
             continue
         services.append(Spec(name, [py, "-m", f"services.{name}", *per_service[name],
-                                    "--zenoh", zenoh_for[name], *common_flags]))
+                                    "--zenoh", zenoh_for[name], *common_flags],
+                             stop_grace_s=DRIVER_STOP_GRACE_S if name == "driver" else STOP_GRACE_S))
     teleop = None
     if not opts.headless and "teleop" in wanted and service_exists("teleop"):
         teleop = Spec("teleop", [py, "-m", "services.teleop", "--id", *ids, "--zenoh", zenoh_for["teleop"],
