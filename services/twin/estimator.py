@@ -140,6 +140,8 @@ class PoseEstimator:
         cfg = self._cfg
         yaw_w = self._world_yaw(frame.yaw)
         vx, vy, vf, vl, vz = self._velocities(frame, yaw_w)
+        if not airborne and frame.h <= 0:
+            vx = vy = vf = vl = 0.0  # a drone standing on the ground does not move: its readings are noise
         dt = 0.0 if self._last_t is None else frame.recv_time - self._last_t
         if self._last_t is not None and dt <= 0.0:
             dt = 0.0  # out of order or duplicate time: nothing to integrate, keep the newest velocity

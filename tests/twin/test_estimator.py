@@ -73,7 +73,7 @@ def test_a_long_gap_is_integrated_only_up_to_max_gap_and_widens_the_uncertainty(
 
 def test_distance_is_euclidean_for_diagonal_motion():
     # 0.3 m/s forward and 0.4 m/s right: 0.5 m/s along the diagonal (the thesis's |vx|+|vy| says 0.7).
-    e = run(PoseEstimator(TwinConfig()), ticks(2.0), airborne=False, vgx=3, vgy=4)
+    e = run(PoseEstimator(TwinConfig()), ticks(2.0), vgx=3, vgy=4, h=0, tof=10)
     assert e.distance == pytest.approx(1.0, rel=0.01)
     assert math.hypot(e.x, e.y) == pytest.approx(1.0, abs=1e-6)
 
@@ -123,6 +123,11 @@ def test_uncertainty_grows_with_flying_and_not_while_still():
     farther = run(est, [5.1 + k / 10 for k in range(30)], vgx=5, h=80, tof=90)
     assert still.sigma_xy == 0.0
     assert 0.01 < moving.sigma_xy < farther.sigma_xy
+
+
+def test_standing_on_the_ground_readings_do_not_move_the_drone():
+    e = run(PoseEstimator(TwinConfig()), ticks(2.0), airborne=False, vgx=1, vgy=-1, h=0, tof=10)
+    assert (e.x, e.y, e.sigma_xy) == (0.0, 0.0, 0.0)
 
 
 @pytest.mark.parametrize("angle,wrapped", [(190.0, -170.0), (-180.0, -180.0), (180.0, -180.0), (359.0, -1.0)])

@@ -20,6 +20,9 @@ from tests.support import Collector, Processes, get_one, wait_until
 from tests.twin.frames import frame
 
 
+AIR = dict(h=80, tof=90, baro=100.8)  # frames of a drone in the air
+
+
 def start_twin(procs: Processes, router: str, tmp_path: Path, *args: str):
     """The twin for `args` (e.g. `--id 1 2`), recording under tmp_path/rec."""
     return procs.service("services.twin", *args, "--zenoh", router, "--record-dir", str(tmp_path / "rec"))
@@ -47,7 +50,7 @@ def test_pose_is_published_on_every_frame_and_answers_json_or_msgpack(procs, rou
     start_twin(procs, router, tmp_path, "--id", "1")
     wait_alive(zsession, "1")
     poses = Collector(zsession, keys.twin_pose("1"), Pose)
-    publish(zsession, "1", 11, vgx=5)
+    publish(zsession, "1", 11, vgx=5, **AIR)
     last = poses.wait_for(lambda p: p.seq == 10, 5.0, "pose of frame 10")
     assert len(poses.snapshot()) == 11
     assert last.x == pytest.approx(0.5, abs=0.01) and last.battery == 90 and not last.stale
@@ -103,7 +106,7 @@ def test_explicit_recording_is_queryable_and_closed_on_sigterm(procs, router, zs
     events = Collector(zsession, keys.events("1"), Event)
     zsession.put(keys.twin_record("1"), b"start")
     events.wait_for(lambda e: e.type == "recording" and e.action == "start", 3.0, "recording start")
-    publish(zsession, "1", 12, vgx=3)
+    publish(zsession, "1", 12, vgx=3, **AIR)
     wait_until(lambda: len(get_one(zsession, keys.twin_trajectory("1"), TrajectoryReply)[0].points) == 12, 5.0,
                what="12 recorded points")
     [tail] = get_one(zsession, keys.twin_trajectory("1") + "?last=3", TrajectoryReply)
@@ -120,7 +123,7 @@ def test_a_fleet_is_served_by_wildcard_declarations_one_reply_each(procs, router
     start_twin(procs, router, tmp_path, "--drones", "20")
     wait_alive(zsession, "20")
     poses = Collector(zsession, "tello/*/twin/pose", Pose)
-    publish(zsession, "7", 3, vgx=5)
+    publish(zsession, "7", 3, vgx=5, **AIR)
     poses.wait_for(lambda p: p.seq == 2, 5.0, "pose of drone 7")
     assert {p.id for p in poses.snapshot()} == {"7"}
     assert len(get_one(zsession, "tello/*/twin/pose", Pose)) == 20
