@@ -1,12 +1,14 @@
-"""Command latency: Zenoh put on tello/1/cmd -> the datagram's arrival at the drone, vs a raw UDP socket and djitellopy.
+"""Command latency: Zenoh put on tello/1/cmd -> the datagram's arrival at the drone, vs raw UDP, djitellopy, a bare relay.
 
 The "drone" is a FakeDrone in this process on a private loopback address, so
 the put and the arrival are timed on one clock (perf_counter). rc is
 latest-wins in the driver, so puts are paced at twice the driver's pacing
-interval and each datagram is timed on its own; the driver runs with a
-shorter pacing interval than its default (flag --pacing-ms) so that 1000
-commands fit in half a minute. Pacing does not enter the latency while the
-puts are slower than it.
+interval and each datagram is timed on its own; the driver runs with its
+shortest pacing interval (20 ms, not the default 100 ms; --pacing-ms) so that
+1000 commands fit in 40 s. Pacing does not enter the latency while the
+puts are slower than it. A third baseline, bench/zenoh_relay.py, forwards
+each put as a datagram with nothing else: the floor of any Zenoh design, so
+project minus relay is what the driver itself adds.
 
     python bench/cmd_latency.py [-n 1000] [--pacing-ms 20] [--quick]
 """
@@ -24,9 +26,12 @@ from pathlib import Path
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import zenoh  # noqa: E402
+
 from bench import harness  # noqa: E402
 from common import keys  # noqa: E402
 from common.addressing import nth_address  # noqa: E402
+from tests.support import wait_until  # noqa: E402
 
 
 def rc_text(k: int) -> str:
@@ -54,13 +59,17 @@ def _settle(drone: harness.FakeDrone, sent: dict[str, int], timeout: float = 2.0
         time.sleep(0.05)
 
 
-def measure_project(drone: harness.FakeDrone, bases: harness.Bases, n: int, pacing_ms: float, start_k: int) -> tuple[list[float], int]:
+def measure_project(drone: harness.FakeDrone, bases: harness.Bases, n: int, pacing_ms: float, start_k: int,
+                    tick_ms: float | None = None) -> tuple[list[float], int]:
     with harness.Stack("cmd_latency") as stack, tempfile.TemporaryDirectory() as tmp:
         endpoint = stack.router()
-        config = Path(tmp) / "bench.toml"
-        config.write_text(f"[driver]\npacing_ms = {pacing_ms}\n")
+        extra: list[str] = []
+        if tick_ms is not None:
+            config = Path(tmp) / "driver.toml"
+            config.write_text(f"[driver]\ntick_s = {tick_ms / 1000.0}\n")
+            extra = ["--config", str(config)]
         stack.service("services.driver", "--id", "1", "--drone-ip", bases.sim, "--local-ip", bases.driver,
-                      "--state-port", "8890", "--config", str(config))
+                      "--state-port", "8890", "--pacing", str(pacing_ms / 1000.0), *extra)
         with harness.open_session(endpoint) as session:
             token = session.liveliness().declare_token(keys.alive_control("1", "bench"))
             drone.wait_for_command()
@@ -82,6 +91,36 @@ def measure_project(drone: harness.FakeDrone, bases: harness.Bases, n: int, paci
             stack.check_alive()
             token.undeclare()
     return _latencies(drone, sent)
+
+
+def measure_relay(drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int) -> tuple[list[float], int]:
+    """The same puts through bench/zenoh_relay.py: router hop and one Python callback, no validation or pacing."""
+    with harness.Stack("cmd_relay") as stack:
+        endpoint = stack.router()
+        stack.procs.start("relay", str(harness.ROOT / "bench" / "zenoh_relay.py"), "--zenoh", endpoint,
+                          "--key", keys.cmd("1"), "--bind", local_ip, "--to", f"{drone.ip}:8889")
+        with harness.open_session(endpoint) as session:
+            wait_until(lambda: _relay_ready(session, drone), 15.0, interval=0.2, what="the relay")
+            sent: dict[str, int] = {}
+            next_t = time.perf_counter()
+            for k in range(start_k, start_k + n):
+                next_t += interval
+                while (delay := next_t - time.perf_counter()) > 0:
+                    time.sleep(delay)
+                text = rc_text(k)
+                sent[text] = time.perf_counter_ns()
+                session.put(keys.cmd("1"), text)
+            _settle(drone, sent)
+            stack.check_alive()
+    return _latencies(drone, sent)
+
+
+def _relay_ready(session: zenoh.Session, drone: harness.FakeDrone) -> bool:
+    """Probe with a datagram the relay must forward."""
+    before = len(drone.arrivals)
+    session.put(keys.cmd("1"), "relay-probe")
+    time.sleep(0.1)
+    return any(d == b"relay-probe" for _, d in drone.arrivals[before:])
 
 
 def measure_raw(drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int) -> tuple[list[float], int]:
@@ -129,24 +168,33 @@ def measure_djitellopy(drone: harness.FakeDrone, local_ip: str, n: int, interval
     return _latencies(drone, sent)
 
 
-def run(n: int = 1000, pacing_ms: float = 20.0, djitellopy: bool = True) -> dict[str, object]:
+def run(n: int = 1000, pacing_ms: float = 20.0, djitellopy: bool = True, baseline_n: int | None = None,
+        tick_ms: float | None = None) -> dict[str, object]:
     bases = harness.private_bases()
     interval = 2.0 * pacing_ms / 1000.0
+    nb = baseline_n or n
     with harness.FakeDrone(bases.sim) as drone:
-        project, project_lost = measure_project(drone, bases, n, pacing_ms, 0)
-        raw, raw_lost = measure_raw(drone, nth_address(bases.driver, 20), n, interval, n)
-        dji, dji_lost = measure_djitellopy(drone, nth_address(bases.driver, 21), n, interval, 2 * n) if djitellopy else ([], 0)
-    p, r = harness.percentiles(project), harness.percentiles(raw)
+        project, project_lost = measure_project(drone, bases, n, pacing_ms, 0, tick_ms)
+        relay, relay_lost = measure_relay(drone, nth_address(bases.driver, 22), nb, interval, n + 2 * nb)
+        raw, raw_lost = measure_raw(drone, nth_address(bases.driver, 20), nb, interval, n)
+        dji, dji_lost = (measure_djitellopy(drone, nth_address(bases.driver, 21), nb, interval, n + nb)
+                         if djitellopy else ([], 0))
+    p, r, z = harness.percentiles(project), harness.percentiles(raw), harness.percentiles(relay)
     result: dict[str, object] = {
         "n": n,
+        "baseline_n": nb,
         "project_ms": p,
         "raw_ms": r,
         "added_p50_ms": round(p["p50"] - r["p50"], 3),
         "added_p99_ms": round(p["p99"] - r["p99"], 3),
         "ratio_p50": round(p["p50"] / r["p50"], 1) if r["p50"] else None,
         "ratio_p99": round(p["p99"] / r["p99"], 1) if r["p99"] else None,
-        "lost": {"project": project_lost, "raw": raw_lost, "djitellopy": dji_lost},
+        "zenoh_relay_ms": z,
+        "added_over_relay_p50_ms": round(p["p50"] - z["p50"], 3),
+        "added_over_relay_p99_ms": round(p["p99"] - z["p99"], 3),
+        "lost": {"project": project_lost, "raw": raw_lost, "djitellopy": dji_lost, "zenoh_relay": relay_lost},
         "pacing_ms": pacing_ms,
+        "driver_tick_ms": tick_ms,
         "put_interval_ms": interval * 1000.0,
     }
     if djitellopy:
@@ -156,22 +204,25 @@ def run(n: int = 1000, pacing_ms: float = 20.0, djitellopy: bool = True) -> dict
 
 def report(result: dict[str, object]) -> None:
     rows = [[name, *(result[key][q] for q in ("p50", "p90", "p99", "max"))]  # type: ignore[index]
-            for name, key in (("project (put -> datagram)", "project_ms"), ("raw UDP socket", "raw_ms"),
-                              ("djitellopy", "djitellopy_ms")) if key in result]
+            for name, key in (("project (put -> driver -> datagram)", "project_ms"),
+                              ("minimal Zenoh relay (put -> datagram)", "zenoh_relay_ms"),
+                              ("raw UDP socket", "raw_ms"), ("djitellopy", "djitellopy_ms")) if key in result]
     harness.print_table(f"Command latency, {result['n']} rc commands (ms)", ["path", "p50", "p90", "p99", "max"], rows)
     print(f"added by the project: p50 {result['added_p50_ms']} ms, p99 {result['added_p99_ms']} ms "
-          f"(ratio p50 x{result['ratio_p50']}, p99 x{result['ratio_p99']}); lost {result['lost']}")
+          f"(ratio p50 x{result['ratio_p50']}, p99 x{result['ratio_p99']}); over the minimal relay: "
+          f"p50 {result['added_over_relay_p50_ms']} ms, p99 {result['added_over_relay_p99_ms']} ms; lost {result['lost']}")
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-n", type=int, default=1000, help="rc commands per path (default 1000)")
-    parser.add_argument("--pacing-ms", type=float, default=20.0, help="driver pacing interval; puts go at twice it")
+    parser.add_argument("--pacing-ms", type=float, default=20.0,
+                        help="driver pacing interval (default 20, the driver's minimum); puts go at twice it")
+    parser.add_argument("--tick-ms", type=float, help="driver's tick_s in ms (default: the driver's own, 10 ms)")
     parser.add_argument("--no-djitellopy", action="store_true")
-    parser.add_argument("--quick", action="store_true", help="1000 commands at 10 ms pacing (about 25 s in all)")
+    parser.add_argument("--quick", action="store_true", help="1000 project commands, 300 per baseline (about 65 s)")
     args = parser.parse_args(argv)
-    pacing = 10.0 if args.quick else args.pacing_ms
-    result = run(args.n, pacing, not args.no_djitellopy)
+    result = run(args.n, args.pacing_ms, not args.no_djitellopy, 300 if args.quick else None, args.tick_ms)
     report(result)
     print(f"wrote {harness.write_result('cmd_latency', result)}")
 
