@@ -146,8 +146,8 @@ def test_open_loop_with_drift_aborts_with_stop_and_the_drone_hovers(stack: Stack
     assert end.step is not None and end.step >= 1
     assert end.deviation is not None and end.deviation > RADIUS
     assert f"step {end.step}" in (end.reason or "")
-    sent = [e.cmd for e in stack.rrn_commands_since(t0)]
-    assert sent[-1] == "stop" and len(sent) == end.step + 1
+    wait_until(lambda: [e.cmd for e in stack.rrn_commands_since(t0)][-1:] == ["stop"], 5, what="rrn's stop accepted")
+    assert len(stack.rrn_commands_since(t0)) == end.step + 1  # the steps before the failed check, then stop
     time.sleep(1.0)
     truth = stack.truth.last()
     assert truth is not None
@@ -172,7 +172,7 @@ def test_a_pilot_command_during_a_repeat_aborts_it(stack: Stack):
     stack.control("repeat last open")
     wait_until(lambda: any(s.state == "repeating" for s in stack.status.snapshot()[n:]), 5, what="repeating")
     time.sleep(0.5)
-    stack.fly("stop", timeout=10)
+    put_msg(stack.session, keys.cmd("1"), Command(cmd="stop", source="pilot"))
     end = stack.status.wait_for(lambda s: s.state == "aborted" and "pilot" in (s.reason or ""), 5, "aborted by pilot")
     assert "pilot command 'stop'" in (end.reason or "")
     wait_until(lambda: not list(stack.session.liveliness().get(keys.alive_control("1", "rrn"), timeout=1.0)), 5,
