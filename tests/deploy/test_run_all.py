@@ -14,7 +14,8 @@ import pytest
 import zenoh
 
 from deploy.supervisor import Options, RestartBudget, build_specs, port_in_use, service_exists
-from tests.support import ROOT, client_config, free_tcp_port, private_loopback_base, wait_for_port, wait_until
+from common.models import SimTruth
+from tests.support import ROOT, Collector, client_config, free_tcp_port, private_loopback_base, wait_for_port, wait_until
 
 STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")
 
@@ -95,9 +96,16 @@ def test_run_all_restarts_crashes_stops_everything_on_sigint_and_runs_again(tmp_
     assert "teleop" not in [n for n, _ in STARTED.findall(run.output())]
     for name in ["router", *services]:
         assert (run.log_dir / f"{name}.log").exists()
-    presence = {f"tello/{i}/alive/{s}" for i in ("1", "2") for s in services if s in ("driver", "twin", "rrn")}
-    if presence:
-        wait_until(lambda: presence <= tokens(endpoint), 30.0, what=f"presence tokens {presence}")
+    presence = {f"tello/{i}/alive/{s}" for i in ("1", "2") for s in services}
+    wait_until(lambda: presence <= tokens(endpoint), 30.0, what=f"presence tokens {presence}")
+    if {"sim", "driver"} <= set(services):
+        # A command for drone 2 flies drone 2 only.
+        with zenoh.open(client_config(endpoint)) as session:
+            truth = Collector(session, "tello/*/sim/truth", SimTruth)
+            wait_until(lambda: {t.id for t in truth.snapshot()} == {"1", "2"}, 15.0, what="truth of both drones")
+            session.put("tello/2/cmd", b"takeoff")
+            truth.wait_for(lambda t: t.id == "2" and t.flying and t.z > 0.5, 20.0, what="drone 2 flying")
+            assert not any(t.flying for t in truth.snapshot() if t.id == "1")
 
     # A crashed router comes back on the same port.
     os.kill(run.pids("router")[0], signal.SIGKILL)
@@ -108,8 +116,7 @@ def test_run_all_restarts_crashes_stops_everything_on_sigint_and_runs_again(tmp_
     for name in services[:1]:
         os.kill(run.pids(name)[0], signal.SIGKILL)
         wait_until(lambda: len(run.pids(name)) == 2, 15.0, what=f"{name} restarted")
-    if presence:
-        wait_until(lambda: presence <= tokens(endpoint), 30.0, what="presence after the restarts")
+    wait_until(lambda: presence <= tokens(endpoint), 30.0, what="presence after the restarts")
 
     # Ctrl-C stops every process it started, and the port is free again.
     os.kill(run.popen.pid, signal.SIGINT)
