@@ -1,0 +1,148 @@
+"""Losing the controller while flying: a frozen pilot, a router restart, a killed rrn.
+
+The driver's deadman hovers the drone when its last controller token goes
+(a frozen process's token goes after the controllers' 2 s Zenoh lease; a
+router's death takes every token at once) and lands it after the grace
+period unless a controller comes back.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from common import keys
+from common.models import Command, FlightState
+from common.session import CONTROLLER_LEASE_MS
+from services.rrn.route import Pose4, RouteWriter
+from tests.reliability.stack import SERVICES, Stack, Watch
+from tests.support import client_config, free_tcp_port, start_router, wait_until
+
+LEASE_S = CONTROLLER_LEASE_MS / 1000
+GRACE_S = 6.0
+LANDING_S = 0.8 / 0.5  # the sim descends at 0.5 m/s from 0.8 m
+
+
+def controllers(watch: Watch) -> tuple[str, ...]:
+    status = watch.status()
+    return status.controllers if status is not None else ()
+
+
+def moving_forward(watch: Watch, after: float) -> bool:
+    last = watch.truth.last()
+    return last is not None and last.t > after and last.vx > 0.5
+
+
+@pytest.mark.timeout(100)
+def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_loss_lands_it(procs, tmp_path):
+    port = free_tcp_port()
+    endpoint = start_router(procs, port)
+    router = procs.procs[-1]
+    stack = Stack(procs, endpoint, tmp_path, {"driver": {"grace_s": GRACE_S}})
+    stack.sim()
+    stack.driver()
+    stack.twin()
+    stack.rrn()
+    pilot = stack.controller("pilot")
+    with zenoh.open(client_config(endpoint)) as session:
+        watch = Watch(session)
+        wait_until(lambda: "pilot" in controllers(watch), 30.0, interval=0.2, what="the driver sees the pilot")
+        watch.take_off()
+
+        # 1. The pilot freezes during a long move: hover within the lease, no landing yet.
+        watch.put("forward 500")
+        wait_until(lambda: moving_forward(watch, time.time() - 0.2), 5.0, what="flying forward 500")
+        pilot.signal(signal.SIGSTOP)
+        frozen = time.time()
+        hover = watch.hover_after(frozen, LEASE_S + 3.0)
+        assert hover.t - frozen < LEASE_S + 1.5  # lease, then the stop and the deceleration from 1 m/s
+        watch.events.wait_for(lambda e: e.type == "failsafe" and e.action == "hover" and e.t > frozen, 2.0,
+                              "failsafe hover event")
+
+        # 2. It thaws within the grace period: the landing is called off and commands fly again.
+        pilot.signal(signal.SIGCONT)
+        wait_until(lambda: "pilot" in controllers(watch), GRACE_S, interval=0.1, what="the pilot's token back")
+        assert time.time() - hover.t < GRACE_S
+        t0 = time.time()
+        watch.put("cw 30")
+        watch.answered("cw 30", t0, 10.0)
+        wait_until(lambda: time.time() > hover.t + GRACE_S + 1.0, GRACE_S + 2.0, interval=0.1, what="grace over")
+        assert all(s.flying for s in watch.truth.snapshot() if s.t > frozen), "landed although the pilot came back"
+
+        # 3. The router dies during a long move and comes back on the same port within the grace period.
+        watch.put("forward 500")
+        wait_until(lambda: moving_forward(watch, time.time() - 0.2), 5.0, what="flying forward 500 again")
+        before = watch.last_truth()
+        router.signal(signal.SIGKILL)
+        killed = time.time()
+        time.sleep(1.0)
+        start_router(procs, port)
+        back = time.time()
+        expected = {keys.alive(stack.drone_id, s) for s in SERVICES} | {keys.alive_control(stack.drone_id, "pilot")}
+        wait_until(lambda: expected <= watch.tokens(), 5.0, interval=0.1, what=f"every token back: {sorted(expected)}")
+        first = watch.truth.wait_for(lambda s: s.t > back, 5.0, "truth again")
+        # Still flying, and stopped where the router went: the rest of `forward 500` was not flown.
+        assert first.flying and abs(first.vx) < 0.1, first
+        assert first.x - before.x < 0.6, (before, first)
+        assert wait_until(lambda: watch.status(), 5.0, interval=0.2, what="driver status answers").link == "up"
+        wait_until(watch.fresh_pose, 5.0, interval=0.2, what="a fresh twin pose")
+        assert watch.rrn_status() is not None
+        watch.state.wait_for(lambda f: f.recv_time > back, 5.0, "state frames again")
+        t0 = time.time()
+        watch.put("ccw 30")
+        watch.answered("ccw 30", t0, 10.0)
+        wait_until(lambda: time.time() > killed + GRACE_S + 1.5, GRACE_S + 3.0, interval=0.1, what="grace over")
+        assert all(s.flying for s in watch.truth.snapshot() if s.t > killed), "landed although the router came back"
+        assert not stack.exited(), stack.exited()
+
+        # 4. The pilot freezes for good: hover, then land once the grace period has run out.
+        pilot.signal(signal.SIGSTOP)
+        frozen = time.time()
+        landing = watch.truth.wait_for(lambda s: s.t > frozen and s.flight_state is FlightState.LANDING,
+                                       LEASE_S + GRACE_S + 5.0, "landing")
+        assert landing.t - frozen > GRACE_S  # not before the grace period
+        assert landing.t - frozen < LEASE_S + GRACE_S + 2.0
+        watch.landed_after(landing.t, LANDING_S + 3.0)
+        pilot.signal(signal.SIGCONT)
+        assert not stack.exited(), stack.exited()
+        watch.close()
+
+
+def write_route(routes_dir: Path, name: str) -> None:
+    writer = RouteWriter(routes_dir / "1" / f"{name}.csv", "1", time.time(), "ground", Pose4(0, 0, 0, 0))
+    writer.append(0.0, Command.from_text("takeoff"), Pose4(0, 0, 0, 0))
+    writer.append(3.0, Command.from_text("forward 400"), Pose4(0, 0, 0.8, 0))
+    writer.finish(8.0, Pose4(4.0, 0, 0.8, 0))
+
+
+@pytest.mark.timeout(80)
+def test_rrn_killed_during_a_repeat_hovers_the_drone_then_lands_it(procs, router, zsession, tmp_path):
+    grace = 3.0
+    stack = Stack(procs, router, tmp_path, {"driver": {"grace_s": grace}})
+    write_route(stack.routes_dir, "line")
+    stack.sim()
+    stack.driver()
+    stack.twin()
+    rrn = stack.rrn()
+    watch = Watch(zsession)
+    wait_until(watch.link_up, 30.0, interval=0.2, what="driver link up")
+    wait_until(watch.fresh_pose, 20.0, interval=0.2, what="a fresh twin pose")
+    wait_until(lambda: keys.alive("1", "rrn") in watch.tokens(), 20.0, interval=0.2, what="rrn up")
+    zsession.put(keys.rrn_control("1"), b"repeat line open")
+    wait_until(lambda: moving_forward(watch, time.time() - 0.2), 25.0, interval=0.05, what="repeat flying forward")
+    assert "rrn" in controllers(watch)
+    rrn.signal(signal.SIGKILL)
+    killed = time.time()
+    hover = watch.hover_after(killed, 3.0)
+    assert hover.t - killed < 1.5  # the token goes within ms; the stop, then 0.5 s of deceleration
+    landing = watch.truth.wait_for(lambda s: s.t > killed and s.flight_state is FlightState.LANDING, grace + 5.0,
+                                   "landing after the grace period")
+    assert grace - 0.5 < landing.t - killed < grace + 2.0
+    watch.landed_after(landing.t, LANDING_S + 3.0)
+    kinds = [(e.type, e.action) for e in watch.events_of("failsafe", killed)]
+    assert kinds[:2] == [("failsafe", "hover"), ("failsafe", "land")], kinds
+    watch.close()

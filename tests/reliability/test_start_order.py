@@ -1,0 +1,76 @@
+"""Services started before the router exists wait for it without spinning, then connect by themselves."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+
+import pytest
+import zenoh
+
+from common import keys
+from tests.reliability.stack import SERVICES, Stack, Watch, cpu_seconds
+from tests.support import client_config, free_tcp_port, start_router, wait_until
+
+WINDOW_S = 2.0
+IDLE_SHARE = 0.1  # of one core, over the window: waiting is not a busy loop
+
+
+@pytest.mark.timeout(60)
+def test_services_started_before_the_router_wait_quietly_and_connect_when_it_comes(procs, tmp_path):
+    port = free_tcp_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    stack = Stack(procs, endpoint, tmp_path)
+    started = [stack.sim(), stack.driver(), stack.twin(), stack.rrn()]
+
+    samples: list[dict[str, float]] = []
+
+    def settled() -> dict[str, float] | None:
+        samples.append({p.name: cpu_seconds(p.popen.pid) for p in started})
+        per_sample = int(WINDOW_S / 0.5)
+        if len(samples) <= per_sample:
+            return None
+        used = {name: samples[-1][name] - samples[-1 - per_sample][name] for name in samples[-1]}
+        return used if all(u <= IDLE_SHARE * WINDOW_S for u in used.values()) else None
+
+    # Past their imports, each waits for the router at a small fraction of a core.
+    used = wait_until(settled, 20.0, interval=0.5, what=f"CPU use below {IDLE_SHARE:.0%} (a busy loop?)")
+    assert not stack.exited(), stack.exited()
+    assert len(samples) * 0.5 >= WINDOW_S  # they did wait, and were measured waiting
+    print(f"CPU s per {WINDOW_S} s while waiting for the router: {used}")
+
+    start_router(procs, port)
+    up = time.monotonic()
+    with zenoh.open(client_config(endpoint)) as session:
+        watch = Watch(session)
+        expected = {keys.alive(stack.drone_id, s) for s in SERVICES}
+        wait_until(lambda: expected <= watch.tokens(), 10.0, interval=0.1, what=f"tokens {sorted(expected)}")
+        assert time.monotonic() - up < 5.0
+        pose = wait_until(watch.fresh_pose, 10.0, interval=0.2, what="a fresh pose: state flows sim -> driver -> twin")
+        assert pose.z == pytest.approx(0.0, abs=0.05)
+        t0 = time.time()
+        watch.put("battery?")
+        watch.answered("battery?", t0, 5.0)
+        assert watch.rrn_status() is not None
+        watch.close()
+    assert not stack.exited(), stack.exited()
+
+
+@pytest.mark.timeout(40)
+def test_a_service_waiting_for_the_router_stops_cleanly_on_sigterm(procs, tmp_path):
+    """Ctrl-C or a supervisor's SIGTERM must stop a service even before it ever reached a router."""
+    stack = Stack(procs, f"tcp/127.0.0.1:{free_tcp_port()}", tmp_path)
+    waiting = [stack.sim(), stack.driver(), stack.twin(), stack.rrn()]
+    time.sleep(3.0)
+    assert not stack.exited(), stack.exited()
+    for proc in waiting:
+        proc.signal(signal.SIGTERM)
+    deadline = time.monotonic() + 5.0
+    codes = {}
+    for proc in waiting:
+        try:
+            codes[proc.name] = proc.popen.wait(max(deadline - time.monotonic(), 0.1))
+        except subprocess.TimeoutExpired:
+            codes[proc.name] = "still running 5 s after SIGTERM"
+    assert codes == {p.name: 0 for p in waiting}
