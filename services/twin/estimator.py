@@ -1,4 +1,4 @@
-"""Pose estimation from the Tello state stream: pure numpy, no Zenoh, no clock of its own.
+"""Pose estimation from the Tello state stream: pure (no Zenoh, no clock of its own).
 
 Horizontal position is dead reckoning: each frame's velocity is rotated into
 the world frame by that frame's yaw and integrated with the trapezoidal rule
@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-
-import numpy as np
 
 from common.models import StateFrame
 from services.twin.config import TwinConfig
@@ -47,37 +45,44 @@ class Estimate:
 
 
 class HeightFilter:
-    """Kalman filter over s = (z, vz, baro bias), with scalar measurement updates."""
+    """Kalman filter over s = (z, vz, baro bias), with one scalar update per measurement.
+
+    Plain floats, not numpy: on a 3-state filter numpy's per-call overhead
+    costs several times the arithmetic, and one twin process runs this for
+    every frame of every drone (2000 frames/s for 200 drones).
+    """
 
     def __init__(self, cfg: TwinConfig, z0: float):
         self._cfg = cfg
         self._z0 = z0
-        self.s = np.array([z0, 0.0, 0.0])
-        self.P = np.diag([0.01**2, 0.1**2, 100.0**2])
+        self.s = [z0, 0.0, 0.0]
+        self.P = [[0.01**2, 0.0, 0.0], [0.0, 0.1**2, 0.0], [0.0, 0.0, 100.0**2]]
         self._baro_seeded = False
 
     def predict(self, dt: float) -> None:
+        """s <- F s, P <- F P F' + Q with F = [[1, dt, 0], [0, 1, 0], [0, 0, 1]]."""
         if dt <= 0.0:
             return
-        F = np.array([[1.0, dt, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
         qa = self._cfg.accel_sigma**2
-        Q = np.array([
-            [qa * dt**4 / 4.0, qa * dt**3 / 2.0, 0.0],
-            [qa * dt**3 / 2.0, qa * dt**2, 0.0],
-            [0.0, 0.0, self._cfg.baro_bias_drift**2 * dt],
-        ])
-        self.s = F @ self.s
-        self.P = F @ self.P @ F.T + Q
+        s, P = self.s, self.P
+        s[0] += dt * s[1]
+        p00 = P[0][0] + 2.0 * dt * P[0][1] + dt * dt * P[1][1] + qa * dt**4 / 4.0
+        p01 = P[0][1] + dt * P[1][1] + qa * dt**3 / 2.0
+        p02 = P[0][2] + dt * P[1][2]
+        p11 = P[1][1] + qa * dt * dt
+        p12 = P[1][2]
+        p22 = P[2][2] + self._cfg.baro_bias_drift**2 * dt
+        self.P = [[p00, p01, p02], [p01, p11, p12], [p02, p12, p22]]
 
-    def update(self, rows: list[tuple[tuple[float, float, float], float, float]]) -> None:
-        """One update with all of a frame's measurements: rows of (H row, value, 1-sigma)."""
-        H = np.array([r[0] for r in rows])
-        z = np.array([r[1] for r in rows])
-        R = np.diag([r[2] ** 2 for r in rows])
-        PHt = self.P @ H.T
-        K = np.linalg.solve(H @ PHt + R, PHt.T).T
-        self.s = self.s + K @ (z - H @ self.s)
-        self.P = self.P - K @ PHt.T
+    def update(self, h: tuple[float, float, float], value: float, sigma: float) -> None:
+        """A scalar measurement value = h . s + noise(sigma)."""
+        s, P = self.s, self.P
+        pht = [P[i][0] * h[0] + P[i][1] * h[1] + P[i][2] * h[2] for i in range(3)]
+        innovation_var = h[0] * pht[0] + h[1] * pht[1] + h[2] * pht[2] + sigma * sigma
+        gain = [v / innovation_var for v in pht]
+        innovation = value - (h[0] * s[0] + h[1] * s[1] + h[2] * s[2])
+        self.s = [s[i] + gain[i] * innovation for i in range(3)]
+        self.P = [[P[i][j] - gain[i] * pht[j] for j in range(3)] for i in range(3)]
 
     def measure(self, frame: StateFrame, vz_up: float, airborne: bool) -> None:
         cfg = self._cfg
@@ -85,18 +90,19 @@ class HeightFilter:
             if frame.h > 0:
                 self.s[0] = self._z0 + frame.h / 100.0  # started in the air: trust h from the first frame
             self.s[2] = frame.baro - self.s[0]
-            self.P[2, 2] = cfg.baro_sigma**2
+            self.P[2][2] = cfg.baro_sigma**2
             self._baro_seeded = True
         z_row, vz_row = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
         if airborne or frame.h > 0:
-            rows = [(vz_row, vz_up, cfg.vz_sigma), (z_row, self._z0 + frame.h / 100.0, cfg.h_sigma)]
+            self.update(vz_row, vz_up, cfg.vz_sigma)
+            self.update(z_row, self._z0 + frame.h / 100.0, cfg.h_sigma)
             if airborne and frame.tof < cfg.tof_max_cm:
-                rows.append((z_row, self._z0 + frame.tof / 100.0 - cfg.tof_offset_m, cfg.tof_sigma))
+                self.update(z_row, self._z0 + frame.tof / 100.0 - cfg.tof_offset_m, cfg.tof_sigma)
         else:
             # Not flying and h says down: the height is known; this is when the baro bias is learnt best.
-            rows = [(z_row, self._z0, 0.005), (vz_row, 0.0, 0.01)]
-        rows.append(((1.0, 0.0, 1.0), frame.baro, cfg.baro_sigma))
-        self.update(rows)
+            self.update(z_row, self._z0, 0.005)
+            self.update(vz_row, 0.0, 0.01)
+        self.update((1.0, 0.0, 1.0), frame.baro, cfg.baro_sigma)
 
 
 class PoseEstimator:
@@ -160,10 +166,10 @@ class PoseEstimator:
             self._var_xy += (cfg.velocity_sigma * dt) ** 2
             self._path_xy += step
 
-        z_before = float(self._height.s[0])
+        z_before = self._height.s[0]
         self._height.predict(dt)
         self._height.measure(frame, vz, airborne)
-        z = float(self._height.s[0])
+        z = self._height.s[0]
         self._distance += math.sqrt(dx * dx + dy * dy + (z - z_before) ** 2)
 
         if self._last_yaw is not None and dt > 0.0:
@@ -175,10 +181,10 @@ class PoseEstimator:
 
         self.last = Estimate(
             t=frame.recv_time, x=self._x, y=self._y, z=z, yaw=yaw_w,
-            vx=vx, vy=vy, vz=float(self._height.s[1]), v_forward=vf, v_left=vl, vz_reading=vz,
+            vx=vx, vy=vy, vz=self._height.s[1], v_forward=vf, v_left=vl, vz_reading=vz,
             yaw_rate=self._yaw_rate, height=z - cfg.z,
             sigma_xy=math.sqrt(self._var_xy + (cfg.velocity_scale_sigma * self._path_xy) ** 2),
-            sigma_z=math.sqrt(max(0.0, float(self._height.P[0, 0]))),
-            baro_bias=float(self._height.s[2]), distance=self._distance,
+            sigma_z=math.sqrt(max(0.0, self._height.P[0][0])),
+            baro_bias=self._height.s[2], distance=self._distance,
         )
         return self.last
