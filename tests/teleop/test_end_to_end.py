@@ -24,7 +24,8 @@ pytestmark = pytest.mark.skipif(
 def start_stack(procs: Processes, router: str) -> None:
     sim_base, local_base = private_loopback_base(), private_loopback_base()
     procs.service("services.sim", "--id", "1", "--ip", sim_base, "--zenoh", router, "--no-noise")
-    procs.service("services.driver", "--id", "1", "--drone-ip", sim_base, "--local-ip", local_base, "--zenoh", router)
+    procs.service("services.driver", "--id", "1", "--drone-ip", sim_base, "--local-ip", local_base, "--zenoh", router,
+                  "--grace", "2")
     procs.service("services.twin", "--id", "1", "--zenoh", router)
 
 
