@@ -55,42 +55,52 @@ class HeightFilter:
     def __init__(self, cfg: TwinConfig, z0: float):
         self._cfg = cfg
         self._z0 = z0
-        self.s = [z0, 0.0, 0.0]
-        self.P = [[0.01**2, 0.0, 0.0], [0.0, 0.1**2, 0.0], [0.0, 0.0, 100.0**2]]
+        self.s = (z0, 0.0, 0.0)
+        # The symmetric covariance as its six entries: p00 p01 p02 p11 p12 p22.
+        self.P = (0.01**2, 0.0, 0.0, 0.1**2, 0.0, 100.0**2)
         self._baro_seeded = False
+
+    @property
+    def var_z(self) -> float:
+        return self.P[0]
 
     def predict(self, dt: float) -> None:
         """s <- F s, P <- F P F' + Q with F = [[1, dt, 0], [0, 1, 0], [0, 0, 1]]."""
         if dt <= 0.0:
             return
         qa = self._cfg.accel_sigma**2
-        s, P = self.s, self.P
-        s[0] += dt * s[1]
-        p00 = P[0][0] + 2.0 * dt * P[0][1] + dt * dt * P[1][1] + qa * dt**4 / 4.0
-        p01 = P[0][1] + dt * P[1][1] + qa * dt**3 / 2.0
-        p02 = P[0][2] + dt * P[1][2]
-        p11 = P[1][1] + qa * dt * dt
-        p12 = P[1][2]
-        p22 = P[2][2] + self._cfg.baro_bias_drift**2 * dt
-        self.P = [[p00, p01, p02], [p01, p11, p12], [p02, p12, p22]]
+        z, v, b = self.s
+        p00, p01, p02, p11, p12, p22 = self.P
+        self.s = (z + dt * v, v, b)
+        self.P = (
+            p00 + 2.0 * dt * p01 + dt * dt * p11 + qa * dt**4 / 4.0,
+            p01 + dt * p11 + qa * dt**3 / 2.0,
+            p02 + dt * p12,
+            p11 + qa * dt * dt,
+            p12,
+            p22 + self._cfg.baro_bias_drift**2 * dt,
+        )
 
     def update(self, h: tuple[float, float, float], value: float, sigma: float) -> None:
         """A scalar measurement value = h . s + noise(sigma)."""
-        s, P = self.s, self.P
-        pht = [P[i][0] * h[0] + P[i][1] * h[1] + P[i][2] * h[2] for i in range(3)]
-        innovation_var = h[0] * pht[0] + h[1] * pht[1] + h[2] * pht[2] + sigma * sigma
-        gain = [v / innovation_var for v in pht]
-        innovation = value - (h[0] * s[0] + h[1] * s[1] + h[2] * s[2])
-        self.s = [s[i] + gain[i] * innovation for i in range(3)]
-        self.P = [[P[i][j] - gain[i] * pht[j] for j in range(3)] for i in range(3)]
+        h0, h1, h2 = h
+        z, v, b = self.s
+        p00, p01, p02, p11, p12, p22 = self.P
+        a0 = p00 * h0 + p01 * h1 + p02 * h2  # P h
+        a1 = p01 * h0 + p11 * h1 + p12 * h2
+        a2 = p02 * h0 + p12 * h1 + p22 * h2
+        var = h0 * a0 + h1 * a1 + h2 * a2 + sigma * sigma
+        k0, k1, k2 = a0 / var, a1 / var, a2 / var
+        innovation = value - (h0 * z + h1 * v + h2 * b)
+        self.s = (z + k0 * innovation, v + k1 * innovation, b + k2 * innovation)
+        self.P = (p00 - k0 * a0, p01 - k0 * a1, p02 - k0 * a2, p11 - k1 * a1, p12 - k1 * a2, p22 - k2 * a2)
 
     def measure(self, frame: StateFrame, vz_up: float, airborne: bool) -> None:
         cfg = self._cfg
         if not self._baro_seeded:
-            if frame.h > 0:
-                self.s[0] = self._z0 + frame.h / 100.0  # started in the air: trust h from the first frame
-            self.s[2] = frame.baro - self.s[0]
-            self.P[2][2] = cfg.baro_sigma**2
+            z = self._z0 + frame.h / 100.0 if frame.h > 0 else self.s[0]  # started in the air: trust h
+            self.s = (z, self.s[1], frame.baro - z)
+            self.P = (*self.P[:5], cfg.baro_sigma**2)
             self._baro_seeded = True
         z_row, vz_row = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
         if airborne or frame.h > 0:
@@ -184,7 +194,7 @@ class PoseEstimator:
             vx=vx, vy=vy, vz=self._height.s[1], v_forward=vf, v_left=vl, vz_reading=vz,
             yaw_rate=self._yaw_rate, height=z - cfg.z,
             sigma_xy=math.sqrt(self._var_xy + (cfg.velocity_scale_sigma * self._path_xy) ** 2),
-            sigma_z=math.sqrt(max(0.0, self._height.P[0][0])),
+            sigma_z=math.sqrt(max(0.0, self._height.var_z)),
             baro_bias=self._height.s[2], distance=self._distance,
         )
         return self.last
