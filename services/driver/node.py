@@ -106,8 +106,11 @@ class Driver:
                 now = time.monotonic()
                 if now >= next_tick:
                     next_tick = now + tick_s
-                    for drone in self.drones.values():
-                        self._apply(drone, lambda d=drone: d.safety.tick(now))
+                    with self.lock:
+                        due = [(d, d.safety.tick(now)) for d in self.drones.values()]
+                    for drone, actions in due:
+                        if actions:
+                            self._execute(drone, actions)
                 if now >= next_router:
                     next_router = now + self.cfg.router_check_s
                     self._check_router(now)

@@ -331,6 +331,8 @@ class DroneSafety:
         if up == self.router_up:
             return []
         self.router_up = up
+        if not up and self.deadman_since is not None:
+            self.deadman_reason = "router lost"  # the tokens vanished first, the router was the cause
         out: list[Action] = [Note("controller", reason="router back" if up else "router lost")]
         self._deadman(now, out)
         return out

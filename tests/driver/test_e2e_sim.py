@@ -13,7 +13,7 @@ import zenoh
 from common import keys
 from common.models import SimFaults
 from tests.driver.stack import new_stack
-from tests.support import ROOT, Processes, wait_until
+from tests.support import ROOT, Processes, client_config, free_tcp_port, start_router, wait_until
 
 ZENOH_CLI = ROOT / ".venv" / "bin" / "zenoh"
 
@@ -175,3 +175,30 @@ def test_idle_driver_keeps_the_sim_up_idle_limit_lands_and_a_killed_driver_leave
     stack.wait_landed("2", timeout=2.0)
     assert time.monotonic() - killed >= 14.0
     assert short.alive()
+
+
+@pytest.mark.timeout(90)
+def test_router_restart_within_grace_keeps_flying_and_a_lasting_loss_lands(procs: Processes) -> None:
+    port = free_tcp_port()
+    endpoint = start_router(procs, port)
+    with zenoh.open(client_config(endpoint)) as session:
+        stack = new_stack(procs, endpoint, session)
+        stack.start_sim()
+        driver = stack.start_driver("--grace", "5")
+        procs.start("controller-r", "-m", "tests.driver.controller", endpoint, "1", "r")
+        stack.wait_event("1", 10.0, "controller r seen", type="controller", reason="joined r")
+        stack.take_off()
+
+        procs.procs[0].signal(signal.SIGKILL)
+        time.sleep(1.0)
+        start_router(procs, port)
+        stack.wait_event("1", 10.0, "landing cancelled", type="failsafe", action="cancel")
+        time.sleep(5.0)
+        assert stack.flying()
+        assert not stack.has_event("1", type="failsafe", action="land")
+        assert "router lost" in driver.log()
+
+        procs.procs[-1].signal(signal.SIGKILL)
+        wait_until(lambda: "router lost for 5 s action=land" in driver.log(), 10.0, what="landing after the grace")
+        start_router(procs, port)
+        stack.wait_landed(timeout=15.0)

@@ -179,3 +179,13 @@ def test_drone_landed_by_itself_is_seen_in_the_state() -> None:
     h.fly()
     h.state(h=0)
     assert not h.safety.flying
+
+
+def test_router_loss_after_the_tokens_vanished_is_named_as_the_cause() -> None:
+    h = Harness(Limits(grace_s=5.0))
+    h.controllers("teleop")
+    h.fly()
+    h.controllers()
+    h.take(h.safety.set_router(False, h.now))
+    h.answer_until_quiet(5.5)
+    assert [n.reason for n in h.of("failsafe") if n.action == "land"] == ["router lost for 5 s"]
