@@ -82,8 +82,8 @@ def start_rrn(procs: Processes, router: str, routes: Path):
     procs.service("services.rrn", "--id", "1", "--zenoh", router, "--routes-dir", str(routes))
 
 
-def status_now(session: zenoh.Session) -> RrnStatus:
-    return get_one(session, keys.rrn_status("1"), RrnStatus)[0]
+def status_now(session: zenoh.Session, drone_id: str = "1") -> RrnStatus:
+    return get_one(session, keys.rrn_status(drone_id), RrnStatus)[0]
 
 
 def record_route(session: zenoh.Session, stack: FakeStack, status: Collector) -> None:
@@ -183,3 +183,14 @@ def test_a_corrupted_route_is_refused_with_its_line_and_nothing_is_flown(
     refused = status.wait_for(lambda s: s.state == "refused" and "repeat" in (s.reason or ""), 5, "repeat refused")
     assert f"{path.name}:4:" in (refused.reason or "") and "forward 5000" in (refused.reason or "")
     assert stack.sent_by_rrn() == []
+
+
+def test_one_process_serves_many_ids(procs: Processes, router: str, zsession: zenoh.Session, tmp_path: Path):
+    procs.service("services.rrn", "--id", "1", "alpha", "--zenoh", router, "--routes-dir", str(tmp_path))
+    for i in ("1", "alpha"):
+        wait_until(lambda: list(zsession.liveliness().get(keys.alive(i, "rrn"), timeout=1.0)), 15, what=f"rrn {i}")
+    statuses = get_one(zsession, "tello/*/rrn/status", RrnStatus)
+    assert sorted(s.id for s in statuses) == ["1", "alpha"] and all(s.state == "idle" for s in statuses)
+    zsession.put(keys.rrn_control("alpha"), "record")  # no twin for alpha: refused, and drone 1 is untouched
+    wait_until(lambda: status_now(zsession, "alpha").state == "refused", 5, what="alpha refused")
+    assert status_now(zsession, "1").state == "idle"
