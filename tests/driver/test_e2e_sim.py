@@ -7,6 +7,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import msgpack
 import pytest
 import zenoh
 
@@ -40,6 +41,9 @@ def test_text_commands_fly_the_sim_and_sigterm_lands_first(
     assert stack.truth["1"].last().x - x0 == pytest.approx(0.5, abs=0.1)
     status = stack.status()
     assert status is not None and status.flying and status.link == "up" and status.last_cmd == "forward 50"
+    replies = list(zsession.get(keys.driver_status("1") + "?format=msgpack", timeout=3.0))
+    packed = msgpack.unpackb(replies[0].ok.payload.to_bytes())
+    assert str(replies[0].ok.encoding).startswith("application/msgpack") and packed["link"] == "up"
 
     driver.signal(signal.SIGTERM)
     stack.wait_landed(timeout=10.0)
