@@ -26,6 +26,19 @@ RETRY = {"period_init_ms": 200, "period_max_ms": 1000, "period_increase_factor":
 
 
 @dataclass(frozen=True)
+class SiteLinks:
+    """How a site router links to the others (docs/deploy.md): its own zid, theirs, whom it connects to.
+
+    A router that connects to another one logs in there as user "router"; the
+    one it connected to did not log in back, so it is recognised by its zid.
+    """
+
+    router_id: str | None = None  # this router's zid (hex), fixed so that the others can name it
+    peer_router_ids: tuple[str, ...] = ()  # zids of the routers this one connects to
+    connect: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class SecureFiles:
     router: Path
     credentials: Path
@@ -63,10 +76,22 @@ def ensure_credentials(path: Path) -> dict[str, str]:
     return creds
 
 
-def router_config_text(template: str, endpoint: str, dictionary: Path, router_password: str) -> str:
+def router_config_text(template: str, endpoint: str, dictionary: Path, router_password: str,
+                       site: SiteLinks | None = None) -> str:
+    site = site or SiteLinks()
+    # A subject with an empty zid list would match every zid: leave it out instead.
+    site_subject = f'\n      {{ id: "site-routers", zids: {json.dumps(list(site.peer_router_ids))} }},' if site.peer_router_ids else ""
+    connect = ""
+    if site.connect:
+        connect = (f"\n  connect: {{ endpoints: {json.dumps(list(site.connect))}, timeout_ms: -1, "
+                   f"retry: {json.dumps(RETRY)} }},")
     return (template.replace("@LISTEN@", json.dumps(endpoint))
             .replace("@DICTIONARY@", json.dumps(str(dictionary)))
-            .replace("@ROUTER_PASSWORD@", json.dumps(router_password)))
+            .replace("@ROUTER_PASSWORD@", json.dumps(router_password))
+            .replace("@ROUTER_ID@", f"\n  id: {json.dumps(site.router_id)}," if site.router_id else "")
+            .replace("@CONNECT@", connect)
+            .replace("@SITE_SUBJECT@", site_subject)
+            .replace("@SITE_POLICY@", ', "site-routers"' if site.peer_router_ids else ""))
 
 
 def client_config_text(endpoint: str, user: str, password: str) -> str:
@@ -80,14 +105,15 @@ def client_config_text(endpoint: str, user: str, password: str) -> str:
 
 
 def ensure(secure_dir: Path = SECURE_DIR, port: int = 7447, host: str = "127.0.0.1",
-           template: Path = TEMPLATE) -> SecureFiles:
+           template: Path = TEMPLATE, site: SiteLinks | None = None) -> SecureFiles:
     """Create credentials if missing and (re)write the router and client configs for `port`."""
     secure_dir.mkdir(parents=True, exist_ok=True)
     endpoint = f"tcp/{host}:{port}"
     cred_path = secure_dir / "credentials.txt"
     creds = ensure_credentials(cred_path)
     router_path = secure_dir / "router.json5"
-    write_private(router_path, router_config_text(template.read_text(), endpoint, cred_path.resolve(), creds["router"]))
+    write_private(router_path, router_config_text(template.read_text(), endpoint, cred_path.resolve(), creds["router"],
+                                                  site))
     clients: dict[str, Path] = {}
     for user in CLIENT_USERS:
         clients[user] = secure_dir / f"{user}.json5"
@@ -98,9 +124,15 @@ def ensure(secure_dir: Path = SECURE_DIR, port: int = 7447, host: str = "127.0.0
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m deploy.secure_setup", description=__doc__.splitlines()[0])
     parser.add_argument("--dir", default=str(SECURE_DIR), help="where to write (default deploy/secure/)")
-    parser.add_argument("--port", type=int, default=7447, help="router port on 127.0.0.1 (default 7447)")
+    parser.add_argument("--port", type=int, default=7447, help="router port (default 7447)")
+    parser.add_argument("--host", default="127.0.0.1", help="router address to listen on (default 127.0.0.1)")
+    parser.add_argument("--router-id", metavar="HEX", help="site router: this router's zid (hex)")
+    parser.add_argument("--connect", nargs="+", default=[], metavar="ENDPOINT", help="site router: routers to connect to")
+    parser.add_argument("--peer-router-id", nargs="+", default=[], metavar="HEX",
+                        help="site router: zids of the routers given to --connect")
     args = parser.parse_args(argv)
-    files = ensure(Path(args.dir), args.port)
+    site = SiteLinks(args.router_id, tuple(args.peer_router_id), tuple(args.connect))
+    files = ensure(Path(args.dir), args.port, args.host, site=site)
     print(f"router config: {files.router}")
     print(f"credentials:   {files.credentials}")
     for user, path in files.clients.items():

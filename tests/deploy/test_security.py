@@ -19,7 +19,7 @@ import zenoh
 
 from common import keys
 from common.models import SimTruth, StateFrame
-from deploy.secure_setup import SecureFiles, ensure, read_credentials
+from deploy.secure_setup import SecureFiles, SiteLinks, ensure, read_credentials
 from tests.support import (ROOT, Collector, Processes, free_tcp_port, private_loopback_base, wait_for_port,
                            wait_until)
 
@@ -161,3 +161,38 @@ def test_through_the_real_driver_only_the_operator_flies_the_drone(procs: Proces
         operator.put(keys.cmd("1"), b"takeoff")
         truth.wait_for(lambda t: t.flying and t.z > 0.5, 20.0, what="the operator's takeoff")
         operator.put(keys.cmd("1"), b"land")
+
+
+def test_two_secured_site_routers_relay_only_what_their_clients_may_send(procs: Processes, tmp_path: Path):
+    import shutil
+
+    pa, pb = free_tcp_port(), free_tcp_port()
+    zid_a, zid_b = "a1a1a1a1a1a1a1a1", "b2b2b2b2b2b2b2b2"
+    a = ensure(tmp_path / "a", pa, site=SiteLinks(router_id=zid_a))
+    (tmp_path / "b").mkdir()
+    shutil.copy(a.credentials, tmp_path / "b" / "credentials.txt")  # the same credentials on every machine
+    b = ensure(tmp_path / "b", pb, site=SiteLinks(router_id=zid_b, peer_router_ids=(zid_a,),
+                                                  connect=(f"tcp/127.0.0.1:{pa}",)))
+    procs.service("deploy.router", "--config", str(a.router))
+    procs.service("deploy.router", "--config", str(b.router))
+    wait_for_port(pa, 15.0)
+    wait_for_port(pb, 15.0)
+    opened = [zenoh.open(config_of(files, user)) for files, user in
+              ((a, "driver"), (a, "observer"), (b, "operator"), (b, "observer"), (b, "twin"))]
+    driver_a, observer_a, operator_b, observer_b, twin_b = opened
+    try:
+        commands = Inbox(driver_a, keys.cmd("1"))
+        states = Inbox(twin_b, keys.state("1"))
+        twin_b.declare_queryable(keys.twin_pose("1"), lambda q: q.reply(keys.twin_pose("1"), b"pose-from-b"))
+        time.sleep(1.0)
+        observer_b.put(keys.cmd("1"), b"observer-cmd")
+        operator_b.put(keys.cmd("1"), b"operator-cmd")
+        observer_a.put(keys.state("1"), b"fake-state")
+        driver_a.put(keys.state("1"), b"real-state")
+        assert commands.wait_for(b"operator-cmd") == [b"operator-cmd"]
+        assert states.wait_for(b"real-state") == [b"real-state"]
+        replies = observer_a.get(keys.twin_pose("1"), timeout=2.0, consolidation=zenoh.ConsolidationMode.NONE)
+        assert [r.ok.payload.to_bytes() for r in replies if r.ok is not None] == [b"pose-from-b"]
+    finally:
+        for session in opened:
+            session.close()
