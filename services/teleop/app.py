@@ -17,7 +17,7 @@ from textual.widgets import Static
 from common.models import Command
 from services.teleop import view
 from services.teleop.config import TeleopConfig
-from services.teleop.keymap import SELECT_DRONE, Action, Keymap
+from services.teleop.keymap import SELECT_DRONE, Action, Keymap, key_label
 from services.teleop.model import Fleet
 from services.teleop.node import TeleopNode
 from services.teleop.pilot import PILOT_ACTIONS, KeyPilot, Output, PilotSettings
@@ -32,7 +32,8 @@ RRN_TEXT = {
     Action.RRN_ABORT: "abort",
 }
 REFRESH_S = 0.2
-LAND_FLUSH_S = 0.3  # let the land puts leave before the session closes
+LAND_FLUSH_S = 0.3  # let the last puts leave before the session closes
+LAND_WAIT_S = 12.0  # quitting with "land first": wait this long at most for the landings to finish
 
 
 def pilot_settings(cfg: TeleopConfig) -> PilotSettings:
@@ -82,7 +83,10 @@ class CockpitApp(App[None], inherit_bindings=False):
         self.pilots = {i: KeyPilot(pilot_settings(cfg), clock) for i in ids}
         self.active = ids[0]
         self.notice = ""
+        self._clock = clock
         self.confirming_quit = False
+        self._landing: dict[str, str] = {}  # drone id -> token of the land sent before quitting
+        self._landing_deadline = 0.0
 
     # ---- layout ----------------------------------------------------------
 
@@ -124,10 +128,13 @@ class CockpitApp(App[None], inherit_bindings=False):
     def on_key(self, event: events.Key) -> None:
         event.stop()
         event.prevent_default()
+        action = self.keymap.action_for(event.key)
+        if self._landing and action is Action.QUIT:
+            self.exit()  # a second quit while waiting for the landings: go now
+            return
         if self.confirming_quit:
             self._answer_quit(event.key)
             return
-        action = self.keymap.action_for(event.key)
         if action is None:
             return
         self.handle(action)
@@ -166,10 +173,21 @@ class CockpitApp(App[None], inherit_bindings=False):
     def _answer_quit(self, key: str) -> None:
         confirm = self.query_one("#confirm", Static)
         if key in ("y", "Y"):
+            # Wait for the landings: exiting at once would drop the controller token, and the
+            # deadman's hover could supersede a land still in flight.
             for i in self.ids:
                 if self.fleet.flying(i):
-                    self._apply(i, self.pilots[i].press(Action.LAND))
-            self.set_timer(LAND_FLUSH_S, self.exit)
+                    self.pilots[i].release_all()
+                    token = self.node.send(i, Command(cmd="land", source="teleop"))
+                    if token is not None:
+                        self._landing[i] = token
+            self.confirming_quit = False
+            if not self._landing:
+                self.set_timer(LAND_FLUSH_S, self.exit)
+                return
+            self._landing_deadline = self._clock() + LAND_WAIT_S
+            quit_key = key_label(self.keymap.keys_for(Action.QUIT)[0]) if self.keymap.keys_for(Action.QUIT) else "quit"
+            confirm.update(f"landing {', '.join(self._landing)}: quitting once landed ({quit_key} again: quit now)")
         elif key in ("n", "N"):
             log.info("teleop: quitting without landing; the driver's deadman takes over")
             for i in self.ids:
@@ -187,8 +205,21 @@ class CockpitApp(App[None], inherit_bindings=False):
         self.notice = f"flying drone {drone_id}"
 
     def _tick(self) -> None:
+        if self._landing:
+            self._check_landed()
+            return
         for i, pilot in self.pilots.items():
             self._apply(i, pilot.tick())
+
+    def _check_landed(self) -> None:
+        for i, token in list(self._landing.items()):
+            rec = self.fleet.command(i, token)
+            if (rec is not None and rec.ok is not None) or not self.fleet.flying(i):
+                log.info("drone %s: land before quit: %s", i, rec.outcome if rec else "not flying")
+                del self._landing[i]
+        if not self._landing or self._clock() > self._landing_deadline:
+            self._landing.clear()
+            self.exit()
 
     def _apply(self, drone_id: str, out: Output) -> None:
         for command in out.commands:

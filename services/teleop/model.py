@@ -153,6 +153,11 @@ class Fleet:
                 if outcome is not None and (rec.ok is None or ok is False):
                     d.commands[token] = CommandRecord(rec.token, rec.text, rec.sent_at, outcome, ok)
 
+    def command(self, drone_id: str, token: str) -> CommandRecord | None:
+        """What became of one of our commands (None once it has aged out of the table)."""
+        with self._lock:
+            return self._drones[drone_id].commands.get(token)
+
     def snapshot(self, drone_id: str) -> Snapshot:
         now = self._clock()
         with self._lock:

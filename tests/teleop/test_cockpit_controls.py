@@ -75,7 +75,7 @@ def test_presence_and_controller_tokens_are_held_for_every_id_while_running(rout
 
 
 @pytest.mark.timeout(30)
-def test_quitting_while_flying_asks_and_y_lands_first(router: str, zsession: zenoh.Session, tmp_path):
+def test_quitting_while_flying_asks_and_y_lands_then_quits_once_landed(router: str, zsession: zenoh.Session, tmp_path):
     got = Collector(zsession, keys.cmd("1"), Command)
     status = flying_status("1")
     queryable = zsession.declare_queryable(keys.driver_status("1"), lambda q: q.reply(keys.driver_status("1"), status.model_dump_json().encode()))
@@ -89,13 +89,16 @@ def test_quitting_while_flying_asks_and_y_lands_first(router: str, zsession: zen
         assert "land first? y/n" in text_of(app, "#confirm")
         assert got.snapshot() == []
         await pilot.press("y")
-        await until(pilot, lambda: not app.is_running, 5.0, "app exit")
+        land = got.wait_for(lambda c: c.cmd == "land", 3.0, "land")
+        await pilot.pause(0.5)
+        assert app.is_running and "quitting once landed" in text_of(app, "#confirm")
+        put_msg(zsession, keys.events("1"), Event(type="answered", id="1", t=time.time(), cmd="land", reply="ok", token=land.token))
+        await until(pilot, lambda: not app.is_running, 5.0, "app exit once landed")
 
     try:
         run_cockpit(cockpit, body)
     finally:
         queryable.undeclare()
-    got.wait_for(lambda c: c.cmd == "land", 3.0, "land")
     assert [c.sdk_text() for c in got.snapshot()] == ["land"]
 
 
