@@ -60,6 +60,7 @@ def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_
         frozen = time.time()
         hover = watch.hover_after(frozen, LEASE_S + 3.0)
         assert hover.t - frozen < LEASE_S + 1.5  # lease, then the stop and the deceleration from 1 m/s
+        print(f"frozen pilot: hover {hover.t - frozen:.2f} s after SIGSTOP")
         watch.events.wait_for(lambda e: e.type == "failsafe" and e.action == "hover" and e.t > frozen, 2.0,
                               "failsafe hover event")
 
@@ -88,6 +89,8 @@ def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_
         # Still flying, and stopped where the router went: the rest of `forward 500` was not flown.
         assert first.flying and abs(first.vx) < 0.1, first
         assert first.x - before.x < 0.6, (before, first)
+        print(f"router back {back - killed:.2f} s after the kill; tokens back {time.time() - back:.2f} s later; "
+              f"{first.x - before.x:.2f} m flown meanwhile (the move would have gone on at 1 m/s)")
         assert wait_until(lambda: watch.status(), 5.0, interval=0.2, what="driver status answers").link == "up"
         wait_until(watch.fresh_pose, 5.0, interval=0.2, what="a fresh twin pose")
         assert watch.rrn_status() is not None
@@ -135,10 +138,16 @@ def test_rrn_killed_during_a_repeat_hovers_the_drone_then_lands_it(procs, router
     zsession.put(keys.rrn_control("1"), b"repeat line open")
     wait_until(lambda: moving_forward(watch, time.time() - 0.2), 25.0, interval=0.05, what="repeat flying forward")
     assert "rrn" in controllers(watch)
+    before = watch.last_truth()
     rrn.signal(signal.SIGKILL)
     killed = time.time()
+    # A killed process's token goes within milliseconds: the drone brakes at once (sim truth, 10 Hz).
+    braking = watch.truth.wait_for(lambda s: s.t > killed and s.vx < before.vx - 0.3, 2.0, "braking")
+    assert braking.t - killed < 0.5
     hover = watch.hover_after(killed, 3.0)
-    assert hover.t - killed < 1.5  # the token goes within ms; the stop, then 0.5 s of deceleration
+    assert hover.t - killed < 1.5  # and still after the 0.5 s it takes to stop from 1 m/s
+    print(f"rrn killed at {before.vx:.2f} m/s: braking after {braking.t - killed:.2f} s, "
+          f"hover after {hover.t - killed:.2f} s")
     landing = watch.truth.wait_for(lambda s: s.t > killed and s.flight_state is FlightState.LANDING, grace + 5.0,
                                    "landing after the grace period")
     assert grace - 0.5 < landing.t - killed < grace + 2.0

@@ -1,5 +1,6 @@
 """A flying drone on a bad link: lossy replies are retried without a spurious landing; a stopped state
-stream shows in the twin and in the driver's state age, and both recover when it returns."""
+stream shows in the twin and in the driver's state age, and both recover when it returns; a low battery
+shows in the twin and lands the drone at the critical level."""
 
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ def expected_retries(seed: int, drone_id: str, commands: int, tries: int = 3) ->
 
 
 @pytest.mark.timeout(90)
-def test_thirty_percent_reply_loss_is_retried_and_a_stopped_state_stream_recovers(procs, router, zsession, tmp_path):
+def test_lossy_replies_are_retried_a_stopped_state_stream_recovers_and_a_low_battery_shows_and_lands(procs, router, zsession, tmp_path):
     retries, failures = expected_retries(SEED, "1", len(COMMANDS))
     assert failures == 0 and retries >= 4, "pick a seed whose dice retry often but never fail three times"
     stack = Stack(procs, router, tmp_path, {
@@ -82,5 +83,15 @@ def test_thirty_percent_reply_loss_is_retried_and_a_stopped_state_stream_recover
                interval=0.1, what="driver state age small again")
     wait_until(watch.fresh_pose, 3.0, interval=0.1, what="a fresh pose")
     assert watch.last_truth().flying
+
+    # The battery runs low: the twin's pose and the driver's status show it; at the critical level it lands.
+    watch.fault(battery=9.0)
+    wait_until(lambda: (p := watch.pose()) is not None and p.battery == 9, 3.0, interval=0.1, what="twin shows 9 %")
+    assert watch.status().battery == 9 and watch.last_truth().flying
+    watch.fault(battery=4.0)
+    low = time.time()
+    watch.landed_after(low, 8.0)
+    assert watch.pose().battery == 4
+    assert [e.level for e in watch.events_of("battery", start)] == [9, 4]
     assert not stack.exited(), stack.exited()
     watch.close()
