@@ -5,11 +5,16 @@ For each N a fresh stack (router, `tello-sim --drones N`, `tello-driver
 measuring window this process counts, per drone, the frames the sim sent
 (its truth messages, published right after each datagram with t = send
 time), the StateFrames the driver published and the Poses the twin
-published. A pose's lag is its arrival here minus the send time of the
-datagram behind it: the newest truth sent before the driver received the
-frame (Pose.t is the driver's receive time), so the match holds while the
-sim -> driver delay stays under the 100 ms between frames. Callbacks only
-store bytes; decoding waits until the window is over.
+published. Frames are counted per drone between two anchors inside the
+window: frames the driver received within 20 ms of a send (sim truth t),
+so surely that send's. The driver numbers every frame it receives
+(StateFrame.seq, carried by the Pose) and loopback UDP keeps order, so
+between anchors seq n + j is send k + j: a seq gap is a loss after the
+driver, fewer seqs than sends a loss before it. A pose's lag is its
+arrival here minus its send's t. The sim reads t once per state tick,
+right after sending that tick's datagrams, so at large N the lag is
+understated by the time the sim takes to send them all (a few ms).
+Callbacks only store bytes; decoding waits until the window is over.
 
     python bench/scale.py [--drones 1 10 50 100 200] [--seconds 20] [--quick]
 """
@@ -23,6 +28,7 @@ import sys
 import threading
 import time
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 
 if __package__ in (None, ""):
@@ -32,9 +38,10 @@ import zenoh  # noqa: E402
 
 from bench import harness  # noqa: E402
 from common import keys  # noqa: E402
-from common.models import Pose, SimTruth  # noqa: E402
+from common.models import Pose, SimTruth, StateFrame  # noqa: E402
 
 GOAL_LAG_P99_MS = 50.0
+ANCHOR_S = 0.02  # a frame received this close to a send is surely that send's (frames are 100 ms apart)
 SATURATED_CPU = 90.0  # % of one core: a single Python process cannot do much more (GIL)
 
 
@@ -96,38 +103,81 @@ def measure(n: int, seconds: float) -> dict[str, object]:
     return _row(n, truths, frames, poses, t_start, t_end, usage)
 
 
+@dataclass
+class DroneCount:
+    sent: int = 0  # datagrams the sim sent between the first and last frame counted
+    at_driver: int = 0  # of them, received by the driver (its seq numbers the frames it received)
+    frames: int = 0  # StateFrames that reached this process
+    poses: int = 0  # Poses that reached this process
+
+
+def _count(sends: list[float], window: tuple[float, float], frames: dict[int, tuple[float, float]],
+           poses: dict[int, tuple[float, float]], lags: list[float], state_lags: list[float]) -> DroneCount:
+    """Count one drone's frames between the first and the last anchor inside `window`.
+
+    `frames` and `poses` map seq -> (driver receive time, arrival here). An
+    anchor is a frame the driver received within ANCHOR_S of a send, so it
+    is surely that send's. The driver numbers every frame it receives and
+    UDP on loopback keeps order, so between two anchors seq n + j is send
+    k + j, a seq gap is a loss after the driver, and fewer seqs than sends
+    a loss before it.
+    """
+    recv = {seq: r for seq, (r, _) in frames.items()} | {seq: r for seq, (r, _) in poses.items()}
+    anchors = [(seq, k) for seq in sorted(recv)
+               if (k := _nearest(sends, recv[seq])) is not None and window[0] <= sends[k] < window[1]]
+    if not anchors:
+        return DroneCount(sent=sum(1 for t in sends if window[0] <= t < window[1]))
+    (lo, k_lo), (hi, k_hi) = anchors[0], anchors[-1]
+    count = DroneCount(sent=k_hi - k_lo + 1, at_driver=hi - lo + 1)
+    a = 0
+    for seq in range(lo, hi + 1):
+        while a + 1 < len(anchors) and anchors[a + 1][0] <= seq:
+            a += 1
+        k = min(anchors[a][1] + seq - anchors[a][0], anchors[a + 1][1] if a + 1 < len(anchors) else k_hi)
+        if seq in frames:
+            count.frames += 1
+            state_lags.append((frames[seq][1] - sends[k]) * 1000.0)
+        if seq in poses:
+            count.poses += 1
+            lags.append((poses[seq][1] - sends[k]) * 1000.0)
+    return count
+
+
 def _row(n: int, truths: Tap, frames: Tap, poses: Tap, t_start: float, t_end: float,
          usage: harness.Usage) -> dict[str, object]:
-    sent_times: dict[str, list[float]] = {}
-    for drone_id, items in _by_drone(truths.items, SimTruth).items():
-        sent_times[drone_id] = sorted(m.t for _, m in items if t_start <= m.t < t_end)  # type: ignore[attr-defined]
-    frames_sent = sum(len(v) for v in sent_times.values())
-    state_frames = sum(1 for t, _, _ in frames.items if t_start <= t < t_end + 0.5)
+    sends = {d: sorted(m.t for _, m in items) for d, items in _by_drone(truths.items, SimTruth).items()}  # type: ignore[attr-defined]
+    frame_seqs = {d: {m.seq: (m.recv_time, a) for a, m in items}  # type: ignore[attr-defined]
+                  for d, items in _by_drone(frames.items, StateFrame).items()}
+    pose_seqs = {d: {m.seq: (m.t, a) for a, m in items if m.seq is not None}  # type: ignore[attr-defined]
+                 for d, items in _by_drone(poses.items, Pose).items()}
     lags: list[float] = []
-    received = 0
-    for drone_id, items in _by_drone(poses.items, Pose).items():
-        sends = sent_times.get(drone_id, [])
-        seen: set[float] = set()
-        for arrival, pose in items:
-            k = bisect.bisect_right(sends, pose.t) - 1  # type: ignore[attr-defined]
-            if k < 0 or pose.t >= t_end + 0.1 or sends[k] in seen:  # type: ignore[attr-defined]
-                continue
-            seen.add(sends[k])
-            received += 1
-            lags.append((arrival - sends[k]) * 1000.0)
+    state_lags: list[float] = []
+    counts = [_count(sends.get(d, []), (t_start, t_end), frame_seqs.get(d, {}), pose_seqs.get(d, {}), lags, state_lags)
+              for d in (str(i) for i in range(1, n + 1))]
     lag = harness.percentiles(lags)
+    state_lag = harness.percentiles(state_lags)
     return {
         "drones": n,
-        "frames_sent": frames_sent,
-        "frames_received": received,
+        "frames_sent": sum(c.sent for c in counts),
+        "frames_received": sum(c.poses for c in counts),
         "lag_p50_ms": lag["p50"],
         "lag_p99_ms": lag["p99"],
         "cpu": usage.cpu_percent,
         "rss_mb": usage.rss_mb,
-        "state_frames_published": state_frames,
+        "frames_at_driver": sum(c.at_driver for c in counts),
+        "state_frames_received": sum(c.frames for c in counts),
+        "state_lag_p50_ms": state_lag["p50"],
+        "state_lag_p99_ms": state_lag["p99"],
         "lag_max_ms": lag["max"],
         "seconds": round(t_end - t_start, 2),
     }
+
+
+def _nearest(sends: list[float], t: float) -> int | None:
+    """Index of the send time nearest `t`, if it lies within ANCHOR_S (frames are 100 ms apart)."""
+    k = bisect.bisect_left(sends, t)
+    best = min((j for j in (k - 1, k) if 0 <= j < len(sends)), key=lambda j: abs(sends[j] - t), default=None)
+    return best if best is not None and abs(sends[best] - t) < ANCHOR_S else None
 
 
 def verdict(rows: list[dict[str, object]]) -> str:
