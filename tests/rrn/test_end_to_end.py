@@ -48,6 +48,9 @@ class Stack:
         self.poses = Collector(s, keys.twin_pose("1"), Pose)
         self.truth = Collector(s, keys.sim_truth("1"), SimTruth)
         self.tokens = itertools.count()
+        # The test is the pilot, and holds a controller token as teleop does, so the driver's deadman
+        # does not hover and land the drone whenever rrn's token goes at the end of a repeat.
+        self.pilot_token = s.liveliness().declare_token(keys.alive_control("1", "test-pilot"))
         wait_until(lambda: list(s.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 20, what="rrn presence")
         wait_until(lambda: (p := self.poses.last()) is not None and not p.stale, 20, what="a fresh twin pose")
 
@@ -100,6 +103,7 @@ class Stack:
         return [e for e in self.events.snapshot() if e.type == "accepted" and e.source == "rrn" and e.t >= t0]
 
     def close(self) -> None:
+        self.pilot_token.undeclare()
         self.session.close()
 
 
@@ -172,7 +176,7 @@ def test_a_pilot_command_during_a_repeat_aborts_it(stack: Stack):
     stack.control("repeat last open")
     wait_until(lambda: any(s.state == "repeating" for s in stack.status.snapshot()[n:]), 5, what="repeating")
     time.sleep(0.5)
-    put_msg(stack.session, keys.cmd("1"), Command(cmd="stop", source="pilot"))
+    stack.fly("stop", timeout=10)
     end = stack.status.wait_for(lambda s: s.state == "aborted" and "pilot" in (s.reason or ""), 5, "aborted by pilot")
     assert "pilot command 'stop'" in (end.reason or "")
     wait_until(lambda: not list(stack.session.liveliness().get(keys.alive_control("1", "rrn"), timeout=1.0)), 5,
