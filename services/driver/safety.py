@@ -170,6 +170,7 @@ class DroneSafety:
     last_send: float = -math.inf
     last_rx: float = -math.inf
     last_state: float | None = None
+    last_h: int = 0
     last_activity: float = 0.0
     speed_cm_s: float = 0.0
     lowest_warned: int | None = None
@@ -242,6 +243,8 @@ class DroneSafety:
             return f"fail-safe landing in progress ({self.failsafe})"
         if self.link == "lost":
             return "link lost"
+        if name == "takeoff" and self.battery is not None and self.battery < self.limits.battery_critical:
+            return f"battery critical ({self.battery} %): no takeoff"
         if name not in URGENT and name != "rc" and len(self.queue) >= self.limits.queue_max:
             return f"queue full ({self.limits.queue_max} commands waiting)"
         return None
@@ -272,7 +275,7 @@ class DroneSafety:
         if error:
             self._fail(job, f"drone answered {reply!r}", out)
             if job.name == "takeoff":
-                self.flying = False  # the state stream corrects this if it did take off
+                self.flying = self.last_h > FLYING_H_CM  # `error already flying` keeps it in the air
             elif job.spec.moves and self.flying:
                 if job.name == "land":
                     self.land_again_at = now + self.limits.land_repeat_s
@@ -297,6 +300,7 @@ class DroneSafety:
         """A state frame from the drone: battery and height."""
         self.last_rx = now
         self.last_state = now
+        self.last_h = h
         out: list[Action] = []
         taking_off = self.inflight is not None and self.inflight.name == "takeoff"
         if not taking_off:

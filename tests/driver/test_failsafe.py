@@ -189,3 +189,21 @@ def test_router_loss_after_the_tokens_vanished_is_named_as_the_cause() -> None:
     h.take(h.safety.set_router(False, h.now))
     h.answer_until_quiet(5.5)
     assert [n.reason for n in h.of("failsafe") if n.action == "land"] == ["router lost for 5 s"]
+
+
+def test_no_takeoff_on_a_critical_battery() -> None:
+    h = Harness()
+    h.connect()
+    h.state(h=0, bat=3)
+    assert h.cmd("takeoff")[0].reason == "battery critical (3 %): no takeoff"
+
+
+def test_takeoff_refused_in_the_air_does_not_land() -> None:
+    h = Harness()
+    h.fly()
+    h.cmd("takeoff")
+    h.advance(0.2)
+    h.reply("error already flying")
+    h.advance(0.5)
+    assert h.safety.flying
+    assert "land" not in h.texts()
