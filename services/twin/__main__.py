@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import logging
+from pathlib import Path
 
-from common.cli import base_parser, drone_ids, run_main, setup_logging, stop_event
+from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
 from common.config import load_section
 from common.session import open_session
 from services.twin.config import TwinConfig
 from services.twin.node import TwinNode
-
-log = logging.getLogger(__name__)
 
 
 def _main() -> int:
@@ -21,6 +19,10 @@ def _main() -> int:
     setup_logging(args.log_level)
     ids = drone_ids(args)
     cfg = load_section(TwinConfig, args.config, "twin", {"record_dir": args.record_dir})
+    try:
+        Path(cfg.record_dir).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        fail(f"record_dir {cfg.record_dir}: cannot create it: {exc.strerror or exc} (use --record-dir DIR)")
     stop = stop_event()
     with open_session(args.zenoh) as session:
         TwinNode(session, ids, cfg).run(stop)

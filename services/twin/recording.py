@@ -125,8 +125,12 @@ class Recorder:
     def active(self) -> bool:
         return self._trajectory is not None
 
-    def start(self, manual: bool = False) -> Path:
-        """Open a new pair of files (closing any open ones); returns the trajectory file."""
+    def start(self, manual: bool = False) -> Path | None:
+        """Open a new pair of files (closing any open ones); the trajectory file, None if it cannot be written.
+
+        A disk that refuses the files must not stop the twin: it logs the
+        error and goes on estimating and publishing without a recording.
+        """
         self.stop()
         stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime(self._clock()))
         base = self._dir / f"{self._id}-{stamp}"
@@ -134,8 +138,13 @@ class Recorder:
         while Path(f"{base}-trajectory.csv").exists() or Path(f"{base}-commands.csv").exists():
             n += 1
             base = self._dir / f"{self._id}-{stamp}-{n}"
-        self._trajectory = CsvLog(Path(f"{base}-trajectory.csv"), TRAJECTORY_COLUMNS)
-        self._commands = CsvLog(Path(f"{base}-commands.csv"), COMMAND_COLUMNS)
+        try:
+            self._trajectory = CsvLog(Path(f"{base}-trajectory.csv"), TRAJECTORY_COLUMNS)
+            self._commands = CsvLog(Path(f"{base}-commands.csv"), COMMAND_COLUMNS)
+        except OSError as exc:
+            log.error("drone %s: cannot record to %s: %s", self._id, base, exc.strerror or exc)
+            self._close_files()
+            return None
         self.file = self._trajectory.path
         self.manual = manual
         self.points.clear()
@@ -144,23 +153,37 @@ class Recorder:
 
     def stop(self) -> Path | None:
         """Close the open recording, if any; returns its trajectory file."""
-        if self._trajectory is None or self._commands is None:
+        if self._trajectory is None:
             return None
-        self._trajectory.close()
-        self._commands.close()
-        self._trajectory = self._commands = None
-        self.manual = False
+        self._close_files()
         log.info("drone %s: recording closed: %s (%d points)", self._id, self.file, len(self.points))
         return self.file
 
     def point(self, row: TrajectoryRow) -> None:
         if self._trajectory is not None:
-            self._trajectory.write(row)
+            self._write(self._trajectory, row)
             self.points.append(row)
 
     def command(self, row: CommandLogRow) -> None:
         if self._commands is not None:
-            self._commands.write(row)
+            self._write(self._commands, row)
+
+    def _write(self, target: CsvLog, row: BaseModel) -> None:
+        try:
+            target.write(row)
+        except OSError as exc:
+            log.error("drone %s: recording %s stopped: %s", self._id, target.path, exc.strerror or exc)
+            self._close_files()
+
+    def _close_files(self) -> None:
+        for f in (self._trajectory, self._commands):
+            if f is not None:
+                try:
+                    f.close()
+                except OSError:
+                    pass  # closing what could not be written: nothing more to save
+        self._trajectory = self._commands = None
+        self.manual = False
 
     @property
     def command_file(self) -> Path | None:

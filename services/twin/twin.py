@@ -56,15 +56,14 @@ class DroneTwin:
             state = self._classifier.update(Motion(t=est.t, v_forward=est.v_forward, v_left=est.v_left,
                                                    vz=est.vz_reading, yaw_rate=est.yaw_rate, height=est.height))
             self._pose = self._pose_of(est, state, frame)
-            row = TrajectoryRow(t=est.t, x=est.x, y=est.y, z=est.z, yaw=est.yaw, vx=est.vx, vy=est.vy, vz=est.vz,
-                                flight_state=state, battery=frame.bat)
             # The frame that ends a flight belongs to it, and so does the one that starts it.
-            recording = self._recorder is not None and self._recorder.active
+            rec = self._recorder
+            recording = rec is not None and rec.active
             if recording:
-                self._recorder.point(row)
+                rec.point(_row(est, state, frame))
             events += self._follow_phase(airborne)
-            if not recording and self._recorder is not None and self._recorder.active:
-                self._recorder.point(row)
+            if not recording and rec is not None and rec.active:
+                rec.point(_row(est, state, frame))
             return self._pose, events
 
     def on_command(self, command: Command | Rejection) -> list[Event]:
@@ -107,8 +106,10 @@ class DroneTwin:
             if self._recorder is None or word not in ("start", "stop"):
                 return [self._event("info", reason=f"twin/record: expected start or stop, got {text[:32]!r}")]
             if word == "start":
-                self._recorder.start(manual=True)
-                return [self._event("recording", action="start", reason=str(self._recorder.file))]
+                started = self._recorder.start(manual=True)
+                if started is None:
+                    return [self._event("info", reason="twin/record: cannot write the recording (see the twin's log)")]
+                return [self._event("recording", action="start", reason=str(started))]
             stopped = self._recorder.stop()
             return [] if stopped is None else [self._event("recording", action="stop", reason=str(stopped))]
 
@@ -176,8 +177,8 @@ class DroneTwin:
         if rec is None or airborne == was_airborne:
             return []
         if airborne and not rec.active:
-            rec.start()
-            return [self._event("recording", action="start", reason=str(rec.file))]
+            started = rec.start()
+            return [] if started is None else [self._event("recording", action="start", reason=str(started))]
         if not airborne and rec.active and not rec.manual:
             stopped = rec.stop()
             return [self._event("recording", action="stop", reason=str(stopped))]
@@ -193,6 +194,11 @@ class DroneTwin:
 
     def _event(self, kind: str, **fields: object) -> Event:
         return Event.model_validate({"type": kind, "id": self.id, "t": self._wall(), "source": "twin", **fields})
+
+
+def _row(est: Estimate, state: FlightState, frame: StateFrame) -> TrajectoryRow:
+    return TrajectoryRow(t=est.t, x=est.x, y=est.y, z=est.z, yaw=est.yaw, vx=est.vx, vy=est.vy, vz=est.vz,
+                         flight_state=state, battery=frame.bat)
 
 
 def _token(token: str | int | None) -> str | None:

@@ -1,3 +1,5 @@
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -10,6 +12,7 @@ from services.twin.recording import (
     load_command_log, load_trajectory,
 )
 from services.twin.twin import DroneTwin
+from tests.support import ROOT
 from tests.twin.frames import T0, Clock, frame
 
 ROW = TrajectoryRow(t=T0, x=1.0, y=-0.5, z=0.8, yaw=-90.0, vx=0.5, vy=0.0, vz=0.0,
@@ -161,3 +164,25 @@ def test_a_last_line_cut_inside_a_character_is_skipped_too(tmp_path: Path):
     data = path.read_bytes()
     path.write_bytes(data[: data.index("é".encode()) + 1])
     assert [r.event for r in load_command_log(path)] == ["cmd"]
+
+
+def test_a_recording_that_cannot_be_written_does_not_stop_the_twin(tmp_path: Path):
+    blocker = tmp_path / "not-a-dir"
+    blocker.write_text("")
+    clock = Clock()
+    twin = DroneTwin("1", TwinConfig(), Recorder(blocker, "1", clock=clock), wall=clock, mono=clock)
+    assert [e.type for e in twin.on_record("start")] == ["info"]
+    twin.on_command(Command.from_text("takeoff"))
+    clock.now = T0 + 0.1
+    pose, events = twin.on_frame(frame(0.1, vgz=-5, h=20, tof=30, baro=100.2))
+    assert pose.flight_state is FlightState.TAKING_OFF and events == []
+    assert twin.state().recording is None
+
+
+def test_the_twin_refuses_a_record_dir_it_cannot_create(tmp_path: Path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    done = subprocess.run([sys.executable, "-m", "services.twin", "--record-dir", str(blocker / "rec"),
+                           "--zenoh", "tcp/127.0.0.1:9"], cwd=ROOT, capture_output=True, text=True, timeout=30)
+    assert done.returncode == 2
+    assert done.stderr.startswith(f"error: record_dir {blocker / 'rec'}: cannot create it")
