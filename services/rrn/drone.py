@@ -74,17 +74,22 @@ class DroneRrn:
             self._fix = fix_of(pose)
 
     def on_cmd(self, decoded: Command | Rejection) -> Outbox:
-        """A sample on tello/<id>/cmd: any pilot's command ends a repeat (the pilot always wins)."""
+        """A sample on tello/<id>/cmd: a pilot's flight command ends a repeat (the pilot always wins).
+
+        Reads, `speed` and undecodable samples do not fly the drone, so they leave a repeat alone.
+        """
         with self._lock:
-            if isinstance(decoded, Command) and decoded.token is not None:
+            if not isinstance(decoded, Command):
+                return Outbox()
+            if decoded.token is not None:
                 self._tokens[decoded.token] = decoded
                 while len(self._tokens) > TOKEN_CACHE:
                     self._tokens.popitem(last=False)
-            if decoded.source == RRN_SOURCE or not self.repeating:
+            flies = decoded.spec.moves or decoded.cmd == "emergency"
+            if decoded.source == RRN_SOURCE or not flies or not self.repeating:
                 return Outbox()
             assert self._repeater is not None
-            text = decoded.sdk_text() if isinstance(decoded, Command) else "undecodable command"
-            self._repeater.pilot(self._clock(), text)
+            self._repeater.pilot(self._clock(), decoded.sdk_text())
             return self._follow_repeat()
 
     def on_event(self, event: Event) -> Outbox:
