@@ -225,6 +225,18 @@ def _number(where: str, name: str, cell: str) -> float:
     return value
 
 
+def _created_of(path: Path) -> str:
+    """The `created` stamp of a route file's metadata line, or "" if it has none."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            first = f.readline()
+        meta = json.loads(first[len(MAGIC):]) if first.startswith(MAGIC) else {}
+    except (OSError, ValueError):
+        return ""
+    created = meta.get("created") if isinstance(meta, dict) else None
+    return created if isinstance(created, str) else ""
+
+
 class RouteStore:
     """The route files of one drone: `<routes_dir>/<id>/<name>.csv`."""
 
@@ -247,11 +259,11 @@ class RouteStore:
         return name
 
     def names(self) -> list[str]:
-        """Route names, oldest first (by file modification time, then name)."""
+        """Route names, oldest first by their recorded creation time (unreadable files first, by name)."""
         if not self.dir.is_dir():
             return []
         files = [p for p in self.dir.iterdir() if p.suffix == SUFFIX and p.is_file()]
-        files.sort(key=lambda p: (p.stat().st_mtime, p.name))
+        files.sort(key=lambda p: (_created_of(p), p.name))
         return [p.stem for p in files]
 
     def resolve(self, name: str) -> Path:

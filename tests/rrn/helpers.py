@@ -24,8 +24,9 @@ def write_route(
     rows: list[tuple[float, str, Pose4]] = L_ROUTE,
     end: Pose4 | None = L_END,
     start_state: StartState = "ground",
+    created: float = 1_000_000.0,
 ) -> Route:
-    writer = RouteWriter(path, "1", 1_000_000.0, start_state, rows[0][2])
+    writer = RouteWriter(path, "1", created, start_state, rows[0][2])
     for t, text, pose in rows:
         writer.append(t, Command.from_text(text), pose)
     if end is not None:

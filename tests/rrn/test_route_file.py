@@ -57,12 +57,12 @@ def test_a_ground_route_must_begin_with_takeoff(tmp_path: Path):
         write_route(tmp_path / "r.csv", rows=L_ROUTE[1:])
 
 
-def test_last_names_the_newest_route(tmp_path: Path):
+def test_last_names_the_route_recorded_last_whatever_its_name(tmp_path: Path):
     store = RouteStore(tmp_path, "1")
-    write_route(store.path_of("a"))
-    write_route(store.path_of("b"))
-    assert store.names() == ["a", "b"]
-    assert store.resolve("last").stem == "b"
+    write_route(store.path_of("zeta"), created=1_000_000.0)
+    write_route(store.path_of("alpha"), created=2_000_000.0)
+    assert store.names() == ["zeta", "alpha"]
+    assert store.resolve("last").stem == "alpha"
     with pytest.raises(RouteError, match="no route 'zz'"):
         store.resolve("zz")
     with pytest.raises(RouteError, match="route name"):
