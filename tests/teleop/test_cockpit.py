@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import time
 
 import pytest
@@ -118,3 +119,35 @@ def test_cockpit_shows_pose_flight_state_link_and_command_outcome(router: str, z
     finally:
         sub.undeclare()
         queryable.undeclare()
+
+
+@pytest.mark.timeout(30)
+def test_screenshot_of_the_cockpit_in_a_known_state(tmp_path):
+    from common.models import Event, RrnStatus
+    from tests.support import free_tcp_port
+
+    cockpit = make_cockpit(f"tcp/127.0.0.1:{free_tcp_port()}", ["1", "2"], tmp_path)
+    fleet = cockpit.fleet
+    fleet.set_router("up")
+    for i in range(11):
+        fleet.on_pose(pose("1", x=i / 10, y=i / 20, state=FlightState.MOVING_FORWARDS, battery=9))
+    fleet.on_state(state_frame("1", bat=9, templ=72, temph=90))
+    fleet.on_status(DriverStatus(id="1", t=time.time(), link="up", state_age=0.1, queue=0, battery=9, flying=True,
+                                 last_cmd="takeoff", last_reply="ok", controllers=("teleop",)))
+    fleet.on_sent("1", "tok-1", "takeoff")
+    fleet.on_event(Event(type="answered", id="1", t=time.time(), reply="ok", token="tok-1", rtt_ms=812.0))
+    fleet.on_event(Event(type="rejected", id="1", t=time.time(), cmd="forward 900", reason="forward: x=900 out of range 20..500"))
+    fleet.on_rrn(RrnStatus(id="1", t=time.time(), state="recording", route="r1", step=3, steps=10))
+
+    async def body(pilot) -> None:  # type: ignore[no-untyped-def]
+        await pilot.pause(0.3)
+        path = cockpit.app.save_screenshot("cockpit.svg", str(tmp_path))
+        # the SVG splits each line into one <text> per style: join them back into plain text
+        svg = re.sub(r"<[^>]+>", "", open(path).read()).replace("&#160;", " ")
+        for expected in ("MovingForwards", "+1.00 m", "+0.50 m", "BATTERY 9%", "LAND NOW", "takeoff", "answered ok (812 ms)",
+                         "out of range 20..500", "recording", "step 4/10", "router up", "driver link up", "ctl teleop",
+                         "1 9%", "tof 90 cm", "72", "90"):
+            assert expected in svg, expected
+        assert "no twin" not in svg and "no driver" not in svg
+
+    run_cockpit(cockpit, body, connect=False)
