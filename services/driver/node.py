@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import zenoh
+from pydantic import BaseModel
 
 from common import codec, keys, sdk
 from common.models import DriverStatus, Event, StateFrame
@@ -69,6 +70,7 @@ class Driver:
         self._decls: list[object] = []
         self._had_router = False
         self._router_up = True
+        self.outbox = Outbox()
         self.drones: dict[str, Drone] = {}
         limits = cfg.limits()
         try:
@@ -146,13 +148,8 @@ class Driver:
             details = " ".join(f"{k}={v}" for k, v in vars(note).items() if v is not None and k != "type")
             log.log(level, "drone %s: %s %s", drone.id, note.type, details)
         pub = drone.events_pub
-        if pub is None:
-            return
-        event = Event(id=drone.id, t=time.time(), **vars(note))
-        try:
-            pub.put(codec.to_msgpack(event))
-        except zenoh.ZError as exc:
-            log.debug("drone %s: event not published: %s", drone.id, exc)
+        if pub is not None:
+            self.outbox.put(pub, Event(id=drone.id, t=time.time(), **vars(note)))
 
     def _state(self, drone: Drone, data: bytes) -> None:
         now = time.monotonic()
@@ -168,10 +165,7 @@ class Driver:
         self._apply(drone, lambda: drone.safety.on_state(frame.bat, frame.h, now))
         pub = drone.state_pub
         if pub is not None:
-            try:
-                pub.put(codec.to_msgpack(frame))
-            except zenoh.ZError as exc:
-                log.debug("drone %s: state not published: %s", drone.id, exc)
+            self.outbox.put(pub, frame)
 
     def _drain_inbox(self) -> None:
         while True:
@@ -281,6 +275,7 @@ class Driver:
             session, self.session = self.session, None
         for drone in self.drones.values():
             drone.state_pub = drone.events_pub = None
+        self.outbox.close()
         if session is not None:
             self._decls.clear()
             session.close()
@@ -288,6 +283,42 @@ class Driver:
     def _close_links(self) -> None:
         for drone in self.drones.values():
             drone.link.close()
+
+
+class Outbox:
+    """Publishes on its own thread, so that a stalled router never stalls the drones' safety loop.
+
+    Bounded: when the publisher falls that far behind, new messages are dropped and counted.
+    """
+
+    def __init__(self, maxsize: int = 20000):
+        self.queue: queue.Queue[tuple[zenoh.Publisher, BaseModel] | None] = queue.Queue(maxsize)
+        self.dropped = 0
+        self.thread = threading.Thread(target=self._run, name="zenoh-publish", daemon=True)
+        self.thread.start()
+
+    def put(self, pub: zenoh.Publisher, msg: BaseModel) -> None:
+        try:
+            self.queue.put_nowait((pub, msg))
+        except queue.Full:
+            self.dropped += 1
+            if self.dropped == 1 or self.dropped % 1000 == 0:
+                log.warning("Zenoh is not keeping up: %d message(s) dropped", self.dropped)
+
+    def _run(self) -> None:
+        while (item := self.queue.get()) is not None:
+            pub, msg = item
+            try:
+                pub.put(codec.to_msgpack(msg))
+            except zenoh.ZError as exc:
+                log.debug("not published: %s", exc)
+
+    def close(self, timeout: float = 2.0) -> None:
+        try:
+            self.queue.put(None, timeout=timeout)
+        except queue.Full:
+            return
+        self.thread.join(timeout)
 
 
 def state_frame(drone_id: str, seq: int, recv_time: float, values: dict[str, float]) -> StateFrame:
