@@ -76,8 +76,11 @@ class FlightStateClassifier:
                 self._enter(Phase.AIR, FlightState.HOVERING)
             elif refused and self._smooth[2] < self._cfg.climb_exit:
                 self._enter(Phase.GROUND, FlightState.STANDBY)
-        elif name == "land" and self.phase is Phase.LANDING and ok:
-            self._enter(Phase.GROUND, FlightState.STANDBY)
+        elif name == "land" and self.phase is Phase.LANDING:
+            if ok:
+                self._enter(Phase.GROUND, FlightState.STANDBY)
+            elif refused and self._smooth[2] > -self._cfg.climb_exit:
+                self._enter(Phase.AIR, FlightState.HOVERING)  # still up there, not coming down
 
     def mark_stale(self) -> FlightState:
         """No fresh state: the flight state is Unknown until frames return (the phase is kept)."""

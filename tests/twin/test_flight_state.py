@@ -163,3 +163,13 @@ def test_the_driver_sending_land_counts_as_land_seen():
     f.airborne()
     f.twin.on_event(Event(type="sent", id="1", t=T0, cmd="land", source="driver"))
     assert f.state is FS.LANDING
+
+
+def test_a_land_that_fails_while_still_hovering_is_back_in_the_air():
+    f = Flight()
+    f.airborne()
+    f.cmd("land")
+    f.frames(0.3, **AIR)
+    f.twin.on_event(Event(type="failed", id="1", t=T0, cmd="land", reason="no answer after 3 tries"))
+    assert f.state is FS.HOVERING
+    assert f.frames(1.0, **AIR, vgx=5)[-1] is FS.MOVING_FORWARDS
