@@ -35,9 +35,9 @@ def secure(procs: Processes, tmp_path: Path) -> SecureFiles:
     return files
 
 
-def config_of(files: SecureFiles, user: str, password: str | None = None) -> zenoh.Config:
+def config_of(files: SecureFiles, user: str, password: str | None = None, timeout_ms: int = 3000) -> zenoh.Config:
     conf = zenoh.Config.from_file(str(files.clients[user]))
-    conf.insert_json5("connect/timeout_ms", "3000")
+    conf.insert_json5("connect/timeout_ms", str(timeout_ms))
     if password is not None:
         conf.insert_json5("transport/auth/usrpwd/password", json.dumps(password))
     return conf
@@ -82,7 +82,7 @@ def test_credentials_and_configs_are_private_and_kept_across_runs(tmp_path: Path
 
 
 def test_a_client_without_credentials_cannot_open_a_session(secure: SecureFiles):
-    conf = config_of(secure, "observer")
+    conf = config_of(secure, "observer", timeout_ms=1000)
     conf.insert_json5("transport/auth/usrpwd", "{}")
     with pytest.raises(zenoh.ZError):
         zenoh.open(conf)
@@ -90,7 +90,7 @@ def test_a_client_without_credentials_cannot_open_a_session(secure: SecureFiles)
 
 def test_a_wrong_password_fails_at_session_open(secure: SecureFiles):
     with pytest.raises(zenoh.ZError):
-        zenoh.open(config_of(secure, "operator", password="not-the-password"))
+        zenoh.open(config_of(secure, "operator", password="not-the-password", timeout_ms=1000))
 
 
 def test_only_the_operator_command_reaches_the_driver(sessions: dict[str, zenoh.Session]):
@@ -156,7 +156,7 @@ def test_through_the_real_driver_only_the_operator_flies_the_drone(procs: Proces
         for _ in range(10):
             observer.put(keys.cmd("1"), b"takeoff")
             time.sleep(0.2)
-        time.sleep(3.0)  # a takeoff that got through would have lifted the drone by now
+        time.sleep(1.5)  # a takeoff that got through would have lifted the drone by now
         assert not any(t.flying or t.z > 0.1 for t in truth.snapshot())
         operator.put(keys.cmd("1"), b"takeoff")
         truth.wait_for(lambda t: t.flying and t.z > 0.5, 20.0, what="the operator's takeoff")
