@@ -60,7 +60,7 @@ def _main(argv: list[str] | None) -> int:
     try:
         driver = Driver(cfg, ids, zconf)
     except LinkError as exc:
-        fail(f"{exc} (is another driver running? use --local-ip)")
+        fail(str(exc))
     driver.run(stop)
     return 0
 

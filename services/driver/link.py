@@ -9,6 +9,7 @@ another address never becomes published state.
 
 from __future__ import annotations
 
+import errno
 import logging
 import socket
 
@@ -83,7 +84,8 @@ def _bind(drone_id: str, ip: str, port: int, what: str) -> socket.socket:
         sock.bind((ip, port))
     except OSError as exc:
         sock.close()
-        raise LinkError(f"drone {drone_id}: cannot bind the {what} socket to {ip}:{port}: {exc.strerror}") from None
+        hint = " (another driver running? give this one other --local-ip)" if exc.errno == errno.EADDRINUSE else ""
+        raise LinkError(f"drone {drone_id}: cannot bind the {what} socket to {ip}:{port}: {exc.strerror}{hint}") from None
     sock.setblocking(False)
     return sock
 
