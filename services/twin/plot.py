@@ -6,7 +6,9 @@ The trajectory is a twin recording (validated by its loader). The truth and
 route files are any CSV with `x` and `y` columns (`z` and `t` used when
 present; lines starting with `#` are skipped), such as a sim-truth log or an
 RRN route file; a route's `cmd` column labels its waypoints. Needs the
-optional `plot` extra (matplotlib).
+optional `plot` extra (matplotlib). With a route, a third panel shows how
+near the trajectory came to each route point (for an RRN repeat: the
+deviation per command).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from common.cli import fail, run_main
-from services.twin.recording import RecordingFileError, load_trajectory
+from services.twin.recording import RecordingFileError, TrajectoryRow, load_trajectory
 
 
 @dataclass
@@ -56,6 +58,15 @@ def read_xy_csv(path: Path) -> Track:
     return track
 
 
+def closest_approach(rows: list[TrajectoryRow], route: Track) -> list[float]:
+    """For each route point, how near the trajectory came to it (3D where the route has z), m."""
+    out = []
+    for x, y, z in zip(route.x, route.y, route.z):
+        out.append(min(math.dist((x, y), (r.x, r.y)) if math.isnan(z) else math.dist((x, y, z), (r.x, r.y, r.z))
+                       for r in rows))
+    return out
+
+
 def plot(trajectory: Path, out: Path, truth: Path | None = None, route: Path | None = None) -> Path:
     try:
         import matplotlib
@@ -68,7 +79,11 @@ def plot(trajectory: Path, out: Path, truth: Path | None = None, route: Path | N
     if not rows:
         raise ValueError(f"{trajectory}: no points to plot")
     t0 = rows[0].t
-    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 5), gridspec_kw={"width_ratios": [1, 1.3]})
+    rt = read_xy_csv(route) if route is not None else None
+    if rt is None:
+        fig, (top, side) = plt.subplots(1, 2, figsize=(11, 5), gridspec_kw={"width_ratios": [1, 1.3]})
+    else:
+        fig, (top, side, dev) = plt.subplots(1, 3, figsize=(15, 5), gridspec_kw={"width_ratios": [1, 1.3, 1]})
     # Top-down as seen from above: x (forward) up the page, y (left) to the left.
     top.plot([-r.y for r in rows], [r.x for r in rows], "b-", lw=1.5, label="twin")
     side.plot([r.t - t0 for r in rows], [r.z for r in rows], "b-", lw=1.5, label="twin")
@@ -77,12 +92,18 @@ def plot(trajectory: Path, out: Path, truth: Path | None = None, route: Path | N
         top.plot([-v for v in tr.y], tr.x, "k-", lw=1, alpha=0.7, label="truth")
         if not all(math.isnan(v) for v in tr.t):
             side.plot([v - t0 for v in tr.t], tr.z, "k-", lw=1, alpha=0.7, label="truth")
-    if route is not None:
-        rt = read_xy_csv(route)
+    if rt is not None:
         top.plot([-v for v in rt.y], rt.x, "o--", color="tab:orange", ms=4, lw=1, label="route")
         for x, y, label in zip(rt.x, rt.y, rt.labels):
             if label:
                 top.annotate(label, (-y, x), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        misses = closest_approach(rows, rt)
+        dev.bar(range(len(misses)), misses, color="tab:orange")
+        dev.set_xticks(range(len(misses)), [lb or str(k) for k, lb in enumerate(rt.labels)], rotation=60,
+                       fontsize=7, ha="right")
+        dev.set_ylabel("closest approach (m)")
+        dev.set_title("deviation per route point")
+        dev.grid(True, axis="y", alpha=0.3)
     top.set_xlabel("-y (m, right)")
     top.set_ylabel("x (m, forward)")
     top.set_aspect("equal", adjustable="datalim")

@@ -3,6 +3,7 @@ import sys
 from pathlib import Path
 
 from common.models import FlightState
+from services.twin.plot import Track, closest_approach
 from services.twin.recording import Recorder, TrajectoryRow
 from tests.support import ROOT
 from tests.twin.frames import T0
@@ -43,3 +44,10 @@ def test_a_bad_truth_file_is_one_line_naming_the_line(tmp_path: Path):
     done = run_plot(str(traj), "--truth", str(truth), "-o", str(tmp_path / "o.png"))
     assert done.returncode == 2
     assert done.stderr.strip() == f"error: {truth}:3: x, y, z and t must be numbers"
+
+
+def test_closest_approach_per_route_point():
+    rows = [TrajectoryRow(t=T0 + k, x=k * 0.5, y=0.0, z=0.8, yaw=0.0, vx=0.0, vy=0.0, vz=0.0,
+                          flight_state=FlightState.HOVERING) for k in range(5)]
+    route = Track(x=[0.0, 1.0, 2.0], y=[0.0, 0.3, 0.0], z=[0.8, float("nan"), 0.4], t=[0.0] * 3, labels=[""] * 3)
+    assert [round(d, 3) for d in closest_approach(rows, route)] == [0.0, 0.3, 0.4]
