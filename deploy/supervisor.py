@@ -34,6 +34,7 @@ STOP_GRACE_S = 5.0
 DRIVER_STOP_GRACE_S = 15.0  # the driver lands flying drones on SIGTERM (its land_wait_s, default 10 s)
 POLL_S = 0.2
 RESTART_DELAY_S = 1.0
+USAGE_ERROR = 2  # exit code of common.cli.fail and argparse: restarting cannot help
 _PR_SET_PDEATHSIG = 1
 
 REAL_WARNING = """
@@ -71,6 +72,7 @@ class Spec:
     argv: list[str]
     foreground: bool = False  # teleop: owns the terminal (all of stdin/stdout/stderr) and writes its own log
     stop_grace_s: float = STOP_GRACE_S  # SIGKILL after this long without exiting
+    retry_usage_errors: bool = False  # the router: a port still held for a moment is worth another try
 
 
 @dataclass
@@ -275,6 +277,9 @@ class Supervisor:
             name = child.spec.name
             if child.spec.foreground and code == 0:
                 child.finished = True
+            elif code == USAGE_ERROR and not child.spec.retry_usage_errors:
+                child.given_up = True
+                self.say(f"{name} refused to start (bad flags or config, not restarted): {self.last_line(name)}")
             elif child.budget.allow(now):
                 self.say(f"{name} (pid {child.popen.pid}) exited with code {code}; restarting "
                          f"(see {self.log_dir / (name + '.log')})")
@@ -283,6 +288,14 @@ class Supervisor:
                 child.given_up = True
                 self.say(f"{name} exited with code {code}; giving up after {self.max_restarts} restarts "
                          f"within {self.restart_window:g} s (see {self.log_dir / (name + '.log')})")
+
+    def last_line(self, name: str) -> str:
+        """The last line of a service's log: the one-line error of a service that refused to start."""
+        try:
+            lines = (self.log_dir / f"{name}.log").read_text(errors="replace").strip().splitlines()
+        except OSError:
+            return "(no log)"
+        return lines[-1] if lines else "(empty log)"
 
     def child(self, name: str) -> Child | None:
         return next((c for c in self.children if c.spec.name == name), None)
@@ -320,7 +333,8 @@ def build_specs(opts: Options, zenoh_for: dict[str, str], router_config: str) ->
     """The router, the background services that exist, and teleop (None when headless or absent)."""
     py = sys.executable
     endpoint = f"tcp/127.0.0.1:{opts.port}"
-    router = Spec("router", [py, "-m", "deploy.router", "--config", router_config, "--listen", endpoint])
+    router = Spec("router", [py, "-m", "deploy.router", "--config", router_config, "--listen", endpoint],
+                  retry_usage_errors=True)
     wanted = opts.only or [*SERVICES, "teleop"]
     common_flags = ["--config", opts.config] if opts.config else []
     ids = [str(n) for n in range(1, opts.drones + 1)]

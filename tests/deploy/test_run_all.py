@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
+import io
 import os
 import re
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 import pytest
 import zenoh
 
-from deploy.supervisor import Options, RestartBudget, build_specs, port_in_use, service_exists
+from deploy.supervisor import Options, RestartBudget, Spec, Supervisor, build_specs, port_in_use, service_exists
 from common.models import SimTruth
 from tests.support import ROOT, Collector, client_config, free_tcp_port, private_loopback_base, wait_for_port, wait_until
 
@@ -196,3 +198,28 @@ def test_real_mode_has_no_simulator_and_a_real_driver():
     for spec in services:
         if spec.name == "driver":
             assert "--real" in spec.argv and "--drone-ip" not in spec.argv
+
+
+def run_until(sup: Supervisor, done: Callable[[], bool], timeout: float = 15.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not done():
+        assert time.monotonic() < deadline, "supervisor did not get there"
+        sup.poll(time.monotonic())
+        time.sleep(0.05)
+
+
+def test_a_crashing_process_is_restarted_within_budget_and_a_refusing_one_is_not(tmp_path: Path):
+    out = io.StringIO()
+    sup = Supervisor(tmp_path, max_restarts=2, restart_window=60.0, out=out)
+    crash = sup.add(Spec("crash", [sys.executable, "-c", "raise SystemExit(1)"]))
+    refuse = sup.add(Spec("refuse", [sys.executable, "-c", "print('error: bad config field x'); raise SystemExit(2)"]))
+    try:
+        run_until(sup, lambda: crash.given_up and refuse.given_up)
+    finally:
+        sup.stop_all()
+    assert crash.starts == 3  # the first start and two restarts
+    assert refuse.starts == 1
+    text = out.getvalue()
+    assert "giving up after 2 restarts" in text
+    assert "refuse refused to start (bad flags or config, not restarted): error: bad config field x" in text
+    assert (tmp_path / "crash.log").read_text().count("=====") == 3
