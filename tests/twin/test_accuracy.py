@@ -60,3 +60,17 @@ def test_the_routes_are_the_thesis_routes_at_up_to_half_a_metre_per_second():
     assert max(xs) - min(xs) == pytest.approx(3.0, abs=0.1)
     assert max(ys) - min(ys) == pytest.approx(2.0, abs=0.1)
     assert max((s.truth.vx**2 + s.truth.vy**2) ** 0.5 for s in flight.samples) <= 0.55
+
+
+@pytest.mark.parametrize("unit", ["dm/s", "cm/s"])
+def test_world_frame_velocities_from_the_sim_fly_the_l_as_well(unit: str):
+    # The L turns 90 deg halfway: body and world frames differ on its second leg.
+    flight = fly(ROUTES["l_shape"], sim_cfg=SimConfig(velocity_frame="world", velocity_unit=unit),
+                 twin_cfg=TwinConfig(velocity_frame="world", velocity_unit=unit))
+    assert flight.errors()[-1] <= FINAL_M
+    assert flight.agreement() >= AGREEMENT, flight.disagreements()[:10]
+
+
+def test_a_twin_configured_for_the_wrong_frame_is_far_off():
+    flight = fly(ROUTES["l_shape"], sim_cfg=SimConfig(velocity_frame="world"), twin_cfg=TwinConfig())
+    assert flight.errors()[-1] > 1.0  # why [twin] velocity_frame must match the drone

@@ -111,6 +111,8 @@ def test_explicit_recording_is_queryable_and_closed_on_sigterm(procs, router, zs
                what="12 recorded points")
     [tail] = get_one(zsession, keys.twin_trajectory("1") + "?last=3", TrajectoryReply)
     assert tail.active and [round(p.vx, 2) for p in tail.points] == [0.3, 0.3, 0.3]
+    [bad] = list(zsession.get(keys.twin_trajectory("1") + "?last=many", timeout=3.0))
+    assert bad.err is not None and b"last must be an integer" in bad.err.payload.to_bytes()
     twin.signal(signal.SIGTERM)
     assert twin.popen.wait(10) == 0
     [file] = (tmp_path / "rec" / "1").glob("*-trajectory.csv")
