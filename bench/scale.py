@@ -34,6 +34,7 @@ from pathlib import Path
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import numpy as np  # noqa: E402
 import zenoh  # noqa: E402
 
 from bench import harness  # noqa: E402
@@ -109,6 +110,7 @@ class DroneCount:
     at_driver: int = 0  # of them, received by the driver (its seq numbers the frames it received)
     frames: int = 0  # StateFrames that reached this process
     poses: int = 0  # Poses that reached this process
+    lag_p50_ms: float = float("nan")
 
 
 def _count(sends: list[float], window: tuple[float, float], frames: dict[int, tuple[float, float]],
@@ -129,6 +131,7 @@ def _count(sends: list[float], window: tuple[float, float], frames: dict[int, tu
         return DroneCount(sent=sum(1 for t in sends if window[0] <= t < window[1]))
     (lo, k_lo), (hi, k_hi) = anchors[0], anchors[-1]
     count = DroneCount(sent=k_hi - k_lo + 1, at_driver=hi - lo + 1)
+    mine: list[float] = []
     a = 0
     for seq in range(lo, hi + 1):
         while a + 1 < len(anchors) and anchors[a + 1][0] <= seq:
@@ -139,7 +142,9 @@ def _count(sends: list[float], window: tuple[float, float], frames: dict[int, tu
             state_lags.append((frames[seq][1] - sends[k]) * 1000.0)
         if seq in poses:
             count.poses += 1
-            lags.append((poses[seq][1] - sends[k]) * 1000.0)
+            mine.append((poses[seq][1] - sends[k]) * 1000.0)
+    lags += mine
+    count.lag_p50_ms = harness.percentiles(mine)["p50"]
     return count
 
 
@@ -156,6 +161,7 @@ def _row(n: int, truths: Tap, frames: Tap, poses: Tap, t_start: float, t_end: fl
               for d in (str(i) for i in range(1, n + 1))]
     lag = harness.percentiles(lags)
     state_lag = harness.percentiles(state_lags)
+    tenth = max(1, n // 10)
     return {
         "drones": n,
         "frames_sent": sum(c.sent for c in counts),
@@ -169,7 +175,11 @@ def _row(n: int, truths: Tap, frames: Tap, poses: Tap, t_start: float, t_end: fl
         "state_lag_p50_ms": state_lag["p50"],
         "state_lag_p99_ms": state_lag["p99"],
         "lag_max_ms": lag["max"],
+        # The sim sends every drone's datagram in one burst per tick; the services take them in turn.
+        "lag_p50_first_tenth_ms": round(float(np.nanmedian([c.lag_p50_ms for c in counts[:tenth]])), 3),
+        "lag_p50_last_tenth_ms": round(float(np.nanmedian([c.lag_p50_ms for c in counts[-tenth:]])), 3),
         "seconds": round(t_end - t_start, 2),
+        "load_avg_1m": round(os.getloadavg()[0], 2),
     }
 
 
@@ -181,20 +191,28 @@ def _nearest(sends: list[float], t: float) -> int | None:
 
 
 def verdict(rows: list[dict[str, object]]) -> str:
-    """Where the goal (0 lost frames, pose lag p99 <= 50 ms) first fails, and the likeliest reason."""
+    """Where the goal (0 lost frames, pose lag p99 <= 50 ms) first fails, and what the figures say about why."""
     for row in rows:
-        lost = int(row["frames_sent"]) - int(row["frames_received"])  # type: ignore[arg-type]
-        if lost <= 0 and float(row["lag_p99_ms"]) <= GOAL_LAG_P99_MS:  # type: ignore[arg-type]
+        sent, at_driver, got = (int(row[k]) for k in ("frames_sent", "frames_at_driver", "frames_received"))  # type: ignore[call-overload]
+        if sent - got <= 0 and float(row["lag_p99_ms"]) <= GOAL_LAG_P99_MS:  # type: ignore[arg-type]
             continue
         cpu: dict[str, float] = row["cpu"]  # type: ignore[assignment]
-        busy = [f"{name} {pct:.0f} %" for name, pct in sorted(cpu.items(), key=lambda kv: -kv[1])
-                if pct >= SATURATED_CPU and name != "bench"]
-        total = sum(v for k, v in cpu.items() if k != "bench")
-        why = (f"saturated: {', '.join(busy)} of one core" if busy else
-               f"stack total {total:.0f} % of the machine's {harness.machine()['cores']} cores" if total >= 150 else
-               "no process saturated: look at loss on the way (UDP buffers, Zenoh congestion)")
-        return (f"breaks at {row['drones']} drones: {lost} of {row['frames_sent']} frames lost, "
-                f"lag p99 {row['lag_p99_ms']} ms; {why}")
+        busy = [f"{name} {pct:.0f} %" for name, pct in cpu.items() if pct >= SATURATED_CPU and name != "bench"]
+        stack_cpu = sum(v for k, v in cpu.items() if k != "bench")
+        why = [f"{sent - got} of {sent} frames lost ({sent - at_driver} before the driver, {at_driver - got} after it)"
+               if sent > got else "0 lost",
+               f"pose lag p99 {row['lag_p99_ms']} ms (StateFrame p99 {row['state_lag_p99_ms']} ms)"]
+        if busy:
+            why.append(f"saturated: {', '.join(busy)} of one core")
+        else:
+            why.append(f"no process saturated (stack {stack_cpu:.0f} % of one core in all)")
+        why.append(f"median lag grows from {row['lag_p50_first_tenth_ms']} ms (first tenth of the drones) to "
+                   f"{row['lag_p50_last_tenth_ms']} ms (last tenth): the sim sends all {row['drones']} datagrams in "
+                   "one burst per tick and driver and twin take them one by one on one thread each")
+        load = row.get("load_avg_1m")
+        if load is not None:
+            why.append(f"load average {load} on {harness.machine()['cores']} cores while measuring")
+        return f"breaks at {row['drones']} drones: " + "; ".join(why)
     return f"meets the goal up to {rows[-1]['drones']} drones (0 lost, lag p99 <= {GOAL_LAG_P99_MS:.0f} ms)"
 
 
