@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import socket
 
 import pytest
@@ -11,7 +12,7 @@ from common import keys
 from common.addressing import nth_address
 from common.models import StateFrame
 from tests.driver.stack import fake_drone, new_stack, state_text
-from tests.support import Collector, Processes, wait_until
+from tests.support import Collector, Processes, free_tcp_port, private_loopback_base, wait_until
 
 
 @pytest.mark.timeout(60)
@@ -64,5 +65,21 @@ def test_burst_is_paced_rc_is_latest_wins_land_jumps_and_spoofs_are_dropped(
         assert frames and all(f.bat == 55 and f.h == 0 for f in frames)
         assert [f.seq for f in frames] == sorted(f.seq for f in frames)
         assert not stack.has_event("1", type="battery")
+    finally:
+        drone.close()
+
+
+@pytest.mark.timeout(30)
+def test_link_runs_without_a_router_and_the_driver_still_stops_cleanly(procs: Processes) -> None:
+    sim_base, local_base = private_loopback_base(), private_loopback_base()
+    drone = fake_drone(local_base, sim_base)
+    try:
+        driver = procs.service("services.driver", "--drone-ip", sim_base, "--local-ip", local_base,
+                               "--zenoh", f"tcp/127.0.0.1:{free_tcp_port()}", "--keepalive", "0.5")
+        wait_until(lambda: drone.texts().count("battery?") >= 2, 10.0, what="keepalives with no router")
+        assert drone.texts()[0] == "command"
+        driver.signal(signal.SIGTERM)
+        driver.popen.wait(10.0)
+        assert driver.popen.returncode == 0
     finally:
         drone.close()
