@@ -64,3 +64,18 @@ def test_a_wrong_service_value_stops_it_at_start_up_naming_the_field(tmp_path: P
                          cwd=ROOT, capture_output=True, text=True, timeout=30, stdin=subprocess.DEVNULL)
     assert out.returncode == 2
     assert "stale_after_s" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("name", ["router", "site-router", "client", "site-client"])
+def test_the_zenoh_configs_in_deploy_load_and_stay_on_loopback_without_multicast(name: str):
+    import json
+
+    import zenoh
+
+    conf = zenoh.Config.from_file(str(ROOT / "deploy" / f"{name}.json5"))
+    assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
+    # An unset listen list reads back as zenoh's per-mode default map: only lists are ours.
+    endpoints = [e for key in ("listen/endpoints", "connect/endpoints")
+                 if isinstance(value := json.loads(conf.get_json(key)), list) for e in value]
+    assert endpoints and all(e.startswith("tcp/127.0.0.1:") for e in endpoints)
+    assert json.loads(conf.get_json("mode")) == ("router" if "router" in name else "client")

@@ -61,11 +61,12 @@ class Topology:
         return proc
 
     def router_a(self) -> Proc:
-        return self.start(self.a, "router-a", "-m", "deploy.router", "--listen", self.a.listen)
+        return self.start(self.a, "router-a", "-m", "deploy.router", "--config", "deploy/router.json5",
+                          "--listen", self.a.listen)
 
     def router_b(self) -> Proc:
-        return self.start(self.b, "router-b", "-m", "deploy.router", "--listen", self.b.listen,
-                          "--connect", self.connect_b_to_a)
+        return self.start(self.b, "router-b", "-m", "deploy.router", "--config", "deploy/site-router.json5",
+                          "--listen", self.b.listen, "--connect", self.connect_b_to_a)
 
     def cli(self, side: Side, *args: str, timeout: float = 20.0) -> list[dict[str, object]]:
         out = subprocess.run(side.argv("-m", "common.client", "--zenoh", side.listen, *args), cwd=ROOT,
