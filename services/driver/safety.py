@@ -278,6 +278,9 @@ class DroneSafety:
                 self.flying = self.last_h > FLYING_H_CM  # `error already flying` keeps it in the air
             elif job.spec.moves and self.flying:
                 if job.name == "land":
+                    if self.failsafe is None:
+                        self.failsafe = "error answer to land"
+                        out.append(Note("failsafe", action="land", reason=self.failsafe))
                     self.land_again_at = now + self.limits.land_repeat_s
                 else:
                     self._failsafe_land(f"error answer to {job.text}", out)
@@ -291,9 +294,11 @@ class DroneSafety:
             self.speed_cm_s = float(job.args[0])
         elif job.name == "battery?":
             try:
-                out.extend(self._battery(int(float(reply))))
-            except ValueError:
-                pass
+                level = int(float(reply))
+            except (ValueError, OverflowError):
+                level = -1
+            if 0 <= level <= 100:
+                out.extend(self._battery(level))
         return out
 
     def on_state(self, bat: int, h: int, now: float) -> list[Action]:

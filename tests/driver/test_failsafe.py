@@ -207,3 +207,24 @@ def test_takeoff_refused_in_the_air_does_not_land() -> None:
     h.advance(0.5)
     assert h.safety.flying
     assert "land" not in h.texts()
+
+
+def test_error_answer_to_a_users_land_lands_again() -> None:
+    h = Harness(Limits(land_repeat_s=1.0))
+    h.fly()
+    h.cmd("land")
+    h.advance(0.2)
+    h.reply("error")
+    assert h.of("failsafe")[-1].reason == "error answer to land"
+    h.advance(1.2)
+    assert h.texts(since=h.now - 1.2) == ["land"]
+
+
+def test_a_nonsense_battery_answer_is_ignored() -> None:
+    h = Harness()
+    h.connect()
+    h.state(bat=50)
+    h.cmd("battery?")
+    h.advance(0.2)
+    h.reply("inf")
+    assert h.safety.battery == 50
