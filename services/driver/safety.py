@@ -168,6 +168,7 @@ class DroneSafety:
     urgent: Job | None = None
     inflight: Job | None = None
     last_send: float = -math.inf
+    last_was_rc: bool = False  # a queued command gets every other slot of a continuous rc stream
     last_rx: float = -math.inf
     last_state: float | None = None
     last_h: int = 0
@@ -426,11 +427,12 @@ class DroneSafety:
                 job.timeout = self.limits.connect_retry_s
                 self._send(job, now, out)
             return
-        if self.rc is not None:
+        queue_ready = self.inflight is None and bool(self.queue)
+        if self.rc is not None and not (queue_ready and self.last_was_rc):
             job, self.rc = self.rc, None
             self._send(job, now, out)
             return
-        if self.inflight is None and self.queue:
+        if queue_ready:
             self._send(self.queue.popleft(), now, out)
             return
         if self.inflight is None and now - self.last_send >= self.limits.keepalive_s:
@@ -461,6 +463,7 @@ class DroneSafety:
             job.first_sent = now
         job.last_sent = now
         self.last_send = now
+        self.last_was_rc = job.name == "rc"
         self.last_cmd = job.text
         out.append(Send(job.text))
         out.append(Note("sent", cmd=job.text, token=job.token, source=job.source, attempt=job.attempt))

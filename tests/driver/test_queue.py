@@ -175,3 +175,14 @@ def test_late_answer_of_a_superseded_read_is_not_the_land_answer() -> None:
     assert h.safety.flying
     h.reply("ok")
     assert not h.safety.flying
+
+
+def test_a_continuous_rc_stream_does_not_starve_queued_commands() -> None:
+    h = Harness()
+    h.fly()
+    h.cmd("cw 90")
+    for k in range(20):  # teleop streams sticks at 20 Hz
+        h.cmd(f"rc 0 {k % 2 * 10} 0 0")
+        h.advance(0.05)
+    assert "cw 90" in h.texts()
+    assert sum(t.startswith("rc") for t in h.texts()) >= 4
