@@ -56,10 +56,12 @@ def test_takeoff_pose_query_and_stale_on_a_stopped_state_stream(procs, router, z
     assert pose.x == pytest.approx(0.5, abs=0.08)
     assert abs(pose.x - last.x) < 0.05 and abs(pose.y - last.y) < 0.05
 
+    poses = Collector(zsession, keys.twin_pose("1"), Pose)
+    poses.wait_for(lambda p: not p.stale, 2.0, "a fresh pose on the stream")
     zsession.put(keys.sim_faults("1"), json.dumps({"state_stream": False}).encode())
-    cut = time.monotonic()
-    events.wait_for(lambda e: e.type == "stale", 5.0, "stale event")
-    assert time.monotonic() - cut <= 0.5 + 0.1 + 0.2 + 0.3  # threshold + check + one frame + delivery
+    stale = events.wait_for(lambda e: e.type == "stale", 5.0, "stale event")
+    last_fresh = max(p.t for p in poses.snapshot() if not p.stale)  # the driver's receive time of the last frame
+    assert 0.5 <= stale.t - last_fresh <= 0.5 + 0.1 + 0.25  # the threshold, plus at most one check period
     [pose] = get_one(zsession, keys.twin_pose("1"), Pose)
     assert pose.stale and pose.flight_state is FlightState.UNKNOWN
 

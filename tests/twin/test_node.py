@@ -84,10 +84,10 @@ def test_no_frames_for_longer_than_the_threshold_is_stale_and_frames_bring_it_ba
     events = Collector(zsession, keys.events("1"), Event)
     poses = Collector(zsession, keys.twin_pose("1"), Pose)
     publish(zsession, "1", 10, period=0.1)
-    stopped = time.monotonic()
     stale = events.wait_for(lambda e: e.type == "stale", 3.0, "stale event")
-    took = time.monotonic() - stopped
-    assert 0.4 <= took <= 0.5 + 0.1 + 0.3  # threshold + check period + delivery
+    last_fresh = max(p.t for p in poses.snapshot() if not p.stale)
+    # From the last frame to the twin's verdict: the threshold, plus at most one check period (and scheduling).
+    assert 0.45 <= stale.t - last_fresh <= 0.5 + 0.1 + 0.25
     assert stale.id == "1"
     stale_pose = poses.wait_for(lambda p: p.stale, 2.0, "stale pose")
     assert stale_pose.flight_state is FlightState.UNKNOWN
