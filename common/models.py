@@ -248,6 +248,7 @@ class DriverStatus(_OpenMsg):
     retried: int = 0
     failed: int = 0
     foreign_datagrams: int = 0  # state datagrams from an address other than the drone's
+    failsafe: str | None = None  # reason of the fail-safe landing in progress, if any
 
 
 RrnState = Literal["idle", "recording", "repeating", "aborted", "done", "refused"]

@@ -267,6 +267,7 @@ class Driver:
             id=drone.id, t=time.time(), link=s.link, state_age=age, queue=s.queue, battery=s.battery,
             flying=s.flying, last_cmd=s.last_cmd, last_reply=s.last_reply, controllers=s.controllers,
             rejected=s.rejected, retried=s.retried, failed=s.failed, foreign_datagrams=drone.link.foreign,
+            failsafe=s.failsafe,
         )
 
     def _close_zenoh(self) -> None:

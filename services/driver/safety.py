@@ -108,6 +108,7 @@ class Status:
     retried: int
     failed: int
     last_state: float | None  # monotonic time of the last state frame
+    failsafe: str | None
 
 
 @dataclass
@@ -608,4 +609,5 @@ class DroneSafety:
             retried=self.retried,
             failed=self.failed,
             last_state=self.last_state,
+            failsafe=self.failsafe,
         )

@@ -93,6 +93,8 @@ def test_error_answers_and_low_battery_land(
     stack.wait_event("1", 5.0, "fail-safe landing", type="failsafe", action="land",
                      reason="error answer to forward 50")
     stack.wait_event("1", 5.0, "land sent", type="sent", cmd="land", source="driver")
+    status = stack.status()
+    assert status is not None and status.failsafe == "error answer to forward 50"
     stack.fault(SimFaults(clear=True))  # the sim refused `land` too: the driver lands again
     stack.wait_landed(timeout=10.0)
 
