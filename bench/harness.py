@@ -12,6 +12,8 @@ import os
 import platform
 import random
 import socket
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -331,3 +333,62 @@ def decode_all(raw: list[tuple[float, bytes]], model: type) -> list[tuple[float,
         except codec.DecodeError:
             continue
     return out
+
+
+# ---- profiling ----------------------------------------------------------------
+
+@dataclass
+class Profile:
+    process: str
+    samples: int
+    self_top: list[tuple[str, float]]  # function, % of samples where it was running itself
+    total_top: list[tuple[str, float]]  # project function, % of samples it was on the stack
+
+
+def py_spy() -> str | None:
+    """The py-spy executable next to this Python (dev extra), if installed."""
+    exe = Path(sys.executable).with_name("py-spy")
+    return str(exe) if exe.exists() else None
+
+
+def profile(pids: dict[str, int], seconds: float, out_dir: Path, top: int = 8) -> list[Profile]:
+    """Sample each pid with py-spy for `seconds` (busy threads only); the functions that take the time."""
+    exe = py_spy()
+    if exe is None:
+        return []
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runs = {}
+    for name, pid in pids.items():
+        raw = out_dir / f"profile_{name}.txt"
+        runs[name] = (raw, subprocess.Popen(
+            [exe, "record", "--pid", str(pid), "--duration", str(max(1, int(seconds))), "--rate", "200",
+             "--format", "raw", "--nonblocking", "-o", str(raw)],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    out = []
+    for name, (raw, proc) in runs.items():
+        proc.wait(seconds + 30)
+        if raw.exists():
+            out.append(_summarise(name, raw.read_text(), top))
+    return out
+
+
+def _summarise(name: str, collapsed: str, top: int) -> Profile:
+    own: dict[str, int] = {}
+    inclusive: dict[str, int] = {}
+    total = 0
+    for line in collapsed.splitlines():
+        stack, _, count_text = line.rpartition(" ")
+        if not stack or not count_text.isdigit():
+            continue
+        count = int(count_text)
+        total += count
+        frames = stack.split(";")
+        own[frames[-1]] = own.get(frames[-1], 0) + count
+        for frame in set(frames):
+            if "services/" in frame or "common/" in frame:
+                inclusive[frame] = inclusive.get(frame, 0) + count
+
+    def pct(d: dict[str, int]) -> list[tuple[str, float]]:
+        return [(f, round(100.0 * c / max(total, 1), 1)) for f, c in sorted(d.items(), key=lambda kv: -kv[1])[:top]]
+
+    return Profile(name, total, pct(own), pct(inclusive))

@@ -70,7 +70,7 @@ def _by_drone(items: list[tuple[float, str, bytes]], model: type) -> dict[str, l
     return out
 
 
-def measure(n: int, seconds: float) -> dict[str, object]:
+def measure(n: int, seconds: float, profile: bool = False, state_tap: bool = True) -> dict[str, object]:
     bases = harness.private_bases()
     ids = [str(i) for i in range(1, n + 1)]
     with harness.Stack(f"scale{n}") as stack:
@@ -82,17 +82,22 @@ def measure(n: int, seconds: float) -> dict[str, object]:
         with harness.open_session(endpoint) as session:
             truths, frames, poses = Tap(), Tap(), Tap()
             subs = [session.declare_subscriber(keys.sim_truth(keys.ANY), truths),
-                    session.declare_subscriber(keys.state(keys.ANY), frames),
                     session.declare_subscriber(keys.twin_pose(keys.ANY), poses)]
+            if state_tap:
+                subs.append(session.declare_subscriber(keys.state(keys.ANY), frames))
             harness.wait_alive(session, ids, "driver", timeout=60.0)
             harness.wait_alive(session, ids, "twin", timeout=60.0)
             time.sleep(2.0)  # links up and the first frames through before counting
             pids = {**stack.pids(), "bench": os.getpid()}
+            profiles: list[harness.Profile] = []
             with harness.ProcSampler(pids) as sampler:
                 for tap in (truths, frames, poses):
                     tap.on = True
                 t_start = time.time()
-                time.sleep(seconds)
+                if profile:
+                    targets = {k: v for k, v in pids.items() if k in ("sim", "driver", "twin", "router")}
+                    profiles = harness.profile(targets, seconds, harness.RESULTS / f"scale{n}")
+                time.sleep(max(0.0, t_start + seconds - time.time()))
                 t_end = time.time()
                 time.sleep(0.5)  # the frames sent just before t_end are still on their way
                 for tap in (truths, frames, poses):
@@ -101,7 +106,10 @@ def measure(n: int, seconds: float) -> dict[str, object]:
             stack.check_alive()
             for sub in subs:
                 sub.undeclare()
-    return _row(n, truths, frames, poses, t_start, t_end, usage)
+    row = _row(n, truths, frames, poses, t_start, t_end, usage)
+    if profiles:
+        row["profile"] = {p.process: {"samples": p.samples, "self": p.self_top, "project": p.total_top} for p in profiles}
+    return row
 
 
 @dataclass
@@ -216,12 +224,19 @@ def verdict(rows: list[dict[str, object]]) -> str:
     return f"meets the goal up to {rows[-1]['drones']} drones (0 lost, lag p99 <= {GOAL_LAG_P99_MS:.0f} ms)"
 
 
-def run(counts: list[int], seconds: float) -> dict[str, object]:
+def run(counts: list[int], seconds: float, profile: bool = False, state_tap: bool = True) -> dict[str, object]:
     rows = []
     for n in counts:
-        rows.append(measure(n, seconds))
+        rows.append(measure(n, seconds, state_tap=state_tap))
         report_row(rows[-1])
-    return {"rows": rows, "verdict": verdict(rows), "seconds": seconds}
+    result: dict[str, object] = {"rows": rows, "verdict": verdict(rows), "seconds": seconds}
+    broken = [r for r in rows if int(r["frames_sent"]) > int(r["frames_received"])  # type: ignore[call-overload]
+              or float(r["lag_p99_ms"]) > GOAL_LAG_P99_MS]  # type: ignore[arg-type]
+    if profile and broken:
+        n = int(broken[0]["drones"])  # type: ignore[call-overload]
+        print(f"  profiling {n} drones with py-spy (a separate run, so the figures above are unprofiled)", flush=True)
+        result["profile"] = {"drones": n, **measure(n, seconds, profile=True).get("profile", {})}  # type: ignore[dict-item]
+    return result
 
 
 def report_row(row: dict[str, object]) -> None:
@@ -245,6 +260,17 @@ def report(result: dict[str, object]) -> None:
                         ["drones", "sent", "received", "lost", "lag p50", "lag p99",
                          *(f"cpu% {k}" for k in names), *(f"MB {k}" for k in names)], table)
     print(result["verdict"])
+    prof = result.get("profile")
+    if isinstance(prof, dict):
+        for name, p in prof.items():
+            if name == "drones":
+                continue
+            print(f"\n  py-spy, {prof['drones']} drones, {name} ({p['samples']} busy samples): most time in")
+            for func, pct in p["self"][:6]:
+                print(f"    {pct:5.1f} %  {func}")
+            print("   project code on the stack:")
+            for func, pct in p["project"][:6]:
+                print(f"    {pct:5.1f} %  {func}")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -252,8 +278,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--drones", type=int, nargs="+", default=[1, 10, 50, 100, 200])
     parser.add_argument("--seconds", type=float, default=20.0, help="measuring window per N (default 20 s)")
     parser.add_argument("--quick", action="store_true", help="8 s windows")
+    parser.add_argument("--profile", action="store_true",
+                        help="if the goal fails, profile the first failing N with py-spy (dev extra) in an extra run")
+    parser.add_argument("--no-state-tap", action="store_true",
+                        help="do not subscribe to tello/*/state (less load here; no before/after-driver split)")
     args = parser.parse_args(argv)
-    result = run(args.drones, 8.0 if args.quick else args.seconds)
+    if args.profile and harness.py_spy() is None:
+        parser.error("--profile needs py-spy (pip install -e .[dev])")
+    result = run(args.drones, 8.0 if args.quick else args.seconds, args.profile, not args.no_state_tap)
     report(result)
     print(f"wrote {harness.write_result('scale', result)}")
 
