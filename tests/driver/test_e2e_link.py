@@ -12,6 +12,7 @@ from common import keys
 from common.addressing import nth_address
 from common.models import StateFrame
 from tests.driver.stack import fake_drone, new_stack, state_text
+from tests.driver.test_validation import INVALID
 from tests.support import Collector, Processes, free_tcp_port, private_loopback_base, wait_until
 
 
@@ -81,5 +82,26 @@ def test_link_runs_without_a_router_and_the_driver_still_stops_cleanly(procs: Pr
         driver.signal(signal.SIGTERM)
         driver.popen.wait(10.0)
         assert driver.popen.returncode == 0
+    finally:
+        drone.close()
+
+
+@pytest.mark.timeout(40)
+def test_invalid_commands_through_zenoh_reach_nothing_and_the_next_valid_one_flies(
+        procs: Processes, router: str, zsession: zenoh.Session) -> None:
+    stack = new_stack(procs, router, zsession)
+    drone = fake_drone(stack.local_base, stack.sim_base)
+    try:
+        stack.start_driver("--keepalive", "10")
+        start = len(drone.texts())
+        for _, payload in INVALID:
+            zsession.put(keys.cmd("1"), payload)
+        wait_until(lambda: len([e for e in stack.events["1"].snapshot() if e.type == "rejected"]) == len(INVALID),
+                   10.0, what="a rejection for every invalid command")
+        assert all(e.reason for e in stack.events["1"].snapshot() if e.type == "rejected")
+        stack.put("speed 50")
+        wait_until(lambda: "speed 50" in drone.texts()[start:], 5.0, what="the valid command")
+        assert drone.texts()[start:] == ["speed 50"]
+        assert stack.driver is not None and stack.driver.alive()
     finally:
         drone.close()
