@@ -19,13 +19,12 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator, Sequence
+from typing import Sequence
 
 import numpy as np
 import zenoh
 
 from common import codec, keys, sdk
-from common.addressing import nth_address
 from tests.support import Processes, free_tcp_port, start_router, wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -317,11 +316,6 @@ def _fmt(value: object) -> str:
     if isinstance(value, float):
         return f"{value:.3f}" if abs(value) < 10 else f"{value:.1f}"
     return str(value)
-
-
-def drone_addresses(base: str, count: int) -> Iterator[str]:
-    for n in range(count):
-        yield nth_address(base, n)
 
 
 def decode_all(raw: list[tuple[float, bytes]], model: type) -> list[tuple[float, object]]:
