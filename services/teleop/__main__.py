@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 import signal
 import sys
 from pathlib import Path
@@ -60,7 +61,17 @@ def _main() -> int:
 
 
 def main() -> None:
-    run_main(_main)
+    try:
+        run_main(_main)
+    except SystemExit as exc:
+        # Everything is closed by now. Skip the interpreter's finalization: under load, zenoh's
+        # runtime threads may still drop our callbacks then, and a thread taking the GIL during
+        # finalization aborts the process ("FATAL: exception not rethrown", seen 1 run in ~20).
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
 
 
 if __name__ == "__main__":

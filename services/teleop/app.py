@@ -32,6 +32,7 @@ RRN_TEXT = {
     Action.RRN_ABORT: "abort",
 }
 REFRESH_S = 0.2
+PANELS = ("header", "flight", "battery", "battery-warning", "link", "track", "help", "commands", "notice", "confirm", "footer")
 LAND_FLUSH_S = 0.3  # let the last puts leave before the session closes
 LAND_WAIT_S = 12.0  # quitting with "land first": wait this long at most for the landings to finish
 
@@ -87,32 +88,35 @@ class CockpitApp(App[None], inherit_bindings=False):
         self.confirming_quit = False
         self._landing: dict[str, str] = {}  # drone id -> token of the land sent before quitting
         self._landing_deadline = 0.0
+        # Kept by name: timers may still fire while the app shuts down, when queries find nothing.
+        self.panels: dict[str, Static] = {name: Static(id=name) for name in PANELS}
+        self.panels["help"].update(view.help_text(keymap, cfg))
+        help_keys = "/".join(keymap.keys_for(Action.HELP)[:1])
+        quit_keys = "/".join(keymap.keys_for(Action.QUIT))
+        self.panels["footer"].update(f" {help_keys} help · {quit_keys} quit · T take off · L land · Space hover")
 
     # ---- layout ----------------------------------------------------------
 
     def compose(self) -> ComposeResult:
-        yield Static(id="header")
+        p = self.panels
+        yield p["header"]
         with Horizontal(id="main"):
             with Vertical(id="left"):
-                yield Static(id="flight")
-                yield Static(id="battery")
-                yield Static(id="battery-warning")
-                yield Static(id="link")
-            yield Static(id="track")
-            yield Static(view.help_text(self.keymap), id="help")
-        yield Static(id="commands")
-        yield Static(id="notice")
-        yield Static(id="confirm")
-        help_keys = "/".join(self.keymap.keys_for(Action.HELP)[:1])
-        quit_keys = "/".join(self.keymap.keys_for(Action.QUIT))
-        yield Static(f" {help_keys} help · {quit_keys} quit · T take off · L land · Space hover", id="footer")
+                yield p["flight"]
+                yield p["battery"]
+                yield p["battery-warning"]
+                yield p["link"]
+            yield p["track"]
+            yield p["help"]
+        for name in ("commands", "notice", "confirm", "footer"):
+            yield p[name]
 
     def on_mount(self) -> None:
-        self.query_one("#flight").border_title = "flight"
-        self.query_one("#link").border_title = "link"
-        self.query_one("#track").border_title = "track (top view: x up, y left)"
-        self.query_one("#help").border_title = "help"
-        self.query_one("#commands").border_title = "commands"
+        self.panels["flight"].border_title = "flight"
+        self.panels["link"].border_title = "link"
+        self.panels["track"].border_title = "track (top view: x up, y left)"
+        self.panels["help"].border_title = "help"
+        self.panels["commands"].border_title = "commands"
         self.set_interval(1.0 / (2 * self.cfg.stick_rate_hz), self._tick)
         self.set_interval(REFRESH_S, self.refresh_view)
         try:
@@ -153,9 +157,9 @@ class CockpitApp(App[None], inherit_bindings=False):
             if index < len(self.ids):
                 self._select(self.ids[index])
         elif action is Action.HELP:
-            shown = not self.query_one("#help").has_class("shown")
-            self.query_one("#help").set_class(shown, "shown")
-            self.query_one("#track").set_class(shown, "hidden")
+            shown = not self.panels["help"].has_class("shown")
+            self.panels["help"].set_class(shown, "shown")
+            self.panels["track"].set_class(shown, "hidden")
         elif action is Action.QUIT:
             self.request_quit()
         self.refresh_view()
@@ -166,12 +170,12 @@ class CockpitApp(App[None], inherit_bindings=False):
             self.exit()
             return
         self.confirming_quit = True
-        confirm = self.query_one("#confirm", Static)
+        confirm = self.panels["confirm"]
         confirm.update(f"drone {', '.join(flying)} flying: land first? y/n (Esc: keep flying)")
         confirm.add_class("shown")
 
     def _answer_quit(self, key: str) -> None:
-        confirm = self.query_one("#confirm", Static)
+        confirm = self.panels["confirm"]
         if key in ("y", "Y"):
             # Wait for the landings: exiting at once would drop the controller token, and the
             # deadman's hover could supersede a land still in flight.
@@ -237,20 +241,20 @@ class CockpitApp(App[None], inherit_bindings=False):
         s = self.fleet.snapshot(self.active)
         pilot = self.pilots[self.active]
         batteries = {i: view.battery_level(self.fleet.snapshot(i)) for i in self.ids} if len(self.ids) > 1 else None
-        self.query_one("#header", Static).update(view.header(self.ids, self.active, pilot.mode, pilot.speed, s.router, batteries))
-        self.query_one("#flight", Static).update(view.flight(s, self.cfg))
+        self.panels["header"].update(view.header(self.ids, self.active, pilot.mode, pilot.speed, s.router, batteries))
+        self.panels["flight"].update(view.flight(s, self.cfg))
         bat = view.battery(s, self.cfg)
-        self.query_one("#battery", Static).update(bat.bar)
-        warning = self.query_one("#battery-warning", Static)
+        self.panels["battery"].update(bat.bar)
+        warning = self.panels["battery-warning"]
         warning.update(bat.warning)
         warning.set_class(bool(bat.warning), "shown")
         for grade in ("ok", "warn", "critical", "unknown"):
-            self.query_one("#battery").set_class(grade == bat.grade, grade)
-        self.query_one("#link", Static).update(view.link(s, self.cfg))
-        track = self.query_one("#track", Static)
+            self.panels["battery"].set_class(grade == bat.grade, grade)
+        self.panels["link"].update(view.link(s, self.cfg))
+        track = self.panels["track"]
         size = track.content_size
         yaw = s.pose.yaw if s.pose is not None else None
         track.update("\n".join(render_track(list(s.trail), max(size.width, 3), max(size.height, 3), yaw)))
-        self.query_one("#commands", Static).update(view.commands(s) + "\n" + view.rrn(s))
+        self.panels["commands"].update(view.commands(s) + "\n" + view.rrn(s))
         armed = "  [red b]EMERGENCY ARMED[/]" if pilot.emergency_armed else ""
-        self.query_one("#notice", Static).update((self.notice or "") + armed)
+        self.panels["notice"].update((self.notice or "") + armed)

@@ -69,7 +69,7 @@ DEFAULT_BINDINGS: tuple[Binding, ...] = (
     Binding(Action.STOP, ("space",), "stop (hover)"),
     Binding(Action.TAKEOFF, ("t",), "take off"),
     Binding(Action.LAND, ("l",), "land"),
-    Binding(Action.EMERGENCY, ("p",), "EMERGENCY: motors off (press twice within 1 s)"),
+    Binding(Action.EMERGENCY, ("p",), "EMERGENCY: motors off"),
     Binding(Action.BATTERY, ("b",), "battery query"),
     Binding(Action.RRN_RECORD, ("o",), "RRN: start recording a route"),
     Binding(Action.RRN_STOP_RECORDING, ("delete",), "RRN: stop recording"),

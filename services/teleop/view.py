@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from rich.markup import escape
 
 from services.teleop.config import TeleopConfig
-from services.teleop.keymap import Keymap
+from services.teleop.keymap import Action, Keymap
 from services.teleop.model import Snapshot
 from services.teleop.pilot import Mode
 
@@ -149,8 +149,10 @@ def rrn(s: Snapshot) -> str:
     return "  ".join(parts)
 
 
-def help_text(keymap: Keymap) -> str:
-    rows = keymap.help_rows()
+def help_text(keymap: Keymap, cfg: TeleopConfig) -> str:
+    emergency = dict((b.help, b) for b in keymap.bindings if b.action is Action.EMERGENCY)
+    note = f" (press twice within {cfg.emergency_window_s:g} s)" if cfg.emergency_confirm else " (at once!)"
+    rows = [(k, d + note if d in emergency else d) for k, d in keymap.help_rows()]
     width = max(len(k) for k, _ in rows)
     lines = ["[b]stick mode[/]: hold a key to fly  [b]step mode[/]: one move per press"]
     lines += [f"[b]{escape(k.ljust(width))}[/]  {escape(d)}" for k, d in rows]

@@ -29,7 +29,8 @@ def pose(drone_id: str, x: float = 0.0, y: float = 0.0, state: FlightState = Fli
 @pytest.mark.timeout(40)
 def test_t_w_space_l_put_takeoff_rc_stop_land_on_cmd_in_order_and_in_the_log(router: str, zsession: zenoh.Session, tmp_path):
     got = Collector(zsession, keys.cmd("1"), Command)
-    cockpit = make_cockpit(router, ["1"], tmp_path)
+    # a long hold: a loaded machine may leave gaps between the key presses; order is what counts here
+    cockpit = make_cockpit(router, ["1"], tmp_path, hold_first_s=2.0, hold_repeat_s=2.0)
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
         await pilot.press("t")

@@ -54,7 +54,9 @@ def test_tab_switches_drones_and_lets_go_of_the_sticks_of_the_first(router: str,
         await until(pilot, lambda: any(c.cmd == "battery?" for c in one.snapshot()), 5.0, "battery? on drone 1")
 
     run_cockpit(cockpit, body)
-    assert [c.sdk_text() for c in one.snapshot()] == ["rc 0 50 0 0", "rc 0 0 0 0", "battery?"]
+    sent_to_one = [c.sdk_text() for c in one.snapshot()]
+    assert sent_to_one[-2:] == ["rc 0 0 0 0", "battery?"]  # switching let go of drone 1's stick
+    assert set(sent_to_one[:-2]) == {"rc 0 50 0 0"}  # (repeated if a stick tick came before the Tab)
     assert [c.sdk_text() for c in two.snapshot()] == ["takeoff"]
 
 

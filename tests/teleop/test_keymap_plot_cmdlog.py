@@ -61,3 +61,11 @@ def test_command_log_rows_are_on_disk_as_soon_as_written(tmp_path):
     assert second.path != log.path  # a second run in the same second gets its own file
     log.close()
     second.close()
+
+
+def test_help_says_how_emergency_is_confirmed():
+    from services.teleop.config import TeleopConfig
+    from services.teleop.view import help_text
+
+    assert "EMERGENCY: motors off (press twice within 1 s)" in help_text(build_keymap(), TeleopConfig())
+    assert "EMERGENCY: motors off (at once!)" in help_text(build_keymap(), TeleopConfig(emergency_confirm=False))
