@@ -187,6 +187,19 @@ def test_fuzz_random_bytes_in_a_trajectory_load_valid_rows_or_name_a_line(workdi
     assert len(loaded) <= corrupted.count(b"\n")
 
 
+@pytest.mark.parametrize("line_index", [0, 1, 2], ids=["header", "first row", "last row"])
+def test_a_carriage_return_inside_a_trajectory_line_is_reported_with_its_line(tmp_path, line_index):
+    """A stray CR (found by the fuzz profile's random bytes): an error naming the line, never a csv.Error."""
+    row = TrajectoryRow(t=1.8e9, x=0, y=0, z=0, yaw=0, vx=0, vy=0, vz=0, flight_state=FlightState.HOVERING)
+    path = write_trajectory(tmp_path / "cr.csv", [row, row])
+    lines = path.read_text().split("\n")
+    lines[line_index] = lines[line_index][:3] + "\r" + lines[line_index][3:]
+    path.write_text("\n".join(lines))
+    with pytest.raises(RecordingFileError) as err:
+        load_trajectory(path)
+    assert _line_of(err.value, path) == line_index + 1
+
+
 @given(st.lists(command_rows, min_size=1, max_size=10))
 def test_fuzz_any_command_log_the_twin_writes_loads_back(workdir, rows):
     """Texts come from the network (tokens, reasons, replies): whatever they hold, the log stays loadable."""
