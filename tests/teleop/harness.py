@@ -6,6 +6,7 @@ import asyncio
 import csv
 import fcntl
 import os
+import re
 import struct
 import subprocess
 import sys
@@ -25,6 +26,7 @@ from services.teleop.node import TeleopNode
 from tests.support import ROOT, Proc, Processes
 
 SIZE = (120, 36)
+ANSI = re.compile(r"\x1b\[[0-9;?<>=]*[ -/]*[@-~]|\x1b[@-_]")
 
 
 @dataclass
@@ -116,6 +118,8 @@ class PtyTeleop:
         os.write(self._master, keys.encode() if isinstance(keys, str) else keys)
 
     def output(self) -> str:
+        """Everything written to the terminal so far, escape sequences removed."""
         with self._lock:
-            return self._screen.decode(errors="replace")
+            raw = self._screen.decode(errors="replace")
+        return ANSI.sub("", raw)
 
