@@ -8,10 +8,10 @@ import time
 import pytest
 import zenoh
 
-from common import keys
-from common.models import Command, DriverStatus, FlightState, Pose, StateFrame
+from common import codec, keys
+from common.models import Command, DriverStatus, Event, FlightState, Pose, RrnStatus, StateFrame
 from common.session import put_msg
-from tests.support import Collector, wait_until
+from tests.support import Collector, free_tcp_port
 from tests.teleop.harness import make_cockpit, run_cockpit, text_of, until
 
 
@@ -80,17 +80,12 @@ def test_battery_at_9_percent_shows_the_red_warning(router: str, zsession: zenoh
 @pytest.mark.timeout(30)
 def test_cockpit_shows_pose_flight_state_link_and_command_outcome(router: str, zsession: zenoh.Session, tmp_path):
     cockpit = make_cockpit(router, ["1"], tmp_path)
-    from common.models import Event
 
     def answer_commands(sample: zenoh.Sample) -> None:
-        from common import codec
-
         c = codec.decode(sample.payload.to_bytes(), Command)
         if c.cmd == "takeoff":
             put_msg(zsession, keys.events("1"), Event(type="answered", id="1", t=time.time(), cmd="takeoff",
                                                       reply="ok", token=c.token, rtt_ms=42.0))
-        if c.cmd == "flip":
-            put_msg(zsession, keys.events("1"), Event(type="rejected", id="1", t=time.time(), cmd="flip", reason="x"))
 
     sub = zsession.declare_subscriber(keys.cmd("1"), answer_commands)
     status = DriverStatus(id="1", t=time.time(), link="up", state_age=0.1, queue=0, battery=80, flying=True,
@@ -124,9 +119,6 @@ def test_cockpit_shows_pose_flight_state_link_and_command_outcome(router: str, z
 
 @pytest.mark.timeout(30)
 def test_screenshot_of_the_cockpit_in_a_known_state(tmp_path):
-    from common.models import Event, RrnStatus
-    from tests.support import free_tcp_port
-
     cockpit = make_cockpit(f"tcp/127.0.0.1:{free_tcp_port()}", ["1", "2"], tmp_path)
     fleet = cockpit.fleet
     fleet.set_router("up")
