@@ -91,9 +91,7 @@ class CockpitApp(App[None], inherit_bindings=False):
         # Kept by name: timers may still fire while the app shuts down, when queries find nothing.
         self.panels: dict[str, Static] = {name: Static(id=name) for name in PANELS}
         self.panels["help"].update(view.help_text(keymap, cfg))
-        help_keys = "/".join(keymap.keys_for(Action.HELP)[:1])
-        quit_keys = "/".join(keymap.keys_for(Action.QUIT))
-        self.panels["footer"].update(f" {help_keys} help · {quit_keys} quit · T take off · L land · Space hover")
+        self.panels["footer"].update(view.footer(keymap))
 
     # ---- layout ----------------------------------------------------------
 

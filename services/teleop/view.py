@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from rich.markup import escape
 
 from services.teleop.config import TeleopConfig
-from services.teleop.keymap import Action, Keymap
+from services.teleop.keymap import Action, Keymap, key_label
 from services.teleop.model import Snapshot
 from services.teleop.pilot import Mode
 
@@ -157,3 +157,11 @@ def help_text(keymap: Keymap, cfg: TeleopConfig) -> str:
     lines = ["[b]stick mode[/]: hold a key to fly  [b]step mode[/]: one move per press"]
     lines += [f"[b]{escape(k.ljust(width))}[/]  {escape(d)}" for k, d in rows]
     return "\n".join(lines)
+
+
+def footer(keymap: Keymap) -> str:
+    """The bottom line: the keys a pilot needs first, as bound now."""
+    wanted = ((Action.HELP, "help"), (Action.QUIT, "quit"), (Action.TAKEOFF, "take off"), (Action.LAND, "land"),
+              (Action.STOP, "hover"), (Action.EMERGENCY, "emergency"))
+    parts = [f"{'/'.join(key_label(k) for k in keymap.keys_for(a)[:2])} {what}" for a, what in wanted if keymap.keys_for(a)]
+    return " " + escape(" · ".join(parts))

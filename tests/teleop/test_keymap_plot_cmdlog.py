@@ -10,7 +10,7 @@ from services.teleop.cmdlog import HEADER, CommandLog
 from services.teleop.config import TeleopConfig
 from services.teleop.keymap import Action, KeymapError, build_keymap
 from services.teleop.plot import render_track
-from services.teleop.view import help_text
+from services.teleop.view import footer, help_text
 
 
 def test_default_keymap_is_the_thesis_table_plus_height():
@@ -68,3 +68,8 @@ def test_command_log_rows_are_on_disk_as_soon_as_written(tmp_path):
 def test_help_says_how_emergency_is_confirmed():
     assert "EMERGENCY: motors off (press twice within 1 s)" in help_text(build_keymap(), TeleopConfig())
     assert "EMERGENCY: motors off (at once!)" in help_text(build_keymap(), TeleopConfig(emergency_confirm=False))
+
+
+def test_footer_follows_the_keymap():
+    assert "T take off" in footer(build_keymap()) and "L land" in footer(build_keymap())
+    assert "X land" in footer(build_keymap({"land": ["x"]}))
