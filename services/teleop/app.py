@@ -178,10 +178,11 @@ class CockpitApp(App[None], inherit_bindings=False):
             # Wait for the landings: exiting at once would drop the controller token, and the
             # deadman's hover could supersede a land still in flight.
             for i in self.ids:
-                if self.fleet.flying(i):
-                    self.pilots[i].release_all()
-                    token = self.node.send(i, Command(cmd="land", source="teleop"))
-                    if token is not None:
+                if not self.fleet.flying(i):
+                    continue
+                for command in self.pilots[i].press(Action.LAND).commands:
+                    token = self.node.send(i, command)
+                    if command.cmd == "land" and token is not None:
                         self._landing[i] = token
             self.confirming_quit = False
             if not self._landing:
