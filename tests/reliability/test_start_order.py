@@ -73,4 +73,6 @@ def test_a_service_waiting_for_the_router_stops_cleanly_on_sigterm(procs, tmp_pa
             codes[proc.name] = proc.popen.wait(max(deadline - time.monotonic(), 0.1))
         except subprocess.TimeoutExpired:
             codes[proc.name] = "still running 5 s after SIGTERM"
+            proc.signal(signal.SIGKILL)  # a teardown SIGTERM would be ignored as well
+            proc.popen.wait(5)
     assert codes == {p.name: 0 for p in waiting}
