@@ -95,7 +95,8 @@ def measure(n: int, seconds: float, profile: bool = False, state_tap: bool = Tru
                     tap.on = True
                 t_start = time.time()
                 if profile:
-                    targets = {k: v for k, v in pids.items() if k in ("sim", "driver", "twin", "router")}
+                    # The router's work is all in Rust threads, which py-spy (Python frames) does not see.
+                    targets = {k: v for k, v in pids.items() if k in ("sim", "driver", "twin")}
                     profiles = harness.profile(targets, seconds, harness.RESULTS / f"scale{n}")
                 time.sleep(max(0.0, t_start + seconds - time.time()))
                 t_end = time.time()
