@@ -144,11 +144,11 @@ class FlightState(str, Enum):
     SINKING = "Sinking"
 
 
-class Pose(_OpenMsg):
-    """The twin's estimate: published on tello/<id>/twin/pose and answered to z_get."""
+class _Kinematics(_OpenMsg):
+    """Where a drone is and how it moves: world frame (REP-103), metres, m/s, degrees CCW."""
 
     id: str
-    t: float
+    t: float  # Unix time, s
     x: float
     y: float
     z: float
@@ -156,6 +156,11 @@ class Pose(_OpenMsg):
     vx: float
     vy: float
     vz: float
+
+
+class Pose(_Kinematics):
+    """The twin's estimate: published on tello/<id>/twin/pose and answered to z_get."""
+
     flight_state: FlightState
     stale: bool
     uncertainty: float = 0.0  # 1-sigma horizontal position uncertainty, m
@@ -163,18 +168,9 @@ class Pose(_OpenMsg):
     seq: int | None = None  # sequence number of the state frame behind this pose
 
 
-class SimTruth(_OpenMsg):
-    """Ground truth of a simulated drone, world frame, SI (tello/<id>/sim/truth)."""
+class SimTruth(_Kinematics):
+    """Ground truth of a simulated drone (tello/<id>/sim/truth)."""
 
-    id: str
-    t: float
-    x: float
-    y: float
-    z: float
-    yaw: float
-    vx: float
-    vy: float
-    vz: float
     flying: bool
     battery: float
     flight_state: FlightState = FlightState.UNKNOWN  # what the sim is doing, in the twin's vocabulary
