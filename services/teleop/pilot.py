@@ -89,6 +89,7 @@ class KeyPilot:
         self._sent = ZERO  # sticks of the last rc sent
         self._last_rc_at: float | None = None
         self._emergency_armed_at: float | None = None
+        self._speed_sent: int | None = None  # last `speed` sent: step moves fly at the speed shown
 
     # ---- reading ---------------------------------------------------------
 
@@ -171,7 +172,7 @@ class KeyPilot:
         self._held[action] = _Hold(now, False)
         if self.mode is Mode.STEP:
             size = self.settings.step_deg if action in (Action.CW, Action.CCW) else self.settings.step_cm
-            return Output((_cmd(STEP_COMMAND[action], size),))
+            return Output(self._speed_command() + (_cmd(STEP_COMMAND[action], size),))
         return Output((self._rc(self.sticks(), now),))
 
     def _expire(self, now: float) -> None:
@@ -195,6 +196,12 @@ class KeyPilot:
             return ()
         return (self._rc(ZERO, self._clock()),)
 
+    def _speed_command(self) -> tuple[Command, ...]:
+        if self._speed_sent == self.speed:
+            return ()
+        self._speed_sent = self.speed
+        return (_cmd("speed", self.speed),)
+
     def _emergency(self, now: float) -> Output:
         s = self.settings
         if not s.emergency_confirm or self.emergency_armed:
@@ -211,14 +218,15 @@ class KeyPilot:
             return Output((), f"speed {self.speed} (limit)")
         self.speed = new
         if self.mode is Mode.STEP:
-            return Output((_cmd("speed", new),), f"speed {new} cm/s")
+            return Output(self._speed_command(), f"speed {new} cm/s")
         return Output((), f"stick speed {new}")
 
     def _toggle_mode(self) -> Output:
         if self.mode is Mode.STICK:
             zero = self._release(send_zero=True)
             self.mode = Mode.STEP
-            return Output(zero + (_cmd("speed", self.speed),), f"step mode: {self.settings.step_cm} cm / {self.settings.step_deg} deg per press")
+            self._speed_sent = None
+            return Output(zero + self._speed_command(), f"step mode: {self.settings.step_cm} cm / {self.settings.step_deg} deg per press")
         self._held.clear()
         self.mode = Mode.STICK
         return Output((), "stick mode: hold keys to fly")

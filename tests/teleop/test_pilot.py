@@ -95,7 +95,7 @@ def test_land_drops_the_sticks_without_an_rc_after_it():
 def test_step_mode_sends_one_move_per_press_despite_auto_repeat():
     pilot, clock = make(step_mode=True, step_cm=30, step_deg=90)
     assert pilot.mode is Mode.STEP
-    assert texts(pilot.press(Action.FORWARD)) == ["forward 30"]
+    assert texts(pilot.press(Action.FORWARD)) == ["speed 50", "forward 30"]  # moves fly at the speed shown
     assert run(pilot, clock, 1.0, repeat_every=0.03, key=Action.FORWARD) == []
     clock.advance(1.0)
     assert texts(pilot.press(Action.FORWARD)) == ["forward 30"]
