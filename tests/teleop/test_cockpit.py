@@ -12,18 +12,7 @@ from common import codec, keys
 from common.models import Command, DriverStatus, Event, FlightState, Pose, RrnStatus, StateFrame
 from common.session import put_msg
 from tests.support import Collector, free_tcp_port
-from tests.teleop.harness import make_cockpit, run_cockpit, text_of, until
-
-
-def state_frame(drone_id: str, bat: int = 80, templ: int = 60, temph: int = 62, h: int = 80, tof: int = 90) -> StateFrame:
-    return StateFrame(id=drone_id, seq=1, recv_time=time.time(), pitch=0, roll=0, yaw=0, vgx=0, vgy=0, vgz=0,
-                      templ=templ, temph=temph, tof=tof, h=h, bat=bat, baro=180.0, time=12,
-                      agx=0.0, agy=0.0, agz=-1000.0)
-
-
-def pose(drone_id: str, x: float = 0.0, y: float = 0.0, state: FlightState = FlightState.HOVERING, battery: int = 80) -> Pose:
-    return Pose(id=drone_id, t=time.time(), x=x, y=y, z=0.8, yaw=0.0, vx=0.0, vy=0.0, vz=0.0,
-                flight_state=state, stale=False, battery=battery)
+from tests.teleop.harness import make_cockpit, pose, run_cockpit, state_frame, text_of, until
 
 
 @pytest.mark.timeout(40)
