@@ -169,7 +169,8 @@ def measure_djitellopy(drone: harness.FakeDrone, local_ip: str, n: int, interval
 
 
 def run(n: int = 1000, pacing_ms: float = 20.0, djitellopy: bool = True, baseline_n: int | None = None,
-        tick_ms: float | None = None) -> dict[str, object]:
+        tick_ms: float | None = None, compare_tick_ms: float | None = None, plot: bool = True) -> dict[str, object]:
+    """Every path over the same fake drone; with `compare_tick_ms`, the driver once more with that tick."""
     bases = harness.private_bases()
     interval = 2.0 * pacing_ms / 1000.0
     nb = baseline_n or n
@@ -179,6 +180,9 @@ def run(n: int = 1000, pacing_ms: float = 20.0, djitellopy: bool = True, baselin
         raw, raw_lost = measure_raw(drone, nth_address(bases.driver, 20), nb, interval, n)
         dji, dji_lost = (measure_djitellopy(drone, nth_address(bases.driver, 21), nb, interval, n + nb)
                          if djitellopy else ([], 0))
+        fast: list[float] = []
+        if compare_tick_ms is not None:
+            fast, _ = measure_project(drone, bases, nb, pacing_ms, n + 3 * nb, compare_tick_ms)
     p, r, z = harness.percentiles(project), harness.percentiles(raw), harness.percentiles(relay)
     result: dict[str, object] = {
         "n": n,
@@ -199,6 +203,15 @@ def run(n: int = 1000, pacing_ms: float = 20.0, djitellopy: bool = True, baselin
     }
     if djitellopy:
         result["djitellopy_ms"] = harness.percentiles(dji)
+    if compare_tick_ms is not None:
+        result["project_fast_tick_ms"] = harness.percentiles(fast)
+        result["fast_tick_ms"] = compare_tick_ms
+    if plot:
+        harness.plot_cdf("cmd_latency", {
+            "project (driver)": project,
+            **({f"project, driver tick {compare_tick_ms:g} ms": fast} if fast else {}),
+            "bare Zenoh relay": relay, "djitellopy": dji, "raw UDP": raw,
+        }, "Command latency: put / send -> datagram at the drone")
     return result
 
 
@@ -206,7 +219,9 @@ def report(result: dict[str, object]) -> None:
     rows = [[name, *(result[key][q] for q in ("p50", "p90", "p99", "max"))]  # type: ignore[index]
             for name, key in (("project (put -> driver -> datagram)", "project_ms"),
                               ("minimal Zenoh relay (put -> datagram)", "zenoh_relay_ms"),
-                              ("raw UDP socket", "raw_ms"), ("djitellopy", "djitellopy_ms")) if key in result]
+                              ("raw UDP socket", "raw_ms"), ("djitellopy", "djitellopy_ms"),
+                              (f"project, driver tick {result.get('fast_tick_ms')} ms", "project_fast_tick_ms"))
+            if key in result]
     harness.print_table(f"Command latency, {result['n']} rc commands (ms)", ["path", "p50", "p90", "p99", "max"], rows)
     print(f"added by the project: p50 {result['added_p50_ms']} ms, p99 {result['added_p99_ms']} ms "
           f"(ratio p50 x{result['ratio_p50']}, p99 x{result['ratio_p99']}); over the minimal relay: "
@@ -219,10 +234,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--pacing-ms", type=float, default=20.0,
                         help="driver pacing interval (default 20, the driver's minimum); puts go at twice it")
     parser.add_argument("--tick-ms", type=float, help="driver's tick_s in ms (default: the driver's own, 10 ms)")
+    parser.add_argument("--compare-tick-ms", type=float, metavar="MS",
+                        help="also run the driver with tick_s = MS ms (default in a full run: 1; none with --quick)")
     parser.add_argument("--no-djitellopy", action="store_true")
     parser.add_argument("--quick", action="store_true", help="1000 project commands, 300 per baseline (about 65 s)")
     args = parser.parse_args(argv)
-    result = run(args.n, args.pacing_ms, not args.no_djitellopy, 300 if args.quick else None, args.tick_ms)
+    compare = args.compare_tick_ms if args.compare_tick_ms is not None else (None if args.quick else 1.0)
+    result = run(args.n, args.pacing_ms, not args.no_djitellopy, 300 if args.quick else None, args.tick_ms, compare)
     report(result)
     print(f"wrote {harness.write_result('cmd_latency', result)}")
 

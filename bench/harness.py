@@ -386,3 +386,35 @@ def _summarise(name: str, collapsed: str, top: int) -> Profile:
         return [(f, round(100.0 * c / max(total, 1), 1)) for f, c in sorted(d.items(), key=lambda kv: -kv[1])[:top]]
 
     return Profile(name, total, pct(own), pct(inclusive))
+
+
+# ---- plots ------------------------------------------------------------------------
+
+def plot_cdf(name: str, series: dict[str, Sequence[float]], title: str, xlabel: str = "ms") -> Path | None:
+    """bench/results/<name>.png: the cumulative distribution of each series (log x), for comparing tails."""
+    try:
+        import matplotlib
+    except ImportError:
+        return None
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for label, values in series.items():
+        if not len(values):
+            continue
+        a = np.sort(np.asarray(values, dtype=float))
+        ax.plot(np.clip(a, 1e-3, None), np.arange(1, len(a) + 1) / len(a), label=f"{label} (n={len(a)})")
+    ax.set_xscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("fraction")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.axhline(0.99, color="grey", lw=0.8, ls=":")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(title)
+    fig.tight_layout()
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / f"{name}.png"
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out

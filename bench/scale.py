@@ -231,6 +231,7 @@ def run(counts: list[int], seconds: float, profile: bool = False, state_tap: boo
         rows.append(measure(n, seconds, state_tap=state_tap))
         report_row(rows[-1])
     result: dict[str, object] = {"rows": rows, "verdict": verdict(rows), "seconds": seconds}
+    plot(rows)
     broken = [r for r in rows if int(r["frames_sent"]) > int(r["frames_received"])  # type: ignore[call-overload]
               or float(r["lag_p99_ms"]) > GOAL_LAG_P99_MS]  # type: ignore[arg-type]
     if profile and broken:
@@ -238,6 +239,38 @@ def run(counts: list[int], seconds: float, profile: bool = False, state_tap: boo
         print(f"  profiling {n} drones with py-spy (a separate run, so the figures above are unprofiled)", flush=True)
         result["profile"] = {"drones": n, **measure(n, seconds, profile=True).get("profile", {})}  # type: ignore[dict-item]
     return result
+
+
+def plot(rows: list[dict[str, object]]) -> None:
+    """bench/results/scale.png: pose lag and CPU per process against the number of drones."""
+    try:
+        import matplotlib
+    except ImportError:
+        return
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = [int(r["drones"]) for r in rows]  # type: ignore[call-overload]
+    fig, (lag_ax, cpu_ax) = plt.subplots(1, 2, figsize=(10, 4))
+    for key, label in (("lag_p50_ms", "pose lag p50"), ("lag_p99_ms", "pose lag p99"),
+                       ("state_lag_p99_ms", "StateFrame lag p99")):
+        lag_ax.plot(n, [r[key] for r in rows], marker="o", label=label)
+    lag_ax.axhline(GOAL_LAG_P99_MS, color="grey", ls=":", label="goal p99")
+    lag_ax.set_xlabel("drones (10 Hz each)")
+    lag_ax.set_ylabel("ms")
+    lag_ax.legend(fontsize=8)
+    lag_ax.grid(True, alpha=0.3)
+    for name in ("router", "sim", "driver", "twin"):
+        cpu_ax.plot(n, [r["cpu"].get(name, float("nan")) for r in rows], marker="o", label=name)  # type: ignore[attr-defined]
+    cpu_ax.set_xlabel("drones (10 Hz each)")
+    cpu_ax.set_ylabel("CPU % of one core")
+    cpu_ax.legend(fontsize=8)
+    cpu_ax.grid(True, alpha=0.3)
+    fig.suptitle("Scale: one sim, one driver, one twin")
+    fig.tight_layout()
+    harness.RESULTS.mkdir(parents=True, exist_ok=True)
+    fig.savefig(harness.RESULTS / "scale.png", dpi=100)
+    plt.close(fig)
 
 
 def report_row(row: dict[str, object]) -> None:

@@ -85,6 +85,9 @@ def run(seconds: float = 60.0) -> dict[str, object]:
         to_frame.append((frame_arrival - t0) * 1000.0)
         to_driver.append((recv_time - t0) * 1000.0)
     pose_ms, frame_ms, driver_ms = (harness.percentiles(v) for v in (to_pose, to_frame, to_driver))
+    harness.plot_cdf("state_latency", {"-> driver receive": to_driver, "-> StateFrame on Zenoh": to_frame,
+                                       "-> twin Pose on Zenoh": to_pose},
+                     "State latency: datagram sent at the drone -> ...")
     return {
         "n": len(to_pose),
         "p50_ms": pose_ms["p50"],
