@@ -69,6 +69,10 @@ def summary() -> list[Row]:
         if "djitellopy_ms" in r:
             d = r["djitellopy_ms"]
             out.append(("djitellopy send_rc_control p50 / p99 (ms)", f"{d['p50']} / {d['p99']}", "", ""))
+        if "project_fast_tick_ms" in r:
+            f = r["project_fast_tick_ms"]
+            out.append((f"the same with the driver's tick at {r['fast_tick_ms']} ms (default 10) p50 / p99 (ms)",
+                        f"{f['p50']} / {f['p99']}", "", ""))
         if "zenoh_relay_ms" in r:
             z = r["zenoh_relay_ms"]
             out.append(("bare Zenoh relay (floor) p50 / p99 (ms)", f"{z['p50']} / {z['p99']}", "", ""))
