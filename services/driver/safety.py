@@ -496,8 +496,8 @@ class DroneSafety:
         self.urgent = job
 
     def _hover(self, out: list[Action]) -> None:
-        if self.urgent is not None and self.urgent.name == "land":
-            return
+        if any(job is not None and job.name == "land" for job in (self.urgent, self.inflight)):
+            return  # a landing under way is safer than a hover; the grace timer still backs it up
         job = driver_job("stop")
         job.timeout = self.limits.timeout_short_s
         self._make_urgent(job, out)

@@ -75,6 +75,20 @@ def test_deadman_hovers_at_once_then_lands_after_grace() -> None:
     assert h.of("failsafe")[-1].reason == "controller lost for 5 s"
 
 
+def test_a_pilot_who_lands_and_leaves_is_not_overridden_by_the_deadman() -> None:
+    h = Harness(Limits(grace_s=5.0))
+    h.controllers("teleop")
+    h.fly()
+    h.answer_until_quiet(1.0)
+    h.cmd("land")
+    h.advance(0.11)
+    assert h.last_sent() == "land"
+    h.controllers()
+    h.advance(0.5)
+    assert h.last_sent() == "land"
+    assert not [n for n in h.of("failed") if n.cmd == "land"]
+
+
 def test_controller_return_within_grace_cancels_landing() -> None:
     h = Harness(Limits(grace_s=5.0))
     h.controllers("teleop")
