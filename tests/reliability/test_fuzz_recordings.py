@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+
 import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
