@@ -9,7 +9,7 @@ import zenoh
 
 from common import codec, keys
 from common.models import Event, Pose
-from common.session import CONTROLLER_LEASE_MS, MSGPACK_ENCODING, guarded, open_session, put_msg, reply_msg
+from common.session import CONTROLLER_LEASE_MS, MSGPACK_ENCODING, guarded, open_session_until, put_msg, reply_msg
 from services.rrn.config import RrnConfig
 from services.rrn.drone import DroneRrn, Outbox
 
@@ -101,7 +101,9 @@ class DroneNode:
 
 def run(ids: list[str], cfg: RrnConfig, zenoh_arg: str | None, stop: threading.Event) -> None:
     """Serve every id until `stop` is set; the session has the controllers' short lease."""
-    with open_session(zenoh_arg, lease_ms=CONTROLLER_LEASE_MS) as session:
+    with open_session_until(stop, zenoh_arg, lease_ms=CONTROLLER_LEASE_MS) as session:
+        if session is None:
+            return
         nodes = [DroneNode(session, DroneRrn(i, cfg)) for i in ids]
         log.info("rrn serving %s, routes in %s", ", ".join(ids), cfg.routes_dir)
         try:

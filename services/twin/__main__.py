@@ -6,7 +6,7 @@ from pathlib import Path
 
 from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
 from common.config import load_section
-from common.session import open_session
+from common.session import open_session_until
 from services.twin.config import TwinConfig
 from services.twin.node import TwinNode
 
@@ -24,8 +24,9 @@ def _main() -> int:
     except OSError as exc:
         fail(f"record_dir {cfg.record_dir}: cannot create it: {exc.strerror or exc} (use --record-dir DIR)")
     stop = stop_event()
-    with open_session(args.zenoh) as session:
-        TwinNode(session, ids, cfg).run(stop)
+    with open_session_until(stop, args.zenoh) as session:
+        if session is not None:
+            TwinNode(session, ids, cfg).run(stop)
     return 0
 
 
