@@ -27,6 +27,7 @@ Loading checks every line and names the file and line of the first bad one.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import re
 from dataclasses import dataclass
@@ -36,7 +37,10 @@ from typing import Literal, TextIO
 
 from pydantic import ValidationError
 
+from common.linefile import LineFileError, complete_lines
 from common.models import Command
+
+log = logging.getLogger(__name__)
 
 MAGIC = "# rrn-route v1 "
 HEADER = "step,t,cmd,x,y,z,yaw"
@@ -144,11 +148,12 @@ def _pose_dict(p: Pose4) -> dict[str, float]:
 def load_route(path: Path) -> Route:
     """Read and validate a whole route file; RouteError names the file and line of the first problem."""
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError as exc:
-        raise RouteError(f"{path}: cannot read: {exc.strerror}") from None
-    except UnicodeDecodeError:
-        raise RouteError(f"{path}:1: not UTF-8 text") from None
+        read = complete_lines(path)
+    except LineFileError as exc:
+        raise RouteError(str(exc)) from None
+    if read.cut_line is not None:
+        log.warning("%s:%d: last line has no newline (cut off while being written): skipped", path, read.cut_line)
+    lines = read.lines
     if not lines or not lines[0].startswith(MAGIC):
         raise RouteError(f"{path}:1: not a route file (first line must start with {MAGIC.strip()!r})")
     drone_id, created, start_state, start = _parse_meta(path, lines[0][len(MAGIC):])

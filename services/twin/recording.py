@@ -10,7 +10,6 @@ it (and say so in the log); a bad line anywhere else is an error.
 from __future__ import annotations
 
 import csv
-import io
 import logging
 import time
 from collections import deque
@@ -20,6 +19,7 @@ from typing import Callable, TypeVar
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 
 from common.codec import validation_reason
+from common.linefile import LineFileError, complete_lines
 from common.models import FlightState
 
 log = logging.getLogger(__name__)
@@ -200,28 +200,19 @@ def load_command_log(path: str | Path) -> list[CommandLogRow]:
 
 def _load(path: Path, columns: tuple[str, ...], model: type[R]) -> list[R]:
     try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise RecordingFileError(f"{path}: cannot read: {exc.strerror}") from None
-    # The part after the last newline is empty, or a line cut off mid-write (maybe mid-character).
-    complete, newline, cut = data.rpartition(b"\n")
-    lines = complete.split(b"\n") if newline else []
-    if cut:
-        log.warning("%s:%d: last line has no newline (cut off while being written): skipped", path, len(lines) + 1)
-    if not lines:
+        read = complete_lines(path)
+    except LineFileError as exc:
+        raise RecordingFileError(str(exc)) from None
+    if read.cut_line is not None:
+        log.warning("%s:%d: last line has no newline (cut off while being written): skipped", path, read.cut_line)
+    if not read.lines:
         raise RecordingFileError(f"{path}:1: no header row")
-    text_lines: list[str] = []
-    for lineno, raw in enumerate(lines, start=1):
-        try:
-            text_lines.append(raw.decode("utf-8"))
-        except UnicodeDecodeError:
-            raise RecordingFileError(f"{path}:{lineno}: not UTF-8 text") from None
-    header = next(csv.reader([text_lines[0]]))
+    header = _cells(path, 1, read.lines[0])
     if tuple(header) != columns:
         raise RecordingFileError(f"{path}:1: header must be {','.join(columns)}, got {','.join(header)}")
     rows: list[R] = []
-    for lineno, line in enumerate(text_lines[1:], start=2):
-        cells = next(csv.reader(io.StringIO(line)), [])
+    for lineno, line in enumerate(read.lines[1:], start=2):
+        cells = _cells(path, lineno, line)
         if len(cells) != len(columns):
             raise RecordingFileError(f"{path}:{lineno}: expected {len(columns)} fields, got {len(cells)}")
         try:
@@ -229,4 +220,11 @@ def _load(path: Path, columns: tuple[str, ...], model: type[R]) -> list[R]:
         except ValidationError as exc:
             raise RecordingFileError(f"{path}:{lineno}: {validation_reason(exc)}") from None
     return rows
+
+
+def _cells(path: Path, lineno: int, line: str) -> list[str]:
+    try:
+        return next(csv.reader([line]), [])
+    except csv.Error as exc:
+        raise RecordingFileError(f"{path}:{lineno}: not a CSV row ({exc})") from None
 
