@@ -133,10 +133,25 @@ def _rrn_goal(m: dict[str, object], dev: list[float]) -> tuple[str, str]:
     return "final <= 0.10; all complete at 0.3", _met(ok)
 
 
+def measured_when() -> str:
+    """When each result file was written and the machine's 1-minute load average then."""
+    parts = []
+    for name in SUITE:
+        r = load(name)
+        m = r.get("machine") if r else None
+        loads = [row["load_avg_1m"] for row in r.get("rows", []) if "load_avg_1m" in row] if r else []
+        if isinstance(m, dict) and loads:
+            parts.append(f"{name} {m['utc'][11:16]} UTC load {min(loads)}-{max(loads)} while measuring")
+        elif isinstance(m, dict):
+            parts.append(f"{name} {m['utc'][11:16]} UTC load {m['load_avg_1_5_15'][0]}")
+        elif r is not None:
+            parts.append(f"{name} (no machine record)")
+    return "; ".join(parts)
+
+
 def markdown(rows: list[Row]) -> str:
-    m = harness.machine()
-    lines = [f"Measured {m['utc']} on {m['cores']} shared cores (load average {m['load_avg_1_5_15']}).", "",
-             "| figure | measured | goal | met |", "|---|---|---|---|"]
+    lines = [f"On {harness.machine()['cores']} shared cores; written at (and 1-minute load average then): "
+             f"{measured_when()}.", "", "| figure | measured | goal | met |", "|---|---|---|---|"]
     lines += [f"| {f} | {v} | {g} | {ok} |" for f, v, g, ok in rows]
     return "\n".join(lines)
 
