@@ -8,9 +8,11 @@ shortest pacing interval (20 ms, not the default 100 ms; --pacing-ms) so that
 1000 commands fit in 40 s. Pacing does not enter the latency while the
 puts are slower than it. A third baseline, bench/zenoh_relay.py, forwards
 each put as a datagram with nothing else: the floor of any Zenoh design, so
-project minus relay is what the driver itself adds.
+project minus relay is what the driver itself adds. A full run also runs
+the driver once more with a 1 ms tick (--compare-tick-ms), to show what its
+10 ms tick adds. Plot: bench/results/cmd_latency.png (CDF of every path).
 
-    python bench/cmd_latency.py [-n 1000] [--pacing-ms 20] [--quick]
+    python bench/cmd_latency.py [-n 1000] [--pacing-ms 20] [--compare-tick-ms 1] [--quick]
 """
 
 from __future__ import annotations
