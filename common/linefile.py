@@ -7,8 +7,11 @@ parsed as a shorter number); every other line must be whole UTF-8 text.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
+
+log = logging.getLogger(__name__)
 
 
 class LineFileError(ValueError):
@@ -34,4 +37,6 @@ def complete_lines(path: Path) -> Lines:
             lines.append(raw.decode("utf-8"))
         except UnicodeDecodeError:
             raise LineFileError(f"{path}:{number}: not UTF-8 text") from None
+    if cut:
+        log.warning("%s:%d: last line has no newline (cut off while being written): skipped", path, len(raw_lines) + 1)
     return Lines(lines, len(raw_lines) + 1 if cut else None)

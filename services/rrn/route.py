@@ -27,7 +27,6 @@ Loading checks every line and names the file and line of the first bad one.
 from __future__ import annotations
 
 import json
-import logging
 import math
 import re
 from dataclasses import dataclass
@@ -39,8 +38,6 @@ from pydantic import ValidationError
 
 from common.linefile import LineFileError, complete_lines
 from common.models import Command
-
-log = logging.getLogger(__name__)
 
 MAGIC = "# rrn-route v1 "
 HEADER = "step,t,cmd,x,y,z,yaw"
@@ -151,8 +148,6 @@ def load_route(path: Path) -> Route:
         read = complete_lines(path)
     except LineFileError as exc:
         raise RouteError(str(exc)) from None
-    if read.cut_line is not None:
-        log.warning("%s:%d: last line has no newline (cut off while being written): skipped", path, read.cut_line)
     lines = read.lines
     if not lines or not lines[0].startswith(MAGIC):
         raise RouteError(f"{path}:1: not a route file (first line must start with {MAGIC.strip()!r})")

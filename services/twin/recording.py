@@ -203,8 +203,6 @@ def _load(path: Path, columns: tuple[str, ...], model: type[R]) -> list[R]:
         read = complete_lines(path)
     except LineFileError as exc:
         raise RecordingFileError(str(exc)) from None
-    if read.cut_line is not None:
-        log.warning("%s:%d: last line has no newline (cut off while being written): skipped", path, read.cut_line)
     if not read.lines:
         raise RecordingFileError(f"{path}:1: no header row")
     header = _cells(path, 1, read.lines[0])
