@@ -2,7 +2,9 @@
 
 The I/O thread waits on all sockets with `selectors`, ticks every drone's
 safety core every `tick_s`, and executes what the core decides. Zenoh
-callbacks only put what arrived into a queue (commands, controller tokens);
+callbacks only put what arrived into a queue (commands, controller tokens)
+and wake the I/O thread through a socket pair, so that a command does not
+wait for the next tick;
 the status queryable reads a snapshot under a lock. The Zenoh session is
 opened on a helper thread, because opening blocks until a router answers:
 the drones' links (and their safety) run from the first moment, router or not.
@@ -13,6 +15,7 @@ from __future__ import annotations
 import logging
 import queue
 import selectors
+import socket
 import threading
 import time
 from dataclasses import dataclass, field
@@ -63,6 +66,9 @@ class Driver:
         self.cfg = cfg
         self.zconf = zconf
         self.inbox: queue.SimpleQueue[Inbound] = queue.SimpleQueue()
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._wake_w.setblocking(False)
         self.lock = threading.Lock()
         self.session: zenoh.Session | None = None
         self._zlock = threading.Lock()
@@ -91,12 +97,16 @@ class Driver:
         for drone in self.drones.values():
             sel.register(drone.link.cmd_sock, selectors.EVENT_READ, (drone, True))
             sel.register(drone.link.state_sock, selectors.EVENT_READ, (drone, False))
+        sel.register(self._wake_r, selectors.EVENT_READ, None)
         tick_s = self.cfg.tick_s
         next_tick = next_router = time.monotonic()
         stopping = False
         try:
             while True:
                 for key, _ in sel.select(max(0.0, next_tick - time.monotonic())):
+                    if key.data is None:
+                        self._drain_wakeups()
+                        continue
                     drone, is_cmd = key.data
                     if is_cmd:
                         for reply in drone.link.replies():
@@ -166,6 +176,19 @@ class Driver:
         pub = drone.state_pub
         if pub is not None:
             self.outbox.put(pub, frame)
+
+    def _wake(self) -> None:
+        try:
+            self._wake_w.send(b"\0")
+        except (BlockingIOError, OSError):
+            pass  # the pair is full (the I/O thread is awake anyway) or closed (stopping)
+
+    def _drain_wakeups(self) -> None:
+        try:
+            while self._wake_r.recv(4096):
+                pass
+        except (BlockingIOError, OSError):
+            pass
 
     def _drain_inbox(self) -> None:
         while True:
@@ -239,9 +262,11 @@ class Driver:
 
         def on_cmd(sample: zenoh.Sample) -> None:
             inbox.put(Inbound("cmd", str(sample.key_expr), sample.payload.to_bytes()))
+            self._wake()
 
         def on_control(sample: zenoh.Sample) -> None:
             inbox.put(Inbound("control", str(sample.key_expr), present=sample.kind == zenoh.SampleKind.PUT))
+            self._wake()
 
         self._decls.append(session.declare_subscriber(keys.cmd(keys.ANY), on_cmd))
         self._decls.append(session.liveliness().declare_subscriber(keys.alive_control_all(keys.ANY), on_control,
@@ -284,6 +309,8 @@ class Driver:
     def _close_links(self) -> None:
         for drone in self.drones.values():
             drone.link.close()
+        self._wake_r.close()
+        self._wake_w.close()
 
 
 class Outbox:

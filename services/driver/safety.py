@@ -232,6 +232,8 @@ class DroneSafety:
             self.rc = job
         else:
             self.queue.append(job)
+        if name != "emergency":
+            self._dispatch(now, out)  # out at once when its pacing slot is free, not at the next tick
         return out
 
     def _refusal(self, name: str) -> str | None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import socket
+import struct
 import threading
 import time
 from dataclasses import dataclass, field
@@ -98,23 +99,30 @@ def new_stack(procs: Processes, router: str, session: zenoh.Session, ids: list[s
     return Stack(procs, router, session, ids or ["1"], private_loopback_base(), private_loopback_base())
 
 
-@dataclass
+SO_TIMESTAMPNS = 35  # Linux <asm-generic/socket.h>; the socket module does not export it
+TIMESPEC = struct.Struct("qq")
+
+
 class FakeDrone:
-    """A UDP socket standing in for drone 1: records what arrives when, answers reads and simple commands."""
+    """A UDP socket standing in for drone 1: answers reads and simple commands, streams a landed
+    drone's state, and records every datagram with the kernel's arrival stamp.
 
-    ip: str
-    driver_ip: str
-    port: int = 8889
-    state_port: int = 8890
-    bat: int = 55
-    arrivals: list[tuple[float, str]] = field(default_factory=list)
+    Pacing is a property of the wire: the test process's own scheduling must not
+    make two datagrams look closer than they arrived, so SO_TIMESTAMPNS has the
+    kernel stamp each datagram when it lands in the socket. Moves are never
+    answered: they stay in flight.
+    """
 
-    def __post_init__(self) -> None:
+    def __init__(self, ip: str, driver_ip: str, port: int = 8889, state_port: int = 8890, bat: int = 55):
+        self.driver = (driver_ip, state_port)
+        self.bat = bat
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind((self.ip, self.port))
+        self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+        self.sock.bind((ip, port))
         self.sock.settimeout(0.05)
-        self._stop = threading.Event()
+        self._arrivals: list[tuple[float, str]] = []  # (kernel receive time, Unix s; text)
         self._lock = threading.Lock()
+        self._stop = threading.Event()
         self._threads = [threading.Thread(target=self._serve, daemon=True),
                          threading.Thread(target=self._stream, daemon=True)]
         for t in self._threads:
@@ -123,31 +131,35 @@ class FakeDrone:
     def _serve(self) -> None:
         while not self._stop.is_set():
             try:
-                data, source = self.sock.recvfrom(2048)
-            except socket.timeout:
+                data, ancdata, _, source = self.sock.recvmsg(2048, socket.CMSG_SPACE(TIMESPEC.size))
+            except (socket.timeout, OSError):
                 continue
-            text = data.decode()
+            stamp = next((TIMESPEC.unpack(d[:TIMESPEC.size]) for level, kind, d in ancdata
+                          if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS), None)
+            assert stamp is not None, "no kernel timestamp on a datagram"
+            text = data.decode(errors="replace")
             with self._lock:
-                self.arrivals.append((time.monotonic(), text))
-            word = text.split()[0]
+                self._arrivals.append((stamp[0] + stamp[1] / 1e9, text))
+            word = text.split()[0] if text.split() else ""
             if word.endswith("?"):
                 self.sock.sendto(str(self.bat).encode(), source)
             elif word in ("command", "speed", "land", "stop", "emergency"):
                 self.sock.sendto(b"ok", source)
-            # moves are never answered here: they stay in flight
 
     def _stream(self) -> None:
-        while not self._stop.is_set():
-            self.sock.sendto(state_text(self.bat), (self.driver_ip, self.state_port))
-            time.sleep(0.1)
+        while not self._stop.wait(0.1):
+            try:
+                self.sock.sendto(state_text(self.bat), self.driver)
+            except OSError:
+                return
 
     def texts(self) -> list[str]:
         with self._lock:
-            return [t for _, t in self.arrivals]
+            return [t for _, t in self._arrivals]
 
     def times(self) -> list[float]:
         with self._lock:
-            return [t for t, _ in self.arrivals]
+            return [t for t, _ in self._arrivals]
 
     def close(self) -> None:
         self._stop.set()

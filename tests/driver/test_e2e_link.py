@@ -56,7 +56,7 @@ def test_burst_is_paced_rc_is_latest_wins_land_jumps_and_spoofs_are_dropped(
         spoofer.bind((nth_address(stack.sim_base, 100), 0))
         try:
             for _ in range(5):
-                spoofer.sendto(state_text(bat=11, h=300), (drone.driver_ip, 8890))
+                spoofer.sendto(state_text(bat=11, h=300), drone.driver)
         finally:
             spoofer.close()
         wait_until(lambda: (s := stack.status()) and s.foreign_datagrams >= 5, 5.0, what="foreign datagrams counted")

@@ -41,10 +41,11 @@ def test_pacing_gaps_between_datagrams() -> None:
 def test_one_answered_command_in_flight() -> None:
     h = Harness()
     h.fly()
+    t0 = h.now
     h.cmd("forward 50")
     h.cmd("cw 90")
     h.advance(2.0)
-    assert h.texts(since=h.now - 2.0) == ["forward 50"]
+    assert h.texts(since=t0 - 1e-6) == ["forward 50"]
     h.reply("ok")
     h.advance(0.2)
     assert h.last_sent() == "cw 90"
@@ -97,8 +98,8 @@ def test_rc_is_latest_wins() -> None:
         h.cmd(f"rc 0 {k} 0 0")
     h.advance(0.3)
     rcs = [t for t in h.texts() if t.startswith("rc")]
-    assert rcs == ["rc 0 49 0 0"]
-    assert len([n for n in h.of("failed") if n.reason == "replaced by a newer rc"]) == 49
+    assert rcs == ["rc 0 0 0 0", "rc 0 49 0 0"]  # the first takes the free slot at once, the newest the next
+    assert len([n for n in h.of("failed") if n.reason == "replaced by a newer rc"]) == 48
 
 
 def test_rc_never_waits_behind_a_long_move() -> None:
@@ -118,20 +119,21 @@ def test_queue_bound_rejects_with_a_reason() -> None:
     results = [h.cmd(f"forward {20 + k}") for k in range(5)]
     h.advance(0.2)
     assert h.last_sent() == "forward 20"
-    # forward 20 is queued until the next tick sends it, so the 4th and 5th find the queue full
+    # forward 20 goes out at once, 21-23 fill the queue, so the 5th finds it full
     rejected = h.of("rejected")
-    assert [n.cmd for n in rejected] == ["forward 23", "forward 24"]
+    assert [n.cmd for n in rejected] == ["forward 24"]
     assert all("queue full" in (n.reason or "") for n in rejected)
     assert results[4][0].type == "rejected"
-    assert h.safety.rejected == 2
+    assert h.safety.rejected == 1
 
 
 def test_three_tries_then_link_lost_and_land() -> None:
     h = Harness(Limits(timeout_short_s=1.0))
     h.fly()
+    t0 = h.now
     h.cmd("battery?", token=7)
     h.advance(3.5)
-    assert h.texts(since=h.now - 3.5).count("battery?") == 3
+    assert h.texts(since=t0 - 1e-6).count("battery?") == 3
     assert [n.attempt for n in h.of("retried")] == [2, 3]
     assert h.of("failed")[-1].reason == "no answer after 3 tries"
     assert h.of("failed")[-1].token == 7

@@ -12,8 +12,8 @@ import pytest
 from common import keys
 from common.addressing import drone_address
 from common.models import Event
+from tests.driver.stack import FakeDrone
 from tests.reliability.stack import Watch, rss_mb
-from tests.reliability.wire import StampedDrone
 from tests.support import private_loopback_base, wait_until
 
 PACING_S = 0.1
@@ -31,7 +31,7 @@ def command(i: int) -> bytes:
 @pytest.mark.timeout(60)
 def test_a_thousand_commands_in_one_second_are_paced_bounded_and_accounted_for(procs, router, zsession):
     sim_base, local_base = private_loopback_base(), private_loopback_base()
-    drone = StampedDrone(drone_address(sim_base, 1), drone_address(local_base, 1))
+    drone = FakeDrone(drone_address(sim_base, 1), drone_address(local_base, 1))
     try:
         driver = procs.service("services.driver", "--id", "1", "--drone-ip", sim_base, "--local-ip", local_base,
                                "--zenoh", router, "--pacing", str(PACING_S), "--queue-max", str(QUEUE_MAX),
