@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import queue
 import threading
+from collections.abc import Sequence
 
 import zenoh
 
@@ -53,8 +54,9 @@ class SimNode:
     def ready(self) -> bool:
         return self._ready.is_set() and not self._stop.is_set()
 
-    def publish_truths(self, truths: list[SimTruth]) -> None:
-        for pub, truth in zip(self._publishers, truths):
+    def publish_truths(self, indices: Sequence[int], truths: list[SimTruth]) -> None:
+        for i, truth in zip(indices, truths):
+            pub = self._publishers[i]
             try:
                 pub.put(codec.to_msgpack(truth))
             except Exception as exc:  # a session closing under us; the next tick checks ready()

@@ -10,6 +10,7 @@ range), baro in metres, agx..agz in 0.001 g with agz ~ -1000 when still.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -46,8 +47,8 @@ class Sensors:
         self.p = params
         self.rng = rng
 
-    def sample(self, physics: Physics, power: Power) -> list[dict[str, float]]:
-        """The state values of every drone now, in SDK units (numbers, before formatting)."""
+    def sample(self, physics: Physics, power: Power, indices: Sequence[int] | None = None) -> list[dict[str, float]]:
+        """The state values now of the drones at `indices` (default all), in SDK units, before formatting."""
         p = self.p
         n = physics.n
         noise = p.noise
@@ -98,7 +99,7 @@ class Sensors:
         }
         # One tolist() per column is far cheaper than indexing numpy scalars per drone.
         lists = {k: c.tolist() for k, c in columns.items()}
-        return [{k: lists[k][i] for k in sdk.STATE_FIELDS} for i in range(n)]
+        return [{k: lists[k][i] for k in sdk.STATE_FIELDS} for i in (range(n) if indices is None else indices)]
 
     def datagram(self, values: dict[str, float]) -> bytes:
         return sdk.format_state_text(values, mission_pad=self.p.mission_pad)

@@ -15,6 +15,7 @@ import selectors
 import socket
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
@@ -27,6 +28,7 @@ log = logging.getLogger(__name__)
 MAX_DATAGRAM = 1024  # longer command datagrams are ignored
 RECV_BUFFER = 65536
 MAX_READS_PER_WAKE = 64  # per socket, so one flooding client cannot starve the others
+STATE_SLOTS = 10
 
 
 class SimBindError(RuntimeError):
@@ -38,7 +40,7 @@ class Edge(Protocol):
 
     def ready(self) -> bool: ...
 
-    def publish_truths(self, truths: list[SimTruth]) -> None: ...
+    def publish_truths(self, indices: Sequence[int], truths: list[SimTruth]) -> None: ...
 
     def pending_faults(self) -> list[tuple[int, SimFaults]]: ...
 
@@ -60,6 +62,10 @@ class UdpServer:
         self.addresses = addresses
         self.physics_period = 1.0 / physics_hz
         self.state_period = 1.0 / state_hz
+        # Real drones are not synchronised: the fleet's state datagrams are spread over
+        # STATE_SLOTS slots of the period, not sent in one burst that the driver and
+        # the twin would then queue behind.
+        self.state_slots = max(1, min(len(addresses), STATE_SLOTS))
         self.edge = edge
         self.clock = clock
         self.wall = wall
@@ -97,6 +103,8 @@ class UdpServer:
         now = self.clock()
         next_physics = now
         next_state = now
+        slot = 0
+        slot_period = self.state_period / self.state_slots
         while not stop.is_set():
             due = min(next_physics, next_state, self._out[0].due if self._out else next_state)
             timeout = max(0.0, due - self.clock())
@@ -112,10 +120,11 @@ class UdpServer:
                 if next_physics < now:
                     next_physics = now + self.physics_period
             if now >= next_state:
-                self._state_tick(now)
-                next_state += self.state_period
+                self._state_tick(now, slot)
+                slot = (slot + 1) % self.state_slots
+                next_state += slot_period
                 if next_state < now:
-                    next_state = now + self.state_period
+                    next_state = now + slot_period
             self._flush(self.clock())
 
     # ---- inbound -------------------------------------------------------
@@ -169,9 +178,11 @@ class UdpServer:
         self._seq += 1
         heapq.heappush(self._out, _Outgoing(due, self._seq, index, data, addr))
 
-    def _state_tick(self, now: float) -> None:
-        states = self.world.states()
-        for drone, values in zip(self.world.drones, states):
+    def _state_tick(self, now: float, slot: int) -> None:
+        indices = range(slot, len(self.world.drones), self.state_slots)
+        states = self.world.states(indices)
+        for i, values in zip(indices, states):
+            drone = self.world.drones[i]
             f = drone.faults
             if drone.state_addr is None or not f.state_stream or f.link_cut:
                 continue
@@ -179,7 +190,7 @@ class UdpServer:
         if self.edge is not None and self.edge.ready():
             # Sent now when there is no latency: flush first, so truth follows its datagram.
             self._flush(now)
-            self.edge.publish_truths(self.world.truths(self.wall()))
+            self.edge.publish_truths(indices, self.world.truths(self.wall(), indices))
 
     def _flush(self, now: float) -> None:
         while self._out and self._out[0].due <= now:

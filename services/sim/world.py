@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import random
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,14 +66,14 @@ class World:
                 out.append((drone, reply))
         return out
 
-    def states(self) -> list[dict[str, float]]:
-        """State datagram values of every drone, in drone order."""
-        return self.sensors.sample(self.physics, self.power)
+    def states(self, indices: Sequence[int] | None = None) -> list[dict[str, float]]:
+        """State datagram values of the drones at `indices` (default all), in that order."""
+        return self.sensors.sample(self.physics, self.power, indices)
 
     def datagram(self, values: dict[str, float]) -> bytes:
         return self.sensors.datagram(values)
 
-    def truths(self, t: float | None = None) -> list[SimTruth]:
+    def truths(self, t: float | None = None, indices: Sequence[int] | None = None) -> list[SimTruth]:
         t = time.time() if t is None else t
         pos = self.physics.position().tolist()
         vel = self.physics.true_velocity().tolist()
@@ -84,5 +85,5 @@ class World:
                 vx=vel[i][0], vy=vel[i][1], vz=vel[i][2], flying=d.flying, battery=bat[i],
                 flight_state=d.flight_state(),
             )
-            for i, d in enumerate(self.drones)
+            for i, d in ((i, self.drones[i]) for i in (range(len(self.drones)) if indices is None else indices))
         ]

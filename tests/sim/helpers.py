@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 import socket
 import threading
 import time
@@ -79,7 +80,7 @@ class RecordingEdge:
     def ready(self) -> bool:
         return True
 
-    def publish_truths(self, truths: list[SimTruth]) -> None:
+    def publish_truths(self, indices: Sequence[int], truths: list[SimTruth]) -> None:
         with self._lock:
             self.truths.extend(truths)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import socket
+import struct
 import time
 
 import pytest
@@ -127,3 +128,28 @@ def test_latency_delays_replies_and_state(sim, state_sock):
         assert time.monotonic() - sent >= 0.55
     finally:
         client.close()
+
+
+@pytest.mark.timeout(20)
+def test_a_fleets_state_datagrams_are_spread_over_the_period_not_sent_in_one_burst(state_sock):
+    so_timestampns = 35  # Linux; kernel arrival stamps, so the test's own scheduling does not matter
+    state_sock.setsockopt(socket.SOL_SOCKET, so_timestampns, 1)
+    fleet = RunningSim([str(n) for n in range(1, 11)], private_loopback_base(), 8889, state_sock.getsockname()[1])
+    client = UdpClient(fleet.addresses[0])
+    try:
+        for address in fleet.addresses:
+            client.drone = address
+            assert client.ask("command") == "ok"
+        stamps: list[float] = []
+        sources = set()
+        while len(stamps) < 60:
+            _, ancdata, _, source = state_sock.recvmsg(2048, socket.CMSG_SPACE(16))
+            sec, nsec = struct.unpack("qq", ancdata[0][2][:16])
+            stamps.append(sec + nsec / 1e9)
+            sources.add(source)
+        gaps = sorted(b - a for a, b in zip(stamps[20:], stamps[21:]))
+        assert sources == set(fleet.addresses)
+        assert gaps[len(gaps) // 2] > 0.005, gaps  # about 10 ms apart, where a burst would be microseconds
+    finally:
+        client.close()
+        fleet.close()
