@@ -9,7 +9,7 @@ import pytest
 import zenoh
 
 from common import codec, keys
-from common.models import Command, DriverStatus, Event, FlightState, Pose, RrnStatus, StateFrame
+from common.models import Command, DriverStatus, Event, FlightState, RrnStatus
 from common.session import put_msg
 from tests.support import Collector, free_tcp_port
 from tests.teleop.harness import make_cockpit, pose, run_cockpit, state_frame, text_of, until
