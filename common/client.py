@@ -26,7 +26,7 @@ from pydantic import ValidationError
 from common import codec, keys
 from common.cli import fail, run_main, setup_logging, stop_event
 from common.models import Command, SimFaults
-from common.session import DEFAULT_ENDPOINT, MSGPACK_ENCODING, SessionConfigError, make_config
+from common.session import DEFAULT_ENDPOINT, MSGPACK_ENCODING, make_config
 
 SOURCE = "cli"
 CONNECT_TIMEOUT_MS = 5000
