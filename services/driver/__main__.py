@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import logging
 
 from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
 from common.config import load_section
@@ -11,8 +10,6 @@ from common.session import make_config
 from services.driver.config import DriverConfig
 from services.driver.link import LinkError
 from services.driver.node import Driver
-
-log = logging.getLogger(__name__)
 
 
 def parser() -> argparse.ArgumentParser:
