@@ -119,7 +119,8 @@ def test_controller_killed_hover_then_land_and_a_return_cancels(
     stack.start_driver("--grace", "3")
 
     def controller(name: str):
-        proc = procs.start(f"controller-{name}", "-m", "tests.driver.controller", router, "1", name)
+        proc = procs.start(f"controller-{name}", "-m", "tests.reliability.controller", "--zenoh", router, "--id", "1",
+                           "--name", name)
         stack.wait_event("1", 10.0, f"controller {name} seen", type="controller", reason=f"joined {name}")
         return proc
 
@@ -156,7 +157,7 @@ def test_idle_driver_keeps_the_sim_up_idle_limit_lands_and_a_killed_driver_leave
     stack.start_sim()
     main = stack.new_driver(["1", "2"])
     short = stack.new_driver(["3"], "--idle-limit", "3", "--grace", "1")
-    procs.start("controller-x", "-m", "tests.driver.controller", router, "1", "x")
+    procs.start("controller-x", "-m", "tests.reliability.controller", "--zenoh", router, "--id", "1", "--name", "x")
     stack.wait_event("1", 10.0, "controller x seen", type="controller", reason="joined x")
     for i in ("1", "2", "3"):
         stack.put("takeoff", i)
@@ -191,7 +192,8 @@ def test_router_restart_within_grace_keeps_flying_and_a_lasting_loss_lands(procs
         stack = new_stack(procs, endpoint, session)
         stack.start_sim()
         driver = stack.start_driver("--grace", "5")
-        procs.start("controller-r", "-m", "tests.driver.controller", endpoint, "1", "r")
+        procs.start("controller-r", "-m", "tests.reliability.controller", "--zenoh", endpoint, "--id", "1",
+                    "--name", "r")
         stack.wait_event("1", 10.0, "controller r seen", type="controller", reason="joined r")
         stack.take_off()
 
