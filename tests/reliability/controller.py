@@ -1,4 +1,4 @@
-"""A stand-in pilot for the reliability tests: holds a controller token and, optionally, a stick.
+"""A stand-in pilot for the reliability and driver tests: holds a controller token and, optionally, a stick.
 
 `python -m tests.reliability.controller --zenoh E --id 1 --name pilot --rc "0 30 0 0"` opens its
 session with the controllers' short lease (common.session.CONTROLLER_LEASE_MS, so that a frozen
