@@ -45,5 +45,5 @@ def test_stream_messages_round_trip_through_msgpack_and_json():
 def test_decoding_garbage_as_a_model_raises_decode_error():
     with pytest.raises(codec.DecodeError):
         codec.decode(b"\xc1", Pose)
-    with pytest.raises(codec.DecodeError, match="x"):
+    with pytest.raises(codec.DecodeError, match=r"\bx: Field required"):  # names the missing field
         codec.decode(b'{"id": "1"}', Pose)
