@@ -32,7 +32,7 @@ class TwinConfig(Section):
     trajectory_memory: int = Field(default=100_000, ge=1)  # points of the current recording kept for queries
 
     # Horizontal dead reckoning.
-    max_gap_s: float = Field(default=1.0, gt=0.0)  # a longer gap between frames is not integrated across
+    max_gap_s: float = Field(default=1.0, gt=0.0)  # a longer gap between frames is integrated only this far
     velocity_sigma: float = Field(default=0.03, ge=0.0)  # m/s, 1-sigma noise of one velocity reading
     velocity_scale_sigma: float = Field(default=0.01, ge=0.0)  # relative 1-sigma scale error of vgx/vgy
 

@@ -19,7 +19,6 @@ class Freshness:
         self.stale_after_s = stale_after_s
         self.last_frame: float | None = None
         self.stale = True  # no state yet is no fresh state
-        self.stale_since: float | None = None
         self.times_stale = 0
 
     def age(self, now: float) -> float | None:
@@ -30,7 +29,6 @@ class Freshness:
         was_stale, had_frames = self.stale, self.last_frame is not None
         self.last_frame = now
         self.stale = False
-        self.stale_since = None
         return Change.FRESH if was_stale and had_frames else None
 
     def check(self, now: float) -> Change | None:
@@ -39,7 +37,6 @@ class Freshness:
             return None
         if now - self.last_frame > self.stale_after_s:
             self.stale = True
-            self.stale_since = self.last_frame + self.stale_after_s
             self.times_stale += 1
             return Change.STALE
         return None
