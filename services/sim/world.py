@@ -46,7 +46,6 @@ class World:
             Drone(drone_id, i, self.physics, self.power, params.drone, random.Random(f"{params.seed}/{drone_id}"), now)
             for i, drone_id in enumerate(ids)
         ]
-        self.by_id = {d.id: d for d in self.drones}
         self.last_step = now
 
     def handle(self, index: int, text: str, addr: Addr, now: float) -> list[Reply]:
