@@ -1,8 +1,9 @@
 """The process supervisor behind deploy/run_all.sh: router, then every service that exists, then teleop.
 
-It starts each process in its own session with its log in logs/<name>.log,
-restarts a process that dies (a bounded number of times within a window),
-and on Ctrl-C / SIGTERM / SIGHUP stops every process it started, by pid:
+It starts each background process in its own session with its log in
+logs/<name>.log (teleop runs in the foreground, on the terminal), restarts
+a process that dies (a bounded number of times within a window), and on
+Ctrl-C / SIGTERM / SIGHUP stops every process it started, by pid:
 SIGTERM first, SIGKILL after a grace period. Children also get SIGTERM from
 the kernel if the supervisor itself is killed (PR_SET_PDEATHSIG), so nothing
 is left behind.
