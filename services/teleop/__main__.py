@@ -19,7 +19,7 @@ from services.teleop.node import TeleopNode
 
 log = logging.getLogger(__name__)
 
-RUN_LOG = "teleop-run.log"  # not teleop.log: run_all.sh writes teleop's stderr there
+RUN_LOG = "teleop-run.log"  # beside run_all.sh's <service>.log files, which are the supervisor's to write
 
 
 def _interrupt(signum: int, frame: object) -> None:
