@@ -121,7 +121,6 @@ class Job:
     source: str | None = None
     timeout: float = 1.0
     attempt: int = 0
-    first_sent: float = 0.0
     last_sent: float = 0.0
     deadline: float = math.inf
     resend: bool = False
@@ -462,8 +461,6 @@ class DroneSafety:
 
     def _send(self, job: Job, now: float, out: list[Action]) -> None:
         job.attempt += 1
-        if job.attempt == 1:
-            job.first_sent = now
         job.last_sent = now
         self.last_send = now
         self.last_was_rc = job.name == "rc"
