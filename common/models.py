@@ -111,21 +111,25 @@ class StateFrame(_OpenMsg):
     def from_datagram(cls, drone_id: str, seq: int, recv_time: float, data: bytes) -> "StateFrame":
         """Parse one SDK state datagram; raises sdk.StateParseError if it is not one.
 
-        Values outside the plausible bounds are kept as sent and named in
-        `out_of_range`, so that a consumer can tell a glitch from a measurement.
+        A value outside the plausible bounds (sdk.STATE_BOUNDS) is clamped to
+        them and named in `out_of_range`, so that a consumer never integrates
+        a glitch unwarned.
         """
         values = sdk.parse_state_text(data)
-        fields: dict[str, object] = {}
-        for name in sdk.STATE_INT_FIELDS:
-            fields[name] = int(round(max(min(values[name], 2**31 - 1), -(2**31))))
-        for name in sdk.STATE_FLOAT_FIELDS:
-            fields[name] = values[name]
-        if "mid" in values:
-            fields["mid"] = int(max(min(values["mid"], 2**31 - 1), -(2**31)))
-        bad = tuple(
-            name for name, (lo, hi) in sdk.STATE_BOUNDS.items() if not lo <= values[name] <= hi
-        )
-        return cls(id=drone_id, seq=seq, recv_time=recv_time, out_of_range=bad, **fields)
+        out_of_range: list[str] = []
+        fields: dict[str, float] = {}
+        for name in sdk.STATE_FIELDS:
+            lo, hi = sdk.STATE_BOUNDS[name]
+            v = values[name]
+            if not lo <= v <= hi:
+                out_of_range.append(name)
+                v = min(max(v, lo), hi)
+            fields[name] = v
+        ints = {name: int(round(fields[name])) for name in sdk.STATE_INT_FIELDS}
+        floats = {name: fields[name] for name in sdk.STATE_FLOAT_FIELDS}
+        mid = values.get("mid")
+        return cls(id=drone_id, seq=seq, recv_time=recv_time, **ints, **floats,
+                   mid=int(mid) if mid is not None and -1 <= mid <= 8 else None, out_of_range=tuple(out_of_range))
 
 
 class FlightState(str, Enum):

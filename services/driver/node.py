@@ -164,13 +164,12 @@ class Driver:
     def _state(self, drone: Drone, data: bytes) -> None:
         now = time.monotonic()
         try:
-            values = sdk.parse_state_text(data)
+            frame = StateFrame.from_datagram(drone.id, drone.seq, time.time(), data)
         except sdk.StateParseError as exc:
             drone.bad_states += 1
             if drone.bad_states == 1 or drone.bad_states % 100 == 0:
                 log.warning("drone %s: bad state datagram (%d so far): %s", drone.id, drone.bad_states, exc)
             return
-        frame = state_frame(drone.id, drone.seq, time.time(), values)
         drone.seq += 1
         self._apply(drone, lambda: drone.safety.on_state(frame.bat, frame.h, now))
         pub = drone.state_pub
@@ -347,21 +346,3 @@ class Outbox:
         except queue.Full:
             return
         self.thread.join(timeout)
-
-
-def state_frame(drone_id: str, seq: int, recv_time: float, values: dict[str, float]) -> StateFrame:
-    """A StateFrame from parsed datagram values; a value outside sdk.STATE_BOUNDS is clamped and listed."""
-    out_of_range: list[str] = []
-    fields: dict[str, float] = {}
-    for name in sdk.STATE_FIELDS:
-        lo, hi = sdk.STATE_BOUNDS[name]
-        v = values[name]
-        if not lo <= v <= hi:
-            out_of_range.append(name)
-            v = min(max(v, lo), hi)
-        fields[name] = v
-    ints = {name: int(round(fields[name])) for name in sdk.STATE_INT_FIELDS}
-    floats = {name: fields[name] for name in sdk.STATE_FLOAT_FIELDS}
-    mid = values.get("mid")
-    return StateFrame(id=drone_id, seq=seq, recv_time=recv_time, **ints, **floats,
-                      mid=int(mid) if mid is not None and -1 <= mid <= 8 else None, out_of_range=tuple(out_of_range))

@@ -7,11 +7,10 @@ import time
 
 import pytest
 
-from common import sdk
+from common.models import StateFrame
 from common.addressing import nth_address
 from services.driver.config import DriverConfig, DroneAddress
 from services.driver.link import DroneLink, LinkError
-from services.driver.node import state_frame
 from tests.driver.stack import state_text
 from tests.support import private_loopback_base, wait_until
 
@@ -79,8 +78,7 @@ def test_default_addresses_follow_the_scheme_and_stay_on_loopback() -> None:
 
 
 def test_state_frame_clamps_and_lists_out_of_range_fields() -> None:
-    values = sdk.parse_state_text(state_text(60).replace(b"templ:60", b"templ:900"))
-    frame = state_frame("1", 7, 123.0, values)
+    frame = StateFrame.from_datagram("1", 7, 123.0, state_text(60).replace(b"templ:60", b"templ:900"))
     assert frame.out_of_range == ("templ",)
     assert frame.templ == 150 and frame.bat == 60 and frame.seq == 7 and frame.recv_time == 123.0
 

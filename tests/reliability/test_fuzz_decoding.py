@@ -92,11 +92,12 @@ def test_truncated_or_extended_state_datagrams_parse_or_are_rejected(cut: int, t
 
 
 @given(st.fixed_dictionaries({f: st.floats(-1e7, 1e7, allow_nan=False) for f in sdk.STATE_FIELDS}))
-def test_state_values_outside_their_bounds_are_always_flagged(values: dict[str, float]):
+def test_state_values_outside_their_bounds_are_clamped_and_always_flagged(values: dict[str, float]):
+    sent = sdk.parse_state_text(sdk.format_state_text(values))
     frame = StateFrame.from_datagram("1", 0, 0.0, sdk.format_state_text(values))
     for name, (lo, hi) in sdk.STATE_BOUNDS.items():
-        if not lo <= getattr(frame, name) <= hi:
-            assert name in frame.out_of_range
+        assert lo - 0.5 <= getattr(frame, name) <= hi + 0.5
+        assert (name in frame.out_of_range) == (not lo <= sent[name] <= hi)
 
 
 def _parse_or_reject(data: bytes) -> None:
