@@ -128,8 +128,13 @@ def open_session_until(
 
 
 def put_msg(session: zenoh.Session, key: str, msg: BaseModel) -> None:
-    """Publish a stream message as msgpack."""
-    session.put(key, codec.to_msgpack(msg), encoding=MSGPACK_ENCODING)
+    """Publish a message as msgpack; BLOCK congestion control, so a burst is not dropped."""
+    put_bytes(session, key, codec.to_msgpack(msg))
+
+
+def put_bytes(session: zenoh.Session, key: str, payload: bytes, encoding: zenoh.Encoding = MSGPACK_ENCODING) -> None:
+    """A put that a congested link delays rather than drops (commands, events, status)."""
+    session.put(key, payload, encoding=encoding, congestion_control=zenoh.CongestionControl.BLOCK)
 
 
 def msgpack_publisher(session: zenoh.Session, key: str, block: bool = True) -> zenoh.Publisher:

@@ -26,7 +26,7 @@ from pydantic import BaseModel
 
 from common import codec, keys, sdk
 from common.models import DriverStatus, Event, StateFrame
-from common.session import MSGPACK_ENCODING, msgpack_publisher, reply_msg
+from common.session import msgpack_publisher, reply_msg
 from services.driver.config import DriverConfig
 from services.driver.link import DroneLink
 from services.driver.safety import Action, DroneSafety, Note, Send
@@ -274,7 +274,9 @@ class Driver:
         for drone in self.drones.values():
             self._decls.append(session.liveliness().declare_token(keys.alive(drone.id, "driver")))
             drone.state_pub = msgpack_publisher(session, keys.state(drone.id))
-            drone.events_pub = session.declare_publisher(keys.events(drone.id), encoding=MSGPACK_ENCODING)
+            # BLOCK, as for state: an outcome event lost in a burst would leave a client guessing
+            # (publishing runs on the outbox thread, so a slow router never stalls the I/O loop).
+            drone.events_pub = msgpack_publisher(session, keys.events(drone.id))
 
     def _on_status_query(self, query: zenoh.Query) -> None:
         asked = zenoh.KeyExpr(str(query.key_expr))

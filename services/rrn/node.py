@@ -9,7 +9,7 @@ import zenoh
 
 from common import codec, keys
 from common.models import Event, Pose
-from common.session import CONTROLLER_LEASE_MS, MSGPACK_ENCODING, guarded, open_session_until, put_msg, reply_msg
+from common.session import CONTROLLER_LEASE_MS, guarded, open_session_until, put_bytes, put_msg, reply_msg
 from services.rrn.config import RrnConfig
 from services.rrn.drone import DroneRrn, Outbox
 
@@ -70,7 +70,7 @@ class DroneNode:
         with self._send_lock:
             for command in out.commands:
                 log.info("drone %s: rrn sends %s (token %s)", self.rrn.id, command.sdk_text(), command.token)
-                self.session.put(self._cmd_key, codec.command_payload(command), encoding=MSGPACK_ENCODING)
+                put_bytes(self.session, self._cmd_key, codec.command_payload(command))
             for event in out.events:
                 put_msg(self.session, self._events_key, event)
             self._follow_controller()

@@ -17,7 +17,7 @@ from pydantic import BaseModel
 
 from common import codec, keys
 from common.models import Command, DriverStatus, Event, Pose, RrnStatus, StateFrame
-from common.session import CONTROLLER_LEASE_MS, MSGPACK_ENCODING, guarded, make_config
+from common.session import CONTROLLER_LEASE_MS, guarded, make_config, put_bytes
 from services.teleop.cmdlog import CommandLog
 from services.teleop.model import Fleet
 
@@ -67,7 +67,7 @@ class TeleopNode:
         text = stamped.sdk_text()
         self.fleet.on_sent(drone_id, token, text)
         try:
-            session.put(keys.cmd(drone_id), codec.command_payload(stamped), encoding=MSGPACK_ENCODING)
+            put_bytes(session, keys.cmd(drone_id), codec.command_payload(stamped))
         except zenoh.ZError as exc:
             log.warning("drone %s: put %s failed: %s", drone_id, text, exc)
             return None
