@@ -24,6 +24,9 @@ M = TypeVar("M", bound=BaseModel)
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# Tests put with BLOCK so that a loaded machine delays their messages instead of dropping them.
+BLOCK = zenoh.CongestionControl.BLOCK
+
 
 def free_tcp_port() -> int:
     with socket.socket() as s:

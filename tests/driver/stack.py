@@ -15,7 +15,7 @@ import zenoh
 from common import keys
 from common.addressing import drone_address
 from common.models import DriverStatus, Event, SimFaults, SimTruth
-from tests.support import Collector, Proc, Processes, get_one, private_loopback_base, wait_until
+from tests.support import BLOCK, Collector, Proc, Processes, get_one, private_loopback_base, wait_until
 
 
 @dataclass
@@ -63,10 +63,10 @@ class Stack:
         return proc
 
     def put(self, text: str, drone: str = "1") -> None:
-        self.session.put(keys.cmd(drone), text.encode())
+        self.session.put(keys.cmd(drone), text.encode(), congestion_control=BLOCK)
 
     def fault(self, faults: SimFaults, drone: str = "1") -> None:
-        self.session.put(keys.sim_faults(drone), faults.model_dump_json(exclude_none=True).encode())
+        self.session.put(keys.sim_faults(drone), faults.model_dump_json(exclude_none=True).encode(), congestion_control=BLOCK)
 
     def status(self, drone: str = "1") -> DriverStatus | None:
         got = get_one(self.session, keys.driver_status(drone), DriverStatus, timeout=2.0)

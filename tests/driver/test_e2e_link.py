@@ -13,7 +13,7 @@ from common.addressing import nth_address
 from common.models import StateFrame
 from tests.driver.stack import fake_drone, new_stack, state_text
 from tests.driver.test_validation import INVALID
-from tests.support import Collector, Processes, free_tcp_port, private_loopback_base, wait_until
+from tests.support import BLOCK, Collector, Processes, free_tcp_port, private_loopback_base, wait_until
 
 
 @pytest.mark.timeout(60)
@@ -95,7 +95,7 @@ def test_invalid_commands_through_zenoh_reach_nothing_and_the_next_valid_one_fli
         stack.start_driver("--keepalive", "10")
         start = len(drone.texts())
         for _, payload in INVALID:
-            zsession.put(keys.cmd("1"), payload)
+            zsession.put(keys.cmd("1"), payload, congestion_control=BLOCK)
         wait_until(lambda: len([e for e in stack.events["1"].snapshot() if e.type == "rejected"]) == len(INVALID),
                    10.0, what="a rejection for every invalid command")
         assert all(e.reason for e in stack.events["1"].snapshot() if e.type == "rejected")

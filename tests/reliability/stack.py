@@ -19,7 +19,7 @@ import zenoh
 from common import keys
 from common.models import DriverStatus, Event, Pose, RrnStatus, SimFaults, SimTruth, StateFrame
 from common.session import put_msg
-from tests.support import Collector, Proc, Processes, get_one, private_loopback_base, wait_until
+from tests.support import BLOCK, Collector, Proc, Processes, get_one, private_loopback_base, wait_until
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 SERVICES = ("sim", "driver", "twin", "rrn")
@@ -116,7 +116,7 @@ class Watch:
         self.state = Collector(session, keys.state(drone_id), StateFrame)
 
     def put(self, text: str) -> None:
-        self.session.put(keys.cmd(self.id), text.encode())
+        self.session.put(keys.cmd(self.id), text.encode(), congestion_control=BLOCK)
 
     def fault(self, **faults: object) -> None:
         put_msg(self.session, keys.sim_faults(self.id), SimFaults(**faults))  # type: ignore[arg-type]

@@ -14,7 +14,7 @@ from common.addressing import drone_address
 from common.models import Event
 from tests.driver.stack import FakeDrone
 from tests.reliability.stack import Watch, rss_mb
-from tests.support import private_loopback_base, wait_until
+from tests.support import BLOCK, private_loopback_base, wait_until
 
 PACING_S = 0.1
 QUEUE_MAX = 32
@@ -59,7 +59,7 @@ def test_a_thousand_commands_in_one_second_are_paced_bounded_and_accounted_for(p
             delay = start + i / COMMANDS - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-            zsession.put(keys.cmd("1"), command(i))
+            zsession.put(keys.cmd("1"), command(i), congestion_control=BLOCK)
         put_s = time.monotonic() - start
         assert put_s < 1.5
 
