@@ -79,16 +79,7 @@ def measure_project(drone: harness.FakeDrone, bases: harness.Bases, n: int, paci
             harness.wait_alive(session, ["1"], "driver")
             session.put(keys.cmd("1"), "takeoff")
             time.sleep(1.0)
-            sent: dict[str, int] = {}
-            interval = 2.0 * pacing_ms / 1000.0
-            next_t = time.perf_counter()
-            for k in range(start_k, start_k + n):
-                next_t += interval
-                while (delay := next_t - time.perf_counter()) > 0:
-                    time.sleep(delay)
-                text = rc_text(k)
-                sent[text] = time.perf_counter_ns()
-                session.put(keys.cmd("1"), text)
+            sent = _paced_puts(session, start_k, n, 2.0 * pacing_ms / 1000.0)
             _settle(drone, sent)
             stack.check_alive()
             token.undeclare()
@@ -103,18 +94,24 @@ def measure_relay(drone: harness.FakeDrone, local_ip: str, n: int, interval: flo
                           "--key", keys.cmd("1"), "--bind", local_ip, "--to", f"{drone.ip}:8889")
         with harness.open_session(endpoint) as session:
             wait_until(lambda: _relay_ready(session, drone), 15.0, interval=0.2, what="the relay")
-            sent: dict[str, int] = {}
-            next_t = time.perf_counter()
-            for k in range(start_k, start_k + n):
-                next_t += interval
-                while (delay := next_t - time.perf_counter()) > 0:
-                    time.sleep(delay)
-                text = rc_text(k)
-                sent[text] = time.perf_counter_ns()
-                session.put(keys.cmd("1"), text)
+            sent = _paced_puts(session, start_k, n, interval)
             _settle(drone, sent)
             stack.check_alive()
     return _latencies(drone, sent)
+
+
+def _paced_puts(session: zenoh.Session, start_k: int, n: int, interval: float) -> dict[str, int]:
+    """Put n distinct rc commands on tello/1/cmd, one per `interval`; their send times (perf_counter ns)."""
+    sent: dict[str, int] = {}
+    next_t = time.perf_counter()
+    for k in range(start_k, start_k + n):
+        next_t += interval
+        while (delay := next_t - time.perf_counter()) > 0:
+            time.sleep(delay)
+        text = rc_text(k)
+        sent[text] = time.perf_counter_ns()
+        session.put(keys.cmd("1"), text)
+    return sent
 
 
 def _relay_ready(session: zenoh.Session, drone: harness.FakeDrone) -> bool:
