@@ -23,6 +23,7 @@ import sys
 import tempfile
 import time
 import types
+from typing import Callable
 from pathlib import Path
 
 if __package__ in (None, ""):
@@ -79,7 +80,7 @@ def measure_project(drone: harness.FakeDrone, bases: harness.Bases, n: int, paci
             harness.wait_alive(session, ["1"], "driver")
             session.put(keys.cmd("1"), "takeoff")
             time.sleep(1.0)
-            sent = _paced_puts(session, start_k, n, 2.0 * pacing_ms / 1000.0)
+            sent = _paced(lambda text: session.put(keys.cmd("1"), text), start_k, n, 2.0 * pacing_ms / 1000.0)
             _settle(drone, sent)
             stack.check_alive()
             token.undeclare()
@@ -94,14 +95,14 @@ def measure_relay(drone: harness.FakeDrone, local_ip: str, n: int, interval: flo
                           "--key", keys.cmd("1"), "--bind", local_ip, "--to", f"{drone.ip}:8889")
         with harness.open_session(endpoint) as session:
             wait_until(lambda: _relay_ready(session, drone), 15.0, interval=0.2, what="the relay")
-            sent = _paced_puts(session, start_k, n, interval)
+            sent = _paced(lambda text: session.put(keys.cmd("1"), text), start_k, n, interval)
             _settle(drone, sent)
             stack.check_alive()
     return _latencies(drone, sent)
 
 
-def _paced_puts(session: zenoh.Session, start_k: int, n: int, interval: float) -> dict[str, int]:
-    """Put n distinct rc commands on tello/1/cmd, one per `interval`; their send times (perf_counter ns)."""
+def _paced(send: Callable[[str], None], start_k: int, n: int, interval: float) -> dict[str, int]:
+    """Send n distinct rc commands with `send`, one per `interval`; their send times (perf_counter ns)."""
     sent: dict[str, int] = {}
     next_t = time.perf_counter()
     for k in range(start_k, start_k + n):
@@ -110,7 +111,7 @@ def _paced_puts(session: zenoh.Session, start_k: int, n: int, interval: float) -
             time.sleep(delay)
         text = rc_text(k)
         sent[text] = time.perf_counter_ns()
-        session.put(keys.cmd("1"), text)
+        send(text)
     return sent
 
 
@@ -124,17 +125,9 @@ def _relay_ready(session: zenoh.Session, drone: harness.FakeDrone) -> bool:
 
 def measure_raw(drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int) -> tuple[list[float], int]:
     """What djitellopy does underneath: sendto() of the SDK text from a plain UDP socket."""
-    sent: dict[str, int] = {}
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind((local_ip, 0))
-        next_t = time.perf_counter()
-        for k in range(start_k, start_k + n):
-            next_t += interval
-            while (delay := next_t - time.perf_counter()) > 0:
-                time.sleep(delay)
-            text = rc_text(k)
-            sent[text] = time.perf_counter_ns()
-            sock.sendto(text.encode(), (drone.ip, 8889))
+        sent = _paced(lambda text: sock.sendto(text.encode(), (drone.ip, 8889)), start_k, n, interval)
     _settle(drone, sent)
     return _latencies(drone, sent)
 
@@ -154,15 +147,12 @@ def measure_djitellopy(drone: harness.FakeDrone, local_ip: str, n: int, interval
     dt.socket = shim  # this module only
     dt.Tello.LOGGER.setLevel(logging.WARNING)
     tello = dt.Tello(host=drone.ip)
-    sent: dict[str, int] = {}
-    next_t = time.perf_counter()
-    for k in range(start_k, start_k + n):
-        next_t += interval
-        while (delay := next_t - time.perf_counter()) > 0:
-            time.sleep(delay)
-        a, b, c, d = (int(v) for v in rc_text(k).split()[1:])
-        sent[rc_text(k)] = time.perf_counter_ns()
+
+    def send(text: str) -> None:
+        a, b, c, d = (int(v) for v in text.split()[1:])
         tello.send_rc_control(a, b, c, d)
+
+    sent = _paced(send, start_k, n, interval)
     _settle(drone, sent)
     return _latencies(drone, sent)
 
