@@ -7,8 +7,8 @@ import time
 
 import pytest
 
+from common.addressing import REAL_TELLO_IP, nth_address
 from common.models import StateFrame
-from common.addressing import nth_address
 from services.driver.config import DriverConfig, DroneAddress
 from services.driver.link import DroneLink, LinkError
 from tests.driver.stack import state_text
@@ -71,7 +71,7 @@ def test_default_addresses_follow_the_scheme_and_stay_on_loopback() -> None:
     addrs = cfg.addresses(["1", "2"])
     assert (addrs["2"].drone_ip, addrs["2"].local_ip) == ("127.0.1.2", "127.0.2.2")
     with pytest.raises(ValueError, match="not a loopback address"):
-        DriverConfig(drone_ip="192.168.10.1").addresses(["1"])
+        DriverConfig(drone_ip=REAL_TELLO_IP).addresses(["1"])
     assert DriverConfig(real=True).addresses(["1"])["1"].local_ip == "0.0.0.0"
     with pytest.raises(ValueError, match="one --local-ip per drone"):
         DriverConfig(real=True).addresses(["1", "2"])
