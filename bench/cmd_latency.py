@@ -23,7 +23,7 @@ import sys
 import tempfile
 import time
 import types
-from typing import Callable
+from collections.abc import Callable
 from pathlib import Path
 
 if __package__ in (None, ""):
@@ -62,8 +62,14 @@ def _settle(drone: harness.FakeDrone, sent: dict[str, int], timeout: float = 2.0
         time.sleep(0.05)
 
 
-def measure_project(drone: harness.FakeDrone, bases: harness.Bases, n: int, pacing_ms: float, start_k: int,
-                    tick_ms: float | None = None) -> tuple[list[float], int]:
+def measure_project(
+    drone: harness.FakeDrone,
+    bases: harness.Bases,
+    n: int,
+    pacing_ms: float,
+    start_k: int,
+    tick_ms: float | None = None,
+) -> tuple[list[float], int]:
     with harness.Stack("cmd_latency") as stack, tempfile.TemporaryDirectory() as tmp:
         endpoint = stack.router()
         extra: list[str] = []
@@ -71,8 +77,20 @@ def measure_project(drone: harness.FakeDrone, bases: harness.Bases, n: int, paci
             config = Path(tmp) / "driver.toml"
             config.write_text(f"[driver]\ntick_s = {tick_ms / 1000.0}\n")
             extra = ["--config", str(config)]
-        stack.service("services.driver", "--id", "1", "--drone-ip", bases.sim, "--local-ip", bases.driver,
-                      "--state-port", "8890", "--pacing", str(pacing_ms / 1000.0), *extra)
+        stack.service(
+            "services.driver",
+            "--id",
+            "1",
+            "--drone-ip",
+            bases.sim,
+            "--local-ip",
+            bases.driver,
+            "--state-port",
+            "8890",
+            "--pacing",
+            str(pacing_ms / 1000.0),
+            *extra,
+        )
         with harness.open_session(endpoint) as session:
             token = session.liveliness().declare_token(keys.alive_control("1", "bench"))
             drone.wait_for_command()
@@ -87,12 +105,24 @@ def measure_project(drone: harness.FakeDrone, bases: harness.Bases, n: int, paci
     return _latencies(drone, sent)
 
 
-def measure_relay(drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int) -> tuple[list[float], int]:
+def measure_relay(
+    drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int
+) -> tuple[list[float], int]:
     """The same puts through bench/zenoh_relay.py: router hop and one Python callback, no validation or pacing."""
     with harness.Stack("cmd_relay") as stack:
         endpoint = stack.router()
-        stack.procs.start("relay", str(harness.ROOT / "bench" / "zenoh_relay.py"), "--zenoh", endpoint,
-                          "--key", keys.cmd("1"), "--bind", local_ip, "--to", f"{drone.ip}:8889")
+        stack.procs.start(
+            "relay",
+            str(harness.ROOT / "bench" / "zenoh_relay.py"),
+            "--zenoh",
+            endpoint,
+            "--key",
+            keys.cmd("1"),
+            "--bind",
+            local_ip,
+            "--to",
+            f"{drone.ip}:8889",
+        )
         with harness.open_session(endpoint) as session:
             wait_until(lambda: _relay_ready(session, drone), 15.0, interval=0.2, what="the relay")
             sent = _paced(lambda text: session.put(keys.cmd("1"), text), start_k, n, interval)
@@ -123,7 +153,9 @@ def _relay_ready(session: zenoh.Session, drone: harness.FakeDrone) -> bool:
     return any(d == b"relay-probe" for _, d in drone.arrivals[before:])
 
 
-def measure_raw(drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int) -> tuple[list[float], int]:
+def measure_raw(
+    drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int
+) -> tuple[list[float], int]:
     """What djitellopy does underneath: sendto() of the SDK text from a plain UDP socket."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind((local_ip, 0))
@@ -132,7 +164,9 @@ def measure_raw(drone: harness.FakeDrone, local_ip: str, n: int, interval: float
     return _latencies(drone, sent)
 
 
-def measure_djitellopy(drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int) -> tuple[list[float], int]:
+def measure_djitellopy(
+    drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int
+) -> tuple[list[float], int]:
     """djitellopy's send_rc_control, its wildcard binds redirected to a private address (never 0.0.0.0:8889)."""
     import logging
 
@@ -157,8 +191,15 @@ def measure_djitellopy(drone: harness.FakeDrone, local_ip: str, n: int, interval
     return _latencies(drone, sent)
 
 
-def run(n: int = 1000, pacing_ms: float = 20.0, djitellopy: bool = True, baseline_n: int | None = None,
-        tick_ms: float | None = None, compare_tick_ms: float | None = None, plot: bool = True) -> dict[str, object]:
+def run(
+    n: int = 1000,
+    pacing_ms: float = 20.0,
+    djitellopy: bool = True,
+    baseline_n: int | None = None,
+    tick_ms: float | None = None,
+    compare_tick_ms: float | None = None,
+    plot: bool = True,
+) -> dict[str, object]:
     """Every path over the same fake drone; with `compare_tick_ms`, the driver once more with that tick."""
     bases = harness.private_bases()
     interval = 2.0 * pacing_ms / 1000.0
@@ -167,8 +208,11 @@ def run(n: int = 1000, pacing_ms: float = 20.0, djitellopy: bool = True, baselin
         project, project_lost = measure_project(drone, bases, n, pacing_ms, 0, tick_ms)
         relay, relay_lost = measure_relay(drone, nth_address(bases.driver, 22), nb, interval, n + 2 * nb)
         raw, raw_lost = measure_raw(drone, nth_address(bases.driver, 20), nb, interval, n)
-        dji, dji_lost = (measure_djitellopy(drone, nth_address(bases.driver, 21), nb, interval, n + nb)
-                         if djitellopy else ([], 0))
+        dji, dji_lost = (
+            measure_djitellopy(drone, nth_address(bases.driver, 21), nb, interval, n + nb)
+            if djitellopy
+            else ([], 0)
+        )
         fast: list[float] = []
         if compare_tick_ms is not None:
             fast, _ = measure_project(drone, bases, nb, pacing_ms, n + 3 * nb, compare_tick_ms)
@@ -196,40 +240,69 @@ def run(n: int = 1000, pacing_ms: float = 20.0, djitellopy: bool = True, baselin
         result["project_fast_tick_ms"] = harness.percentiles(fast)
         result["fast_tick_ms"] = compare_tick_ms
     if plot:
-        harness.plot_cdf("cmd_latency", {
-            "project (driver)": project,
-            **({f"project, driver tick {compare_tick_ms:g} ms": fast} if fast else {}),
-            "bare Zenoh relay": relay, "djitellopy": dji, "raw UDP": raw,
-        }, "Command latency: put / send -> datagram at the drone")
+        harness.plot_cdf(
+            "cmd_latency",
+            {
+                "project (driver)": project,
+                **({f"project, driver tick {compare_tick_ms:g} ms": fast} if fast else {}),
+                "bare Zenoh relay": relay,
+                "djitellopy": dji,
+                "raw UDP": raw,
+            },
+            "Command latency: put / send -> datagram at the drone",
+        )
     return result
 
 
 def report(result: dict[str, object]) -> None:
-    rows = [[name, *(result[key][q] for q in ("p50", "p90", "p99", "max"))]  # type: ignore[index]
-            for name, key in (("project (put -> driver -> datagram)", "project_ms"),
-                              ("minimal Zenoh relay (put -> datagram)", "zenoh_relay_ms"),
-                              ("raw UDP socket", "raw_ms"), ("djitellopy", "djitellopy_ms"),
-                              (f"project, driver tick {result.get('fast_tick_ms')} ms", "project_fast_tick_ms"))
-            if key in result]
-    harness.print_table(f"Command latency, {result['n']} rc commands (ms)", ["path", "p50", "p90", "p99", "max"], rows)
-    print(f"added by the project: p50 {result['added_p50_ms']} ms, p99 {result['added_p99_ms']} ms "
-          f"(ratio p50 x{result['ratio_p50']}, p99 x{result['ratio_p99']}); over the minimal relay: "
-          f"p50 {result['added_over_relay_p50_ms']} ms, p99 {result['added_over_relay_p99_ms']} ms; lost {result['lost']}")
+    rows = [
+        [name, *(result[key][q] for q in ("p50", "p90", "p99", "max"))]  # type: ignore[index]
+        for name, key in (
+            ("project (put -> driver -> datagram)", "project_ms"),
+            ("minimal Zenoh relay (put -> datagram)", "zenoh_relay_ms"),
+            ("raw UDP socket", "raw_ms"),
+            ("djitellopy", "djitellopy_ms"),
+            (f"project, driver tick {result.get('fast_tick_ms')} ms", "project_fast_tick_ms"),
+        )
+        if key in result
+    ]
+    harness.print_table(
+        f"Command latency, {result['n']} rc commands (ms)", ["path", "p50", "p90", "p99", "max"], rows
+    )
+    print(
+        f"added by the project: p50 {result['added_p50_ms']} ms, p99 {result['added_p99_ms']} ms "
+        f"(ratio p50 x{result['ratio_p50']}, p99 x{result['ratio_p99']}); over the minimal relay: "
+        f"p50 {result['added_over_relay_p50_ms']} ms, p99 {result['added_over_relay_p99_ms']} ms; lost {result['lost']}"
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-n", type=int, default=1000, help="rc commands per path (default 1000)")
-    parser.add_argument("--pacing-ms", type=float, default=20.0,
-                        help="driver pacing interval (default 20, the driver's minimum); puts go at twice it")
-    parser.add_argument("--tick-ms", type=float, help="driver's tick_s in ms (default: the driver's own, 10 ms)")
-    parser.add_argument("--compare-tick-ms", type=float, metavar="MS",
-                        help="also run the driver with tick_s = MS ms (default in a full run: 1; none with --quick)")
+    parser.add_argument(
+        "--pacing-ms",
+        type=float,
+        default=20.0,
+        help="driver pacing interval (default 20, the driver's minimum); puts go at twice it",
+    )
+    parser.add_argument(
+        "--tick-ms", type=float, help="driver's tick_s in ms (default: the driver's own, 10 ms)"
+    )
+    parser.add_argument(
+        "--compare-tick-ms",
+        type=float,
+        metavar="MS",
+        help="also run the driver with tick_s = MS ms (default in a full run: 1; none with --quick)",
+    )
     parser.add_argument("--no-djitellopy", action="store_true")
-    parser.add_argument("--quick", action="store_true", help="1000 project commands, 300 per baseline (about 65 s)")
+    parser.add_argument(
+        "--quick", action="store_true", help="1000 project commands, 300 per baseline (about 65 s)"
+    )
     args = parser.parse_args(argv)
     compare = args.compare_tick_ms if args.compare_tick_ms is not None else (None if args.quick else 1.0)
-    result = run(args.n, args.pacing_ms, not args.no_djitellopy, 300 if args.quick else None, args.tick_ms, compare)
+    result = run(
+        args.n, args.pacing_ms, not args.no_djitellopy, 300 if args.quick else None, args.tick_ms, compare
+    )
     report(result)
     print(f"wrote {harness.write_result('cmd_latency', result)}")
 

@@ -17,9 +17,9 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import zenoh
@@ -34,6 +34,7 @@ PAGE_KB = os.sysconf("SC_PAGE_SIZE") // 1024
 
 
 # ---- addresses --------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Bases:
@@ -51,6 +52,7 @@ def private_bases() -> Bases:
 
 # ---- processes --------------------------------------------------------------
 
+
 class Stack:
     """Router and services as child processes, every one stopped by pid when the block ends."""
 
@@ -59,7 +61,7 @@ class Stack:
         self.procs = Processes(Path(self._tmp.name))
         self.endpoint = ""
 
-    def __enter__(self) -> "Stack":
+    def __enter__(self) -> Stack:
         return self
 
     def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
@@ -99,7 +101,11 @@ def wait_alive(session: zenoh.Session, drone_ids: Sequence[str], service: str, t
     wanted = {keys.alive(i, service) for i in drone_ids}
 
     def all_up() -> bool:
-        seen = {str(r.ok.key_expr) for r in session.liveliness().get(keys.alive(keys.ANY, service), timeout=2.0) if r.ok}
+        seen = {
+            str(r.ok.key_expr)
+            for r in session.liveliness().get(keys.alive(keys.ANY, service), timeout=2.0)
+            if r.ok
+        }
         return wanted <= seen
 
     wait_until(all_up, timeout, interval=0.2, what=f"{service} tokens of {len(wanted)} drone(s)")
@@ -107,15 +113,35 @@ def wait_alive(session: zenoh.Session, drone_ids: Sequence[str], service: str, t
 
 # ---- fake drone -------------------------------------------------------------
 
-_READS = {"battery?": "87", "speed?": "100.0", "time?": "0s", "sdk?": "20", "sn?": "0TQZBENCH0001", "wifi?": "90"}
+_READS = {
+    "battery?": "87",
+    "speed?": "100.0",
+    "time?": "0s",
+    "sdk?": "20",
+    "sn?": "0TQZBENCH0001",
+    "wifi?": "90",
+}
 
 
 def state_datagram(counter: int) -> bytes:
     """A hovering drone's state line whose `time` and `templ`/`temph` carry `counter` (so a frame can be told apart)."""
     values: dict[str, float] = {
-        "pitch": 0, "roll": 0, "yaw": 0, "vgx": 0, "vgy": 0, "vgz": 0,
-        "templ": 60, "temph": 62, "tof": 90, "h": 80, "bat": 87, "baro": 100.0,
-        "time": counter, "agx": 0.0, "agy": 0.0, "agz": -1000.0,
+        "pitch": 0,
+        "roll": 0,
+        "yaw": 0,
+        "vgx": 0,
+        "vgy": 0,
+        "vgz": 0,
+        "templ": 60,
+        "temph": 62,
+        "tof": 90,
+        "h": 80,
+        "bat": 87,
+        "baro": 100.0,
+        "time": counter,
+        "agx": 0.0,
+        "agy": 0.0,
+        "agz": -1000.0,
     }
     return sdk.format_state_text(values)
 
@@ -138,11 +164,13 @@ class FakeDrone:
         self.state_sent: dict[int, float] = {}  # counter -> time.time() just after the send
         self._controller: tuple[str, int] | None = None
         self._stop = threading.Event()
-        self._threads = [threading.Thread(target=self._serve, daemon=True),
-                         threading.Thread(target=self._stream, daemon=True)]
+        self._threads = [
+            threading.Thread(target=self._serve, daemon=True),
+            threading.Thread(target=self._stream, daemon=True),
+        ]
         self.streaming = threading.Event()
 
-    def __enter__(self) -> "FakeDrone":
+    def __enter__(self) -> FakeDrone:
         for t in self._threads:
             t.start()
         return self
@@ -157,7 +185,7 @@ class FakeDrone:
         while not self._stop.is_set():
             try:
                 data, addr = self.sock.recvfrom(2048)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 return
@@ -198,6 +226,7 @@ class FakeDrone:
 
 # ---- statistics -------------------------------------------------------------
 
+
 def percentiles(values_ms: Sequence[float]) -> dict[str, float]:
     """p50/p90/p99/max of a list of milliseconds, rounded to µs."""
     if not len(values_ms):
@@ -212,6 +241,7 @@ def percentiles(values_ms: Sequence[float]) -> dict[str, float]:
 
 
 # ---- /proc sampling ---------------------------------------------------------
+
 
 def _cpu_ticks(pid: int) -> int | None:
     try:
@@ -246,7 +276,7 @@ class ProcSampler:
     _stop: threading.Event = field(default_factory=threading.Event)
     _thread: threading.Thread | None = None
 
-    def __enter__(self) -> "ProcSampler":
+    def __enter__(self) -> ProcSampler:
         self._t0 = time.monotonic()
         self._ticks0 = {n: _cpu_ticks(p) or 0 for n, p in self.pids.items()}
         self._thread = threading.Thread(target=self._sample, daemon=True)
@@ -272,11 +302,16 @@ class ProcSampler:
         cpu = {}
         for name, pid in self.pids.items():
             ticks = _cpu_ticks(pid)
-            cpu[name] = round(100.0 * ((ticks or 0) - self._ticks0[name]) / CLK_TCK / wall, 1) if ticks is not None else float("nan")
+            cpu[name] = (
+                round(100.0 * ((ticks or 0) - self._ticks0[name]) / CLK_TCK / wall, 1)
+                if ticks is not None
+                else float("nan")
+            )
         return Usage(cpu, {n: round(kb / 1024.0, 1) for n, kb in self._rss.items()})
 
 
 # ---- machine, results, tables ------------------------------------------------
+
 
 def machine() -> dict[str, object]:
     load = os.getloadavg()
@@ -303,7 +338,9 @@ def print_table(title: str, headers: Sequence[str], rows: Sequence[Sequence[obje
     widths = [max(len(h), *(len(r[k]) for r in cells)) if cells else len(h) for k, h in enumerate(headers)]
 
     def line(values: Sequence[str]) -> str:
-        return "  ".join(v.ljust(w) if k < left else v.rjust(w) for k, (v, w) in enumerate(zip(values, widths)))
+        return "  ".join(
+            v.ljust(w) if k < left else v.rjust(w) for k, (v, w) in enumerate(zip(values, widths))
+        )
 
     print(f"\n{title}")
     print(line(headers))
@@ -331,6 +368,7 @@ def decode_all(raw: list[tuple[float, bytes]], model: type) -> list[tuple[float,
 
 # ---- profiling ----------------------------------------------------------------
 
+
 @dataclass
 class Profile:
     process: str
@@ -354,10 +392,28 @@ def profile(pids: dict[str, int], seconds: float, out_dir: Path, top: int = 8) -
     runs = {}
     for name, pid in pids.items():
         raw = out_dir / f"profile_{name}.txt"
-        runs[name] = (raw, subprocess.Popen(
-            [exe, "record", "--pid", str(pid), "--duration", str(max(1, int(seconds))), "--rate", "200",
-             "--format", "raw", "--nonblocking", "-o", str(raw)],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        runs[name] = (
+            raw,
+            subprocess.Popen(
+                [
+                    exe,
+                    "record",
+                    "--pid",
+                    str(pid),
+                    "--duration",
+                    str(max(1, int(seconds))),
+                    "--rate",
+                    "200",
+                    "--format",
+                    "raw",
+                    "--nonblocking",
+                    "-o",
+                    str(raw),
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            ),
+        )
     out = []
     for name, (raw, proc) in runs.items():
         proc.wait(seconds + 30)
@@ -383,12 +439,16 @@ def _summarise(name: str, collapsed: str, top: int) -> Profile:
                 inclusive[frame] = inclusive.get(frame, 0) + count
 
     def pct(d: dict[str, int]) -> list[tuple[str, float]]:
-        return [(f, round(100.0 * c / max(total, 1), 1)) for f, c in sorted(d.items(), key=lambda kv: -kv[1])[:top]]
+        return [
+            (f, round(100.0 * c / max(total, 1), 1))
+            for f, c in sorted(d.items(), key=lambda kv: -kv[1])[:top]
+        ]
 
     return Profile(name, total, pct(own), pct(inclusive))
 
 
 # ---- plots ------------------------------------------------------------------------
+
 
 def plot_cdf(name: str, series: dict[str, Sequence[float]], title: str, xlabel: str = "ms") -> Path | None:
     """bench/results/<name>.png: the cumulative distribution of each series (log x), for comparing tails."""

@@ -29,9 +29,20 @@ def run(seconds: float = 30.0) -> dict[str, object]:
     bases = harness.private_bases()
     with harness.Stack("idle") as stack:
         endpoint = stack.router()
-        stack.service("services.sim", "--id", "1", "--ip", bases.sim, "--port", "8889", "--state-port", "8890")
-        stack.service("services.driver", "--id", "1", "--drone-ip", bases.sim, "--local-ip", bases.driver,
-                      "--state-port", "8890")
+        stack.service(
+            "services.sim", "--id", "1", "--ip", bases.sim, "--port", "8889", "--state-port", "8890"
+        )
+        stack.service(
+            "services.driver",
+            "--id",
+            "1",
+            "--drone-ip",
+            bases.sim,
+            "--local-ip",
+            bases.driver,
+            "--state-port",
+            "8890",
+        )
         stack.service("services.twin", "--id", "1", "--record-dir", str(stack.procs.log_dir / "rec"))
         with_rrn = (ROOT / "services" / "rrn" / "__main__.py").exists()
         if with_rrn:
@@ -66,8 +77,11 @@ def report(result: dict[str, object]) -> None:
     rss: dict[str, float] = result["rss_mb"]  # type: ignore[assignment]
     rows = [[name, cpu[name], rss.get(name, float("nan"))] for name in cpu]
     rows.append(["total", result["total_cpu_percent"], result["total_rss_mb"]])
-    harness.print_table(f"Idle cost, 1 drone hovering, {result['seconds']} s (CPU % of one core)",
-                        ["process", "cpu %", "rss MB"], rows)
+    harness.print_table(
+        f"Idle cost, 1 drone hovering, {result['seconds']} s (CPU % of one core)",
+        ["process", "cpu %", "rss MB"],
+        rows,
+    )
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -32,8 +32,8 @@ route (rrn_experiment_route.csv).
 from __future__ import annotations
 
 import argparse
-import logging
 import json
+import logging
 import math
 import statistics
 import sys
@@ -77,8 +77,13 @@ class Stack:
     def __init__(self, sim: SimConfig):
         self.now = T0
         self.world = World(["1"], sim.world_params(), self.now)
-        self.twin = DroneTwin("1", TwinConfig(velocity_unit=sim.velocity_unit), None,
-                              wall=lambda: self.now, mono=lambda: self.now)
+        self.twin = DroneTwin(
+            "1",
+            TwinConfig(velocity_unit=sim.velocity_unit),
+            None,
+            wall=lambda: self.now,
+            mono=lambda: self.now,
+        )
         self.ticks = 0
         self.seq = 0
         self.replies: list[str] = []
@@ -90,10 +95,14 @@ class Stack:
         if self.ticks % STATE_EVERY == 0:
             parsed = sdk.parse_state_text(self.world.datagram(self.world.states()[0]))
             self.seq += 1
-            frame = StateFrame.model_validate({
-                **{k: int(v) if k in sdk.STATE_INT_FIELDS else v for k, v in parsed.items()},
-                "id": "1", "seq": self.seq, "recv_time": self.now + 0.002,
-            })
+            frame = StateFrame.model_validate(
+                {
+                    **{k: int(v) if k in sdk.STATE_INT_FIELDS else v for k, v in parsed.items()},
+                    "id": "1",
+                    "seq": self.seq,
+                    "recv_time": self.now + 0.002,
+                }
+            )
             self.twin.on_frame(frame)
 
     def send(self, command: Command) -> None:
@@ -194,7 +203,9 @@ def repeat(rec: Recording, mode: Mode, radius: float, seed: int, drift: float, u
             issue(rep.tick(stack.now, fix_of(stack.twin.pose())))
         note_checks()
     final = dist3(stack.truth(), rec.end_truth) if rep.state == "done" else None
-    return Run(rep.state, rep.reason, truth_dev, list(rep.deviations), final, len(rep.sent), stack.now - started)
+    return Run(
+        rep.state, rep.reason, truth_dev, list(rep.deviations), final, len(rep.sent), stack.now - started
+    )
 
 
 def mean_per_command(runs: list[Run], twin: bool = False) -> list[float | None]:
@@ -229,8 +240,9 @@ class ModeResult:
         }
 
 
-def experiment(repeats: int, seed: int, drift: float, unit: str,
-               route_path: Path) -> tuple[Recording, dict[Mode, ModeResult]]:
+def experiment(
+    repeats: int, seed: int, drift: float, unit: str, route_path: Path
+) -> tuple[Recording, dict[Mode, ModeResult]]:
     rec = record(route_path, unit)
     out: dict[Mode, ModeResult] = {}
     for mode in ("open", "closed"):
@@ -244,8 +256,10 @@ def experiment(repeats: int, seed: int, drift: float, unit: str,
 
 
 def table(results: dict[Mode, ModeResult]) -> str:
-    lines = ["mean deviation (m, sim truth) at each command over the repeats; completed repeats per validation radius",
-             f"{'#':>2} {'command':<12} {'open loop':>10} {'closed loop':>12}"]
+    lines = [
+        "mean deviation (m, sim truth) at each command over the repeats; completed repeats per validation radius",
+        f"{'#':>2} {'command':<12} {'open loop':>10} {'closed loop':>12}",
+    ]
     open_dev = mean_per_command(results["open"].measured)
     closed_dev = mean_per_command(results["closed"].measured)
     for i, text in enumerate(L_TRAJECTORY):
@@ -253,8 +267,10 @@ def table(results: dict[Mode, ModeResult]) -> str:
     for r in RADII:
         key = f"{r:.1f}"
         n = len(results["open"].measured)
-        lines.append(f"   completed at r = {key} m: open {results['open'].completed[key]}/{n}, "
-                     f"closed {results['closed'].completed[key]}/{n}")
+        lines.append(
+            f"   completed at r = {key} m: open {results['open'].completed[key]}/{n}, "
+            f"closed {results['closed'].completed[key]}/{n}"
+        )
     return "\n".join(lines)
 
 
@@ -273,15 +289,33 @@ def plot(results: dict[Mode, ModeResult], path: Path, cm: dict[Mode, ModeResult]
     for mode, colour in (("open", "tab:red"), ("closed", "tab:blue")):
         runs = results[mode].measured
         for r in runs:
-            ax.plot(xs, [d if d is not None else float("nan") for d in r.deviations], color=colour, alpha=0.15, lw=1)
+            ax.plot(
+                xs,
+                [d if d is not None else float("nan") for d in r.deviations],
+                color=colour,
+                alpha=0.15,
+                lw=1,
+            )
         means = mean_per_command(runs)
-        ax.plot(xs, [m if m is not None else float("nan") for m in means], color=colour, marker="o", lw=2,
-                label=f"{mode} loop (mean of {len(runs)})")
+        ax.plot(
+            xs,
+            [m if m is not None else float("nan") for m in means],
+            color=colour,
+            marker="o",
+            lw=2,
+            label=f"{mode} loop (mean of {len(runs)})",
+        )
     if cm is not None:
         for mode, colour in (("open", "tab:red"), ("closed", "tab:blue")):
             means = mean_per_command(cm[mode].measured)
-            ax.plot(xs, [m if m is not None else float("nan") for m in means], color=colour, ls="--", lw=1.5,
-                    label=f"{mode} loop, velocities in cm/s")
+            ax.plot(
+                xs,
+                [m if m is not None else float("nan") for m in means],
+                color=colour,
+                ls="--",
+                lw=1.5,
+                label=f"{mode} loop, velocities in cm/s",
+            )
     for r in RADII:
         ax.axhline(r, color="grey", ls=":", lw=1)
     ax.set_xticks(xs, [f"{i}\n{t}" for i, t in enumerate(L_TRAJECTORY)], fontsize=8)
@@ -315,7 +349,12 @@ def main(argv: list[str] | None = None) -> int:
         "closed_loop": results["closed"].summary(),
         "seed": args.seed,
         "commands": list(L_TRAJECTORY),
-        "sim": {"slow_drift_mps": args.drift, "slow_drift_tau_s": 30.0, "velocity_unit": "dm/s", "noise": True},
+        "sim": {
+            "slow_drift_mps": args.drift,
+            "slow_drift_tau_s": 30.0,
+            "velocity_unit": "dm/s",
+            "noise": True,
+        },
         "deviation": "sim truth at each command's check vs truth at the same command of the recording",
         "route": "rrn_experiment_route.csv",
     }

@@ -36,7 +36,9 @@ def run_one(name: str, quick: bool) -> tuple[bool, float]:
     print(f"\n===== {name} =====", flush=True)
     t0 = time.monotonic()
     try:
-        rc = subprocess.run(argv, cwd=harness.ROOT, timeout=TIMEOUT_S["quick" if quick else "full"]).returncode
+        rc = subprocess.run(
+            argv, cwd=harness.ROOT, timeout=TIMEOUT_S["quick" if quick else "full"]
+        ).returncode
     except subprocess.TimeoutExpired:
         print(f"{name}: timed out", flush=True)
         rc = -1
@@ -60,7 +62,7 @@ def _met(ok: bool) -> str:
 def summary() -> list[Row]:
     """Every headline figure in the result files, with its goal from issue #9 where it has one."""
     out: list[Row] = []
-    if (r := load("cmd_latency")):
+    if r := load("cmd_latency"):
         p, raw = r["project_ms"], r["raw_ms"]
         out += [
             (f"command put -> datagram p50 / p99, {r['n']} rc (ms)", f"{p['p50']} / {p['p99']}", "", ""),
@@ -71,50 +73,86 @@ def summary() -> list[Row]:
             out.append(("djitellopy send_rc_control p50 / p99 (ms)", f"{d['p50']} / {d['p99']}", "", ""))
         if "project_fast_tick_ms" in r:
             f = r["project_fast_tick_ms"]
-            out.append((f"the same with the driver's tick at {r['fast_tick_ms']} ms (default 10) p50 / p99 (ms)",
-                        f"{f['p50']} / {f['p99']}", "", ""))
+            out.append(
+                (
+                    f"the same with the driver's tick at {r['fast_tick_ms']} ms (default 10) p50 / p99 (ms)",
+                    f"{f['p50']} / {f['p99']}",
+                    "",
+                    "",
+                )
+            )
         if "zenoh_relay_ms" in r:
             z = r["zenoh_relay_ms"]
             out.append(("bare Zenoh relay (floor) p50 / p99 (ms)", f"{z['p50']} / {z['p99']}", "", ""))
-        out.append(("command latency added over raw UDP p50 / p99 (ms)",
-                    f"{r['added_p50_ms']} / {r['added_p99_ms']}", "<= 1 / <= 3",
-                    _met(r["added_p50_ms"] <= 1.0 and r["added_p99_ms"] <= 3.0)))
-    if (r := load("state_latency")):
-        out.append((f"state datagram -> twin pose p50 / p99, {r['n']} frames (ms)", f"{r['p50_ms']} / {r['p99_ms']}",
-                    "p99 <= 5", _met(r["p99_ms"] <= 5.0)))
-    if (r := load("scale")):
+        out.append(
+            (
+                "command latency added over raw UDP p50 / p99 (ms)",
+                f"{r['added_p50_ms']} / {r['added_p99_ms']}",
+                "<= 1 / <= 3",
+                _met(r["added_p50_ms"] <= 1.0 and r["added_p99_ms"] <= 3.0),
+            )
+        )
+    if r := load("state_latency"):
+        out.append(
+            (
+                f"state datagram -> twin pose p50 / p99, {r['n']} frames (ms)",
+                f"{r['p50_ms']} / {r['p99_ms']}",
+                "p99 <= 5",
+                _met(r["p99_ms"] <= 5.0),
+            )
+        )
+    if r := load("scale"):
         for row in r["rows"]:
             lost = row["frames_sent"] - row["frames_received"]
             cpu = ", ".join(f"{k} {v:.0f}" for k, v in row["cpu"].items() if k != "bench")
             rss = ", ".join(f"{k} {v:.0f}" for k, v in row["rss_mb"].items() if k != "bench")
             goal = "0 lost, p99 <= 50" if row["drones"] == 200 else ""
             met = _met(lost == 0 and row["lag_p99_ms"] <= 50.0) if goal else ""
-            out.append((f"{row['drones']} drones: lost of sent; pose lag p50 / p99 (ms); CPU %; RSS MB",
-                        f"{lost} of {row['frames_sent']}; {row['lag_p50_ms']} / {row['lag_p99_ms']}; {cpu}; {rss}",
-                        goal, met))
-    if (r := load("twin_accuracy")):
+            out.append(
+                (
+                    f"{row['drones']} drones: lost of sent; pose lag p50 / p99 (ms); CPU %; RSS MB",
+                    f"{lost} of {row['frames_sent']}; {row['lag_p50_ms']} / {row['lag_p99_ms']}; {cpu}; {rss}",
+                    goal,
+                    met,
+                )
+            )
+    if r := load("twin_accuracy"):
         for name, route in r["routes"].items():
             pct = route.get("max_error_pct_of_path")
-            out.append((f"twin {name} ({route['path_m']} m): final / mean / max error (m); thesis estimator final; "
-                        "flight state agreement %",
-                        f"{route['final_error_m']} / {route['mean_error_m']} / {route['max_error_m']} ({pct} % of path); "
-                        f"{route['baseline_final_error_m']}; {route['flight_state_agreement']}",
-                        *_twin_goal(name, route)))
-    if (r := load("idle_cost")):
+            out.append(
+                (
+                    f"twin {name} ({route['path_m']} m): final / mean / max error (m); thesis estimator final; "
+                    "flight state agreement %",
+                    f"{route['final_error_m']} / {route['mean_error_m']} / {route['max_error_m']} ({pct} % of path); "
+                    f"{route['baseline_final_error_m']}; {route['flight_state_agreement']}",
+                    *_twin_goal(name, route),
+                )
+            )
+    if r := load("idle_cost"):
         cpu = ", ".join(f"{k} {v}" for k, v in r["cpu"].items())
-        out.append((f"idle CPU %, 1 drone hovering, {r['seconds']:.0f} s", f"total {r['total_cpu_percent']} ({cpu})",
-                    "", ""))
-    if (r := load("rrn_experiment")):
+        out.append(
+            (
+                f"idle CPU %, 1 drone hovering, {r['seconds']:.0f} s",
+                f"total {r['total_cpu_percent']} ({cpu})",
+                "",
+                "",
+            )
+        )
+    if r := load("rrn_experiment"):
         for mode in ("open_loop", "closed_loop"):
             m = r.get(mode)
             if not isinstance(m, dict):
                 continue
             dev = m.get("mean_deviation_per_command") or []
             done = m.get("completed", {})
-            out.append((f"RRN {mode.replace('_', ' ')}, {m.get('repeats')} repeats: final mean deviation (m); "
-                        "completed at r = 0.3 / 0.4 / 0.5 m",
-                        f"{dev[-1] if dev else '?'}; {' / '.join(str(done.get(k)) for k in ('0.3', '0.4', '0.5'))}",
-                        *(_rrn_goal(m, dev) if mode == "closed_loop" else ("", ""))))
+            out.append(
+                (
+                    f"RRN {mode.replace('_', ' ')}, {m.get('repeats')} repeats: final mean deviation (m); "
+                    "completed at r = 0.3 / 0.4 / 0.5 m",
+                    f"{dev[-1] if dev else '?'}; {' / '.join(str(done.get(k)) for k in ('0.3', '0.4', '0.5'))}",
+                    *(_rrn_goal(m, dev) if mode == "closed_loop" else ("", "")),
+                )
+            )
     return out
 
 
@@ -122,8 +160,11 @@ def _twin_goal(name: str, route: dict[str, float]) -> tuple[str, str]:
     """Issue #4's accuracy goals, for the thesis's routes: final <= 10 cm, error <= 5 % of the path, states >= 95 %."""
     if route.get("flight_state_agreement") is None:
         return "", ""
-    ok = (route["final_error_m"] <= 0.10 and route["max_error_m"] <= 0.05 * route["path_m"]
-          and route["flight_state_agreement"] >= 95.0)
+    ok = (
+        route["final_error_m"] <= 0.10
+        and route["max_error_m"] <= 0.05 * route["path_m"]
+        and route["flight_state_agreement"] >= 95.0
+    )
     return "final <= 0.10, max <= 5 % of path, states >= 95 %", _met(ok)
 
 
@@ -150,17 +191,26 @@ def measured_when() -> str:
 
 
 def markdown(rows: list[Row]) -> str:
-    lines = [f"On {harness.machine()['cores']} shared cores; written at (and 1-minute load average then): "
-             f"{measured_when()}.", "", "| figure | measured | goal | met |", "|---|---|---|---|"]
+    lines = [
+        f"On {harness.machine()['cores']} shared cores; written at (and 1-minute load average then): "
+        f"{measured_when()}.",
+        "",
+        "| figure | measured | goal | met |",
+        "|---|---|---|---|",
+    ]
     lines += [f"| {f} | {v} | {g} | {ok} |" for f, v, g, ok in rows]
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="bounded runs: the whole suite in under 5 minutes")
+    parser.add_argument(
+        "--quick", action="store_true", help="bounded runs: the whole suite in under 5 minutes"
+    )
     parser.add_argument("--only", nargs="+", choices=SUITE, help="run only these")
-    parser.add_argument("--report", action="store_true", help="run nothing: print the figures of the last runs")
+    parser.add_argument(
+        "--report", action="store_true", help="run nothing: print the figures of the last runs"
+    )
     parser.add_argument("--markdown", action="store_true", help="print the figures as a Markdown table too")
     args = parser.parse_args(argv)
     if args.report:
@@ -175,12 +225,16 @@ def main(argv: list[str] | None = None) -> int:
         if not ok:
             failed.append(name)
     rows = summary()
-    harness.print_table("All figures (bench/results/*.json)", ["figure", "measured", "goal", "met"], rows, left=4)
+    harness.print_table(
+        "All figures (bench/results/*.json)", ["figure", "measured", "goal", "met"], rows, left=4
+    )
     if args.markdown:
         print("\n" + markdown(rows))
     m = harness.machine()
-    print(f"\nmachine: {m['cores']} cores, load average {m['load_avg_1_5_15']}; "
-          f"took {time.monotonic() - t0:.0f} s ({', '.join(f'{k} {v:.0f} s' for k, v in times.items())})")
+    print(
+        f"\nmachine: {m['cores']} cores, load average {m['load_avg_1_5_15']}; "
+        f"took {time.monotonic() - t0:.0f} s ({', '.join(f'{k} {v:.0f} s' for k, v in times.items())})"
+    )
     if failed:
         print(f"FAILED: {', '.join(failed)}")
     return 1 if failed else 0

@@ -75,14 +75,27 @@ def measure(n: int, seconds: float, profile: bool = False, state_tap: bool = Tru
     ids = [str(i) for i in range(1, n + 1)]
     with harness.Stack(f"scale{n}") as stack:
         endpoint = stack.router()
-        stack.service("services.sim", "--drones", str(n), "--ip", bases.sim, "--port", "8889", "--state-port", "8890")
-        stack.service("services.driver", "--drones", str(n), "--drone-ip", bases.sim, "--local-ip", bases.driver,
-                      "--state-port", "8890")
+        stack.service(
+            "services.sim", "--drones", str(n), "--ip", bases.sim, "--port", "8889", "--state-port", "8890"
+        )
+        stack.service(
+            "services.driver",
+            "--drones",
+            str(n),
+            "--drone-ip",
+            bases.sim,
+            "--local-ip",
+            bases.driver,
+            "--state-port",
+            "8890",
+        )
         stack.service("services.twin", "--drones", str(n), "--record-dir", str(stack.procs.log_dir / "rec"))
         with harness.open_session(endpoint) as session:
             truths, frames, poses = Tap(), Tap(), Tap()
-            subs = [session.declare_subscriber(keys.sim_truth(keys.ANY), truths),
-                    session.declare_subscriber(keys.twin_pose(keys.ANY), poses)]
+            subs = [
+                session.declare_subscriber(keys.sim_truth(keys.ANY), truths),
+                session.declare_subscriber(keys.twin_pose(keys.ANY), poses),
+            ]
             if state_tap:
                 subs.append(session.declare_subscriber(keys.state(keys.ANY), frames))
             harness.wait_alive(session, ids, "driver", timeout=60.0)
@@ -109,7 +122,9 @@ def measure(n: int, seconds: float, profile: bool = False, state_tap: bool = Tru
                 sub.undeclare()
     row = _row(n, truths, frames, poses, t_start, t_end, usage)
     if profiles:
-        row["profile"] = {p.process: {"samples": p.samples, "self": p.self_top, "project": p.total_top} for p in profiles}
+        row["profile"] = {
+            p.process: {"samples": p.samples, "self": p.self_top, "project": p.total_top} for p in profiles
+        }
     return row
 
 
@@ -122,8 +137,14 @@ class DroneCount:
     lag_p50_ms: float = float("nan")
 
 
-def _count(sends: list[float], window: tuple[float, float], frames: dict[int, tuple[float, float]],
-           poses: dict[int, tuple[float, float]], lags: list[float], state_lags: list[float]) -> DroneCount:
+def _count(
+    sends: list[float],
+    window: tuple[float, float],
+    frames: dict[int, tuple[float, float]],
+    poses: dict[int, tuple[float, float]],
+    lags: list[float],
+    state_lags: list[float],
+) -> DroneCount:
     """Count one drone's frames between the first and the last anchor inside `window`.
 
     `frames` and `poses` map seq -> (driver receive time, arrival here). An
@@ -134,8 +155,11 @@ def _count(sends: list[float], window: tuple[float, float], frames: dict[int, tu
     a loss before it.
     """
     recv = {seq: r for seq, (r, _) in frames.items()} | {seq: r for seq, (r, _) in poses.items()}
-    anchors = [(seq, k) for seq in sorted(recv)
-               if (k := _nearest(sends, recv[seq])) is not None and window[0] <= sends[k] < window[1]]
+    anchors = [
+        (seq, k)
+        for seq in sorted(recv)
+        if (k := _nearest(sends, recv[seq])) is not None and window[0] <= sends[k] < window[1]
+    ]
     if not anchors:
         return DroneCount(sent=sum(1 for t in sends if window[0] <= t < window[1]))
     (lo, k_lo), (hi, k_hi) = anchors[0], anchors[-1]
@@ -157,17 +181,26 @@ def _count(sends: list[float], window: tuple[float, float], frames: dict[int, tu
     return count
 
 
-def _row(n: int, truths: Tap, frames: Tap, poses: Tap, t_start: float, t_end: float,
-         usage: harness.Usage) -> dict[str, object]:
+def _row(
+    n: int, truths: Tap, frames: Tap, poses: Tap, t_start: float, t_end: float, usage: harness.Usage
+) -> dict[str, object]:
     sends = {d: sorted(m.t for _, m in items) for d, items in _by_drone(truths.items, SimTruth).items()}  # type: ignore[attr-defined]
-    frame_seqs = {d: {m.seq: (m.recv_time, a) for a, m in items}  # type: ignore[attr-defined]
-                  for d, items in _by_drone(frames.items, StateFrame).items()}
-    pose_seqs = {d: {m.seq: (m.t, a) for a, m in items if m.seq is not None}  # type: ignore[attr-defined]
-                 for d, items in _by_drone(poses.items, Pose).items()}
+    frame_seqs = {
+        d: {m.seq: (m.recv_time, a) for a, m in items}  # type: ignore[attr-defined]
+        for d, items in _by_drone(frames.items, StateFrame).items()
+    }
+    pose_seqs = {
+        d: {m.seq: (m.t, a) for a, m in items if m.seq is not None}  # type: ignore[attr-defined]
+        for d, items in _by_drone(poses.items, Pose).items()
+    }
     lags: list[float] = []
     state_lags: list[float] = []
-    counts = [_count(sends.get(d, []), (t_start, t_end), frame_seqs.get(d, {}), pose_seqs.get(d, {}), lags, state_lags)
-              for d in (str(i) for i in range(1, n + 1))]
+    counts = [
+        _count(
+            sends.get(d, []), (t_start, t_end), frame_seqs.get(d, {}), pose_seqs.get(d, {}), lags, state_lags
+        )
+        for d in (str(i) for i in range(1, n + 1))
+    ]
     lag = harness.percentiles(lags)
     state_lag = harness.percentiles(state_lags)
     tenth = max(1, n // 10)
@@ -206,18 +239,25 @@ def verdict(rows: list[dict[str, object]]) -> str:
         if sent - got <= 0 and float(row["lag_p99_ms"]) <= GOAL_LAG_P99_MS:  # type: ignore[arg-type]
             continue
         cpu: dict[str, float] = row["cpu"]  # type: ignore[assignment]
-        busy = [f"{name} {pct:.0f} %" for name, pct in cpu.items() if pct >= SATURATED_CPU and name != "bench"]
+        busy = [
+            f"{name} {pct:.0f} %" for name, pct in cpu.items() if pct >= SATURATED_CPU and name != "bench"
+        ]
         stack_cpu = sum(v for k, v in cpu.items() if k != "bench")
-        why = [f"{sent - got} of {sent} frames lost ({sent - at_driver} before the driver, {at_driver - got} after it)"
-               if sent > got else "0 lost",
-               f"pose lag p99 {row['lag_p99_ms']} ms (StateFrame p99 {row['state_lag_p99_ms']} ms)"]
+        why = [
+            f"{sent - got} of {sent} frames lost ({sent - at_driver} before the driver, {at_driver - got} after it)"
+            if sent > got
+            else "0 lost",
+            f"pose lag p99 {row['lag_p99_ms']} ms (StateFrame p99 {row['state_lag_p99_ms']} ms)",
+        ]
         if busy:
             why.append(f"saturated: {', '.join(busy)} of one core")
         else:
             why.append(f"no process saturated (stack {stack_cpu:.0f} % of one core in all)")
-        why.append(f"median lag grows from {row['lag_p50_first_tenth_ms']} ms (first tenth of the drones) to "
-                   f"{row['lag_p50_last_tenth_ms']} ms (last tenth): the sim sends all {row['drones']} datagrams in "
-                   "one burst per tick and driver and twin take them one by one on one thread each")
+        why.append(
+            f"median lag grows from {row['lag_p50_first_tenth_ms']} ms (first tenth of the drones) to "
+            f"{row['lag_p50_last_tenth_ms']} ms (last tenth): the sim sends all {row['drones']} datagrams in "
+            "one burst per tick and driver and twin take them one by one on one thread each"
+        )
         load = row.get("load_avg_1m")
         if load is not None:
             why.append(f"load average {load} on {harness.machine()['cores']} cores while measuring")
@@ -225,18 +265,27 @@ def verdict(rows: list[dict[str, object]]) -> str:
     return f"meets the goal up to {rows[-1]['drones']} drones (0 lost, lag p99 <= {GOAL_LAG_P99_MS:.0f} ms)"
 
 
-def run(counts: list[int], seconds: float, profile: bool = False, state_tap: bool = True) -> dict[str, object]:
+def run(
+    counts: list[int], seconds: float, profile: bool = False, state_tap: bool = True
+) -> dict[str, object]:
     rows = []
     for n in counts:
         rows.append(measure(n, seconds, state_tap=state_tap))
         report_row(rows[-1])
     result: dict[str, object] = {"rows": rows, "verdict": verdict(rows), "seconds": seconds}
     plot(rows)
-    broken = [r for r in rows if int(r["frames_sent"]) > int(r["frames_received"])  # type: ignore[call-overload]
-              or float(r["lag_p99_ms"]) > GOAL_LAG_P99_MS]  # type: ignore[arg-type]
+    broken = [
+        r
+        for r in rows
+        if int(r["frames_sent"]) > int(r["frames_received"])  # type: ignore[call-overload]
+        or float(r["lag_p99_ms"]) > GOAL_LAG_P99_MS
+    ]  # type: ignore[arg-type]
     if profile and broken:
         n = int(broken[0]["drones"])  # type: ignore[call-overload]
-        print(f"  profiling {n} drones with py-spy (a separate run, so the figures above are unprofiled)", flush=True)
+        print(
+            f"  profiling {n} drones with py-spy (a separate run, so the figures above are unprofiled)",
+            flush=True,
+        )
         result["profile"] = {"drones": n, **measure(n, seconds, profile=True).get("profile", {})}  # type: ignore[dict-item]
     return result
 
@@ -252,8 +301,11 @@ def plot(rows: list[dict[str, object]]) -> None:
 
     n = [int(r["drones"]) for r in rows]  # type: ignore[call-overload]
     fig, (lag_ax, cpu_ax) = plt.subplots(1, 2, figsize=(10, 4))
-    for key, label in (("lag_p50_ms", "pose lag p50"), ("lag_p99_ms", "pose lag p99"),
-                       ("state_lag_p99_ms", "StateFrame lag p99")):
+    for key, label in (
+        ("lag_p50_ms", "pose lag p50"),
+        ("lag_p99_ms", "pose lag p99"),
+        ("state_lag_p99_ms", "StateFrame lag p99"),
+    ):
         lag_ax.plot(n, [r[key] for r in rows], marker="o", label=label)
     lag_ax.axhline(GOAL_LAG_P99_MS, color="grey", ls=":", label="goal p99")
     lag_ax.set_xlabel("drones (10 Hz each)")
@@ -276,8 +328,11 @@ def plot(rows: list[dict[str, object]]) -> None:
 def report_row(row: dict[str, object]) -> None:
     cpu: dict[str, float] = row["cpu"]  # type: ignore[assignment]
     rss: dict[str, float] = row["rss_mb"]  # type: ignore[assignment]
-    print(f"  {row['drones']:>3} drones: sent {row['frames_sent']}, received {row['frames_received']}, "
-          f"lag p50 {row['lag_p50_ms']} p99 {row['lag_p99_ms']} ms, cpu {cpu}, rss {rss}", flush=True)
+    print(
+        f"  {row['drones']:>3} drones: sent {row['frames_sent']}, received {row['frames_received']}, "
+        f"lag p50 {row['lag_p50_ms']} p99 {row['lag_p99_ms']} ms, cpu {cpu}, rss {rss}",
+        flush=True,
+    )
 
 
 def report(result: dict[str, object]) -> None:
@@ -288,11 +343,32 @@ def report(result: dict[str, object]) -> None:
         cpu: dict[str, float] = r["cpu"]  # type: ignore[assignment]
         rss: dict[str, float] = r["rss_mb"]  # type: ignore[assignment]
         lost = int(r["frames_sent"]) - int(r["frames_received"])  # type: ignore[arg-type]
-        table.append([r["drones"], r["frames_sent"], r["frames_received"], lost, r["lag_p50_ms"], r["lag_p99_ms"],
-                      *(cpu.get(k, float("nan")) for k in names), *(rss.get(k, float("nan")) for k in names)])
-    harness.print_table(f"Scale: drones at 10 Hz, {result['seconds']} s windows",
-                        ["drones", "sent", "received", "lost", "lag p50", "lag p99",
-                         *(f"cpu% {k}" for k in names), *(f"MB {k}" for k in names)], table)
+        table.append(
+            [
+                r["drones"],
+                r["frames_sent"],
+                r["frames_received"],
+                lost,
+                r["lag_p50_ms"],
+                r["lag_p99_ms"],
+                *(cpu.get(k, float("nan")) for k in names),
+                *(rss.get(k, float("nan")) for k in names),
+            ]
+        )
+    harness.print_table(
+        f"Scale: drones at 10 Hz, {result['seconds']} s windows",
+        [
+            "drones",
+            "sent",
+            "received",
+            "lost",
+            "lag p50",
+            "lag p99",
+            *(f"cpu% {k}" for k in names),
+            *(f"MB {k}" for k in names),
+        ],
+        table,
+    )
     print(result["verdict"])
     prof = result.get("profile")
     if isinstance(prof, dict):
@@ -312,10 +388,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--drones", type=int, nargs="+", default=[1, 10, 50, 100, 200])
     parser.add_argument("--seconds", type=float, default=20.0, help="measuring window per N (default 20 s)")
     parser.add_argument("--quick", action="store_true", help="8 s windows")
-    parser.add_argument("--profile", action="store_true",
-                        help="if the goal fails, profile the first failing N with py-spy (dev extra) in an extra run")
-    parser.add_argument("--no-state-tap", action="store_true",
-                        help="do not subscribe to tello/*/state (less load here; no before/after-driver split)")
+    parser.add_argument(
+        "--profile",
+        action="store_true",
+        help="if the goal fails, profile the first failing N with py-spy (dev extra) in an extra run",
+    )
+    parser.add_argument(
+        "--no-state-tap",
+        action="store_true",
+        help="do not subscribe to tello/*/state (less load here; no before/after-driver split)",
+    )
     args = parser.parse_args(argv)
     if args.profile and harness.py_spy() is None:
         parser.error("--profile needs py-spy (pip install -e .[dev])")

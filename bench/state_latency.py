@@ -50,13 +50,24 @@ def run(seconds: float = 60.0) -> dict[str, object]:
     bases = harness.private_bases()
     with harness.FakeDrone(bases.sim) as drone, harness.Stack("state_latency") as stack:
         endpoint = stack.router()
-        stack.service("services.driver", "--id", "1", "--drone-ip", bases.sim, "--local-ip", bases.driver,
-                      "--state-port", "8890")
+        stack.service(
+            "services.driver",
+            "--id",
+            "1",
+            "--drone-ip",
+            bases.sim,
+            "--local-ip",
+            bases.driver,
+            "--state-port",
+            "8890",
+        )
         stack.service("services.twin", "--id", "1", "--record-dir", str(stack.procs.log_dir / "rec"))
         with harness.open_session(endpoint) as session:
             frames, poses = Arrivals(), Arrivals()
-            subs = [session.declare_subscriber(keys.state("1"), frames),
-                    session.declare_subscriber(keys.twin_pose("1"), poses)]
+            subs = [
+                session.declare_subscriber(keys.state("1"), frames),
+                session.declare_subscriber(keys.twin_pose("1"), poses),
+            ]
             drone.wait_for_command()
             harness.wait_alive(session, ["1"], "twin")
             drone.streaming.set()
@@ -85,9 +96,15 @@ def run(seconds: float = 60.0) -> dict[str, object]:
         to_frame.append((frame_arrival - t0) * 1000.0)
         to_driver.append((recv_time - t0) * 1000.0)
     pose_ms, frame_ms, driver_ms = (harness.percentiles(v) for v in (to_pose, to_frame, to_driver))
-    harness.plot_cdf("state_latency", {"-> driver receive": to_driver, "-> StateFrame on Zenoh": to_frame,
-                                       "-> twin Pose on Zenoh": to_pose},
-                     "State latency: datagram sent at the drone -> ...")
+    harness.plot_cdf(
+        "state_latency",
+        {
+            "-> driver receive": to_driver,
+            "-> StateFrame on Zenoh": to_frame,
+            "-> twin Pose on Zenoh": to_pose,
+        },
+        "State latency: datagram sent at the drone -> ...",
+    )
     return {
         "n": len(to_pose),
         "p50_ms": pose_ms["p50"],
@@ -100,12 +117,19 @@ def run(seconds: float = 60.0) -> dict[str, object]:
 
 
 def report(result: dict[str, object]) -> None:
-    rows = [[label, *(result[key][q] for q in ("p50", "p90", "p99", "max"))]  # type: ignore[index]
-            for label, key in (("datagram -> driver receive", "driver_receive_ms"),
-                               ("datagram -> StateFrame on Zenoh", "state_frame_ms"),
-                               ("datagram -> twin Pose on Zenoh", "pose_ms"))]
-    harness.print_table(f"State-to-pose latency, {result['n']} of {result['sent']} frames (ms)",
-                        ["stage", "p50", "p90", "p99", "max"], rows)
+    rows = [
+        [label, *(result[key][q] for q in ("p50", "p90", "p99", "max"))]  # type: ignore[index]
+        for label, key in (
+            ("datagram -> driver receive", "driver_receive_ms"),
+            ("datagram -> StateFrame on Zenoh", "state_frame_ms"),
+            ("datagram -> twin Pose on Zenoh", "pose_ms"),
+        )
+    ]
+    harness.print_table(
+        f"State-to-pose latency, {result['n']} of {result['sent']} frames (ms)",
+        ["stage", "p50", "p90", "p99", "max"],
+        rows,
+    )
 
 
 def main(argv: list[str] | None = None) -> None:

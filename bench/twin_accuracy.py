@@ -44,8 +44,14 @@ THESIS_ROUTES: dict[str, list[routes.Step]] = {
 }
 # Not the thesis's: out and back along a diagonal, where |forward| + |left| overstates the speed by 41 %.
 EXTRA_ROUTES: dict[str, list[routes.Step]] = {
-    "diagonal": [routes.Cmd("takeoff"), routes.Hold("rc -35 35 0 0", 5.0), routes.Hold("rc 0 0 0 0", 1.0),
-                 routes.Hold("rc 35 -35 0 0", 5.0), routes.Hold("rc 0 0 0 0", 1.0), routes.Cmd("land")],
+    "diagonal": [
+        routes.Cmd("takeoff"),
+        routes.Hold("rc -35 35 0 0", 5.0),
+        routes.Hold("rc 0 0 0 0", 1.0),
+        routes.Hold("rc 35 -35 0 0", 5.0),
+        routes.Hold("rc 0 0 0 0", 1.0),
+        routes.Cmd("land"),
+    ],
 }
 
 
@@ -64,7 +70,11 @@ class ThesisEstimator:
         forward, left = c * pose.vx + s * pose.vy, -s * pose.vx + c * pose.vy
         speed = abs(forward) + abs(left)
         if speed > 0.0:
-            bf, bl = (math.copysign(1.0, forward), 0.0) if abs(forward) >= abs(left) else (0.0, math.copysign(1.0, left))
+            bf, bl = (
+                (math.copysign(1.0, forward), 0.0)
+                if abs(forward) >= abs(left)
+                else (0.0, math.copysign(1.0, left))
+            )
             self.x += speed * self.STEP_S * (c * bf - s * bl)
             self.y += speed * self.STEP_S * (s * bf + c * bl)
         return self.x, self.y, pose.z
@@ -90,8 +100,15 @@ def score(f: routes.Flight) -> RouteScore:
     truth = np.array([[s.truth.x, s.truth.y, s.truth.z] for s in f.samples])
     err = np.array(f.errors())
     base_err = np.linalg.norm(baseline_track(f) - truth, axis=1)
-    return RouteScore(f.path_length(), float(err[-1]), float(err.mean()), float(err.max()),
-                      float(base_err[-1]), float(base_err.mean()), 100.0 * f.agreement(TRANSITION_MARGIN_S))
+    return RouteScore(
+        f.path_length(),
+        float(err[-1]),
+        float(err.mean()),
+        float(err.max()),
+        float(base_err[-1]),
+        float(base_err.mean()),
+        100.0 * f.agreement(TRANSITION_MARGIN_S),
+    )
 
 
 def plot(name: str, f: routes.Flight, out: Path) -> None:
@@ -141,7 +158,9 @@ def run(seeds: int = 5, plots: bool = True) -> dict[str, object]:
             "max_error_m": mean("max_error_m"),
             "baseline_final_error_m": mean("baseline_final_error_m"),
             # On a diagonal no one state of the thesis's table is right, so it is not scored there.
-            "flight_state_agreement": round(mean("flight_state_agreement"), 1) if name in THESIS_ROUTES else None,
+            "flight_state_agreement": round(mean("flight_state_agreement"), 1)
+            if name in THESIS_ROUTES
+            else None,
             "baseline_mean_error_m": mean("baseline_mean_error_m"),
             "final_error_pct_of_path": round(100.0 * mean("final_error_m") / path, 2),
             "max_error_pct_of_path": round(100.0 * mean("max_error_m") / path, 2),
@@ -153,12 +172,25 @@ def run(seeds: int = 5, plots: bool = True) -> dict[str, object]:
 
 def report(result: dict[str, object]) -> None:
     table: dict[str, dict[str, float]] = result["routes"]  # type: ignore[assignment]
-    rows = [[name, r["path_m"], r["final_error_m"], r["mean_error_m"], r["max_error_m"],
-             r["max_error_pct_of_path"], r["baseline_final_error_m"], f"x{r['improvement_final']}",
-             r["flight_state_agreement"]] for name, r in table.items()]
-    harness.print_table(f"Twin accuracy vs sim truth, mean of {result['seeds']} seeds (m)",
-                        ["route", "path", "final", "mean", "max", "max %path", "thesis final", "better",
-                         "state agree %"], rows)
+    rows = [
+        [
+            name,
+            r["path_m"],
+            r["final_error_m"],
+            r["mean_error_m"],
+            r["max_error_m"],
+            r["max_error_pct_of_path"],
+            r["baseline_final_error_m"],
+            f"x{r['improvement_final']}",
+            r["flight_state_agreement"],
+        ]
+        for name, r in table.items()
+    ]
+    harness.print_table(
+        f"Twin accuracy vs sim truth, mean of {result['seeds']} seeds (m)",
+        ["route", "path", "final", "mean", "max", "max %path", "thesis final", "better", "state agree %"],
+        rows,
+    )
 
 
 def main(argv: list[str] | None = None) -> None:

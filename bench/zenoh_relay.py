@@ -1,6 +1,6 @@
 """The least a Zenoh-to-UDP bridge can do: each sample on a key is sent at once as a datagram (cmd_latency's floor).
 
-    python bench/zenoh_relay.py --zenoh tcp/127.0.0.1:PORT --key tello/1/cmd --bind IP --to IP:PORT
+python bench/zenoh_relay.py --zenoh tcp/127.0.0.1:PORT --key tello/1/cmd --bind IP --to IP:PORT
 """
 
 from __future__ import annotations

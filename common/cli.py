@@ -7,7 +7,8 @@ import logging
 import signal
 import sys
 import threading
-from typing import Callable, NoReturn
+from collections.abc import Callable
+from typing import NoReturn
 
 from common import keys
 from common.config import ConfigError
@@ -20,15 +21,22 @@ def base_parser(prog: str, description: str) -> argparse.ArgumentParser:
     """A parser with the flags every service takes: --id/--drones, --zenoh, --config, --log-level."""
     parser = argparse.ArgumentParser(prog=prog, description=description)
     ids = parser.add_mutually_exclusive_group()
-    ids.add_argument("--id", nargs="+", metavar="ID", dest="ids",
-                     help="drone id(s) to serve (default: 1)")
-    ids.add_argument("--drones", type=int, metavar="N",
-                     help="serve drones 1..N (simulated fleet)")
-    parser.add_argument("--zenoh", metavar="CONFIG",
-                        help=f"Zenoh JSON5 config file, or a router endpoint (default: client of {DEFAULT_ENDPOINT})")
-    parser.add_argument("--config", metavar="FILE", help="TOML or JSON config file (this service reads its own section)")
-    parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"],
-                        help="log level (default: INFO)")
+    ids.add_argument("--id", nargs="+", metavar="ID", dest="ids", help="drone id(s) to serve (default: 1)")
+    ids.add_argument("--drones", type=int, metavar="N", help="serve drones 1..N (simulated fleet)")
+    parser.add_argument(
+        "--zenoh",
+        metavar="CONFIG",
+        help=f"Zenoh JSON5 config file, or a router endpoint (default: client of {DEFAULT_ENDPOINT})",
+    )
+    parser.add_argument(
+        "--config", metavar="FILE", help="TOML or JSON config file (this service reads its own section)"
+    )
+    parser.add_argument(
+        "--log-level",
+        default="INFO",
+        choices=["DEBUG", "INFO", "WARNING", "ERROR"],
+        help="log level (default: INFO)",
+    )
     return parser
 
 

@@ -1,12 +1,12 @@
 """tello-cli: a small Zenoh client for people; it decodes msgpack, which generic Zenoh tools cannot.
 
-  tello-cli watch 'tello/*/state' [--count N] [--duration S]   samples as JSON lines
-  tello-cli send 1 forward 50                                 a validated command
-  tello-cli get 'tello/*/twin/pose'                           every reply as a JSON line
-  tello-cli fault 1 '{"drop_replies": true}'                  simulator fault injection
-  tello-cli rrn 1 record|stop|abort|repeat last [open|closed] record-and-repeat control
-  tello-cli record 1 start|stop                               explicit trajectory recording
-  tello-cli alive ['tello/*/alive/**']                        who is up: liveliness tokens
+tello-cli watch 'tello/*/state' [--count N] [--duration S]   samples as JSON lines
+tello-cli send 1 forward 50                                 a validated command
+tello-cli get 'tello/*/twin/pose'                           every reply as a JSON line
+tello-cli fault 1 '{"drop_replies": true}'                  simulator fault injection
+tello-cli rrn 1 record|stop|abort|repeat last [open|closed] record-and-repeat control
+tello-cli record 1 start|stop                               explicit trajectory recording
+tello-cli alive ['tello/*/alive/**']                        who is up: liveliness tokens
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import json
 import queue
 import sys
 import time
-from typing import Iterator
+from collections.abc import Iterator
 
 import msgpack
 import zenoh
@@ -131,11 +131,15 @@ class Client:
         for reply in self.session.get(selector, timeout=timeout):
             if reply.ok is not None:
                 sample = reply.ok
-                yield json_line(str(sample.key_expr), decode_payload(sample.payload.to_bytes(), str(sample.encoding)))
+                yield json_line(
+                    str(sample.key_expr), decode_payload(sample.payload.to_bytes(), str(sample.encoding))
+                )
             else:
                 err = reply.err
-                yield json.dumps({"key": None, "error": decode_payload(err.payload.to_bytes(), str(err.encoding))},
-                                 default=_jsonable)
+                yield json.dumps(
+                    {"key": None, "error": decode_payload(err.payload.to_bytes(), str(err.encoding))},
+                    default=_jsonable,
+                )
 
     def alive(self, key: str, timeout: float) -> list[str]:
         return sorted(str(r.ok.key_expr) for r in self.session.liveliness().get(key, timeout=timeout) if r.ok)
@@ -151,13 +155,24 @@ class Client:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="tello-cli", description=__doc__.splitlines()[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter,
-                                     epilog="\n".join(__doc__.splitlines()[2:]))
-    parser.add_argument("--zenoh", metavar="CONFIG",
-                        help=f"Zenoh JSON5 config file, or a router endpoint (default: client of {DEFAULT_ENDPOINT})")
-    parser.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_MS / 1000, metavar="S",
-                        help="give up when no router answers within S seconds (default 5)")
+    parser = argparse.ArgumentParser(
+        prog="tello-cli",
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="\n".join(__doc__.splitlines()[2:]),
+    )
+    parser.add_argument(
+        "--zenoh",
+        metavar="CONFIG",
+        help=f"Zenoh JSON5 config file, or a router endpoint (default: client of {DEFAULT_ENDPOINT})",
+    )
+    parser.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=CONNECT_TIMEOUT_MS / 1000,
+        metavar="S",
+        help="give up when no router answers within S seconds (default 5)",
+    )
     parser.add_argument("--log-level", default="WARNING", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -177,7 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     fault = sub.add_parser("fault", help="inject faults into a simulated drone (JSON map of SimFaults)")
     fault.add_argument("id", help="drone id")
-    fault.add_argument("faults", help='e.g. \'{"drop_replies": true}\' or \'{"clear": true}\'')
+    fault.add_argument("faults", help="e.g. '{\"drop_replies\": true}' or '{\"clear\": true}'")
 
     rrn = sub.add_parser("rrn", help="record-and-repeat: record | stop | abort | repeat ROUTE [open|closed]")
     rrn.add_argument("id", help="drone id")
@@ -218,8 +233,11 @@ def run(argv: list[str] | None = None) -> int:
     try:
         session = zenoh.open(conf)
     except zenoh.ZError:
-        fail(f"cannot reach a Zenoh router ({args.zenoh or DEFAULT_ENDPOINT}) within {args.connect_timeout:g} s: "
-             "is it running (./deploy/run_all.sh)? are the credentials right?", code=1)
+        fail(
+            f"cannot reach a Zenoh router ({args.zenoh or DEFAULT_ENDPOINT}) within {args.connect_timeout:g} s: "
+            "is it running (./deploy/run_all.sh)? are the credentials right?",
+            code=1,
+        )
     try:
         client = Client(session)
         if args.command == "watch":

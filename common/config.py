@@ -38,13 +38,17 @@ def read_file(path: str | Path) -> dict[str, object]:
         else:
             data = tomllib.loads(text)
     except (ValueError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"config {p}: not valid {'JSON' if p.suffix == '.json' else 'TOML'}: {exc}") from None
+        raise ConfigError(
+            f"config {p}: not valid {'JSON' if p.suffix == '.json' else 'TOML'}: {exc}"
+        ) from None
     if not isinstance(data, dict):
         raise ConfigError(f"config {p}: top level must be a table")
     return data
 
 
-def load_section(model: type[M], path: str | Path | None, section: str, overrides: dict[str, object] | None = None) -> M:
+def load_section(
+    model: type[M], path: str | Path | None, section: str, overrides: dict[str, object] | None = None
+) -> M:
     """Validate `[section]` of the file at `path` (all defaults without a file), then `overrides` on top."""
     data: dict[str, object] = {}
     where = "defaults"

@@ -38,5 +38,7 @@ def complete_lines(path: Path) -> Lines:
         except UnicodeDecodeError:
             raise LineFileError(f"{path}:{number}: not UTF-8 text") from None
     if cut:
-        log.warning("%s:%d: last line has no newline (cut off while being written): skipped", path, len(raw_lines) + 1)
+        log.warning(
+            "%s:%d: last line has no newline (cut off while being written): skipped", path, len(raw_lines) + 1
+        )
     return Lines(lines, len(raw_lines) + 1 if cut else None)

@@ -53,7 +53,7 @@ class Command(_Msg):
         return v
 
     @model_validator(mode="after")
-    def _sdk_ranges(self) -> "Command":
+    def _sdk_ranges(self) -> Command:
         try:
             checked = sdk.check_args(self.cmd, self.args)
         except sdk.CommandError as exc:
@@ -74,7 +74,7 @@ class Command(_Msg):
         return sdk.to_text(self.cmd, self.args)
 
     @classmethod
-    def from_text(cls, text: str, source: str | None = None, token: str | int | None = None) -> "Command":
+    def from_text(cls, text: str, source: str | None = None, token: str | int | None = None) -> Command:
         words = text.strip().split()
         if not words:
             raise ValueError("empty command")
@@ -108,7 +108,7 @@ class StateFrame(_OpenMsg):
     out_of_range: tuple[str, ...] = ()  # fields whose values lie outside sdk.STATE_BOUNDS
 
     @classmethod
-    def from_datagram(cls, drone_id: str, seq: int, recv_time: float, data: bytes) -> "StateFrame":
+    def from_datagram(cls, drone_id: str, seq: int, recv_time: float, data: bytes) -> StateFrame:
         """Parse one SDK state datagram; raises sdk.StateParseError if it is not one.
 
         A value outside the plausible bounds (sdk.STATE_BOUNDS) is clamped to
@@ -128,8 +128,15 @@ class StateFrame(_OpenMsg):
         ints = {name: int(round(fields[name])) for name in sdk.STATE_INT_FIELDS}
         floats = {name: fields[name] for name in sdk.STATE_FLOAT_FIELDS}
         mid = values.get("mid")
-        return cls(id=drone_id, seq=seq, recv_time=recv_time, **ints, **floats,
-                   mid=int(mid) if mid is not None and -1 <= mid <= 8 else None, out_of_range=tuple(out_of_range))
+        return cls(
+            id=drone_id,
+            seq=seq,
+            recv_time=recv_time,
+            **ints,
+            **floats,
+            mid=int(mid) if mid is not None and -1 <= mid <= 8 else None,
+            out_of_range=tuple(out_of_range),
+        )
 
 
 class FlightState(str, Enum):
@@ -205,8 +212,21 @@ class SimFaults(_Msg):
 
 
 EventType = Literal[
-    "accepted", "rejected", "sent", "answered", "retried", "failed", "failsafe",
-    "battery", "link", "stale", "fresh", "controller", "recording", "rrn", "info",
+    "accepted",
+    "rejected",
+    "sent",
+    "answered",
+    "retried",
+    "failed",
+    "failsafe",
+    "battery",
+    "link",
+    "stale",
+    "fresh",
+    "controller",
+    "recording",
+    "rrn",
+    "info",
 ]
 
 

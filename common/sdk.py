@@ -65,7 +65,9 @@ _SPECS = [
         for d in ("up", "down", "left", "right", "forward", "back")
     ),
     CommandSpec("cw", (Arg("x", ArgKind.INT, 1, 360),), Reply.OK, True, "rotate clockwise x deg (1-360)"),
-    CommandSpec("ccw", (Arg("x", ArgKind.INT, 1, 360),), Reply.OK, True, "rotate counter-clockwise x deg (1-360)"),
+    CommandSpec(
+        "ccw", (Arg("x", ArgKind.INT, 1, 360),), Reply.OK, True, "rotate counter-clockwise x deg (1-360)"
+    ),
     CommandSpec("flip", (Arg("x", ArgKind.FLIP),), Reply.OK, True, "flip l, r, f or b"),
     CommandSpec(
         "go",
@@ -77,8 +79,12 @@ _SPECS = [
     CommandSpec(
         "curve",
         (
-            _coord("x1"), _coord("y1"), _coord("z1"),
-            _coord("x2"), _coord("y2"), _coord("z2"),
+            _coord("x1"),
+            _coord("y1"),
+            _coord("z1"),
+            _coord("x2"),
+            _coord("y2"),
+            _coord("z2"),
             Arg("speed", ArgKind.INT, 10, 60),
         ),
         Reply.OK,
@@ -86,8 +92,13 @@ _SPECS = [
         "fly a curve through x1 y1 z1 to x2 y2 z2 cm at speed cm/s (10-60)",
     ),
     CommandSpec("speed", (Arg("x", ArgKind.INT, 10, 100),), Reply.OK, False, "set speed cm/s (10-100)"),
-    CommandSpec("rc", (_rc("a"), _rc("b"), _rc("c"), _rc("d")), Reply.NONE, True,
-                "sticks: a left/right, b forward/back, c up/down, d yaw, each -100..100"),
+    CommandSpec(
+        "rc",
+        (_rc("a"), _rc("b"), _rc("c"), _rc("d")),
+        Reply.NONE,
+        True,
+        "sticks: a left/right, b forward/back, c up/down, d yaw, each -100..100",
+    ),
     CommandSpec("wifi", (Arg("ssid", ArgKind.TEXT), Arg("pass", ArgKind.TEXT)), Reply.OK, False, "set Wi-Fi"),
     *(
         CommandSpec(q, (), Reply.VALUE, False, f"read {q[:-1]}")
@@ -122,7 +133,13 @@ def check_args(name: str, args: tuple[int | str, ...]) -> tuple[int | str, ...]:
             if value not in FLIP_DIRECTIONS:
                 raise CommandError(f"flip: direction must be one of l r f b, got {value!r}")
         else:
-            if not isinstance(value, str) or not value or len(value) > MAX_TEXT_ARG or not value.isprintable() or " " in value:
+            if (
+                not isinstance(value, str)
+                or not value
+                or len(value) > MAX_TEXT_ARG
+                or not value.isprintable()
+                or " " in value
+            ):
                 raise CommandError(f"{name}: {arg.name} must be a short word without spaces")
         out.append(value)
     if name == "go" and all(-20 <= int(v) <= 20 for v in out[:3]):
@@ -186,11 +203,22 @@ MAX_STATE_DATAGRAM = 1024
 
 # Plausible bounds of each field: a value outside is reported, not published as truth.
 STATE_BOUNDS: dict[str, tuple[float, float]] = {
-    "pitch": (-180, 180), "roll": (-180, 180), "yaw": (-180, 180),
-    "vgx": (-1000, 1000), "vgy": (-1000, 1000), "vgz": (-1000, 1000),
-    "templ": (-40, 150), "temph": (-40, 150), "tof": (0, 10000), "h": (-1000, 10000),
-    "bat": (0, 100), "time": (0, 100000), "baro": (-1000, 10000),
-    "agx": (-20000, 20000), "agy": (-20000, 20000), "agz": (-20000, 20000),
+    "pitch": (-180, 180),
+    "roll": (-180, 180),
+    "yaw": (-180, 180),
+    "vgx": (-1000, 1000),
+    "vgy": (-1000, 1000),
+    "vgz": (-1000, 1000),
+    "templ": (-40, 150),
+    "temph": (-40, 150),
+    "tof": (0, 10000),
+    "h": (-1000, 10000),
+    "bat": (0, 100),
+    "time": (0, 100000),
+    "baro": (-1000, 10000),
+    "agx": (-20000, 20000),
+    "agy": (-20000, 20000),
+    "agz": (-20000, 20000),
 }
 
 

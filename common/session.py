@@ -10,14 +10,14 @@ from __future__ import annotations
 import json
 import logging
 import threading
-from pathlib import Path
-from typing import Callable, Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 import zenoh
+from pydantic import BaseModel
 
 from common import codec
-from pydantic import BaseModel
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +41,9 @@ def make_config(zenoh_arg: str | None = None, lease_ms: int | None = None) -> ze
     if zenoh_arg and not _is_endpoint(zenoh_arg):
         path = Path(zenoh_arg)
         if not path.is_file():
-            raise SessionConfigError(f"--zenoh {zenoh_arg}: no such config file (or give an endpoint like {DEFAULT_ENDPOINT})")
+            raise SessionConfigError(
+                f"--zenoh {zenoh_arg}: no such config file (or give an endpoint like {DEFAULT_ENDPOINT})"
+            )
         try:
             conf = zenoh.Config.from_file(str(path))
         except Exception as exc:
@@ -132,7 +134,9 @@ def put_msg(session: zenoh.Session, key: str, msg: BaseModel) -> None:
     put_bytes(session, key, codec.to_msgpack(msg))
 
 
-def put_bytes(session: zenoh.Session, key: str, payload: bytes, encoding: zenoh.Encoding = MSGPACK_ENCODING) -> None:
+def put_bytes(
+    session: zenoh.Session, key: str, payload: bytes, encoding: zenoh.Encoding = MSGPACK_ENCODING
+) -> None:
     """A put that a congested link delays rather than drops (commands, events, status)."""
     session.put(key, payload, encoding=encoding, congestion_control=zenoh.CongestionControl.BLOCK)
 

@@ -20,7 +20,9 @@ log = logging.getLogger("tello.router")
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 
 
-def router_config(config_file: str | None, listen: list[str] | None, connect: list[str] | None) -> zenoh.Config:
+def router_config(
+    config_file: str | None, listen: list[str] | None, connect: list[str] | None
+) -> zenoh.Config:
     if config_file:
         if not Path(config_file).is_file():
             fail(f"--config {config_file}: no such file")
@@ -37,7 +39,8 @@ def router_config(config_file: str | None, listen: list[str] | None, connect: li
         conf.insert_json5("connect/endpoints", json.dumps(connect))
         conf.insert_json5("connect/timeout_ms", "-1")
         conf.insert_json5(
-            "connect/retry", json.dumps({"period_init_ms": 200, "period_max_ms": 1000, "period_increase_factor": 1.5})
+            "connect/retry",
+            json.dumps({"period_init_ms": 200, "period_max_ms": 1000, "period_increase_factor": 1.5}),
         )
     conf.insert_json5("scouting/multicast/enabled", "false")
     return conf
@@ -46,7 +49,9 @@ def router_config(config_file: str | None, listen: list[str] | None, connect: li
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="tello-router", description=__doc__.splitlines()[0])
     parser.add_argument("--config", metavar="FILE", help="Zenoh JSON5 router config (as for zenohd -c)")
-    parser.add_argument("--listen", nargs="+", metavar="ENDPOINT", help=f"endpoints to listen on (default {DEFAULT_LISTEN})")
+    parser.add_argument(
+        "--listen", nargs="+", metavar="ENDPOINT", help=f"endpoints to listen on (default {DEFAULT_LISTEN})"
+    )
     parser.add_argument("--connect", nargs="+", metavar="ENDPOINT", help="other routers to connect to")
     parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     args = parser.parse_args(argv)

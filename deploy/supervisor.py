@@ -111,32 +111,73 @@ def parse_args(argv: list[str] | None = None) -> Options:
         "(whichever exist, one process each serving every drone), then teleop in the foreground. "
         "Crashed processes are restarted (bounded); Ctrl-C or SIGTERM stops everything.",
     )
-    parser.add_argument("--drones", type=int, default=None, metavar="N",
-                        help="number of drones, ids 1..N (default 1, or [stack] drones in --config)")
-    parser.add_argument("--headless", action="store_true",
-                        help="no teleop: run the services and wait for Ctrl-C (automatic without a terminal)")
-    parser.add_argument("--real", action="store_true",
-                        help="fly a REAL Tello: no simulator, driver --real (prints a warning)")
-    parser.add_argument("--secure", action="store_true",
-                        help="user/password authentication and access control (deploy/secure/; "
-                        "credentials created on first run)")
-    parser.add_argument("--config", metavar="FILE",
-                        help="stack TOML file passed to every service (each reads its own section; "
-                        "[stack] sets drones, port, sim_ip, local_ip)")
-    parser.add_argument("--port", type=int, default=None,
-                        help=f"router TCP port on 127.0.0.1 (default {DEFAULT_PORT})")
-    parser.add_argument("--sim-ip", default=None, metavar="BASE",
-                        help=f"address of simulated drone 1; drone n at BASE+n-1 (default {DEFAULT_SIM_IP})")
-    parser.add_argument("--local-ip", default=None, metavar="BASE",
-                        help=f"driver's local address for drone 1; drone n at BASE+n-1 (default {DEFAULT_LOCAL_IP})")
-    parser.add_argument("--log-dir", default=str(ROOT / "logs"), metavar="DIR",
-                        help="where logs/<service>.log go (default: logs/)")
-    parser.add_argument("--only", metavar="NAMES",
-                        help=f"comma-separated subset of services to start ({','.join(SERVICES)},teleop)")
-    parser.add_argument("--max-restarts", type=int, default=5, metavar="K",
-                        help="give up on a process after K restarts within --restart-window (default 5)")
-    parser.add_argument("--restart-window", type=float, default=60.0, metavar="S",
-                        help="restart budget window in seconds (default 60)")
+    parser.add_argument(
+        "--drones",
+        type=int,
+        default=None,
+        metavar="N",
+        help="number of drones, ids 1..N (default 1, or [stack] drones in --config)",
+    )
+    parser.add_argument(
+        "--headless",
+        action="store_true",
+        help="no teleop: run the services and wait for Ctrl-C (automatic without a terminal)",
+    )
+    parser.add_argument(
+        "--real", action="store_true", help="fly a REAL Tello: no simulator, driver --real (prints a warning)"
+    )
+    parser.add_argument(
+        "--secure",
+        action="store_true",
+        help="user/password authentication and access control (deploy/secure/; "
+        "credentials created on first run)",
+    )
+    parser.add_argument(
+        "--config",
+        metavar="FILE",
+        help="stack TOML file passed to every service (each reads its own section; "
+        "[stack] sets drones, port, sim_ip, local_ip)",
+    )
+    parser.add_argument(
+        "--port", type=int, default=None, help=f"router TCP port on 127.0.0.1 (default {DEFAULT_PORT})"
+    )
+    parser.add_argument(
+        "--sim-ip",
+        default=None,
+        metavar="BASE",
+        help=f"address of simulated drone 1; drone n at BASE+n-1 (default {DEFAULT_SIM_IP})",
+    )
+    parser.add_argument(
+        "--local-ip",
+        default=None,
+        metavar="BASE",
+        help=f"driver's local address for drone 1; drone n at BASE+n-1 (default {DEFAULT_LOCAL_IP})",
+    )
+    parser.add_argument(
+        "--log-dir",
+        default=str(ROOT / "logs"),
+        metavar="DIR",
+        help="where logs/<service>.log go (default: logs/)",
+    )
+    parser.add_argument(
+        "--only",
+        metavar="NAMES",
+        help=f"comma-separated subset of services to start ({','.join(SERVICES)},teleop)",
+    )
+    parser.add_argument(
+        "--max-restarts",
+        type=int,
+        default=5,
+        metavar="K",
+        help="give up on a process after K restarts within --restart-window (default 5)",
+    )
+    parser.add_argument(
+        "--restart-window",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="restart budget window in seconds (default 60)",
+    )
     args = parser.parse_args(argv)
     stack = _stack_section(args.config)
     drones = _pick(args.drones, stack, "drones", 1, int)
@@ -249,11 +290,19 @@ class Supervisor:
             popen = subprocess.Popen(spec.argv, cwd=ROOT, env=env, preexec_fn=_set_pdeathsig)
         else:
             log = open(log_path, "ab")
-            log.write(f"===== {time.strftime('%Y-%m-%d %H:%M:%S')} start #{child.starts + 1}: {' '.join(spec.argv)}\n".encode())
+            log.write(
+                f"===== {time.strftime('%Y-%m-%d %H:%M:%S')} start #{child.starts + 1}: {' '.join(spec.argv)}\n".encode()
+            )
             log.flush()
             popen = subprocess.Popen(
-                spec.argv, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env,
-                start_new_session=True, preexec_fn=_set_pdeathsig,
+                spec.argv,
+                cwd=ROOT,
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=env,
+                start_new_session=True,
+                preexec_fn=_set_pdeathsig,
             )
             log.close()
         child.popen = popen
@@ -280,15 +329,21 @@ class Supervisor:
                 child.finished = True
             elif code == USAGE_ERROR and not child.spec.retry_usage_errors:
                 child.given_up = True
-                self.say(f"{name} refused to start (bad flags or config, not restarted): {self.last_line(name)}")
+                self.say(
+                    f"{name} refused to start (bad flags or config, not restarted): {self.last_line(name)}"
+                )
             elif child.budget.allow(now):
-                self.say(f"{name} (pid {child.popen.pid}) exited with code {code}; restarting "
-                         f"(see {self.log_dir / (name + '.log')})")
+                self.say(
+                    f"{name} (pid {child.popen.pid}) exited with code {code}; restarting "
+                    f"(see {self.log_dir / (name + '.log')})"
+                )
                 child.restart_at = now + RESTART_DELAY_S
             else:
                 child.given_up = True
-                self.say(f"{name} exited with code {code}; giving up after {self.max_restarts} restarts "
-                         f"within {self.restart_window:g} s (see {self.log_dir / (name + '.log')})")
+                self.say(
+                    f"{name} exited with code {code}; giving up after {self.max_restarts} restarts "
+                    f"within {self.restart_window:g} s (see {self.log_dir / (name + '.log')})"
+                )
 
     def last_line(self, name: str) -> str:
         """The last line of a service's log: the one-line error of a service that refused to start."""
@@ -316,7 +371,9 @@ class Supervisor:
             try:
                 popen.wait(child.spec.stop_grace_s)
             except subprocess.TimeoutExpired:
-                self.say(f"{child.spec.name} (pid {popen.pid}) ignored SIGTERM for {child.spec.stop_grace_s:g} s: SIGKILL")
+                self.say(
+                    f"{child.spec.name} (pid {popen.pid}) ignored SIGTERM for {child.spec.stop_grace_s:g} s: SIGKILL"
+                )
                 _signal(popen, signal.SIGKILL)
                 popen.wait(5)
         self.say("all processes stopped")
@@ -330,12 +387,17 @@ def _signal(popen: subprocess.Popen[bytes], sig: int) -> None:
         pass
 
 
-def build_specs(opts: Options, zenoh_for: dict[str, str], router_config: str) -> tuple[Spec, list[Spec], Spec | None]:
+def build_specs(
+    opts: Options, zenoh_for: dict[str, str], router_config: str
+) -> tuple[Spec, list[Spec], Spec | None]:
     """The router, the background services that exist, and teleop (None when headless or absent)."""
     py = sys.executable
     endpoint = f"tcp/127.0.0.1:{opts.port}"
-    router = Spec("router", [py, "-m", "deploy.router", "--config", router_config, "--listen", endpoint],
-                  retry_usage_errors=True)
+    router = Spec(
+        "router",
+        [py, "-m", "deploy.router", "--config", router_config, "--listen", endpoint],
+        retry_usage_errors=True,
+    )
     wanted = opts.only or [*SERVICES, "teleop"]
     common_flags = ["--config", opts.config] if opts.config else []
     ids = [str(n) for n in range(1, opts.drones + 1)]
@@ -350,13 +412,31 @@ def build_specs(opts: Options, zenoh_for: dict[str, str], router_config: str) ->
     for name in SERVICES:
         if name not in wanted or not service_exists(name) or (name == "sim" and opts.real):
             continue
-        services.append(Spec(name, [py, "-m", f"services.{name}", *per_service[name],
-                                    "--zenoh", zenoh_for[name], *common_flags],
-                             stop_grace_s=DRIVER_STOP_GRACE_S if name == "driver" else STOP_GRACE_S))
+        services.append(
+            Spec(
+                name,
+                [py, "-m", f"services.{name}", *per_service[name], "--zenoh", zenoh_for[name], *common_flags],
+                stop_grace_s=DRIVER_STOP_GRACE_S if name == "driver" else STOP_GRACE_S,
+            )
+        )
     teleop = None
     if not opts.headless and "teleop" in wanted and service_exists("teleop"):
-        teleop = Spec("teleop", [py, "-m", "services.teleop", "--id", *ids, "--zenoh", zenoh_for["teleop"],
-                                 "--log-dir", str(opts.log_dir), *common_flags], foreground=True)
+        teleop = Spec(
+            "teleop",
+            [
+                py,
+                "-m",
+                "services.teleop",
+                "--id",
+                *ids,
+                "--zenoh",
+                zenoh_for["teleop"],
+                "--log-dir",
+                str(opts.log_dir),
+                *common_flags,
+            ],
+            foreground=True,
+        )
     return router, services, teleop
 
 
@@ -368,8 +448,10 @@ def main(argv: list[str] | None = None) -> int:
     if opts.real:
         print(REAL_WARNING, flush=True)
     if port_in_use(opts.port):
-        _fail(f"tcp/127.0.0.1:{opts.port} is already in use (another run_all.sh or router?); "
-              "stop it or pick another --port")
+        _fail(
+            f"tcp/127.0.0.1:{opts.port} is already in use (another run_all.sh or router?); "
+            "stop it or pick another --port"
+        )
     endpoint = f"tcp/127.0.0.1:{opts.port}"
     if opts.secure:
         from deploy import secure_setup
@@ -377,8 +459,11 @@ def main(argv: list[str] | None = None) -> int:
         files = secure_setup.ensure(ROOT / "deploy" / "secure", opts.port)
         router_config = str(files.router)
         zenoh_for = {name: str(files.clients[name]) for name in (*SERVICES, "teleop")}
-        print(f"run_all: secure mode: router {files.router}; operator config {files.clients['operator']}, "
-              f"observer config {files.clients['observer']}", flush=True)
+        print(
+            f"run_all: secure mode: router {files.router}; operator config {files.clients['operator']}, "
+            f"observer config {files.clients['observer']}",
+            flush=True,
+        )
     else:
         router_config = str(ROOT / "deploy" / "router.json5")
         zenoh_for = {name: endpoint for name in (*SERVICES, "teleop")}
@@ -394,8 +479,10 @@ def main(argv: list[str] | None = None) -> int:
     sup = Supervisor(opts.log_dir, opts.max_restarts, opts.restart_window)
     router, services, teleop = build_specs(opts, zenoh_for, router_config)
     missing = [s for s in SERVICES if not service_exists(s)]
-    sup.say(f"{opts.drones} drone(s), router {endpoint}{' (secure)' if opts.secure else ''}, "
-            f"logs in {opts.log_dir}" + (f"; not built yet: {', '.join(missing)}" if missing else ""))
+    sup.say(
+        f"{opts.drones} drone(s), router {endpoint}{' (secure)' if opts.secure else ''}, "
+        f"logs in {opts.log_dir}" + (f"; not built yet: {', '.join(missing)}" if missing else "")
+    )
     code = 0
     try:
         sup.add(router)
@@ -403,7 +490,9 @@ def main(argv: list[str] | None = None) -> int:
         for spec in services:
             sup.add(spec)
         if teleop:
-            sup.say(f"starting the cockpit (quit it to stop everything); events go to {opts.log_dir / 'run_all.log'}")
+            sup.say(
+                f"starting the cockpit (quit it to stop everything); events go to {opts.log_dir / 'run_all.log'}"
+            )
             sup.quiet = True
         fg = sup.add(teleop) if teleop else None
         if fg is None:
@@ -437,7 +526,9 @@ def _wait_for_router(sup: Supervisor, port: int, stop_requested: list[int], time
         sup.poll(time.monotonic())
         r = sup.child("router")
         if (r is not None and r.given_up) or time.monotonic() > deadline:
-            raise SystemExit(f"run_all: error: the router did not start on port {port}; see {sup.log_dir / 'router.log'}")
+            raise SystemExit(
+                f"run_all: error: the router did not start on port {port}; see {sup.log_dir / 'router.log'}"
+            )
         time.sleep(0.05)
 
 

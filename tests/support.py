@@ -10,9 +10,10 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Generic, TypeVar
+from typing import Generic, TypeVar
 
 import zenoh
 from pydantic import BaseModel
@@ -39,7 +40,9 @@ def private_loopback_base() -> str:
     return f"127.{random.randint(100, 250)}.{random.randint(0, 255)}.1"
 
 
-def wait_until(predicate: Callable[[], T], timeout: float, interval: float = 0.02, what: str = "condition") -> T:
+def wait_until(
+    predicate: Callable[[], T], timeout: float, interval: float = 0.02, what: str = "condition"
+) -> T:
     """Poll `predicate` until it returns something truthy; AssertionError after `timeout` s."""
     deadline = time.monotonic() + timeout
     while True:
@@ -92,7 +95,11 @@ class Processes:
         out = open(log_path, "wb")
         full_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
         popen = subprocess.Popen(
-            [sys.executable, *argv], cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, env=full_env,
+            [sys.executable, *argv],
+            cwd=ROOT,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            env=full_env,
             start_new_session=True,
         )
         out.close()
@@ -112,7 +119,10 @@ class Processes:
                 proc.popen.kill()
 
     def dump_logs(self) -> str:
-        return "\n".join(f"----- {p.name} (pid {p.popen.pid}, rc {p.popen.poll()}) -----\n{p.log()[-4000:]}" for p in self.procs)
+        return "\n".join(
+            f"----- {p.name} (pid {p.popen.pid}, rc {p.popen.poll()}) -----\n{p.log()[-4000:]}"
+            for p in self.procs
+        )
 
 
 def start_router(procs: Processes, port: int | None = None, *extra: str) -> str:

@@ -12,7 +12,6 @@ from common import addressing
 from common.config import ConfigError, Section
 from services.driver.safety import Limits
 
-
 WILDCARD = "0.0.0.0"
 
 
@@ -70,7 +69,7 @@ class DriverConfig(Section):
         return v
 
     @model_validator(mode="after")
-    def _levels(self) -> "DriverConfig":
+    def _levels(self) -> DriverConfig:
         if self.battery_critical > self.battery_warn:
             raise ValueError("battery_critical must not exceed battery_warn")
         return self

@@ -44,8 +44,13 @@ class DroneLink:
         except OSError as exc:
             self.send_errors += 1
             if self.send_errors == 1 or self.send_errors % 100 == 0:
-                log.warning("drone %s: cannot send to %s:%d: %s (%d errors)", self.drone_id, *self.target,
-                            exc.strerror, self.send_errors)
+                log.warning(
+                    "drone %s: cannot send to %s:%d: %s (%d errors)",
+                    self.drone_id,
+                    *self.target,
+                    exc.strerror,
+                    self.send_errors,
+                )
 
     def replies(self) -> list[str]:
         """Pending replies from the drone's command port."""
@@ -70,8 +75,14 @@ class DroneLink:
     def _foreign(self, source: tuple[str, int], what: str) -> None:
         self.foreign += 1
         if self.foreign == 1 or self.foreign % 100 == 0:
-            log.warning("drone %s: dropped %s datagram from %s:%d, not the drone (%d so far)",
-                        self.drone_id, what, source[0], source[1], self.foreign)
+            log.warning(
+                "drone %s: dropped %s datagram from %s:%d, not the drone (%d so far)",
+                self.drone_id,
+                what,
+                source[0],
+                source[1],
+                self.foreign,
+            )
 
     def close(self) -> None:
         self.cmd_sock.close()
@@ -84,8 +95,14 @@ def _bind(drone_id: str, ip: str, port: int, what: str) -> socket.socket:
         sock.bind((ip, port))
     except OSError as exc:
         sock.close()
-        hint = " (another driver running? give this one other --local-ip)" if exc.errno == errno.EADDRINUSE else ""
-        raise LinkError(f"drone {drone_id}: cannot bind the {what} socket to {ip}:{port}: {exc.strerror}{hint}") from None
+        hint = (
+            " (another driver running? give this one other --local-ip)"
+            if exc.errno == errno.EADDRINUSE
+            else ""
+        )
+        raise LinkError(
+            f"drone {drone_id}: cannot bind the {what} socket to {ip}:{port}: {exc.strerror}{hint}"
+        ) from None
     sock.setblocking(False)
     return sock
 

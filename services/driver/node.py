@@ -18,8 +18,8 @@ import selectors
 import socket
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import zenoh
 from pydantic import BaseModel
@@ -83,8 +83,15 @@ class Driver:
             for drone_id, addr in cfg.addresses(ids).items():
                 link = DroneLink(drone_id, addr)
                 self.drones[drone_id] = Drone(drone_id, link, DroneSafety(limits))
-                log.info("drone %s: %s -> %s:%d, state on %s:%d", drone_id, addr.local_ip, addr.drone_ip,
-                         addr.drone_port, addr.local_ip, addr.state_port)
+                log.info(
+                    "drone %s: %s -> %s:%d, state on %s:%d",
+                    drone_id,
+                    addr.local_ip,
+                    addr.drone_ip,
+                    addr.drone_port,
+                    addr.local_ip,
+                    addr.state_port,
+                )
         except Exception:
             self._close_links()
             raise
@@ -110,7 +117,9 @@ class Driver:
                     drone, is_cmd = key.data
                     if is_cmd:
                         for reply in drone.link.replies():
-                            self._apply(drone, lambda d=drone, r=reply: d.safety.on_reply(r, time.monotonic()))
+                            self._apply(
+                                drone, lambda d=drone, r=reply: d.safety.on_reply(r, time.monotonic())
+                            )
                     else:
                         for data in drone.link.states():
                             self._state(drone, data)
@@ -128,7 +137,9 @@ class Driver:
                     self._check_router(now)
                 if stop.is_set() and not stopping:
                     stopping = True
-                    log.info("stopping: landing every flying drone first (at most %g s)", self.cfg.land_wait_s)
+                    log.info(
+                        "stopping: landing every flying drone first (at most %g s)", self.cfg.land_wait_s
+                    )
                     for drone in self.drones.values():
                         self._apply(drone, lambda d=drone: d.safety.begin_stop(now))
                 if stopping and all(d.safety.stop_done(now) for d in self.drones.values()):
@@ -230,7 +241,9 @@ class Driver:
         if up:
             log.info("router back: waiting for the controllers' tokens")
         else:
-            log.warning("router lost: every controller counts as lost (hover, land after %g s)", self.cfg.grace_s)
+            log.warning(
+                "router lost: every controller counts as lost (hover, land after %g s)", self.cfg.grace_s
+            )
         for drone in self.drones.values():
             self._apply(drone, lambda d=drone: d.safety.set_router(up, now))
 
@@ -268,8 +281,11 @@ class Driver:
             self._wake()
 
         self._decls.append(session.declare_subscriber(keys.cmd(keys.ANY), on_cmd))
-        self._decls.append(session.liveliness().declare_subscriber(keys.alive_control_all(keys.ANY), on_control,
-                                                                   history=True))
+        self._decls.append(
+            session.liveliness().declare_subscriber(
+                keys.alive_control_all(keys.ANY), on_control, history=True
+            )
+        )
         self._decls.append(session.declare_queryable(keys.driver_status(keys.ANY), self._on_status_query))
         for drone in self.drones.values():
             self._decls.append(session.liveliness().declare_token(keys.alive(drone.id, "driver")))
@@ -290,9 +306,20 @@ class Driver:
             s = drone.safety.status()
         age = None if s.last_state is None else round(time.monotonic() - s.last_state, 3)
         return DriverStatus(
-            id=drone.id, t=time.time(), link=s.link, state_age=age, queue=s.queue, battery=s.battery,
-            flying=s.flying, last_cmd=s.last_cmd, last_reply=s.last_reply, controllers=s.controllers,
-            rejected=s.rejected, retried=s.retried, failed=s.failed, foreign_datagrams=drone.link.foreign,
+            id=drone.id,
+            t=time.time(),
+            link=s.link,
+            state_age=age,
+            queue=s.queue,
+            battery=s.battery,
+            flying=s.flying,
+            last_cmd=s.last_cmd,
+            last_reply=s.last_reply,
+            controllers=s.controllers,
+            rejected=s.rejected,
+            retried=s.retried,
+            failed=s.failed,
+            foreign_datagrams=drone.link.foreign,
             failsafe=s.failsafe,
         )
 

@@ -197,8 +197,9 @@ class DroneSafety:
 
     # ---- inputs ------------------------------------------------------------
 
-    def reject(self, reason: str, cmd: str | None = None, token: str | int | None = None,
-               source: str | None = None) -> list[Action]:
+    def reject(
+        self, reason: str, cmd: str | None = None, token: str | int | None = None, source: str | None = None
+    ) -> list[Action]:
         """A command that never reaches the drone (bad payload, policy, full queue)."""
         self.rejected += 1
         return [Note("rejected", cmd=cmd, reason=reason, token=token, source=source)]
@@ -267,8 +268,17 @@ class DroneSafety:
         if job is None or not _matches(job, reply):
             return out  # a late answer to a superseded command
         self.inflight = None
-        out.append(Note("answered", cmd=job.text, reply=reply, token=job.token, source=job.source,
-                        rtt_ms=round((now - job.last_sent) * 1000.0, 1), attempt=job.attempt))
+        out.append(
+            Note(
+                "answered",
+                cmd=job.text,
+                reply=reply,
+                token=job.token,
+                source=job.source,
+                rtt_ms=round((now - job.last_sent) * 1000.0, 1),
+                attempt=job.attempt,
+            )
+        )
         error = reply.lower().startswith("error")
         if job.name == "command":
             if not error and self.link == "connecting":
@@ -392,13 +402,31 @@ class DroneSafety:
         if self.idle_since is not None and now - self.idle_since >= self.limits.grace_s:
             self.idle_since = None
             self._failsafe_land(f"idle for {self.limits.idle_limit_s:g} s", out)
-        if (self.flying and not self.controllers and self.idle_since is None and self.deadman_since is None
-                and self.failsafe is None and now - self.last_activity >= self.limits.idle_limit_s):
+        if (
+            self.flying
+            and not self.controllers
+            and self.idle_since is None
+            and self.deadman_since is None
+            and self.failsafe is None
+            and now - self.last_activity >= self.limits.idle_limit_s
+        ):
             self.idle_since = now
-            out.append(Note("failsafe", action="hover", reason=f"no controller and no command for {self.limits.idle_limit_s:g} s"))
+            out.append(
+                Note(
+                    "failsafe",
+                    action="hover",
+                    reason=f"no controller and no command for {self.limits.idle_limit_s:g} s",
+                )
+            )
             self._hover(out)
-        if (self.failsafe is not None and self.flying and self.link == "up" and now >= self.land_again_at
-                and self.urgent is None and (self.inflight is None or self.inflight.name != "land")):
+        if (
+            self.failsafe is not None
+            and self.flying
+            and self.link == "up"
+            and now >= self.land_again_at
+            and self.urgent is None
+            and (self.inflight is None or self.inflight.name != "land")
+        ):
             self.land_again_at = math.inf
             self.urgent = driver_job("land")
             self.urgent.timeout = self.limits.timeout_takeoff_land_s
@@ -419,7 +447,9 @@ class DroneSafety:
         if job is not None and job.resend:
             job.resend = False
             self.retried += 1
-            out.append(Note("retried", cmd=job.text, token=job.token, source=job.source, attempt=job.attempt + 1))
+            out.append(
+                Note("retried", cmd=job.text, token=job.token, source=job.source, attempt=job.attempt + 1)
+            )
             self._send(job, now, out)
             return
         if self.link == "connecting":
@@ -535,7 +565,15 @@ class DroneSafety:
             self._hover(out)
         elif not lacking and self.deadman_since is not None:
             self.deadman_since = None
-            out.append(Note("failsafe", action="cancel", reason="router back" if self.router_up and not self.controllers else "controller returned"))
+            out.append(
+                Note(
+                    "failsafe",
+                    action="cancel",
+                    reason="router back"
+                    if self.router_up and not self.controllers
+                    else "controller returned",
+                )
+            )
 
     def _cancel_idle(self, reason: str, out: list[Action]) -> None:
         if self.idle_since is not None:

@@ -9,8 +9,12 @@ from services.rrn.node import run
 
 
 def _main() -> int:
-    parser = base_parser("tello-rrn", "Record routes flown on tello/<id>/cmd and fly them again, open or closed loop.")
-    parser.add_argument("--routes-dir", metavar="DIR", help="where route files go (default: [rrn] routes_dir, ./routes)")
+    parser = base_parser(
+        "tello-rrn", "Record routes flown on tello/<id>/cmd and fly them again, open or closed loop."
+    )
+    parser.add_argument(
+        "--routes-dir", metavar="DIR", help="where route files go (default: [rrn] routes_dir, ./routes)"
+    )
     args = parser.parse_args()
     setup_logging(args.log_level)
     ids = drone_ids(args)

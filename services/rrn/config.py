@@ -21,7 +21,9 @@ class RrnConfig(Section):
     settle_s: float = Field(0.4, ge=0.0, le=5.0)  # wait after each answer before the next check
     pose_max_age_s: float = Field(1.0, gt=0.0, le=10.0)  # older twin poses count as stale
     outcome_timeout_s: float = Field(30.0, gt=0.0, le=300.0)  # no answer within it: abort
-    hold_tolerance: float = Field(0.05, ge=0.0, le=1.0)  # m: the closed-loop stick hold ends this close (0: none)
+    hold_tolerance: float = Field(
+        0.05, ge=0.0, le=1.0
+    )  # m: the closed-loop stick hold ends this close (0: none)
     hold_timeout_s: float = Field(4.0, ge=0.0, le=30.0)
     hold_gain: float = Field(1.2, gt=0.0, le=5.0)  # 1/s: stick velocity per metre of error
     hold_max_speed: float = Field(0.3, gt=0.0, le=1.0)  # m/s

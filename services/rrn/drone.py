@@ -10,8 +10,8 @@ import logging
 import threading
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 from pydantic import ValidationError
 
@@ -97,7 +97,11 @@ class DroneRrn:
             if event.type == "accepted" and self._recorder is not None:
                 self._record(event)
                 return Outbox(status_changed=True)
-            if event.type in ("answered", "failed", "rejected") and self.repeating and event.token is not None:
+            if (
+                event.type in ("answered", "failed", "rejected")
+                and self.repeating
+                and event.token is not None
+            ):
                 assert self._repeater is not None
                 detail = event.reply if event.type == "answered" else event.reason
                 commands = self._repeater.on_outcome(self._clock(), Outcome(event.token, event.type, detail))
@@ -135,8 +139,15 @@ class DroneRrn:
             elif self._recorder is not None:
                 step = self._recorder.commands
             return RrnStatus(
-                id=self.id, t=self._clock(), state=self._state, route=self._route, mode=self._mode,
-                step=step, steps=self._steps, deviation=deviation, reason=self._reason,
+                id=self.id,
+                t=self._clock(),
+                state=self._state,
+                route=self._route,
+                mode=self._mode,
+                step=step,
+                steps=self._steps,
+                deviation=deviation,
+                reason=self._reason,
             )
 
     def routes(self) -> list[RouteInfo]:
@@ -146,7 +157,11 @@ class DroneRrn:
             try:
                 out.append(RouteInfo.of(load_route(path)))
             except RouteError as exc:
-                out.append(RouteInfo(name=name, created=None, commands=None, start=None, path=str(path), error=str(exc)))
+                out.append(
+                    RouteInfo(
+                        name=name, created=None, commands=None, start=None, path=str(path), error=str(exc)
+                    )
+                )
         return out
 
     def close(self) -> None:
@@ -218,13 +233,17 @@ class DroneRrn:
             writer.close()
             writer.path.unlink(missing_ok=True)
             self._set("idle", route=None, steps=None, reason="nothing recorded: no command was accepted")
-            return Outbox(events=[self._event("recording", f"route {rec.name}: nothing recorded, discarded")],
-                          status_changed=True)
+            return Outbox(
+                events=[self._event("recording", f"route {rec.name}: nothing recorded, discarded")],
+                status_changed=True,
+            )
         rec.stop(self._clock(), end)
         self._set("idle", route=rec.name, steps=rec.commands, reason=None)
         log.info("drone %s: route %s recorded, %d commands", self.id, rec.name, rec.commands)
-        return Outbox(events=[self._event("recording", f"route {rec.name} recorded: {rec.commands} commands")],
-                      status_changed=True)
+        return Outbox(
+            events=[self._event("recording", f"route {rec.name} recorded: {rec.commands} commands")],
+            status_changed=True,
+        )
 
     def _start_repeat(self, name: str, mode: Mode) -> Outbox:
         if self._recorder is not None:
@@ -243,7 +262,9 @@ class DroneRrn:
         self._repeater = Repeater(route, mode, self.cfg.settings(), f"rrn-{self.id}-{self._runs}")
         self._set("repeating", route=route.name, mode=mode, steps=len(route.steps), reason=None)
         out = self._follow_repeat(self._repeater.start(now, self._fix))
-        out.events.insert(0, self._event("started", f"repeat {route.name} ({mode} loop, {len(route.steps)} steps)"))
+        out.events.insert(
+            0, self._event("started", f"repeat {route.name} ({mode} loop, {len(route.steps)} steps)")
+        )
         return out
 
     def _follow_repeat(self, commands: list[Command] | None = None) -> Outbox:
@@ -257,8 +278,13 @@ class DroneRrn:
         if rep.state == "aborted":
             out.events.append(self._event("aborted", f"{rep.route.name} step {rep.step}: {rep.reason}"))
         else:
-            out.events.append(self._event("done", f"{rep.route.name}: final deviation "
-                                          + ("n/a" if rep.deviation is None else f"{rep.deviation:.2f} m")))
+            out.events.append(
+                self._event(
+                    "done",
+                    f"{rep.route.name}: final deviation "
+                    + ("n/a" if rep.deviation is None else f"{rep.deviation:.2f} m"),
+                )
+            )
         return out
 
     def _refuse(self, what: str, reason: str, route: str | None = None, mode: Mode | None = None) -> Outbox:

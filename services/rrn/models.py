@@ -32,7 +32,7 @@ class RouteInfo(BaseModel):
     error: str | None = None
 
     @classmethod
-    def of(cls, route: Route) -> "RouteInfo":
+    def of(cls, route: Route) -> RouteInfo:
         last_t = route.steps[-1].t
         return cls(
             name=route.name,

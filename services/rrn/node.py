@@ -34,7 +34,9 @@ class DroneNode:
             session.declare_subscriber(self._cmd_key, guarded(f"{i} cmd", self._on_cmd)),
             session.declare_subscriber(keys.rrn_control(i), guarded(f"{i} control", self._on_control)),
             session.declare_queryable(self._status_key, guarded(f"{i} status query", self._on_status_query)),
-            session.declare_queryable(keys.rrn_routes(i), guarded(f"{i} routes query", self._on_routes_query)),
+            session.declare_queryable(
+                keys.rrn_routes(i), guarded(f"{i} routes query", self._on_routes_query)
+            ),
         ]
         self._presence = session.liveliness().declare_token(keys.alive(i, "rrn"))
         self.publish_status()

@@ -49,11 +49,15 @@ class Recorder:
         if command.source == RRN_SOURCE or not recordable(command):
             return False
         if self.commands == 0 and self.start_state == "ground" and command.cmd != "takeoff":
-            log.info("drone %s: route %s: ignoring %r before takeoff", self.drone_id, self.name, command.sdk_text())
+            log.info(
+                "drone %s: route %s: ignoring %r before takeoff", self.drone_id, self.name, command.sdk_text()
+            )
             return False
         self.sink.append(max(0.0, t - self.started), command, pose)
         self.commands += 1
-        log.info("drone %s: route %s: step %d %s", self.drone_id, self.name, self.commands - 1, command.sdk_text())
+        log.info(
+            "drone %s: route %s: step %d %s", self.drone_id, self.name, self.commands - 1, command.sdk_text()
+        )
         return True
 
     def stop(self, t: float, end: Pose4) -> None:

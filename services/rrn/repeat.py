@@ -131,8 +131,11 @@ def hold_sticks(current: Pose4, target: Pose4, s: Settings) -> Command:
     def stick(v: float, full: float) -> int:
         return max(-100, min(100, round(100.0 * v * k / full)))
 
-    return Command(cmd="rc", args=(stick(-left, s.rc_full_speed), stick(forward, s.rc_full_speed),
-                                   stick(up, s.rc_full_climb), 0), source=SOURCE)
+    return Command(
+        cmd="rc",
+        args=(stick(-left, s.rc_full_speed), stick(forward, s.rc_full_speed), stick(up, s.rc_full_climb), 0),
+        source=SOURCE,
+    )
 
 
 def refusal(route: Route, fix: Fix | None, now: float, settings: Settings) -> str | None:
@@ -146,8 +149,10 @@ def refusal(route: Route, fix: Fix | None, now: float, settings: Settings) -> st
         return f"route starts on the {route.start_state} but the drone is {'in the air' if fix.airborne else 'on the ground'}"
     deviation = fix.pose.distance(route.start)
     if deviation > settings.validation_radius:
-        return (f"drone is {deviation:.2f} m from the route's start pose "
-                f"(validation radius {settings.validation_radius:.2f} m)")
+        return (
+            f"drone is {deviation:.2f} m from the route's start pose "
+            f"(validation radius {settings.validation_radius:.2f} m)"
+        )
     return None
 
 
@@ -199,7 +204,10 @@ class Repeater:
         if self._phase == "outcome":
             if now > self._deadline:
                 assert self._waiting is not None
-                return self._abort(f"no answer to {self._waiting.sdk_text()!r} within {self.settings.outcome_timeout_s:.0f} s", True)
+                return self._abort(
+                    f"no answer to {self._waiting.sdk_text()!r} within {self.settings.outcome_timeout_s:.0f} s",
+                    True,
+                )
             return []
         if self._phase != "hold" and now < self._ready_at:
             return []
@@ -306,7 +314,9 @@ class Repeater:
             return [turn] if turn is not None else []
         return [recorded]
 
-    def _send_queue(self, now: float, purpose: Literal["correct", "step"], commands: list[Command]) -> list[Command]:
+    def _send_queue(
+        self, now: float, purpose: Literal["correct", "step"], commands: list[Command]
+    ) -> list[Command]:
         self._purpose = purpose
         self._queue = list(commands)
         return self._next_in_queue(now)

@@ -30,7 +30,7 @@ import json
 import math
 import re
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Literal, TextIO
 
@@ -60,7 +60,7 @@ class Pose4:
     z: float
     yaw: float
 
-    def distance(self, other: "Pose4") -> float:
+    def distance(self, other: Pose4) -> float:
         return math.dist((self.x, self.y, self.z), (other.x, other.y, other.z))
 
 
@@ -95,7 +95,7 @@ def valid_name(name: str) -> bool:
 
 
 def utc_iso(t: float) -> str:
-    return datetime.fromtimestamp(t, timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+    return datetime.fromtimestamp(t, UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
 
 
 class RouteWriter:
@@ -151,7 +151,7 @@ def load_route(path: Path) -> Route:
     lines = read.lines
     if not lines or not lines[0].startswith(MAGIC):
         raise RouteError(f"{path}:1: not a route file (first line must start with {MAGIC.strip()!r})")
-    drone_id, created, start_state, start = _parse_meta(path, lines[0][len(MAGIC):])
+    drone_id, created, start_state, start = _parse_meta(path, lines[0][len(MAGIC) :])
     if len(lines) < 2 or lines[1].strip() != HEADER:
         raise RouteError(f"{path}:2: header must be {HEADER!r}")
     steps: list[Step] = []
@@ -206,13 +206,20 @@ def _parse_meta(path: Path, text: str) -> tuple[str, str, StartState, Pose4]:
     if state not in ("ground", "air"):
         raise RouteError(f"{where}: start_state must be 'ground' or 'air', got {state!r}")
     start = meta.get("start")
-    if not isinstance(start, dict) or not all(isinstance(start.get(k), (int, float)) for k in ("x", "y", "z", "yaw")):
+    if not isinstance(start, dict) or not all(
+        isinstance(start.get(k), (int, float)) for k in ("x", "y", "z", "yaw")
+    ):
         raise RouteError(f"{where}: start must be an object with numbers x, y, z, yaw")
     created = meta.get("created")
     drone_id = meta.get("id")
     if not isinstance(created, str) or not isinstance(drone_id, str):
         raise RouteError(f"{where}: id and created must be strings")
-    return drone_id, created, state, Pose4(float(start["x"]), float(start["y"]), float(start["z"]), float(start["yaw"]))
+    return (
+        drone_id,
+        created,
+        state,
+        Pose4(float(start["x"]), float(start["y"]), float(start["z"]), float(start["yaw"])),
+    )
 
 
 def _number(where: str, name: str, cell: str) -> float:
@@ -230,7 +237,7 @@ def _created_of(path: Path) -> str:
     try:
         with open(path, encoding="utf-8") as f:
             first = f.readline()
-        meta = json.loads(first[len(MAGIC):]) if first.startswith(MAGIC) else {}
+        meta = json.loads(first[len(MAGIC) :]) if first.startswith(MAGIC) else {}
     except (OSError, ValueError):
         return ""
     created = meta.get("created") if isinstance(meta, dict) else None
@@ -250,7 +257,7 @@ class RouteStore:
         return self.dir / f"{name}{SUFFIX}"
 
     def new_name(self, created: float) -> str:
-        stamp = datetime.fromtimestamp(created, timezone.utc).strftime("%Y%m%d-%H%M%S")
+        stamp = datetime.fromtimestamp(created, UTC).strftime("%Y%m%d-%H%M%S")
         name = f"route-{stamp}"
         n = 1
         while self.path_of(name).exists():

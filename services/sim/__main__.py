@@ -18,21 +18,39 @@ log = logging.getLogger(__name__)
 
 
 def parser() -> argparse.ArgumentParser:
-    p = base_parser("tello-sim", "Simulated Tello drones: the real SDK over UDP on loopback, truth and faults over Zenoh.")
-    p.add_argument("--ip", metavar="BASE", help=f"address of drone 1; drone n at BASE+n-1 (default {addressing.SIM_BASE_IP})")
-    p.add_argument("--port", type=int, help=f"command port of every drone (default {addressing.TELLO_CMD_PORT})")
-    p.add_argument("--state-port", type=int, help=f"port state is sent to (default {addressing.TELLO_STATE_PORT})")
+    p = base_parser(
+        "tello-sim", "Simulated Tello drones: the real SDK over UDP on loopback, truth and faults over Zenoh."
+    )
+    p.add_argument(
+        "--ip",
+        metavar="BASE",
+        help=f"address of drone 1; drone n at BASE+n-1 (default {addressing.SIM_BASE_IP})",
+    )
+    p.add_argument(
+        "--port", type=int, help=f"command port of every drone (default {addressing.TELLO_CMD_PORT})"
+    )
+    p.add_argument(
+        "--state-port", type=int, help=f"port state is sent to (default {addressing.TELLO_STATE_PORT})"
+    )
     p.add_argument("--seed", type=int, help="seed of noise, drift and fault dice (default 0)")
-    p.add_argument("--mission-pad", action="store_true", default=None, help="prefix state with the mission-pad fields")
+    p.add_argument(
+        "--mission-pad", action="store_true", default=None, help="prefix state with the mission-pad fields"
+    )
     p.add_argument("--drift", type=float, nargs=2, metavar=("VX", "VY"), help="wind, world frame m/s")
-    p.add_argument("--no-noise", action="store_true", help="no sensor noise, jitter or slow drift (deterministic)")
+    p.add_argument(
+        "--no-noise", action="store_true", help="no sensor noise, jitter or slow drift (deterministic)"
+    )
     return p
 
 
 def config_from(args: argparse.Namespace) -> SimConfig:
     overrides: dict[str, object] = {
-        "ip": args.ip, "port": args.port, "state_port": args.state_port, "seed": args.seed,
-        "mission_pad": args.mission_pad, "drift": tuple(args.drift) if args.drift else None,
+        "ip": args.ip,
+        "port": args.port,
+        "state_port": args.state_port,
+        "seed": args.seed,
+        "mission_pad": args.mission_pad,
+        "drift": tuple(args.drift) if args.drift else None,
         "noise": False if args.no_noise else None,
     }
     return load_section(SimConfig, args.config, "sim", overrides)

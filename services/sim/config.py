@@ -43,18 +43,26 @@ class SimConfig(Section):
     def world_params(self) -> WorldParams:
         return WorldParams(
             physics=PhysicsParams(
-                accel=self.accel, yaw_rate=self.yaw_rate,
+                accel=self.accel,
+                yaw_rate=self.yaw_rate,
                 jitter=self.jitter_mps if self.noise else 0.0,
                 slow_drift=self.slow_drift_mps if self.noise else 0.0,
             ),
             power=PowerParams(battery_start=self.battery_start, flight_minutes=self.flight_minutes),
             sensors=SensorParams(
-                velocity_unit=self.velocity_unit, velocity_frame=self.velocity_frame,
-                mission_pad=self.mission_pad, noise=self.noise, baro_base_m=self.baro_base_m,
+                velocity_unit=self.velocity_unit,
+                velocity_frame=self.velocity_frame,
+                mission_pad=self.mission_pad,
+                noise=self.noise,
+                baro_base_m=self.baro_base_m,
             ),
             drone=DroneParams(
-                takeoff_height=self.takeoff_height, rc_speed=self.rc_speed, rc_yaw_rate=self.rc_yaw_rate,
-                watchdog_s=self.watchdog_s, land_battery_pct=self.land_battery_pct, state_port=self.state_port,
+                takeoff_height=self.takeoff_height,
+                rc_speed=self.rc_speed,
+                rc_yaw_rate=self.rc_yaw_rate,
+                watchdog_s=self.watchdog_s,
+                land_battery_pct=self.land_battery_pct,
+                state_port=self.state_port,
             ),
             seed=self.seed,
             wind=self.drift,

@@ -85,16 +85,27 @@ class FaultState:
 
 
 _MOVES_BODY = {
-    "forward": (1.0, 0.0, 0.0), "back": (-1.0, 0.0, 0.0),
-    "left": (0.0, 1.0, 0.0), "right": (0.0, -1.0, 0.0),
-    "up": (0.0, 0.0, 1.0), "down": (0.0, 0.0, -1.0),
+    "forward": (1.0, 0.0, 0.0),
+    "back": (-1.0, 0.0, 0.0),
+    "left": (0.0, 1.0, 0.0),
+    "right": (0.0, -1.0, 0.0),
+    "up": (0.0, 0.0, 1.0),
+    "down": (0.0, 0.0, -1.0),
 }
 _INTERRUPTS = ("stop", "land", "emergency")
 
 
 class Drone:
-    def __init__(self, drone_id: str, index: int, physics: Physics, power: Power,
-                 params: DroneParams, rng: random.Random, now: float):
+    def __init__(
+        self,
+        drone_id: str,
+        index: int,
+        physics: Physics,
+        power: Power,
+        params: DroneParams,
+        rng: random.Random,
+        now: float,
+    ):
         self.id = drone_id
         self.i = index
         self.physics = physics
@@ -149,7 +160,14 @@ class Drone:
         if faults.clear:
             self.faults = FaultState()
             self.physics.wind[self.i] = 0.0
-        for name in ("drop_replies", "reply_delay_s", "error_replies", "state_stream", "latency_s", "link_cut"):
+        for name in (
+            "drop_replies",
+            "reply_delay_s",
+            "error_replies",
+            "state_stream",
+            "latency_s",
+            "link_cut",
+        ):
             value = getattr(faults, name)
             if value is not None:
                 setattr(self.faults, name, value)
@@ -192,7 +210,9 @@ class Drone:
             return
         a, b, c, d = (int(v) / 100.0 for v in args)
         p = self.p
-        self.physics.fly_velocity(self.i, b * p.rc_speed, -a * p.rc_speed, c * p.rc_vertical, -d * p.rc_yaw_rate)
+        self.physics.fly_velocity(
+            self.i, b * p.rc_speed, -a * p.rc_speed, c * p.rc_vertical, -d * p.rc_yaw_rate
+        )
 
     def _motion(self, name: str, args: tuple[int | str, ...], addr: Addr, now: float) -> list[Reply]:
         ph, i = self.physics, self.i

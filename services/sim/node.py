@@ -101,7 +101,10 @@ class SimNode:
         # DROP: a slow router must never stall the UDP loop that publishes.
         self._publishers = [msgpack_publisher(session, keys.sim_truth(i), block=False) for i in self.ids]
         self._ready.set()
-        log.info("sim: Zenoh session open; truth on %s", keys.sim_truth(self.ids[0]) + (" ..." if len(self.ids) > 1 else ""))
+        log.info(
+            "sim: Zenoh session open; truth on %s",
+            keys.sim_truth(self.ids[0]) + (" ..." if len(self.ids) > 1 else ""),
+        )
         self._stop.wait()
         self._ready.clear()
         for item in [*self._publishers, *subs, *tokens]:

@@ -16,8 +16,9 @@ def go_waypoints(x_cm: int, y_cm: int, z_cm: int) -> list[np.ndarray]:
     return [np.array([x_cm, y_cm, z_cm], dtype=float) / 100.0]
 
 
-def curve_waypoints(p1_cm: tuple[int, int, int], p2_cm: tuple[int, int, int],
-                    segments: int = CURVE_SEGMENTS) -> list[np.ndarray]:
+def curve_waypoints(
+    p1_cm: tuple[int, int, int], p2_cm: tuple[int, int, int], segments: int = CURVE_SEGMENTS
+) -> list[np.ndarray]:
     a = np.asarray(p1_cm, dtype=float) / 100.0
     b = np.asarray(p2_cm, dtype=float) / 100.0
     axb = np.cross(a, b)

@@ -47,7 +47,9 @@ class Sensors:
         self.p = params
         self.rng = rng
 
-    def sample(self, physics: Physics, power: Power, indices: Sequence[int] | None = None) -> list[dict[str, float]]:
+    def sample(
+        self, physics: Physics, power: Power, indices: Sequence[int] | None = None
+    ) -> list[dict[str, float]]:
         """The state values now of the drones at `indices` (default all), in SDK units, before formatting."""
         p = self.p
         n = physics.n
@@ -91,15 +93,28 @@ class Sensors:
         tim = np.floor(power.motor_time)
 
         columns = {
-            "pitch": np.round(pitch), "roll": np.round(roll), "yaw": np.round(yaw_cw),
-            "vgx": np.round(vgx), "vgy": np.round(vgy), "vgz": np.round(vgz),
-            "templ": templ, "temph": temph, "tof": np.round(tof), "h": h, "bat": bat,
-            "baro": np.round(baro, 2), "time": tim, "agx": np.round(agx), "agy": np.round(agy),
+            "pitch": np.round(pitch),
+            "roll": np.round(roll),
+            "yaw": np.round(yaw_cw),
+            "vgx": np.round(vgx),
+            "vgy": np.round(vgy),
+            "vgz": np.round(vgz),
+            "templ": templ,
+            "temph": temph,
+            "tof": np.round(tof),
+            "h": h,
+            "bat": bat,
+            "baro": np.round(baro, 2),
+            "time": tim,
+            "agx": np.round(agx),
+            "agy": np.round(agy),
             "agz": np.round(agz),
         }
         # One tolist() per column is far cheaper than indexing numpy scalars per drone.
         lists = {k: c.tolist() for k, c in columns.items()}
-        return [{k: lists[k][i] for k in sdk.STATE_FIELDS} for i in (range(n) if indices is None else indices)]
+        return [
+            {k: lists[k][i] for k in sdk.STATE_FIELDS} for i in (range(n) if indices is None else indices)
+        ]
 
     def datagram(self, values: dict[str, float]) -> bytes:
         return sdk.format_state_text(values, mission_pad=self.p.mission_pad)

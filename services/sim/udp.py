@@ -15,9 +15,9 @@ import selectors
 import socket
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Protocol
 
 from common.models import SimFaults, SimTruth
 from services.sim.drone import Addr, Reply
@@ -55,9 +55,16 @@ class _Outgoing:
 
 
 class UdpServer:
-    def __init__(self, world: World, addresses: list[Addr], physics_hz: float, state_hz: float,
-                 edge: Edge | None = None, clock: Callable[[], float] = time.monotonic,
-                 wall: Callable[[], float] = time.time):
+    def __init__(
+        self,
+        world: World,
+        addresses: list[Addr],
+        physics_hz: float,
+        state_hz: float,
+        edge: Edge | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        wall: Callable[[], float] = time.time,
+    ):
         self.world = world
         self.addresses = addresses
         self.physics_period = 1.0 / physics_hz
@@ -87,7 +94,9 @@ class UdpServer:
             sock.setblocking(False)
             self.selector.register(sock, selectors.EVENT_READ, index)
             self.socks.append(sock)
-        log.info("sim: %d drone(s) on %s:%d .. %s:%d", len(self.socks), *self.addresses[0], *self.addresses[-1])
+        log.info(
+            "sim: %d drone(s) on %s:%d .. %s:%d", len(self.socks), *self.addresses[0], *self.addresses[-1]
+        )
 
     def close(self) -> None:
         for sock in self.socks:

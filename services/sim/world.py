@@ -43,7 +43,15 @@ class World:
         self.power = Power(n, params.power)
         self.sensors = Sensors(params.sensors, rng)
         self.drones = [
-            Drone(drone_id, i, self.physics, self.power, params.drone, random.Random(f"{params.seed}/{drone_id}"), now)
+            Drone(
+                drone_id,
+                i,
+                self.physics,
+                self.power,
+                params.drone,
+                random.Random(f"{params.seed}/{drone_id}"),
+                now,
+            )
             for i, drone_id in enumerate(ids)
         ]
         self.last_step = now
@@ -80,9 +88,20 @@ class World:
         bat = self.power.battery.tolist()
         return [
             SimTruth(
-                id=d.id, t=t, x=pos[i][0], y=pos[i][1], z=pos[i][2], yaw=yaw[i],
-                vx=vel[i][0], vy=vel[i][1], vz=vel[i][2], flying=d.flying, battery=bat[i],
+                id=d.id,
+                t=t,
+                x=pos[i][0],
+                y=pos[i][1],
+                z=pos[i][2],
+                yaw=yaw[i],
+                vx=vel[i][0],
+                vy=vel[i][1],
+                vz=vel[i][2],
+                flying=d.flying,
+                battery=bat[i],
                 flight_state=d.flight_state(),
             )
-            for i, d in ((i, self.drones[i]) for i in (range(len(self.drones)) if indices is None else indices))
+            for i, d in (
+                (i, self.drones[i]) for i in (range(len(self.drones)) if indices is None else indices)
+            )
         ]

@@ -28,9 +28,15 @@ def _interrupt(signum: int, frame: object) -> None:
 
 def _main() -> int:
     parser = base_parser("tello-teleop", __doc__.splitlines()[0])
-    parser.add_argument("--log-dir", default="logs", metavar="DIR",
-                        help=f"where the command-log CSV and {RUN_LOG} go (default: ./logs)")
-    parser.add_argument("--step-mode", action="store_true", help="start in step mode (one move per key press)")
+    parser.add_argument(
+        "--log-dir",
+        default="logs",
+        metavar="DIR",
+        help=f"where the command-log CSV and {RUN_LOG} go (default: ./logs)",
+    )
+    parser.add_argument(
+        "--step-mode", action="store_true", help="start in step mode (one move per key press)"
+    )
     args = parser.parse_args()
     ids = drone_ids(args)
     cfg = load_section(TeleopConfig, args.config, "teleop", {"step_mode": True if args.step_mode else None})
@@ -45,8 +51,9 @@ def _main() -> int:
     except OSError as exc:
         fail(f"--log-dir {args.log_dir}: {exc.strerror}")
     # The screen belongs to the cockpit: log lines go to a file next to the command log.
-    logging.basicConfig(level=getattr(logging, args.log_level), format=LOG_FORMAT,
-                        filename=str(Path(args.log_dir) / RUN_LOG))
+    logging.basicConfig(
+        level=getattr(logging, args.log_level), format=LOG_FORMAT, filename=str(Path(args.log_dir) / RUN_LOG)
+    )
     fleet = Fleet(ids, trail_limit=cfg.trail_points)
     node = TeleopNode(ids, args.zenoh, fleet, cmdlog, poll_s=cfg.status_poll_s)
     log.info("teleop: ids %s, command log %s", ", ".join(ids), cmdlog.path)

@@ -6,7 +6,7 @@ import asyncio
 import logging
 import signal
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from rich.markup import escape
 from textual import events
@@ -32,16 +32,35 @@ RRN_TEXT = {
     Action.RRN_ABORT: "abort",
 }
 REFRESH_S = 0.2
-PANELS = ("header", "flight", "battery", "battery-warning", "link", "track", "help", "commands", "notice", "confirm", "footer")
+PANELS = (
+    "header",
+    "flight",
+    "battery",
+    "battery-warning",
+    "link",
+    "track",
+    "help",
+    "commands",
+    "notice",
+    "confirm",
+    "footer",
+)
 LAND_FLUSH_S = 0.3  # let the last puts leave before the session closes
 LAND_WAIT_S = 12.0  # quitting with "land first": wait this long at most for the landings to finish
 
 
 def pilot_settings(cfg: TeleopConfig) -> PilotSettings:
     return PilotSettings(
-        stick_rate_hz=cfg.stick_rate_hz, hold_first_s=cfg.hold_first_s, hold_repeat_s=cfg.hold_repeat_s,
-        speed=cfg.speed, speed_increment=cfg.speed_increment, step_cm=cfg.step_cm, step_deg=cfg.step_deg,
-        step_mode=cfg.step_mode, emergency_confirm=cfg.emergency_confirm, emergency_window_s=cfg.emergency_window_s,
+        stick_rate_hz=cfg.stick_rate_hz,
+        hold_first_s=cfg.hold_first_s,
+        hold_repeat_s=cfg.hold_repeat_s,
+        speed=cfg.speed,
+        speed_increment=cfg.speed_increment,
+        step_cm=cfg.step_cm,
+        step_deg=cfg.step_deg,
+        step_mode=cfg.step_mode,
+        emergency_confirm=cfg.emergency_confirm,
+        emergency_window_s=cfg.emergency_window_s,
     )
 
 
@@ -73,8 +92,15 @@ class CockpitApp(App[None], inherit_bindings=False):
     #footer { height: 1; color: $text-muted; }
     """
 
-    def __init__(self, ids: list[str], cfg: TeleopConfig, keymap: Keymap, node: TeleopNode, fleet: Fleet,
-                 clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        ids: list[str],
+        cfg: TeleopConfig,
+        keymap: Keymap,
+        node: TeleopNode,
+        fleet: Fleet,
+        clock: Callable[[], float] = time.monotonic,
+    ):
         super().__init__()
         self.ids = ids
         self.cfg = cfg
@@ -189,8 +215,14 @@ class CockpitApp(App[None], inherit_bindings=False):
                 self.set_timer(LAND_FLUSH_S, self.exit)
                 return
             self._landing_deadline = self._clock() + LAND_WAIT_S
-            quit_key = key_label(self.keymap.keys_for(Action.QUIT)[0]) if self.keymap.keys_for(Action.QUIT) else "quit"
-            confirm.update(f"landing {', '.join(self._landing)}: quitting once landed ({quit_key} again: quit now)")
+            quit_key = (
+                key_label(self.keymap.keys_for(Action.QUIT)[0])
+                if self.keymap.keys_for(Action.QUIT)
+                else "quit"
+            )
+            confirm.update(
+                f"landing {', '.join(self._landing)}: quitting once landed ({quit_key} again: quit now)"
+            )
         elif key in ("n", "N"):
             log.info("teleop: quitting without landing; the driver's deadman takes over")
             for i in self.ids:
@@ -239,8 +271,12 @@ class CockpitApp(App[None], inherit_bindings=False):
     def refresh_view(self) -> None:
         s = self.fleet.snapshot(self.active)
         pilot = self.pilots[self.active]
-        batteries = {i: view.battery_level(self.fleet.snapshot(i)) for i in self.ids} if len(self.ids) > 1 else None
-        self.panels["header"].update(view.header(self.ids, self.active, pilot.mode, pilot.speed, s.router, batteries))
+        batteries = (
+            {i: view.battery_level(self.fleet.snapshot(i)) for i in self.ids} if len(self.ids) > 1 else None
+        )
+        self.panels["header"].update(
+            view.header(self.ids, self.active, pilot.mode, pilot.speed, s.router, batteries)
+        )
         self.panels["flight"].update(view.flight(s, self.cfg))
         bat = view.battery(s, self.cfg)
         self.panels["battery"].update(bat.bar)

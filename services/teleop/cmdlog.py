@@ -5,9 +5,9 @@ from __future__ import annotations
 import csv
 import threading
 import time
-from datetime import datetime, timezone
+from collections.abc import Callable
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Callable
 
 HEADER = ("t", "utc", "id", "kind", "command", "token")
 
@@ -19,7 +19,7 @@ class CommandLog:
         self._clock = clock
         directory = Path(log_dir)
         directory.mkdir(parents=True, exist_ok=True)
-        stamp = datetime.fromtimestamp(clock(), timezone.utc).strftime("%Y%m%d-%H%M%S")
+        stamp = datetime.fromtimestamp(clock(), UTC).strftime("%Y%m%d-%H%M%S")
         self.path = _unused(directory / f"teleop-{stamp}.csv")
         self._file = open(self.path, "x", newline="", buffering=1)
         self._writer = csv.writer(self._file)
@@ -29,7 +29,7 @@ class CommandLog:
 
     def write(self, drone_id: str, kind: str, command: str, token: str | None) -> None:
         t = self._clock()
-        utc = datetime.fromtimestamp(t, timezone.utc).isoformat(timespec="milliseconds")
+        utc = datetime.fromtimestamp(t, UTC).isoformat(timespec="milliseconds")
         with self._lock:
             if self._file.closed:
                 return

@@ -41,7 +41,7 @@ class TeleopConfig(Section):
         return v
 
     @model_validator(mode="after")
-    def _ordered_levels(self) -> "TeleopConfig":
+    def _ordered_levels(self) -> TeleopConfig:
         if self.battery_critical > self.battery_warn:
             raise ValueError("battery_critical must not exceed battery_warn")
         if self.temp_warm > self.temp_hot:

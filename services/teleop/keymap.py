@@ -46,7 +46,9 @@ class Action(str, Enum):
     SELECT_DRONE_9 = "drone_9"
 
 
-MOTIONS = frozenset({Action.FORWARD, Action.BACK, Action.LEFT, Action.RIGHT, Action.CW, Action.CCW, Action.UP, Action.DOWN})
+MOTIONS = frozenset(
+    {Action.FORWARD, Action.BACK, Action.LEFT, Action.RIGHT, Action.CW, Action.CCW, Action.UP, Action.DOWN}
+)
 SELECT_DRONE = {getattr(Action, f"SELECT_DRONE_{n}"): n - 1 for n in range(1, 10)}
 
 
@@ -133,7 +135,8 @@ def build_keymap(overrides: dict[str, list[str]] | None = None) -> Keymap:
         raise KeymapError(f"keys: unknown action(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}")
     bindings = tuple(
         Binding(b.action, tuple(k if len(k) != 1 else k.lower() for k in overrides[b.action.value]), b.help)
-        if b.action.value in overrides else b
+        if b.action.value in overrides
+        else b
         for b in DEFAULT_BINDINGS
     )
     seen: dict[str, Action] = {}

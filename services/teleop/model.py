@@ -8,8 +8,8 @@ from __future__ import annotations
 import threading
 import time
 from collections import OrderedDict, deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 from common.models import DriverStatus, Event, Pose, RrnStatus, StateFrame
 
@@ -165,10 +165,14 @@ class Fleet:
             return Snapshot(
                 id=d.id,
                 router=self.router,
-                pose=d.pose, pose_age=_age(now, d.pose_at),
-                state=d.state, state_age=_age(now, d.state_at),
-                status=d.status, status_age=_age(now, d.status_at),
-                rrn=d.rrn, rrn_age=_age(now, d.rrn_at),
+                pose=d.pose,
+                pose_age=_age(now, d.pose_at),
+                state=d.state,
+                state_age=_age(now, d.state_at),
+                status=d.status,
+                status_age=_age(now, d.status_at),
+                rrn=d.rrn,
+                rrn_age=_age(now, d.rrn_at),
                 driver_alive=d.driver_alive,
                 trail=tuple(d.trail),
                 last_command=d.commands.get(d.last_token) if d.last_token else None,

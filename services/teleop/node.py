@@ -10,7 +10,8 @@ import logging
 import secrets
 import threading
 import time
-from typing import Callable, TypeVar
+from collections.abc import Callable
+from typing import TypeVar
 
 import zenoh
 from pydantic import BaseModel
@@ -32,8 +33,9 @@ M = TypeVar("M", bound=BaseModel)
 class TeleopNode:
     """Owns the session; `send` and `rrn_control` are safe from any thread, and never block on the network."""
 
-    def __init__(self, ids: list[str], zenoh_arg: str | None, fleet: Fleet, cmdlog: CommandLog,
-                 poll_s: float = 0.7):
+    def __init__(
+        self, ids: list[str], zenoh_arg: str | None, fleet: Fleet, cmdlog: CommandLog, poll_s: float = 0.7
+    ):
         self.ids = ids
         self.fleet = fleet
         self.cmdlog = cmdlog
@@ -133,12 +135,37 @@ class TeleopNode:
         for i in self.ids:
             self._keep.append(live.declare_token(keys.alive(i, SERVICE)))
             self._keep.append(live.declare_token(keys.alive_control(i, SERVICE)))
-            self._keep.append(session.declare_subscriber(keys.twin_pose(i), guarded("pose", self._decoder(Pose, self.fleet.on_pose))))
-            self._keep.append(session.declare_subscriber(keys.state(i), guarded("state", self._decoder(StateFrame, self.fleet.on_state))))
-            self._keep.append(session.declare_subscriber(keys.events(i), guarded("events", self._decoder(Event, self.fleet.on_event))))
-            self._keep.append(session.declare_subscriber(keys.rrn_status(i), guarded("rrn", self._decoder(RrnStatus, self.fleet.on_rrn))))
-            self._keep.append(session.declare_subscriber(keys.driver_status(i), guarded("status", self._decoder(DriverStatus, self.fleet.on_status))))
-            self._keep.append(live.declare_subscriber(keys.alive(i, "driver"), guarded("driver-alive", self._on_driver_alive), history=True))
+            self._keep.append(
+                session.declare_subscriber(
+                    keys.twin_pose(i), guarded("pose", self._decoder(Pose, self.fleet.on_pose))
+                )
+            )
+            self._keep.append(
+                session.declare_subscriber(
+                    keys.state(i), guarded("state", self._decoder(StateFrame, self.fleet.on_state))
+                )
+            )
+            self._keep.append(
+                session.declare_subscriber(
+                    keys.events(i), guarded("events", self._decoder(Event, self.fleet.on_event))
+                )
+            )
+            self._keep.append(
+                session.declare_subscriber(
+                    keys.rrn_status(i), guarded("rrn", self._decoder(RrnStatus, self.fleet.on_rrn))
+                )
+            )
+            self._keep.append(
+                session.declare_subscriber(
+                    keys.driver_status(i),
+                    guarded("status", self._decoder(DriverStatus, self.fleet.on_status)),
+                )
+            )
+            self._keep.append(
+                live.declare_subscriber(
+                    keys.alive(i, "driver"), guarded("driver-alive", self._on_driver_alive), history=True
+                )
+            )
 
     def _decoder(self, model: type[M], sink: Callable[[M], None]) -> Callable[[zenoh.Sample], None]:
         def on(sample: zenoh.Sample) -> None:

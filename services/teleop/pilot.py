@@ -13,9 +13,9 @@ auto-repeat of a held key does not queue more moves.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
-from typing import Callable
 
 from common.models import Command
 from services.teleop.keymap import MOTIONS, Action
@@ -25,18 +25,34 @@ ZERO = (0, 0, 0, 0)
 
 # rc channels: a left/right (right +), b forward/back (forward +), c up/down (up +), d yaw (cw +).
 RC_CHANNEL: dict[Action, tuple[int, int]] = {
-    Action.RIGHT: (0, 1), Action.LEFT: (0, -1),
-    Action.FORWARD: (1, 1), Action.BACK: (1, -1),
-    Action.UP: (2, 1), Action.DOWN: (2, -1),
-    Action.CW: (3, 1), Action.CCW: (3, -1),
+    Action.RIGHT: (0, 1),
+    Action.LEFT: (0, -1),
+    Action.FORWARD: (1, 1),
+    Action.BACK: (1, -1),
+    Action.UP: (2, 1),
+    Action.DOWN: (2, -1),
+    Action.CW: (3, 1),
+    Action.CCW: (3, -1),
 }
 STEP_COMMAND: dict[Action, str] = {
-    Action.FORWARD: "forward", Action.BACK: "back", Action.LEFT: "left", Action.RIGHT: "right",
-    Action.UP: "up", Action.DOWN: "down", Action.CW: "cw", Action.CCW: "ccw",
+    Action.FORWARD: "forward",
+    Action.BACK: "back",
+    Action.LEFT: "left",
+    Action.RIGHT: "right",
+    Action.UP: "up",
+    Action.DOWN: "down",
+    Action.CW: "cw",
+    Action.CCW: "ccw",
 }
 PILOT_ACTIONS = MOTIONS | {
-    Action.STOP, Action.TAKEOFF, Action.LAND, Action.EMERGENCY, Action.BATTERY,
-    Action.SPEED_UP, Action.SPEED_DOWN, Action.TOGGLE_MODE,
+    Action.STOP,
+    Action.TAKEOFF,
+    Action.LAND,
+    Action.EMERGENCY,
+    Action.BATTERY,
+    Action.SPEED_UP,
+    Action.SPEED_DOWN,
+    Action.TOGGLE_MODE,
 }
 
 
@@ -108,7 +124,10 @@ class KeyPilot:
 
     @property
     def emergency_armed(self) -> bool:
-        return self._emergency_armed_at is not None and self._clock() - self._emergency_armed_at <= self.settings.emergency_window_s
+        return (
+            self._emergency_armed_at is not None
+            and self._clock() - self._emergency_armed_at <= self.settings.emergency_window_s
+        )
 
     # ---- input -----------------------------------------------------------
 
@@ -209,7 +228,9 @@ class KeyPilot:
             self._release(send_zero=False)
             return Output((_cmd("emergency"),), "EMERGENCY: motors off")
         self._emergency_armed_at = now
-        return Output((), f"EMERGENCY armed: press again within {s.emergency_window_s:g} s to stop the motors")
+        return Output(
+            (), f"EMERGENCY armed: press again within {s.emergency_window_s:g} s to stop the motors"
+        )
 
     def _change_speed(self, action: Action) -> Output:
         step = self.settings.speed_increment if action is Action.SPEED_UP else -self.settings.speed_increment
@@ -226,7 +247,10 @@ class KeyPilot:
             zero = self._release(send_zero=True)
             self.mode = Mode.STEP
             self._speed_sent = None
-            return Output(zero + self._speed_command(), f"step mode: {self.settings.step_cm} cm / {self.settings.step_deg} deg per press")
+            return Output(
+                zero + self._speed_command(),
+                f"step mode: {self.settings.step_cm} cm / {self.settings.step_deg} deg per press",
+            )
         self._held.clear()
         self.mode = Mode.STICK
         return Output((), "stick mode: hold keys to fly")

@@ -8,7 +8,9 @@ MIN_SPAN_M = 1.0
 ARROWS = "↑↖←↙↓↘→↗"  # heading 0, 45, ... deg counter-clockwise, as seen from above
 
 
-def render_track(points: list[tuple[float, float]], width: int, height: int, yaw_deg: float | None = None) -> list[str]:
+def render_track(
+    points: list[tuple[float, float]], width: int, height: int, yaw_deg: float | None = None
+) -> list[str]:
     """`height` lines of `width` characters: the path (·), the start (o) and the drone (an arrow).
 
     The scale is the same on both axes (a terminal cell is about twice as
@@ -38,5 +40,7 @@ def render_track(points: list[tuple[float, float]], width: int, height: int, yaw
     r, c = cell(*points[0])
     grid[r][c] = "o"
     r, c = cell(*points[-1])
-    grid[r][c] = ARROWS[round((yaw_deg or 0.0) / 45.0) % 8] if yaw_deg is not None and math.isfinite(yaw_deg) else "@"
+    grid[r][c] = (
+        ARROWS[round((yaw_deg or 0.0) / 45.0) % 8] if yaw_deg is not None and math.isfinite(yaw_deg) else "@"
+    )
     return ["".join(r) for r in grid]

@@ -23,7 +23,14 @@ class BatteryView:
     warning: str  # empty unless critical
 
 
-def header(ids: list[str], active: str, mode: Mode, speed: int, router: str, batteries: dict[str, int | None] | None = None) -> str:
+def header(
+    ids: list[str],
+    active: str,
+    mode: Mode,
+    speed: int,
+    router: str,
+    batteries: dict[str, int | None] | None = None,
+) -> str:
     """The top line: drone tabs (the selected one reversed, with battery when known), mode, speed, router."""
     batteries = batteries or {}
 
@@ -34,7 +41,11 @@ def header(ids: list[str], active: str, mode: Mode, speed: int, router: str, bat
 
     tabs = " ".join(tab(i) for i in ids)
     unit = "cm/s" if mode is Mode.STEP else "rc"
-    link = {"up": "[green]router up[/]", "connecting": "[red]no link[/] (connecting)", "lost": "[red]no link[/] (router lost)"}.get(router, router)
+    link = {
+        "up": "[green]router up[/]",
+        "connecting": "[red]no link[/] (connecting)",
+        "lost": "[red]no link[/] (router lost)",
+    }.get(router, router)
     return f"[b]tello-teleop[/]  drone {tabs}   mode [b]{mode.value.upper()}[/]  speed [b]{speed}[/] {unit}   {link}"
 
 
@@ -56,7 +67,9 @@ def battery(s: Snapshot, cfg: TeleopConfig) -> BatteryView:
     grade = "critical" if level < cfg.battery_critical else "warn" if level < cfg.battery_warn else "ok"
     colour = {"critical": "red", "warn": "yellow", "ok": "green"}[grade]
     filled = max(0, min(BAR_CELLS, round(level * BAR_CELLS / 100)))
-    bar = f"battery [{colour}]{'█' * filled}[/][dim]{'░' * (BAR_CELLS - filled)}[/] [{colour} b]{level:3d} %[/]"
+    bar = (
+        f"battery [{colour}]{'█' * filled}[/][dim]{'░' * (BAR_CELLS - filled)}[/] [{colour} b]{level:3d} %[/]"
+    )
     warning = f"!! BATTERY {level}% - LAND NOW !!" if grade == "critical" else ""
     return BatteryView(level, grade, bar, warning)
 
@@ -70,7 +83,10 @@ def flight(s: Snapshot, cfg: TeleopConfig) -> str:
     lines: list[str] = []
     p = s.pose
     if p is None or s.pose_age is None or s.pose_age > cfg.twin_timeout_s:
-        lines.append("state   [red b]no twin[/]" + (f" (last pose {s.pose_age:.0f} s ago)" if s.pose_age is not None else ""))
+        lines.append(
+            "state   [red b]no twin[/]"
+            + (f" (last pose {s.pose_age:.0f} s ago)" if s.pose_age is not None else "")
+        )
     else:
         stale = "  [red]STALE[/]" if p.stale else ""
         lines.append(f"state   [b cyan]{p.flight_state.value}[/]{stale}")
@@ -84,7 +100,9 @@ def flight(s: Snapshot, cfg: TeleopConfig) -> str:
     if st is not None:
         tof = "out of range" if st.tof >= 6553 else f"{st.tof} cm"
         lines.append(f"height  tof {tof}   h {st.h} cm   baro {st.baro:.2f} m")
-        lines.append(f"motors  {temperature(st.templ, cfg)} / {temperature(st.temph, cfg)} °C   on {st.time} s")
+        lines.append(
+            f"motors  {temperature(st.templ, cfg)} / {temperature(st.temph, cfg)} °C   on {st.time} s"
+        )
     else:
         lines.append(f"height  tof {DASH}   h {DASH}")
         lines.append(f"motors  {DASH} °C")
@@ -93,7 +111,9 @@ def flight(s: Snapshot, cfg: TeleopConfig) -> str:
 
 def link(s: Snapshot, cfg: TeleopConfig) -> str:
     if s.router != "up":
-        router = "[red b]no link[/] " + ("(waiting for the router)" if s.router == "connecting" else "(router lost)")
+        router = "[red b]no link[/] " + (
+            "(waiting for the router)" if s.router == "connecting" else "(router lost)"
+        )
     else:
         router = "[green]router up[/]"
     st = s.status
@@ -110,7 +130,9 @@ def link(s: Snapshot, cfg: TeleopConfig) -> str:
     elif s.pose_age > cfg.twin_timeout_s:
         twin = f"[red b]no twin[/] ({s.pose_age:.0f} s)"
     else:
-        twin = f"twin {'[red]stale[/]' if s.pose and s.pose.stale else '[green]fresh[/]'} ({s.pose_age:.1f} s)"
+        twin = (
+            f"twin {'[red]stale[/]' if s.pose and s.pose.stale else '[green]fresh[/]'} ({s.pose_age:.1f} s)"
+        )
     return f"{router}   {driver}\n{drone}\n{twin}"
 
 
@@ -134,7 +156,7 @@ def commands(s: Snapshot) -> str:
 def rrn(s: Snapshot) -> str:
     r = s.rrn
     if r is None:
-        return f"RRN     [dim]no rrn[/]"
+        return "RRN     [dim]no rrn[/]"
     parts = [f"RRN     [b]{r.state}[/]"]
     if r.route:
         parts.append(f"route {escape(r.route)}")
@@ -161,7 +183,17 @@ def help_text(keymap: Keymap, cfg: TeleopConfig) -> str:
 
 def footer(keymap: Keymap) -> str:
     """The bottom line: the keys a pilot needs first, as bound now."""
-    wanted = ((Action.HELP, "help"), (Action.QUIT, "quit"), (Action.TAKEOFF, "take off"), (Action.LAND, "land"),
-              (Action.STOP, "hover"), (Action.EMERGENCY, "emergency"))
-    parts = [f"{'/'.join(key_label(k) for k in keymap.keys_for(a)[:2])} {what}" for a, what in wanted if keymap.keys_for(a)]
+    wanted = (
+        (Action.HELP, "help"),
+        (Action.QUIT, "quit"),
+        (Action.TAKEOFF, "take off"),
+        (Action.LAND, "land"),
+        (Action.STOP, "hover"),
+        (Action.EMERGENCY, "emergency"),
+    )
+    parts = [
+        f"{'/'.join(key_label(k) for k in keymap.keys_for(a)[:2])} {what}"
+        for a, what in wanted
+        if keymap.keys_for(a)
+    ]
     return " " + escape(" · ".join(parts))

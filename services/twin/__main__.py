@@ -13,8 +13,11 @@ from services.twin.node import TwinNode
 
 def _main() -> int:
     parser = base_parser("tello-twin", __doc__.splitlines()[0])
-    parser.add_argument("--record-dir", metavar="DIR", help="directory for trajectory and command-log CSVs "
-                        "(config [twin] record_dir; default ./recordings)")
+    parser.add_argument(
+        "--record-dir",
+        metavar="DIR",
+        help="directory for trajectory and command-log CSVs (config [twin] record_dir; default ./recordings)",
+    )
     args = parser.parse_args()
     setup_logging(args.log_level)
     ids = drone_ids(args)

@@ -55,7 +55,11 @@ class TwinConfig(Section):
     turn_exit: float = Field(default=8.0, gt=0.0)
     smoothing_s: float = Field(default=0.15, ge=0.0)  # time constant of the velocity smoothing
     confirm_frames: int = Field(default=2, ge=1)  # a new state must hold this many frames
-    airborne_height: float = Field(default=0.2, gt=0.0)  # m above the start height: flying without a takeoff seen
+    airborne_height: float = Field(
+        default=0.2, gt=0.0
+    )  # m above the start height: flying without a takeoff seen
     ground_height: float = Field(default=0.1, gt=0.0)  # m: at or below this, not moving, the drone is down
-    takeoff_height: float = Field(default=0.6, gt=0.0)  # m: TakingOff ends once this high and no longer rising
+    takeoff_height: float = Field(
+        default=0.6, gt=0.0
+    )  # m: TakingOff ends once this high and no longer rising
     command_hint_s: float = Field(default=3.0, gt=0.0)  # a takeoff seen counts this long without motion

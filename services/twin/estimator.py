@@ -190,11 +190,22 @@ class PoseEstimator:
         self._last_vw = (vx, vy)
 
         self.last = Estimate(
-            t=frame.recv_time, x=self._x, y=self._y, z=z, yaw=yaw_w,
-            vx=vx, vy=vy, vz=self._height.s[1], v_forward=vf, v_left=vl, vz_reading=vz,
-            yaw_rate=self._yaw_rate, height=z - cfg.z,
+            t=frame.recv_time,
+            x=self._x,
+            y=self._y,
+            z=z,
+            yaw=yaw_w,
+            vx=vx,
+            vy=vy,
+            vz=self._height.s[1],
+            v_forward=vf,
+            v_left=vl,
+            vz_reading=vz,
+            yaw_rate=self._yaw_rate,
+            height=z - cfg.z,
             sigma_xy=math.sqrt(self._var_xy + (cfg.velocity_scale_sigma * self._path_xy) ** 2),
             sigma_z=math.sqrt(max(0.0, self._height.var_z)),
-            baro_bias=self._height.s[2], distance=self._distance,
+            baro_bias=self._height.s[2],
+            distance=self._distance,
         )
         return self.last

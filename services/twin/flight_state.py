@@ -154,7 +154,10 @@ class FlightStateClassifier:
         else:
             self._candidate, self._count = candidate, 1
         if self._count >= self._cfg.confirm_frames or self.state in (
-            FlightState.UNKNOWN, FlightState.STANDBY, FlightState.TAKING_OFF, FlightState.LANDING,
+            FlightState.UNKNOWN,
+            FlightState.STANDBY,
+            FlightState.TAKING_OFF,
+            FlightState.LANDING,
         ):
             return self._set(candidate)
         return self.state

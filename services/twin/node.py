@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import msgpack
 import zenoh
@@ -101,7 +101,9 @@ class TwinNode:
         for i in self.twins:
             self._declared.append(self._session.declare_subscriber(key_of(i), guarded(name, on_sample)))
 
-    def _answer(self, key_of: Callable[[str], str], handler: Callable[[zenoh.Query, DroneTwin], None]) -> None:
+    def _answer(
+        self, key_of: Callable[[str], str], handler: Callable[[zenoh.Query, DroneTwin], None]
+    ) -> None:
         def on_query(query: zenoh.Query, ids: list[str]) -> None:
             asked = zenoh.KeyExpr(str(query.key_expr))
             for i in ids:
@@ -111,11 +113,16 @@ class TwinNode:
         name = key_of(keys.ANY)
         if len(self.twins) > PER_ID_LIMIT:
             every = list(self.twins)
-            self._declared.append(self._session.declare_queryable(name, guarded(name, lambda q: on_query(q, every))))
+            self._declared.append(
+                self._session.declare_queryable(name, guarded(name, lambda q: on_query(q, every)))
+            )
             return
         for i in self.twins:
-            self._declared.append(self._session.declare_queryable(
-                key_of(i), guarded(name, lambda q, only=[i]: on_query(q, only))))
+            self._declared.append(
+                self._session.declare_queryable(
+                    key_of(i), guarded(name, lambda q, only=[i]: on_query(q, only))
+                )
+            )
 
     # ---- handlers -----------------------------------------------------------
 

@@ -38,7 +38,9 @@ def read_xy_csv(path: Path) -> Track:
         lines = path.read_text(encoding="utf-8").splitlines()
     except (OSError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: cannot read: {exc}") from None
-    numbered = [(n, line) for n, line in enumerate(lines, start=1) if line.strip() and not line.startswith("#")]
+    numbered = [
+        (n, line) for n, line in enumerate(lines, start=1) if line.strip() and not line.startswith("#")
+    ]
     if not numbered:
         raise ValueError(f"{path}: empty")
     reader = csv.DictReader([line for _, line in numbered])
@@ -62,8 +64,12 @@ def closest_approach(rows: list[TrajectoryRow], route: Track) -> list[float]:
     """For each route point, how near the trajectory came to it (3D where the route has z), m."""
     out = []
     for x, y, z in zip(route.x, route.y, route.z):
-        out.append(min(math.dist((x, y), (r.x, r.y)) if math.isnan(z) else math.dist((x, y, z), (r.x, r.y, r.z))
-                       for r in rows))
+        out.append(
+            min(
+                math.dist((x, y), (r.x, r.y)) if math.isnan(z) else math.dist((x, y, z), (r.x, r.y, r.z))
+                for r in rows
+            )
+        )
     return out
 
 
@@ -99,8 +105,13 @@ def plot(trajectory: Path, out: Path, truth: Path | None = None, route: Path | N
                 top.annotate(label, (-y, x), fontsize=7, xytext=(3, 3), textcoords="offset points")
         misses = closest_approach(rows, rt)
         dev.bar(range(len(misses)), misses, color="tab:orange")
-        dev.set_xticks(range(len(misses)), [lb or str(k) for k, lb in enumerate(rt.labels)], rotation=60,
-                       fontsize=7, ha="right")
+        dev.set_xticks(
+            range(len(misses)),
+            [lb or str(k) for k, lb in enumerate(rt.labels)],
+            rotation=60,
+            fontsize=7,
+            ha="right",
+        )
         dev.set_ylabel("closest approach (m)")
         dev.set_title("deviation per route point")
         dev.grid(True, axis="y", alpha=0.3)

@@ -13,8 +13,9 @@ import csv
 import logging
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable, TypeVar
+from typing import TypeVar
 
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 
@@ -73,8 +74,17 @@ class CommandLogRow(BaseModel):
 
 TRAJECTORY_COLUMNS = tuple(TrajectoryRow.model_fields)
 COMMAND_COLUMNS = tuple(CommandLogRow.model_fields)
-_FORMATS: dict[str, str] = {"t": "{:.3f}", "yaw": "{:.2f}", "x": "{:.4f}", "y": "{:.4f}", "z": "{:.4f}",
-                            "vx": "{:.3f}", "vy": "{:.3f}", "vz": "{:.3f}", "rtt_ms": "{:.1f}"}
+_FORMATS: dict[str, str] = {
+    "t": "{:.3f}",
+    "yaw": "{:.2f}",
+    "x": "{:.4f}",
+    "y": "{:.4f}",
+    "z": "{:.4f}",
+    "vx": "{:.3f}",
+    "vy": "{:.3f}",
+    "vz": "{:.3f}",
+    "rtt_ms": "{:.1f}",
+}
 
 
 def _cell(name: str, value: object) -> str:
@@ -110,8 +120,9 @@ class CsvLog:
 class Recorder:
     """The recordings of one drone: at most one open at a time, the latest kept in memory for queries."""
 
-    def __init__(self, record_dir: Path, drone_id: str, memory: int = 100_000,
-                 clock: Callable[[], float] = time.time):
+    def __init__(
+        self, record_dir: Path, drone_id: str, memory: int = 100_000, clock: Callable[[], float] = time.time
+    ):
         self._dir = record_dir / drone_id
         self._id = drone_id
         self._clock = clock
@@ -225,4 +236,3 @@ def _cells(path: Path, lineno: int, line: str) -> list[str]:
         return next(csv.reader([line]), [])
     except csv.Error as exc:
         raise RecordingFileError(f"{path}:{lineno}: not a CSV row ({exc})") from None
-

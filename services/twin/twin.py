@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from common.codec import Rejection
 from common.models import Command, Event, FlightState, Pose, StateFrame
@@ -24,8 +24,14 @@ LOGGED_EVENTS = frozenset({"accepted", "rejected", "sent", "answered", "retried"
 
 
 class DroneTwin:
-    def __init__(self, drone_id: str, cfg: TwinConfig, recorder: Recorder | None = None,
-                 wall: Callable[[], float] = time.time, mono: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        drone_id: str,
+        cfg: TwinConfig,
+        recorder: Recorder | None = None,
+        wall: Callable[[], float] = time.time,
+        mono: Callable[[], float] = time.monotonic,
+    ):
         self.id = drone_id
         self._cfg = cfg
         self._recorder = recorder
@@ -38,8 +44,19 @@ class DroneTwin:
         self._frames = 0
         self._last_frame: StateFrame | None = None
         self._last_cmd: str | None = None
-        self._pose = Pose(id=drone_id, t=wall(), x=cfg.x, y=cfg.y, z=cfg.z, yaw=cfg.yaw, vx=0.0, vy=0.0, vz=0.0,
-                          flight_state=FlightState.UNKNOWN, stale=True)
+        self._pose = Pose(
+            id=drone_id,
+            t=wall(),
+            x=cfg.x,
+            y=cfg.y,
+            z=cfg.z,
+            yaw=cfg.yaw,
+            vx=0.0,
+            vy=0.0,
+            vz=0.0,
+            flight_state=FlightState.UNKNOWN,
+            stale=True,
+        )
 
     # ---- inputs -----------------------------------------------------------
 
@@ -53,8 +70,16 @@ class DroneTwin:
             self._last_frame = frame
             airborne = self._classifier.airborne
             est = self._estimator.update(frame, airborne)
-            state = self._classifier.update(Motion(t=est.t, v_forward=est.v_forward, v_left=est.v_left,
-                                                   vz=est.vz_reading, yaw_rate=est.yaw_rate, height=est.height))
+            state = self._classifier.update(
+                Motion(
+                    t=est.t,
+                    v_forward=est.v_forward,
+                    v_left=est.v_left,
+                    vz=est.vz_reading,
+                    yaw_rate=est.yaw_rate,
+                    height=est.height,
+                )
+            )
             self._pose = self._pose_of(est, state, frame)
             # The frame that ends a flight belongs to it, and so does the one that starts it.
             rec = self._recorder
@@ -75,11 +100,25 @@ class DroneTwin:
                 self._last_cmd = text
                 self._classifier.command(command.cmd, self._wall())
                 events = self._follow_phase(airborne)
-                self._log(CommandLogRow(t=self._wall(), event="cmd", cmd=text, token=_token(command.token),
-                                        source=command.source))
+                self._log(
+                    CommandLogRow(
+                        t=self._wall(),
+                        event="cmd",
+                        cmd=text,
+                        token=_token(command.token),
+                        source=command.source,
+                    )
+                )
                 return events
-            self._log(CommandLogRow(t=self._wall(), event="cmd", reason=command.reason,
-                                    token=_token(command.token), source=command.source))
+            self._log(
+                CommandLogRow(
+                    t=self._wall(),
+                    event="cmd",
+                    reason=command.reason,
+                    token=_token(command.token),
+                    source=command.source,
+                )
+            )
             return []
 
     def on_event(self, event: Event) -> list[Event]:
@@ -94,9 +133,18 @@ class DroneTwin:
             elif event.type in ("answered", "rejected", "failed"):
                 self._classifier.outcome(name, event.type, event.reply)
             events = self._follow_phase(airborne)
-            self._log(CommandLogRow(t=self._wall(), event=event.type, cmd=event.cmd, token=_token(event.token),
-                                    source=event.source, reply=event.reply, reason=event.reason or event.action,
-                                    rtt_ms=event.rtt_ms))
+            self._log(
+                CommandLogRow(
+                    t=self._wall(),
+                    event=event.type,
+                    cmd=event.cmd,
+                    token=_token(event.token),
+                    source=event.source,
+                    reply=event.reply,
+                    reason=event.reason or event.action,
+                    rtt_ms=event.rtt_ms,
+                )
+            )
             return events
 
     def on_record(self, text: str) -> list[Event]:
@@ -108,7 +156,11 @@ class DroneTwin:
             if word == "start":
                 started = self._recorder.start(manual=True)
                 if started is None:
-                    return [self._event("info", reason="twin/record: cannot write the recording (see the twin's log)")]
+                    return [
+                        self._event(
+                            "info", reason="twin/record: cannot write the recording (see the twin's log)"
+                        )
+                    ]
                 return [self._event("recording", action="start", reason=str(started))]
             stopped = self._recorder.stop()
             return [] if stopped is None else [self._event("recording", action="stop", reason=str(stopped))]
@@ -136,19 +188,30 @@ class DroneTwin:
             frame = self._last_frame
             fresh = self._freshness
             return TwinState(
-                id=self.id, t=self._wall(), pose=self._pose, flight_state=self._pose.flight_state,
-                phase=self._classifier.phase.value, stale=self._pose.stale,
-                freshness=FreshnessInfo(stale=fresh.stale, age_s=fresh.age(self._mono()),
-                                        stale_after_s=fresh.stale_after_s, times_stale=fresh.times_stale,
-                                        frames=self._frames),
+                id=self.id,
+                t=self._wall(),
+                pose=self._pose,
+                flight_state=self._pose.flight_state,
+                phase=self._classifier.phase.value,
+                stale=self._pose.stale,
+                freshness=FreshnessInfo(
+                    stale=fresh.stale,
+                    age_s=fresh.age(self._mono()),
+                    stale_after_s=fresh.stale_after_s,
+                    times_stale=fresh.times_stale,
+                    frames=self._frames,
+                ),
                 battery=None if frame is None else frame.bat,
                 templ=None if frame is None else frame.templ,
                 temph=None if frame is None else frame.temph,
                 height_sigma=0.0 if est is None else est.sigma_z,
                 baro_bias=0.0 if est is None else est.baro_bias,
                 distance_m=0.0 if est is None else est.distance,
-                recording=None if self._recorder is None or not self._recorder.active else str(self._recorder.file),
-                last_cmd=self._last_cmd, last_frame=frame,
+                recording=None
+                if self._recorder is None or not self._recorder.active
+                else str(self._recorder.file),
+                last_cmd=self._last_cmd,
+                last_frame=frame,
             )
 
     def trajectory(self, last: int | None = None) -> TrajectoryReply:
@@ -157,8 +220,13 @@ class DroneTwin:
             points = [] if rec is None else list(rec.points)
             if last is not None:
                 points = points[-last:] if last > 0 else []
-            return TrajectoryReply(id=self.id, t=self._wall(), file=None if rec is None or rec.file is None else
-                                   str(rec.file), active=rec is not None and rec.active, points=points)
+            return TrajectoryReply(
+                id=self.id,
+                t=self._wall(),
+                file=None if rec is None or rec.file is None else str(rec.file),
+                active=rec is not None and rec.active,
+                points=points,
+            )
 
     def close(self) -> None:
         with self._lock:
@@ -171,7 +239,9 @@ class DroneTwin:
         """Open a recording at take-off and close it on the ground (explicit recordings run on)."""
         state = self._classifier.state
         if not self._pose.stale and state is not self._pose.flight_state:
-            self._pose = self._pose.model_copy(update={"flight_state": state})  # a command's effect shows at once
+            self._pose = self._pose.model_copy(
+                update={"flight_state": state}
+            )  # a command's effect shows at once
         rec = self._recorder
         airborne = self._classifier.airborne
         if rec is None or airborne == was_airborne:
@@ -185,20 +255,46 @@ class DroneTwin:
         return []
 
     def _pose_of(self, est: Estimate, state: FlightState, frame: StateFrame) -> Pose:
-        return Pose(id=self.id, t=est.t, x=est.x, y=est.y, z=est.z, yaw=est.yaw, vx=est.vx, vy=est.vy, vz=est.vz,
-                    flight_state=state, stale=False, uncertainty=est.sigma_xy, battery=frame.bat, seq=frame.seq)
+        return Pose(
+            id=self.id,
+            t=est.t,
+            x=est.x,
+            y=est.y,
+            z=est.z,
+            yaw=est.yaw,
+            vx=est.vx,
+            vy=est.vy,
+            vz=est.vz,
+            flight_state=state,
+            stale=False,
+            uncertainty=est.sigma_xy,
+            battery=frame.bat,
+            seq=frame.seq,
+        )
 
     def _log(self, row: CommandLogRow) -> None:
         if self._recorder is not None:
             self._recorder.command(row)
 
     def _event(self, kind: str, **fields: object) -> Event:
-        return Event.model_validate({"type": kind, "id": self.id, "t": self._wall(), "source": "twin", **fields})
+        return Event.model_validate(
+            {"type": kind, "id": self.id, "t": self._wall(), "source": "twin", **fields}
+        )
 
 
 def _row(est: Estimate, state: FlightState, frame: StateFrame) -> TrajectoryRow:
-    return TrajectoryRow(t=est.t, x=est.x, y=est.y, z=est.z, yaw=est.yaw, vx=est.vx, vy=est.vy, vz=est.vz,
-                         flight_state=state, battery=frame.bat)
+    return TrajectoryRow(
+        t=est.t,
+        x=est.x,
+        y=est.y,
+        z=est.z,
+        yaw=est.yaw,
+        vx=est.vx,
+        vy=est.vy,
+        vz=est.vz,
+        flight_state=state,
+        battery=frame.bat,
+    )
 
 
 def _token(token: str | int | None) -> str | None:

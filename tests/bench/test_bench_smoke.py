@@ -12,8 +12,14 @@ import pytest
 
 from bench import harness, twin_accuracy
 
-ROUTE_KEYS = {"path_m", "final_error_m", "mean_error_m", "max_error_m", "baseline_final_error_m",
-              "flight_state_agreement"}
+ROUTE_KEYS = {
+    "path_m",
+    "final_error_m",
+    "mean_error_m",
+    "max_error_m",
+    "baseline_final_error_m",
+    "flight_state_agreement",
+}
 
 
 @pytest.mark.timeout(60)

@@ -24,8 +24,15 @@ def test_token_and_source_survive_and_are_kept_on_rejection():
 
 @pytest.mark.parametrize(
     "payload,why",
-    [(b"", "empty"), (b"x" * 2000, "too large"), (b"\xc1\xff", "undecodable"), (b"{bad json", "malformed"),
-     (b"[1, 2]", "map"), (b'{"cmd": "forward", "args": [50], "speed": 3}', "extra"), (b"fly away", "unknown")],
+    [
+        (b"", "empty"),
+        (b"x" * 2000, "too large"),
+        (b"\xc1\xff", "undecodable"),
+        (b"{bad json", "malformed"),
+        (b"[1, 2]", "map"),
+        (b'{"cmd": "forward", "args": [50], "speed": 3}', "extra"),
+        (b"fly away", "unknown"),
+    ],
 )
 def test_bad_payloads_are_rejected_with_a_reason(payload, why):
     out = decode_command(payload)
@@ -34,7 +41,9 @@ def test_bad_payloads_are_rejected_with_a_reason(payload, why):
 
 
 def test_stream_messages_round_trip_through_msgpack_and_json():
-    pose = Pose(id="1", t=1.0, x=0.5, y=-0.5, z=0.8, yaw=-90, vx=0, vy=0, vz=0, flight_state="Hovering", stale=False)
+    pose = Pose(
+        id="1", t=1.0, x=0.5, y=-0.5, z=0.8, yaw=-90, vx=0, vy=0, vz=0, flight_state="Hovering", stale=False
+    )
     assert codec.decode(codec.to_msgpack(pose), Pose) == pose
     payload, enc = codec.encode(pose)
     assert enc == codec.JSON and json.loads(payload)["flight_state"] == "Hovering"

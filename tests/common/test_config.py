@@ -27,7 +27,11 @@ def test_json_is_accepted(tmp_path):
 
 @pytest.mark.parametrize(
     "text,field",
-    [("[driver]\ntries = 'many'\n", "tries"), ("[driver]\npacnig_s = 1\n", "pacnig_s"), ("[driver\n", "TOML")],
+    [
+        ("[driver]\ntries = 'many'\n", "tries"),
+        ("[driver]\npacnig_s = 1\n", "pacnig_s"),
+        ("[driver\n", "TOML"),
+    ],
 )
 def test_errors_name_the_file_and_field(tmp_path, text, field):
     f = tmp_path / "bad.toml"

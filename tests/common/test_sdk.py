@@ -7,8 +7,18 @@ REAL_STATE = b"pitch:0;roll:0;yaw:-12;vgx:0;vgy:0;vgz:0;templ:61;temph:63;tof:10
 
 @pytest.mark.parametrize(
     "name,args",
-    [("forward", (20,)), ("forward", (500,)), ("cw", (1,)), ("ccw", (360,)), ("rc", (-100, 0, 100, 5)),
-     ("go", (50, 0, 0, 10)), ("flip", ("l",)), ("speed", (100,)), ("battery?", ()), ("takeoff", ())],
+    [
+        ("forward", (20,)),
+        ("forward", (500,)),
+        ("cw", (1,)),
+        ("ccw", (360,)),
+        ("rc", (-100, 0, 100, 5)),
+        ("go", (50, 0, 0, 10)),
+        ("flip", ("l",)),
+        ("speed", (100,)),
+        ("battery?", ()),
+        ("takeoff", ()),
+    ],
 )
 def test_commands_within_the_sdk_ranges_pass(name, args):
     assert sdk.check_args(name, args) == args
@@ -16,10 +26,19 @@ def test_commands_within_the_sdk_ranges_pass(name, args):
 
 @pytest.mark.parametrize(
     "name,args,why",
-    [("forward", (19,), "out of range"), ("up", (501,), "out of range"), ("cw", (0,), "out of range"),
-     ("rc", (0, 0, 0, 101), "out of range"), ("go", (10, 10, 10, 50), "within -20..20"),
-     ("speed", (9,), "out of range"), ("flip", ("x",), "l r f b"), ("forward", ("50",), "integer"),
-     ("forward", (True,), "integer"), ("forward", (), "takes 1"), ("jump", (), "unknown")],
+    [
+        ("forward", (19,), "out of range"),
+        ("up", (501,), "out of range"),
+        ("cw", (0,), "out of range"),
+        ("rc", (0, 0, 0, 101), "out of range"),
+        ("go", (10, 10, 10, 50), "within -20..20"),
+        ("speed", (9,), "out of range"),
+        ("flip", ("x",), "l r f b"),
+        ("forward", ("50",), "integer"),
+        ("forward", (True,), "integer"),
+        ("forward", (), "takes 1"),
+        ("jump", (), "unknown"),
+    ],
 )
 def test_commands_outside_the_sdk_ranges_are_refused_with_the_reason(name, args, why):
     with pytest.raises(sdk.CommandError, match=why):
@@ -43,7 +62,9 @@ def test_mission_pad_prefix_and_unknown_keys_are_accepted():
     assert v["mid"] == -1 and v["tof"] == 10
 
 
-@pytest.mark.parametrize("bad", [b"", b"\xff\xfe", b"pitch:0;roll", REAL_STATE[:40], b"pitch:nan;" + REAL_STATE, b"x" * 2000])
+@pytest.mark.parametrize(
+    "bad", [b"", b"\xff\xfe", b"pitch:0;roll", REAL_STATE[:40], b"pitch:nan;" + REAL_STATE, b"x" * 2000]
+)
 def test_broken_state_datagrams_raise_a_parse_error(bad):
     with pytest.raises(sdk.StateParseError):
         sdk.parse_state_text(bad)

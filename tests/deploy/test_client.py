@@ -65,10 +65,22 @@ def test_send_out_of_range_fails_in_one_line_and_sends_nothing(router: str, zses
 def test_get_prints_one_json_line_per_reply(router: str, zsession: zenoh.Session, capsys):
     def answer(drone: str):
         def on_query(query: zenoh.Query) -> None:
-            pose = Pose(id=drone, t=1.0, x=0.5, y=0.0, z=0.8, yaw=0.0, vx=0.0, vy=0.0, vz=0.0,
-                        flight_state=FlightState.HOVERING, stale=False)
+            pose = Pose(
+                id=drone,
+                t=1.0,
+                x=0.5,
+                y=0.0,
+                z=0.8,
+                yaw=0.0,
+                vx=0.0,
+                vy=0.0,
+                vz=0.0,
+                flight_state=FlightState.HOVERING,
+                stale=False,
+            )
             payload, enc = codec.encode(pose)
             query.reply(keys.twin_pose(drone), payload, encoding=zenoh.Encoding(enc))
+
         return on_query
 
     queryables = [zsession.declare_queryable(keys.twin_pose(d), answer(d)) for d in ("1", "2")]
@@ -107,10 +119,15 @@ def test_rrn_and_record_put_their_text_on_the_control_keys(router: str, zsession
     assert record.wait()[0][1] == b"start"
 
 
-@pytest.mark.parametrize("action,rest,expected", [
-    ("record", [], "record"), ("abort", [], "abort"), ("repeat", ["last"], "repeat last"),
-    ("repeat", ["r1", "open"], "repeat r1 open"),
-])
+@pytest.mark.parametrize(
+    "action,rest,expected",
+    [
+        ("record", [], "record"),
+        ("abort", [], "abort"),
+        ("repeat", ["last"], "repeat last"),
+        ("repeat", ["r1", "open"], "repeat r1 open"),
+    ],
+)
 def test_rrn_control_text(action: str, rest: list[str], expected: str):
     assert parse_rrn(action, rest) == expected
 
@@ -130,16 +147,33 @@ def test_decode_payload_handles_msgpack_json_text_and_binary():
 
 @pytest.mark.timeout(60)
 def test_watch_prints_msgpack_and_json_samples_with_their_keys_and_ends_after_count(
-        router: str, zsession: zenoh.Session, procs: Processes):
-    watcher = procs.start("watch", "-m", "common.client", "--zenoh", router, "watch", "tello/*/twin/pose", "--count", "2")
-    pose = Pose(id="1", t=1.0, x=0.1, y=0.2, z=0.3, yaw=4.0, vx=0.0, vy=0.0, vz=0.0,
-                flight_state=FlightState.STANDBY, stale=False)
+    router: str, zsession: zenoh.Session, procs: Processes
+):
+    watcher = procs.start(
+        "watch", "-m", "common.client", "--zenoh", router, "watch", "tello/*/twin/pose", "--count", "2"
+    )
+    pose = Pose(
+        id="1",
+        t=1.0,
+        x=0.1,
+        y=0.2,
+        z=0.3,
+        yaw=4.0,
+        vx=0.0,
+        vy=0.0,
+        vz=0.0,
+        flight_state=FlightState.STANDBY,
+        stale=False,
+    )
     # The watcher subscribes some time after it starts: publish until it has seen two samples.
     deadline = time.monotonic() + 30
     while watcher.alive() and time.monotonic() < deadline:
         put_msg(zsession, keys.twin_pose("1"), pose)
-        zsession.put(keys.twin_pose("2"), codec.to_json(pose.model_copy(update={"id": "2"})),
-                     encoding=zenoh.Encoding(codec.JSON))
+        zsession.put(
+            keys.twin_pose("2"),
+            codec.to_json(pose.model_copy(update={"id": "2"})),
+            encoding=zenoh.Encoding(codec.JSON),
+        )
         time.sleep(0.1)
     assert watcher.popen.wait(10) == 0
     lines = [json.loads(line) for line in watcher.log().splitlines() if line.startswith("{")]
@@ -152,5 +186,7 @@ def test_alive_lists_the_liveliness_tokens(router: str, zsession: zenoh.Session,
     token = zsession.liveliness().declare_token(keys.alive("4", "twin"))
     time.sleep(0.3)
     assert cli(router, "alive") == 0
-    assert [json.loads(line)["key"] for line in capsys.readouterr().out.splitlines()] == ["tello/4/alive/twin"]
+    assert [json.loads(line)["key"] for line in capsys.readouterr().out.splitlines()] == [
+        "tello/4/alive/twin"
+    ]
     token.undeclare()

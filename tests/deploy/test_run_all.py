@@ -9,15 +9,31 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Callable, Iterator
 
 import pytest
 import zenoh
 
-from deploy.supervisor import Options, RestartBudget, Spec, Supervisor, build_specs, port_in_use, service_exists
 from common.models import SimTruth
-from tests.support import ROOT, Collector, client_config, free_tcp_port, private_loopback_base, wait_for_port, wait_until
+from deploy.supervisor import (
+    Options,
+    RestartBudget,
+    Spec,
+    Supervisor,
+    build_specs,
+    port_in_use,
+    service_exists,
+)
+from tests.support import (
+    ROOT,
+    Collector,
+    client_config,
+    free_tcp_port,
+    private_loopback_base,
+    wait_for_port,
+    wait_until,
+)
 
 STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")
 
@@ -30,9 +46,24 @@ class RunAll:
         self.log_dir = tmp / "logs"
         out = open(self.out_path, "wb")
         self.popen = subprocess.Popen(
-            ["bash", str(ROOT / "deploy" / "run_all.sh"), "--port", str(port), "--log-dir", str(self.log_dir),
-             "--sim-ip", private_loopback_base(), "--local-ip", private_loopback_base(), *flags],
-            cwd=ROOT, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
+            [
+                "bash",
+                str(ROOT / "deploy" / "run_all.sh"),
+                "--port",
+                str(port),
+                "--log-dir",
+                str(self.log_dir),
+                "--sim-ip",
+                private_loopback_base(),
+                "--local-ip",
+                private_loopback_base(),
+                *flags,
+            ],
+            cwd=ROOT,
+            stdin=subprocess.DEVNULL,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
         )
         out.close()
 
@@ -86,7 +117,9 @@ def tokens(endpoint: str) -> set[str]:
 
 
 @pytest.mark.timeout(90)
-def test_run_all_restarts_crashes_stops_everything_on_sigint_and_runs_again(tmp_path: Path, runs: list[RunAll]):
+def test_run_all_restarts_crashes_stops_everything_on_sigint_and_runs_again(
+    tmp_path: Path, runs: list[RunAll]
+):
     port = free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     services = background_services()
@@ -104,7 +137,9 @@ def test_run_all_restarts_crashes_stops_everything_on_sigint_and_runs_again(tmp_
         # A command for drone 2 flies drone 2 only.
         with zenoh.open(client_config(endpoint)) as session:
             truth = Collector(session, "tello/*/sim/truth", SimTruth)
-            wait_until(lambda: {t.id for t in truth.snapshot()} == {"1", "2"}, 15.0, what="truth of both drones")
+            wait_until(
+                lambda: {t.id for t in truth.snapshot()} == {"1", "2"}, 15.0, what="truth of both drones"
+            )
             session.put("tello/2/cmd", b"takeoff")
             truth.wait_for(lambda t: t.id == "2" and t.flying and t.z > 0.5, 20.0, what="drone 2 flying")
             assert not any(t.flying for t in truth.snapshot() if t.id == "1")
@@ -143,11 +178,26 @@ def test_run_all_restarts_crashes_stops_everything_on_sigint_and_runs_again(tmp_
 
 
 def test_run_all_help_documents_every_flag():
-    out = subprocess.run(["bash", str(ROOT / "deploy" / "run_all.sh"), "--help"], capture_output=True, text=True,
-                         timeout=30, stdin=subprocess.DEVNULL)
+    out = subprocess.run(
+        ["bash", str(ROOT / "deploy" / "run_all.sh"), "--help"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        stdin=subprocess.DEVNULL,
+    )
     assert out.returncode == 0
-    for flag in ("--drones", "--headless", "--real", "--secure", "--config", "--port", "--sim-ip", "--local-ip",
-                 "--log-dir", "--max-restarts"):
+    for flag in (
+        "--drones",
+        "--headless",
+        "--real",
+        "--secure",
+        "--config",
+        "--port",
+        "--sim-ip",
+        "--local-ip",
+        "--log-dir",
+        "--max-restarts",
+    ):
         assert flag in out.stdout
 
 
@@ -170,9 +220,20 @@ def test_restart_budget_gives_up_after_k_restarts_within_the_window():
 
 
 def opts(**changes: object) -> Options:
-    base = dict(drones=3, headless=False, real=False, secure=False, config="/x/stack.toml", port=7500,
-                sim_ip="127.9.1.1", local_ip="127.9.2.1", log_dir=Path("/tmp"), only=None,
-                max_restarts=5, restart_window=60.0)
+    base = dict(
+        drones=3,
+        headless=False,
+        real=False,
+        secure=False,
+        config="/x/stack.toml",
+        port=7500,
+        sim_ip="127.9.1.1",
+        local_ip="127.9.2.1",
+        log_dir=Path("/tmp"),
+        only=None,
+        max_restarts=5,
+        restart_window=60.0,
+    )
     base.update(changes)
     return Options(**base)  # type: ignore[arg-type]
 
@@ -188,7 +249,7 @@ def test_every_service_serves_all_drones_with_the_stack_config():
     if "driver" in by_name:
         assert "--drone-ip" in by_name["driver"] and "127.9.1.1" in by_name["driver"]
     if teleop is not None:
-        assert teleop.argv[teleop.argv.index("--id") + 1:][:3] == ["1", "2", "3"]
+        assert teleop.argv[teleop.argv.index("--id") + 1 :][:3] == ["1", "2", "3"]
 
 
 def test_real_mode_has_no_simulator_and_a_real_driver():
@@ -212,7 +273,9 @@ def test_a_crashing_process_is_restarted_within_budget_and_a_refusing_one_is_not
     out = io.StringIO()
     sup = Supervisor(tmp_path, max_restarts=2, restart_window=60.0, out=out)
     crash = sup.add(Spec("crash", [sys.executable, "-c", "raise SystemExit(1)"]))
-    refuse = sup.add(Spec("refuse", [sys.executable, "-c", "print('error: bad config field x'); raise SystemExit(2)"]))
+    refuse = sup.add(
+        Spec("refuse", [sys.executable, "-c", "print('error: bad config field x'); raise SystemExit(2)"])
+    )
     try:
         run_until(sup, lambda: crash.given_up and refuse.given_up)
     finally:

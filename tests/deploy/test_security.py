@@ -11,8 +11,8 @@ from __future__ import annotations
 import json
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import pytest
 import zenoh
@@ -20,8 +20,15 @@ import zenoh
 from common import keys
 from common.models import SimTruth, StateFrame
 from deploy.secure_setup import SecureFiles, SiteLinks, ensure, read_credentials
-from tests.support import (ROOT, Collector, Processes, free_tcp_port, private_loopback_base, wait_for_port,
-                           wait_until)
+from tests.support import (
+    ROOT,
+    Collector,
+    Processes,
+    free_tcp_port,
+    private_loopback_base,
+    wait_for_port,
+    wait_until,
+)
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -35,7 +42,9 @@ def secure(procs: Processes, tmp_path: Path) -> SecureFiles:
     return files
 
 
-def config_of(files: SecureFiles, user: str, password: str | None = None, timeout_ms: int = 3000) -> zenoh.Config:
+def config_of(
+    files: SecureFiles, user: str, password: str | None = None, timeout_ms: int = 3000
+) -> zenoh.Config:
     conf = zenoh.Config.from_file(str(files.clients[user]))
     conf.insert_json5("connect/timeout_ms", str(timeout_ms))
     if password is not None:
@@ -45,7 +54,9 @@ def config_of(files: SecureFiles, user: str, password: str | None = None, timeou
 
 @pytest.fixture
 def sessions(secure: SecureFiles) -> Iterator[dict[str, zenoh.Session]]:
-    opened = {user: zenoh.open(config_of(secure, user)) for user in ("operator", "observer", "driver", "twin")}
+    opened = {
+        user: zenoh.open(config_of(secure, user)) for user in ("operator", "observer", "driver", "twin")
+    }
     try:
         yield opened
     finally:
@@ -120,7 +131,9 @@ def test_an_observer_reads_poses_but_cannot_answer_pose_queries(sessions: dict[s
     real = sessions["twin"].declare_queryable(keys.twin_pose("1"), answer(b"twin"))
     time.sleep(0.5)
     for reader in ("operator", "driver"):
-        replies = sessions[reader].get(keys.twin_pose("1"), timeout=2.0, consolidation=zenoh.ConsolidationMode.NONE)
+        replies = sessions[reader].get(
+            keys.twin_pose("1"), timeout=2.0, consolidation=zenoh.ConsolidationMode.NONE
+        )
         assert [r.ok.payload.to_bytes() for r in replies if r.ok is not None] == [b"twin"]
     fake.undeclare()
     real.undeclare()
@@ -128,11 +141,16 @@ def test_an_observer_reads_poses_but_cannot_answer_pose_queries(sessions: dict[s
 
 def test_an_observer_cannot_pose_as_a_controller(sessions: dict[str, zenoh.Session]):
     seen: list[str] = []
-    watcher = sessions["driver"].liveliness().declare_subscriber(
-        keys.alive_control_all("1"), lambda s: seen.append(str(s.key_expr)))
+    watcher = (
+        sessions["driver"]
+        .liveliness()
+        .declare_subscriber(keys.alive_control_all("1"), lambda s: seen.append(str(s.key_expr)))
+    )
     time.sleep(0.3)
-    tokens = [sessions[user].liveliness().declare_token(keys.alive_control("1", user))
-              for user in ("observer", "operator")]
+    tokens = [
+        sessions[user].liveliness().declare_token(keys.alive_control("1", user))
+        for user in ("observer", "operator")
+    ]
     wait_until(lambda: keys.alive_control("1", "operator") in seen, 5.0, what="operator token")
     time.sleep(0.2)
     assert set(seen) == {keys.alive_control("1", "operator")}
@@ -142,14 +160,30 @@ def test_an_observer_cannot_pose_as_a_controller(sessions: dict[str, zenoh.Sessi
 
 
 @pytest.mark.timeout(90)
-@pytest.mark.skipif(not all((ROOT / "services" / s / "__main__.py").is_file() for s in ("sim", "driver")),
-                    reason="needs services/sim and services/driver")
+@pytest.mark.skipif(
+    not all((ROOT / "services" / s / "__main__.py").is_file() for s in ("sim", "driver")),
+    reason="needs services/sim and services/driver",
+)
 def test_through_the_real_driver_only_the_operator_flies_the_drone(procs: Processes, secure: SecureFiles):
     sim_ip, local_ip = private_loopback_base(), private_loopback_base()
-    procs.service("services.sim", "--id", "1", "--ip", sim_ip, "--no-noise", "--zenoh", str(secure.clients["sim"]))
-    procs.service("services.driver", "--id", "1", "--drone-ip", sim_ip, "--local-ip", local_ip,
-                  "--zenoh", str(secure.clients["driver"]))
-    with zenoh.open(config_of(secure, "observer")) as observer, zenoh.open(config_of(secure, "operator")) as operator:
+    procs.service(
+        "services.sim", "--id", "1", "--ip", sim_ip, "--no-noise", "--zenoh", str(secure.clients["sim"])
+    )
+    procs.service(
+        "services.driver",
+        "--id",
+        "1",
+        "--drone-ip",
+        sim_ip,
+        "--local-ip",
+        local_ip,
+        "--zenoh",
+        str(secure.clients["driver"]),
+    )
+    with (
+        zenoh.open(config_of(secure, "observer")) as observer,
+        zenoh.open(config_of(secure, "operator")) as operator,
+    ):
         truth = Collector(observer, keys.sim_truth("1"), SimTruth)
         state = Collector(observer, keys.state("1"), StateFrame)
         state.wait_for(lambda f: True, 30.0, what="state published by the driver")
@@ -171,14 +205,19 @@ def test_two_secured_site_routers_relay_only_what_their_clients_may_send(procs: 
     a = ensure(tmp_path / "a", pa, site=SiteLinks(router_id=zid_a))
     (tmp_path / "b").mkdir()
     shutil.copy(a.credentials, tmp_path / "b" / "credentials.txt")  # the same credentials on every machine
-    b = ensure(tmp_path / "b", pb, site=SiteLinks(router_id=zid_b, peer_router_ids=(zid_a,),
-                                                  connect=(f"tcp/127.0.0.1:{pa}",)))
+    b = ensure(
+        tmp_path / "b",
+        pb,
+        site=SiteLinks(router_id=zid_b, peer_router_ids=(zid_a,), connect=(f"tcp/127.0.0.1:{pa}",)),
+    )
     procs.service("deploy.router", "--config", str(a.router))
     procs.service("deploy.router", "--config", str(b.router))
     wait_for_port(pa, 15.0)
     wait_for_port(pb, 15.0)
-    opened = [zenoh.open(config_of(files, user)) for files, user in
-              ((a, "driver"), (a, "observer"), (b, "operator"), (b, "observer"), (b, "twin"))]
+    opened = [
+        zenoh.open(config_of(files, user))
+        for files, user in ((a, "driver"), (a, "observer"), (b, "operator"), (b, "observer"), (b, "twin"))
+    ]
     driver_a, observer_a, operator_b, observer_b, twin_b = opened
     try:
         commands = Inbox(driver_a, keys.cmd("1"))

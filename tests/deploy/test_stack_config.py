@@ -21,8 +21,11 @@ SERVICES = ("sim", "driver", "twin", "rrn", "teleop")
 
 def section_model(service: str) -> type[Section]:
     module = importlib.import_module(f"services.{service}.config")
-    models = [cls for _, cls in inspect.getmembers(module, inspect.isclass)
-              if issubclass(cls, Section) and cls is not Section and cls.__module__ == module.__name__]
+    models = [
+        cls
+        for _, cls in inspect.getmembers(module, inspect.isclass)
+        if issubclass(cls, Section) and cls is not Section and cls.__module__ == module.__name__
+    ]
     assert len(models) == 1, f"services.{service}.config: expected one Section, found {models}"
     return models[0]
 
@@ -60,8 +63,14 @@ def test_a_wrong_service_value_stops_it_at_start_up_naming_the_field(tmp_path: P
         pytest.skip("needs services/twin")
     bad = tmp_path / "bad.toml"
     bad.write_text(STACK.read_text().replace("stale_after_s = 0.5", "stale_after_s = -1"))
-    out = subprocess.run([sys.executable, "-m", "services.twin", "--config", str(bad), "--zenoh", "tcp/127.0.0.1:1"],
-                         cwd=ROOT, capture_output=True, text=True, timeout=30, stdin=subprocess.DEVNULL)
+    out = subprocess.run(
+        [sys.executable, "-m", "services.twin", "--config", str(bad), "--zenoh", "tcp/127.0.0.1:1"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=30,
+        stdin=subprocess.DEVNULL,
+    )
     assert out.returncode == 2
     assert "stale_after_s" in out.stderr and len(out.stderr.strip().splitlines()) == 1
 
@@ -75,7 +84,11 @@ def test_the_zenoh_configs_in_deploy_load_and_stay_on_loopback_without_multicast
     conf = zenoh.Config.from_file(str(ROOT / "deploy" / f"{name}.json5"))
     assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
     # An unset listen list reads back as zenoh's per-mode default map: only lists are ours.
-    endpoints = [e for key in ("listen/endpoints", "connect/endpoints")
-                 if isinstance(value := json.loads(conf.get_json(key)), list) for e in value]
+    endpoints = [
+        e
+        for key in ("listen/endpoints", "connect/endpoints")
+        if isinstance(value := json.loads(conf.get_json(key)), list)
+        for e in value
+    ]
     assert endpoints and all(e.startswith("tcp/127.0.0.1:") for e in endpoints)
     assert json.loads(conf.get_json("mode")) == ("router" if "router" in name else "client")

@@ -15,8 +15,8 @@ import random
 import shutil
 import subprocess
 import sys
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Iterator
 
 import pytest
 
@@ -25,8 +25,10 @@ from tests.support import ROOT, Proc, Processes, free_tcp_port, private_loopback
 
 pytestmark = [
     pytest.mark.timeout(120),
-    pytest.mark.skipif(not all((ROOT / "services" / s / "__main__.py").is_file() for s in ("sim", "driver", "twin")),
-                       reason="needs services/sim, services/driver and services/twin"),
+    pytest.mark.skipif(
+        not all((ROOT / "services" / s / "__main__.py").is_file() for s in ("sim", "driver", "twin")),
+        reason="needs services/sim, services/driver and services/twin",
+    ),
 ]
 
 
@@ -53,24 +55,54 @@ class Topology:
     def start(self, side: Side, name: str, *args: str) -> Proc:
         log_path = self.procs.log_dir / f"{name}-{len(self.procs.procs)}.log"
         out = open(log_path, "wb")
-        popen = subprocess.Popen(side.argv(*args), cwd=ROOT, stdout=out, stderr=subprocess.STDOUT,
-                                 env={**os.environ, "PYTHONUNBUFFERED": "1"}, start_new_session=True)
+        popen = subprocess.Popen(
+            side.argv(*args),
+            cwd=ROOT,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            start_new_session=True,
+        )
         out.close()
         proc = Proc(name, popen, log_path)
         self.procs.procs.append(proc)
         return proc
 
     def router_a(self) -> Proc:
-        return self.start(self.a, "router-a", "-m", "deploy.router", "--config", "deploy/router.json5",
-                          "--listen", self.a.listen)
+        return self.start(
+            self.a,
+            "router-a",
+            "-m",
+            "deploy.router",
+            "--config",
+            "deploy/router.json5",
+            "--listen",
+            self.a.listen,
+        )
 
     def router_b(self) -> Proc:
-        return self.start(self.b, "router-b", "-m", "deploy.router", "--config", "deploy/site-router.json5",
-                          "--listen", self.b.listen, "--connect", self.connect_b_to_a)
+        return self.start(
+            self.b,
+            "router-b",
+            "-m",
+            "deploy.router",
+            "--config",
+            "deploy/site-router.json5",
+            "--listen",
+            self.b.listen,
+            "--connect",
+            self.connect_b_to_a,
+        )
 
     def cli(self, side: Side, *args: str, timeout: float = 20.0) -> list[dict[str, object]]:
-        out = subprocess.run(side.argv("-m", "common.client", "--zenoh", side.listen, *args), cwd=ROOT,
-                             capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+        out = subprocess.run(
+            side.argv("-m", "common.client", "--zenoh", side.listen, *args),
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            stdin=subprocess.DEVNULL,
+        )
         return [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
 
 
@@ -90,31 +122,78 @@ def fly_across(topo: Topology) -> None:
         if side.netns:
             subprocess.run(["ip", "-n", side.netns, "addr", "add", f"{addr}/32", "dev", "lo"], check=True)
     topo.router_a()
-    topo.start(topo.a, "sim", "-m", "services.sim", "--id", "1", "--ip", sim_ip, "--no-noise", "--zenoh", topo.a.listen)
-    topo.start(topo.a, "driver", "-m", "services.driver", "--id", "1", "--drone-ip", sim_ip, "--local-ip", local_ip,
-               "--zenoh", topo.a.listen)
+    topo.start(
+        topo.a,
+        "sim",
+        "-m",
+        "services.sim",
+        "--id",
+        "1",
+        "--ip",
+        sim_ip,
+        "--no-noise",
+        "--zenoh",
+        topo.a.listen,
+    )
+    topo.start(
+        topo.a,
+        "driver",
+        "-m",
+        "services.driver",
+        "--id",
+        "1",
+        "--drone-ip",
+        sim_ip,
+        "--local-ip",
+        local_ip,
+        "--zenoh",
+        topo.a.listen,
+    )
     router_b = topo.router_b()
     topo.start(topo.b, "twin", "-m", "services.twin", "--id", "1", "--zenoh", topo.b.listen)
 
     # The twin on B answers a query made on A once state flows A -> B.
     wait_until(lambda: pose_from_a(topo), 45.0, interval=0.5, what="pose from the twin on B, asked on A")
     # A command put on B flies the drone on A.
-    wait_until(lambda: (topo.cli(topo.b, "send", "1", "takeoff") is not None
-                        and (t := truth(topo)) is not None and t.flying and t.z > 0.5),
-               40.0, interval=1.0, what="the drone on A flying after takeoff put on B")
-    wait_until(lambda: (p := pose_from_a(topo)) is not None and p.z > 0.5, 20.0, interval=0.5,
-               what="the twin on B seeing the drone fly")
+    wait_until(
+        lambda: (
+            topo.cli(topo.b, "send", "1", "takeoff") is not None
+            and (t := truth(topo)) is not None
+            and t.flying
+            and t.z > 0.5
+        ),
+        40.0,
+        interval=1.0,
+        what="the drone on A flying after takeoff put on B",
+    )
+    wait_until(
+        lambda: (p := pose_from_a(topo)) is not None and p.z > 0.5,
+        20.0,
+        interval=0.5,
+        what="the twin on B seeing the drone fly",
+    )
 
     # Router B dies and comes back on the same port: B's twin and clients reconnect by themselves.
     router_b.signal(9)
     router_b.popen.wait(5)
     topo.router_b()
     wait_until(lambda: pose_from_a(topo), 30.0, interval=0.5, what="pose from B after router B restarted")
-    wait_until(lambda: (topo.cli(topo.b, "send", "1", "cw", "90") is not None
-                        and (t := truth(topo)) is not None and t.yaw < -60),
-               40.0, interval=1.5, what="cw 90 put on B turning the drone on A after the restart")
-    wait_until(lambda: (p := pose_from_a(topo)) is not None and p.yaw < -60, 20.0, interval=0.5,
-               what="the twin on B following the turn after the restart")
+    wait_until(
+        lambda: (
+            topo.cli(topo.b, "send", "1", "cw", "90") is not None
+            and (t := truth(topo)) is not None
+            and t.yaw < -60
+        ),
+        40.0,
+        interval=1.5,
+        what="cw 90 put on B turning the drone on A after the restart",
+    )
+    wait_until(
+        lambda: (p := pose_from_a(topo)) is not None and p.yaw < -60,
+        20.0,
+        interval=0.5,
+        what="the twin on B following the turn after the restart",
+    )
     topo.cli(topo.b, "send", "1", "land")
 
 
@@ -145,7 +224,10 @@ def namespaces(procs: Processes) -> Iterator[tuple[str, str]]:
         _ip("link", "add", veth_a, "type", "veth", "peer", "name", veth_b)
         _ip("link", "set", veth_a, "netns", ns_a)
         _ip("link", "set", veth_b, "netns", ns_b)
-        for ns, veth, mine, other in ((ns_a, veth_a, "127.0.0.2", "127.0.0.1"), (ns_b, veth_b, "127.0.0.1", "127.0.0.2")):
+        for ns, veth, mine, other in (
+            (ns_a, veth_a, "127.0.0.2", "127.0.0.1"),
+            (ns_b, veth_b, "127.0.0.1", "127.0.0.2"),
+        ):
             _ip("-n", ns, "link", "set", "lo", "up")
             # Only this side's own addresses are local: the other side's 127.x lies across the veth.
             if mine == "127.0.0.1":

@@ -6,7 +6,6 @@ import json
 import socket
 import struct
 import threading
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,22 +32,37 @@ class Stack:
     truth: dict[str, Collector[SimTruth]] = field(default_factory=dict)
 
     def start_sim(self) -> Proc:
-        proc = self.procs.service("services.sim", "--id", *self.ids, "--ip", self.sim_base, "--zenoh", self.router,
-                                  "--no-noise")
+        proc = self.procs.service(
+            "services.sim", "--id", *self.ids, "--ip", self.sim_base, "--zenoh", self.router, "--no-noise"
+        )
         for i in self.ids:
             self.truth[i] = Collector(self.session, keys.sim_truth(i), SimTruth)
             wait_until(lambda i=i: self.truth[i].last(), 15.0, what=f"sim truth of drone {i}")
         return proc
 
-    def start_driver(self, *flags: str, config: dict[str, object] | None = None, tmp: Path | None = None) -> Proc:
+    def start_driver(
+        self, *flags: str, config: dict[str, object] | None = None, tmp: Path | None = None
+    ) -> Proc:
         self.driver = self.new_driver(self.ids, *flags, config=config, tmp=tmp)
         return self.driver
 
-    def new_driver(self, ids: list[str], *flags: str, config: dict[str, object] | None = None,
-                   tmp: Path | None = None) -> Proc:
+    def new_driver(
+        self, ids: list[str], *flags: str, config: dict[str, object] | None = None, tmp: Path | None = None
+    ) -> Proc:
         """A driver for `ids`, started and waited for until its link to every drone is up."""
-        args = ["--id", *ids, "--drone-ip", self.sim_base, "--local-ip", self.local_base,
-                "--zenoh", self.router, "--log-level", "DEBUG", *flags]
+        args = [
+            "--id",
+            *ids,
+            "--drone-ip",
+            self.sim_base,
+            "--local-ip",
+            self.local_base,
+            "--zenoh",
+            self.router,
+            "--log-level",
+            "DEBUG",
+            *flags,
+        ]
         if config:
             assert tmp is not None
             path = tmp / "driver.json"
@@ -58,15 +72,22 @@ class Stack:
             self.events.setdefault(i, Collector(self.session, keys.events(i), Event))
         proc = self.procs.service("services.driver", *args)
         for i in ids:
-            wait_until(lambda i=i: (s := self.status(i)) is not None and s.link == "up", 15.0,
-                       what=f"driver link up for drone {i}")
+            wait_until(
+                lambda i=i: (s := self.status(i)) is not None and s.link == "up",
+                15.0,
+                what=f"driver link up for drone {i}",
+            )
         return proc
 
     def put(self, text: str, drone: str = "1") -> None:
         self.session.put(keys.cmd(drone), text.encode(), congestion_control=BLOCK)
 
     def fault(self, faults: SimFaults, drone: str = "1") -> None:
-        self.session.put(keys.sim_faults(drone), faults.model_dump_json(exclude_none=True).encode(), congestion_control=BLOCK)
+        self.session.put(
+            keys.sim_faults(drone),
+            faults.model_dump_json(exclude_none=True).encode(),
+            congestion_control=BLOCK,
+        )
 
     def status(self, drone: str = "1") -> DriverStatus | None:
         got = get_one(self.session, keys.driver_status(drone), DriverStatus, timeout=2.0)
@@ -87,12 +108,19 @@ class Stack:
 
     def take_off(self, drone: str = "1") -> None:
         self.put("takeoff", drone)
-        wait_until(lambda: (t := self.truth[drone].last()) and t.flying and t.z > 0.7, 10.0,
-                   what=f"drone {drone} in the air")
-        wait_until(lambda: self.has_event(drone, type="answered", cmd="takeoff"), 5.0, what="takeoff answered")
+        wait_until(
+            lambda: (t := self.truth[drone].last()) and t.flying and t.z > 0.7,
+            10.0,
+            what=f"drone {drone} in the air",
+        )
+        wait_until(
+            lambda: self.has_event(drone, type="answered", cmd="takeoff"), 5.0, what="takeoff answered"
+        )
 
     def wait_landed(self, drone: str = "1", timeout: float = 10.0) -> None:
-        wait_until(lambda: (t := self.truth[drone].last()) and not t.flying, timeout, what=f"drone {drone} landed")
+        wait_until(
+            lambda: (t := self.truth[drone].last()) and not t.flying, timeout, what=f"drone {drone} landed"
+        )
 
 
 def new_stack(procs: Processes, router: str, session: zenoh.Session, ids: list[str] | None = None) -> Stack:
@@ -123,8 +151,10 @@ class FakeDrone:
         self._arrivals: list[tuple[float, str]] = []  # (kernel receive time, Unix s; text)
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._threads = [threading.Thread(target=self._serve, daemon=True),
-                         threading.Thread(target=self._stream, daemon=True)]
+        self._threads = [
+            threading.Thread(target=self._serve, daemon=True),
+            threading.Thread(target=self._stream, daemon=True),
+        ]
         for t in self._threads:
             t.start()
 
@@ -132,10 +162,16 @@ class FakeDrone:
         while not self._stop.is_set():
             try:
                 data, ancdata, _, source = self.sock.recvmsg(2048, socket.CMSG_SPACE(TIMESPEC.size))
-            except (socket.timeout, OSError):
+            except (TimeoutError, OSError):
                 continue
-            stamp = next((TIMESPEC.unpack(d[:TIMESPEC.size]) for level, kind, d in ancdata
-                          if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS), None)
+            stamp = next(
+                (
+                    TIMESPEC.unpack(d[: TIMESPEC.size])
+                    for level, kind, d in ancdata
+                    if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS
+                ),
+                None,
+            )
             assert stamp is not None, "no kernel timestamp on a datagram"
             text = data.decode(errors="replace")
             with self._lock:
@@ -169,8 +205,10 @@ class FakeDrone:
 
 
 def state_text(bat: int, h: int = 0) -> bytes:
-    return (f"pitch:0;roll:0;yaw:0;vgx:0;vgy:0;vgz:0;templ:60;temph:62;tof:{h + 10};h:{h};bat:{bat};"
-            "baro:100.00;time:0;agx:0.00;agy:0.00;agz:-1000.00;\r\n").encode()
+    return (
+        f"pitch:0;roll:0;yaw:0;vgx:0;vgy:0;vgz:0;templ:60;temph:62;tof:{h + 10};h:{h};bat:{bat};"
+        "baro:100.00;time:0;agx:0.00;agy:0.00;agz:-1000.00;\r\n"
+    ).encode()
 
 
 def fake_drone(local_base: str, sim_base: str) -> FakeDrone:

@@ -18,7 +18,8 @@ from tests.support import BLOCK, Collector, Processes, free_tcp_port, private_lo
 
 @pytest.mark.timeout(60)
 def test_burst_is_paced_rc_is_latest_wins_land_jumps_and_spoofs_are_dropped(
-        procs: Processes, router: str, zsession: zenoh.Session) -> None:
+    procs: Processes, router: str, zsession: zenoh.Session
+) -> None:
     stack = new_stack(procs, router, zsession)
     drone = fake_drone(stack.local_base, stack.sim_base)
     try:
@@ -28,7 +29,9 @@ def test_burst_is_paced_rc_is_latest_wins_land_jumps_and_spoofs_are_dropped(
         start = len(drone.texts())
         for _ in range(20):
             stack.put("speed 50")
-        wait_until(lambda: drone.texts()[start:].count("speed 50") == 20, 10.0, what="20 speed commands at the drone")
+        wait_until(
+            lambda: drone.texts()[start:].count("speed 50") == 20, 10.0, what="20 speed commands at the drone"
+        )
         times = drone.times()[start:]
         gaps = [b - a for a, b in zip(times, times[1:])]
         assert min(gaps) >= 0.09, gaps  # 0.1 s pacing, minus scheduling jitter
@@ -59,7 +62,9 @@ def test_burst_is_paced_rc_is_latest_wins_land_jumps_and_spoofs_are_dropped(
                 spoofer.sendto(state_text(bat=11, h=300), drone.driver)
         finally:
             spoofer.close()
-        wait_until(lambda: (s := stack.status()) and s.foreign_datagrams >= 5, 5.0, what="foreign datagrams counted")
+        wait_until(
+            lambda: (s := stack.status()) and s.foreign_datagrams >= 5, 5.0, what="foreign datagrams counted"
+        )
         n = len(states.snapshot())
         wait_until(lambda: len(states.snapshot()) >= n + 5, 5.0, what="more state frames")
         frames = states.snapshot()
@@ -75,8 +80,17 @@ def test_link_runs_without_a_router_and_the_driver_still_stops_cleanly(procs: Pr
     sim_base, local_base = private_loopback_base(), private_loopback_base()
     drone = fake_drone(local_base, sim_base)
     try:
-        driver = procs.service("services.driver", "--drone-ip", sim_base, "--local-ip", local_base,
-                               "--zenoh", f"tcp/127.0.0.1:{free_tcp_port()}", "--keepalive", "0.5")
+        driver = procs.service(
+            "services.driver",
+            "--drone-ip",
+            sim_base,
+            "--local-ip",
+            local_base,
+            "--zenoh",
+            f"tcp/127.0.0.1:{free_tcp_port()}",
+            "--keepalive",
+            "0.5",
+        )
         wait_until(lambda: drone.texts().count("battery?") >= 2, 10.0, what="keepalives with no router")
         assert drone.texts()[0] == "command"
         driver.signal(signal.SIGTERM)
@@ -88,7 +102,8 @@ def test_link_runs_without_a_router_and_the_driver_still_stops_cleanly(procs: Pr
 
 @pytest.mark.timeout(40)
 def test_invalid_commands_through_zenoh_reach_nothing_and_the_next_valid_one_flies(
-        procs: Processes, router: str, zsession: zenoh.Session) -> None:
+    procs: Processes, router: str, zsession: zenoh.Session
+) -> None:
     stack = new_stack(procs, router, zsession)
     drone = fake_drone(stack.local_base, stack.sim_base)
     try:
@@ -96,8 +111,11 @@ def test_invalid_commands_through_zenoh_reach_nothing_and_the_next_valid_one_fli
         start = len(drone.texts())
         for _, payload in INVALID:
             zsession.put(keys.cmd("1"), payload, congestion_control=BLOCK)
-        wait_until(lambda: len([e for e in stack.events["1"].snapshot() if e.type == "rejected"]) == len(INVALID),
-                   10.0, what="a rejection for every invalid command")
+        wait_until(
+            lambda: len([e for e in stack.events["1"].snapshot() if e.type == "rejected"]) == len(INVALID),
+            10.0,
+            what="a rejection for every invalid command",
+        )
         assert all(e.reason for e in stack.events["1"].snapshot() if e.type == "rejected")
         stack.put("speed 50")
         wait_until(lambda: "speed 50" in drone.texts()[start:], 5.0, what="the valid command")

@@ -21,19 +21,36 @@ ZENOH_CLI = ROOT / ".venv" / "bin" / "zenoh"
 
 @pytest.mark.timeout(60)
 def test_text_commands_fly_the_sim_and_sigterm_lands_first(
-        procs: Processes, router: str, zsession: zenoh.Session) -> None:
+    procs: Processes, router: str, zsession: zenoh.Session
+) -> None:
     stack = new_stack(procs, router, zsession)
     stack.start_sim()
     driver = stack.start_driver()
 
     cli = subprocess.run(
-        [str(ZENOH_CLI), "--mode", "client", "--connect", router, "--cfg", "scouting/multicast/enabled:false",
-         "put", "-k", keys.cmd("1"), "-v", "takeoff"],
-        capture_output=True, timeout=20, cwd=ROOT,
+        [
+            str(ZENOH_CLI),
+            "--mode",
+            "client",
+            "--connect",
+            router,
+            "--cfg",
+            "scouting/multicast/enabled:false",
+            "put",
+            "-k",
+            keys.cmd("1"),
+            "-v",
+            "takeoff",
+        ],
+        capture_output=True,
+        timeout=20,
+        cwd=ROOT,
     )
     assert cli.returncode == 0, cli.stderr.decode()
     wait_until(lambda: (t := stack.truth["1"].last()) and t.flying and t.z > 0.7, 10.0, what="sim in the air")
-    wait_until(lambda: stack.has_event("1", type="answered", cmd="takeoff", reply="ok"), 5.0, what="takeoff ok")
+    wait_until(
+        lambda: stack.has_event("1", type="answered", cmd="takeoff", reply="ok"), 5.0, what="takeoff ok"
+    )
 
     x0 = stack.truth["1"].last().x
     stack.put("forward 50")
@@ -54,7 +71,8 @@ def test_text_commands_fly_the_sim_and_sigterm_lands_first(
 
 @pytest.mark.timeout(60)
 def test_dropped_replies_three_tries_then_land_and_link_lost(
-        procs: Processes, router: str, zsession: zenoh.Session, tmp_path: Path) -> None:
+    procs: Processes, router: str, zsession: zenoh.Session, tmp_path: Path
+) -> None:
     stack = new_stack(procs, router, zsession)
     stack.start_sim()
     stack.start_driver(config={"timeout_short_s": 0.5}, tmp=tmp_path)
@@ -79,8 +97,7 @@ def test_dropped_replies_three_tries_then_land_and_link_lost(
 
 
 @pytest.mark.timeout(60)
-def test_error_answers_and_low_battery_land(
-        procs: Processes, router: str, zsession: zenoh.Session) -> None:
+def test_error_answers_and_low_battery_land(procs: Processes, router: str, zsession: zenoh.Session) -> None:
     stack = new_stack(procs, router, zsession)
     stack.start_sim()
     stack.start_driver()
@@ -90,8 +107,9 @@ def test_error_answers_and_low_battery_land(
     time.sleep(0.3)
     stack.put("forward 50")
     stack.wait_event("1", 5.0, "error answer", type="answered", cmd="forward 50", reply="error")
-    stack.wait_event("1", 5.0, "fail-safe landing", type="failsafe", action="land",
-                     reason="error answer to forward 50")
+    stack.wait_event(
+        "1", 5.0, "fail-safe landing", type="failsafe", action="land", reason="error answer to forward 50"
+    )
     stack.wait_event("1", 5.0, "land sent", type="sent", cmd="land", source="driver")
     status = stack.status()
     assert status is not None and status.failsafe == "error answer to forward 50"
@@ -106,21 +124,33 @@ def test_error_answers_and_low_battery_land(
     assert not stack.has_event("1", type="failsafe")
     stack.fault(SimFaults(battery=4.0))
     stack.wait_event("1", 5.0, "critical battery", type="battery", level=4)
-    stack.wait_event("1", 5.0, "fail-safe landing", type="failsafe", action="land", reason="battery critical (4 %)")
+    stack.wait_event(
+        "1", 5.0, "fail-safe landing", type="failsafe", action="land", reason="battery critical (4 %)"
+    )
     stack.wait_landed(timeout=10.0)
     assert [e.level for e in stack.events["1"].snapshot() if e.type == "battery"] == [9, 4]
 
 
 @pytest.mark.timeout(60)
 def test_controller_killed_hover_then_land_and_a_return_cancels(
-        procs: Processes, router: str, zsession: zenoh.Session) -> None:
+    procs: Processes, router: str, zsession: zenoh.Session
+) -> None:
     stack = new_stack(procs, router, zsession)
     stack.start_sim()
     stack.start_driver("--grace", "3")
 
     def controller(name: str):
-        proc = procs.start(f"controller-{name}", "-m", "tests.reliability.controller", "--zenoh", router, "--id", "1",
-                           "--name", name)
+        proc = procs.start(
+            f"controller-{name}",
+            "-m",
+            "tests.reliability.controller",
+            "--zenoh",
+            router,
+            "--id",
+            "1",
+            "--name",
+            name,
+        )
         stack.wait_event("1", 10.0, f"controller {name} seen", type="controller", reason=f"joined {name}")
         return proc
 
@@ -150,14 +180,17 @@ def test_controller_killed_hover_then_land_and_a_return_cancels(
 
 @pytest.mark.timeout(90)
 def test_idle_driver_keeps_the_sim_up_idle_limit_lands_and_a_killed_driver_leaves_it_to_the_watchdog(
-        procs: Processes, router: str, zsession: zenoh.Session) -> None:
+    procs: Processes, router: str, zsession: zenoh.Session
+) -> None:
     # drones 1 and 2 on a driver with the default idle limit (1 with a controller token, 2 without);
     # drone 3 on a second driver with a short idle limit
     stack = new_stack(procs, router, zsession, ["1", "2", "3"])
     stack.start_sim()
     main = stack.new_driver(["1", "2"])
     short = stack.new_driver(["3"], "--idle-limit", "3", "--grace", "1")
-    procs.start("controller-x", "-m", "tests.reliability.controller", "--zenoh", router, "--id", "1", "--name", "x")
+    procs.start(
+        "controller-x", "-m", "tests.reliability.controller", "--zenoh", router, "--id", "1", "--name", "x"
+    )
     stack.wait_event("1", 10.0, "controller x seen", type="controller", reason="joined x")
     for i in ("1", "2", "3"):
         stack.put("takeoff", i)
@@ -192,8 +225,17 @@ def test_router_restart_within_grace_keeps_flying_and_a_lasting_loss_lands(procs
         stack = new_stack(procs, endpoint, session)
         stack.start_sim()
         driver = stack.start_driver("--grace", "5")
-        procs.start("controller-r", "-m", "tests.reliability.controller", "--zenoh", endpoint, "--id", "1",
-                    "--name", "r")
+        procs.start(
+            "controller-r",
+            "-m",
+            "tests.reliability.controller",
+            "--zenoh",
+            endpoint,
+            "--id",
+            "1",
+            "--name",
+            "r",
+        )
         stack.wait_event("1", 10.0, "controller r seen", type="controller", reason="joined r")
         stack.take_off()
 
@@ -207,6 +249,8 @@ def test_router_restart_within_grace_keeps_flying_and_a_lasting_loss_lands(procs
         assert "router lost" in driver.log()
 
         procs.procs[-1].signal(signal.SIGKILL)
-        wait_until(lambda: "router lost for 5 s action=land" in driver.log(), 10.0, what="landing after the grace")
+        wait_until(
+            lambda: "router lost for 5 s action=land" in driver.log(), 10.0, what="landing after the grace"
+        )
         start_router(procs, port)
         stack.wait_landed(timeout=15.0)

@@ -62,8 +62,11 @@ def test_land_jumps_the_queue() -> None:
     h.advance(0.2)
     assert h.last_sent() == "land"
     failed = {n.cmd: n.reason for n in h.of("failed")}
-    assert failed == {"forward 50": "superseded by land", "forward 60": "superseded by land",
-                      "forward 70": "superseded by land"}
+    assert failed == {
+        "forward 50": "superseded by land",
+        "forward 60": "superseded by land",
+        "forward 70": "superseded by land",
+    }
     h.advance(2.0)
     assert "forward 60" not in h.texts()
 

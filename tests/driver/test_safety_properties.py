@@ -8,8 +8,21 @@ from hypothesis import strategies as st
 from services.driver.safety import Limits
 from tests.driver.harness import Harness
 
-COMMANDS = ["takeoff", "land", "stop", "emergency", "forward 50", "cw 90", "speed 50", "battery?",
-            "rc 0 30 0 0", "rc 0 0 0 0", "up 20", "flip l", "go 50 50 0 30"]
+COMMANDS = [
+    "takeoff",
+    "land",
+    "stop",
+    "emergency",
+    "forward 50",
+    "cw 90",
+    "speed 50",
+    "battery?",
+    "rc 0 30 0 0",
+    "rc 0 0 0 0",
+    "up 20",
+    "flip l",
+    "go 50 50 0 30",
+]
 DRIVER_TEXTS = {"command", "land", "stop", "battery?"}
 
 ops = st.one_of(
@@ -25,8 +38,14 @@ ops = st.one_of(
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(ops, max_size=40))
 def test_pacing_and_outcomes_hold_for_any_sequence(sequence: list[tuple[str, object]]) -> None:
-    limits = Limits(grace_s=1.0, idle_limit_s=2.0, keepalive_s=1.0, timeout_short_s=0.3,
-                    timeout_takeoff_land_s=1.0, timeout_move_s=0.5)
+    limits = Limits(
+        grace_s=1.0,
+        idle_limit_s=2.0,
+        keepalive_s=1.0,
+        timeout_short_s=0.3,
+        timeout_takeoff_land_s=1.0,
+        timeout_move_s=0.5,
+    )
     h = Harness(limits)
     submitted = 0
     for op, arg in sequence:

@@ -87,12 +87,15 @@ def test_rejection_keeps_the_clients_token() -> None:
     assert "out of range" in (note.reason or "")
 
 
-@pytest.mark.parametrize("payload", [
-    b"takeoff",
-    b"  forward 50\r\n",
-    json.dumps({"cmd": "forward", "args": [50]}).encode(),
-    msgpack.packb({"cmd": "forward", "args": [50], "source": "teleop", "token": 3}),
-])
+@pytest.mark.parametrize(
+    "payload",
+    [
+        b"takeoff",
+        b"  forward 50\r\n",
+        json.dumps({"cmd": "forward", "args": [50]}).encode(),
+        msgpack.packb({"cmd": "forward", "args": [50], "source": "teleop", "token": 3}),
+    ],
+)
 def test_all_three_forms_are_accepted(payload: bytes) -> None:
     h = Harness()
     h.connect()

@@ -96,8 +96,16 @@ class Stack:
         return proc
 
     def _start(self, name: str, *args: str) -> Proc:
-        proc = self.procs.service(f"services.{name}", "--id", self.drone_id, "--zenoh", self.endpoint,
-                                  "--config", str(self.config), *args)
+        proc = self.procs.service(
+            f"services.{name}",
+            "--id",
+            self.drone_id,
+            "--zenoh",
+            self.endpoint,
+            "--config",
+            str(self.config),
+            *args,
+        )
         self.running[name] = proc
         return proc
 
@@ -151,8 +159,9 @@ class Watch:
         return last
 
     def answered(self, cmd: str, after: float, timeout: float) -> Event:
-        return self.events.wait_for(lambda e: e.type == "answered" and e.cmd == cmd and e.t >= after, timeout,
-                                    f"`{cmd}` answered")
+        return self.events.wait_for(
+            lambda e: e.type == "answered" and e.cmd == cmd and e.t >= after, timeout, f"`{cmd}` answered"
+        )
 
     def take_off(self, timeout: float = 20.0) -> None:
         wait_until(self.link_up, 30.0, interval=0.2, what="driver link up")
@@ -168,7 +177,9 @@ class Watch:
         """The first truth sample after `t` with the drone flying and (nearly) still."""
         return self.truth.wait_for(
             lambda s: s.t > t and s.flying and abs(s.vx) < speed and abs(s.vy) < speed and abs(s.vz) < speed,
-            timeout, "hover")
+            timeout,
+            "hover",
+        )
 
     def landed_after(self, t: float, timeout: float) -> SimTruth:
         return self.truth.wait_for(lambda s: s.t > t and not s.flying, timeout, "landed")

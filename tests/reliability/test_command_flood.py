@@ -33,9 +33,23 @@ def test_a_thousand_commands_in_one_second_are_paced_bounded_and_accounted_for(p
     sim_base, local_base = private_loopback_base(), private_loopback_base()
     drone = FakeDrone(drone_address(sim_base, 1), drone_address(local_base, 1))
     try:
-        driver = procs.service("services.driver", "--id", "1", "--drone-ip", sim_base, "--local-ip", local_base,
-                               "--zenoh", router, "--pacing", str(PACING_S), "--queue-max", str(QUEUE_MAX),
-                               "--land-wait", "0")
+        driver = procs.service(
+            "services.driver",
+            "--id",
+            "1",
+            "--drone-ip",
+            sim_base,
+            "--local-ip",
+            local_base,
+            "--zenoh",
+            router,
+            "--pacing",
+            str(PACING_S),
+            "--queue-max",
+            str(QUEUE_MAX),
+            "--land-wait",
+            "0",
+        )
         watch = Watch(zsession)
         wait_until(watch.link_up, 20.0, interval=0.2, what="driver link up")
         time.sleep(0.5)
@@ -64,18 +78,30 @@ def test_a_thousand_commands_in_one_second_are_paced_bounded_and_accounted_for(p
         assert put_s < 1.5
 
         def outcomes() -> dict[int, Event] | None:
-            seen = {int(e.token): e for e in watch.events.snapshot()  # type: ignore[arg-type]
-                    if e.type in ("accepted", "rejected") and e.source == "flood" and e.token is not None}
+            seen = {
+                int(e.token): e
+                for e in watch.events.snapshot()  # type: ignore[arg-type]
+                if e.type in ("accepted", "rejected") and e.source == "flood" and e.token is not None
+            }
             return seen if len(seen) == COMMANDS else None
 
-        seen = wait_until(outcomes, 15.0, interval=0.2, what=f"an accepted or rejected event for each of {COMMANDS}")
-        wait_until(lambda: (s := watch.status()) is not None and s.queue == 0, 15.0, interval=0.2, what="queue drained")
+        seen = wait_until(
+            outcomes, 15.0, interval=0.2, what=f"an accepted or rejected event for each of {COMMANDS}"
+        )
+        wait_until(
+            lambda: (s := watch.status()) is not None and s.queue == 0,
+            15.0,
+            interval=0.2,
+            what="queue drained",
+        )
         polling.set()
         poller.join(2.0)
 
         rejected = [e for e in seen.values() if e.type == "rejected"]
         reads = [i for i in range(COMMANDS) if i % 4 != 3]
-        assert len(rejected) >= len(reads) - QUEUE_MAX - 30  # what could be sent in that second, and the queue
+        assert (
+            len(rejected) >= len(reads) - QUEUE_MAX - 30
+        )  # what could be sent in that second, and the queue
         assert all(e.reason for e in rejected)
         assert any("queue" in str(e.reason) for e in rejected), {e.reason for e in rejected}
         # status `queue` counts what waits to be sent: the queue, plus the latest-wins rc and the urgent slot
@@ -84,8 +110,11 @@ def test_a_thousand_commands_in_one_second_are_paced_bounded_and_accounted_for(p
         times = drone.times()[first:]  # kernel receive stamps: the wire, not the test's scheduling
         gaps = [b - a for a, b in zip(times, times[1:])]
         assert len(times) > 20 and min(gaps) >= PACING_S - 0.01, sorted(gaps)[:5]
-        answered = {int(e.token) for e in watch.events.snapshot()  # type: ignore[arg-type]
-                    if e.type == "answered" and e.source == "flood" and e.token is not None}
+        answered = {
+            int(e.token)
+            for e in watch.events.snapshot()  # type: ignore[arg-type]
+            if e.type == "answered" and e.source == "flood" and e.token is not None
+        }
         accepted_reads = {i for i, e in seen.items() if e.type == "accepted" and i % 4 != 3}
         assert answered == accepted_reads  # every read the driver took was sent and answered
 
@@ -95,8 +124,10 @@ def test_a_thousand_commands_in_one_second_are_paced_bounded_and_accounted_for(p
         t0 = time.time()
         watch.put("battery?")
         watch.answered("battery?", t0, 5.0)
-        print(f"put {COMMANDS} in {put_s:.2f} s; {len(rejected)} rejected; max queue {max(queues)}; "
-              f"{len(times)} datagrams, min gap {min(gaps) * 1000:.1f} ms; RSS {rss_before:.1f} -> {rss_after:.1f} MB")
+        print(
+            f"put {COMMANDS} in {put_s:.2f} s; {len(rejected)} rejected; max queue {max(queues)}; "
+            f"{len(times)} datagrams, min gap {min(gaps) * 1000:.1f} ms; RSS {rss_before:.1f} -> {rss_after:.1f} MB"
+        )
         watch.close()
     finally:
         drone.close()

@@ -38,7 +38,9 @@ def moving_forward(watch: Watch, after: float) -> bool:
 
 
 @pytest.mark.timeout(100)
-def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_loss_lands_it(procs, tmp_path):
+def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_loss_lands_it(
+    procs, tmp_path
+):
     port = free_tcp_port()
     endpoint = start_router(procs, port)
     router = procs.procs[-1]
@@ -50,7 +52,9 @@ def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_
     pilot = stack.controller("pilot")
     with zenoh.open(client_config(endpoint)) as session:
         watch = Watch(session)
-        wait_until(lambda: "pilot" in controllers(watch), 30.0, interval=0.2, what="the driver sees the pilot")
+        wait_until(
+            lambda: "pilot" in controllers(watch), 30.0, interval=0.2, what="the driver sees the pilot"
+        )
         watch.take_off()
 
         # 1. The pilot freezes during a long move: hover within the lease, no landing yet.
@@ -61,18 +65,27 @@ def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_
         hover = watch.hover_after(frozen, LEASE_S + 3.0)
         assert hover.t - frozen < LEASE_S + 1.5  # lease, then the stop and the deceleration from 1 m/s
         print(f"frozen pilot: hover {hover.t - frozen:.2f} s after SIGSTOP")
-        watch.events.wait_for(lambda e: e.type == "failsafe" and e.action == "hover" and e.t > frozen, 2.0,
-                              "failsafe hover event")
+        watch.events.wait_for(
+            lambda e: e.type == "failsafe" and e.action == "hover" and e.t > frozen,
+            2.0,
+            "failsafe hover event",
+        )
 
         # 2. It thaws within the grace period: the landing is called off and commands fly again.
         pilot.signal(signal.SIGCONT)
-        wait_until(lambda: "pilot" in controllers(watch), GRACE_S, interval=0.1, what="the pilot's token back")
+        wait_until(
+            lambda: "pilot" in controllers(watch), GRACE_S, interval=0.1, what="the pilot's token back"
+        )
         assert time.time() - hover.t < GRACE_S
         t0 = time.time()
         watch.put("cw 30")
         watch.answered("cw 30", t0, 10.0)
-        wait_until(lambda: time.time() > hover.t + GRACE_S + 1.0, GRACE_S + 2.0, interval=0.1, what="grace over")
-        assert all(s.flying for s in watch.truth.snapshot() if s.t > frozen), "landed although the pilot came back"
+        wait_until(
+            lambda: time.time() > hover.t + GRACE_S + 1.0, GRACE_S + 2.0, interval=0.1, what="grace over"
+        )
+        assert all(s.flying for s in watch.truth.snapshot() if s.t > frozen), (
+            "landed although the pilot came back"
+        )
 
         # 3. The router dies during a long move and comes back on the same port within the grace period.
         watch.put("forward 500")
@@ -83,30 +96,48 @@ def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_
         time.sleep(1.0)
         start_router(procs, port)
         back = time.time()
-        expected = {keys.alive(stack.drone_id, s) for s in SERVICES} | {keys.alive_control(stack.drone_id, "pilot")}
-        wait_until(lambda: expected <= watch.tokens(), 5.0, interval=0.1, what=f"every token back: {sorted(expected)}")
+        expected = {keys.alive(stack.drone_id, s) for s in SERVICES} | {
+            keys.alive_control(stack.drone_id, "pilot")
+        }
+        wait_until(
+            lambda: expected <= watch.tokens(),
+            5.0,
+            interval=0.1,
+            what=f"every token back: {sorted(expected)}",
+        )
         first = watch.truth.wait_for(lambda s: s.t > back, 5.0, "truth again")
         # Still flying, and stopped where the router went: the rest of `forward 500` was not flown.
         assert first.flying and abs(first.vx) < 0.1, first
         assert first.x - before.x < 0.6, (before, first)
-        print(f"router back {back - killed:.2f} s after the kill; tokens back {time.time() - back:.2f} s later; "
-              f"{first.x - before.x:.2f} m flown meanwhile (the move would have gone on at 1 m/s)")
-        assert wait_until(lambda: watch.status(), 5.0, interval=0.2, what="driver status answers").link == "up"
+        print(
+            f"router back {back - killed:.2f} s after the kill; tokens back {time.time() - back:.2f} s later; "
+            f"{first.x - before.x:.2f} m flown meanwhile (the move would have gone on at 1 m/s)"
+        )
+        assert (
+            wait_until(lambda: watch.status(), 5.0, interval=0.2, what="driver status answers").link == "up"
+        )
         wait_until(watch.fresh_pose, 5.0, interval=0.2, what="a fresh twin pose")
         assert watch.rrn_status() is not None
         watch.state.wait_for(lambda f: f.recv_time > back, 5.0, "state frames again")
         t0 = time.time()
         watch.put("ccw 30")
         watch.answered("ccw 30", t0, 10.0)
-        wait_until(lambda: time.time() > killed + GRACE_S + 1.5, GRACE_S + 3.0, interval=0.1, what="grace over")
-        assert all(s.flying for s in watch.truth.snapshot() if s.t > killed), "landed although the router came back"
+        wait_until(
+            lambda: time.time() > killed + GRACE_S + 1.5, GRACE_S + 3.0, interval=0.1, what="grace over"
+        )
+        assert all(s.flying for s in watch.truth.snapshot() if s.t > killed), (
+            "landed although the router came back"
+        )
         assert not stack.exited(), stack.exited()
 
         # 4. The pilot freezes for good: hover, then land once the grace period has run out.
         pilot.signal(signal.SIGSTOP)
         frozen = time.time()
-        landing = watch.truth.wait_for(lambda s: s.t > frozen and s.flight_state is FlightState.LANDING,
-                                       LEASE_S + GRACE_S + 5.0, "landing")
+        landing = watch.truth.wait_for(
+            lambda s: s.t > frozen and s.flight_state is FlightState.LANDING,
+            LEASE_S + GRACE_S + 5.0,
+            "landing",
+        )
         assert landing.t - frozen > GRACE_S  # not before the grace period
         assert landing.t - frozen < LEASE_S + GRACE_S + 2.0
         watch.landed_after(landing.t, LANDING_S + 3.0)
@@ -136,7 +167,9 @@ def test_rrn_killed_during_a_repeat_hovers_the_drone_then_lands_it(procs, router
     wait_until(watch.fresh_pose, 20.0, interval=0.2, what="a fresh twin pose")
     wait_until(lambda: keys.alive("1", "rrn") in watch.tokens(), 20.0, interval=0.2, what="rrn up")
     zsession.put(keys.rrn_control("1"), b"repeat line open")
-    wait_until(lambda: moving_forward(watch, time.time() - 0.2), 25.0, interval=0.05, what="repeat flying forward")
+    wait_until(
+        lambda: moving_forward(watch, time.time() - 0.2), 25.0, interval=0.05, what="repeat flying forward"
+    )
     assert "rrn" in controllers(watch)
     before = watch.last_truth()
     rrn.signal(signal.SIGKILL)
@@ -146,10 +179,15 @@ def test_rrn_killed_during_a_repeat_hovers_the_drone_then_lands_it(procs, router
     assert braking.t - killed < 0.5
     hover = watch.hover_after(killed, 3.0)
     assert hover.t - killed < 1.5  # and still after the 0.5 s it takes to stop from 1 m/s
-    print(f"rrn killed at {before.vx:.2f} m/s: braking after {braking.t - killed:.2f} s, "
-          f"hover after {hover.t - killed:.2f} s")
-    landing = watch.truth.wait_for(lambda s: s.t > killed and s.flight_state is FlightState.LANDING, grace + 5.0,
-                                   "landing after the grace period")
+    print(
+        f"rrn killed at {before.vx:.2f} m/s: braking after {braking.t - killed:.2f} s, "
+        f"hover after {hover.t - killed:.2f} s"
+    )
+    landing = watch.truth.wait_for(
+        lambda s: s.t > killed and s.flight_state is FlightState.LANDING,
+        grace + 5.0,
+        "landing after the grace period",
+    )
     assert grace - 0.5 < landing.t - killed < grace + 2.0
     watch.landed_after(landing.t, LANDING_S + 3.0)
     kinds = [(e.type, e.action) for e in watch.events_of("failsafe", killed)]

@@ -24,18 +24,26 @@ WATCHDOG_S = 4.0
 
 
 @pytest.mark.timeout(90)
-def test_killed_twin_and_driver_while_flying_lose_nothing_and_the_drone_lands_by_itself(procs, router, zsession,
-                                                                                       tmp_path):
-    stack = Stack(procs, router, tmp_path, {
-        "sim": {"watchdog_s": WATCHDOG_S},
-        "driver": {"keepalive_s": 1.0},  # well below the shortened watchdog
-    })
+def test_killed_twin_and_driver_while_flying_lose_nothing_and_the_drone_lands_by_itself(
+    procs, router, zsession, tmp_path
+):
+    stack = Stack(
+        procs,
+        router,
+        tmp_path,
+        {
+            "sim": {"watchdog_s": WATCHDOG_S},
+            "driver": {"keepalive_s": 1.0},  # well below the shortened watchdog
+        },
+    )
     stack.sim()
     stack.driver()
     twin = stack.twin()
     watch = Watch(zsession)
     watch.take_off()
-    started = watch.events.wait_for(lambda e: e.type == "recording" and e.action == "start", 5.0, "recording started")
+    started = watch.events.wait_for(
+        lambda e: e.type == "recording" and e.action == "start", 5.0, "recording started"
+    )
     recording = Path(str(started.reason))
     t0 = time.time()
     watch.put("forward 100")
@@ -59,8 +67,11 @@ def test_killed_twin_and_driver_while_flying_lose_nothing_and_the_drone_lands_by
     stack.twin()
     pose = wait_until(watch.fresh_pose, 15.0, interval=0.2, what="a fresh pose from the new twin")
     assert pose.t > restarted and pose.z == pytest.approx(watch.last_truth().z, abs=0.1)
-    again = watch.events.wait_for(lambda e: e.type == "recording" and e.action == "start" and e.t > restarted, 5.0,
-                                  "the new twin records")
+    again = watch.events.wait_for(
+        lambda e: e.type == "recording" and e.action == "start" and e.t > restarted,
+        5.0,
+        "the new twin records",
+    )
     assert again.reason != started.reason
     assert load_trajectory(recording) == rows  # the old recording is left as it was
 
@@ -68,8 +79,11 @@ def test_killed_twin_and_driver_while_flying_lose_nothing_and_the_drone_lands_by
     driver = stack.running["driver"]
     driver.signal(signal.SIGKILL)
     killed = time.time()
-    landing = watch.truth.wait_for(lambda s: s.t > killed and s.flight_state is FlightState.LANDING,
-                                   WATCHDOG_S + 4.0, "the watchdog's landing")
+    landing = watch.truth.wait_for(
+        lambda s: s.t > killed and s.flight_state is FlightState.LANDING,
+        WATCHDOG_S + 4.0,
+        "the watchdog's landing",
+    )
     assert landing.t - killed > WATCHDOG_S - 1.5  # the watchdog's, not anything sooner
     watch.landed_after(landing.t, 5.0)
 

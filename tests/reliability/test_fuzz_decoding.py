@@ -18,7 +18,9 @@ from common.codec import Rejection, decode_command
 from common.models import Command, StateFrame
 
 settings.register_profile("ci", max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-settings.register_profile("fuzz", max_examples=10_000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile(
+    "fuzz", max_examples=10_000, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
@@ -37,7 +39,9 @@ def valid_commands(draw: st.DrawFn) -> Command:
     if spec.name == "go" and all(-20 <= int(v) <= 20 for v in args[:3]):
         args = (21, *args[1:])
     token = draw(st.none() | st.integers(0, 2**31) | st.text(max_size=16))
-    return Command(cmd=spec.name, args=args, source=draw(st.none() | st.sampled_from(["teleop", "rrn"])), token=token)
+    return Command(
+        cmd=spec.name, args=args, source=draw(st.none() | st.sampled_from(["teleop", "rrn"])), token=token
+    )
 
 
 def _is_valid(out: Command | Rejection) -> bool:
@@ -52,14 +56,24 @@ def test_arbitrary_bytes_decode_to_a_valid_command_or_a_reasoned_rejection(paylo
     assert _is_valid(decode_command(payload))
 
 
-@given(st.lists(st.one_of(st.sampled_from(list(sdk.COMMANDS)), st.integers(-1000, 1000).map(str),
-                          st.text(max_size=8)), max_size=9).map(" ".join))
+@given(
+    st.lists(
+        st.one_of(
+            st.sampled_from(list(sdk.COMMANDS)), st.integers(-1000, 1000).map(str), st.text(max_size=8)
+        ),
+        max_size=9,
+    ).map(" ".join)
+)
 def test_arbitrary_sdk_text_decodes_or_is_rejected(text: str):
     assert _is_valid(decode_command(text.encode("utf-8", "replace")))
 
 
 json_values = st.recursive(
-    st.none() | st.booleans() | st.integers(-(2**40), 2**40) | st.floats(allow_nan=False) | st.text(max_size=12),
+    st.none()
+    | st.booleans()
+    | st.integers(-(2**40), 2**40)
+    | st.floats(allow_nan=False)
+    | st.text(max_size=12),
     lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
     max_leaves=12,
 )
@@ -75,7 +89,9 @@ def test_arbitrary_maps_in_json_and_msgpack_decode_or_are_rejected(obj: dict[str
 def test_a_valid_command_survives_encode_and_decode_unchanged(command: Command):
     assert decode_command(codec.command_payload(command)) == command
     assert decode_command(command.model_dump_json().encode()) == command
-    assert decode_command(command.sdk_text().encode()) == command.model_copy(update={"source": None, "token": None})
+    assert decode_command(command.sdk_text().encode()) == command.model_copy(
+        update={"source": None, "token": None}
+    )
 
 
 GOOD_STATE = sdk.format_state_text({f: 0.0 for f in sdk.STATE_FIELDS} | {"agz": -1000.0, "bat": 80.0})

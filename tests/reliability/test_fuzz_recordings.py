@@ -25,8 +25,14 @@ from hypothesis import strategies as st
 from common.models import Command, FlightState
 from services.rrn.route import HEADER, MAGIC, Pose4, Route, RouteError, RouteWriter, load_route
 from services.twin.recording import (
-    COMMAND_COLUMNS, TRAJECTORY_COLUMNS, CommandLogRow, CsvLog, RecordingFileError, TrajectoryRow,
-    load_command_log, load_trajectory,
+    COMMAND_COLUMNS,
+    TRAJECTORY_COLUMNS,
+    CommandLogRow,
+    CsvLog,
+    RecordingFileError,
+    TrajectoryRow,
+    load_command_log,
+    load_trajectory,
 )
 from tests.reliability.test_fuzz_decoding import valid_commands
 
@@ -56,15 +62,28 @@ def _line_of(error: Exception, path: Path) -> int:
 finite = st.floats(-1e4, 1e4, allow_nan=False, allow_infinity=False)
 trajectory_rows = st.builds(
     TrajectoryRow,
-    t=st.floats(1.7e9, 1.9e9), x=finite, y=finite, z=st.floats(-10, 100), yaw=st.floats(-180, 180),
-    vx=st.floats(-20, 20), vy=st.floats(-20, 20), vz=st.floats(-20, 20),
-    flight_state=st.sampled_from(FlightState), battery=st.none() | st.integers(0, 100),
+    t=st.floats(1.7e9, 1.9e9),
+    x=finite,
+    y=finite,
+    z=st.floats(-10, 100),
+    yaw=st.floats(-180, 180),
+    vx=st.floats(-20, 20),
+    vy=st.floats(-20, 20),
+    vz=st.floats(-20, 20),
+    flight_state=st.sampled_from(FlightState),
+    battery=st.none() | st.integers(0, 100),
 )
 texts = st.none() | st.text(max_size=24)
 command_rows = st.builds(
     CommandLogRow,
-    t=st.floats(1.7e9, 1.9e9), event=st.sampled_from(["cmd", "accepted", "rejected", "sent", "answered", "failed"]),
-    cmd=texts, token=texts, source=texts, reply=texts, reason=texts, rtt_ms=st.none() | st.floats(0, 1e5),
+    t=st.floats(1.7e9, 1.9e9),
+    event=st.sampled_from(["cmd", "accepted", "rejected", "sent", "answered", "failed"]),
+    cmd=texts,
+    token=texts,
+    source=texts,
+    reply=texts,
+    reason=texts,
+    rtt_ms=st.none() | st.floats(0, 1e5),
 )
 NUMERIC_TRAJECTORY_COLUMNS = [c for c in TRAJECTORY_COLUMNS if c != "flight_state"]
 
@@ -169,7 +188,7 @@ def byte_corruptions(draw: st.DrawFn, text: bytes) -> bytes:
         pos = draw(st.integers(0, max(len(out) - 1, 0)))
         junk = draw(st.binary(min_size=0, max_size=4))
         width = draw(st.integers(0, 3))
-        out[pos:pos + width] = junk
+        out[pos : pos + width] = junk
     return bytes(out)
 
 
@@ -216,7 +235,7 @@ def test_fuzz_a_cut_off_last_command_log_line_is_skipped_and_every_earlier_row_l
     whole = load_command_log(path)
     text = path.read_bytes()
     last_line = len(text.rstrip(b"\n").rsplit(b"\n", 1)[-1])
-    path.write_bytes(text[:-data.draw(st.integers(1, last_line + 1), label="bytes cut from the end")])
+    path.write_bytes(text[: -data.draw(st.integers(1, last_line + 1), label="bytes cut from the end")])
     assert load_command_log(path) == whole[:-1]
 
 
@@ -232,7 +251,9 @@ def test_fuzz_a_bad_time_in_a_command_log_is_reported_with_its_line_and_nothing_
 
 # ---- rrn's route files ----------------------------------------------------------------------------------
 
-poses = st.builds(Pose4, x=st.floats(-50, 50), y=st.floats(-50, 50), z=st.floats(0, 10), yaw=st.floats(-179.9, 179.9))
+poses = st.builds(
+    Pose4, x=st.floats(-50, 50), y=st.floats(-50, 50), z=st.floats(0, 10), yaw=st.floats(-179.9, 179.9)
+)
 flyable = valid_commands().filter(lambda c: c.cmd != "takeoff").map(lambda c: Command(cmd=c.cmd, args=c.args))
 
 
@@ -295,7 +316,7 @@ def test_fuzz_a_wrong_route_header_or_metadata_is_reported_with_its_line(workdir
     write_route(path, route)
     lines = path.read_text().split("\n")
     if metadata:
-        lines[0] = MAGIC + lines[0][len(MAGIC):][: i % 40]  # the metadata JSON cut short
+        lines[0] = MAGIC + lines[0][len(MAGIC) :][: i % 40]  # the metadata JSON cut short
     else:
         lines[1] = ",".join(mutate_header(tuple(HEADER.split(",")), how, i))
         assume(lines[1] != HEADER)

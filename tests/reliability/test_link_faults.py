@@ -14,8 +14,20 @@ from tests.support import wait_until
 
 SEED = 53  # sim --seed: its reply dice for drone 1 are random.Random("53/1")
 DROP = 0.3
-COMMANDS = ["battery?", "cw 20", "speed?", "ccw 20", "up 20", "battery?", "down 20", "time?",
-            "cw 20", "ccw 20", "battery?", "speed?"]
+COMMANDS = [
+    "battery?",
+    "cw 20",
+    "speed?",
+    "ccw 20",
+    "up 20",
+    "battery?",
+    "down 20",
+    "time?",
+    "cw 20",
+    "ccw 20",
+    "battery?",
+    "speed?",
+]
 
 
 def expected_retries(seed: int, drone_id: str, commands: int, tries: int = 3) -> tuple[int, int]:
@@ -34,13 +46,20 @@ def expected_retries(seed: int, drone_id: str, commands: int, tries: int = 3) ->
 
 
 @pytest.mark.timeout(90)
-def test_lossy_replies_are_retried_a_stopped_state_stream_recovers_and_a_low_battery_shows_and_lands(procs, router, zsession, tmp_path):
+def test_lossy_replies_are_retried_a_stopped_state_stream_recovers_and_a_low_battery_shows_and_lands(
+    procs, router, zsession, tmp_path
+):
     retries, failures = expected_retries(SEED, "1", len(COMMANDS))
     assert failures == 0 and retries >= 4, "pick a seed whose dice retry often but never fail three times"
-    stack = Stack(procs, router, tmp_path, {
-        "driver": {"timeout_short_s": 0.6, "timeout_move_s": 1.5, "rotate_deg_s": 90.0},
-        "twin": {"stale_after_s": 0.5},
-    })
+    stack = Stack(
+        procs,
+        router,
+        tmp_path,
+        {
+            "driver": {"timeout_short_s": 0.6, "timeout_move_s": 1.5, "rotate_deg_s": 90.0},
+            "twin": {"stale_after_s": 0.5},
+        },
+    )
     stack.sim("--seed", str(SEED))
     stack.driver()
     stack.twin()
@@ -79,14 +98,20 @@ def test_lossy_replies_are_retried_a_stopped_state_stream_recovers_and_a_low_bat
     watch.fault(state_stream=True)
     back = time.time()
     watch.events.wait_for(lambda e: e.type == "fresh" and e.t > back, 3.0, "twin fresh again")
-    wait_until(lambda: (s := watch.status()) is not None and s.state_age is not None and s.state_age < 0.5, 3.0,
-               interval=0.1, what="driver state age small again")
+    wait_until(
+        lambda: (s := watch.status()) is not None and s.state_age is not None and s.state_age < 0.5,
+        3.0,
+        interval=0.1,
+        what="driver state age small again",
+    )
     wait_until(watch.fresh_pose, 3.0, interval=0.1, what="a fresh pose")
     assert watch.last_truth().flying
 
     # The battery runs low: the twin's pose and the driver's status show it; at the critical level it lands.
     watch.fault(battery=9.0)
-    wait_until(lambda: (p := watch.pose()) is not None and p.battery == 9, 3.0, interval=0.1, what="twin shows 9 %")
+    wait_until(
+        lambda: (p := watch.pose()) is not None and p.battery == 9, 3.0, interval=0.1, what="twin shows 9 %"
+    )
     assert watch.status().battery == 9 and watch.last_truth().flying
     watch.fault(battery=4.0)
     low = time.time()

@@ -47,7 +47,9 @@ def test_services_started_before_the_router_wait_quietly_and_connect_when_it_com
         expected = {keys.alive(stack.drone_id, s) for s in SERVICES}
         wait_until(lambda: expected <= watch.tokens(), 10.0, interval=0.1, what=f"tokens {sorted(expected)}")
         assert time.monotonic() - up < 5.0
-        pose = wait_until(watch.fresh_pose, 10.0, interval=0.2, what="a fresh pose: state flows sim -> driver -> twin")
+        pose = wait_until(
+            watch.fresh_pose, 10.0, interval=0.2, what="a fresh pose: state flows sim -> driver -> twin"
+        )
         assert pose.z == pytest.approx(0.0, abs=0.05)
         t0 = time.time()
         watch.put("battery?")

@@ -36,7 +36,15 @@ def write_route(
     return load_route(path)
 
 
-def fix(t: float, x: float, y: float, z: float, yaw: float = 0.0, airborne: bool | None = None, stale: bool = False) -> Fix:
+def fix(
+    t: float,
+    x: float,
+    y: float,
+    z: float,
+    yaw: float = 0.0,
+    airborne: bool | None = None,
+    stale: bool = False,
+) -> Fix:
     return Fix(t, Pose4(x, y, z, yaw), z > 0.2 if airborne is None else airborne, stale)
 
 
@@ -52,16 +60,31 @@ class FakeDrone:
         self.flown.append(c.sdk_text())
         p = self.pose
         yaw = math.radians(p.yaw)
-        body = {"forward": (1, 0, 0), "back": (-1, 0, 0), "left": (0, 1, 0), "right": (0, -1, 0), "up": (0, 0, 1), "down": (0, 0, -1)}
+        body = {
+            "forward": (1, 0, 0),
+            "back": (-1, 0, 0),
+            "left": (0, 1, 0),
+            "right": (0, -1, 0),
+            "up": (0, 0, 1),
+            "down": (0, 0, -1),
+        }
         x, y, z, heading = p.x, p.y, p.z, p.yaw
         if c.cmd == "takeoff":
             z = 0.8
         elif c.cmd in body:
-            f, l, u = (v * int(c.args[0]) / 100 for v in body[c.cmd])
-            x, y, z = x + f * math.cos(yaw) - l * math.sin(yaw), y + f * math.sin(yaw) + l * math.cos(yaw), z + u
+            fwd, left, up = (v * int(c.args[0]) / 100 for v in body[c.cmd])
+            x, y, z = (
+                x + fwd * math.cos(yaw) - left * math.sin(yaw),
+                y + fwd * math.sin(yaw) + left * math.cos(yaw),
+                z + up,
+            )
         elif c.cmd == "go":
-            f, l, u = (int(a) / 100 for a in c.args[:3])
-            x, y, z = x + f * math.cos(yaw) - l * math.sin(yaw), y + f * math.sin(yaw) + l * math.cos(yaw), z + u
+            fwd, left, up = (int(a) / 100 for a in c.args[:3])
+            x, y, z = (
+                x + fwd * math.cos(yaw) - left * math.sin(yaw),
+                y + fwd * math.sin(yaw) + left * math.cos(yaw),
+                z + up,
+            )
         elif c.cmd in ("cw", "ccw"):
             heading = (heading + (-1 if c.cmd == "cw" else 1) * int(c.args[0]) + 180) % 360 - 180
         if c.cmd not in ("stop", "speed", "rc") and z > 0.2:

@@ -26,8 +26,14 @@ def test_control_messages_in_text_and_json(payload: bytes, expected: Control):
 
 @pytest.mark.parametrize(
     "payload, needle",
-    [(b"fly", "unknown control"), (b"repeat x sideways", "mode"), (b'{"action": "jump"}', "action"),
-     (b'{"action": "repeat", "speed": 3}', "unknown field"), (b"", "empty"), (b"\xff\xfe", "UTF-8")],
+    [
+        (b"fly", "unknown control"),
+        (b"repeat x sideways", "mode"),
+        (b'{"action": "jump"}', "action"),
+        (b'{"action": "repeat", "speed": 3}', "unknown field"),
+        (b"", "empty"),
+        (b"\xff\xfe", "UTF-8"),
+    ],
 )
 def test_bad_control_messages_say_what_is_wrong(payload: bytes, needle: str):
     with pytest.raises(ControlError, match=needle):

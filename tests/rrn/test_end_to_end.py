@@ -11,8 +11,8 @@ from __future__ import annotations
 import itertools
 import math
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import pytest
 import zenoh
@@ -51,7 +51,9 @@ class Stack:
         # The test is the pilot, and holds a controller token as teleop does, so the driver's deadman
         # does not hover and land the drone whenever rrn's token goes at the end of a repeat.
         self.pilot_token = s.liveliness().declare_token(keys.alive_control("1", "test-pilot"))
-        wait_until(lambda: list(s.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 20, what="rrn presence")
+        wait_until(
+            lambda: list(s.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 20, what="rrn presence"
+        )
         wait_until(lambda: (p := self.poses.last()) is not None and not p.stale, 20, what="a fresh twin pose")
 
     def fly(self, text: str, timeout: float = 20.0) -> Event:
@@ -60,9 +62,14 @@ class Stack:
         c = Command.from_text(text, source="pilot", token=token)
         put_msg(self.session, keys.cmd("1"), c)
         if not c.answered:
-            return self.events.wait_for(lambda e: e.token == token and e.type in ("sent", "rejected"), timeout, text)
+            return self.events.wait_for(
+                lambda e: e.token == token and e.type in ("sent", "rejected"), timeout, text
+            )
         outcome = self.events.wait_for(
-            lambda e: e.token == token and e.type in ("answered", "failed", "rejected"), timeout, f"outcome of {text}")
+            lambda e: e.token == token and e.type in ("answered", "failed", "rejected"),
+            timeout,
+            f"outcome of {text}",
+        )
         assert outcome.type == "answered" and outcome.reply == "ok", outcome
         return outcome
 
@@ -96,8 +103,12 @@ class Stack:
         n = len(self.status.snapshot())
         self.control(f"repeat last {mode}")
         return wait_until(
-            lambda: next((s for s in self.status.snapshot()[n:] if s.state in ("done", "aborted", "refused")), None),
-            60, what=f"{mode} repeat to end")
+            lambda: next(
+                (s for s in self.status.snapshot()[n:] if s.state in ("done", "aborted", "refused")), None
+            ),
+            60,
+            what=f"{mode} repeat to end",
+        )
 
     def rrn_commands_since(self, t0: float) -> list[Event]:
         return [e for e in self.events.snapshot() if e.type == "accepted" and e.source == "rrn" and e.t >= t0]
@@ -136,7 +147,9 @@ def test_open_loop_without_drift_completes_with_every_step_within_the_radius(sta
     end = stack.repeat("open")
     assert end.state == "done", end.reason
     assert [e.cmd for e in stack.rrn_commands_since(t0)] == ["forward 50", "cw 90", "forward 50"]
-    checks = [s for s in stack.status.snapshot() if s.state == "repeating" and s.t >= t0 and s.deviation is not None]
+    checks = [
+        s for s in stack.status.snapshot() if s.state == "repeating" and s.t >= t0 and s.deviation is not None
+    ]
     assert checks and all(s.deviation <= RADIUS for s in checks)
     assert end.deviation is not None and end.deviation <= RADIUS
 
@@ -150,7 +163,9 @@ def test_open_loop_with_drift_aborts_with_stop_and_the_drone_hovers(stack: Stack
     assert end.step is not None and end.step >= 1
     assert end.deviation is not None and end.deviation > RADIUS
     assert f"step {end.step}" in (end.reason or "")
-    wait_until(lambda: [e.cmd for e in stack.rrn_commands_since(t0)][-1:] == ["stop"], 5, what="rrn's stop accepted")
+    wait_until(
+        lambda: [e.cmd for e in stack.rrn_commands_since(t0)][-1:] == ["stop"], 5, what="rrn's stop accepted"
+    )
     assert len(stack.rrn_commands_since(t0)) == end.step + 1  # the steps before the failed check, then stop
     time.sleep(1.0)
     truth = stack.truth.last()
@@ -166,7 +181,9 @@ def test_closed_loop_with_the_same_drift_completes_within_the_radius(stack: Stac
     end = stack.repeat("closed")
     assert end.state == "done", end.reason
     assert any(e.cmd and e.cmd.startswith("go ") for e in stack.rrn_commands_since(t0))
-    checks = [s for s in stack.status.snapshot() if s.state == "repeating" and s.t >= t0 and s.deviation is not None]
+    checks = [
+        s for s in stack.status.snapshot() if s.state == "repeating" and s.t >= t0 and s.deviation is not None
+    ]
     assert checks and all(s.deviation <= RADIUS for s in checks)
 
 
@@ -177,7 +194,12 @@ def test_a_pilot_command_during_a_repeat_aborts_it(stack: Stack):
     wait_until(lambda: any(s.state == "repeating" for s in stack.status.snapshot()[n:]), 5, what="repeating")
     time.sleep(0.5)
     stack.fly("stop", timeout=10)
-    end = stack.status.wait_for(lambda s: s.state == "aborted" and "pilot" in (s.reason or ""), 5, "aborted by pilot")
+    end = stack.status.wait_for(
+        lambda s: s.state == "aborted" and "pilot" in (s.reason or ""), 5, "aborted by pilot"
+    )
     assert "pilot command 'stop'" in (end.reason or "")
-    wait_until(lambda: not list(stack.session.liveliness().get(keys.alive_control("1", "rrn"), timeout=1.0)), 5,
-               what="controller token gone")
+    wait_until(
+        lambda: not list(stack.session.liveliness().get(keys.alive_control("1", "rrn"), timeout=1.0)),
+        5,
+        what="controller token gone",
+    )

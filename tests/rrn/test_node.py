@@ -21,7 +21,9 @@ pytestmark = pytest.mark.timeout(60)
 
 
 def pose(x: float, y: float, z: float, yaw: float = 0.0, state: FlightState = FlightState.HOVERING) -> Pose:
-    return Pose(id="1", t=time.time(), x=x, y=y, z=z, yaw=yaw, vx=0, vy=0, vz=0, flight_state=state, stale=False)
+    return Pose(
+        id="1", t=time.time(), x=x, y=y, z=z, yaw=yaw, vx=0, vy=0, vz=0, flight_state=state, stale=False
+    )
 
 
 class FakeStack:
@@ -54,8 +56,19 @@ class FakeStack:
             self.event("answered", c, reply="ok")
 
     def event(self, kind: str, c: Command, reply: str | None = None) -> None:
-        put_msg(self.session, keys.events("1"), Event(type=kind, id="1", t=time.time(), cmd=c.sdk_text(),
-                                                      token=c.token, source=c.source, reply=reply))
+        put_msg(
+            self.session,
+            keys.events("1"),
+            Event(
+                type=kind,
+                id="1",
+                t=time.time(),
+                cmd=c.sdk_text(),
+                token=c.token,
+                source=c.source,
+                reply=reply,
+            ),
+        )
 
     def _poses(self) -> None:
         while not self._stop.wait(0.1):
@@ -94,7 +107,11 @@ def record_route(session: zenoh.Session, stack: FakeStack, status: Collector) ->
         if status.last().state == "recording":
             break
         time.sleep(0.2)
-    for text, after in [("takeoff", pose(0, 0, 0.8)), ("forward 50", pose(0.5, 0, 0.8)), ("cw 90", pose(0.5, 0, 0.8, -90))]:
+    for text, after in [
+        ("takeoff", pose(0, 0, 0.8)),
+        ("forward 50", pose(0.5, 0, 0.8)),
+        ("cw 90", pose(0.5, 0, 0.8, -90)),
+    ]:
         session.put(keys.cmd("1"), text)
         wait_until(lambda: stack.commands and stack.commands[-1].sdk_text() == text, 3, what=text)
         time.sleep(0.3)
@@ -109,7 +126,9 @@ def test_a_recorded_route_is_listed_and_repeated_with_the_controller_token(
 ):
     status = Collector(zsession, keys.rrn_status("1"), RrnStatus)
     start_rrn(procs, router, tmp_path)
-    wait_until(lambda: list(zsession.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 15, what="rrn presence")
+    wait_until(
+        lambda: list(zsession.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 15, what="rrn presence"
+    )
     record_route(zsession, stack, status)
 
     replies = list(zsession.get(keys.rrn_routes("1"), timeout=3.0))
@@ -119,7 +138,8 @@ def test_a_recorded_route_is_listed_and_repeated_with_the_controller_token(
     stack.pose = pose(0, 0, 0, state=FlightState.STANDBY)
     controllers: list[str] = []
     zsession.liveliness().declare_subscriber(
-        keys.alive_control_all("1"), lambda s: controllers.append(f"{s.kind} {s.key_expr}"))
+        keys.alive_control_all("1"), lambda s: controllers.append(f"{s.kind} {s.key_expr}")
+    )
     time.sleep(0.3)
     zsession.put(keys.rrn_control("1"), json.dumps({"action": "repeat", "route": "last", "mode": "open"}))
     done = status.wait_for(lambda s: s.state in ("done", "aborted"), 30, "repeat finished")
@@ -137,14 +157,22 @@ def test_a_repeat_far_from_the_start_is_refused_with_a_reason_and_an_event(
     status = Collector(zsession, keys.rrn_status("1"), RrnStatus)
     events = Collector(zsession, keys.events("1"), Event)
     start_rrn(procs, router, tmp_path)
-    wait_until(lambda: list(zsession.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 15, what="rrn presence")
+    wait_until(
+        lambda: list(zsession.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 15, what="rrn presence"
+    )
     record_route(zsession, stack, status)
     stack.pose = pose(2.0, 0, 0, state=FlightState.STANDBY)
     time.sleep(0.3)
     zsession.put(keys.rrn_control("1"), "repeat last")
-    refused = status.wait_for(lambda s: s.state == "refused" and "repeat" in (s.reason or ""), 5, "repeat refused")
+    refused = status.wait_for(
+        lambda s: s.state == "refused" and "repeat" in (s.reason or ""), 5, "repeat refused"
+    )
     assert "2.00 m from the route's start" in (refused.reason or "")
-    events.wait_for(lambda e: e.type == "rrn" and e.action == "refused" and "2.00 m" in (e.reason or ""), 5, "refused event")
+    events.wait_for(
+        lambda e: e.type == "rrn" and e.action == "refused" and "2.00 m" in (e.reason or ""),
+        5,
+        "refused event",
+    )
     assert stack.sent_by_rrn() == []
 
 
@@ -153,7 +181,9 @@ def test_a_pilot_command_during_a_repeat_aborts_it(
 ):
     status = Collector(zsession, keys.rrn_status("1"), RrnStatus)
     start_rrn(procs, router, tmp_path)
-    wait_until(lambda: list(zsession.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 15, what="rrn presence")
+    wait_until(
+        lambda: list(zsession.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 15, what="rrn presence"
+    )
     record_route(zsession, stack, status)
     stack.pose = pose(0, 0, 0, state=FlightState.STANDBY)
     stack.answer = False  # the takeoff never finishes, so the repeat is surely running
@@ -171,7 +201,9 @@ def test_a_corrupted_route_is_refused_with_its_line_and_nothing_is_flown(
 ):
     status = Collector(zsession, keys.rrn_status("1"), RrnStatus)
     start_rrn(procs, router, tmp_path)
-    wait_until(lambda: list(zsession.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 15, what="rrn presence")
+    wait_until(
+        lambda: list(zsession.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 15, what="rrn presence"
+    )
     record_route(zsession, stack, status)
     path = next((tmp_path / "1").glob("*.csv"))
     lines = path.read_text().splitlines()
@@ -180,7 +212,9 @@ def test_a_corrupted_route_is_refused_with_its_line_and_nothing_is_flown(
     stack.pose = pose(0, 0, 0, state=FlightState.STANDBY)
     time.sleep(0.3)
     zsession.put(keys.rrn_control("1"), f"repeat {path.stem} open")
-    refused = status.wait_for(lambda s: s.state == "refused" and "repeat" in (s.reason or ""), 5, "repeat refused")
+    refused = status.wait_for(
+        lambda s: s.state == "refused" and "repeat" in (s.reason or ""), 5, "repeat refused"
+    )
     assert f"{path.name}:4:" in (refused.reason or "") and "forward 5000" in (refused.reason or "")
     assert stack.sent_by_rrn() == []
 
@@ -188,7 +222,9 @@ def test_a_corrupted_route_is_refused_with_its_line_and_nothing_is_flown(
 def test_one_process_serves_many_ids(procs: Processes, router: str, zsession: zenoh.Session, tmp_path: Path):
     procs.service("services.rrn", "--id", "1", "alpha", "--zenoh", router, "--routes-dir", str(tmp_path))
     for i in ("1", "alpha"):
-        wait_until(lambda: list(zsession.liveliness().get(keys.alive(i, "rrn"), timeout=1.0)), 15, what=f"rrn {i}")
+        wait_until(
+            lambda: list(zsession.liveliness().get(keys.alive(i, "rrn"), timeout=1.0)), 15, what=f"rrn {i}"
+        )
     statuses = get_one(zsession, "tello/*/rrn/status", RrnStatus)
     assert sorted(s.id for s in statuses) == ["1", "alpha"] and all(s.state == "idle" for s in statuses)
     zsession.put(keys.rrn_control("alpha"), "record")  # no twin for alpha: refused, and drone 1 is untouched

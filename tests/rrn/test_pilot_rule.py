@@ -18,8 +18,21 @@ def repeating(tmp_path: Path) -> DroneRrn:
     now = [1000.0]
     rrn = DroneRrn("1", RrnConfig(routes_dir=tmp_path), clock=lambda: now[0])
     write_route(rrn.store.path_of("l"))
-    rrn.on_pose(Pose(id="1", t=now[0], x=0, y=0, z=0, yaw=0, vx=0, vy=0, vz=0,
-                     flight_state=FlightState.STANDBY, stale=False))
+    rrn.on_pose(
+        Pose(
+            id="1",
+            t=now[0],
+            x=0,
+            y=0,
+            z=0,
+            yaw=0,
+            vx=0,
+            vy=0,
+            vz=0,
+            flight_state=FlightState.STANDBY,
+            stale=False,
+        )
+    )
     out = rrn.on_control(b"repeat l open")
     assert [c.sdk_text() for c in out.commands] == ["takeoff"] and rrn.repeating
     return rrn
@@ -34,8 +47,15 @@ def test_a_pilot_flight_command_aborts_the_repeat_and_nothing_is_sent(repeating:
     assert [e.action for e in out.events] == ["aborted"]
 
 
-@pytest.mark.parametrize("decoded", [Command.from_text("battery?"), Command.from_text("speed 50"),
-                                     Command.from_text("forward 50", source="rrn"), Rejection("malformed JSON")])
+@pytest.mark.parametrize(
+    "decoded",
+    [
+        Command.from_text("battery?"),
+        Command.from_text("speed 50"),
+        Command.from_text("forward 50", source="rrn"),
+        Rejection("malformed JSON"),
+    ],
+)
 def test_reads_settings_rrn_itself_and_garbage_leave_the_repeat_alone(repeating: DroneRrn, decoded):
     repeating.on_cmd(decoded)
     assert repeating.repeating and repeating.status().state == "repeating"

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 import socket
 import threading
 import time
+from collections.abc import Sequence
 
 from common import addressing
 from common.models import SimFaults, SimTruth
@@ -61,12 +61,10 @@ class Clocked:
     def truth(self, index: int = 0):
         return self.world.truths(self.now)[index]
 
-    def airborne(self, index: int = 0) -> "Clocked":
+    def airborne(self, index: int = 0) -> Clocked:
         assert self.send("command", index) == ["ok"]
         self.until_reply("takeoff", index=index)
         return self
-
-
 
 
 class RecordingEdge:

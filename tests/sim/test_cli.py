@@ -9,8 +9,9 @@ from tests.support import ROOT
 
 
 def run_sim(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "services.sim", *args], cwd=ROOT, capture_output=True,
-                          text=True, timeout=20)
+    return subprocess.run(
+        [sys.executable, "-m", "services.sim", *args], cwd=ROOT, capture_output=True, text=True, timeout=20
+    )
 
 
 def test_a_non_loopback_address_is_refused_in_one_line():

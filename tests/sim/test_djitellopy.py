@@ -27,7 +27,7 @@ PORTS = [(SIM_IP, 8889), ("127.0.0.1", 8889), ("127.0.0.1", 8890)]
 class _LoopbackSocket(socket.socket):
     """socket.socket whose wildcard binds go to 127.0.0.1; remembers itself so the test can close it."""
 
-    made: list["_LoopbackSocket"] = []
+    made: list[_LoopbackSocket] = []
 
     def __init__(self, *args, **kwargs):  # type: ignore[no-untyped-def]
         super().__init__(*args, **kwargs)

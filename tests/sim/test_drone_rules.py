@@ -8,10 +8,24 @@ from common.models import SimFaults
 from tests.sim.helpers import Clocked
 
 
-@pytest.mark.parametrize("text", [
-    "forward 10", "forward 501", "cw 0", "cw 361", "speed 5", "rc 0 0 0 101", "flip x",
-    "go 10 10 10 50", "forward", "forward fifty", "jump 3", "keepalive", "FORWARD 50 50",
-])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "forward 10",
+        "forward 501",
+        "cw 0",
+        "cw 361",
+        "speed 5",
+        "rc 0 0 0 101",
+        "flip x",
+        "go 10 10 10 50",
+        "forward",
+        "forward fifty",
+        "jump 3",
+        "keepalive",
+        "FORWARD 50 50",
+    ],
+)
 def test_out_of_range_wrong_and_unknown_commands_get_error(text):
     sim = Clocked().airborne()
     assert sim.send(text) == ["error"]

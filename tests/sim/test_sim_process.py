@@ -11,13 +11,30 @@ import zenoh
 from common import addressing, keys
 from common.models import SimTruth
 from tests.sim.helpers import UdpClient, free_udp_port
-from tests.support import Collector, client_config, free_tcp_port, private_loopback_base, start_router, wait_until
+from tests.support import (
+    Collector,
+    client_config,
+    free_tcp_port,
+    private_loopback_base,
+    start_router,
+    wait_until,
+)
 
 
 def start_sim(procs, zenoh_arg: str, *ids: str):  # type: ignore[no-untyped-def]
     base = private_loopback_base()
-    proc = procs.service("services.sim", "--id", *ids, "--ip", base, "--state-port", str(free_udp_port()),
-                         "--zenoh", zenoh_arg, "--no-noise")
+    proc = procs.service(
+        "services.sim",
+        "--id",
+        *ids,
+        "--ip",
+        base,
+        "--state-port",
+        str(free_udp_port()),
+        "--zenoh",
+        zenoh_arg,
+        "--no-noise",
+    )
     numbers = addressing.drone_numbers(list(ids))
     clients = [UdpClient((addressing.drone_address(base, numbers[i]), 8889), timeout=0.5) for i in ids]
     wait_until(lambda: clients[0].ask("command") == "ok", 15.0, what="the sim to answer `command`")
@@ -50,8 +67,11 @@ def test_two_drones_fly_independently_and_truth_shows_it(procs, router, zsession
 def test_a_fault_over_zenoh_drops_replies_and_clear_restores_them(procs, router, zsession):
     proc, (one, two) = start_sim(procs, router, "1", "2")
     assert two.ask("command") == "ok"
-    wait_until(lambda: any(r.ok for r in zsession.liveliness().get(keys.alive("1", "sim"), timeout=1.0)), 10.0,
-               what="the sim's presence token")
+    wait_until(
+        lambda: any(r.ok for r in zsession.liveliness().get(keys.alive("1", "sim"), timeout=1.0)),
+        10.0,
+        what="the sim's presence token",
+    )
     zsession.put(keys.sim_faults("1"), json.dumps({"drop_replies": True}))
     wait_until(lambda: one.ask("battery?", timeout=0.3) is None, 5.0, what="replies dropped")
     assert one.ask("battery?", timeout=0.5) is None

@@ -134,7 +134,9 @@ def test_latency_delays_replies_and_state(sim, state_sock):
 def test_a_fleets_state_datagrams_are_spread_over_the_period_not_sent_in_one_burst(state_sock):
     so_timestampns = 35  # Linux; kernel arrival stamps, so the test's own scheduling does not matter
     state_sock.setsockopt(socket.SOL_SOCKET, so_timestampns, 1)
-    fleet = RunningSim([str(n) for n in range(1, 11)], private_loopback_base(), 8889, state_sock.getsockname()[1])
+    fleet = RunningSim(
+        [str(n) for n in range(1, 11)], private_loopback_base(), 8889, state_sock.getsockname()[1]
+    )
     client = UdpClient(fleet.addresses[0])
     try:
         for address in fleet.addresses:

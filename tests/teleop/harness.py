@@ -13,9 +13,9 @@ import sys
 import termios
 import threading
 import time
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Awaitable, Callable
 
 from common.models import FlightState, Pose, StateFrame
 from services.teleop.app import CockpitApp
@@ -42,15 +42,53 @@ class Cockpit:
             return list(csv.DictReader(f))
 
 
-def state_frame(drone_id: str, bat: int = 80, templ: int = 60, temph: int = 62, h: int = 80, tof: int = 90) -> StateFrame:
-    return StateFrame(id=drone_id, seq=1, recv_time=time.time(), pitch=0, roll=0, yaw=0, vgx=0, vgy=0, vgz=0,
-                      templ=templ, temph=temph, tof=tof, h=h, bat=bat, baro=180.0, time=12,
-                      agx=0.0, agy=0.0, agz=-1000.0)
+def state_frame(
+    drone_id: str, bat: int = 80, templ: int = 60, temph: int = 62, h: int = 80, tof: int = 90
+) -> StateFrame:
+    return StateFrame(
+        id=drone_id,
+        seq=1,
+        recv_time=time.time(),
+        pitch=0,
+        roll=0,
+        yaw=0,
+        vgx=0,
+        vgy=0,
+        vgz=0,
+        templ=templ,
+        temph=temph,
+        tof=tof,
+        h=h,
+        bat=bat,
+        baro=180.0,
+        time=12,
+        agx=0.0,
+        agy=0.0,
+        agz=-1000.0,
+    )
 
 
-def pose(drone_id: str, x: float = 0.0, y: float = 0.0, state: FlightState = FlightState.HOVERING, battery: int = 80) -> Pose:
-    return Pose(id=drone_id, t=time.time(), x=x, y=y, z=0.8, yaw=0.0, vx=0.0, vy=0.0, vz=0.0,
-                flight_state=state, stale=False, battery=battery)
+def pose(
+    drone_id: str,
+    x: float = 0.0,
+    y: float = 0.0,
+    state: FlightState = FlightState.HOVERING,
+    battery: int = 80,
+) -> Pose:
+    return Pose(
+        id=drone_id,
+        t=time.time(),
+        x=x,
+        y=y,
+        z=0.8,
+        yaw=0.0,
+        vx=0.0,
+        vy=0.0,
+        vz=0.0,
+        flight_state=state,
+        stale=False,
+        battery=battery,
+    )
 
 
 def make_cockpit(endpoint: str, ids: list[str], log_dir: Path, **cfg: object) -> Cockpit:
@@ -103,8 +141,15 @@ class PtyTeleop:
         fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, cols, 0, 0))
         self.log_path = procs.log_dir / f"teleop-pty-{len(procs.procs)}.log"
         env = {**os.environ, "TERM": "xterm-256color", "PYTHONUNBUFFERED": "1"}
-        self.popen = subprocess.Popen([sys.executable, "-m", "services.teleop", *args], cwd=ROOT,
-                                      stdin=slave, stdout=slave, stderr=slave, env=env, start_new_session=True)
+        self.popen = subprocess.Popen(
+            [sys.executable, "-m", "services.teleop", *args],
+            cwd=ROOT,
+            stdin=slave,
+            stdout=slave,
+            stderr=slave,
+            env=env,
+            start_new_session=True,
+        )
         os.close(slave)
         self._master = master
         self._screen = bytearray()
@@ -134,4 +179,3 @@ class PtyTeleop:
         with self._lock:
             raw = self._screen.decode(errors="replace")
         return ANSI.sub("", raw)
-

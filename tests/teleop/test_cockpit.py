@@ -16,7 +16,9 @@ from tests.teleop.harness import make_cockpit, pose, run_cockpit, state_frame, t
 
 
 @pytest.mark.timeout(40)
-def test_t_w_space_l_put_takeoff_rc_stop_land_on_cmd_in_order_and_in_the_log(router: str, zsession: zenoh.Session, tmp_path):
+def test_t_w_space_l_put_takeoff_rc_stop_land_on_cmd_in_order_and_in_the_log(
+    router: str, zsession: zenoh.Session, tmp_path
+):
     got = Collector(zsession, keys.cmd("1"), Command)
     # a long hold: a loaded machine may leave gaps between the key presses; order is what counts here
     cockpit = make_cockpit(router, ["1"], tmp_path, hold_first_s=2.0, hold_repeat_s=2.0)
@@ -34,7 +36,7 @@ def test_t_w_space_l_put_takeoff_rc_stop_land_on_cmd_in_order_and_in_the_log(rou
     texts = [c.sdk_text() for c in got.snapshot()]
     assert texts[0] == "takeoff"
     first_stop = texts.index("stop")
-    assert set(texts[1:first_stop - 1]) == {"rc 0 50 0 0"} and len(texts[1:first_stop - 1]) >= 2
+    assert set(texts[1 : first_stop - 1]) == {"rc 0 50 0 0"} and len(texts[1 : first_stop - 1]) >= 2
     assert texts[first_stop - 1] == "rc 0 0 0 0"
     assert texts[first_stop:] == ["stop", "land"]
     assert all(c.source == "teleop" and c.token for c in got.snapshot())
@@ -67,19 +69,44 @@ def test_battery_at_9_percent_shows_the_red_warning(router: str, zsession: zenoh
 
 
 @pytest.mark.timeout(30)
-def test_cockpit_shows_pose_flight_state_link_and_command_outcome(router: str, zsession: zenoh.Session, tmp_path):
+def test_cockpit_shows_pose_flight_state_link_and_command_outcome(
+    router: str, zsession: zenoh.Session, tmp_path
+):
     cockpit = make_cockpit(router, ["1"], tmp_path)
 
     def answer_commands(sample: zenoh.Sample) -> None:
         c = codec.decode(sample.payload.to_bytes(), Command)
         if c.cmd == "takeoff":
-            put_msg(zsession, keys.events("1"), Event(type="answered", id="1", t=time.time(), cmd="takeoff",
-                                                      reply="ok", token=c.token, rtt_ms=42.0))
+            put_msg(
+                zsession,
+                keys.events("1"),
+                Event(
+                    type="answered",
+                    id="1",
+                    t=time.time(),
+                    cmd="takeoff",
+                    reply="ok",
+                    token=c.token,
+                    rtt_ms=42.0,
+                ),
+            )
 
     sub = zsession.declare_subscriber(keys.cmd("1"), answer_commands)
-    status = DriverStatus(id="1", t=time.time(), link="up", state_age=0.1, queue=0, battery=80, flying=True,
-                          last_cmd="takeoff", last_reply="ok", controllers=("teleop",))
-    queryable = zsession.declare_queryable(keys.driver_status("1"), lambda q: q.reply(keys.driver_status("1"), status.model_dump_json().encode()))
+    status = DriverStatus(
+        id="1",
+        t=time.time(),
+        link="up",
+        state_age=0.1,
+        queue=0,
+        battery=80,
+        flying=True,
+        last_cmd="takeoff",
+        last_reply="ok",
+        controllers=("teleop",),
+    )
+    queryable = zsession.declare_queryable(
+        keys.driver_status("1"), lambda q: q.reply(keys.driver_status("1"), status.model_dump_json().encode())
+    )
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
         app = cockpit.app
@@ -114,11 +141,31 @@ def test_screenshot_of_the_cockpit_in_a_known_state(tmp_path):
     for i in range(11):
         fleet.on_pose(pose("1", x=i / 10, y=i / 20, state=FlightState.MOVING_FORWARDS, battery=9))
     fleet.on_state(state_frame("1", bat=9, templ=72, temph=90))
-    fleet.on_status(DriverStatus(id="1", t=time.time(), link="up", state_age=0.1, queue=0, battery=9, flying=True,
-                                 last_cmd="takeoff", last_reply="ok", controllers=("teleop",)))
+    fleet.on_status(
+        DriverStatus(
+            id="1",
+            t=time.time(),
+            link="up",
+            state_age=0.1,
+            queue=0,
+            battery=9,
+            flying=True,
+            last_cmd="takeoff",
+            last_reply="ok",
+            controllers=("teleop",),
+        )
+    )
     fleet.on_sent("1", "tok-1", "takeoff")
     fleet.on_event(Event(type="answered", id="1", t=time.time(), reply="ok", token="tok-1", rtt_ms=812.0))
-    fleet.on_event(Event(type="rejected", id="1", t=time.time(), cmd="forward 900", reason="forward: x=900 out of range 20..500"))
+    fleet.on_event(
+        Event(
+            type="rejected",
+            id="1",
+            t=time.time(),
+            cmd="forward 900",
+            reason="forward: x=900 out of range 20..500",
+        )
+    )
     fleet.on_rrn(RrnStatus(id="1", t=time.time(), state="recording", route="r1", step=3, steps=10))
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
@@ -126,9 +173,25 @@ def test_screenshot_of_the_cockpit_in_a_known_state(tmp_path):
         path = cockpit.app.save_screenshot("cockpit.svg", str(tmp_path))
         # the SVG splits each line into one <text> per style: join them back into plain text
         svg = re.sub(r"<[^>]+>", "", open(path).read()).replace("&#160;", " ")
-        for expected in ("MovingForwards", "+1.00 m", "+0.50 m", "BATTERY 9%", "LAND NOW", "takeoff", "answered ok (812 ms)",
-                         "out of range 20..500", "recording", "step 4/10", "router up", "driver link up", "ctl teleop",
-                         "1 9%", "tof 90 cm", "72", "90"):
+        for expected in (
+            "MovingForwards",
+            "+1.00 m",
+            "+0.50 m",
+            "BATTERY 9%",
+            "LAND NOW",
+            "takeoff",
+            "answered ok (812 ms)",
+            "out of range 20..500",
+            "recording",
+            "step 4/10",
+            "router up",
+            "driver link up",
+            "ctl teleop",
+            "1 9%",
+            "tof 90 cm",
+            "72",
+            "90",
+        ):
             assert expected in svg, expected
         assert "no twin" not in svg and "no driver" not in svg
 

@@ -15,14 +15,28 @@ from tests.teleop.harness import make_cockpit, run_cockpit, text_of, until
 
 
 def flying_status(drone_id: str) -> DriverStatus:
-    return DriverStatus(id=drone_id, t=time.time(), link="up", state_age=0.1, queue=0, battery=70, flying=True,
-                        last_cmd="takeoff", last_reply="ok", controllers=("teleop",))
+    return DriverStatus(
+        id=drone_id,
+        t=time.time(),
+        link="up",
+        state_age=0.1,
+        queue=0,
+        battery=70,
+        flying=True,
+        last_cmd="takeoff",
+        last_reply="ok",
+        controllers=("teleop",),
+    )
 
 
 @pytest.mark.timeout(30)
-def test_rrn_keys_put_record_stop_repeat_last_and_abort_on_rrn_control(router: str, zsession: zenoh.Session, tmp_path):
+def test_rrn_keys_put_record_stop_repeat_last_and_abort_on_rrn_control(
+    router: str, zsession: zenoh.Session, tmp_path
+):
     got: list[str] = []
-    sub = zsession.declare_subscriber(keys.rrn_control("1"), lambda s: got.append(s.payload.to_bytes().decode()))
+    sub = zsession.declare_subscriber(
+        keys.rrn_control("1"), lambda s: got.append(s.payload.to_bytes().decode())
+    )
     cockpit = make_cockpit(router, ["1"], tmp_path)
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
@@ -39,7 +53,9 @@ def test_rrn_keys_put_record_stop_repeat_last_and_abort_on_rrn_control(router: s
 
 
 @pytest.mark.timeout(30)
-def test_tab_switches_drones_and_lets_go_of_the_sticks_of_the_first(router: str, zsession: zenoh.Session, tmp_path):
+def test_tab_switches_drones_and_lets_go_of_the_sticks_of_the_first(
+    router: str, zsession: zenoh.Session, tmp_path
+):
     one = Collector(zsession, keys.cmd("1"), Command)
     two = Collector(zsession, keys.cmd("2"), Command)
     cockpit = make_cockpit(router, ["1", "2"], tmp_path)
@@ -51,7 +67,9 @@ def test_tab_switches_drones_and_lets_go_of_the_sticks_of_the_first(router: str,
         await pilot.press("t")
         await pilot.press("1")
         await pilot.press("b")
-        await until(pilot, lambda: any(c.cmd == "battery?" for c in one.snapshot()), 5.0, "battery? on drone 1")
+        await until(
+            pilot, lambda: any(c.cmd == "battery?" for c in one.snapshot()), 5.0, "battery? on drone 1"
+        )
 
     run_cockpit(cockpit, body)
     sent_to_one = [c.sdk_text() for c in one.snapshot()]
@@ -61,13 +79,21 @@ def test_tab_switches_drones_and_lets_go_of_the_sticks_of_the_first(router: str,
 
 
 @pytest.mark.timeout(30)
-def test_presence_and_controller_tokens_are_held_for_every_id_while_running(router: str, zsession: zenoh.Session, tmp_path):
+def test_presence_and_controller_tokens_are_held_for_every_id_while_running(
+    router: str, zsession: zenoh.Session, tmp_path
+):
     cockpit = make_cockpit(router, ["1", "2"], tmp_path)
 
     def tokens() -> set[str]:
-        return {str(r.ok.key_expr) for r in zsession.liveliness().get("tello/*/alive/**", timeout=2.0) if r.ok is not None}
+        return {
+            str(r.ok.key_expr)
+            for r in zsession.liveliness().get("tello/*/alive/**", timeout=2.0)
+            if r.ok is not None
+        }
 
-    expected = {keys.alive(i, "teleop") for i in ("1", "2")} | {keys.alive_control(i, "teleop") for i in ("1", "2")}
+    expected = {keys.alive(i, "teleop") for i in ("1", "2")} | {
+        keys.alive_control(i, "teleop") for i in ("1", "2")
+    }
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
         await until(pilot, lambda: tokens() == expected, 5.0, "presence and controller tokens")
@@ -77,10 +103,14 @@ def test_presence_and_controller_tokens_are_held_for_every_id_while_running(rout
 
 
 @pytest.mark.timeout(30)
-def test_quitting_while_flying_asks_and_y_lands_then_quits_once_landed(router: str, zsession: zenoh.Session, tmp_path):
+def test_quitting_while_flying_asks_and_y_lands_then_quits_once_landed(
+    router: str, zsession: zenoh.Session, tmp_path
+):
     got = Collector(zsession, keys.cmd("1"), Command)
     status = flying_status("1")
-    queryable = zsession.declare_queryable(keys.driver_status("1"), lambda q: q.reply(keys.driver_status("1"), status.model_dump_json().encode()))
+    queryable = zsession.declare_queryable(
+        keys.driver_status("1"), lambda q: q.reply(keys.driver_status("1"), status.model_dump_json().encode())
+    )
     cockpit = make_cockpit(router, ["1"], tmp_path)
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
@@ -94,7 +124,11 @@ def test_quitting_while_flying_asks_and_y_lands_then_quits_once_landed(router: s
         land = got.wait_for(lambda c: c.cmd == "land", 3.0, "land")
         await pilot.pause(0.5)
         assert app.is_running and "quitting once landed" in text_of(app, "#confirm")
-        put_msg(zsession, keys.events("1"), Event(type="answered", id="1", t=time.time(), cmd="land", reply="ok", token=land.token))
+        put_msg(
+            zsession,
+            keys.events("1"),
+            Event(type="answered", id="1", t=time.time(), cmd="land", reply="ok", token=land.token),
+        )
         await until(pilot, lambda: not app.is_running, 5.0, "app exit once landed")
 
     try:
@@ -130,10 +164,25 @@ def test_rejected_reason_and_failsafe_alarm_are_shown(router: str, zsession: zen
     cockpit = make_cockpit(router, ["1"], tmp_path)
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
-        put_msg(zsession, keys.events("1"), Event(type="rejected", id="1", t=time.time(), cmd="forward 900",
-                                                  reason="forward: x=900 out of range 20..500"))
-        put_msg(zsession, keys.events("1"), Event(type="failsafe", id="1", t=time.time(), action="land", reason="battery"))
-        await until(pilot, lambda: "out of range 20..500" in text_of(cockpit.app, "#commands"), 5.0, "rejected reason")
+        put_msg(
+            zsession,
+            keys.events("1"),
+            Event(
+                type="rejected",
+                id="1",
+                t=time.time(),
+                cmd="forward 900",
+                reason="forward: x=900 out of range 20..500",
+            ),
+        )
+        put_msg(
+            zsession,
+            keys.events("1"),
+            Event(type="failsafe", id="1", t=time.time(), action="land", reason="battery"),
+        )
+        await until(
+            pilot, lambda: "out of range 20..500" in text_of(cockpit.app, "#commands"), 5.0, "rejected reason"
+        )
         assert "failsafe land battery" in text_of(cockpit.app, "#commands")
 
     run_cockpit(cockpit, body)

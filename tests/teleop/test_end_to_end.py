@@ -24,8 +24,19 @@ pytestmark = pytest.mark.skipif(
 def start_stack(procs: Processes, router: str) -> None:
     sim_base, local_base = private_loopback_base(), private_loopback_base()
     procs.service("services.sim", "--id", "1", "--ip", sim_base, "--zenoh", router, "--no-noise")
-    procs.service("services.driver", "--id", "1", "--drone-ip", sim_base, "--local-ip", local_base, "--zenoh", router,
-                  "--grace", "2")
+    procs.service(
+        "services.driver",
+        "--id",
+        "1",
+        "--drone-ip",
+        sim_base,
+        "--local-ip",
+        local_base,
+        "--zenoh",
+        router,
+        "--grace",
+        "2",
+    )
     procs.service("services.twin", "--id", "1", "--zenoh", router)
 
 
@@ -35,7 +46,9 @@ def driver_up(session: zenoh.Session) -> bool:
 
 
 @pytest.mark.timeout(60)
-def test_takeoff_then_held_w_flies_the_sim_forward_and_the_cockpit_follows(procs, router: str, zsession: zenoh.Session, tmp_path):
+def test_takeoff_then_held_w_flies_the_sim_forward_and_the_cockpit_follows(
+    procs, router: str, zsession: zenoh.Session, tmp_path
+):
     truth = Collector(zsession, keys.sim_truth("1"), SimTruth)
     start_stack(procs, router)
     wait_until(lambda: driver_up(zsession), 20.0, interval=0.2, what="driver link up")
@@ -67,7 +80,9 @@ def test_takeoff_then_held_w_flies_the_sim_forward_and_the_cockpit_follows(procs
 
 
 @pytest.mark.timeout(60)
-def test_battery_fault_at_9_percent_turns_the_cockpit_warning_red(procs, router: str, zsession: zenoh.Session, tmp_path):
+def test_battery_fault_at_9_percent_turns_the_cockpit_warning_red(
+    procs, router: str, zsession: zenoh.Session, tmp_path
+):
     start_stack(procs, router)
     wait_until(lambda: driver_up(zsession), 20.0, interval=0.2, what="driver link up")
     cockpit = make_cockpit(router, ["1"], tmp_path)
@@ -85,7 +100,9 @@ def test_battery_fault_at_9_percent_turns_the_cockpit_warning_red(procs, router:
 
 
 @pytest.mark.timeout(60)
-def test_killing_the_station_while_flying_hovers_then_lands_the_drone(procs, router: str, zsession: zenoh.Session, tmp_path):
+def test_killing_the_station_while_flying_hovers_then_lands_the_drone(
+    procs, router: str, zsession: zenoh.Session, tmp_path
+):
     truth = Collector(zsession, keys.sim_truth("1"), SimTruth)
     start_stack(procs, router)
     wait_until(lambda: driver_up(zsession), 20.0, interval=0.2, what="driver link up")
@@ -100,7 +117,9 @@ def test_killing_the_station_while_flying_hovers_then_lands_the_drone(procs, rou
     wait_until(lambda: truth.last().vx > 0.2, 5.0, what="moving forward")
     tp.popen.send_signal(signal.SIGKILL)
     killed_at = time.time()
-    hover = truth.wait_for(lambda t: t.t > killed_at and t.flying and abs(t.vx) < 0.05 and abs(t.vy) < 0.05, 5.0, "hover")
+    hover = truth.wait_for(
+        lambda t: t.t > killed_at and t.flying and abs(t.vx) < 0.05 and abs(t.vy) < 0.05, 5.0, "hover"
+    )
     landed = truth.wait_for(lambda t: t.t > hover.t and not t.flying, 25.0, "landed by the deadman")
     assert landed.z < 0.1
     assert hover.t - killed_at < 3.0

@@ -15,10 +15,24 @@ from services.teleop.view import footer, help_text
 
 def test_default_keymap_is_the_thesis_table_plus_height():
     km = build_keymap()
-    table = {"w": Action.FORWARD, "s": Action.BACK, "a": Action.LEFT, "d": Action.RIGHT, "e": Action.CW,
-             "q": Action.CCW, "r": Action.UP, "f": Action.DOWN, "space": Action.STOP, "t": Action.TAKEOFF,
-             "l": Action.LAND, "p": Action.EMERGENCY, "b": Action.BATTERY, "u": Action.RRN_REPEAT,
-             "i": Action.RRN_ABORT, "delete": Action.RRN_STOP_RECORDING}
+    table = {
+        "w": Action.FORWARD,
+        "s": Action.BACK,
+        "a": Action.LEFT,
+        "d": Action.RIGHT,
+        "e": Action.CW,
+        "q": Action.CCW,
+        "r": Action.UP,
+        "f": Action.DOWN,
+        "space": Action.STOP,
+        "t": Action.TAKEOFF,
+        "l": Action.LAND,
+        "p": Action.EMERGENCY,
+        "b": Action.BATTERY,
+        "u": Action.RRN_REPEAT,
+        "i": Action.RRN_ABORT,
+        "delete": Action.RRN_STOP_RECORDING,
+    }
     assert {k: km.action_for(k) for k in table} == table
     assert km.action_for("W") is Action.FORWARD  # caps lock or shift still flies
     assert km.action_for("z") is None
@@ -36,7 +50,9 @@ def test_config_overrides_replace_an_actions_keys_and_conflicts_are_refused():
 
 def test_help_lists_every_binding():
     rows = dict((d, k) for k, d in build_keymap().help_rows())
-    assert rows["forward"] == "W" and rows["stop (hover)"] == "Space" and rows["RRN: stop recording"] == "Delete"
+    assert (
+        rows["forward"] == "W" and rows["stop (hover)"] == "Space" and rows["RRN: stop recording"] == "Delete"
+    )
 
 
 def test_track_is_drawn_top_down_with_x_up_and_y_left():
@@ -44,8 +60,8 @@ def test_track_is_drawn_top_down_with_x_up_and_y_left():
     pts = [(i / 10, 0.0) for i in range(11)] + [(1.0, i / 10) for i in range(1, 11)]
     grid = render_track(pts, 21, 11, yaw_deg=90.0)
     assert len(grid) == 11 and all(len(r) == 21 for r in grid)
-    (r0, c0), = [(r, row.index("o")) for r, row in enumerate(grid) if "o" in row]
-    (r1, c1), = [(r, row.index("←")) for r, row in enumerate(grid) if "←" in row]
+    ((r0, c0),) = [(r, row.index("o")) for r, row in enumerate(grid) if "o" in row]
+    ((r1, c1),) = [(r, row.index("←")) for r, row in enumerate(grid) if "←" in row]
     assert r1 < r0 and c1 < c0
 
 
@@ -58,7 +74,10 @@ def test_command_log_rows_are_on_disk_as_soon_as_written(tmp_path):
     log.write("1", "cmd", "takeoff", "tok-1")
     with open(log.path, newline="") as f:  # read before close: each line is flushed
         rows = list(csv.reader(f))
-    assert rows == [list(HEADER), ["1700000000.250", "2023-11-14T22:13:20.250+00:00", "1", "cmd", "takeoff", "tok-1"]]
+    assert rows == [
+        list(HEADER),
+        ["1700000000.250", "2023-11-14T22:13:20.250+00:00", "1", "cmd", "takeoff", "tok-1"],
+    ]
     second = CommandLog(tmp_path, clock=lambda: 1700000000.25)
     assert second.path != log.path  # a second run in the same second gets its own file
     log.close()
@@ -67,7 +86,9 @@ def test_command_log_rows_are_on_disk_as_soon_as_written(tmp_path):
 
 def test_help_says_how_emergency_is_confirmed():
     assert "EMERGENCY: motors off (press twice within 1 s)" in help_text(build_keymap(), TeleopConfig())
-    assert "EMERGENCY: motors off (at once!)" in help_text(build_keymap(), TeleopConfig(emergency_confirm=False))
+    assert "EMERGENCY: motors off (at once!)" in help_text(
+        build_keymap(), TeleopConfig(emergency_confirm=False)
+    )
 
 
 def test_footer_follows_the_keymap():

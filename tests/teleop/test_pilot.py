@@ -23,8 +23,14 @@ def texts(out) -> list[str]:
     return [c.sdk_text() for c in out.commands]
 
 
-def run(pilot: KeyPilot, clock: FakeClock, seconds: float, dt: float = 0.01, repeat_every: float | None = None,
-        key: Action | None = None) -> list[str]:
+def run(
+    pilot: KeyPilot,
+    clock: FakeClock,
+    seconds: float,
+    dt: float = 0.01,
+    repeat_every: float | None = None,
+    key: Action | None = None,
+) -> list[str]:
     """Tick for `seconds`; with `repeat_every`, press `key` as a terminal's auto-repeat would."""
     sent: list[str] = []
     steps = round(seconds / dt)

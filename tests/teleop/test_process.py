@@ -16,14 +16,24 @@ from tests.teleop.harness import PtyTeleop
 
 
 def control_tokens(session: zenoh.Session, drone_id: str) -> set[str]:
-    return {str(r.ok.key_expr) for r in session.liveliness().get(keys.alive_control_all(drone_id), timeout=2.0) if r.ok is not None}
+    return {
+        str(r.ok.key_expr)
+        for r in session.liveliness().get(keys.alive_control_all(drone_id), timeout=2.0)
+        if r.ok is not None
+    }
 
 
 @pytest.mark.timeout(40)
-def test_typed_keys_fly_and_sigkill_drops_the_controller_token(procs, router: str, zsession: zenoh.Session, tmp_path):
+def test_typed_keys_fly_and_sigkill_drops_the_controller_token(
+    procs, router: str, zsession: zenoh.Session, tmp_path
+):
     got = Collector(zsession, keys.cmd("1"), Command)
     tp = PtyTeleop(procs, "--id", "1", "--zenoh", router, "--log-dir", str(tmp_path / "logs"))
-    wait_until(lambda: control_tokens(zsession, "1") == {keys.alive_control("1", "teleop")}, 15.0, what="controller token")
+    wait_until(
+        lambda: control_tokens(zsession, "1") == {keys.alive_control("1", "teleop")},
+        15.0,
+        what="controller token",
+    )
     wait_until(lambda: "router up" in tp.output(), 10.0, what="cockpit drawn")
     tp.type("t")
     got.wait_for(lambda c: c.cmd == "takeoff", 5.0, "takeoff")
@@ -45,17 +55,31 @@ def test_ctrl_c_on_the_ground_quits_cleanly(procs, router: str, zsession: zenoh.
 
 
 def test_without_a_terminal_it_says_so_in_one_line(tmp_path):
-    res = subprocess.run([sys.executable, "-m", "services.teleop", "--log-dir", str(tmp_path)], cwd=ROOT,
-                         stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=30)
+    res = subprocess.run(
+        [sys.executable, "-m", "services.teleop", "--log-dir", str(tmp_path)],
+        cwd=ROOT,
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert res.returncode == 2
-    assert res.stderr.strip().splitlines() == ["error: tello-teleop needs a terminal (run it in a terminal, ssh -t or tmux)"]
+    assert res.stderr.strip().splitlines() == [
+        "error: tello-teleop needs a terminal (run it in a terminal, ssh -t or tmux)"
+    ]
 
 
 def test_a_bad_keymap_in_the_config_is_a_one_line_error(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[teleop.keys]\nland = ["t"]\n')
-    res = subprocess.run([sys.executable, "-m", "services.teleop", "--config", str(cfg)], cwd=ROOT,
-                         stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=30)
+    res = subprocess.run(
+        [sys.executable, "-m", "services.teleop", "--config", str(cfg)],
+        cwd=ROOT,
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert res.returncode == 2
     assert res.stderr.strip() == "error: config [teleop] keys: 't' is bound to both takeoff and land"
 

@@ -9,12 +9,42 @@ from common.models import StateFrame
 T0 = 1_800_000_000.0
 
 
-def frame(t: float, seq: int = 0, *, yaw: int = 0, vgx: int = 0, vgy: int = 0, vgz: int = 0, h: int = 0,
-          tof: int = 10, baro: float = 100.0, bat: int = 90, drone_id: str = "1") -> StateFrame:
+def frame(
+    t: float,
+    seq: int = 0,
+    *,
+    yaw: int = 0,
+    vgx: int = 0,
+    vgy: int = 0,
+    vgz: int = 0,
+    h: int = 0,
+    tof: int = 10,
+    baro: float = 100.0,
+    bat: int = 90,
+    drone_id: str = "1",
+) -> StateFrame:
     """A frame received at T0 + t, with the SDK's units (vg* dm/s body, vgz down, yaw CW deg)."""
-    return StateFrame(id=drone_id, seq=seq, recv_time=T0 + t, pitch=0, roll=0, yaw=yaw, vgx=vgx, vgy=vgy,
-                      vgz=vgz, templ=60, temph=62, tof=tof, h=h, bat=bat, baro=baro, time=0,
-                      agx=0.0, agy=0.0, agz=-1000.0)
+    return StateFrame(
+        id=drone_id,
+        seq=seq,
+        recv_time=T0 + t,
+        pitch=0,
+        roll=0,
+        yaw=yaw,
+        vgx=vgx,
+        vgy=vgy,
+        vgz=vgz,
+        templ=60,
+        temph=62,
+        tof=tof,
+        h=h,
+        bat=bat,
+        baro=baro,
+        time=0,
+        agx=0.0,
+        agy=0.0,
+        agz=-1000.0,
+    )
 
 
 @dataclass

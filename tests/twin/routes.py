@@ -46,22 +46,34 @@ Step = Cmd | Hold
 # Thesis routes in a 2 x 3 m room, at 0.5 m/s at most.
 ROUTES: dict[str, list[Step]] = {
     "rectangle_stops": [
-        Cmd("takeoff"), Cmd("speed 50"),
-        Cmd("forward 300"), Hold("rc 0 0 0 0", 1.0),
-        Cmd("left 200"), Hold("rc 0 0 0 0", 1.0),
-        Cmd("back 300"), Hold("rc 0 0 0 0", 1.0),
-        Cmd("right 200"), Hold("rc 0 0 0 0", 1.0),
+        Cmd("takeoff"),
+        Cmd("speed 50"),
+        Cmd("forward 300"),
+        Hold("rc 0 0 0 0", 1.0),
+        Cmd("left 200"),
+        Hold("rc 0 0 0 0", 1.0),
+        Cmd("back 300"),
+        Hold("rc 0 0 0 0", 1.0),
+        Cmd("right 200"),
+        Hold("rc 0 0 0 0", 1.0),
         Cmd("land"),
     ],
     "rectangle": [
         Cmd("takeoff"),
-        Hold("rc 0 50 0 0", 6.0), Hold("rc -50 0 0 0", 4.0), Hold("rc 0 -50 0 0", 6.0), Hold("rc 50 0 0 0", 4.0),
+        Hold("rc 0 50 0 0", 6.0),
+        Hold("rc -50 0 0 0", 4.0),
+        Hold("rc 0 -50 0 0", 6.0),
+        Hold("rc 50 0 0 0", 4.0),
         Hold("rc 0 0 0 0", 1.0),
         Cmd("land"),
     ],
     "l_shape": [
-        Cmd("takeoff"), Cmd("speed 50"),
-        Cmd("forward 300"), Cmd("ccw 90"), Cmd("forward 200"), Hold("rc 0 0 0 0", 1.0),
+        Cmd("takeoff"),
+        Cmd("speed 50"),
+        Cmd("forward 300"),
+        Cmd("ccw 90"),
+        Cmd("forward 200"),
+        Hold("rc 0 0 0 0", 1.0),
         Cmd("land"),
     ],
 }
@@ -79,7 +91,9 @@ class Flight:
     transitions: list[float] = field(default_factory=list)  # times the truth's flight state changed
 
     def errors(self) -> list[float]:
-        return [math.dist((s.pose.x, s.pose.y, s.pose.z), (s.truth.x, s.truth.y, s.truth.z)) for s in self.samples]
+        return [
+            math.dist((s.pose.x, s.pose.y, s.pose.z), (s.truth.x, s.truth.y, s.truth.z)) for s in self.samples
+        ]
 
     def path_length(self) -> float:
         pts = [(s.truth.x, s.truth.y, s.truth.z) for s in self.samples]
@@ -95,20 +109,27 @@ class Flight:
 
     def agreement(self, margin_s: float = 0.3) -> float:
         """Share of frames whose twin flight state equals the truth's, away from truth transitions."""
-        kept = [s for s in self.samples
-                if all(abs(s.truth.t - t) > margin_s for t in self.transitions)]
+        kept = [s for s in self.samples if all(abs(s.truth.t - t) > margin_s for t in self.transitions)]
         return sum(s.pose.flight_state is s.truth.flight_state for s in kept) / len(kept)
 
     def disagreements(self, margin_s: float = 0.3) -> list[tuple[float, str, str]]:
-        return [(round(s.truth.t - T0, 2), s.truth.flight_state.value, s.pose.flight_state.value)
-                for s in self.samples
-                if all(abs(s.truth.t - t) > margin_s for t in self.transitions)
-                and s.pose.flight_state is not s.truth.flight_state]
+        return [
+            (round(s.truth.t - T0, 2), s.truth.flight_state.value, s.pose.flight_state.value)
+            for s in self.samples
+            if all(abs(s.truth.t - t) > margin_s for t in self.transitions)
+            and s.pose.flight_state is not s.truth.flight_state
+        ]
 
 
-def fly(route: list[Step], seed: int = 0, twin_cfg: TwinConfig | None = None,
-        sim_cfg: SimConfig | None = None, state_hz: float = 10.0, physics_hz: float = 50.0,
-        recv_jitter_s: float = 0.008) -> Flight:
+def fly(
+    route: list[Step],
+    seed: int = 0,
+    twin_cfg: TwinConfig | None = None,
+    sim_cfg: SimConfig | None = None,
+    state_hz: float = 10.0,
+    physics_hz: float = 50.0,
+    recv_jitter_s: float = 0.008,
+) -> Flight:
     sim_cfg = sim_cfg or SimConfig(seed=seed)
     clock = [T0]
     world = World(["1"], sim_cfg.world_params(), T0)
@@ -136,10 +157,14 @@ def fly(route: list[Step], seed: int = 0, twin_cfg: TwinConfig | None = None,
                 values = world.states()[0]
                 truth = world.truths(now)[0]
                 parsed = sdk.parse_state_text(world.datagram(values))
-                frame = StateFrame.model_validate({
-                    **{k: int(v) if k in sdk.STATE_INT_FIELDS else v for k, v in parsed.items()},
-                    "id": "1", "seq": seq, "recv_time": now + abs(jitter.gauss(0.002, recv_jitter_s)),
-                })
+                frame = StateFrame.model_validate(
+                    {
+                        **{k: int(v) if k in sdk.STATE_INT_FIELDS else v for k, v in parsed.items()},
+                        "id": "1",
+                        "seq": seq,
+                        "recv_time": now + abs(jitter.gauss(0.002, recv_jitter_s)),
+                    }
+                )
                 seq += 1
                 pose, _ = twin.on_frame(frame)
                 flight.samples.append(Sample(truth, pose))

@@ -25,7 +25,9 @@ AGREEMENT = 0.95
 
 def assert_along_route(flight: Flight) -> None:
     for err, flown, s in zip(flight.errors(), flight.flown(), flight.samples):
-        assert err <= ALONG * max(flown, 1.0), f"error {err:.3f} m after {flown:.2f} m flown (t={s.truth.t:.1f})"
+        assert err <= ALONG * max(flown, 1.0), (
+            f"error {err:.3f} m after {flown:.2f} m flown (t={s.truth.t:.1f})"
+        )
 
 
 @pytest.mark.parametrize("route", sorted(ROUTES))
@@ -47,8 +49,11 @@ def test_other_seeds_stay_within_5_percent_of_the_distance_flown(route: str, see
 @pytest.mark.parametrize("seed", [1, 2, 3, 4])
 @pytest.mark.parametrize("route", sorted(ROUTES))
 def test_with_cm_per_s_velocities_every_seed_ends_within_10_cm(route: str, seed: int):
-    flight = fly(ROUTES[route], sim_cfg=SimConfig(seed=seed, velocity_unit="cm/s"),
-                 twin_cfg=TwinConfig(velocity_unit="cm/s"))
+    flight = fly(
+        ROUTES[route],
+        sim_cfg=SimConfig(seed=seed, velocity_unit="cm/s"),
+        twin_cfg=TwinConfig(velocity_unit="cm/s"),
+    )
     assert flight.errors()[-1] <= FINAL_M
     assert_along_route(flight)
 
@@ -65,8 +70,11 @@ def test_the_routes_are_the_thesis_routes_at_up_to_half_a_metre_per_second():
 @pytest.mark.parametrize("unit", ["dm/s", "cm/s"])
 def test_world_frame_velocities_from_the_sim_fly_the_l_as_well(unit: str):
     # The L turns 90 deg halfway: body and world frames differ on its second leg.
-    flight = fly(ROUTES["l_shape"], sim_cfg=SimConfig(velocity_frame="world", velocity_unit=unit),
-                 twin_cfg=TwinConfig(velocity_frame="world", velocity_unit=unit))
+    flight = fly(
+        ROUTES["l_shape"],
+        sim_cfg=SimConfig(velocity_frame="world", velocity_unit=unit),
+        twin_cfg=TwinConfig(velocity_frame="world", velocity_unit=unit),
+    )
     assert flight.errors()[-1] <= FINAL_M
     assert flight.agreement() >= AGREEMENT, flight.disagreements()[:10]
 

@@ -13,7 +13,8 @@ from common.models import Event, FlightState, Pose, SimTruth
 from tests.support import ROOT, Collector, Processes, get_one, private_loopback_base, wait_until
 
 pytestmark = pytest.mark.skipif(
-    not (ROOT / "services" / "driver" / "__main__.py").exists() or not (ROOT / "services" / "sim" / "__main__.py").exists(),
+    not (ROOT / "services" / "driver" / "__main__.py").exists()
+    or not (ROOT / "services" / "sim" / "__main__.py").exists(),
     reason="needs services/sim and services/driver",
 )
 
@@ -21,8 +22,9 @@ pytestmark = pytest.mark.skipif(
 def start_stack(procs: Processes, router: str, tmp_path, ids: tuple[str, ...]) -> None:
     sim_base, local_base = private_loopback_base(), private_loopback_base()
     procs.service("services.sim", "--id", *ids, "--ip", sim_base, "--zenoh", router)
-    procs.service("services.driver", "--id", *ids, "--drone-ip", sim_base, "--local-ip", local_base,
-                  "--zenoh", router)
+    procs.service(
+        "services.driver", "--id", *ids, "--drone-ip", sim_base, "--local-ip", local_base, "--zenoh", router
+    )
     procs.service("services.twin", "--id", *ids, "--zenoh", router, "--record-dir", str(tmp_path / "rec"))
 
 
@@ -60,7 +62,9 @@ def test_takeoff_pose_query_and_stale_on_a_stopped_state_stream(procs, router, z
     poses.wait_for(lambda p: not p.stale, 2.0, "a fresh pose on the stream")
     zsession.put(keys.sim_faults("1"), json.dumps({"state_stream": False}).encode())
     stale = events.wait_for(lambda e: e.type == "stale", 5.0, "stale event")
-    last_fresh = max(p.t for p in poses.snapshot() if not p.stale)  # the driver's receive time of the last frame
+    last_fresh = max(
+        p.t for p in poses.snapshot() if not p.stale
+    )  # the driver's receive time of the last frame
     assert 0.5 <= stale.t - last_fresh <= 0.5 + 0.1 + 0.25  # the threshold, plus at most one check period
     [pose] = get_one(zsession, keys.twin_pose("1"), Pose)
     assert pose.stale and pose.flight_state is FlightState.UNKNOWN
@@ -69,16 +73,27 @@ def test_takeoff_pose_query_and_stale_on_a_stopped_state_stream(procs, router, z
     events.wait_for(lambda e: e.type == "fresh", 5.0, "fresh event")
     wait_until(lambda: fresh_pose(zsession, "1"), 5.0, interval=0.1, what="a fresh pose again")
     zsession.put(keys.cmd("1"), b"land")
-    events.wait_for(lambda e: e.type == "recording" and e.action == "stop", 20.0, "the flight's recording closed")
+    events.wait_for(
+        lambda e: e.type == "recording" and e.action == "stop", 20.0, "the flight's recording closed"
+    )
 
 
 @pytest.mark.timeout(90)
 def test_three_drones_one_twin_process_three_replies(procs, router, zsession, tmp_path):
     start_stack(procs, router, tmp_path, ("1", "2", "3"))
-    wait_until(lambda: all(fresh_pose(zsession, i) for i in ("1", "2", "3")), 30.0, interval=0.2,
-               what="fresh poses of three drones")
+    wait_until(
+        lambda: all(fresh_pose(zsession, i) for i in ("1", "2", "3")),
+        30.0,
+        interval=0.2,
+        what="fresh poses of three drones",
+    )
     replies = [r for r in zsession.get("tello/*/twin/pose", timeout=3.0) if r.ok is not None]
-    assert sorted(str(r.ok.key_expr) for r in replies) == ["tello/1/twin/pose", "tello/2/twin/pose",
-                                                            "tello/3/twin/pose"]
-    assert all(Pose.model_validate(json.loads(r.ok.payload.to_bytes())).flight_state is FlightState.STANDBY
-               for r in replies)
+    assert sorted(str(r.ok.key_expr) for r in replies) == [
+        "tello/1/twin/pose",
+        "tello/2/twin/pose",
+        "tello/3/twin/pose",
+    ]
+    assert all(
+        Pose.model_validate(json.loads(r.ok.payload.to_bytes())).flight_state is FlightState.STANDBY
+        for r in replies
+    )

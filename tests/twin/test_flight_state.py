@@ -81,14 +81,17 @@ def test_a_rejected_takeoff_goes_back_to_standby():
     assert f.state is FS.STANDBY
 
 
-@pytest.mark.parametrize("fields,expected", [
-    (dict(vgx=5), FS.MOVING_FORWARDS),
-    (dict(vgx=-5), FS.MOVING_BACKWARDS),
-    (dict(vgy=-5), FS.MOVING_LEFT),  # the SDK's vgy points right
-    (dict(vgy=5), FS.MOVING_RIGHT),
-    (dict(vgz=-5), FS.RISING),  # vgz points down
-    (dict(vgz=5), FS.SINKING),
-])
+@pytest.mark.parametrize(
+    "fields,expected",
+    [
+        (dict(vgx=5), FS.MOVING_FORWARDS),
+        (dict(vgx=-5), FS.MOVING_BACKWARDS),
+        (dict(vgy=-5), FS.MOVING_LEFT),  # the SDK's vgy points right
+        (dict(vgy=5), FS.MOVING_RIGHT),
+        (dict(vgz=-5), FS.RISING),  # vgz points down
+        (dict(vgz=5), FS.SINKING),
+    ],
+)
 def test_body_frame_motion_names_the_state(fields: dict, expected: FlightState):
     f = Flight()
     f.airborne()

@@ -19,7 +19,6 @@ from services.twin.recording import load_trajectory
 from tests.support import Collector, Processes, get_one, wait_until
 from tests.twin.frames import frame
 
-
 AIR = dict(h=80, tof=90, baro=100.8)  # frames of a drone in the air
 
 
@@ -30,17 +29,22 @@ def start_twin(procs: Processes, router: str, tmp_path: Path, *args: str):
 
 def wait_alive(session: zenoh.Session, drone_id: str, timeout: float = 15.0) -> None:
     def alive() -> bool:
-        return any(r.ok is not None for r in session.liveliness().get(keys.alive(drone_id, "twin"), timeout=0.5))
+        return any(
+            r.ok is not None for r in session.liveliness().get(keys.alive(drone_id, "twin"), timeout=0.5)
+        )
 
     wait_until(alive, timeout, what=f"twin token of drone {drone_id}")
 
 
-def publish(session: zenoh.Session, drone_id: str, n: int, start: int = 0, period: float = 0.02,
-            **fields: object) -> None:
+def publish(
+    session: zenoh.Session, drone_id: str, n: int, start: int = 0, period: float = 0.02, **fields: object
+) -> None:
     """n frames, stamped 100 ms apart (the twin integrates over receive times), sent faster than real time."""
     base = time.time()
     for k in range(start, start + n):
-        f = frame(0.0, k, drone_id=drone_id, **fields).model_copy(update={"recv_time": base + (k - start) * 0.1})
+        f = frame(0.0, k, drone_id=drone_id, **fields).model_copy(
+            update={"recv_time": base + (k - start) * 0.1}
+        )
         put_msg(session, keys.state(drone_id), f)
         time.sleep(period)
 
@@ -78,7 +82,9 @@ def test_wildcard_queries_get_one_reply_per_drone_on_its_own_key(procs, router, 
 
 
 @pytest.mark.timeout(40)
-def test_no_frames_for_longer_than_the_threshold_is_stale_and_frames_bring_it_back(procs, router, zsession, tmp_path):
+def test_no_frames_for_longer_than_the_threshold_is_stale_and_frames_bring_it_back(
+    procs, router, zsession, tmp_path
+):
     start_twin(procs, router, tmp_path, "--id", "1")
     wait_alive(zsession, "1")
     events = Collector(zsession, keys.events("1"), Event)
@@ -107,8 +113,11 @@ def test_explicit_recording_is_queryable_and_closed_on_sigterm(procs, router, zs
     zsession.put(keys.twin_record("1"), b"start")
     events.wait_for(lambda e: e.type == "recording" and e.action == "start", 3.0, "recording start")
     publish(zsession, "1", 12, vgx=3, **AIR)
-    wait_until(lambda: len(get_one(zsession, keys.twin_trajectory("1"), TrajectoryReply)[0].points) == 12, 5.0,
-               what="12 recorded points")
+    wait_until(
+        lambda: len(get_one(zsession, keys.twin_trajectory("1"), TrajectoryReply)[0].points) == 12,
+        5.0,
+        what="12 recorded points",
+    )
     [tail] = get_one(zsession, keys.twin_trajectory("1") + "?last=3", TrajectoryReply)
     assert tail.active and [round(p.vx, 2) for p in tail.points] == [0.3, 0.3, 0.3]
     [bad] = list(zsession.get(keys.twin_trajectory("1") + "?last=many", timeout=3.0))
@@ -140,4 +149,9 @@ def test_a_bad_config_ends_in_one_line(procs, tmp_path):
     proc = procs.service("services.twin", "--config", str(cfg), "--zenoh", "tcp/127.0.0.1:9")
     assert proc.popen.wait(20) == 2
     out = proc.log().strip().splitlines()
-    assert len(out) == 1 and out[0].startswith("error: ") and "stale_after_s" in out[0] and "velocity_units" in out[0]
+    assert (
+        len(out) == 1
+        and out[0].startswith("error: ")
+        and "stale_after_s" in out[0]
+        and "velocity_units" in out[0]
+    )

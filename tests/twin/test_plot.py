@@ -13,15 +13,32 @@ def trajectory(tmp_path: Path) -> Path:
     rec = Recorder(tmp_path, "1", clock=lambda: T0)
     path = rec.start()
     for k in range(20):
-        rec.point(TrajectoryRow(t=T0 + k / 10, x=k * 0.05, y=0.0, z=0.8, yaw=0.0, vx=0.5, vy=0.0, vz=0.0,
-                                flight_state=FlightState.MOVING_FORWARDS, battery=90))
+        rec.point(
+            TrajectoryRow(
+                t=T0 + k / 10,
+                x=k * 0.05,
+                y=0.0,
+                z=0.8,
+                yaw=0.0,
+                vx=0.5,
+                vy=0.0,
+                vz=0.0,
+                flight_state=FlightState.MOVING_FORWARDS,
+                battery=90,
+            )
+        )
     rec.stop()
     return path
 
 
 def run_plot(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "services.twin.plot", *args], cwd=ROOT, capture_output=True,
-                          text=True, timeout=60)
+    return subprocess.run(
+        [sys.executable, "-m", "services.twin.plot", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
 
 
 def test_plot_writes_a_png_with_truth_and_route(tmp_path: Path):
@@ -29,8 +46,10 @@ def test_plot_writes_a_png_with_truth_and_route(tmp_path: Path):
     truth = tmp_path / "truth.csv"
     truth.write_text("t,x,y,z\n" + "".join(f"{T0 + k / 10},{k * 0.051},0.01,0.8\n" for k in range(20)))
     route = tmp_path / "route.csv"
-    route.write_text('# rrn-route v1 {"id": "1"}\nstep,t,cmd,x,y,z,yaw\n0,0.0,takeoff,0,0,0,0\n'
-                     "1,2.0,forward 100,0,0,0.8,0\nend,4.0,,1.0,0,0.8,0\n")
+    route.write_text(
+        '# rrn-route v1 {"id": "1"}\nstep,t,cmd,x,y,z,yaw\n0,0.0,takeoff,0,0,0,0\n'
+        "1,2.0,forward 100,0,0,0.8,0\nend,4.0,,1.0,0,0.8,0\n"
+    )
     out = tmp_path / "out.png"
     done = run_plot(str(traj), "--truth", str(truth), "--route", str(route), "-o", str(out))
     assert done.returncode == 0, done.stderr
@@ -47,7 +66,21 @@ def test_a_bad_truth_file_is_one_line_naming_the_line(tmp_path: Path):
 
 
 def test_closest_approach_per_route_point():
-    rows = [TrajectoryRow(t=T0 + k, x=k * 0.5, y=0.0, z=0.8, yaw=0.0, vx=0.0, vy=0.0, vz=0.0,
-                          flight_state=FlightState.HOVERING) for k in range(5)]
-    route = Track(x=[0.0, 1.0, 2.0], y=[0.0, 0.3, 0.0], z=[0.8, float("nan"), 0.4], t=[0.0] * 3, labels=[""] * 3)
+    rows = [
+        TrajectoryRow(
+            t=T0 + k,
+            x=k * 0.5,
+            y=0.0,
+            z=0.8,
+            yaw=0.0,
+            vx=0.0,
+            vy=0.0,
+            vz=0.0,
+            flight_state=FlightState.HOVERING,
+        )
+        for k in range(5)
+    ]
+    route = Track(
+        x=[0.0, 1.0, 2.0], y=[0.0, 0.3, 0.0], z=[0.8, float("nan"), 0.4], t=[0.0] * 3, labels=[""] * 3
+    )
     assert [round(d, 3) for d in closest_approach(rows, route)] == [0.0, 0.3, 0.4]

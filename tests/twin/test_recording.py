@@ -8,15 +8,31 @@ from common.codec import decode_command
 from common.models import Command, Event, FlightState
 from services.twin.config import TwinConfig
 from services.twin.recording import (
-    COMMAND_COLUMNS, TRAJECTORY_COLUMNS, CommandLogRow, Recorder, RecordingFileError, TrajectoryRow,
-    load_command_log, load_trajectory,
+    COMMAND_COLUMNS,
+    TRAJECTORY_COLUMNS,
+    CommandLogRow,
+    Recorder,
+    RecordingFileError,
+    TrajectoryRow,
+    load_command_log,
+    load_trajectory,
 )
 from services.twin.twin import DroneTwin
 from tests.support import ROOT
 from tests.twin.frames import T0, Clock, frame
 
-ROW = TrajectoryRow(t=T0, x=1.0, y=-0.5, z=0.8, yaw=-90.0, vx=0.5, vy=0.0, vz=0.0,
-                    flight_state=FlightState.MOVING_FORWARDS, battery=87)
+ROW = TrajectoryRow(
+    t=T0,
+    x=1.0,
+    y=-0.5,
+    z=0.8,
+    yaw=-90.0,
+    vx=0.5,
+    vy=0.0,
+    vz=0.0,
+    flight_state=FlightState.MOVING_FORWARDS,
+    battery=87,
+)
 
 
 def test_rows_are_on_disk_as_soon_as_written_and_load_back_typed(tmp_path: Path):
@@ -27,10 +43,26 @@ def test_rows_are_on_disk_as_soon_as_written_and_load_back_typed(tmp_path: Path)
     # Still open: a crash now must not lose these rows.
     assert path.read_text().splitlines()[0] == ",".join(TRAJECTORY_COLUMNS)
     [row] = load_trajectory(path)
-    assert row == TrajectoryRow(t=T0, x=1.0, y=-0.5, z=0.8, yaw=-90.0, vx=0.5, vy=0.0, vz=0.0,
-                                flight_state=FlightState.MOVING_FORWARDS, battery=87)
+    assert row == TrajectoryRow(
+        t=T0,
+        x=1.0,
+        y=-0.5,
+        z=0.8,
+        yaw=-90.0,
+        vx=0.5,
+        vy=0.0,
+        vz=0.0,
+        flight_state=FlightState.MOVING_FORWARDS,
+        battery=87,
+    )
     [cmd] = load_command_log(rec.command_file)
-    assert (cmd.event, cmd.cmd, cmd.token, cmd.source, cmd.reply) == ("cmd", "forward 50", "7", "teleop", None)
+    assert (cmd.event, cmd.cmd, cmd.token, cmd.source, cmd.reply) == (
+        "cmd",
+        "forward 50",
+        "7",
+        "teleop",
+        None,
+    )
     assert rec.stop() == path
     assert not rec.active
 
@@ -38,7 +70,9 @@ def test_rows_are_on_disk_as_soon_as_written_and_load_back_typed(tmp_path: Path)
 def test_a_bad_row_is_named_by_file_and_line(tmp_path: Path):
     path = tmp_path / "t.csv"
     good = "1800000000.000,0,0,0,0,0,0,0,Hovering,90"
-    path.write_text(",".join(TRAJECTORY_COLUMNS) + "\n" + good + "\n" + good.replace("Hovering", "Dancing") + "\n")
+    path.write_text(
+        ",".join(TRAJECTORY_COLUMNS) + "\n" + good + "\n" + good.replace("Hovering", "Dancing") + "\n"
+    )
     with pytest.raises(RecordingFileError, match=rf"{path}:3: flight_state"):
         load_trajectory(path)
     path.write_text(",".join(TRAJECTORY_COLUMNS) + "\n" + good + "\n1800000000.1,0,0\n" + good + "\n")
@@ -94,8 +128,9 @@ class Flown:
         self.events += self.twin.on_command(Command.from_text(text, source="teleop", token=3))
 
     def outcome(self, kind: str, text: str, **fields: object) -> None:
-        self.events += self.twin.on_event(Event.model_validate(
-            {"type": kind, "id": "1", "t": self.clock.now, "cmd": text, **fields}))
+        self.events += self.twin.on_event(
+            Event.model_validate({"type": kind, "id": "1", "t": self.clock.now, "cmd": text, **fields})
+        )
 
 
 def test_a_flight_from_takeoff_to_landing_is_one_pair_of_files(tmp_path: Path):
@@ -117,7 +152,10 @@ def test_a_flight_from_takeoff_to_landing_is_one_pair_of_files(tmp_path: Path):
     assert trajectory[-1].flight_state is FlightState.STANDBY
     log = load_command_log(f.rec.file.with_name(f.rec.file.name.replace("trajectory", "commands")))
     assert [(r.event, r.cmd) for r in log] == [
-        ("cmd", "takeoff"), ("sent", "takeoff"), ("answered", "takeoff"), ("cmd", "land"),
+        ("cmd", "takeoff"),
+        ("sent", "takeoff"),
+        ("answered", "takeoff"),
+        ("cmd", "land"),
     ]
     assert log[0].token == "3" and log[0].source == "teleop"
     assert len(list(tmp_path.rglob("*.csv"))) == 2
@@ -182,7 +220,20 @@ def test_a_recording_that_cannot_be_written_does_not_stop_the_twin(tmp_path: Pat
 def test_the_twin_refuses_a_record_dir_it_cannot_create(tmp_path: Path):
     blocker = tmp_path / "file"
     blocker.write_text("")
-    done = subprocess.run([sys.executable, "-m", "services.twin", "--record-dir", str(blocker / "rec"),
-                           "--zenoh", "tcp/127.0.0.1:9"], cwd=ROOT, capture_output=True, text=True, timeout=30)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "services.twin",
+            "--record-dir",
+            str(blocker / "rec"),
+            "--zenoh",
+            "tcp/127.0.0.1:9",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert done.returncode == 2
     assert done.stderr.startswith(f"error: record_dir {blocker / 'rec'}: cannot create it")
