@@ -38,6 +38,10 @@ class CommandSpec:
     reply: Reply
     moves: bool  # a flight command: needs the drone in the air (or takes it there)
     doc: str
+    # Harmless to send twice: a second copy does not change where the drone is. Only these may be
+    # re-sent when the answer is late: UDP loses the drone's `ok`, not only the command, and a
+    # repeated move would fly again. New commands default to not repeatable, the safe side.
+    repeatable: bool = False
 
 
 def _dist(n: str) -> Arg:
@@ -53,13 +57,15 @@ def _rc(n: str) -> Arg:
 
 
 _SPECS = [
-    CommandSpec("command", (), Reply.OK, False, "enter SDK mode"),
+    CommandSpec("command", (), Reply.OK, False, "enter SDK mode", repeatable=True),
     CommandSpec("takeoff", (), Reply.OK, True, "take off to about 80 cm"),
-    CommandSpec("land", (), Reply.OK, True, "land"),
-    CommandSpec("emergency", (), Reply.OK, False, "stop the motors at once (the drone falls)"),
-    CommandSpec("stop", (), Reply.OK, True, "hover in place"),
-    CommandSpec("streamon", (), Reply.OK, False, "video on"),
-    CommandSpec("streamoff", (), Reply.OK, False, "video off"),
+    CommandSpec("land", (), Reply.OK, True, "land", repeatable=True),
+    CommandSpec(
+        "emergency", (), Reply.OK, False, "stop the motors at once (the drone falls)", repeatable=True
+    ),
+    CommandSpec("stop", (), Reply.OK, True, "hover in place", repeatable=True),
+    CommandSpec("streamon", (), Reply.OK, False, "video on", repeatable=True),
+    CommandSpec("streamoff", (), Reply.OK, False, "video off", repeatable=True),
     *(
         CommandSpec(d, (_dist("x"),), Reply.OK, True, f"fly {d} x cm (20-500)")
         for d in ("up", "down", "left", "right", "forward", "back")
@@ -91,7 +97,14 @@ _SPECS = [
         True,
         "fly a curve through x1 y1 z1 to x2 y2 z2 cm at speed cm/s (10-60)",
     ),
-    CommandSpec("speed", (Arg("x", ArgKind.INT, 10, 100),), Reply.OK, False, "set speed cm/s (10-100)"),
+    CommandSpec(
+        "speed",
+        (Arg("x", ArgKind.INT, 10, 100),),
+        Reply.OK,
+        False,
+        "set speed cm/s (10-100)",
+        repeatable=True,
+    ),
     CommandSpec(
         "rc",
         (_rc("a"), _rc("b"), _rc("c"), _rc("d")),
@@ -101,7 +114,7 @@ _SPECS = [
     ),
     CommandSpec("wifi", (Arg("ssid", ArgKind.TEXT), Arg("pass", ArgKind.TEXT)), Reply.OK, False, "set Wi-Fi"),
     *(
-        CommandSpec(q, (), Reply.VALUE, False, f"read {q[:-1]}")
+        CommandSpec(q, (), Reply.VALUE, False, f"read {q[:-1]}", repeatable=True)
         for q in ("speed?", "battery?", "time?", "wifi?", "sdk?", "sn?")
     ),
 ]

@@ -12,9 +12,15 @@ Rules (DESIGN.md, "Safety rules of the driver"):
   queue, discard it and supersede the command in flight (the drone never
   answers an interrupted move);
 - `rc` is latest-wins and is sent even while a long move is in flight;
-- an answered command is tried `tries` times; after the last try without
-  answer the link is lost and the driver lands (repeatedly) until the state
-  shows the drone on the ground, or nothing has come from it for `gone_s`;
+- a command harmless to repeat (`sdk.CommandSpec.repeatable`: `command`,
+  reads, `speed`, `stop`, `land`, `emergency`) is tried `tries` times; any
+  other (a move, `takeoff`) is sent once: UDP loses the drone's `ok` as
+  often as the command, and a second `forward 500` would fly 5 m more. When
+  its answer is late the keepalive read probes the link: answered, the
+  command is `failed` (not repeated, outcome unknown) and the queue goes on;
+- after the last try of a repeatable command (or probe) without answer the
+  link is lost and the driver lands (repeatedly) until the state shows the
+  drone on the ground, or nothing has come from it for `gone_s`;
 - an `error` answer to a flight command while flying lands the drone;
 - battery below `battery_warn`: one warning per new lowest level; below
   `battery_critical` while flying: land;
@@ -167,6 +173,8 @@ class DroneSafety:
     rc: Job | None = None
     urgent: Job | None = None
     inflight: Job | None = None
+    # A command whose answer was late and that must not be repeated: the probe decides how it is reported.
+    unanswered: Job | None = None
     last_send: float = -math.inf
     last_was_rc: bool = False  # a queued command gets every other slot of a continuous rc stream
     last_rx: float = -math.inf
@@ -268,6 +276,7 @@ class DroneSafety:
         if job is None or not _matches(job, reply):
             return out  # a late answer to a superseded command
         self.inflight = None
+        self._give_up("the link is up", out)  # a reply while probing is the probe's: the drone hears us
         out.append(
             Note(
                 "answered",
@@ -390,11 +399,15 @@ class DroneSafety:
         if job is not None and not job.resend and now >= job.deadline:
             if job.name == "command" and self.link != "up":
                 self.inflight = None  # connecting: `command` is re-sent until answered
+            elif not job.spec.repeatable:
+                self.inflight = None
+                self.unanswered = job  # _dispatch sends the probe next
             elif job.attempt < self.limits.tries:
                 job.resend = True
             else:
                 self.inflight = None
                 self._fail(job, f"no answer after {job.attempt} tries", out)
+                self._give_up("the link is lost", out)
                 self._link_lost(now, out)
         if self.deadman_since is not None and now - self.deadman_since >= self.limits.grace_s:
             self.deadman_since = None
@@ -441,6 +454,7 @@ class DroneSafety:
             job, self.urgent = self.urgent, None
             if self.inflight is not None:
                 self._fail(self.inflight, f"superseded by {job.name}", out)
+            self._give_up(f"superseded by {job.name}", out)
             self._send(job, now, out)
             return
         job = self.inflight
@@ -451,6 +465,9 @@ class DroneSafety:
                 Note("retried", cmd=job.text, token=job.token, source=job.source, attempt=job.attempt + 1)
             )
             self._send(job, now, out)
+            return
+        if self.unanswered is not None and job is None:
+            self._send(self._probe(), now, out)
             return
         if self.link == "connecting":
             if self.inflight is None and now >= self.next_connect:
@@ -471,6 +488,22 @@ class DroneSafety:
             job = driver_job(self.limits.keepalive_cmd)
             job.timeout = self.limits.timeout_short_s
             self._send(job, now, out)
+
+    def _probe(self) -> Job:
+        """The keepalive read, or `battery?` when the keepalive is `rc` (never answered, so it cannot probe)."""
+        job = driver_job(self.limits.keepalive_cmd)
+        if not (job.answered and job.spec.repeatable):
+            job = driver_job("battery?")
+        job.timeout = self.limits.timeout_short_s
+        return job
+
+    def _give_up(self, verdict: str, out: list[Action]) -> None:
+        """Report the unanswered command: sending it again could fly it twice, so its outcome stays unknown."""
+        job, self.unanswered = self.unanswered, None
+        if job is None:
+            return
+        reason = f"no answer within {job.timeout:.1f} s; not repeated, outcome unknown ({verdict})"
+        self._fail(job, reason, out)
 
     def _lost_dispatch(self, now: float, out: list[Action]) -> None:
         """Link lost: land (fire and forget) while flying and not gone, else try to reconnect."""
@@ -511,6 +544,7 @@ class DroneSafety:
         if self.inflight is not None:
             self._fail(self.inflight, "superseded by emergency", out)
             self.inflight = None
+        self._give_up("superseded by emergency", out)
         self.urgent = None
         self._send(job, now, out)
         self._on_ground()

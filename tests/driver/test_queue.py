@@ -1,4 +1,4 @@
-"""The driver's command queue, tick by tick: pacing, one in flight, priorities, rc, retries."""
+"""The driver's command queue, tick by tick: pacing, one in flight, priorities, rc, retries of reads."""
 
 from __future__ import annotations
 
@@ -161,11 +161,13 @@ def test_three_tries_then_link_lost_and_land() -> None:
 def test_timeout_depends_on_the_kind_of_command() -> None:
     h = Harness()
     h.fly()
+    t0 = h.now
     h.cmd("forward 500")
-    h.advance(8.0)  # 5 s base + 500 cm at 50 cm/s: no retry before 15 s
-    assert not h.of("retried")
-    h.advance(8.0)
-    assert len(h.of("retried")) == 1
+    h.advance(14.9)  # 5 s base + 500 cm at 50 cm/s: the answer is awaited for 15 s
+    assert h.texts(since=t0 - 1e-6) == ["forward 500"]
+    assert not h.of("failed")
+    h.advance(0.2)
+    assert h.texts(since=t0 - 1e-6) == ["forward 500", "battery?"]  # a probe, never the move again
 
 
 def test_late_answer_of_a_superseded_read_is_not_the_land_answer() -> None:

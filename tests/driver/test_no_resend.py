@@ -1,0 +1,140 @@
+"""A move is never sent twice, tick by tick: a late answer is probed with a read instead of repeating the move.
+
+A real Tello loses its `ok` as often as the command, and by then it has flown:
+a second `forward 500` would fly 5 m more. Only commands harmless to repeat
+are re-sent.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from services.driver.safety import Limits
+from tests.driver.harness import Harness
+
+# One of each kind whose repeat changes where the drone is, with its timeout at the default limits (s).
+NOT_REPEATED = [
+    ("up 20", 5.4),
+    ("down 20", 5.4),
+    ("left 20", 5.4),
+    ("right 20", 5.4),
+    ("forward 50", 6.0),
+    ("back 50", 6.0),
+    ("cw 90", 8.0),
+    ("ccw 90", 8.0),
+    ("flip l", 5.0),
+    ("go 50 50 0 30", 7.4),
+    ("curve 100 0 0 100 100 0 30", 18.3),
+]
+# Commands harmless to repeat, with their timeout at the default limits (s).
+REPEATED = [("battery?", 1.0), ("speed?", 1.0), ("speed 50", 1.0), ("stop", 1.0), ("land", 10.0)]
+
+
+@pytest.mark.parametrize(("text", "timeout"), NOT_REPEATED)
+def test_a_move_whose_answer_is_lost_is_sent_once_and_an_answered_probe_goes_on_with_the_queue(
+    text: str, timeout: float
+) -> None:
+    h = Harness()
+    h.fly()
+    t0 = h.now
+    h.cmd(text, token="m")
+    h.cmd("speed 50", token="next")
+    h.advance(timeout + 0.05)
+    assert h.texts(since=t0 - 1e-6) == [text, "battery?"]
+    h.reply("80")  # the probe's answer: the link is up
+    failed = h.of("failed")[-1]
+    assert (failed.cmd, failed.token) == (text, "m")
+    assert (
+        failed.reason == f"no answer within {timeout:.1f} s; not repeated, outcome unknown (the link is up)"
+    )
+    h.advance(0.2)
+    assert h.texts(since=t0 - 1e-6) == [text, "battery?", "speed 50"]
+    h.reply("ok")
+    assert h.of("answered")[-1].token == "next"
+    assert h.safety.link == "up" and h.safety.flying and h.safety.failsafe is None
+    assert not h.of("retried") and not h.of("failsafe")
+    assert h.safety.status().failed == 1 and h.safety.status().retried == 0
+
+
+def test_a_takeoff_whose_answer_is_lost_is_not_sent_again() -> None:
+    h = Harness()
+    h.connect()
+    t0 = h.now  # `command` went out at t0
+    h.cmd("takeoff")
+    h.advance(10.15)
+    assert h.texts(since=t0) == ["takeoff", "battery?"]
+    h.reply("80")
+    assert h.of("failed")[-1].cmd == "takeoff"
+    h.state(h=80)  # the state says where it is: in the air
+    assert h.safety.flying
+    h.advance(2.0)
+    assert "takeoff" not in h.texts(since=t0 + 0.1)
+
+
+@pytest.mark.parametrize(("text", "timeout"), REPEATED)
+def test_a_command_harmless_to_repeat_is_sent_tries_times(text: str, timeout: float) -> None:
+    h = Harness()
+    h.fly()
+    t0 = h.now
+    h.cmd(text)
+    h.advance(3 * timeout + 0.2)
+    assert h.texts(since=t0 - 1e-6)[:3] == [text] * 3
+    assert [n.attempt for n in h.of("retried")] == [2, 3]
+    assert h.safety.link == "lost"
+
+
+def test_move_and_probes_unanswered_lose_the_link_and_land() -> None:
+    h = Harness()
+    h.fly()
+    t0 = h.now
+    h.cmd("forward 50", token="m")
+    h.advance(6.05 + 3 * 1.0)
+    assert h.texts(since=t0 - 1e-6)[:4] == ["forward 50", "battery?", "battery?", "battery?"]
+    failed = {n.cmd: n.reason for n in h.of("failed")}
+    assert failed == {
+        "forward 50": "no answer within 6.0 s; not repeated, outcome unknown (the link is lost)",
+        "battery?": "no answer after 3 tries",
+    }
+    assert h.of("link")[-1].reason == "link_lost"
+    assert (h.of("failsafe")[-1].action, h.of("failsafe")[-1].reason) == ("land", "link_lost")
+    h.advance(0.2)
+    assert h.last_sent() == "land"
+    assert h.texts().count("forward 50") == 1
+
+
+def test_a_land_while_probing_reports_the_move_and_lands() -> None:
+    h = Harness()
+    h.fly()
+    h.cmd("forward 50", token="m")
+    h.advance(6.15)
+    assert h.last_sent() == "battery?"
+    h.cmd("land")
+    h.advance(0.1)
+    assert h.last_sent() == "land"
+    failed = {n.cmd: n.reason for n in h.of("failed")}
+    assert (
+        failed["forward 50"] == "no answer within 6.0 s; not repeated, outcome unknown (superseded by land)"
+    )
+    h.reply("ok")
+    assert not h.safety.flying
+    assert h.texts().count("forward 50") == 1
+
+
+def test_the_late_ok_of_the_move_is_not_the_probes_answer() -> None:
+    h = Harness()
+    h.fly()
+    h.cmd("forward 50")
+    h.advance(6.05)
+    h.reply("ok")  # the move's answer, after its timeout: a read is answered with a value
+    assert not h.of("failed")
+    h.reply("80")
+    assert "(the link is up)" in (h.of("failed")[-1].reason or "")
+
+
+def test_the_probe_is_a_read_when_the_keepalive_is_an_rc() -> None:
+    h = Harness(Limits(keepalive_cmd="rc 0 0 0 0"))
+    h.fly()
+    t0 = h.now
+    h.cmd("cw 90")
+    h.advance(8.05)
+    assert h.texts(since=t0 - 1e-6) == ["cw 90", "battery?"]
