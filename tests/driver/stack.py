@@ -132,8 +132,8 @@ TIMESPEC = struct.Struct("qq")
 
 
 class FakeDrone:
-    """A UDP socket standing in for drone 1: answers reads and simple commands, streams a landed
-    drone's state, and records every datagram with the kernel's arrival stamp.
+    """A UDP socket standing in for drone 1: answers reads and simple commands, streams the state of a
+    drone at height `h` (landed by default), and records every datagram with the kernel's arrival stamp.
 
     Pacing is a property of the wire: the test process's own scheduling must not
     make two datagrams look closer than they arrived, so SO_TIMESTAMPNS has the
@@ -141,9 +141,12 @@ class FakeDrone:
     answered: they stay in flight.
     """
 
-    def __init__(self, ip: str, driver_ip: str, port: int = 8889, state_port: int = 8890, bat: int = 55):
+    def __init__(
+        self, ip: str, driver_ip: str, port: int = 8889, state_port: int = 8890, bat: int = 55, h: int = 0
+    ):
         self.driver = (driver_ip, state_port)
         self.bat = bat
+        self.h = h
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
         self.sock.bind((ip, port))
@@ -185,7 +188,7 @@ class FakeDrone:
     def _stream(self) -> None:
         while not self._stop.wait(0.1):
             try:
-                self.sock.sendto(state_text(self.bat), self.driver)
+                self.sock.sendto(state_text(self.bat, self.h), self.driver)
             except OSError:
                 return
 
@@ -211,5 +214,5 @@ def state_text(bat: int, h: int = 0) -> bytes:
     ).encode()
 
 
-def fake_drone(local_base: str, sim_base: str) -> FakeDrone:
-    return FakeDrone(drone_address(sim_base, 1), drone_address(local_base, 1))
+def fake_drone(local_base: str, sim_base: str, h: int = 0) -> FakeDrone:
+    return FakeDrone(drone_address(sim_base, 1), drone_address(local_base, 1), h=h)

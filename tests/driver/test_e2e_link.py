@@ -1,9 +1,11 @@
-"""The driver process against a fake drone socket: pacing, rc latest-wins, land jumps, spoofed state."""
+"""The driver process against a fake drone socket: pacing, rc latest-wins, land jumps, spoofed state, a move
+whose answer never comes."""
 
 from __future__ import annotations
 
 import signal
 import socket
+from pathlib import Path
 
 import pytest
 import zenoh
@@ -121,5 +123,34 @@ def test_invalid_commands_through_zenoh_reach_nothing_and_the_next_valid_one_fli
         wait_until(lambda: "speed 50" in drone.texts()[start:], 5.0, what="the valid command")
         assert drone.texts()[start:] == ["speed 50"]
         assert stack.driver is not None and stack.driver.alive()
+    finally:
+        drone.close()
+
+
+@pytest.mark.timeout(40)
+def test_a_flying_drone_that_never_answers_a_move_gets_it_once_and_the_next_command_flies(
+    procs: Processes, router: str, zsession: zenoh.Session, tmp_path: Path
+) -> None:
+    stack = new_stack(procs, router, zsession)
+    drone = fake_drone(stack.local_base, stack.sim_base, h=80)  # in the air; moves are never answered
+    try:
+        # forward 50 is awaited 0.5 s + 50 cm at 50 cm/s
+        stack.start_driver(config={"timeout_move_s": 0.5, "keepalive_s": 10.0}, tmp=tmp_path)
+        wait_until(lambda: (s := stack.status()) is not None and s.flying, 5.0, what="driver sees it flying")
+        start = len(drone.texts())
+        zsession.put(
+            keys.cmd("1"), b'{"cmd": "forward", "args": [50], "token": "f1"}', congestion_control=BLOCK
+        )
+        failed = stack.wait_event("1", 10.0, "forward 50 failed", type="failed", token="f1")
+        assert failed.reason == "no answer within 1.5 s; not repeated, outcome unknown (the link is up)"
+        assert drone.texts()[start:] == ["forward 50", "battery?"]  # the move once, then the probe
+        stack.put("cw 90")
+        wait_until(lambda: "cw 90" in drone.texts()[start:], 5.0, what="the next command at the drone")
+        sent = drone.texts()[start:]
+        assert sent.count("forward 50") == 1 and "land" not in sent
+        status = stack.status()
+        assert status is not None and status.link == "up" and status.flying and status.failsafe is None
+        assert status.retried == 0 and status.failed == 1
+        assert not stack.has_event("1", type="failsafe")
     finally:
         drone.close()

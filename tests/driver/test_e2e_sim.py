@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import signal
 import subprocess
 import time
@@ -14,7 +15,7 @@ import zenoh
 from common import keys
 from common.models import SimFaults
 from tests.driver.stack import new_stack
-from tests.support import ROOT, Processes, client_config, free_tcp_port, start_router, wait_until
+from tests.support import BLOCK, ROOT, Processes, client_config, free_tcp_port, start_router, wait_until
 
 ZENOH_CLI = ROOT / ".venv" / "bin" / "zenoh"
 
@@ -94,6 +95,47 @@ def test_dropped_replies_three_tries_then_land_and_link_lost(
 
     stack.fault(SimFaults(clear=True))
     wait_until(lambda: (s := stack.status()) and s.link == "up", 5.0, what="link up again")
+
+
+@pytest.mark.timeout(60)
+def test_dropped_replies_a_move_flies_once_then_probes_then_land_and_link_lost(
+    procs: Processes, router: str, zsession: zenoh.Session, tmp_path: Path
+) -> None:
+    stack = new_stack(procs, router, zsession)
+    stack.start_sim()
+    # forward 50 is awaited 1 s + 50 cm at 50 cm/s; the sim flies it at 1 m/s
+    stack.start_driver(config={"timeout_short_s": 0.5, "timeout_move_s": 1.0}, tmp=tmp_path)
+    stack.take_off()
+    before = stack.truth["1"].last()
+    assert before is not None
+
+    stack.fault(SimFaults(drop_replies=1.0))
+    time.sleep(0.3)
+    t0 = time.time()
+    zsession.put(keys.cmd("1"), b'{"cmd": "forward", "args": [50], "token": "f1"}', congestion_control=BLOCK)
+    stack.wait_event("1", 8.0, "link lost", type="link", state="lost", reason="link_lost")
+    stack.wait_event("1", 3.0, "the first fail-safe land", type="sent", cmd="land")
+    sent = [e for e in stack.events["1"].snapshot() if e.type == "sent" and e.t >= t0]
+    assert [(e.cmd, e.attempt) for e in sent[:5]] == [
+        ("forward 50", 1),
+        ("battery?", 1),
+        ("battery?", 2),
+        ("battery?", 3),
+        ("land", 1),
+    ]
+    assert stack.has_event(
+        "1",
+        type="failed",
+        token="f1",
+        reason="no answer within 2.0 s; not repeated, outcome unknown (the link is lost)",
+    )
+    assert stack.has_event("1", type="failsafe", action="land", reason="link_lost")
+    stack.wait_landed(timeout=10.0)
+    after = stack.truth["1"].last()
+    assert after is not None
+    flown = math.hypot(after.x - before.x, after.y - before.y)
+    assert 0.4 < flown < 0.6, flown  # 50 cm once; a repeat would have flown 1 m or more
+    assert not [e for e in stack.events["1"].snapshot() if e.cmd == "forward 50" and e.type == "retried"]
 
 
 @pytest.mark.timeout(60)
