@@ -1,4 +1,5 @@
-"""A flying drone on a bad link: lossy replies are retried without a spurious landing; a stopped state
+"""A flying drone on a bad link: reads whose replies are lost are retried, moves never (each flies once),
+without a spurious landing; a stopped state
 stream shows in the twin and in the driver's state age, and both recover when it returns; a low battery
 shows in the twin and lands the drone at the critical level."""
 
@@ -9,10 +10,11 @@ import time
 
 import pytest
 
+from common import sdk
 from tests.reliability.stack import Stack, Watch
 from tests.support import wait_until
 
-SEED = 53  # sim --seed: its reply dice for drone 1 are random.Random("53/1")
+SEED = 66  # sim --seed: its reply dice for drone 1 are random.Random("66/1")
 DROP = 0.3
 COMMANDS = [
     "battery?",
@@ -30,27 +32,40 @@ COMMANDS = [
 ]
 
 
-def expected_retries(seed: int, drone_id: str, commands: int, tries: int = 3) -> tuple[int, int]:
-    """Replay the sim's dice: (retries, commands that would fail) for `commands` answered commands in a row."""
+def expected_outcomes(
+    seed: int, drone_id: str, commands: list[str], tries: int = 3
+) -> tuple[int, list[str], int]:
+    """Replay the sim's dice, one roll per reply: (re-sends, the moves that fail, links lost) for `commands`.
+
+    A read is re-sent until answered; a move is sent once, and when its reply is lost the driver's probe
+    read (re-sent until answered) decides: answered, the move fails and the next command goes out.
+    """
     dice = random.Random(f"{seed}/{drone_id}")
-    retries = failed = 0
-    for _ in range(commands):
+    retries = lost = 0
+    failed: list[str] = []
+    for text in commands:
+        if not sdk.COMMANDS[text.split()[0]].repeatable:
+            if dice.random() >= DROP:
+                continue
+            failed.append(text)
         for attempt in range(tries):
             if dice.random() >= DROP:
                 break
             if attempt == tries - 1:
-                failed += 1
+                lost += 1
             else:
                 retries += 1
-    return retries, failed
+    return retries, failed, lost
 
 
 @pytest.mark.timeout(90)
-def test_lossy_replies_are_retried_a_stopped_state_stream_recovers_and_a_low_battery_shows_and_lands(
+def test_lossy_replies_retry_reads_never_moves_a_stopped_state_stream_recovers_and_a_low_battery_lands(
     procs, router, zsession, tmp_path
 ):
-    retries, failures = expected_retries(SEED, "1", len(COMMANDS))
-    assert failures == 0 and retries >= 4, "pick a seed whose dice retry often but never fail three times"
+    retries, failed_moves, lost = expected_outcomes(SEED, "1", COMMANDS)
+    assert lost == 0 and retries >= 4 and len(failed_moves) >= 3, (
+        "pick a seed whose dice retry reads often, lose some moves' replies, but never three probes in a row"
+    )
     stack = Stack(
         procs,
         router,
@@ -70,15 +85,27 @@ def test_lossy_replies_are_retried_a_stopped_state_stream_recovers_and_a_low_bat
     watch.fault(drop_replies=DROP)
     time.sleep(0.5)
     start = time.time()
+    first = watch.last_truth()
     for text in COMMANDS:
         t0 = time.time()
         watch.put(text)
-        watch.answered(text, t0, 10.0)
+        watch.events.wait_for(
+            lambda e: e.type in ("answered", "failed") and e.cmd == text and e.t >= t0, 10.0, f"`{text}` done"
+        )
     watch.fault(clear=True)
-    assert [e.cmd for e in watch.events_of("failed", start)] == []
+    failed = watch.events_of("failed", start)
+    assert [e.cmd for e in failed] == failed_moves
+    assert all(e.reason and "not repeated, outcome unknown (the link is up)" in e.reason for e in failed)
     assert [e for e in watch.events_of("failsafe", start)] == []
-    assert "land" not in [e.cmd for e in watch.events_of("sent", start)]
+    sent = [e.cmd for e in watch.events_of("sent", start)]
+    assert "land" not in sent
+    assert [t for t in sent if t in COMMANDS and not t.endswith("?")] == [
+        t for t in COMMANDS if not t.endswith("?")
+    ]
     assert len(watch.events_of("retried", start)) == retries
+    # Each move flown once: the turns and climbs cancel out, so the drone is back where it started.
+    last = watch.hover_after(time.time(), 5.0)
+    assert abs(last.yaw - first.yaw) < 2.0 and abs(last.z - first.z) < 0.05, (first, last)
     assert all(s.flying for s in watch.truth.snapshot() if s.t >= start)
     status = watch.status()
     assert status is not None and status.link == "up" and status.flying
