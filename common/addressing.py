@@ -12,6 +12,7 @@ import ipaddress
 
 TELLO_CMD_PORT = 8889
 TELLO_STATE_PORT = 8890
+TELLO_VIDEO_PORT = 11111  # the drone sends its camera here after `streamon`
 REAL_TELLO_IP = "192.168.10.1"  # used only behind --real
 SIM_BASE_IP = "127.0.1.1"
 DRIVER_BASE_IP = "127.0.2.1"

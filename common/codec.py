@@ -33,6 +33,11 @@ def to_msgpack(msg: BaseModel) -> bytes:
     return msgpack.packb(msg.model_dump(mode="json"), use_bin_type=True)
 
 
+def to_msgpack_binary(msg: BaseModel) -> bytes:
+    """msgpack with bytes fields as msgpack binary (video frames); `decode` reads it back."""
+    return msgpack.packb(msg.model_dump(), use_bin_type=True)
+
+
 def to_json(msg: BaseModel) -> bytes:
     return msg.model_dump_json().encode()
 

@@ -44,6 +44,11 @@ def cmd(drone_id: str) -> str:
     return _key(drone_id, "cmd")
 
 
+def video(drone_id: str) -> str:
+    """The camera's H.264 stream, one access unit per sample, published by the driver."""
+    return _key(drone_id, "video")
+
+
 def events(drone_id: str) -> str:
     return _key(drone_id, "events")
 

@@ -248,6 +248,29 @@ class Event(_OpenMsg):
     state: str | None = None  # link state or similar, for link events
 
 
+class VideoFrame(_OpenMsg):
+    """One H.264 access unit (a coded frame, Annex-B) of the drone's camera, on tello/<id>/video."""
+
+    id: str
+    seq: int  # per drone, +1 per published access unit: a jump means frames were lost
+    recv_time: float  # Unix time, s, when the driver received the frame's last datagram
+    key: bool  # an IDR frame with SPS and PPS in front: a decoder can start here
+    data: bytes
+
+
+class VideoHealth(_OpenMsg):
+    """The camera stream as the driver receives it (a field of DriverStatus)."""
+
+    fps: float  # access units per second over the last 2 s
+    kbps: float
+    frames: int  # access units published
+    key_frames: int
+    gaps: int  # losses detected (each one waits for the next key frame)
+    dropped: int  # access units not published while waiting for a key frame
+    age: float | None  # s since the last access unit, None if none yet
+    foreign_datagrams: int = 0  # video datagrams from an address other than the drone's
+
+
 LinkState = Literal["connecting", "up", "lost"]
 
 
@@ -269,6 +292,7 @@ class DriverStatus(_OpenMsg):
     failed: int = 0
     foreign_datagrams: int = 0  # state datagrams from an address other than the drone's
     failsafe: str | None = None  # reason of the fail-safe landing in progress, if any
+    video: VideoHealth | None = None  # None until the first video datagram
 
 
 RrnState = Literal["idle", "recording", "repeating", "aborted", "done", "refused"]

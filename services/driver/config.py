@@ -52,6 +52,7 @@ class DriverConfig(Section):
     drone_port: int = Field(addressing.TELLO_CMD_PORT, ge=1, le=65535)
     local_ip: list[str] | None = None  # one base address, or one address per drone
     state_port: int = Field(addressing.TELLO_STATE_PORT, ge=1, le=65535)
+    video_port: int = Field(addressing.TELLO_VIDEO_PORT, ge=1, le=65535)  # camera stream, same local ip
     real: bool = False
 
     @field_validator("drone_ip")

@@ -25,11 +25,12 @@ import zenoh
 from pydantic import BaseModel
 
 from common import codec, keys, sdk
-from common.models import DriverStatus, Event, StateFrame
-from common.session import msgpack_publisher, reply_msg
+from common.models import DriverStatus, Event, StateFrame, VideoFrame
+from common.session import MSGPACK_ENCODING, msgpack_publisher, reply_msg
 from services.driver.config import DriverConfig
 from services.driver.link import DroneLink
 from services.driver.safety import Action, DroneSafety, Note, Send
+from services.driver.video_link import VideoLink
 
 log = logging.getLogger(__name__)
 
@@ -44,11 +45,13 @@ class Drone:
     id: str
     link: DroneLink
     safety: DroneSafety
+    video: VideoLink
     seq: int = 0
     controllers: set[str] = field(default_factory=set)
     bad_states: int = 0
     state_pub: zenoh.Publisher | None = None
     events_pub: zenoh.Publisher | None = None
+    video_pub: zenoh.Publisher | None = None
 
 
 @dataclass(frozen=True)
@@ -82,7 +85,12 @@ class Driver:
         try:
             for drone_id, addr in cfg.addresses(ids).items():
                 link = DroneLink(drone_id, addr)
-                self.drones[drone_id] = Drone(drone_id, link, DroneSafety(limits))
+                try:
+                    video = VideoLink(drone_id, addr.local_ip, cfg.video_port, addr.drone_ip)
+                except Exception:
+                    link.close()
+                    raise
+                self.drones[drone_id] = Drone(drone_id, link, DroneSafety(limits), video)
                 log.info(
                     "drone %s: %s -> %s:%d, state on %s:%d",
                     drone_id,
@@ -104,6 +112,7 @@ class Driver:
         for drone in self.drones.values():
             sel.register(drone.link.cmd_sock, selectors.EVENT_READ, (drone, True))
             sel.register(drone.link.state_sock, selectors.EVENT_READ, (drone, False))
+            sel.register(drone.video.sock, selectors.EVENT_READ, drone.video)
         sel.register(self._wake_r, selectors.EVENT_READ, None)
         tick_s = self.cfg.tick_s
         next_tick = next_router = time.monotonic()
@@ -113,6 +122,9 @@ class Driver:
                 for key, _ in sel.select(max(0.0, next_tick - time.monotonic())):
                     if key.data is None:
                         self._drain_wakeups()
+                        continue
+                    if isinstance(key.data, VideoLink):
+                        self._video(key.data)
                         continue
                     drone, is_cmd = key.data
                     if is_cmd:
@@ -186,6 +198,20 @@ class Driver:
         pub = drone.state_pub
         if pub is not None:
             self.outbox.put(pub, frame)
+
+    def _video(self, video: VideoLink) -> None:
+        """Publish each completed access unit at once (no outbox: a frame is worth most when new)."""
+        drone = self.drones[video.drone_id]
+        with self.lock:
+            units = video.receive(time.time(), time.monotonic())
+        pub = drone.video_pub
+        for au in units:
+            frame = VideoFrame(id=drone.id, seq=video.next_seq(), recv_time=au.t, key=au.key, data=au.data)
+            if pub is not None:
+                try:
+                    pub.put(codec.to_msgpack_binary(frame))
+                except zenoh.ZError as exc:
+                    log.debug("drone %s: video frame not published: %s", drone.id, exc)
 
     def _wake(self) -> None:
         try:
@@ -293,6 +319,14 @@ class Driver:
             # BLOCK, as for state: an outcome event lost in a burst would leave a client guessing
             # (publishing runs on the outbox thread, so a slow router never stalls the I/O loop).
             drone.events_pub = msgpack_publisher(session, keys.events(drone.id))
+            # DROP and express: a congested router loses frames (subscribers see the seq gap and
+            # wait for the next key frame) rather than stall the I/O thread or delay the stream.
+            drone.video_pub = session.declare_publisher(
+                keys.video(drone.id),
+                encoding=MSGPACK_ENCODING,
+                congestion_control=zenoh.CongestionControl.DROP,
+                express=True,
+            )
 
     def _on_status_query(self, query: zenoh.Query) -> None:
         asked = zenoh.KeyExpr(str(query.key_expr))
@@ -304,6 +338,7 @@ class Driver:
     def status(self, drone: Drone) -> DriverStatus:
         with self.lock:
             s = drone.safety.status()
+            video = drone.video.status(time.monotonic())
         age = None if s.last_state is None else round(time.monotonic() - s.last_state, 3)
         return DriverStatus(
             id=drone.id,
@@ -321,6 +356,7 @@ class Driver:
             failed=s.failed,
             foreign_datagrams=drone.link.foreign,
             failsafe=s.failsafe,
+            video=video,
         )
 
     def _close_zenoh(self) -> None:
@@ -328,7 +364,7 @@ class Driver:
             self._closing = True
             session, self.session = self.session, None
         for drone in self.drones.values():
-            drone.state_pub = drone.events_pub = None
+            drone.state_pub = drone.events_pub = drone.video_pub = None
         self.outbox.close()
         if session is not None:
             self._decls.clear()
@@ -337,6 +373,7 @@ class Driver:
     def _close_links(self) -> None:
         for drone in self.drones.values():
             drone.link.close()
+            drone.video.close()
         self._wake_r.close()
         self._wake_w.close()
 

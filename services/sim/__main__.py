@@ -9,6 +9,7 @@ import time
 from common import addressing
 from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
 from common.config import load_section
+from services.sim.camera import Cameras
 from services.sim.config import SimConfig
 from services.sim.node import SimNode
 from services.sim.udp import SimBindError, UdpServer
@@ -38,13 +39,30 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--drift", type=float, nargs=2, metavar=("VX", "VY"), help="wind, world frame m/s")
     p.add_argument(
+        "--camera-size",
+        metavar="WxH",
+        type=_size,
+        help="camera frames, e.g. 320x240 for a fleet (default 960x720, the real Tello's)",
+    )
+    p.add_argument(
         "--no-noise", action="store_true", help="no sensor noise, jitter or slow drift (deterministic)"
     )
     return p
 
 
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give WIDTHxHEIGHT, e.g. 320x240") from None
+    return w, h
+
+
 def config_from(args: argparse.Namespace) -> SimConfig:
+    size = args.camera_size or (None, None)
     overrides: dict[str, object] = {
+        "camera_width": size[0],
+        "camera_height": size[1],
         "ip": args.ip,
         "port": args.port,
         "state_port": args.state_port,
@@ -79,7 +97,8 @@ def _main() -> int:
     stop = stop_event()
     world = World(ids, cfg.world_params(), time.monotonic())
     node = SimNode(args.zenoh, ids)
-    server = UdpServer(world, addresses(cfg, ids), cfg.physics_hz, cfg.state_hz, edge=node)
+    cameras = Cameras(ids, cfg.camera_params())
+    server = UdpServer(world, addresses(cfg, ids), cfg.physics_hz, cfg.state_hz, edge=node, cameras=cameras)
     try:
         server.open()
     except SimBindError as exc:

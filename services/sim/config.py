@@ -8,9 +8,11 @@ from pydantic import Field
 
 from common import addressing
 from common.config import Section
+from services.sim.camera import CameraParams
 from services.sim.drone import DroneParams
 from services.sim.physics import PhysicsParams
 from services.sim.power import PowerParams
+from services.sim.scene import Room
 from services.sim.sensors import SensorParams
 from services.sim.world import WorldParams
 
@@ -19,6 +21,12 @@ class SimConfig(Section):
     ip: str = addressing.SIM_BASE_IP  # drone number n binds drone_address(ip, n)
     port: int = Field(default=addressing.TELLO_CMD_PORT, ge=1, le=65535)
     state_port: int = Field(default=addressing.TELLO_STATE_PORT, ge=1, le=65535)
+    video_port: int = Field(default=addressing.TELLO_VIDEO_PORT, ge=1, le=65535)  # where streamon sends
+    camera_width: int = Field(default=960, ge=16, le=1920, multiple_of=2)  # the real Tello: 960x720
+    camera_height: int = Field(default=720, ge=16, le=1440, multiple_of=4)
+    camera_fps: float = Field(default=30.0, gt=0.0, le=60.0)
+    camera_gop: int = Field(default=30, ge=1, le=600)  # frames between key frames
+    room: tuple[float, float, float] = (8.0, 8.0, 3.0)  # flying area seen by the camera: x, y, height, m
     seed: int = 0
     mission_pad: bool = False  # prefix state datagrams with mid/x/y/z/mpry
     noise: bool = True  # sensor noise, hover jitter and slow drift; False for determinism
@@ -39,6 +47,15 @@ class SimConfig(Section):
     flight_minutes: float = Field(default=12.0, gt=0.0)
     land_battery_pct: float = Field(default=1.0, ge=0.0, le=100.0)
     baro_base_m: float = 100.0
+
+    def camera_params(self) -> CameraParams:
+        return CameraParams(
+            width=self.camera_width,
+            height=self.camera_height,
+            fps=self.camera_fps,
+            gop=self.camera_gop,
+            room=Room(*self.room),
+        )
 
     def world_params(self) -> WorldParams:
         return WorldParams(
@@ -63,6 +80,7 @@ class SimConfig(Section):
                 watchdog_s=self.watchdog_s,
                 land_battery_pct=self.land_battery_pct,
                 state_port=self.state_port,
+                video_port=self.video_port,
             ),
             seed=self.seed,
             wind=self.drift,

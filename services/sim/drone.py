@@ -46,6 +46,7 @@ class DroneParams:
     land_battery_pct: float = 1.0  # the drone lands by itself below this
     flip_s: float = 1.0
     state_port: int = 8890
+    video_port: int = 11111
     sdk_version: str = "20"
     wifi_snr: int = 90
 
@@ -114,6 +115,7 @@ class Drone:
         self.rng = rng
         self.faults = FaultState()
         self.state_addr: Addr | None = None
+        self.video_on = False  # between `streamon` and `streamoff`
         self.speed_cms = params.default_speed_cms
         self.last_cmd = now
         self.task: Task | None = None
@@ -125,6 +127,11 @@ class Drone:
         """Motors on and in the air (a falling drone is not flying: it takes no commands)."""
         ph = self.physics
         return bool(ph.mode[self.i] != OFF and (ph.odo[self.i, 2] > 0.0 or self.task is not None))
+
+    @property
+    def video_addr(self) -> Addr | None:
+        """Where the video goes: port `video_port` of the address that sent `command`."""
+        return None if self.state_addr is None else (self.state_addr[0], self.p.video_port)
 
     @property
     def battery(self) -> float:
@@ -275,7 +282,10 @@ class Drone:
         if name == "speed":
             self.speed_cms = int(args[0])
             return self._reply("ok", addr)
-        if name in ("streamon", "streamoff", "wifi"):
+        if name in ("streamon", "streamoff"):
+            self.video_on = name == "streamon"
+            return self._reply("ok", addr)
+        if name == "wifi":
             return self._reply("ok", addr)
         return self._reply(self._read(name), addr)
 

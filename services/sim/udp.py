@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from common.models import SimFaults, SimTruth
+from services.sim.camera import Cameras
 from services.sim.drone import Addr, Reply
 from services.sim.world import World
 
@@ -62,6 +63,7 @@ class UdpServer:
         physics_hz: float,
         state_hz: float,
         edge: Edge | None = None,
+        cameras: Cameras | None = None,
         clock: Callable[[], float] = time.monotonic,
         wall: Callable[[], float] = time.time,
     ):
@@ -74,6 +76,7 @@ class UdpServer:
         # the twin would then queue behind.
         self.state_slots = max(1, min(len(addresses), STATE_SLOTS))
         self.edge = edge
+        self.cameras = cameras
         self.clock = clock
         self.wall = wall
         self.socks: list[socket.socket] = []
@@ -99,6 +102,8 @@ class UdpServer:
         )
 
     def close(self) -> None:
+        if self.cameras is not None:
+            self.cameras.close()
         for sock in self.socks:
             try:
                 self.selector.unregister(sock)
@@ -116,6 +121,8 @@ class UdpServer:
         slot_period = self.state_period / self.state_slots
         while not stop.is_set():
             due = min(next_physics, next_state, self._out[0].due if self._out else next_state)
+            if self.cameras is not None:
+                due = min(due, self.cameras.next_time())
             timeout = max(0.0, due - self.clock())
             ready = self.selector.select(timeout)
             self._apply_faults()  # first: a fault put before a datagram arrived applies to it
@@ -125,6 +132,7 @@ class UdpServer:
             if now >= next_physics:
                 for drone, reply in self.world.step(now):
                     self._queue_reply(drone.i, reply, now)
+                self._switch_cameras(now)
                 next_physics += self.physics_period
                 if next_physics < now:
                     next_physics = now + self.physics_period
@@ -134,6 +142,8 @@ class UdpServer:
                 next_state += slot_period
                 if next_state < now:
                     next_state = now + slot_period
+            if self.cameras is not None:
+                self._video_tick(now)
             self._flush(self.clock())
 
     # ---- inbound -------------------------------------------------------
@@ -200,6 +210,26 @@ class UdpServer:
             # Sent now when there is no latency: flush first, so truth follows its datagram.
             self._flush(now)
             self.edge.publish_truths(indices, self.world.truths(self.wall(), indices))
+
+    def _switch_cameras(self, now: float) -> None:
+        if self.cameras is None:
+            return
+        for drone in self.world.drones:
+            self.cameras.set_on(drone.i, drone.video_on and drone.video_addr is not None, now)
+
+    def _video_tick(self, now: float) -> None:
+        """Render, encode and queue the next frame of every camera that is due (rendered even when
+        the link is cut, as a real drone's camera keeps running)."""
+        assert self.cameras is not None
+        for i in self.cameras.due(now):
+            drone = self.world.drones[i]
+            datagrams = self.cameras.frame(i, self.world.camera_pose(i), now)
+            addr = drone.video_addr
+            if addr is None or drone.faults.link_cut:
+                continue
+            due = now + drone.faults.latency_s
+            for data in datagrams:
+                self._push(i, data, addr, due)
 
     def _flush(self, now: float) -> None:
         while self._out and self._out[0].due <= now:

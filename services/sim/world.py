@@ -18,6 +18,7 @@ from common.models import SimTruth
 from services.sim.drone import Addr, Drone, DroneParams, Reply
 from services.sim.physics import OFF, Physics, PhysicsParams
 from services.sim.power import Power, PowerParams
+from services.sim.scene import Pose
 from services.sim.sensors import SensorParams, Sensors
 
 MAX_STEP_S = 0.1  # a longer gap (a stalled process) is simulated as this much time
@@ -79,6 +80,11 @@ class World:
 
     def datagram(self, values: dict[str, float]) -> bytes:
         return self.sensors.datagram(values)
+
+    def camera_pose(self, index: int) -> Pose:
+        """The true pose of drone `index`, where its camera is."""
+        x, y, z = self.physics.position()[index].tolist()
+        return Pose(x, y, z, float(self.physics.yaw_wrapped()[index]))
 
     def truths(self, t: float | None = None, indices: Sequence[int] | None = None) -> list[SimTruth]:
         t = time.time() if t is None else t

@@ -1,0 +1,105 @@
+"""UDP 11111 of one drone: its camera datagrams in, access units out (services.driver.video).
+
+The socket binds the driver's own local address for that drone (as the
+command and state sockets do), so every drone of a fleet has its own video
+port and two streams can never mix; datagrams from any address but the
+drone's are counted and dropped. It is bound from the start: a drone sends
+video only after `streamon`, and nothing is lost while the command is in
+flight.
+"""
+
+from __future__ import annotations
+
+import errno
+import logging
+import socket
+
+from common.models import VideoHealth
+from services.driver.link import LinkError
+from services.driver.video import AccessUnit, Reassembler, StreamHealth
+
+log = logging.getLogger(__name__)
+
+RECV_BUFFER = 1 << 20  # a 960x720 key frame is some 30 datagrams, sent at once
+MAX_READS = 256  # per wake-up, so that a flood cannot starve the other drones
+
+
+class VideoLink:
+    def __init__(self, drone_id: str, local_ip: str, port: int, drone_ip: str):
+        self.drone_id = drone_id
+        self.drone_ip = drone_ip
+        self.reassembler = Reassembler()
+        self.health = StreamHealth()
+        self.seq = 0
+        self.foreign = 0
+        self.heard = False
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECV_BUFFER)
+            sock.bind((local_ip, port))
+        except OSError as exc:
+            sock.close()
+            hint = " (another driver running?)" if exc.errno == errno.EADDRINUSE else ""
+            raise LinkError(
+                f"drone {drone_id}: cannot bind the video socket to {local_ip}:{port}: {exc.strerror}{hint}"
+            ) from None
+        sock.setblocking(False)
+        self.sock = sock
+
+    def receive(self, t: float, now: float) -> list[AccessUnit]:
+        """Access units completed by the pending datagrams; `t` wall time, `now` monotonic."""
+        out: list[AccessUnit] = []
+        r = self.reassembler
+        gaps = r.gaps
+        for _ in range(MAX_READS):
+            try:
+                data, source = self.sock.recvfrom(65536)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # e.g. an ICMP error reported on the socket
+                break
+            if source[0] != self.drone_ip:
+                self.foreign += 1
+                if self.foreign == 1 or self.foreign % 100 == 0:
+                    log.warning(
+                        "drone %s: dropped video datagram from %s:%d, not the drone (%d so far)",
+                        self.drone_id,
+                        *source,
+                        self.foreign,
+                    )
+                continue
+            if not self.heard:
+                self.heard = True
+                log.info("drone %s: video datagrams arriving", self.drone_id)
+            out += r.push(data, t)
+        if r.gaps > gaps:
+            log.info(
+                "drone %s: video loss detected (%d so far), waiting for a key frame", self.drone_id, r.gaps
+            )
+        for au in out:
+            self.health.record(au, now)
+        return out
+
+    def next_seq(self) -> int:
+        seq = self.seq
+        self.seq += 1
+        return seq
+
+    def status(self, now: float) -> VideoHealth | None:
+        if not self.heard and not self.foreign:
+            return None
+        h = self.health
+        fps, kbps = h.rates(now)
+        return VideoHealth(
+            fps=round(fps, 2),
+            kbps=round(kbps, 1),
+            frames=h.frames,
+            key_frames=h.key_frames,
+            gaps=self.reassembler.gaps,
+            dropped=self.reassembler.dropped,
+            age=None if h.last is None else round(now - h.last, 3),
+            foreign_datagrams=self.foreign,
+        )
+
+    def close(self) -> None:
+        self.sock.close()
