@@ -7,6 +7,8 @@ tello-cli fault 1 '{"drop_replies": true}'                  simulator fault inje
 tello-cli rrn 1 record|stop|abort|repeat last [open|closed] record-and-repeat control
 tello-cli record 1 start|stop                               explicit trajectory recording
 tello-cli alive ['tello/*/alive/**']                        who is up: liveliness tokens
+tello-cli video 1 --out f.mp4 [--seconds S] [--frames N]    record the camera (no re-encoding)
+tello-cli video 1 --snapshot f.png --frames 30              decode the stream, save the last frame
 """
 
 from __future__ import annotations
@@ -25,8 +27,9 @@ from pydantic import ValidationError
 
 from common import codec, keys
 from common.cli import fail, run_main, setup_logging, stop_event
-from common.models import Command, SimFaults
+from common.models import Command, SimFaults, VideoFrame
 from common.session import DEFAULT_ENDPOINT, MSGPACK_ENCODING, make_config
+from common.video import Decoder, Mp4Writer, write_png
 
 SOURCE = "cli"
 CONNECT_TIMEOUT_MS = 5000
@@ -127,6 +130,57 @@ class Client:
         finally:
             sub.undeclare()
 
+    def video(
+        self,
+        drone_id: str,
+        out: str | None,
+        snapshot: str | None,
+        seconds: float | None,
+        frames: int | None,
+    ) -> dict[str, object]:
+        """Record and/or decode tello/<id>/video from the next key frame on; returns what was done."""
+        samples: queue.Queue[bytes] = queue.Queue()
+        writer = Mp4Writer(out) if out else None
+        decoder = Decoder() if snapshot else None
+        last = None
+        taken = decoded = 0
+        stop = stop_event()
+        deadline = time.monotonic() + seconds if seconds is not None else None
+        sub = self.session.declare_subscriber(
+            keys.video(drone_id), lambda s: samples.put(s.payload.to_bytes())
+        )
+        try:
+            while not stop.is_set() and (frames is None or taken < frames):
+                timeout = 0.1 if deadline is None else min(0.1, deadline - time.monotonic())
+                if timeout <= 0:
+                    break
+                try:
+                    frame = codec.decode(samples.get(timeout=timeout), VideoFrame)
+                except queue.Empty:
+                    continue
+                except codec.DecodeError:
+                    continue
+                if writer is not None:
+                    taken += writer.write(frame)
+                if decoder is not None:
+                    images = decoder.decode(frame)
+                    decoded += len(images)
+                    last = images[-1] if images else last
+                    if writer is None:
+                        taken = decoder.admitted
+        finally:
+            sub.undeclare()
+            if writer is not None:
+                writer.close()
+        if snapshot and last is not None:
+            write_png(snapshot, last)
+        return {
+            "frames": taken,
+            "out": out if taken and out else None,
+            "decoded": decoded,
+            "snapshot": snapshot if last is not None else None,
+        }
+
     def get(self, selector: str, timeout: float) -> Iterator[str]:
         for reply in self.session.get(selector, timeout=timeout):
             if reply.ok is not None:
@@ -203,6 +257,17 @@ def build_parser() -> argparse.ArgumentParser:
     alive.add_argument("key", nargs="?", default="tello/*/alive/**", help="default 'tello/*/alive/**'")
     alive.add_argument("--timeout", type=float, default=2.0, metavar="S", help="query timeout (default 2 s)")
 
+    video = sub.add_parser(
+        "video", help="record the drone's camera to MP4 (no re-encoding) or a PNG snapshot"
+    )
+    video.add_argument("id", help="drone id (the drone must have got streamon)")
+    video.add_argument("--out", metavar="FILE.mp4", help="write the stream to this MP4 file")
+    video.add_argument("--snapshot", metavar="FILE.png", help="decode the stream and save its last frame")
+    video.add_argument("--seconds", type=float, metavar="S", help="stop after S seconds")
+    video.add_argument(
+        "--frames", type=int, metavar="N", help="stop after N frames (from the first key frame)"
+    )
+
     record = sub.add_parser("record", help="start or stop the twin's explicit trajectory recording")
     record.add_argument("id", help="drone id")
     record.add_argument("action", choices=("start", "stop"))
@@ -214,7 +279,7 @@ def run(argv: list[str] | None = None) -> int:
     setup_logging(args.log_level)
     # Validate everything before connecting, so that a typo fails at once.
     try:
-        if args.command in ("send", "fault", "rrn", "record"):
+        if args.command in ("send", "fault", "rrn", "record", "video"):
             drone = _drone(args.id)
         if args.command == "send":
             command = Command.from_text(" ".join(args.words), source=SOURCE, token=args.token)
@@ -222,6 +287,8 @@ def run(argv: list[str] | None = None) -> int:
             faults = parse_faults(args.faults)
         elif args.command == "rrn":
             rrn_text = parse_rrn(args.action, args.rest)
+        elif args.command == "video" and not (args.out or args.snapshot):
+            raise ValueError("video: give --out FILE.mp4, --snapshot FILE.png or both")
     except ValidationError as exc:
         fail(f"{args.command}: {codec.validation_reason(exc)}")
     except ValueError as exc:
@@ -262,6 +329,12 @@ def run(argv: list[str] | None = None) -> int:
             client.put_text(keys.rrn_control(drone), rrn_text)
         elif args.command == "record":
             client.put_text(keys.twin_record(drone), args.action)
+        elif args.command == "video":
+            done = client.video(drone, args.out, args.snapshot, args.seconds, args.frames)
+            print(json.dumps(done), flush=True)
+            if not done["frames"]:
+                print(f"no video frames on {keys.video(drone)}: did the drone get streamon?", file=sys.stderr)
+                return 1
     finally:
         session.close()
     return 0

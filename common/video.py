@@ -47,11 +47,13 @@ class Decoder:
     def __init__(self) -> None:
         self.gate = Gate()
         self.ctx = av.CodecContext.create("h264", "r")
+        self.admitted = 0  # access units given to the decoder
         self.errors = 0
 
     def decode(self, frame: VideoFrame) -> list[np.ndarray]:
         if not self.gate.admit(frame):
             return []
+        self.admitted += 1
         try:
             return [f.to_ndarray(format="rgb24") for f in self.ctx.decode(av.Packet(frame.data))]
         except av.error.FFmpegError as exc:
