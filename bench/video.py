@@ -1,0 +1,244 @@
+"""Video: the sim camera's cost per stream, a fleet of streaming sim drones, and frame latency, side by side.
+
+1. Cost per frame in this process (no sockets): render (services.sim.scene)
+   and encode (services.sim.camera.Encoder) at each size; per stream at
+   30 fps that is `ms per frame x 3` % of one core.
+2. Fleet: router, `tello-sim --drones N --camera-size WxH`, `tello-driver
+   --drones N`; every drone gets `streamon`; CPU of the sim and the driver
+   from /proc over the window, divided by N, and the frames per second a
+   subscriber of `tello/*/video` receives per drone.
+3. Latency, glass to glass: this process renders and encodes each frame
+   (t0), sends its datagrams as a Tello does from a fake drone's address to
+   the driver, and a Zenoh subscriber decodes the published frame (t1): t1
+   - t0. Beside it, the same frames sent straight over UDP to a socket of
+   this process that reassembles and decodes them (no driver, no Zenoh).
+   "driver + router" is the last datagram sent -> the sample arrived at the
+   subscriber: an upper bound of the driver's share (datagram in ->
+   access unit published), which also holds the router hop.
+
+    python bench/video.py [--drones 10] [--size 160x120] [--seconds 8] [--frames 300]
+"""
+
+from __future__ import annotations
+
+import argparse
+import queue
+import socket
+import sys
+import threading
+import time
+from pathlib import Path
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import av  # noqa: E402
+import zenoh  # noqa: E402
+
+from bench import harness  # noqa: E402
+from common import codec, keys  # noqa: E402
+from common.addressing import drone_address  # noqa: E402
+from common.models import VideoFrame  # noqa: E402
+from services.driver.video import Reassembler  # noqa: E402
+from services.sim.camera import Encoder, packetize  # noqa: E402
+from services.sim.scene import Camera, Pose, Room  # noqa: E402
+
+SIZES = [(160, 120), (320, 240), (960, 720)]
+GOAL_DRIVER_P99_MS = 5.0
+
+
+def cost_per_frame(width: int, height: int, frames: int) -> dict[str, float]:
+    camera = Camera(width, height, Room())
+    enc = Encoder(width, height, 30.0, 30)
+    render = encode = 0.0
+    for i in range(frames):
+        t = time.process_time()
+        img = camera.render(Pose(0.3, -0.2, 0.8, -1.5 * i))
+        t1 = time.process_time()
+        enc.encode(img)
+        t2 = time.process_time()
+        render += t1 - t
+        encode += t2 - t1
+    enc.close()
+    r, e = 1000 * render / frames, 1000 * encode / frames
+    return {
+        "render_ms": round(r, 2),
+        "encode_ms": round(e, 2),
+        "cpu_pct_per_stream_30fps": round((r + e) * 3.0, 1),
+    }
+
+
+def fleet(n: int, size: str, seconds: float) -> dict[str, object]:
+    bases = harness.private_bases()
+    ids = [str(i) for i in range(1, n + 1)]
+    counts: dict[str, int] = {i: 0 for i in ids}
+    lock = threading.Lock()
+    with harness.Stack("video") as stack:
+        stack.router()
+        sim = stack.service("services.sim", "--drones", str(n), "--ip", bases.sim, "--camera-size", size)
+        drv = stack.service(
+            "services.driver", "--drones", str(n), "--drone-ip", bases.sim, "--local-ip", bases.driver
+        )
+        with harness.open_session(stack.endpoint) as session:
+            harness.wait_alive(session, ids, "driver")
+            time.sleep(2.0)  # links up
+            for i in ids:
+                session.put(keys.cmd(i), b"streamon")
+
+            def on_video(sample: zenoh.Sample) -> None:
+                with lock:
+                    counts[keys.drone_id_of(str(sample.key_expr))] += 1
+
+            sub = session.declare_subscriber(keys.video(keys.ANY), on_video)
+            time.sleep(2.0)  # every stream running
+            with lock:
+                start = dict(counts)
+            with harness.ProcSampler({"sim": sim, "driver": drv}) as sampler:
+                time.sleep(seconds)
+            usage = sampler.usage()
+            with lock:
+                fps = {i: (counts[i] - start[i]) / seconds for i in ids}
+            sub.undeclare()
+            stack.check_alive()
+    return {
+        "drones": n,
+        "size": size,
+        "sim_cpu_pct": usage.cpu_percent["sim"],
+        "driver_cpu_pct": usage.cpu_percent["driver"],
+        "sim_cpu_pct_per_stream": round(usage.cpu_percent["sim"] / n, 1),
+        "driver_cpu_pct_per_stream": round(usage.cpu_percent["driver"] / n, 1),
+        "fps_per_drone_min": round(min(fps.values()), 1),
+        "fps_per_drone_mean": round(sum(fps.values()) / n, 1),
+        "sim_rss_mb": usage.rss_mb.get("sim"),
+    }
+
+
+def latency(width: int, height: int, count: int) -> dict[str, object]:
+    """Glass to glass through the driver and Zenoh, and straight over UDP, at 30 fps."""
+    bases = harness.private_bases()
+    drone_ip = drone_address(bases.sim, 1)
+    received: queue.SimpleQueue[tuple[float, bytes]] = queue.SimpleQueue()
+    t0: list[float] = []
+    last_sent: list[float] = []
+    through: list[float] = []
+    through_driver: list[float] = []
+    direct: list[float] = []
+    with harness.Stack("video-latency") as stack, harness.FakeDrone(drone_ip) as fake:
+        stack.router()
+        stack.service("services.driver", "--drone-ip", bases.sim, "--local-ip", bases.driver)
+        fake.wait_for_command()
+        with harness.open_session(stack.endpoint) as session:
+            harness.wait_alive(session, ["1"], "driver")
+            sub = session.declare_subscriber(
+                keys.video("1"), lambda s: received.put((time.perf_counter(), s.payload.to_bytes()))
+            )
+            time.sleep(0.5)
+            driver_video = (drone_address(bases.driver, 1), 11111)
+            for path in ("zenoh", "udp"):
+                camera, enc = Camera(width, height, Room()), Encoder(width, height, 30.0, 30)
+                decoder = av.CodecContext.create("h264", "r")
+                if path == "udp":
+                    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                    rx.bind((drone_address(bases.driver, 2), 11111))
+                    rx.settimeout(1.0)
+                    target = rx.getsockname()
+                    reassembler = Reassembler()
+                else:
+                    target = driver_video
+                period = 1.0 / 30
+                due = time.perf_counter()
+                for k in range(count):
+                    due += period
+                    time.sleep(max(0.0, due - time.perf_counter()))
+                    start = time.perf_counter()
+                    grams = [
+                        g
+                        for au in enc.encode(camera.render(Pose(0.0, 0.0, 0.8, -2.0 * k)))
+                        for g in packetize(au)
+                    ]
+                    for g in grams:
+                        fake.sock.sendto(g, target)
+                    sent = time.perf_counter()
+                    if path == "udp":
+                        units = []
+                        while not units:
+                            units = reassembler.push(rx.recv(65536), 0.0)
+                        for u in units:
+                            decoder.decode(av.Packet(u.data))
+                        direct.append(1000 * (time.perf_counter() - start))
+                        continue
+                    t0.append(start)
+                    last_sent.append(sent)
+                    try:
+                        arrived, payload = received.get(timeout=1.0)
+                    except queue.Empty:
+                        continue
+                    frame = codec.decode(payload, VideoFrame)
+                    decoder.decode(av.Packet(frame.data))
+                    done = time.perf_counter()
+                    through.append(1000 * (done - t0[frame.seq]))
+                    through_driver.append(1000 * (arrived - last_sent[frame.seq]))
+                enc.close()
+                if path == "udp":
+                    rx.close()
+            sub.undeclare()
+    return {
+        "size": f"{width}x{height}",
+        "frames": count,
+        "through_driver_and_zenoh_ms": harness.percentiles(through),
+        "straight_udp_ms": harness.percentiles(direct),
+        "driver_plus_router_ms": harness.percentiles(through_driver),
+        "goal_driver_p99_ms": GOAL_DRIVER_P99_MS,
+        "received": len(through),
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--drones", type=int, default=10)
+    p.add_argument("--size", default="160x120", help="camera size of the fleet run")
+    p.add_argument("--seconds", type=float, default=8.0, help="fleet measuring window")
+    p.add_argument("--frames", type=int, default=300, help="frames of each latency path")
+    args = p.parse_args()
+
+    costs = {f"{w}x{h}": cost_per_frame(w, h, 60 if w > 320 else 150) for w, h in SIZES}
+    harness.print_table(
+        "sim camera cost per frame (this process)",
+        ["size", "render ms", "encode ms", "% core per stream at 30 fps"],
+        [[k, v["render_ms"], v["encode_ms"], v["cpu_pct_per_stream_30fps"]] for k, v in costs.items()],
+    )
+    w, h = (int(v) for v in args.size.split("x"))
+    lat = latency(w, h, args.frames)
+    harness.print_table(
+        f"frame latency at {lat['size']}, ms ({lat['received']} of {args.frames} frames through the driver)",
+        ["path", "p50", "p99", "max"],
+        [
+            [name, lat[key]["p50"], lat[key]["p99"], lat[key]["max"]]
+            for name, key in (
+                ("render -> decoded via driver + Zenoh", "through_driver_and_zenoh_ms"),
+                ("render -> decoded straight over UDP", "straight_udp_ms"),
+                ("last datagram -> sample (driver + router)", "driver_plus_router_ms"),
+            )
+        ],
+    )
+    flt = fleet(args.drones, args.size, args.seconds)
+    harness.print_table(
+        f"fleet: {flt['drones']} streaming sim drones at {flt['size']}",
+        ["sim % core", "per stream", "driver % core", "per stream", "fps/drone min", "mean"],
+        [
+            [
+                flt["sim_cpu_pct"],
+                flt["sim_cpu_pct_per_stream"],
+                flt["driver_cpu_pct"],
+                flt["driver_cpu_pct_per_stream"],
+                flt["fps_per_drone_min"],
+                flt["fps_per_drone_mean"],
+            ]
+        ],
+    )
+    path = harness.write_result("video", {"cost_per_frame": costs, "latency": lat, "fleet": flt})
+    print(f"\nwrote {path}")
+
+
+if __name__ == "__main__":
+    main()
