@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -123,7 +124,9 @@ def test_streams_of_two_drones_never_mix_and_frames_change_as_a_drone_turns(stac
         for viewer, drone in ((one, "1"), (two, "2")):
             seqs = [f.seq for f in viewer.samples]
             assert all(f.id == drone for f in viewer.samples)
-            assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # one stream, nothing lost on loopback
+            # One stream in order. Not necessarily gap-free: the driver publishes video with DROP, and a
+            # loaded machine does drop a frame now and then (the decoder then waits for a key frame).
+            assert seqs == sorted(set(seqs))
             assert viewer.samples[0].key  # subscribed before streamon: the driver starts at a key frame
             assert viewer.decoder.errors == 0
             assert all(img.shape == (SIZE[1], SIZE[0], 3) for img in viewer.frames_after(0))
@@ -135,6 +138,22 @@ def test_streams_of_two_drones_never_mix_and_frames_change_as_a_drone_turns(stac
     assert status is not None and status.video is not None
     assert status.video.fps > 10 and status.video.kbps > 0 and status.video.gaps == 0
     assert status.video.frames >= 25 and status.video.key_frames >= 1 and status.video.age < 1.0
+
+
+@pytest.mark.timeout(60)
+def test_streamoff_stops_the_stream(stack: Stack) -> None:
+    viewer = Viewer(stack.session, "1")
+    try:
+        stream_on(stack, "1")
+        wait_until(lambda: viewer.samples, 10.0, what="drone 1's video")
+        stack.put("streamoff", "1")
+        stack.wait_event("1", 5.0, "streamoff answered", type="answered", cmd="streamoff", reply="ok")
+        time.sleep(0.3)  # frames already on their way
+        n = len(viewer.samples)
+        time.sleep(1.0)
+        assert len(viewer.samples) == n
+    finally:
+        viewer.close()
 
 
 @pytest.mark.timeout(60)
