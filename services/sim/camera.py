@@ -14,8 +14,6 @@ import logging
 from dataclasses import dataclass
 from fractions import Fraction
 
-import av
-import av.error
 import numpy as np
 
 from services.sim.scene import Camera, Pose, Room
@@ -35,6 +33,8 @@ class CameraParams:
 
 
 def encoder_name() -> str:
+    import av.error
+
     try:
         av.codec.Codec("libx264", "w")
     except av.error.FFmpegError:
@@ -57,6 +57,10 @@ class Encoder:
     """H.264 encoding of yuv420p frames; one per streaming drone."""
 
     def __init__(self, width: int, height: int, fps: float, gop: int):
+        # PyAV (FFmpeg) is imported by the first camera that starts: a sim that never gets `streamon`
+        # starts as fast as before (services must reach their signal handlers quickly, even loaded).
+        import av
+
         name = encoder_name()
         ctx = av.CodecContext.create(name, "w")
         ctx.width, ctx.height = width, height
@@ -74,12 +78,16 @@ class Encoder:
         self.pts = 0
 
     def encode(self, yuv: np.ndarray) -> list[bytes]:
+        import av
+
         frame = av.VideoFrame.from_ndarray(yuv, format="yuv420p")
         frame.pts = self.pts
         self.pts += 1
         return [bytes(p) for p in self.ctx.encode(frame)]
 
     def close(self) -> None:
+        import av.error
+
         try:
             self.ctx.encode(None)  # flush; nothing is waiting without B-frames or lookahead
         except av.error.FFmpegError:
