@@ -1,4 +1,11 @@
-"""Fly the thesis's test routes in the sim's pure model, in-process, and feed the twin its state stream.
+"""Fly test routes in the sim's pure model, in-process, and feed the twin its state stream.
+
+THESIS_ROUTES are the three routes of the thesis's first experiment (section
+7.1, Figure 7.1), flown the way its pilot flew them at 0.5 m/s: a Move key
+starts a motion (one `rc` with 50 on one stick, what teleop's stick mode
+sends) that lasts until the next Stop (`stop`); no route turns, the sides are
+flown sideways and backwards. PROJECT_ROUTES are the project's own extra
+routes (SDK moves, a turn), not the thesis's.
 
 No sockets and no sleeps: the sim's World is stepped at its physics rate on
 a simulated clock; every 100 ms (with a little receive jitter, as over Wi-Fi)
@@ -27,14 +34,15 @@ T0 = 1_800_000_000.0
 
 @dataclass(frozen=True)
 class Cmd:
-    """An SDK command sent when the previous one is done; answered ones wait for their reply."""
+    """An answered SDK command, sent when the previous step is done; then the pilot waits `pause` s."""
 
     text: str
+    pause: float = 0.0
 
 
 @dataclass(frozen=True)
 class Hold:
-    """Send `text` (an rc command) and let it act for `seconds`."""
+    """Send `text` (an rc command, not answered) and let it act for `seconds`."""
 
     text: str
     seconds: float
@@ -42,10 +50,71 @@ class Hold:
 
 Step = Cmd | Hold
 
+SPEED_MPS = 0.5  # the thesis's maximum speed (section 7.1); an rc stick of 50 flies it in the sim
+PILOT_PAUSE_S = 1.5  # a pilot's pause after Takeoff and after each Stop
+_STICK = {"forward": "rc 0 50 0 0", "back": "rc 0 -50 0 0", "right": "rc 50 0 0 0", "left": "rc -50 0 0 0"}
 
-# Thesis routes in a 2 x 3 m room, at 0.5 m/s at most.
-ROUTES: dict[str, list[Step]] = {
-    "rectangle_stops": [
+
+def move(key: str, metres: float) -> Hold:
+    """A Move key held for `metres` at SPEED_MPS (the next Stop ends it; its braking adds what the start lost)."""
+    return Hold(_STICK[key], metres / SPEED_MPS)
+
+
+TAKEOFF = Cmd("takeoff", PILOT_PAUSE_S)
+STOP = Cmd("stop", PILOT_PAUSE_S)
+LAND = Cmd("land")
+
+# Table 7.1's 14 commands. The thesis gives the sequence, a forward leg of about 1.8 m (section 7.2.1)
+# and a landing at the takeoff's north coordinate (7.1); the other legs are ours: the outline of the
+# letter L, 1.0 m wide, inside the thesis's 2 m x 3 m test area.
+THESIS_L: list[Step] = [
+    TAKEOFF,
+    move("forward", 1.8),
+    STOP,
+    move("right", 0.5),
+    STOP,
+    move("back", 1.2),
+    STOP,
+    move("right", 0.5),
+    STOP,
+    move("back", 0.6),
+    STOP,
+    move("left", 1.0),
+    STOP,
+    LAND,
+]
+
+THESIS_ROUTES: dict[str, list[Step]] = {
+    # Figure 7.1 (a): 2 m north (forward), 1 m east (right), 2 m south, 1 m west, a Stop after each side.
+    "thesis_rectangle_stops": [
+        TAKEOFF,
+        move("forward", 2.0),
+        STOP,
+        move("right", 1.0),
+        STOP,
+        move("back", 2.0),
+        STOP,
+        move("left", 1.0),
+        STOP,
+        LAND,
+    ],
+    # Figure 7.1 (b): the same sides, each Move key straight after the last, one Stop at the end.
+    "thesis_rectangle_no_stops": [
+        TAKEOFF,
+        move("forward", 2.0),
+        move("right", 1.0),
+        move("back", 2.0),
+        move("left", 1.0),
+        STOP,
+        LAND,
+    ],
+    "thesis_l": THESIS_L,
+}
+
+# The project's own routes: SDK moves at `speed 50` over a 3 m x 2 m box, and an L that turns 90 deg halfway
+# (where body-frame and world-frame velocities differ).
+PROJECT_ROUTES: dict[str, list[Step]] = {
+    "project_box_moves": [
         Cmd("takeoff"),
         Cmd("speed 50"),
         Cmd("forward 300"),
@@ -58,16 +127,7 @@ ROUTES: dict[str, list[Step]] = {
         Hold("rc 0 0 0 0", 1.0),
         Cmd("land"),
     ],
-    "rectangle": [
-        Cmd("takeoff"),
-        Hold("rc 0 50 0 0", 6.0),
-        Hold("rc -50 0 0 0", 4.0),
-        Hold("rc 0 -50 0 0", 6.0),
-        Hold("rc 50 0 0 0", 4.0),
-        Hold("rc 0 0 0 0", 1.0),
-        Cmd("land"),
-    ],
-    "l_shape": [
+    "project_turn_l": [
         Cmd("takeoff"),
         Cmd("speed 50"),
         Cmd("forward 300"),
@@ -78,11 +138,14 @@ ROUTES: dict[str, list[Step]] = {
     ],
 }
 
+ROUTES: dict[str, list[Step]] = {**THESIS_ROUTES, **PROJECT_ROUTES}
+
 
 @dataclass
 class Sample:
     truth: SimTruth
     pose: Pose
+    frame: StateFrame  # what the twin was fed
 
 
 @dataclass
@@ -167,7 +230,7 @@ def fly(
                 )
                 seq += 1
                 pose, _ = twin.on_frame(frame)
-                flight.samples.append(Sample(truth, pose))
+                flight.samples.append(Sample(truth, pose, frame))
         return replies
 
     def send(text: str) -> list[str]:
@@ -190,5 +253,6 @@ def fly(
         twin.on_event(Event(type="answered", id="1", t=clock[0], cmd=step.text, reply=replies[0]))
         if replies[0] != "ok":
             raise AssertionError(f"{step.text!r} answered {replies[0]!r}")
+        advance(clock[0] + step.pause)
     advance(clock[0] + 1.0)
     return flight
