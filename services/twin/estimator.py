@@ -5,17 +5,35 @@ the world frame by that frame's yaw and integrated with the trapezoidal rule
 over the true time between frames (the driver's receive times), because
 frames do not arrive every 100 ms exactly. Height comes from a small Kalman
 filter over (z, vz, baro bias) that fuses h, tof (when valid), baro and vgz.
+
+ThesisEstimator is the thesis's horizontal estimate (section 6.2.3,
+equations 6.1-6.6), kept as the baseline the twin is measured against; the
+twin does not use it.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
-from common.models import StateFrame
+from common.models import FlightState, StateFrame
 from services.twin.config import TwinConfig
 
 _UNIT = {"dm/s": 0.1, "cm/s": 0.01}
+_MILLI_G = 9.80665 / 1000.0  # agx/agy are in 0.001 g
+MOVING = frozenset(
+    {
+        FlightState.MOVING_FORWARDS,
+        FlightState.MOVING_BACKWARDS,
+        FlightState.MOVING_LEFT,
+        FlightState.MOVING_RIGHT,
+        FlightState.RISING,
+        FlightState.SINKING,
+        FlightState.ROTATING_CW,
+        FlightState.ROTATING_CCW,
+    }
+)
 
 
 def wrap_deg(angle: float) -> float:
@@ -209,3 +227,43 @@ class PoseEstimator:
             distance=self._distance,
         )
         return self.last
+
+
+@dataclass
+class ThesisEstimator:
+    """The thesis's dead reckoning, equations 6.1-6.6 as written, in our world frame (x forward at the start, y left).
+
+    Per frame, only while the flight state is a moving one:
+    t_diff = t_curr - t_prev (6.1); v_x = a_x t_diff + vel_x, v_y = a_y t_diff + vel_y (6.2, 6.3), body
+    frame, SDK axes (x forward, y right); the direction of flight is the angle of (v_x, v_y) from the nose,
+    clockwise, plus the bearing from yaw, mod 360 (6.4); d = |v_x| + |v_y| (6.5) scaled by `scale` (6.6:
+    d / 10); a d of at most `min_distance` is dropped, a longer one moves the agent by d that way.
+    The thesis states no units for 6.6: with speeds in m/s its 1/10 is the distance flown in the Tello's
+    nominal 100 ms between frames, whatever the real gap (t_diff enters only the acceleration term).
+    It gives no value for the minimum distance either: ours, 5 mm, is half a 0.1 m/s reading's step.
+    """
+
+    velocity_unit: Literal["dm/s", "cm/s"] = "dm/s"
+    x: float = 0.0
+    y: float = 0.0
+    start_yaw: float = 0.0  # world, deg CCW (TwinConfig.yaw)
+    scale: float = 0.1
+    min_distance: float = 0.005  # m
+    _t_prev: float | None = None
+
+    def update(self, frame: StateFrame, state: FlightState) -> tuple[float, float]:
+        t_prev, self._t_prev = self._t_prev, frame.recv_time
+        if t_prev is None or state not in MOVING:
+            return self.x, self.y  # the first frame only starts the clock of 6.1
+        t_diff = frame.recv_time - t_prev  # 6.1
+        unit = _UNIT[self.velocity_unit]
+        v_x = frame.agx * _MILLI_G * t_diff + frame.vgx * unit  # 6.2
+        v_y = frame.agy * _MILLI_G * t_diff + frame.vgy * unit  # 6.3
+        dir_frame = math.degrees(math.atan2(v_y, v_x)) % 360.0  # clockwise from the nose
+        bearing = (frame.yaw - self.start_yaw) % 360.0  # clockwise from world +x
+        dir_world = math.radians((dir_frame + bearing) % 360.0)  # 6.4
+        d = (abs(v_x) + abs(v_y)) * self.scale  # 6.5, 6.6
+        if d > self.min_distance:
+            self.x += d * math.cos(dir_world)
+            self.y -= d * math.sin(dir_world)  # clockwise is towards -y
+        return self.x, self.y

@@ -17,13 +17,15 @@ def frame(
     vgx: int = 0,
     vgy: int = 0,
     vgz: int = 0,
+    agx: float = 0.0,
+    agy: float = 0.0,
     h: int = 0,
     tof: int = 10,
     baro: float = 100.0,
     bat: int = 90,
     drone_id: str = "1",
 ) -> StateFrame:
-    """A frame received at T0 + t, with the SDK's units (vg* dm/s body, vgz down, yaw CW deg)."""
+    """A frame received at T0 + t, with the SDK's units (vg* dm/s body, vgz down, ag* 0.001 g, yaw CW deg)."""
     return StateFrame(
         id=drone_id,
         seq=seq,
@@ -41,8 +43,8 @@ def frame(
         bat=bat,
         baro=baro,
         time=0,
-        agx=0.0,
-        agy=0.0,
+        agx=agx,
+        agy=agy,
         agz=-1000.0,
     )
 
