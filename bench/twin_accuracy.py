@@ -1,19 +1,20 @@
-"""Twin accuracy on the thesis's three routes, against the sim's truth, with the thesis's estimator as the baseline.
+"""Twin accuracy on the thesis's three routes (and the project's own), against the sim's truth, beside the thesis's estimator.
 
 The flights come from tests/twin/routes.py (the twin's accuracy test flies
-the same routes): the sim's pure model with its default noise (velocity
-noise, hover jitter, slow drift) and a DroneTwin, in-process on a simulated
-clock, so a run takes seconds and is reproducible by seed. Every figure is
-the mean over --seeds runs (seeds 0..N-1); `worst_final_error_m` is the worst.
-Path length is the truth's 3D path, take-off and landing included. An extra
-diagonal route (not the thesis's) shows where the Manhattan sum goes wrong.
+the same routes): the thesis's rectangle with and without stops and Table
+7.1's L, flown as its pilot flew them (rc at 0.5 m/s until Stop, sideways
+and backwards, no turns); the project's own box of SDK moves and its L with
+a turn; and a diagonal out and back (ours too) where the Manhattan sum goes
+wrong. The sim's pure model with its default noise (velocity noise, hover
+jitter, slow drift) and a DroneTwin run in-process on a simulated clock, so a
+run takes seconds and is reproducible by seed. Every figure is the mean over
+--seeds runs (seeds 0..N-1); `worst_final_error_m` is the worst. Path length
+is the truth's 3D path, take-off and landing included.
 
-Baseline ("thesis"): a fixed 100 ms step per frame whatever the real gap,
-and the frame's speed taken as |forward| + |left| (Manhattan) along the
-dominant body axis (the flight state MovingForwards/Left/...), rotated by
-the frame's yaw. It reads the same velocities as the twin (the pose's vx/vy
-are the frame's readings in the world frame) and takes the twin's height,
-so the two differ only in the horizontal dead reckoning.
+Baseline: services.twin.estimator.ThesisEstimator (equations 6.1-6.6 as
+written), fed the same state frames and the twin's flight state (its
+"only while moving"), with the twin's height, so the two differ only in the
+horizontal dead reckoning.
 
     python bench/twin_accuracy.py [--seeds 5] [--no-plots]
 """
@@ -21,7 +22,6 @@ so the two differ only in the horizontal dead reckoning.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,19 +32,17 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench import harness  # noqa: E402
-from common.models import Pose  # noqa: E402
+from services.twin.estimator import ThesisEstimator  # noqa: E402
 from tests.twin import routes  # noqa: E402
 
 TRANSITION_MARGIN_S = 0.3  # frames this close to a truth state change are not scored
 
-THESIS_ROUTES: dict[str, list[routes.Step]] = {
-    "rectangle_stops": routes.ROUTES["rectangle_stops"],
-    "rectangle_no_stops": routes.ROUTES["rectangle"],
-    "l_shape": routes.ROUTES["l_shape"],
-}
-# Not the thesis's: out and back along a diagonal, where |forward| + |left| overstates the speed by 41 %.
+THESIS_ROUTES = routes.THESIS_ROUTES
+# The project's own: its routes of tests/twin/routes.py, and a diagonal out and back, where |v_x| + |v_y|
+# overstates the speed by 41 %.
 EXTRA_ROUTES: dict[str, list[routes.Step]] = {
-    "diagonal": [
+    **routes.PROJECT_ROUTES,
+    "project_diagonal": [
         routes.Cmd("takeoff"),
         routes.Hold("rc -35 35 0 0", 5.0),
         routes.Hold("rc 0 0 0 0", 1.0),
@@ -53,31 +51,6 @@ EXTRA_ROUTES: dict[str, list[routes.Step]] = {
         routes.Cmd("land"),
     ],
 }
-
-
-class ThesisEstimator:
-    """The thesis's dead reckoning: x += (|forward| + |left|) * 0.1 along the way the drone is moving."""
-
-    STEP_S = 0.1
-
-    def __init__(self) -> None:
-        self.x = 0.0
-        self.y = 0.0
-
-    def update(self, pose: Pose) -> tuple[float, float, float]:
-        psi = math.radians(pose.yaw)
-        c, s = math.cos(psi), math.sin(psi)
-        forward, left = c * pose.vx + s * pose.vy, -s * pose.vx + c * pose.vy
-        speed = abs(forward) + abs(left)
-        if speed > 0.0:
-            bf, bl = (
-                (math.copysign(1.0, forward), 0.0)
-                if abs(forward) >= abs(left)
-                else (0.0, math.copysign(1.0, left))
-            )
-            self.x += speed * self.STEP_S * (c * bf - s * bl)
-            self.y += speed * self.STEP_S * (s * bf + c * bl)
-        return self.x, self.y, pose.z
 
 
 @dataclass
@@ -93,7 +66,7 @@ class RouteScore:
 
 def baseline_track(f: routes.Flight) -> np.ndarray:
     est = ThesisEstimator()
-    return np.array([est.update(s.pose) for s in f.samples])
+    return np.array([(*est.update(s.frame, s.pose.flight_state), s.pose.z) for s in f.samples])
 
 
 def score(f: routes.Flight) -> RouteScore:
@@ -121,12 +94,12 @@ def plot(name: str, f: routes.Flight, out: Path) -> None:
     twin = np.array([[s.pose.x, s.pose.y] for s in f.samples])
     base = baseline_track(f)
     fig, ax = plt.subplots(figsize=(5, 6))
-    # Top-down with x forward pointing up and y left pointing left, as seen from above.
+    # Top-down as the thesis draws it: forward (its north) up, right (its east) to the right.
     ax.plot(-truth[:, 1], truth[:, 0], "k-", lw=2, label="sim truth")
     ax.plot(-twin[:, 1], twin[:, 0], "b--", lw=1.5, label="twin")
     ax.plot(-base[:, 1], base[:, 0], "r:", lw=1.5, label="thesis estimator")
-    ax.set_xlabel("-y (m, right)")
-    ax.set_ylabel("x (m, forward)")
+    ax.set_xlabel("-y (m, right; the thesis's east)")
+    ax.set_ylabel("x (m, forward; the thesis's north)")
     ax.set_aspect("equal")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
@@ -159,7 +132,7 @@ def run(seeds: int = 5, plots: bool = True) -> dict[str, object]:
             "baseline_final_error_m": mean("baseline_final_error_m"),
             # On a diagonal no one state of the thesis's table is right, so it is not scored there.
             "flight_state_agreement": round(mean("flight_state_agreement"), 1)
-            if name in THESIS_ROUTES
+            if name != "project_diagonal"
             else None,
             "baseline_mean_error_m": mean("baseline_mean_error_m"),
             "final_error_pct_of_path": round(100.0 * mean("final_error_m") / path, 2),
