@@ -1,27 +1,37 @@
-"""Record-and-repeat in the sim: the thesis's chapter 7 experiment (Table 7.1), open loop against closed loop.
+"""Record-and-repeat in the sim: the thesis's experiment 2 (section 7.2) on Table 7.1's L, open and closed loop.
 
-The thesis's L-trajectory (takeoff, speed 50, forward 300, ccw 90,
-forward 200, land; a pilot's 1 s pause after each answer) is recorded once
-in the sim without drift, then repeated --repeats times per mode with the
-sim's seeded slow drift (seed = --seed + repeat number, so both modes meet the
-same drift). Everything runs in-process on a simulated clock: the sim's pure
-model (services.sim.world.World, physics at 50 Hz, state at 10 Hz), the twin
-(services.twin.twin.DroneTwin) fed every state frame, and rrn's own Recorder
-and Repeater, whose commands go straight to the sim (no driver, no Zenoh).
+The route is Table 7.1's 14 commands (tests/twin/routes.py THESIS_L), flown
+the way the thesis's pilot flew it: each Move key starts a motion at 0.5 m/s
+(`rc` with 50 on one stick, what teleop's stick mode sends) that lasts until
+the next Stop (`stop`), a 1.5 s pause after Takeoff and each Stop. rrn's own
+Recorder records it once with its timestamps, in the sim without noise; rrn's
+Repeater then flies it --repeats times per mode with the sim's seeded noise
+and slow drift (seed = --seed + repeat number, so both modes meet the same
+drift). Open loop replays each command the recorded time gap after the last
+(section 6.4); closed loop is the project's own (it steers back to each
+recorded pose). Everything runs in-process on a simulated clock: the sim's
+pure model (physics 50 Hz, state 10 Hz), the twin fed every state frame, and
+the Repeater's commands straight to the sim (no driver, no Zenoh).
 
 Figures:
-- deviation per command: how far the drone really is (sim truth) from where
-  it was at the same command of the recording, at the moment rrn checks that
-  command; mean over the repeats, flown with no abort (radius 100 m);
-  `mean_twin_deviation_per_command` is the same as rrn sees it (twin pose vs
-  recorded twin pose);
-- completed at r: repeats that rrn finished with validation radius r (a
-  real repeat with that radius: it aborts on the twin's deviation).
+- deviation per command, equation 7.1: the mean over the repeats of the 2D
+  distance between the position when the command is executed (at rrn's check
+  before sending it) and the position recorded with it; the twin's position
+  (what the thesis measured, its agent's) and the sim's truth (against the
+  truth at the same command of the recording), flown with no abort (radius
+  100 m), printed beside Table 7.1's m_s;
+- for radii 0.3 / 0.4 / 0.5 m, the command (1-14, as in Table 7.1) at which
+  each repeat aborted (rrn's check of the twin's deviation, 3D), beside
+  section 7.2.2's counts.
+
+Calibration: the sim's slow drift (SLOW_DRIFT_MPS) is the one figure fitted,
+on one number only: the open loop's mean twin deviation at command 14 in
+dm/s, to Table 7.1's 0.5235 m. The per-command shape and the aborts per
+radius are then the model's prediction, not fitted.
 
 It runs twice: with the state's velocities in dm/s (the sim's default, as
 real Tellos report them) and in cm/s (sim and twin configured so; --no-cm
-skips it). dm/s rounds a slow drift (under about 0.05 m/s) mostly to zero, so
-the twin, and with it the closed loop, sees only part of it.
+skips it).
 
     python bench/rrn_experiment.py [--repeats 10] [--seed 7] [--quick] [--no-plot]
 
@@ -52,18 +62,40 @@ from services.rrn.recorder import Recorder  # noqa: E402
 from services.rrn.repeat import Mode, Outcome, Repeater, Settings  # noqa: E402
 from services.rrn.route import Pose4, Route, RouteWriter, load_route  # noqa: E402
 from services.sim.config import SimConfig  # noqa: E402
+from services.sim.physics import PhysicsParams  # noqa: E402
 from services.sim.world import World  # noqa: E402
 from services.twin.config import TwinConfig  # noqa: E402
 from services.twin.twin import DroneTwin  # noqa: E402
+from tests.twin.routes import THESIS_L, Cmd, Hold  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
-L_TRAJECTORY = ("takeoff", "speed 50", "forward 300", "ccw 90", "forward 200", "land")
-PILOT_PAUSE_S = 1.0  # the recording pilot's pause between an answer and the next command
+TABLE_7_1 = (
+    ("Takeoff", 0.0),
+    ("MoveForward", 0.102),
+    ("Stop", 0.2785),
+    ("MoveRight", 0.2585),
+    ("Stop", 0.3170),
+    ("MoveBackward", 0.3026),
+    ("Stop", 0.2799),
+    ("MoveRight", 0.3797),
+    ("Stop", 0.4329),
+    ("MoveBackward", 0.4372),
+    ("Stop", 0.4925),
+    ("MoveLeft", 0.5076),
+    ("Stop", 0.5308),
+    ("Land", 0.5235),
+)
+# Section 7.2.2, the first ten runs per radius (Figures 7.8-7.10), in its words.
+THESIS_ABORTS = {
+    "0.3": "half of the runs pass command 3 (Stop); those that do mostly finish",
+    "0.4": "one third complete; two thirds abort before command 8",
+    "0.5": "6 of 10 complete; the others end at commands 7 and 10; none after command 11",
+}
 RADII = (0.3, 0.4, 0.5)
 NO_ABORT = 100.0
-# The sim's slow drift (Ornstein-Uhlenbeck, 1-sigma m/s per axis, 30 s correlation): tuned so that the
-# open loop drifts about as far as the thesis measured on a real Tello (about 0.5 m at the last command).
-SLOW_DRIFT_MPS = 0.04
+# The sim's slow drift (Ornstein-Uhlenbeck, 1-sigma m/s per axis): fitted so that the open loop's mean twin
+# deviation at command 14 (dm/s) is Table 7.1's 0.52 m (seed 7, 10 repeats: 0.522 m); nothing else is fitted.
+SLOW_DRIFT_MPS = 0.033
 PHYSICS_DT = 0.02
 STATE_EVERY = 5  # physics steps per state frame: 10 Hz
 TICK_EVERY = 2  # physics steps per repeater tick: 25 Hz
@@ -121,19 +153,19 @@ class Stack:
         return Pose4(p.x, p.y, p.z, p.yaw)
 
 
-def dist3(a: SimTruth, b: SimTruth) -> float:
-    return math.dist((a.x, a.y, a.z), (b.x, b.y, b.z))
+def dist2(a: SimTruth | Pose4, b: SimTruth | Pose4) -> float:
+    """Equation 7.1's distance: horizontal only."""
+    return math.hypot(a.x - b.x, a.y - b.y)
 
 
 @dataclass
 class Recording:
     route: Route
     truths: list[SimTruth]  # truth at each command
-    end_truth: SimTruth
 
 
 def record(path: Path, unit: str) -> Recording:
-    """A pilot flies the L without drift; rrn's Recorder writes what the driver would have accepted."""
+    """The pilot flies Table 7.1's L without noise; rrn's Recorder writes each command with its time and pose."""
     stack = Stack(SimConfig(seed=0, noise=False, velocity_unit=unit))
     stack.run(1.0)
     path.unlink(missing_ok=True)
@@ -141,32 +173,36 @@ def record(path: Path, unit: str) -> Recording:
     writer = RouteWriter(path, "1", stack.now, "ground", Pose4(start.x, start.y, start.z, start.yaw))
     recorder = Recorder("1", path.stem, writer, stack.now, "ground")
     truths: list[SimTruth] = []
-    for text in L_TRAJECTORY:
-        command = Command.from_text(text, source="pilot")
+    for step in THESIS_L:
+        command = Command.from_text(step.text, source="pilot")
         recorder.on_accepted(stack.now, command, stack.pose4())
         truths.append(stack.truth())
         stack.replies.clear()
         stack.send(command)
+        if isinstance(step, Hold):
+            stack.run(step.seconds)
+            continue
+        assert isinstance(step, Cmd)
         deadline = stack.now + 30.0
         while not stack.replies:
             if stack.now > deadline:
-                raise RuntimeError(f"recording: no answer to {text!r}")
+                raise RuntimeError(f"recording: no answer to {step.text!r}")
             stack.step()
         if stack.replies[0] != "ok":
-            raise RuntimeError(f"recording: {text!r} answered {stack.replies[0]!r}")
-        stack.run(PILOT_PAUSE_S)
+            raise RuntimeError(f"recording: {step.text!r} answered {stack.replies[0]!r}")
+        stack.run(step.pause)
+    stack.run(1.0)
     recorder.stop(stack.now, stack.pose4())
-    return Recording(load_route(path), truths, stack.truth())
+    return Recording(load_route(path), truths)
 
 
 @dataclass
 class Run:
     state: str
     reason: str | None
-    deviations: list[float | None]  # truth, at each command's check
-    twin_deviations: list[float | None]
-    final_deviation: float | None  # truth, after the last command, against the recording's end
-    commands_sent: int
+    aborted_at: int | None  # the command (1-14) whose check failed
+    deviations: list[float | None]  # eq. 7.1, the twin's position vs the recorded one, at each command
+    truth_deviations: list[float | None]  # eq. 7.1, truth vs the recording's truth
     seconds: float
 
 
@@ -174,7 +210,9 @@ def repeat(rec: Recording, mode: Mode, radius: float, seed: int, drift: float, u
     stack = Stack(SimConfig(seed=seed, slow_drift_mps=drift, velocity_unit=unit))
     stack.run(1.0)
     rep = Repeater(rec.route, mode, Settings(validation_radius=radius), f"bench-{seed}")
-    truth_dev: list[float | None] = [None] * len(rec.route.steps)
+    n = len(rec.route.steps)
+    twin_dev: list[float | None] = [None] * n
+    truth_dev: list[float | None] = [None] * n
     waiting: dict[str | int, Command] = {}
 
     def issue(commands: list[Command]) -> None:
@@ -186,8 +224,9 @@ def repeat(rec: Recording, mode: Mode, radius: float, seed: int, drift: float, u
 
     def note_checks() -> None:
         for i, d in enumerate(rep.deviations):
-            if d is not None and truth_dev[i] is None:
-                truth_dev[i] = dist3(stack.truth(), rec.truths[i])
+            if d is not None and twin_dev[i] is None:
+                twin_dev[i] = dist2(stack.pose4(), rec.route.steps[i].pose)
+                truth_dev[i] = dist2(stack.truth(), rec.truths[i])
 
     started = stack.now
     issue(rep.start(stack.now, fix_of(stack.twin.pose())))
@@ -202,18 +241,14 @@ def repeat(rec: Recording, mode: Mode, radius: float, seed: int, drift: float, u
         if stack.ticks % TICK_EVERY == 0:
             issue(rep.tick(stack.now, fix_of(stack.twin.pose())))
         note_checks()
-    final = dist3(stack.truth(), rec.end_truth) if rep.state == "done" else None
-    return Run(
-        rep.state, rep.reason, truth_dev, list(rep.deviations), final, len(rep.sent), stack.now - started
-    )
+    aborted_at = rep.step + 1 if rep.state == "aborted" else None
+    return Run(rep.state, rep.reason, aborted_at, twin_dev, truth_dev, stack.now - started)
 
 
-def mean_per_command(runs: list[Run], twin: bool = False) -> list[float | None]:
-    n = len(runs[0].deviations)
+def mean_per_command(runs: list[Run], truth: bool = False) -> list[float | None]:
     out: list[float | None] = []
-    for i in range(n):
-        values = [(r.twin_deviations if twin else r.deviations)[i] for r in runs]
-        kept = [v for v in values if v is not None]
+    for i in range(len(TABLE_7_1)):
+        kept = [v for r in runs if (v := (r.truth_deviations if truth else r.deviations)[i]) is not None]
         out.append(round(statistics.fmean(kept), 3) if kept else None)
     return out
 
@@ -222,19 +257,22 @@ def mean_per_command(runs: list[Run], twin: bool = False) -> list[float | None]:
 class ModeResult:
     measured: list[Run]
     completed: dict[str, int] = field(default_factory=dict)
+    aborted_at: dict[str, list[int | None]] = field(
+        default_factory=dict
+    )  # per run: command, None = completed
     aborts: dict[str, list[str | None]] = field(default_factory=dict)
 
     def summary(self) -> dict[str, object]:
-        finals = [r.final_deviation for r in self.measured if r.final_deviation is not None]
         return {
             "repeats": len(self.measured),
-            "mean_deviation_per_command": mean_per_command(self.measured),
-            "completed": self.completed,
-            "mean_twin_deviation_per_command": mean_per_command(self.measured, twin=True),
-            "max_deviation_per_command": [
-                round(max(r.deviations[i] or 0.0 for r in self.measured), 3) for i in range(len(L_TRAJECTORY))
+            # Truth, as before (bench/run_all.py's goal reads it); the twin's is what the thesis measured.
+            "mean_deviation_per_command": mean_per_command(self.measured, truth=True),
+            "mean_twin_deviation_per_command": mean_per_command(self.measured),
+            "max_twin_deviation_per_command": [
+                round(max(r.deviations[i] or 0.0 for r in self.measured), 3) for i in range(len(TABLE_7_1))
             ],
-            "mean_final_deviation_after_last_command": round(statistics.fmean(finals), 3) if finals else None,
+            "completed": self.completed,
+            "aborted_at_command": self.aborted_at,
             "mean_repeat_seconds": round(statistics.fmean(r.seconds for r in self.measured), 1),
             "abort_reasons": self.aborts,
         }
@@ -248,29 +286,42 @@ def experiment(
     for mode in ("open", "closed"):
         result = ModeResult([repeat(rec, mode, NO_ABORT, seed + k, drift, unit) for k in range(repeats)])
         for r in RADII:
+            key = f"{r:.1f}"
             runs = [repeat(rec, mode, r, seed + k, drift, unit) for k in range(repeats)]
-            result.completed[f"{r:.1f}"] = sum(run.state == "done" for run in runs)
-            result.aborts[f"{r:.1f}"] = [run.reason for run in runs if run.state != "done"]
+            result.completed[key] = sum(run.state == "done" for run in runs)
+            result.aborted_at[key] = [run.aborted_at for run in runs]
+            result.aborts[key] = [run.reason for run in runs if run.state != "done"]
         out[mode] = result
     return rec, out
 
 
 def table(results: dict[Mode, ModeResult]) -> str:
     lines = [
-        "mean deviation (m, sim truth) at each command over the repeats; completed repeats per validation radius",
-        f"{'#':>2} {'command':<12} {'open loop':>10} {'closed loop':>12}",
+        "deviation per command, eq. 7.1 (m): mean over the repeats, 2D, twin (as the thesis measured) and sim truth",
+        f"{'#':>2} {'command':<13} {'Table 7.1':>9} {'open twin':>10} {'open truth':>11} "
+        f"{'closed twin':>12} {'closed truth':>13}",
     ]
-    open_dev = mean_per_command(results["open"].measured)
-    closed_dev = mean_per_command(results["closed"].measured)
-    for i, text in enumerate(L_TRAJECTORY):
-        lines.append(f"{i:>2} {text:<12} {_fmt(open_dev[i]):>10} {_fmt(closed_dev[i]):>12}")
+    cols = [
+        mean_per_command(results["open"].measured),
+        mean_per_command(results["open"].measured, truth=True),
+        mean_per_command(results["closed"].measured),
+        mean_per_command(results["closed"].measured, truth=True),
+    ]
+    for i, (name, thesis) in enumerate(TABLE_7_1):
+        ours = [_fmt(c[i]) for c in cols]
+        lines.append(
+            f"{i + 1:>2} {name:<13} {thesis:>9.4f} {ours[0]:>10} {ours[1]:>11} {ours[2]:>12} {ours[3]:>13}"
+        )
+    lines.append("command at which each repeat aborted (- = completed), per validation radius:")
     for r in RADII:
         key = f"{r:.1f}"
-        n = len(results["open"].measured)
-        lines.append(
-            f"   completed at r = {key} m: open {results['open'].completed[key]}/{n}, "
-            f"closed {results['closed'].completed[key]}/{n}"
-        )
+        for mode in ("open", "closed"):
+            at = results[mode].aborted_at[key]
+            lines.append(
+                f"   r = {key} m, {mode:<6}: {' '.join('-' if a is None else str(a) for a in at)}"
+                f"  ({results[mode].completed[key]}/{len(at)} completed)"
+            )
+        lines.append(f"   r = {key} m, thesis: {THESIS_ABORTS[key]}")
     return "\n".join(lines)
 
 
@@ -284,17 +335,14 @@ def plot(results: dict[Mode, ModeResult], path: Path, cm: dict[Mode, ModeResult]
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    xs = list(range(len(L_TRAJECTORY)))
+    fig, (ax, bars) = plt.subplots(1, 2, figsize=(13, 4.8), gridspec_kw={"width_ratios": [3, 2]})
+    xs = list(range(1, len(TABLE_7_1) + 1))
+    ax.plot(xs, [m for _, m in TABLE_7_1], color="black", marker="s", lw=2, label="Table 7.1 (real Tello)")
     for mode, colour in (("open", "tab:red"), ("closed", "tab:blue")):
         runs = results[mode].measured
         for r in runs:
             ax.plot(
-                xs,
-                [d if d is not None else float("nan") for d in r.deviations],
-                color=colour,
-                alpha=0.15,
-                lw=1,
+                xs, [d if d is not None else float("nan") for d in r.deviations], color=colour, alpha=0.15
             )
         means = mean_per_command(runs)
         ax.plot(
@@ -303,7 +351,7 @@ def plot(results: dict[Mode, ModeResult], path: Path, cm: dict[Mode, ModeResult]
             color=colour,
             marker="o",
             lw=2,
-            label=f"{mode} loop (mean of {len(runs)})",
+            label=f"sim, {mode} loop (mean of {len(runs)})",
         )
     if cm is not None:
         for mode, colour in (("open", "tab:red"), ("closed", "tab:blue")):
@@ -314,16 +362,27 @@ def plot(results: dict[Mode, ModeResult], path: Path, cm: dict[Mode, ModeResult]
                 color=colour,
                 ls="--",
                 lw=1.5,
-                label=f"{mode} loop, velocities in cm/s",
+                label=f"sim, {mode} loop, velocities in cm/s",
             )
     for r in RADII:
         ax.axhline(r, color="grey", ls=":", lw=1)
-    ax.set_xticks(xs, [f"{i}\n{t}" for i, t in enumerate(L_TRAJECTORY)], fontsize=8)
-    ax.set_ylabel("deviation from the recorded pose (m, truth)")
-    ax.set_title("Record and repeat of the L-trajectory with drift: deviation at each command")
-    ax.legend()
+    ax.set_xticks(xs, [f"{i}\n{name}" for i, (name, _) in enumerate(TABLE_7_1, 1)], fontsize=6)
+    ax.set_ylabel("deviation, eq. 7.1 (m, twin, 2D)")
+    ax.set_title("Table 7.1's L repeated: deviation at each command")
+    ax.legend(fontsize=7)
+    width = 0.27
+    for k, r in enumerate(RADII):
+        key = f"{r:.1f}"
+        at = results["open"].aborted_at[key]
+        counts = [sum(a == c for a in at) for c in xs] + [sum(a is None for a in at)]
+        bars.bar([x + (k - 1) * width for x in [*xs, 15]], counts, width, label=f"r = {key} m")
+    bars.set_xticks([*xs, 15], [*map(str, xs), "done"], fontsize=7)
+    bars.set_xlabel("command at which the open-loop repeat aborted")
+    bars.set_ylabel("repeats")
+    bars.set_title("open loop, dm/s: where repeats ended (Fig. 7.8-7.10)", fontsize=10)
+    bars.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
@@ -348,14 +407,18 @@ def main(argv: list[str] | None = None) -> int:
         "open_loop": results["open"].summary(),
         "closed_loop": results["closed"].summary(),
         "seed": args.seed,
-        "commands": list(L_TRAJECTORY),
+        "commands": [step.text for step in THESIS_L],
+        "table_7_1": [{"command": name, "m_s": m} for name, m in TABLE_7_1],
+        "thesis_aborts": THESIS_ABORTS,
         "sim": {
             "slow_drift_mps": args.drift,
-            "slow_drift_tau_s": 30.0,
+            "slow_drift_tau_s": PhysicsParams().slow_drift_tau,
             "velocity_unit": "dm/s",
             "noise": True,
         },
-        "deviation": "sim truth at each command's check vs truth at the same command of the recording",
+        "calibrated": "sim slow_drift_mps, on the open loop's mean twin deviation at command 14 (dm/s) only",
+        "deviation": "eq. 7.1, 2D: twin position at each command's check vs the position recorded with it "
+        "(truth: sim truth vs truth at the same command of the recording)",
         "route": "rrn_experiment_route.csv",
     }
     cm: dict[Mode, ModeResult] | None = None

@@ -29,7 +29,7 @@ def test_twin_accuracy_writes_every_route_with_the_promised_keys(tmp_path, monke
     path = harness.write_result("twin_accuracy", result)
 
     data = json.loads(path.read_text())
-    assert set(data["routes"]) >= {"rectangle_stops", "rectangle_no_stops", "l_shape"}
+    assert set(data["routes"]) >= {"thesis_rectangle_stops", "thesis_rectangle_no_stops", "thesis_l"}
     for name, route in data["routes"].items():
         assert ROUTE_KEYS <= set(route), name
         assert route["path_m"] > 5.0, name
