@@ -4,11 +4,16 @@ Simulated drone number n (1-based) lives at 127.0.1.n:8889; the driver talks
 to it from 127.0.2.n and receives its state on 127.0.2.n:8890. Each drone
 has its own address because Tello clients match replies and state by the
 drone's source address.
+
+Plain Tellos in a fleet are the exception: each is its own access point at
+192.168.10.1, so the drones share one address and are told apart by the
+network interface (one Wi-Fi adapter per drone) instead.
 """
 
 from __future__ import annotations
 
 import ipaddress
+import socket
 
 TELLO_CMD_PORT = 8889
 TELLO_STATE_PORT = 8890
@@ -48,3 +53,16 @@ def is_loopback(ip: str) -> bool:
 def drone_address(base: str, number: int) -> str:
     """Address of drone number `number` (1-based) in the scheme that starts at `base`."""
     return nth_address(base, number - 1)
+
+
+def check_interfaces(names: list[str]) -> None:
+    """Each name an interface of this machine, none used twice; ValueError naming the one that is not."""
+    seen: set[str] = set()
+    for name in names:
+        if name in seen:
+            raise ValueError(f"interface {name!r} is given twice: one interface per drone")
+        seen.add(name)
+        try:
+            socket.if_nametoindex(name)
+        except OSError:
+            raise ValueError(f"no network interface {name!r} on this machine (see `ip link`)") from None

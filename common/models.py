@@ -268,6 +268,8 @@ class DriverStatus(_OpenMsg):
     retried: int = 0
     failed: int = 0
     foreign_datagrams: int = 0  # state datagrams from an address other than the drone's
+    interface: str | None = None  # the network interface the drone's sockets are bound to, if any
+    wrong_interface: int = 0  # datagrams for the drone's sockets that came in on another interface (dropped)
     failsafe: str | None = None  # reason of the fail-safe landing in progress, if any
 
 

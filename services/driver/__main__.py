@@ -8,6 +8,7 @@ from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, st
 from common.config import load_section
 from common.session import make_config
 from services.driver.config import DriverConfig
+from services.driver.ifwatch import WatchError
 from services.driver.link import LinkError
 from services.driver.node import Driver
 
@@ -26,6 +27,13 @@ def parser() -> argparse.ArgumentParser:
         help="local base address (default 127.0.2.1), or one address per drone",
     )
     a.add_argument("--state-port", type=int, metavar="PORT", help="local state port (default 8890)")
+    a.add_argument(
+        "--interface",
+        nargs="+",
+        metavar="NAME",
+        help="one network interface per id (e.g. wlan1 wlan2): every drone at one address (with --real"
+        " 192.168.10.1), each drone's sockets bound to its interface; needs root or CAP_NET_RAW",
+    )
     a.add_argument(
         "--real",
         action="store_true",
@@ -82,6 +90,7 @@ def _main(argv: list[str] | None) -> int:
         "drone_port": args.drone_port,
         "local_ip": args.local_ip,
         "state_port": args.state_port,
+        "interface": args.interface,
         "real": args.real,
         "pacing_s": args.pacing,
         "tries": args.tries,
@@ -98,7 +107,7 @@ def _main(argv: list[str] | None) -> int:
     stop = stop_event()
     try:
         driver = Driver(cfg, ids, zconf)
-    except LinkError as exc:
+    except (LinkError, WatchError) as exc:
         fail(str(exc))
     driver.run(stop)
     return 0

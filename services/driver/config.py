@@ -23,6 +23,7 @@ class DroneAddress:
     drone_port: int
     local_ip: str
     state_port: int
+    interface: str | None = None  # every socket of the drone bound to this device (SO_BINDTODEVICE)
 
 
 class DriverConfig(Section):
@@ -52,7 +53,13 @@ class DriverConfig(Section):
     drone_port: int = Field(addressing.TELLO_CMD_PORT, ge=1, le=65535)
     local_ip: list[str] | None = None  # one base address, or one address per drone
     state_port: int = Field(addressing.TELLO_STATE_PORT, ge=1, le=65535)
+    interface: list[str] | None = None  # one network interface per drone, in the order of the ids
     real: bool = False
+
+    @field_validator("interface", mode="before")
+    @classmethod
+    def _one_or_list(cls, v: object) -> object:
+        return [v] if isinstance(v, str) else v
 
     @field_validator("drone_ip")
     @classmethod
@@ -98,6 +105,8 @@ class DriverConfig(Section):
 
     def addresses(self, ids: list[str]) -> dict[str, DroneAddress]:
         """Each drone's addresses: the loopback scheme by default, the real Tello with `real`."""
+        if self.interface is not None:
+            return self._behind_interfaces(ids)
         numbers = addressing.drone_numbers(ids)
         locals_ = self.local_ip or []
         out: dict[str, DroneAddress] = {}
@@ -123,4 +132,38 @@ class DriverConfig(Section):
                     if not addressing.is_loopback(ip):
                         raise ConfigError(f"{ip} is not a loopback address: use --real for a real drone")
             out[drone_id] = DroneAddress(drone_ip, self.drone_port, local, self.state_port)
+        return out
+
+    def _behind_interfaces(self, ids: list[str]) -> dict[str, DroneAddress]:
+        """One interface per drone and every drone at one address, as plain Tellos are (192.168.10.1).
+
+        The local address is shared too (each Tello's DHCP hands out the same
+        one) unless one per drone is given: the device binding keeps them apart.
+        """
+        names = self.interface or []
+        if len(names) != len(ids):
+            raise ConfigError(
+                f"--interface: {len(names)} name(s) for {len(ids)} drone(s); give one per drone"
+            )
+        try:
+            addressing.check_interfaces(names)
+        except ValueError as exc:
+            raise ConfigError(f"--interface: {exc}") from None
+        locals_ = self.local_ip or []
+        if len(locals_) not in (0, 1, len(ids)):
+            raise ConfigError(
+                "--local-ip with --interface takes one address for every drone, or one per drone"
+            )
+        if self.real:
+            drone_ip, default_local = self.drone_ip or addressing.REAL_TELLO_IP, WILDCARD
+        else:
+            drone_ip, default_local = self.drone_ip or addressing.SIM_BASE_IP, addressing.DRIVER_BASE_IP
+        out: dict[str, DroneAddress] = {}
+        for k, (drone_id, name) in enumerate(zip(ids, names)):
+            local = locals_[k] if len(locals_) == len(ids) else locals_[0] if locals_ else default_local
+            if not self.real:
+                for ip in (drone_ip, local):
+                    if not addressing.is_loopback(ip):
+                        raise ConfigError(f"{ip} is not a loopback address: use --real for a real drone")
+            out[drone_id] = DroneAddress(drone_ip, self.drone_port, local, self.state_port, name)
         return out

@@ -5,6 +5,11 @@ one real drone without --local-ip), because Tello clients tell drones apart
 by address. Only datagrams from the configured drone address are accepted;
 anything else is counted and dropped, so that a spoofed state datagram from
 another address never becomes published state.
+
+With an interface (plain Tellos in a fleet, all at 192.168.10.1) both sockets
+are also bound to that device (SO_BINDTODEVICE): they send out of it whatever
+the routing table says, and the kernel gives them only datagrams that came in
+on it, so drones that share an address never see each other's datagrams.
 """
 
 from __future__ import annotations
@@ -31,12 +36,17 @@ class DroneLink:
         self.target = (addr.drone_ip, addr.drone_port)
         self.foreign = 0  # datagrams from anyone but the drone
         self.send_errors = 0
-        self.cmd_sock = _bind(drone_id, addr.local_ip, 0, "command")
+        self.cmd_sock = _bind(drone_id, addr.local_ip, 0, "command", addr.interface)
         try:
-            self.state_sock = _bind(drone_id, addr.local_ip, addr.state_port, "state")
+            self.state_sock = _bind(drone_id, addr.local_ip, addr.state_port, "state", addr.interface)
         except LinkError:
             self.cmd_sock.close()
             raise
+
+    @property
+    def cmd_port(self) -> int:
+        """The local port replies come back to (chosen by the kernel)."""
+        return int(self.cmd_sock.getsockname()[1])
 
     def send(self, text: str) -> None:
         try:
@@ -89,8 +99,23 @@ class DroneLink:
         self.state_sock.close()
 
 
-def _bind(drone_id: str, ip: str, port: int, what: str) -> socket.socket:
+def _bind(drone_id: str, ip: str, port: int, what: str, interface: str | None) -> socket.socket:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    if interface is not None:
+        try:
+            # Before bind(): then two drones' sockets may share one address and port on two devices.
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_BINDTODEVICE, interface.encode())
+        except OSError as exc:
+            sock.close()
+            hint = (
+                " (binding to a network interface needs root or CAP_NET_RAW:"
+                " run as root, or `sudo setcap cap_net_raw+ep` on the Python binary)"
+                if exc.errno == errno.EPERM
+                else ""
+            )
+            raise LinkError(
+                f"drone {drone_id}: cannot bind the {what} socket to interface {interface}: {exc.strerror}{hint}"
+            ) from None
     try:
         sock.bind((ip, port))
     except OSError as exc:
@@ -100,8 +125,9 @@ def _bind(drone_id: str, ip: str, port: int, what: str) -> socket.socket:
             if exc.errno == errno.EADDRINUSE
             else ""
         )
+        where = f"{ip}:{port}" + (f" on {interface}" if interface else "")
         raise LinkError(
-            f"drone {drone_id}: cannot bind the {what} socket to {ip}:{port}: {exc.strerror}{hint}"
+            f"drone {drone_id}: cannot bind the {what} socket to {where}: {exc.strerror}{hint}"
         ) from None
     sock.setblocking(False)
     return sock

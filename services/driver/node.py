@@ -18,7 +18,7 @@ import selectors
 import socket
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import zenoh
@@ -28,6 +28,7 @@ from common import codec, keys, sdk
 from common.models import DriverStatus, Event, StateFrame
 from common.session import msgpack_publisher, reply_msg
 from services.driver.config import DriverConfig
+from services.driver.ifwatch import Bound, WrongInterfaceWatch
 from services.driver.link import DroneLink
 from services.driver.safety import Action, DroneSafety, Note, Send
 
@@ -78,20 +79,25 @@ class Driver:
         self._router_up = True
         self.outbox = Outbox()
         self.drones: dict[str, Drone] = {}
+        self.watch: WrongInterfaceWatch | None = None
         limits = cfg.limits()
         try:
             for drone_id, addr in cfg.addresses(ids).items():
                 link = DroneLink(drone_id, addr)
                 self.drones[drone_id] = Drone(drone_id, link, DroneSafety(limits))
                 log.info(
-                    "drone %s: %s -> %s:%d, state on %s:%d",
+                    "drone %s: %s -> %s:%d, state on %s:%d%s",
                     drone_id,
                     addr.local_ip,
                     addr.drone_ip,
                     addr.drone_port,
                     addr.local_ip,
                     addr.state_port,
+                    f", bound to {addr.interface} (command port {link.cmd_port})" if addr.interface else "",
                 )
+            bound = _bound_sockets(self.drones.values())
+            if bound:
+                self.watch = WrongInterfaceWatch(bound)
         except Exception:
             self._close_links()
             raise
@@ -105,6 +111,8 @@ class Driver:
             sel.register(drone.link.cmd_sock, selectors.EVENT_READ, (drone, True))
             sel.register(drone.link.state_sock, selectors.EVENT_READ, (drone, False))
         sel.register(self._wake_r, selectors.EVENT_READ, None)
+        if self.watch is not None:
+            sel.register(self.watch.sock, selectors.EVENT_READ, self.watch)
         tick_s = self.cfg.tick_s
         next_tick = next_router = time.monotonic()
         stopping = False
@@ -113,6 +121,9 @@ class Driver:
                 for key, _ in sel.select(max(0.0, next_tick - time.monotonic())):
                     if key.data is None:
                         self._drain_wakeups()
+                        continue
+                    if isinstance(key.data, WrongInterfaceWatch):
+                        key.data.drain()
                         continue
                     drone, is_cmd = key.data
                     if is_cmd:
@@ -320,6 +331,8 @@ class Driver:
             retried=s.retried,
             failed=s.failed,
             foreign_datagrams=drone.link.foreign,
+            interface=drone.link.addr.interface,
+            wrong_interface=0 if self.watch is None else self.watch.counts[drone.id],
             failsafe=s.failsafe,
         )
 
@@ -337,8 +350,23 @@ class Driver:
     def _close_links(self) -> None:
         for drone in self.drones.values():
             drone.link.close()
+        if self.watch is not None:
+            self.watch.close()
         self._wake_r.close()
         self._wake_w.close()
+
+
+def _bound_sockets(drones: Iterable[Drone]) -> list[Bound]:
+    """The sockets of the drones bound to an interface, as the wrong-interface watch matches them."""
+    out: list[Bound] = []
+    for d in drones:
+        addr = d.link.addr
+        if addr.interface is None:
+            continue
+        ifindex = socket.if_nametoindex(addr.interface)
+        out.append(Bound(d.id, ifindex, addr.local_ip, d.link.cmd_port))
+        out.append(Bound(d.id, ifindex, addr.local_ip, addr.state_port))
+    return out
 
 
 class Outbox:

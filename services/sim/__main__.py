@@ -32,6 +32,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--state-port", type=int, help=f"port state is sent to (default {addressing.TELLO_STATE_PORT})"
     )
+    p.add_argument(
+        "--interface",
+        nargs="+",
+        metavar="NAME",
+        help="one network interface per id: every drone at --ip itself, its socket bound to its interface"
+        " (drones that share an address, as plain Tellos do; needs root or CAP_NET_RAW)",
+    )
     p.add_argument("--seed", type=int, help="seed of noise, drift and fault dice (default 0)")
     p.add_argument(
         "--mission-pad", action="store_true", default=None, help="prefix state with the mission-pad fields"
@@ -48,6 +55,7 @@ def config_from(args: argparse.Namespace) -> SimConfig:
         "ip": args.ip,
         "port": args.port,
         "state_port": args.state_port,
+        "interface": args.interface,
         "seed": args.seed,
         "mission_pad": args.mission_pad,
         "drift": tuple(args.drift) if args.drift else None,
@@ -58,10 +66,19 @@ def config_from(args: argparse.Namespace) -> SimConfig:
 
 def addresses(cfg: SimConfig, ids: list[str]) -> list[tuple[str, int]]:
     numbers = addressing.drone_numbers(ids)
-    try:
-        out = [(addressing.drone_address(cfg.ip, numbers[i]), cfg.port) for i in ids]
-    except ValueError as exc:
-        fail(f"--ip {cfg.ip}: {exc}")
+    if cfg.interface is not None:
+        if len(cfg.interface) != len(ids):
+            fail(f"--interface: {len(cfg.interface)} name(s) for {len(ids)} drone(s); give one per drone")
+        try:
+            addressing.check_interfaces(cfg.interface)
+        except ValueError as exc:
+            fail(f"--interface: {exc}")
+        out = [(cfg.ip, cfg.port) for _ in ids]
+    else:
+        try:
+            out = [(addressing.drone_address(cfg.ip, numbers[i]), cfg.port) for i in ids]
+        except ValueError as exc:
+            fail(f"--ip {cfg.ip}: {exc}")
     if not all(addressing.is_loopback(a) for a, _ in out):
         fail(f"--ip {cfg.ip}: the sim binds loopback addresses only (127.x.y.z)")
     return out
@@ -79,7 +96,9 @@ def _main() -> int:
     stop = stop_event()
     world = World(ids, cfg.world_params(), time.monotonic())
     node = SimNode(args.zenoh, ids)
-    server = UdpServer(world, addresses(cfg, ids), cfg.physics_hz, cfg.state_hz, edge=node)
+    server = UdpServer(
+        world, addresses(cfg, ids), cfg.physics_hz, cfg.state_hz, edge=node, interfaces=cfg.interface
+    )
     try:
         server.open()
     except SimBindError as exc:

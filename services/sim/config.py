@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from common import addressing
 from common.config import Section
@@ -19,6 +19,7 @@ class SimConfig(Section):
     ip: str = addressing.SIM_BASE_IP  # drone number n binds drone_address(ip, n)
     port: int = Field(default=addressing.TELLO_CMD_PORT, ge=1, le=65535)
     state_port: int = Field(default=addressing.TELLO_STATE_PORT, ge=1, le=65535)
+    interface: list[str] | None = None  # one per drone: every drone at `ip`, bound to its interface
     seed: int = 0
     mission_pad: bool = False  # prefix state datagrams with mid/x/y/z/mpry
     noise: bool = True  # sensor noise, hover jitter and slow drift; False for determinism
@@ -39,6 +40,11 @@ class SimConfig(Section):
     flight_minutes: float = Field(default=12.0, gt=0.0)
     land_battery_pct: float = Field(default=1.0, ge=0.0, le=100.0)
     baro_base_m: float = 100.0
+
+    @field_validator("interface", mode="before")
+    @classmethod
+    def _one_or_list(cls, v: object) -> object:
+        return [v] if isinstance(v, str) else v
 
     def world_params(self) -> WorldParams:
         return WorldParams(

@@ -2,7 +2,9 @@
 
 Replies and state leave from the drone's own socket (clients match them by
 the drone's source address). State goes to (ip that last sent `command`,
-state_port) at state_hz. Bad datagrams get `error` (not text) or are
+state_port) at state_hz. With an interface per drone (plain Tellos in a
+fleet, for the tests), drones may share one address: each socket is bound to
+its drone's device as well (SO_BINDTODEVICE). Bad datagrams get `error` (not text) or are
 ignored (empty, oversize); nothing a client sends can stop the loop.
 """
 
@@ -62,11 +64,13 @@ class UdpServer:
         physics_hz: float,
         state_hz: float,
         edge: Edge | None = None,
+        interfaces: list[str] | None = None,
         clock: Callable[[], float] = time.monotonic,
         wall: Callable[[], float] = time.time,
     ):
         self.world = world
         self.addresses = addresses
+        self.interfaces = interfaces
         self.physics_period = 1.0 / physics_hz
         self.state_period = 1.0 / state_hz
         # Real drones are not synchronised: the fleet's state datagrams are spread over
@@ -84,13 +88,24 @@ class UdpServer:
     def open(self) -> None:
         for index, addr in enumerate(self.addresses):
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            where = f"{addr[0]}:{addr[1]}"
             try:
+                if self.interfaces is not None:
+                    where += f" on {self.interfaces[index]}"
+                    sock.setsockopt(
+                        socket.SOL_SOCKET, socket.SO_BINDTODEVICE, self.interfaces[index].encode()
+                    )
                 sock.bind(addr)
             except OSError as exc:
                 sock.close()
                 self.close()
-                why = "in use (is another sim running?)" if exc.errno == errno.EADDRINUSE else exc.strerror
-                raise SimBindError(f"cannot bind {addr[0]}:{addr[1]}: {why}") from None
+                if exc.errno == errno.EADDRINUSE:
+                    why = "in use (is another sim running?)"
+                elif exc.errno == errno.EPERM:
+                    why = "binding to an interface needs root or CAP_NET_RAW"
+                else:
+                    why = exc.strerror
+                raise SimBindError(f"cannot bind {where}: {why}") from None
             sock.setblocking(False)
             self.selector.register(sock, selectors.EVENT_READ, index)
             self.socks.append(sock)
