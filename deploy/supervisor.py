@@ -102,6 +102,7 @@ class Options:
     max_restarts: int
     restart_window: float
     extra_env: dict[str, str] = field(default_factory=dict)
+    interfaces: list[str] = field(default_factory=list)  # --real: one Wi-Fi adapter per drone
 
 
 def parse_args(argv: list[str] | None = None) -> Options:
@@ -125,6 +126,13 @@ def parse_args(argv: list[str] | None = None) -> Options:
     )
     parser.add_argument(
         "--real", action="store_true", help="fly a REAL Tello: no simulator, driver --real (prints a warning)"
+    )
+    parser.add_argument(
+        "--interface",
+        nargs="+",
+        metavar="NAME",
+        help="with --real: one Wi-Fi adapter per drone, in the order of the ids (plain Tellos, all at "
+        "192.168.10.1; ids 1..N for N names); needs root or CAP_NET_RAW (docs/deploy.md)",
     )
     parser.add_argument(
         "--secure",
@@ -180,7 +188,17 @@ def parse_args(argv: list[str] | None = None) -> Options:
     )
     args = parser.parse_args(argv)
     stack = _stack_section(args.config)
-    drones = _pick(args.drones, stack, "drones", 1, int)
+    interfaces: list[str] = args.interface or []
+    if interfaces and not args.real:
+        _fail("--interface is for --real (a plain Tello on each adapter); the simulator needs none")
+    if interfaces:
+        drones = len(interfaces) if args.drones is None else args.drones
+        if drones != len(interfaces):
+            _fail(
+                f"--drones {drones} with {len(interfaces)} --interface name(s): give one interface per drone"
+            )
+    else:
+        drones = _pick(args.drones, stack, "drones", 1, int)
     if drones < 1:
         _fail("--drones must be at least 1")
     only = [s.strip() for s in args.only.split(",") if s.strip()] if args.only else None
@@ -200,6 +218,7 @@ def parse_args(argv: list[str] | None = None) -> Options:
         only=only,
         max_restarts=args.max_restarts,
         restart_window=args.restart_window,
+        interfaces=interfaces,
     )
 
 
@@ -404,7 +423,8 @@ def build_specs(
     per_service: dict[str, list[str]] = {
         "sim": ["--drones", str(opts.drones), "--ip", opts.sim_ip],
         "driver": ["--drones", str(opts.drones)]
-        + (["--real"] if opts.real else ["--drone-ip", opts.sim_ip, "--local-ip", opts.local_ip]),
+        + (["--real"] if opts.real else ["--drone-ip", opts.sim_ip, "--local-ip", opts.local_ip])
+        + (["--interface", *opts.interfaces] if opts.interfaces else []),
         "twin": ["--drones", str(opts.drones)],
         "rrn": ["--drones", str(opts.drones)],
     }

@@ -66,31 +66,20 @@ class WrongInterfaceWatch:
             self.sock.close()
             raise
 
-    def charge(self, ifindex: int, dst: str, port: int) -> list[str]:
-        """Count a datagram that came in on `ifindex` for dst:port; the ids it was charged to."""
-        takers = [b for b in self.bound if b.takes(dst, port)]
-        if any(b.ifindex == ifindex for b in takers):
-            return []  # delivered to the drone on that interface: its own
-        ids = sorted({b.drone_id for b in takers})
-        for drone_id in ids:
-            self.counts[drone_id] += 1
-        return ids
-
     def drain(self) -> None:
         """Read every pending copy and charge the ones that came in on the wrong interface."""
         while True:
             try:
                 data, ancdata, _, _ = self.sock.recvmsg(64, socket.CMSG_SPACE(_PKTINFO.size))
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:
+            except OSError:  # nothing pending, or an error reported on the socket: next wake
                 return
             ifindex = _ifindex(ancdata)
             parsed = _udp_destination(data)
             if ifindex is None or parsed is None:
                 continue
             dst, port = parsed
-            for drone_id in self.charge(ifindex, dst, port):
+            for drone_id in charged(self.bound, ifindex, dst, port):
+                self.counts[drone_id] += 1
                 n = self.counts[drone_id]
                 if n == 1 or n % 100 == 0:
                     log.warning(
@@ -105,6 +94,14 @@ class WrongInterfaceWatch:
 
     def close(self) -> None:
         self.sock.close()
+
+
+def charged(bound: list[Bound], ifindex: int, dst: str, port: int) -> list[str]:
+    """The drones a datagram that came in on `ifindex` for dst:port missed (sorted ids)."""
+    takers = [b for b in bound if b.takes(dst, port)]
+    if any(b.ifindex == ifindex for b in takers):
+        return []  # delivered to the drone on that interface: its own
+    return sorted({b.drone_id for b in takers})
 
 
 def _ifindex(ancdata: list[tuple[int, int, bytes]]) -> int | None:

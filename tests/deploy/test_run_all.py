@@ -22,6 +22,7 @@ from deploy.supervisor import (
     Spec,
     Supervisor,
     build_specs,
+    parse_args,
     port_in_use,
     service_exists,
 )
@@ -190,6 +191,7 @@ def test_run_all_help_documents_every_flag():
         "--drones",
         "--headless",
         "--real",
+        "--interface",
         "--secure",
         "--config",
         "--port",
@@ -259,6 +261,32 @@ def test_real_mode_has_no_simulator_and_a_real_driver():
     for spec in services:
         if spec.name == "driver":
             assert "--real" in spec.argv and "--drone-ip" not in spec.argv
+
+
+def test_real_fleet_gives_the_driver_one_interface_per_drone():
+    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "teleop")}
+    o = parse_args(["--real", "--headless", "--interface", "wlan1", "wlan2", "wlan3"])
+    assert o.drones == 3
+    _, services, _ = build_specs(o, zenoh_for, "r")
+    driver = next(s.argv for s in services if s.name == "driver")
+    assert driver[driver.index("--interface") + 1 :][:3] == ["wlan1", "wlan2", "wlan3"]
+    assert "--real" in driver and driver[driver.index("--drones") + 1] == "3"
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["--interface", "wlan1"], "--real"),
+        (["--real", "--drones", "2", "--interface", "wlan1", "wlan2", "wlan3"], "one interface per drone"),
+    ],
+)
+def test_run_all_refuses_interfaces_it_cannot_use(
+    argv: list[str], named: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exc:
+        parse_args(argv)
+    assert exc.value.code == 2
+    assert named in capsys.readouterr().err
 
 
 def run_until(sup: Supervisor, done: Callable[[], bool], timeout: float = 15.0) -> None:
