@@ -31,3 +31,13 @@ def test_a_bad_config_value_names_the_field(tmp_path):
 def test_a_missing_zenoh_config_file_is_a_one_line_error(tmp_path):
     out = run_sim("--zenoh", str(tmp_path / "nope.json5"), "--ip", "127.201.7.1")
     assert out.returncode == 2 and "--zenoh" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_interfaces_it_cannot_use_are_refused_in_one_line_naming_them():
+    missing = run_sim("--id", "1", "2", "--interface", "lo", "nosuch0", "--ip", "127.201.8.1")
+    assert missing.returncode == 2
+    assert missing.stderr.strip().splitlines() == [
+        "error: --interface: no network interface 'nosuch0' on this machine (see `ip link`)"
+    ]
+    short = run_sim("--id", "1", "2", "--interface", "lo", "--ip", "127.201.8.1")
+    assert short.returncode == 2 and "1 name(s) for 2 drone(s)" in short.stderr
