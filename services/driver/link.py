@@ -1,7 +1,8 @@
 """UDP to one drone: send commands, receive its replies and its state datagrams.
 
 Both sockets bind one specific local address (never the wildcard, except for
-one real drone without --local-ip), because Tello clients tell drones apart
+one real drone without --local-ip, or real drones each on its own interface
+without --local-ip), because Tello clients tell drones apart
 by address. Only datagrams from the configured drone address are accepted;
 anything else is counted and dropped, so that a spoofed state datagram from
 another address never becomes published state.
