@@ -18,7 +18,7 @@ import selectors
 import socket
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import zenoh
@@ -28,6 +28,7 @@ from common import codec, keys, sdk
 from common.models import DriverStatus, Event, StateFrame, VideoFrame
 from common.session import MSGPACK_ENCODING, msgpack_publisher, reply_msg
 from services.driver.config import DriverConfig
+from services.driver.ifwatch import Bound, WrongInterfaceWatch
 from services.driver.link import DroneLink
 from services.driver.safety import Action, DroneSafety, Note, Send
 from services.driver.video_link import VideoLink
@@ -81,25 +82,30 @@ class Driver:
         self._router_up = True
         self.outbox = Outbox()
         self.drones: dict[str, Drone] = {}
+        self.watch: WrongInterfaceWatch | None = None
         limits = cfg.limits()
         try:
             for drone_id, addr in cfg.addresses(ids).items():
                 link = DroneLink(drone_id, addr)
                 try:
-                    video = VideoLink(drone_id, addr.local_ip, cfg.video_port, addr.drone_ip)
+                    video = VideoLink(drone_id, addr, cfg.video_port)
                 except Exception:
                     link.close()
                     raise
                 self.drones[drone_id] = Drone(drone_id, link, DroneSafety(limits), video)
                 log.info(
-                    "drone %s: %s -> %s:%d, state on %s:%d",
+                    "drone %s: %s -> %s:%d, state on %s:%d%s",
                     drone_id,
                     addr.local_ip,
                     addr.drone_ip,
                     addr.drone_port,
                     addr.local_ip,
                     addr.state_port,
+                    f", bound to {addr.interface} (command port {link.cmd_port})" if addr.interface else "",
                 )
+            bound = _bound_sockets(self.drones.values())
+            if bound:
+                self.watch = WrongInterfaceWatch(bound)
         except Exception:
             self._close_links()
             raise
@@ -114,6 +120,8 @@ class Driver:
             sel.register(drone.link.state_sock, selectors.EVENT_READ, (drone, False))
             sel.register(drone.video.sock, selectors.EVENT_READ, drone.video)
         sel.register(self._wake_r, selectors.EVENT_READ, None)
+        if self.watch is not None:
+            sel.register(self.watch.sock, selectors.EVENT_READ, self.watch)
         tick_s = self.cfg.tick_s
         next_tick = next_router = time.monotonic()
         stopping = False
@@ -125,6 +133,9 @@ class Driver:
                         continue
                     if isinstance(key.data, VideoLink):
                         self._video(key.data)
+                        continue
+                    if isinstance(key.data, WrongInterfaceWatch):
+                        key.data.drain()
                         continue
                     drone, is_cmd = key.data
                     if is_cmd:
@@ -355,6 +366,8 @@ class Driver:
             retried=s.retried,
             failed=s.failed,
             foreign_datagrams=drone.link.foreign,
+            interface=drone.link.addr.interface,
+            wrong_interface=0 if self.watch is None else self.watch.counts[drone.id],
             failsafe=s.failsafe,
             video=video,
         )
@@ -374,8 +387,23 @@ class Driver:
         for drone in self.drones.values():
             drone.link.close()
             drone.video.close()
+        if self.watch is not None:
+            self.watch.close()
         self._wake_r.close()
         self._wake_w.close()
+
+
+def _bound_sockets(drones: Iterable[Drone]) -> list[Bound]:
+    """The sockets of the drones bound to an interface, as the wrong-interface watch matches them."""
+    out: list[Bound] = []
+    for d in drones:
+        addr = d.link.addr
+        if addr.interface is None:
+            continue
+        ifindex = socket.if_nametoindex(addr.interface)
+        out.append(Bound(d.id, ifindex, addr.local_ip, d.link.cmd_port))
+        out.append(Bound(d.id, ifindex, addr.local_ip, addr.state_port))
+    return out
 
 
 class Outbox:

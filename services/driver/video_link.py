@@ -1,7 +1,7 @@
 """UDP 11111 of one drone: its camera datagrams in, access units out (services.driver.video).
 
-The socket binds the driver's own local address for that drone (as the
-command and state sockets do), so every drone of a fleet has its own video
+The socket binds the driver's own local address for that drone, and its
+network interface where it has one, as the command and state sockets do, so every drone of a fleet has its own video
 port and two streams can never mix; datagrams from any address but the
 drone's are counted and dropped. It is bound from the start: a drone sends
 video only after `streamon`, and nothing is lost while the command is in
@@ -10,12 +10,11 @@ flight.
 
 from __future__ import annotations
 
-import errno
 import logging
-import socket
 
 from common.models import VideoHealth
-from services.driver.link import LinkError
+from services.driver.config import DroneAddress
+from services.driver.link import bind_udp
 from services.driver.video import AccessUnit, Reassembler, StreamHealth
 
 log = logging.getLogger(__name__)
@@ -25,26 +24,15 @@ MAX_READS = 256  # per wake-up, so that a flood cannot starve the other drones
 
 
 class VideoLink:
-    def __init__(self, drone_id: str, local_ip: str, port: int, drone_ip: str):
+    def __init__(self, drone_id: str, addr: DroneAddress, port: int):
         self.drone_id = drone_id
-        self.drone_ip = drone_ip
+        self.drone_ip = addr.drone_ip
         self.reassembler = Reassembler()
         self.health = StreamHealth()
         self.seq = 0
         self.foreign = 0
         self.heard = False
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECV_BUFFER)
-            sock.bind((local_ip, port))
-        except OSError as exc:
-            sock.close()
-            hint = " (another driver running?)" if exc.errno == errno.EADDRINUSE else ""
-            raise LinkError(
-                f"drone {drone_id}: cannot bind the video socket to {local_ip}:{port}: {exc.strerror}{hint}"
-            ) from None
-        sock.setblocking(False)
-        self.sock = sock
+        self.sock = bind_udp(drone_id, addr.local_ip, port, "video", addr.interface, RECV_BUFFER)
 
     def receive(self, t: float, now: float) -> list[AccessUnit]:
         """Access units completed by the pending datagrams; `t` wall time, `now` monotonic."""
