@@ -108,3 +108,15 @@ def drone_id_of(key: str) -> str:
     if len(parts) < 3 or parts[0] != ROOT:
         raise ValueError(f"not a tello key: {key!r}")
     return validate_id(parts[1])
+
+
+def fleet() -> str:
+    """Every key of every drone (the flight recorder's subscription)."""
+    return f"{ROOT}/**"
+
+
+def retarget(key: str, drone_id: str) -> str:
+    """The same `tello/<id>/...` key for another drone id (a replay under another id)."""
+    drone_id_of(key)
+    _, _, rest = str(key).split("/", 2)
+    return _key(drone_id, rest)

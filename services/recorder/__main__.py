@@ -1,0 +1,88 @@
+"""tello-record (every fleet key into rotating MCAP files) and tello-replay (a recording back onto Zenoh)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from common import keys
+from common.cli import base_parser, fail, run_main, setup_logging, stop_event
+from common.config import load_section
+from services.recorder.config import RecorderConfig
+from services.recorder.node import ReplayPlan, record, replay
+
+
+def _record() -> int:
+    parser = base_parser("tello-record", "Record every key of the fleet (tello/**) into rotating MCAP files.")
+    parser.add_argument(
+        "--dir", metavar="DIR", help="where the MCAP files go (default: [recorder] dir, ./flights)"
+    )
+    args = parser.parse_args()
+    setup_logging(args.log_level)
+    cfg = load_section(RecorderConfig, args.config, "recorder", {"dir": args.dir})
+    record(cfg, args.zenoh, stop_event())
+    return 0
+
+
+def _rename(pairs: list[str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for pair in pairs:
+        old, sep, new = pair.partition("=")
+        if not sep:
+            fail(f"--as {pair!r}: expected OLD=NEW, e.g. 1=replay1")
+        out[keys.validate_id(old)] = keys.validate_id(new)
+    return out
+
+
+def _replay() -> int:
+    parser = argparse.ArgumentParser(
+        prog="tello-replay", description="Play MCAP recordings back onto Zenoh, at their pace or faster."
+    )
+    parser.add_argument("files", nargs="+", type=Path, metavar="FILE", help="MCAP recording(s), in order")
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="1: recorded pace (default); 4: four times faster; 0: at once",
+    )
+    parser.add_argument(
+        "--only", metavar="KEYS", help="comma-separated key suffixes to replay, e.g. state,cmd,events"
+    )
+    parser.add_argument(
+        "--as",
+        dest="rename",
+        action="append",
+        default=[],
+        metavar="OLD=NEW",
+        help="replay drone OLD under id NEW (repeatable)",
+    )
+    parser.add_argument("--zenoh", metavar="CONFIG", help="Zenoh JSON5 config file, or a router endpoint")
+    parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    args = parser.parse_args()
+    setup_logging(args.log_level)
+    if args.speed < 0:
+        fail("--speed must be 0 or more")
+    for f in args.files:
+        if not f.is_file():
+            fail(f"{f}: no such recording")
+    only = frozenset(s.strip() for s in args.only.split(",") if s.strip()) if args.only else frozenset()
+    plan = ReplayPlan(files=list(args.files), speed=args.speed, only=only, rename=_rename(args.rename))
+    replay(plan, args.zenoh, stop_event())
+    return 0
+
+
+def main() -> None:
+    run_main(_record)
+
+
+def replay_main() -> None:
+    run_main(_replay)
+
+
+if __name__ == "__main__":
+    import sys
+
+    if len(sys.argv) > 1 and sys.argv[1] == "replay":
+        del sys.argv[1]
+        replay_main()
+    main()

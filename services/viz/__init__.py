@@ -1,0 +1,1 @@
+"""tello-viz: the fleet, live in Foxglove."""

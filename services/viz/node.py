@@ -1,0 +1,130 @@
+"""The Zenoh edge of the viewer bridge: fleet keys in, the Foxglove WebSocket server out.
+
+Each callback is one line into the pure FleetScene; every publication leaves through apply(),
+which creates a topic's channel the first time it is used.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import foxglove
+import zenoh
+from foxglove.channels import FrameTransformChannel, LogChannel, PoseInFrameChannel, SceneUpdateChannel
+from foxglove.messages import FrameTransform, Log, PoseInFrame, SceneUpdate
+from pydantic import BaseModel
+
+from common import codec, keys
+from common.config import ConfigError
+from common.models import DriverStatus, Event, Pose, RrnStatus, SimTruth, StateFrame
+from common.session import guarded, open_session_until
+from services.viz.config import VizConfig
+from services.viz.scene import FleetScene, JsonMessage, Publication
+
+log = logging.getLogger(__name__)
+
+M = TypeVar("M", bound=BaseModel)
+
+_TYPED: dict[type, Callable[..., Any]] = {
+    PoseInFrame: PoseInFrameChannel,
+    FrameTransform: FrameTransformChannel,
+    SceneUpdate: SceneUpdateChannel,
+    Log: LogChannel,
+}
+
+
+class VizNode:
+    """One Foxglove server for every served drone."""
+
+    def __init__(self, session: zenoh.Session, ids: list[str], cfg: VizConfig):
+        self.session = session
+        self.ids = frozenset(ids)
+        self.cfg = cfg
+        self.scene = FleetScene(trail_points=cfg.trail_points, scene_hz=cfg.scene_hz)
+        self.context = foxglove.Context()
+        try:
+            self.server = foxglove.start_server(
+                name="tello-viz",
+                host=cfg.host,
+                port=cfg.port,
+                context=self.context,
+                message_backlog_size=cfg.backlog,
+            )
+        except RuntimeError as exc:
+            raise ConfigError(
+                f"cannot serve Foxglove on {cfg.host}:{cfg.port} ({exc}); pick another --viz-port"
+            ) from None
+        self._channels: dict[str, Any] = {}
+        self._lock = threading.Lock()  # Zenoh calls back on several threads; the scene is one state
+        self._handles = [
+            self._listen(keys.twin_pose, Pose, self.scene.on_pose),
+            self._listen(keys.state, StateFrame, self.scene.on_state),
+            self._listen(keys.events, Event, self.scene.on_event),
+            self._listen(keys.sim_truth, SimTruth, self.scene.on_truth),
+            self._listen(keys.rrn_status, RrnStatus, self.scene.on_rrn_status),
+        ]
+        log.info("viz serving %d drone(s) on ws://%s:%d", len(self.ids), cfg.host, self.server.port)
+
+    def _listen(
+        self, key_of: Callable[[str], str], model: type[M], into: Callable[[M], list[Publication]]
+    ) -> zenoh.Subscriber:
+        key = key_of(keys.ANY)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            msg = codec.decode(sample.payload.to_bytes(), model)
+            if getattr(msg, "id", None) in self.ids:
+                self.apply(into, msg)
+
+        return self.session.declare_subscriber(key, guarded(key, on_sample))
+
+    def poll_driver_status(self) -> None:
+        """The driver answers its status on a queryable; ask every drone's at once."""
+        for reply in self.session.get(keys.driver_status(keys.ANY), timeout=self.cfg.status_poll_s):
+            if reply.ok is not None:
+                status = codec.decode(reply.ok.payload.to_bytes(), DriverStatus)
+                if status.id in self.ids:
+                    self.apply(self.scene.on_driver_status, status)
+
+    def apply(self, into: Callable[[M], list[Publication]], msg: M) -> None:
+        with self._lock:
+            for pub in into(msg):
+                self._channel(pub).log(_payload(pub), log_time=pub.log_time_ns)
+
+    def _channel(self, pub: Publication) -> Any:
+        channel = self._channels.get(pub.topic)
+        if channel is None:
+            m = pub.message
+            if isinstance(m, JsonMessage):
+                channel = foxglove.Channel(
+                    pub.topic, schema=m.model.model_json_schema(), context=self.context
+                )
+            else:
+                channel = _TYPED[type(m)](pub.topic, context=self.context)
+            self._channels[pub.topic] = channel
+        return channel
+
+    def close(self) -> None:
+        for h in self._handles:
+            h.undeclare()
+        self.server.stop()
+
+
+def _payload(pub: Publication) -> Any:
+    return pub.message.data if isinstance(pub.message, JsonMessage) else pub.message
+
+
+def run(ids: list[str], cfg: VizConfig, zenoh_arg: str | None, stop: threading.Event) -> None:
+    """Serve until `stop` is set."""
+    with open_session_until(stop, zenoh_arg) as session:
+        if session is None:
+            return
+        node = VizNode(session, ids, cfg)
+        try:
+            while not stop.wait(cfg.status_poll_s):
+                node.poll_driver_status()
+        finally:
+            node.close()
+            log.info("viz stopped")

@@ -1,0 +1,80 @@
+"""The bridge's pure core: payloads in, Foxglove messages out."""
+
+from __future__ import annotations
+
+import math
+
+from foxglove.messages import FrameTransform, Log, LogLevel, PoseInFrame, SceneUpdate
+
+from common.models import Event, FlightState, Pose
+from services.viz.scene import LOG_TOPIC, SCENE_TOPIC, TF_TOPIC, FleetScene, JsonMessage, pose_topic
+from tests.viz.foxglove_ws import decoded
+
+
+def pose(t: float, x: float = 1.0, yaw: float = 90.0) -> Pose:
+    return Pose(
+        id="7",
+        t=t,
+        x=x,
+        y=2.0,
+        z=0.8,
+        yaw=yaw,
+        vx=0.1,
+        vy=0.0,
+        vz=0.0,
+        flight_state=FlightState.HOVERING,
+        stale=False,
+    )
+
+
+def by_topic(pubs):
+    return {p.topic: p for p in pubs}
+
+
+def test_a_pose_becomes_a_transform_from_world_and_a_pose_in_world_at_its_own_time():
+    pubs = by_topic(FleetScene().on_pose(pose(100.25)))
+    tf = pubs[TF_TOPIC]
+    assert isinstance(tf.message, FrameTransform) and tf.log_time_ns == 100_250_000_000
+    got = decoded(tf.message)
+    assert (got.parent_frame_id, got.child_frame_id) == ("world", "7")
+    assert (got.translation.x, got.translation.y, got.translation.z) == (1.0, 2.0, 0.8)
+    assert isinstance(pubs[pose_topic("7")].message, PoseInFrame)
+    mirror = pubs["/tello/7/twin/pose"].message
+    assert isinstance(mirror, JsonMessage) and mirror.data["flight_state"] == "Hovering"
+
+
+def test_the_scene_with_the_trail_is_throttled_but_every_pose_is_forwarded():
+    scene = FleetScene(trail_points=3, scene_hz=2.0)
+    topics = [[p.topic for p in scene.on_pose(pose(100.0 + i * 0.1, x=i))] for i in range(10)]
+    assert all(TF_TOPIC in t for t in topics)
+    assert [i for i, t in enumerate(topics) if SCENE_TOPIC in t] == [0, 5]
+
+
+def test_the_trail_keeps_the_last_points():
+    scene = FleetScene(trail_points=3, scene_hz=100.0)
+    for i in range(5):
+        pubs = by_topic(scene.on_pose(pose(100.0 + i, x=float(i))))
+    update = pubs[SCENE_TOPIC].message
+    assert isinstance(update, SceneUpdate)
+    [trail] = [e for e in decoded(update).entities if e.id == "7/trail"]
+    assert [p.x for p in trail.lines[0].points] == [2.0, 3.0, 4.0]
+    assert trail.frame_id == "world"
+
+
+def test_a_failsafe_event_is_an_error_log_line_naming_the_drone():
+    pubs = by_topic(
+        FleetScene().on_event(Event(type="failsafe", id="7", t=5.0, action="land", reason="link"))
+    )
+    assert isinstance(pubs[LOG_TOPIC].message, Log)
+    log = decoded(pubs[LOG_TOPIC].message)
+    assert pubs[LOG_TOPIC].log_time_ns == 5_000_000_000
+    assert "/tello/7/events" in pubs
+    assert log.level == LogLevel.Error.value and log.name == "7"
+    assert log.message == "failsafe reason=link action=land"
+
+
+def test_yaw_is_a_rotation_about_z():
+    from services.viz.scene import yaw_quaternion
+
+    q = decoded(FrameTransform(rotation=yaw_quaternion(90.0))).rotation
+    assert math.isclose(q.z, math.sqrt(0.5)) and math.isclose(q.w, math.sqrt(0.5))
