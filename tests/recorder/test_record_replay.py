@@ -1,0 +1,164 @@
+"""The recorder and replay against real processes on loopback, read back with the `mcap` reader."""
+
+from __future__ import annotations
+
+import json
+import signal
+import threading
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import msgpack
+import pytest
+import zenoh
+from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
+from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
+
+from common import codec, keys
+from common.models import Event, Pose
+from tests.support import BLOCK, Collector, Processes, wait_until
+from tests.twin.test_end_to_end import start_stack
+
+
+def read_back(files: list[Path]) -> dict[str, list[object]]:
+    """Every recorded message per Zenoh key, in file order, as plain data (the mcap stream reader)."""
+    out: dict[str, list[object]] = defaultdict(list)
+    for path in files:
+        channels: dict[int, Channel] = {}
+        with open(path, "rb") as f:
+            try:
+                for record in StreamReader(f, skip_magic=False).records:
+                    if isinstance(record, Channel):
+                        channels[record.id] = record
+                    elif isinstance(record, Message):
+                        ch = channels[record.channel_id]
+                        obj = json.loads(record.data)
+                        out[ch.metadata["key"]].append(obj["text"] if ch.metadata["form"] == "text" else obj)
+            except (EndOfFile, RecordLengthLimitExceeded):
+                pass  # a killed recorder's file: no summary, perhaps a cut-off last chunk; it ends there
+    return out
+
+
+class KeyLog:
+    """What a test subscriber saw on tello/**, per key, in arrival order."""
+
+    def __init__(self, session: zenoh.Session):
+        self.items: dict[str, list[object]] = defaultdict(list)
+        self._lock = threading.Lock()
+        self._sub = session.declare_subscriber(keys.fleet(), self._on)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        payload = sample.payload.to_bytes()
+        try:
+            obj: object = codec.decode_obj(payload)
+        except codec.DecodeError:
+            obj = payload.decode()
+        if not isinstance(obj, dict):
+            obj = payload.decode()
+        with self._lock:
+            self.items[str(sample.key_expr)].append(obj)
+
+    def close(self) -> dict[str, list[object]]:
+        self._sub.undeclare()
+        with self._lock:
+            return {k: list(v) for k, v in self.items.items()}
+
+
+def recorder_config(tmp_path: Path) -> str:
+    path = tmp_path / "stack.toml"
+    path.write_text(f'[recorder]\ndir = "{tmp_path / "flights"}"\nflush_s = 0.2\nchunk_kb = 16\n')
+    return str(path)
+
+
+def recordings(tmp_path: Path) -> list[Path]:
+    return sorted((tmp_path / "flights").glob("fleet-*.mcap"))
+
+
+def fly(zsession: zenoh.Session, events: Collector[Event], drone: str) -> None:
+    for text in ("takeoff", "forward 50", "ccw 90", "left 30", "land"):
+        zsession.put(keys.cmd(drone), text.encode(), congestion_control=BLOCK)
+        events.wait_for(lambda e: e.type == "answered" and e.cmd == text, 25.0, f"{text} answered")
+
+
+@pytest.mark.timeout(180)
+def test_a_recorded_flight_has_every_message_in_order_and_replays_into_a_fresh_twin_within_1_mm(
+    procs: Processes, router, zsession, tmp_path
+):
+    start_stack(procs, router, tmp_path, ("1",))
+    recorder = procs.service("services.recorder", "--zenoh", router, "--config", recorder_config(tmp_path))
+    wait_until(lambda: recordings(tmp_path), 20.0, what="the recorder's file")
+    poses = Collector(zsession, keys.twin_pose("1"), Pose)
+    poses.wait_for(lambda p: not p.stale, 30.0, "a fresh twin pose")
+    time.sleep(0.5)  # the recorder's subscription is declared with its file
+    seen = KeyLog(zsession)
+    events = Collector(zsession, keys.events("1"), Event)
+    fly(zsession, events, "1")
+    time.sleep(1.0)
+    live = seen.close()
+    assert recorder.stop() == 0
+    recorded = read_back(recordings(tmp_path))
+
+    for key in (keys.state("1"), keys.cmd("1"), keys.events("1"), keys.twin_pose("1"), keys.sim_truth("1")):
+        want = live[key]
+        got = recorded[key]
+        assert want, key
+        start = got.index(want[0])
+        assert got[start : start + len(want)] == want, f"{key}: the recording differs from what was live"
+    assert "forward 50" in recorded[keys.cmd("1")]
+
+    # A fresh twin under another id, fed the recorded driver stream, must estimate the same poses.
+    procs.service("services.twin", "--id", "r1", "--zenoh", router, "--record-dir", str(tmp_path / "rec2"))
+    wait_until(lambda: list(zsession.liveliness().get(keys.alive("r1", "twin"), timeout=1.0)), 20.0)
+    replayed = Collector(zsession, keys.twin_pose("r1"), Pose)
+    replay = procs.service(
+        "services.recorder",
+        "replay",
+        *map(str, recordings(tmp_path)),
+        "--zenoh",
+        router,
+        "--only",
+        "state,cmd,events",
+        "--as",
+        "1=r1",
+        "--speed",
+        "2",
+    )
+    assert replay.popen.wait(120) == 0
+    time.sleep(0.5)
+    recorded_by_seq = {
+        p["seq"]: p for p in recorded[keys.twin_pose("1")] if isinstance(p, dict) and p.get("seq")
+    }
+    pairs = [(recorded_by_seq[p.seq], p) for p in replayed.snapshot() if p.seq in recorded_by_seq]
+    assert len(pairs) >= len(recorded_by_seq) - 1 and len(pairs) > 50
+    flown = [(r, p) for r, p in pairs if r["z"] > 0.3]
+    assert flown, "the replay covers the flight"
+    for r, p in pairs:
+        assert abs(p.x - r["x"]) < 1e-3 and abs(p.y - r["y"]) < 1e-3 and abs(p.z - r["z"]) < 1e-3, p.seq
+
+
+@pytest.mark.timeout(90)
+def test_a_recorder_killed_with_sigkill_leaves_a_file_readable_up_to_its_last_chunk(
+    procs: Processes, router, zsession, tmp_path
+):
+    recorder = procs.service("services.recorder", "--zenoh", router, "--config", recorder_config(tmp_path))
+    wait_until(lambda: recordings(tmp_path), 20.0, what="the recorder's file")
+    time.sleep(0.5)
+    key = keys.state("9")
+    sent_at: list[float] = []
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline:
+        zsession.put(
+            key,
+            msgpack.packb({"id": "9", "seq": len(sent_at), "recv_time": time.time()}),
+            congestion_control=BLOCK,
+        )
+        sent_at.append(time.monotonic())
+        time.sleep(0.01)
+    time.sleep(1.0)  # more than flush_s: everything sent is in finished chunks
+    recorder.signal(signal.SIGKILL)
+    recorder.popen.wait(10)
+    got = [m["seq"] for m in read_back(recordings(tmp_path))[key]]
+    assert got == list(range(len(got))), "the readable part is what was sent, in order"
+    assert len(got) == len(sent_at)
