@@ -27,10 +27,11 @@ from pathlib import Path
 from typing import TextIO
 
 ROOT = Path(__file__).resolve().parents[1]
-SERVICES = ("sim", "driver", "twin", "rrn")
+SERVICES = ("sim", "driver", "twin", "rrn", "viz", "recorder")
 DEFAULT_PORT = 7447
 DEFAULT_SIM_IP = "127.0.1.1"
 DEFAULT_LOCAL_IP = "127.0.2.1"
+DEFAULT_VIZ_PORT = 8765  # the Foxglove app's default
 STOP_GRACE_S = 5.0
 DRIVER_STOP_GRACE_S = 15.0  # the driver lands flying drones on SIGTERM (its land_wait_s, default 10 s)
 POLL_S = 0.2
@@ -102,6 +103,10 @@ class Options:
     max_restarts: int
     restart_window: float
     extra_env: dict[str, str] = field(default_factory=dict)
+    viz_port: int = DEFAULT_VIZ_PORT
+    no_viz: bool = False
+    no_record: bool = False
+    record_dir: Path = ROOT / "flights"
 
 
 def parse_args(argv: list[str] | None = None) -> Options:
@@ -165,6 +170,19 @@ def parse_args(argv: list[str] | None = None) -> Options:
         help=f"comma-separated subset of services to start ({','.join(SERVICES)},teleop)",
     )
     parser.add_argument(
+        "--viz-port",
+        type=int,
+        default=DEFAULT_VIZ_PORT,
+        metavar="PORT",
+        help=f"Foxglove WebSocket port of the viewer bridge on 127.0.0.1 (default {DEFAULT_VIZ_PORT})",
+    )
+    parser.add_argument("--no-viz", action="store_true", help="do not start the Foxglove viewer bridge")
+    parser.add_argument(
+        "--no-record",
+        action="store_true",
+        help="do not start the flight recorder (its MCAP files go to flights/ beside the log dir)",
+    )
+    parser.add_argument(
         "--max-restarts",
         type=int,
         default=5,
@@ -200,6 +218,10 @@ def parse_args(argv: list[str] | None = None) -> Options:
         only=only,
         max_restarts=args.max_restarts,
         restart_window=args.restart_window,
+        viz_port=args.viz_port,
+        no_viz=args.no_viz,
+        no_record=args.no_record,
+        record_dir=Path(args.log_dir).resolve().parent / "flights",
     )
 
 
@@ -407,10 +429,13 @@ def build_specs(
         + (["--real"] if opts.real else ["--drone-ip", opts.sim_ip, "--local-ip", opts.local_ip]),
         "twin": ["--drones", str(opts.drones)],
         "rrn": ["--drones", str(opts.drones)],
+        "viz": ["--drones", str(opts.drones), "--viz-port", str(opts.viz_port)],
+        "recorder": ["--dir", str(opts.record_dir)],  # records every key of every drone
     }
+    turned_off = {"sim": opts.real, "viz": opts.no_viz, "recorder": opts.no_record}
     services = []
     for name in SERVICES:
-        if name not in wanted or not service_exists(name) or (name == "sim" and opts.real):
+        if name not in wanted or not service_exists(name) or turned_off.get(name, False):
             continue
         services.append(
             Spec(
@@ -458,7 +483,10 @@ def main(argv: list[str] | None = None) -> int:
 
         files = secure_setup.ensure(ROOT / "deploy" / "secure", opts.port)
         router_config = str(files.router)
-        zenoh_for = {name: str(files.clients[name]) for name in (*SERVICES, "teleop")}
+        # The viewer and the recorder only read: they use the observer's credentials.
+        zenoh_for = {
+            name: str(files.clients.get(name, files.clients["observer"])) for name in (*SERVICES, "teleop")
+        }
         print(
             f"run_all: secure mode: router {files.router}; operator config {files.clients['operator']}, "
             f"observer config {files.clients['observer']}",

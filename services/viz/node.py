@@ -107,7 +107,7 @@ class VizNode:
         return channel
 
     def close(self) -> None:
-        for h in self._handles:
+        for h in [*self._handles, *self._presence]:
             h.undeclare()
         self.server.stop()
 

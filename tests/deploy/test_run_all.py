@@ -57,6 +57,8 @@ class RunAll:
                 private_loopback_base(),
                 "--local-ip",
                 private_loopback_base(),
+                "--viz-port",
+                str(free_tcp_port()),
                 *flags,
             ],
             cwd=ROOT,
@@ -239,11 +241,14 @@ def opts(**changes: object) -> Options:
 
 
 def test_every_service_serves_all_drones_with_the_stack_config():
-    zenoh_for = {n: "tcp/127.0.0.1:7500" for n in ("sim", "driver", "twin", "rrn", "teleop")}
+    zenoh_for = {
+        n: "tcp/127.0.0.1:7500" for n in ("sim", "driver", "twin", "rrn", "viz", "recorder", "teleop")
+    }
     router, services, teleop = build_specs(opts(), zenoh_for, "deploy/router.json5")
     assert router.argv[-2:] == ["--listen", "tcp/127.0.0.1:7500"]
     for spec in services:
-        assert spec.argv[spec.argv.index("--drones") + 1] == "3"
+        if spec.name != "recorder":  # the recorder keeps every key of every drone
+            assert spec.argv[spec.argv.index("--drones") + 1] == "3"
         assert spec.argv[-2:] == ["--config", "/x/stack.toml"]
     by_name = {s.name: s.argv for s in services}
     if "driver" in by_name:
@@ -253,12 +258,22 @@ def test_every_service_serves_all_drones_with_the_stack_config():
 
 
 def test_real_mode_has_no_simulator_and_a_real_driver():
-    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "teleop")}
+    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "viz", "recorder", "teleop")}
     _, services, _ = build_specs(opts(real=True, headless=True), zenoh_for, "r")
     assert "sim" not in [s.name for s in services]
     for spec in services:
         if spec.name == "driver":
             assert "--real" in spec.argv and "--drone-ip" not in spec.argv
+
+
+def test_the_viewer_and_the_recorder_start_unless_turned_off():
+    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "viz", "recorder", "teleop")}
+    _, services, _ = build_specs(opts(headless=True, viz_port=9000), zenoh_for, "r")
+    by_name = {s.name: s.argv for s in services}
+    assert by_name["viz"][by_name["viz"].index("--viz-port") + 1] == "9000"
+    assert "recorder" in by_name
+    _, services, _ = build_specs(opts(headless=True, no_viz=True, no_record=True), zenoh_for, "r")
+    assert not {"viz", "recorder"} & {s.name for s in services}
 
 
 def run_until(sup: Supervisor, done: Callable[[], bool], timeout: float = 15.0) -> None:
