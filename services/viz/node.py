@@ -66,6 +66,7 @@ class VizNode:
             self._listen(keys.sim_truth, SimTruth, self.scene.on_truth),
             self._listen(keys.rrn_status, RrnStatus, self.scene.on_rrn_status),
         ]
+        self._presence = [session.liveliness().declare_token(keys.alive(i, "viz")) for i in ids]
         log.info("viz serving %d drone(s) on ws://%s:%d", len(self.ids), cfg.host, self.server.port)
 
     def _listen(
