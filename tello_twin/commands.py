@@ -1,0 +1,94 @@
+"""Every SDK command of common.sdk.COMMANDS as a method: names, parameters, reply types.
+
+The methods of Drone and AsyncDrone are generated from the SDK table, so a
+command added to the table is a method at once. Naming rules:
+- a read (`battery?`) is named after its word: `battery()`;
+- a command whose name a read already takes is prefixed: `speed 50` is
+  `set_speed(50)`, `wifi ssid pass` is `set_wifi(ssid, pass_)`;
+- a parameter named like a Python keyword gets a trailing underscore.
+"""
+
+from __future__ import annotations
+
+import inspect
+import keyword
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from common import sdk
+
+
+def _seconds(reply: str) -> int:
+    """`time?` answers whole seconds with a unit: `12s`."""
+    return int(reply.strip().removesuffix("s"))
+
+
+# How each read's answer is typed; a read missing here returns its text.
+READ_TYPES: dict[str, Callable[[str], int | float | str]] = {
+    "battery?": int,
+    "speed?": float,
+    "time?": _seconds,
+    "wifi?": int,
+    "sdk?": str,
+    "sn?": str,
+}
+
+
+@dataclass(frozen=True)
+class Method:
+    name: str  # the Python name
+    spec: sdk.CommandSpec
+    params: tuple[str, ...]
+
+    def signature(self) -> inspect.Signature:
+        return inspect.Signature(
+            [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+            + [inspect.Parameter(p, inspect.Parameter.POSITIONAL_OR_KEYWORD) for p in self.params]
+        )
+
+    def doc(self) -> str:
+        if self.spec.reply is sdk.Reply.VALUE:
+            typ = READ_TYPES.get(self.spec.name, str)
+            returns = f"the drone's answer as {getattr(typ, '__name__', 'str')}"
+        elif self.spec.reply is sdk.Reply.NONE:
+            returns = "None once the driver has sent it (the drone never answers it)"
+        else:
+            returns = "None once the drone has answered ok"
+        args = f" {' '.join(a.name for a in self.spec.args)}" if self.spec.args else ""
+        return (
+            f"`{self.spec.name}{args}`: {self.spec.doc}.\n\nReturns {returns}; "
+            "raises a tello_twin.TelloTwinError subclass with the driver's reason otherwise."
+        )
+
+
+def _param(name: str) -> str:
+    return f"{name}_" if keyword.iskeyword(name) else name
+
+
+def methods() -> list[Method]:
+    reads = {s.name.removesuffix("?") for s in sdk.COMMANDS.values() if s.reply is sdk.Reply.VALUE}
+    out = []
+    for spec in sdk.COMMANDS.values():
+        if spec.reply is sdk.Reply.VALUE:
+            name = spec.name.removesuffix("?")
+        else:
+            name = f"set_{spec.name}" if spec.name in reads else spec.name
+        out.append(Method(name, spec, tuple(_param(a.name) for a in spec.args)))
+    return out
+
+
+def parse_reply(spec: sdk.CommandSpec, reply: str | None) -> int | float | str | None:
+    """The typed value of an answer; ValueError if a read's answer is not of its type."""
+    if spec.reply is not sdk.Reply.VALUE:
+        return None
+    return READ_TYPES.get(spec.name, str)((reply or "").strip())
+
+
+def install(cls: type, make: Callable[[Method], Callable[..., object]]) -> None:
+    """Add one method per SDK command to `cls`, built by `make` (sync or async)."""
+    for m in methods():
+        fn = make(m)
+        fn.__name__ = fn.__qualname__ = m.name
+        fn.__doc__ = m.doc()
+        fn.__signature__ = m.signature()  # type: ignore[attr-defined]
+        setattr(cls, m.name, fn)

@@ -1,0 +1,248 @@
+"""One Zenoh session per process and --zenoh value, and what it knows of each drone.
+
+A `Connection` is shared by every Drone, AsyncDrone, Fleet and djitellopy
+Tello of a process that names the same --zenoh value (`Connection.shared`),
+and closed at exit. It opens with the controllers' short lease
+(common.session.CONTROLLER_LEASE_MS), so that a frozen script loses its
+controller tokens within it and the driver's deadman takes over.
+
+Per drone, a `DroneLink` keeps one subscriber to the drone's events, feeds
+them to an OutcomeTracker and completes the future of the token each outcome
+ends; it watches the driver's liveliness token, so that a call to a drone no
+driver serves fails at once, and so that calls waiting when the driver goes
+fail instead of waiting out their timeout.
+"""
+
+from __future__ import annotations
+
+import atexit
+import itertools
+import logging
+import os
+import threading
+import uuid
+from concurrent.futures import Future, InvalidStateError
+
+import zenoh
+
+from common import codec, keys
+from common.models import Command, Event, StateFrame
+from common.outcome import Outcome, OutcomeTracker
+from common.session import CONTROLLER_LEASE_MS, DEFAULT_ENDPOINT, make_config, put_bytes
+from tello_twin.errors import NoDriver
+
+log = logging.getLogger(__name__)
+
+ENV_ZENOH = "TELLO_TWIN_ZENOH"  # the default --zenoh value of scripts that do not pass one
+CONNECT_TIMEOUT_S = 5.0
+DRIVER_CHECK_S = 1.0  # how long a call waits for a driver's token to be seen
+
+
+class RouterUnreachable(ConnectionError):
+    """No Zenoh router answered: start the stack (./deploy/run_all.sh) or check --zenoh."""
+
+
+def _set_done(fut: Future[Outcome], outcome: Outcome | None = None, exc: BaseException | None = None) -> None:
+    try:
+        if exc is not None:
+            fut.set_exception(exc)
+        else:
+            fut.set_result(outcome)  # type: ignore[arg-type]
+    except InvalidStateError:
+        pass  # the caller gave up (timeout, cancellation) just before
+
+
+class DroneLink:
+    """One drone as seen through one session: pending calls by token, the driver's presence, the latest state."""
+
+    def __init__(self, session: zenoh.Session, drone_id: str, token_prefix: str):
+        self.session = session
+        self.id = drone_id
+        self._prefix = token_prefix
+        self._counter = itertools.count(1)
+        self._lock = threading.Lock()
+        self._pending: dict[str | int, tuple[Future[Outcome], str]] = {}
+        self._tracker = OutcomeTracker()
+        self._driver_up = False
+        self._state: StateFrame | None = None
+        self._state_sub: zenoh.Subscriber | None = None
+        self._state_seen = threading.Condition(self._lock)
+        self._driver_seen = threading.Condition(self._lock)
+        self._decls: list[object] = [
+            session.declare_subscriber(keys.events(drone_id), self._on_event),
+            session.liveliness().declare_subscriber(
+                keys.alive(drone_id, "driver"), self._on_driver, history=True
+            ),
+        ]
+
+    # ---- commands ----------------------------------------------------------
+
+    def new_token(self) -> str:
+        return f"{self._prefix}{next(self._counter)}"
+
+    def submit(self, command: Command) -> Future[Outcome]:
+        """Put `command` (which carries a fresh token) on tello/<id>/cmd; the future completes with its outcome."""
+        assert command.token is not None
+        text = command.sdk_text()
+        if not self.driver_present():
+            raise NoDriver(
+                self.id, text, f"no driver serves drone {self.id} (no {keys.alive(self.id, 'driver')})"
+            )
+        fut: Future[Outcome] = Future()
+        with self._lock:
+            self._pending[command.token] = (fut, text)
+        self.put(command)
+        return fut
+
+    def put(self, command: Command) -> None:
+        """Put without waiting: BLOCK congestion control, so that a burst is delayed, never dropped."""
+        put_bytes(self.session, keys.cmd(self.id), codec.command_payload(command))
+
+    def forget(self, token: str | int) -> None:
+        with self._lock:
+            self._pending.pop(token, None)
+
+    def _on_event(self, sample: zenoh.Sample) -> None:
+        try:
+            event = codec.decode(sample.payload.to_bytes(), Event)
+        except codec.DecodeError:
+            return
+        with self._lock:
+            outcome = self._tracker.feed(event)
+            waiting = self._pending.pop(outcome.token, None) if outcome is not None else None
+        if waiting is not None:
+            _set_done(waiting[0], outcome)
+
+    # ---- the driver's presence ----------------------------------------------
+
+    def _on_driver(self, sample: zenoh.Sample) -> None:
+        up = sample.kind == zenoh.SampleKind.PUT
+        with self._lock:
+            self._driver_up = up
+            self._driver_seen.notify_all()
+            gone = [] if up else list(self._pending.values())
+            if not up:
+                self._pending.clear()
+        for fut, text in gone:
+            _set_done(fut, exc=NoDriver(self.id, text, f"the driver of drone {self.id} went away"))
+
+    def driver_present(self) -> bool:
+        """Whether the driver's token is alive; waits up to DRIVER_CHECK_S for the subscriber's history.
+
+        A liveliness query right after the subscriber's declaration can come
+        back empty (seen with zenoh 1.x), so the subscriber is the one source.
+        """
+        with self._lock:
+            return self._driver_seen.wait_for(lambda: self._driver_up, DRIVER_CHECK_S)
+
+    # ---- state ---------------------------------------------------------------
+
+    def latest_state(self, timeout: float) -> StateFrame | None:
+        """The newest state frame (subscribing on first use; then waiting up to `timeout` for one)."""
+        with self._lock:
+            if self._state_sub is None:
+                self._state_sub = self.session.declare_subscriber(keys.state(self.id), self._on_state)
+            if self._state is None:
+                self._state_seen.wait_for(lambda: self._state is not None, timeout)
+            return self._state
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        try:
+            frame = codec.decode(sample.payload.to_bytes(), StateFrame)
+        except codec.DecodeError:
+            return
+        with self._lock:
+            self._state = frame
+            self._state_seen.notify_all()
+
+    def close(self) -> None:
+        if self._state_sub is not None:
+            self._state_sub.undeclare()
+        for decl in self._decls:
+            decl.undeclare()  # type: ignore[attr-defined]
+        self._decls.clear()
+
+
+class Connection:
+    """A Zenoh session (client of a router, as the services) and a DroneLink per drone."""
+
+    def __init__(self, zenoh_arg: str | None = None, connect_timeout: float = CONNECT_TIMEOUT_S):
+        self.zenoh_arg = zenoh_arg if zenoh_arg is not None else os.environ.get(ENV_ZENOH)
+        conf = make_config(self.zenoh_arg, lease_ms=CONTROLLER_LEASE_MS)
+        conf.insert_json5("connect/timeout_ms", str(int(connect_timeout * 1000)))
+        zenoh.try_init_log_from_env()
+        try:
+            self.session = zenoh.open(conf)
+        except zenoh.ZError as exc:
+            raise RouterUnreachable(
+                f"cannot reach a Zenoh router ({self.zenoh_arg or DEFAULT_ENDPOINT}) within {connect_timeout:g} s: "
+                f"is it running (./deploy/run_all.sh)? ({exc})"
+            ) from None
+        # Unique per process and connection: concurrent scripts never share a token.
+        self._prefix = f"tt{os.getpid()}-{uuid.uuid4().hex[:8]}-"
+        self._links: dict[str, DroneLink] = {}
+        self._lock = threading.Lock()
+        self._names = itertools.count(1)
+        self.closed = False
+
+    def link(self, drone_id: str) -> DroneLink:
+        drone_id = keys.validate_id(drone_id)
+        with self._lock:
+            link = self._links.get(drone_id)
+            if link is None:
+                link = self._links[drone_id] = DroneLink(self.session, drone_id, self._prefix)
+            return link
+
+    def controller_name(self) -> str:
+        return f"api-{os.getpid()}-{next(self._names)}"
+
+    def declare_controller(self, drone_id: str, name: str) -> zenoh.LivelinessToken:
+        """tello/<id>/alive/control/<name>: "someone is flying this drone" (the driver's deadman)."""
+        return self.session.liveliness().declare_token(keys.alive_control(drone_id, name))
+
+    def drivers_up(self, timeout: float = DRIVER_CHECK_S) -> list[str]:
+        """The ids whose driver token is alive now."""
+        replies = self.session.liveliness().get(keys.alive(keys.ANY, "driver"), timeout=timeout)
+        return sorted(
+            {keys.drone_id_of(str(r.ok.key_expr)) for r in replies if r.ok is not None}, key=_id_order
+        )
+
+    def close(self) -> None:
+        with self._lock:
+            if self.closed:
+                return
+            self.closed = True
+            links, self._links = list(self._links.values()), {}
+        for link in links:
+            link.close()
+        self.session.close()
+
+    # ---- one shared connection per --zenoh value ------------------------------
+
+    _shared: dict[str | None, Connection] = {}
+    _shared_lock = threading.Lock()
+
+    @classmethod
+    def shared(cls, zenoh_arg: str | None = None) -> Connection:
+        """The process's connection for this --zenoh value (None: $TELLO_TWIN_ZENOH or the local router)."""
+        with cls._shared_lock:
+            conn = cls._shared.get(zenoh_arg)
+            if conn is None or conn.closed:
+                conn = cls._shared[zenoh_arg] = cls(zenoh_arg)
+            return conn
+
+    @classmethod
+    def close_shared(cls) -> None:
+        with cls._shared_lock:
+            conns, cls._shared = list(cls._shared.values()), {}
+        for conn in conns:
+            conn.close()
+
+
+def _id_order(drone_id: str) -> tuple[int, int, str]:
+    """Numeric ids in numeric order, then the others by name."""
+    return (0, int(drone_id), "") if drone_id.isdigit() else (1, 0, drone_id)
+
+
+# An unclosed Zenoh session can hang the interpreter at exit.
+atexit.register(Connection.close_shared)

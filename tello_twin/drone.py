@@ -1,0 +1,286 @@
+"""Drone (blocking) and AsyncDrone (asyncio): one drone of the twin, every SDK command a method.
+
+A call puts the command on tello/<id>/cmd with a fresh token and returns when
+the driver reports its outcome on tello/<id>/events (common.outcome): the
+typed answer of a read, None for `ok`, or a TelloTwinError subclass with the
+driver's reason. Tokens are unique per process and call, so any number of
+threads or tasks may call at once without ever seeing another call's answer.
+
+`with Drone(1) as d:` (`async with AsyncDrone(1) as d:`) holds a controller
+token, tello/<id>/alive/control/<name>, for the block: if the script dies or
+freezes while flying, the driver's deadman hovers the drone and lands it
+after its grace period. Leaving the block while flying does the same.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+from concurrent.futures import TimeoutError as FutureTimeout
+
+import zenoh
+from pydantic import BaseModel, ValidationError
+
+from common import codec, keys, sdk
+from common.models import Command, DriverStatus, Event, FlightState, Pose, StateFrame
+from common.outcome import Outcome
+from tello_twin import commands
+from tello_twin.connection import Connection, DroneLink
+from tello_twin.errors import CommandFailed, CommandRejected, CommandTimeout, TelloTwinError, error_for
+from tello_twin.streams import DEFAULT_MAXLEN, Stream
+
+log = logging.getLogger(__name__)
+
+SOURCE = "api"
+QUERY_TIMEOUT_S = 2.0
+STATE_WAIT_S = 2.0
+MARGIN_S = 5.0
+SLOWEST_CM_S = 10.0  # the lowest `speed`: a move's timeout allows for it
+
+
+def default_timeout(name: str, args: tuple[int | str, ...]) -> float:
+    """How long a call waits for its outcome: the driver's three tries of its own timeout, at the slowest speed.
+
+    The driver reports an outcome for every command it accepts, so this only
+    bounds the wait when the driver or the router stalls.
+    """
+    if name in ("takeoff", "land"):
+        one = 10.0
+    elif name in ("up", "down", "left", "right", "forward", "back"):
+        one = 5.0 + float(args[0]) / SLOWEST_CM_S
+    elif name in ("cw", "ccw"):
+        one = 5.0 + float(args[0]) / 30.0
+    elif name in ("go", "curve"):
+        xyz = [float(a) for a in args[:-1]]
+        one = 5.0 + 2.0 * math.hypot(*xyz) / float(args[-1])
+    else:
+        one = 1.0
+    return 3 * one + MARGIN_S
+
+
+class _DroneBase:
+    """What Drone and AsyncDrone share: the command, the link, the outcome's typing."""
+
+    def __init__(
+        self,
+        drone_id: str | int,
+        zenoh: str | None = None,
+        *,
+        connection: Connection | None = None,
+        timeout: float | None = None,
+        name: str | None = None,
+    ):
+        self.id = keys.validate_id(str(drone_id))
+        if self.id == keys.ANY:
+            raise keys.InvalidDroneId("give one drone id, not '*' (Fleet addresses many)")
+        self.connection = connection or Connection.shared(zenoh)
+        self.link: DroneLink = self.connection.link(self.id)
+        self.timeout = timeout
+        self.controller = name or self.connection.controller_name()
+        self._token: zenoh.LivelinessToken | None = None
+        self._streams: list[Stream[BaseModel]] = []
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.id!r})"
+
+    def _command(self, name: str, args: tuple[int | str, ...]) -> Command:
+        try:
+            return Command(cmd=name, args=args, source=SOURCE, token=self.link.new_token())
+        except ValidationError as exc:
+            raise CommandRejected(self.id, sdk.to_text(name, args), codec.validation_reason(exc)) from None
+
+    def _timeout(self, command: Command) -> float:
+        return self.timeout if self.timeout is not None else default_timeout(command.cmd, command.args)
+
+    def _end(self, command: Command, outcome: Outcome) -> Event:
+        if not outcome.ok:
+            raise error_for(self.id, command.sdk_text(), outcome)
+        return outcome.event
+
+    def _typed(self, spec: sdk.CommandSpec, event: Event) -> int | float | str | None:
+        try:
+            return commands.parse_reply(spec, event.reply)
+        except ValueError:
+            raise CommandFailed(self.id, event.cmd, f"unexpected answer {event.reply!r}") from None
+
+    def _stream(self, key: str, model: type[BaseModel], maxlen: int, idle_timeout: float | None) -> Stream:  # type: ignore[type-arg]
+        stream: Stream[BaseModel] = Stream(
+            self.link.session, key, model, maxlen, idle_timeout, on_close=self._streams.remove
+        )
+        self._streams.append(stream)
+        return stream
+
+    def poses(self, maxlen: int = DEFAULT_MAXLEN, idle_timeout: float | None = None) -> Stream[Pose]:
+        """The twin's poses as they are published (10 Hz); see tello_twin.streams for the buffer and the end."""
+        return self._stream(keys.twin_pose(self.id), Pose, maxlen, idle_timeout)  # type: ignore[return-value]
+
+    def states(self, maxlen: int = DEFAULT_MAXLEN, idle_timeout: float | None = None) -> Stream[StateFrame]:
+        """The driver's state frames (10 Hz, SDK fields and units)."""
+        return self._stream(keys.state(self.id), StateFrame, maxlen, idle_timeout)  # type: ignore[return-value]
+
+    def events(self, maxlen: int = DEFAULT_MAXLEN, idle_timeout: float | None = None) -> Stream[Event]:
+        """Every event of the drone: outcomes, fail-safes, battery, link, controllers."""
+        return self._stream(keys.events(self.id), Event, maxlen, idle_timeout)  # type: ignore[return-value]
+
+    def _query(self, key: str, model: type[BaseModel]) -> BaseModel:
+        for reply in self.link.session.get(key, timeout=QUERY_TIMEOUT_S):
+            if reply.ok is not None:
+                return codec.decode(reply.ok.payload.to_bytes(), model)
+        service = "twin" if "/twin/" in key else "driver"
+        raise CommandTimeout(self.id, None, f"no {service} answered {key} within {QUERY_TIMEOUT_S:g} s")
+
+    def _pose(self) -> Pose:
+        return self._query(keys.twin_pose(self.id), Pose)  # type: ignore[return-value]
+
+    def _status(self) -> DriverStatus:
+        return self._query(keys.driver_status(self.id), DriverStatus)  # type: ignore[return-value]
+
+    def _state(self, timeout: float) -> StateFrame:
+        frame = self.link.latest_state(timeout)
+        if frame is None:
+            raise CommandTimeout(
+                self.id, None, f"no state frame on {keys.state(self.id)} within {timeout:g} s"
+            )
+        return frame
+
+    def _hold(self) -> None:
+        if self._token is None:
+            self._token = self.connection.declare_controller(self.id, self.controller)
+            log.info("drone %s: controller token %s held", self.id, self.controller)
+
+    def _release(self) -> None:
+        if self._token is not None:
+            self._token.undeclare()
+            self._token = None
+            log.info("drone %s: controller token %s released", self.id, self.controller)
+
+    def close(self) -> None:
+        """End every stream of this drone and release its controller token (the connection stays shared)."""
+        for stream in list(self._streams):
+            stream.close()
+        self._release()
+
+
+class Drone(_DroneBase):
+    """One drone, blocking calls. `Drone(1)`, `Drone("alpha", zenoh="tcp/10.0.0.2:7447")`.
+
+    Every SDK command is a method (tello_twin.commands): `takeoff()`,
+    `forward(50)`, `cw(90)`, `go(100, 0, 50, 60)`, `rc(0, 30, 0, 0)`,
+    `set_speed(50)`, `battery() -> int`, ...
+    """
+
+    def call(self, name: str, *args: int | str) -> Event:
+        """Run one SDK command and return the event that ended it (answered, or sent for rc)."""
+        command = self._command(name, args)
+        fut = self.link.submit(command)
+        try:
+            outcome = fut.result(self._timeout(command))
+        except FutureTimeout:
+            self.link.forget(command.token)  # type: ignore[arg-type]
+            raise CommandTimeout(
+                self.id, command.sdk_text(), f"no outcome within {self._timeout(command):g} s"
+            ) from None
+        return self._end(command, outcome)
+
+    def send(self, text: str) -> int | float | str | None:
+        """Run one command given as SDK text (`"forward 50"`); the typed answer, as its method returns it."""
+        words = text.split()
+        if not words:
+            raise CommandRejected(self.id, text, "empty command")
+        name = words[0].lower()
+        event = self.call(name, *sdk.parse_args_text(name, words[1:]))
+        return self._typed(sdk.COMMANDS[name], event)
+
+    def put(self, name: str, *args: int | str) -> str:
+        """Fire and forget: put the command and return its token at once (its outcome arrives on `events()`)."""
+        command = self._command(name, args)
+        self.link.put(command)
+        return str(command.token)
+
+    def state(self, timeout: float = STATE_WAIT_S) -> StateFrame:
+        """The latest state frame from the driver (waits up to `timeout` s for the first one)."""
+        return self._state(timeout)
+
+    def pose(self) -> Pose:
+        """The twin's latest pose (REP-103 world frame, m and degrees CCW)."""
+        return self._pose()
+
+    def flight_state(self) -> FlightState:
+        return self._pose().flight_state
+
+    def status(self) -> DriverStatus:
+        """The driver's status: link, queue, battery, flying, controllers, fail-safe."""
+        return self._status()
+
+    def __enter__(self) -> Drone:
+        self._hold()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class AsyncDrone(_DroneBase):
+    """One drone, asyncio: the same methods as Drone, each a coroutine. `async with AsyncDrone(1) as d:`."""
+
+    async def call(self, name: str, *args: int | str) -> Event:
+        command = self._command(name, args)
+        fut = self.link.submit(command)
+        try:
+            outcome = await asyncio.wait_for(asyncio.wrap_future(fut), self._timeout(command))
+        except TimeoutError:
+            self.link.forget(command.token)  # type: ignore[arg-type]
+            raise CommandTimeout(
+                self.id, command.sdk_text(), f"no outcome within {self._timeout(command):g} s"
+            ) from None
+        return self._end(command, outcome)
+
+    async def pose(self) -> Pose:
+        return await asyncio.to_thread(self._pose)
+
+    async def flight_state(self) -> FlightState:
+        return (await self.pose()).flight_state
+
+    async def status(self) -> DriverStatus:
+        return await asyncio.to_thread(self._status)
+
+    async def state(self, timeout: float = STATE_WAIT_S) -> StateFrame:
+        return await asyncio.to_thread(self._state, timeout)
+
+    async def __aenter__(self) -> AsyncDrone:
+        self._hold()
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _sync_method(m: commands.Method):  # type: ignore[no-untyped-def]
+    sig = m.signature()
+
+    def method(self: Drone, *args: int | str, **kwargs: int | str) -> int | float | str | None:
+        bound = sig.bind(self, *args, **kwargs)
+        command_args = tuple(bound.arguments[p] for p in m.params)
+        event = self.call(m.spec.name, *command_args)
+        return self._typed(m.spec, event)
+
+    return method
+
+
+def _async_method(m: commands.Method):  # type: ignore[no-untyped-def]
+    sig = m.signature()
+
+    async def method(self: AsyncDrone, *args: int | str, **kwargs: int | str) -> int | float | str | None:
+        bound = sig.bind(self, *args, **kwargs)
+        command_args = tuple(bound.arguments[p] for p in m.params)
+        event = await self.call(m.spec.name, *command_args)
+        return self._typed(m.spec, event)
+
+    return method
+
+
+commands.install(Drone, _sync_method)
+commands.install(AsyncDrone, _async_method)
+
+__all__ = ["AsyncDrone", "Drone", "TelloTwinError", "default_timeout"]

@@ -1,0 +1,136 @@
+"""A stream of one key's messages: `for pose in d.poses():` and `async for pose in d.poses():`.
+
+Bounded: the buffer keeps the newest `maxlen` messages; when the reader is
+slower than the stream the oldest are dropped and counted (`dropped`), so a
+slow script sees fresh poses, never an ever-growing backlog. A stream ends
+(the loop simply stops) when `close()` is called, when its drone is closed,
+or after `idle_timeout` seconds without a message if one was given.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+import time
+from collections import deque
+from collections.abc import AsyncIterator, Callable, Iterator
+from typing import Generic, TypeVar
+
+import zenoh
+from pydantic import BaseModel
+
+from common import codec
+
+M = TypeVar("M", bound=BaseModel)
+
+DEFAULT_MAXLEN = 64
+
+
+class Stream(Generic[M]):
+    def __init__(
+        self,
+        session: zenoh.Session,
+        key: str,
+        model: type[M],
+        maxlen: int = DEFAULT_MAXLEN,
+        idle_timeout: float | None = None,
+        on_close: Callable[[Stream[M]], None] | None = None,
+    ):
+        if maxlen < 1:
+            raise ValueError("maxlen must be at least 1")
+        self.key = key
+        self.model = model
+        self.idle_timeout = idle_timeout
+        self.dropped = 0
+        self._buf: deque[M] = deque()
+        self._maxlen = maxlen
+        self._cond = threading.Condition()
+        self._closed = False
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._wake: asyncio.Event | None = None
+        self._on_close = on_close
+        self._sub = session.declare_subscriber(key, self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), self.model)
+        except codec.DecodeError:
+            return
+        with self._cond:
+            if self._closed:
+                return
+            if len(self._buf) >= self._maxlen:
+                self._buf.popleft()
+                self.dropped += 1
+            self._buf.append(msg)
+            self._cond.notify()
+            loop, wake = self._loop, self._wake
+        if loop is not None and wake is not None:
+            loop.call_soon_threadsafe(wake.set)
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def close(self) -> None:
+        with self._cond:
+            if self._closed:
+                return
+            self._closed = True
+            self._cond.notify_all()
+            loop, wake = self._loop, self._wake
+        self._sub.undeclare()
+        if loop is not None and wake is not None and not loop.is_closed():
+            loop.call_soon_threadsafe(wake.set)
+        if self._on_close is not None:
+            self._on_close(self)
+
+    def __enter__(self) -> Stream[M]:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ---- sync --------------------------------------------------------------
+
+    def __iter__(self) -> Iterator[M]:
+        return self
+
+    def __next__(self) -> M:
+        deadline = None if self.idle_timeout is None else time.monotonic() + self.idle_timeout
+        with self._cond:
+            while not self._buf:
+                if self._closed:
+                    raise StopIteration
+                remaining = None if deadline is None else deadline - time.monotonic()
+                if remaining is not None and remaining <= 0:
+                    raise StopIteration
+                self._cond.wait(remaining)
+            return self._buf.popleft()
+
+    # ---- async -------------------------------------------------------------
+
+    def __aiter__(self) -> AsyncIterator[M]:
+        return self
+
+    async def __anext__(self) -> M:
+        with self._cond:
+            if self._wake is None:
+                self._loop = asyncio.get_running_loop()
+                self._wake = asyncio.Event()
+            wake = self._wake
+        deadline = None if self.idle_timeout is None else time.monotonic() + self.idle_timeout
+        while True:
+            wake.clear()
+            with self._cond:
+                if self._buf:
+                    return self._buf.popleft()
+                if self._closed:
+                    raise StopAsyncIteration
+            remaining = None if deadline is None else deadline - time.monotonic()
+            if remaining is not None and remaining <= 0:
+                raise StopAsyncIteration
+            try:
+                await asyncio.wait_for(wake.wait(), remaining)
+            except TimeoutError:
+                raise StopAsyncIteration from None
