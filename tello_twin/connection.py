@@ -15,7 +15,6 @@ fail instead of waiting out their timeout.
 
 from __future__ import annotations
 
-import atexit
 import itertools
 import logging
 import os
@@ -244,5 +243,6 @@ def _id_order(drone_id: str) -> tuple[int, int, str]:
     return (0, int(drone_id), "") if drone_id.isdigit() else (1, 0, drone_id)
 
 
-# An unclosed Zenoh session can hang the interpreter at exit.
-atexit.register(Connection.close_shared)
+# An unclosed Zenoh session hangs the interpreter at exit: its callback threads are not daemons,
+# and threading's shutdown joins them before atexit handlers run, so close there, before the join.
+threading._register_atexit(Connection.close_shared)  # type: ignore[attr-defined]
