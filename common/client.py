@@ -1,7 +1,7 @@
 """tello-cli: a small Zenoh client for people; it decodes msgpack, which generic Zenoh tools cannot.
 
 tello-cli watch 'tello/*/state' [--count N] [--duration S]   samples as JSON lines
-tello-cli send 1 forward 50                                 a validated command
+tello-cli send 1 forward 50 [--no-wait]                     a validated command; waits for its outcome
 tello-cli get 'tello/*/twin/pose'                           every reply as a JSON line
 tello-cli fault 1 '{"drop_replies": true}'                  simulator fault injection
 tello-cli rrn 1 record|stop|abort|repeat last [open|closed] record-and-repeat control
@@ -17,6 +17,7 @@ import json
 import queue
 import sys
 import time
+import uuid
 from collections.abc import Iterator
 
 import msgpack
@@ -25,13 +26,16 @@ from pydantic import ValidationError
 
 from common import codec, keys
 from common.cli import fail, run_main, setup_logging, stop_event
-from common.models import Command, SimFaults
-from common.session import DEFAULT_ENDPOINT, MSGPACK_ENCODING, make_config
+from common.models import Command, Event, SimFaults
+from common.outcome import Outcome, OutcomeTracker
+from common.session import DEFAULT_ENDPOINT, make_config, put_bytes
 
 SOURCE = "cli"
 CONNECT_TIMEOUT_MS = 5000
 RRN_ACTIONS = ("record", "stop", "abort", "repeat")
 REPEAT_MODES = ("open", "closed")
+SEND_TIMEOUT_S = 60.0
+DRIVER_CHECK_S = 1.0
 
 
 def decode_payload(payload: bytes, encoding: str) -> object:
@@ -145,7 +149,39 @@ class Client:
         return sorted(str(r.ok.key_expr) for r in self.session.liveliness().get(key, timeout=timeout) if r.ok)
 
     def send(self, drone_id: str, command: Command) -> None:
-        self.session.put(keys.cmd(drone_id), codec.command_payload(command), encoding=MSGPACK_ENCODING)
+        """Put the command (BLOCK congestion control: a congested link delays it, never drops it)."""
+        put_bytes(self.session, keys.cmd(drone_id), codec.command_payload(command))
+
+    def driver_alive(self, drone_id: str) -> bool:
+        replies = self.session.liveliness().get(keys.alive(drone_id, "driver"), timeout=DRIVER_CHECK_S)
+        return any(r.ok is not None for r in replies)
+
+    def send_and_wait(self, drone_id: str, command: Command, timeout: float) -> Outcome | None:
+        """Put the command and wait for the driver's outcome of its token (None after `timeout` s)."""
+        events: queue.Queue[Event] = queue.Queue()
+
+        def on_event(sample: zenoh.Sample) -> None:
+            try:
+                events.put(codec.decode(sample.payload.to_bytes(), Event))
+            except codec.DecodeError:
+                pass
+
+        tracker = OutcomeTracker()
+        sub = self.session.declare_subscriber(keys.events(drone_id), on_event)
+        try:
+            self.send(drone_id, command)
+            deadline = time.monotonic() + timeout
+            while (left := deadline - time.monotonic()) > 0:
+                try:
+                    event = events.get(timeout=left)
+                except queue.Empty:
+                    break
+                outcome = tracker.feed(event)
+                if outcome is not None and outcome.token == command.token:
+                    return outcome
+            return None
+        finally:
+            sub.undeclare()
 
     def put_json(self, key: str, data: dict[str, object]) -> None:
         self.session.put(key, json.dumps(data).encode(), encoding=zenoh.Encoding(codec.JSON))
@@ -188,7 +224,15 @@ def build_parser() -> argparse.ArgumentParser:
     send = sub.add_parser("send", help="send an SDK command to a drone (validated, source 'cli')")
     send.add_argument("id", help="drone id")
     send.add_argument("words", nargs="+", metavar="WORD", help="SDK command, e.g. forward 50")
-    send.add_argument("--token", help="request id echoed in the driver's events")
+    send.add_argument("--token", help="request id echoed in the driver's events (default: a fresh one)")
+    send.add_argument("--no-wait", action="store_true", help="put the command and exit (fire and forget)")
+    send.add_argument(
+        "--timeout",
+        type=float,
+        default=SEND_TIMEOUT_S,
+        metavar="S",
+        help=f"give up waiting for the outcome after S seconds (default {SEND_TIMEOUT_S:g})",
+    )
 
     fault = sub.add_parser("fault", help="inject faults into a simulated drone (JSON map of SimFaults)")
     fault.add_argument("id", help="drone id")
@@ -217,7 +261,8 @@ def run(argv: list[str] | None = None) -> int:
         if args.command in ("send", "fault", "rrn", "record"):
             drone = _drone(args.id)
         if args.command == "send":
-            command = Command.from_text(" ".join(args.words), source=SOURCE, token=args.token)
+            token = args.token or f"cli-{uuid.uuid4().hex[:12]}"
+            command = Command.from_text(" ".join(args.words), source=SOURCE, token=token)
         elif args.command == "fault":
             faults = parse_faults(args.faults)
         elif args.command == "rrn":
@@ -255,7 +300,10 @@ def run(argv: list[str] | None = None) -> int:
             for key in client.alive(args.key, args.timeout):
                 print(json.dumps({"key": key}), flush=True)
         elif args.command == "send":
-            client.send(drone, command)
+            if args.no_wait:
+                client.send(drone, command)
+                return 0
+            return report_outcome(client, drone, command, args.timeout)
         elif args.command == "fault":
             client.put_json(keys.sim_faults(drone), faults.model_dump(mode="json", exclude_unset=True))
         elif args.command == "rrn":
@@ -264,6 +312,26 @@ def run(argv: list[str] | None = None) -> int:
             client.put_text(keys.twin_record(drone), args.action)
     finally:
         session.close()
+    return 0
+
+
+def report_outcome(client: Client, drone: str, command: Command, timeout: float) -> int:
+    """Send, wait, print the outcome: the drone's answer on stdout (0), or why not on stderr (1)."""
+    text = command.sdk_text()
+    if not client.driver_alive(drone):
+        print(
+            f"error: {text}: no driver serves drone {drone} (no {keys.alive(drone, 'driver')})",
+            file=sys.stderr,
+        )
+        return 1
+    outcome = client.send_and_wait(drone, command, timeout)
+    if outcome is None:
+        print(f"error: {text}: no outcome within {timeout:g} s", file=sys.stderr)
+        return 1
+    if not outcome.ok:
+        print(f"error: {text}: {outcome.kind}: {outcome.reason}", file=sys.stderr)
+        return 1
+    print(outcome.event.reply if outcome.event.type == "answered" else f"{text}: sent", flush=True)
     return 0
 
 

@@ -252,3 +252,27 @@ def test_a_djitellopy_script_runs_unchanged_but_for_its_import(cstack: ClientSta
     assert values["video"].startswith("get_frame_read is not supported by tello-twin")
     assert set(eval(values["attitude"])) == {"pitch", "roll", "yaw"}  # noqa: S307 (our own script's dict)
     assert cstack.truth("7").x != pytest.approx(x0, abs=0.2)  # it flew
+
+
+def tello_cli(router: str, *argv: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "common.client", "--zenoh", router, *argv],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+
+
+@pytest.mark.timeout(60)
+def test_tello_cli_send_waits_prints_the_outcome_and_fails_non_zero(cstack: ClientStack) -> None:
+    read = tello_cli(cstack.router, "send", "9", "battery?")
+    assert read.returncode == 0 and int(read.stdout.strip()) == drone(cstack, "9").state().bat
+    refused = tello_cli(cstack.router, "send", "9", "wifi", "net", "secret")
+    assert refused.returncode == 1 and "rejected: wifi is not forwarded" in refused.stderr
+    failed = tello_cli(cstack.router, "send", "9", "forward", "50")
+    assert failed.returncode == 1 and "failed: drone answered 'error Motor stop'" in failed.stderr
+    nobody = tello_cli(cstack.router, "send", "42", "battery?")
+    assert nobody.returncode == 1 and "no driver serves drone 42" in nobody.stderr
+    fire = tello_cli(cstack.router, "send", "9", "battery?", "--no-wait")
+    assert fire.returncode == 0 and fire.stdout == ""

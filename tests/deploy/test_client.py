@@ -44,7 +44,7 @@ def cli(router: str, *argv: str) -> int:
 def test_send_puts_a_msgpack_command_with_source_cli(router: str, zsession: zenoh.Session):
     inbox = Inbox(zsession, keys.cmd("1"))
     time.sleep(0.3)  # let the subscription reach the router
-    assert cli(router, "send", "1", "forward", "50") == 0
+    assert cli(router, "send", "1", "forward", "50", "--no-wait") == 0
     key, payload, encoding = inbox.wait()[0]
     assert key == "tello/1/cmd"
     assert encoding.startswith(codec.MSGPACK)
