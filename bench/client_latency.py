@@ -1,0 +1,162 @@
+"""Client API latency: an answered read (battery()) and a move's return, through tello_twin and djitellopy, on one sim.
+
+One run, one simulator serving two drones on private loopback addresses:
+drone 1 flown through the project (router, driver, tello_twin.Drone), drone
+2 flown directly by djitellopy 2.5 over UDP (its wildcard binds redirected to
+a private address, never 0.0.0.0). Reads are spaced at twice the driver's
+pacing interval (run at 20 ms, its minimum) so that pacing never enters the
+figure. A move's return is measured from the moment its `ok` reached the
+driver (the `answered` event's time, stamped by the driver on receipt) to
+the moment Drone.forward() returned; for djitellopy, from the `ok`'s
+arrival on its socket to the return of move_forward().
+
+    python bench/client_latency.py [-n 300] [--moves 20] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import socket
+import sys
+import time
+import types
+from pathlib import Path
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench import harness  # noqa: E402
+from common.addressing import drone_address, nth_address  # noqa: E402
+from tello_twin import Connection, Drone  # noqa: E402
+
+PACING_MS = 20.0
+MOVE_CM = 20
+
+
+def measure_project(endpoint: str, n: int, moves: int) -> tuple[list[float], list[float]]:
+    conn = Connection(endpoint)
+    try:
+        with Drone("1", connection=conn) as d:
+            d.battery()
+            reads = []
+            for _ in range(n):
+                time.sleep(2 * PACING_MS / 1000.0)
+                t0 = time.perf_counter()
+                d.battery()
+                reads.append((time.perf_counter() - t0) * 1000.0)
+            d.takeoff()
+            returns = []
+            for k in range(moves):
+                event = d.call("forward" if k % 2 == 0 else "back", MOVE_CM)
+                returns.append((time.time() - event.t) * 1000.0)
+            d.land()
+    finally:
+        conn.close()
+    return reads, returns
+
+
+def measure_djitellopy(drone_ip: str, local_ip: str, n: int, moves: int) -> tuple[list[float], list[float]]:
+    import djitellopy.tello as dt
+
+    received: list[tuple[float, bytes]] = []
+
+    class _Socket(socket.socket):
+        def bind(self, address: tuple[str, int]) -> None:  # type: ignore[override]
+            super().bind((local_ip, address[1]) if address[0] in ("", "0.0.0.0") else address)
+
+        def recvfrom(self, size: int, *flags: int) -> tuple[bytes, object]:  # type: ignore[override]
+            data, addr = super().recvfrom(size, *flags)
+            received.append((time.time(), data))
+            return data, addr
+
+    shim = types.SimpleNamespace(**{k: getattr(socket, k) for k in dir(socket) if not k.startswith("__")})
+    shim.socket = _Socket
+    dt.socket = shim  # this module only
+    dt.Tello.LOGGER.setLevel(logging.WARNING)
+    tello = dt.Tello(host=drone_ip)
+    tello.connect()
+    reads = []
+    for _ in range(n):
+        time.sleep(2 * PACING_MS / 1000.0)
+        t0 = time.perf_counter()
+        tello.query_battery()
+        reads.append((time.perf_counter() - t0) * 1000.0)
+    tello.takeoff()
+    returns = []
+    for k in range(moves):
+        (tello.move_forward if k % 2 == 0 else tello.move_back)(MOVE_CM)
+        done = time.time()
+        ok_at = max(t for t, data in received if data.strip() == b"ok")
+        returns.append((done - ok_at) * 1000.0)
+    tello.land()
+    return reads, returns
+
+
+def run(n: int = 300, moves: int = 20) -> dict[str, object]:
+    bases = harness.private_bases()
+    with harness.Stack("client_latency") as stack:
+        endpoint = stack.router()
+        stack.service("services.sim", "--id", "1", "2", "--ip", bases.sim, "--no-noise")
+        stack.service(
+            "services.driver",
+            "--id",
+            "1",
+            "--drone-ip",
+            bases.sim,
+            "--local-ip",
+            bases.driver,
+            "--pacing",
+            str(PACING_MS / 1000.0),
+        )
+        with harness.open_session(endpoint) as session:
+            harness.wait_alive(session, ["1"], "driver")
+        time.sleep(1.0)
+        project_reads, project_returns = measure_project(endpoint, n, moves)
+        dji_reads, dji_returns = measure_djitellopy(
+            drone_address(bases.sim, 2), nth_address(bases.driver, 30), n, moves
+        )
+        stack.check_alive()
+    return {
+        "n_reads": n,
+        "n_moves": moves,
+        "driver_pacing_ms": PACING_MS,
+        "read_interval_ms": 2 * PACING_MS,
+        "battery_read_ms": {
+            "tello_twin": harness.percentiles(project_reads),
+            "djitellopy": harness.percentiles(dji_reads),
+        },
+        "move_return_after_ok_ms": {
+            "tello_twin": harness.percentiles(project_returns),
+            "djitellopy": harness.percentiles(dji_returns),
+        },
+        "goals": {"read_p50_ms": 2.0, "read_p99_ms": 5.0, "move_return_ms": 20.0},
+    }
+
+
+def report(result: dict[str, object]) -> None:
+    rows = []
+    for figure in ("battery_read_ms", "move_return_after_ok_ms"):
+        for path, p in result[figure].items():  # type: ignore[attr-defined]
+            rows.append([figure, path, p["p50"], p["p90"], p["p99"], p["max"]])
+    harness.print_table(
+        f"Client API latency ({result['n_reads']} reads, {result['n_moves']} moves; ms)",
+        ["figure", "path", "p50", "p90", "p99", "max"],
+        rows,
+        left=2,
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("-n", type=int, default=300, help="battery reads per path (default 300)")
+    parser.add_argument("--moves", type=int, default=20, help="moves per path (default 20)")
+    parser.add_argument("--quick", action="store_true", help="100 reads and 10 moves per path")
+    args = parser.parse_args(argv)
+    result = run(100, 10) if args.quick else run(args.n, args.moves)
+    report(result)
+    print(f"wrote {harness.write_result('client_latency', result)}")
+
+
+if __name__ == "__main__":
+    main()
