@@ -62,6 +62,8 @@ def default_timeout(name: str, args: tuple[int | str, ...]) -> float:
 class _DroneBase:
     """What Drone and AsyncDrone share: the command, the link, the outcome's typing."""
 
+    _token: zenoh.LivelinessToken | None  # declared here: the `zenoh` parameter below shadows the module
+
     def __init__(
         self,
         drone_id: str | int,
@@ -78,7 +80,7 @@ class _DroneBase:
         self.link: DroneLink = self.connection.link(self.id)
         self.timeout = timeout
         self.controller = name or self.connection.controller_name()
-        self._token: zenoh.LivelinessToken | None = None
+        self._token = None
         self._streams: list[Stream[BaseModel]] = []
 
     def __repr__(self) -> str:
