@@ -34,7 +34,8 @@ RRN_TEXT = {
 REFRESH_S = 0.2
 PANELS = (
     "header",
-    "flight",
+    "drone",
+    "twin",
     "battery",
     "battery-warning",
     "link",
@@ -75,8 +76,10 @@ class CockpitApp(App[None], inherit_bindings=False):
     #header { height: 1; background: $boost; }
     #main { height: 1fr; }
     #left { width: 52; }
-    #flight, #link, #track, #commands { border: round $primary; padding: 0 1; }
-    #flight { height: auto; border-title-align: left; }
+    #right { width: 1fr; }
+    #drone, #twin, #link, #track, #commands { border: round $primary; padding: 0 1; }
+    #drone, #twin { height: auto; border-title-align: left; }
+    #twin { border: round $secondary; }
     #battery { height: 1; padding: 0 1; }
     #battery-warning { height: 1; padding: 0 1; background: red; color: white; text-style: bold; display: none; }
     #battery-warning.shown { display: block; }
@@ -126,18 +129,20 @@ class CockpitApp(App[None], inherit_bindings=False):
         yield p["header"]
         with Horizontal(id="main"):
             with Vertical(id="left"):
-                yield p["flight"]
+                yield p["drone"]
                 yield p["battery"]
                 yield p["battery-warning"]
                 yield p["link"]
-            yield p["track"]
-            yield p["help"]
+            with Vertical(id="right"):  # the twin's estimate beside the drone's readings, above its track
+                yield p["twin"]
+                yield p["track"]
+                yield p["help"]
         for name in ("commands", "notice", "confirm", "footer"):
             yield p[name]
 
     def on_mount(self) -> None:
-        self.panels["flight"].border_title = "flight"
         self.panels["link"].border_title = "link"
+        self.panels["twin"].border_title = view.TWIN_TITLE
         self.panels["track"].border_title = "track (top view: x up, y left)"
         self.panels["help"].border_title = "help"
         self.panels["commands"].border_title = "commands"
@@ -277,7 +282,9 @@ class CockpitApp(App[None], inherit_bindings=False):
         self.panels["header"].update(
             view.header(self.ids, self.active, pilot.mode, pilot.speed, s.router, batteries)
         )
-        self.panels["flight"].update(view.flight(s, self.cfg))
+        self.panels["drone"].border_title = view.drone_title(s.id)
+        self.panels["drone"].update(view.drone(s, self.cfg))
+        self.panels["twin"].update(view.twin(s, self.cfg))
         bat = view.battery(s, self.cfg)
         self.panels["battery"].update(bat.bar)
         warning = self.panels["battery-warning"]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field, field_validator, model_validator
 
 from common.config import Section
@@ -24,8 +26,19 @@ class TeleopConfig(Section):
     emergency_window_s: float = Field(1.0, gt=0.0, le=5.0)
     battery_warn: int = Field(20, ge=0, le=100)
     battery_critical: int = Field(10, ge=0, le=100)
+    # Motor-board temperatures (templ/temph): green below temp_warm, yellow from it, red from temp_hot.
+    # The thesis colours them to warn the pilot before the Tello overheats (section 6.3) but names no
+    # limit, and TELLO_SDK.md names none, so these levels are the project's own: a Tello idling reads
+    # about 60-65 (the SDK's sample frame: templ 61, temph 63), so 70 is warmer than idle; 85 is near
+    # the hottest the project's sim reaches with the motors on (88): land and let it cool.
     temp_warm: int = Field(70, ge=0, le=150)
     temp_hot: int = Field(85, ge=0, le=150)
+    # The unit of the drone's vgx/vgy/vgz (TELLO_SDK.md: the guide says cm/s, real drones behave like
+    # dm/s): set it as the twin's velocity_unit, so the cockpit labels the readings as the twin reads them.
+    velocity_unit: Literal["dm/s", "cm/s"] = "dm/s"
+    state_timeout_s: float = Field(
+        1.0, gt=0.0, le=60.0
+    )  # no state frame for this long (10 Hz): "no state frames"
     status_poll_s: float = Field(0.7, gt=0.0, le=10.0)
     twin_timeout_s: float = Field(2.0, gt=0.0, le=60.0)  # no pose for this long: "no twin"
     driver_timeout_s: float = Field(3.0, gt=0.0, le=60.0)  # no driver status for this long: "no driver"

@@ -13,6 +13,8 @@ from services.teleop.pilot import Mode
 
 BAR_CELLS = 20
 DASH = "—"
+TWIN_TITLE = "twin's estimate (REP-103 world)"  # short: at 80 columns its panel is 28 wide
+TOF_OUT_OF_RANGE = 6553  # what the tof sensor reads beyond its range (TELLO_SDK.md)
 
 
 @dataclass(frozen=True)
@@ -75,38 +77,66 @@ def battery(s: Snapshot, cfg: TeleopConfig) -> BatteryView:
 
 
 def temperature(value: int, cfg: TeleopConfig) -> str:
+    """A motor-board temperature coloured by level (the levels and why: TeleopConfig.temp_warm)."""
     colour = "red" if value >= cfg.temp_hot else "yellow" if value >= cfg.temp_warm else "green"
     return f"[{colour}]{value}[/]"
 
 
-def flight(s: Snapshot, cfg: TeleopConfig) -> str:
-    lines: list[str] = []
-    p = s.pose
-    if p is None or s.pose_age is None or s.pose_age > cfg.twin_timeout_s:
-        lines.append(
-            "state   [red b]no twin[/]"
-            + (f" (last pose {s.pose_age:.0f} s ago)" if s.pose_age is not None else "")
-        )
-    else:
-        stale = "  [red]STALE[/]" if p.stale else ""
-        lines.append(f"state   [b cyan]{p.flight_state.value}[/]{stale}")
-    if p is not None:
-        lines.append(f"x {p.x:+6.2f} m   y {p.y:+6.2f} m   z {p.z:+6.2f} m")
-        lines.append(f"yaw {p.yaw:+6.1f}°   ±{p.uncertainty:.2f} m")
-        lines.append(f"vx {p.vx:+5.2f}  vy {p.vy:+5.2f}  vz {p.vz:+5.2f} m/s")
-    else:
-        lines += [f"x {DASH}   y {DASH}   z {DASH}", f"yaw {DASH}", f"vx {DASH}  vy {DASH}  vz {DASH}"]
+def drone_title(drone_id: str) -> str:
+    return f"drone {escape(drone_id)}: its own readings (tello/{escape(drone_id)}/state)"
+
+
+def _accel(v: float) -> str:
+    # the SDK sends two decimals; %g keeps a fraction when there is one and drops ".00" when not
+    return f"{v:+g}"
+
+
+def drone(s: Snapshot, cfg: TeleopConfig) -> str:
+    """The drone's own readings, every field of its latest state frame, in the SDK's units (TELLO_SDK.md)."""
     st = s.state
-    if st is not None:
-        tof = "out of range" if st.tof >= 6553 else f"{st.tof} cm"
-        lines.append(f"height  tof {tof}   h {st.h} cm   baro {st.baro:.2f} m")
-        lines.append(
-            f"motors  {temperature(st.templ, cfg)} / {temperature(st.temph, cfg)} °C   on {st.time} s"
-        )
+    if st is None:
+        return f"[red b]no state frames[/] from the drone: nothing on tello/{escape(s.id)}/state yet"
+    age = s.state_age if s.state_age is not None else 0.0
+    if age > cfg.state_timeout_s:
+        head = f"[red b]no state frames[/] for {age:.0f} s: the last one reads"
     else:
-        lines.append(f"height  tof {DASH}   h {DASH}")
-        lines.append(f"motors  {DASH} °C")
+        head = f"[green]live[/] frame {st.seq}, {age:.1f} s ago"
+    pad = f"   mid {st.mid}" if st.mid is not None else ""
+    tof = f"tof {st.tof} cm" + (" (out of range)" if st.tof >= TOF_OUT_OF_RANGE else "")
+    temps = f"templ {temperature(st.templ, cfg)} °C   temph {temperature(st.temph, cfg)} °C"
+    lines = [
+        head,
+        f"bat {st.bat} %   time {st.time} s (motors on){pad}",
+        f"pitch {st.pitch:+d}°   roll {st.roll:+d}°   yaw {st.yaw:+d}° (cw+)",
+        f"vgx {st.vgx:+d}   vgy {st.vgy:+d}   vgz {st.vgz:+d} {cfg.velocity_unit}",
+        f"agx {_accel(st.agx)}   agy {_accel(st.agy)}   agz {_accel(st.agz)} (0.001 g)",
+        f"{tof}   h {st.h} cm   baro {st.baro:.2f} m",
+        temps,
+    ]
+    if st.out_of_range:
+        lines.append(f"[red]clamped to the SDK's bounds:[/] {escape(', '.join(st.out_of_range))}")
     return "\n".join(lines)
+
+
+def twin(s: Snapshot, cfg: TeleopConfig) -> str:
+    """The twin's pose and velocity: its estimate, not a reading."""
+    p = s.pose
+    if p is None:
+        return f"[red b]no twin[/]: nothing on tello/{escape(s.id)}/twin/pose"
+    age = s.pose_age if s.pose_age is not None else 0.0
+    if age > cfg.twin_timeout_s:
+        head = f"[red b]no twin[/] for {age:.0f} s: its last pose reads"
+    else:
+        fresh = "[red]STALE[/]" if p.stale else "[green]fresh[/]"
+        head = f"[b cyan]{p.flight_state.value}[/]   {fresh} {age:.1f} s ago"
+    return "\n".join(
+        (
+            head,
+            f"x {p.x:+.2f} m   y {p.y:+.2f} m   z {p.z:+.2f} m",
+            f"yaw {p.yaw:+.1f}° (ccw+)   ±{p.uncertainty:.2f} m",
+            f"vx {p.vx:+.2f}   vy {p.vy:+.2f}   vz {p.vz:+.2f} m/s",
+        )
+    )
 
 
 def link(s: Snapshot, cfg: TeleopConfig) -> str:

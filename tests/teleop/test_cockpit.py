@@ -2,17 +2,96 @@
 
 from __future__ import annotations
 
+import html
 import re
 import time
 
 import pytest
 import zenoh
+from rich.text import Text
+from textual.content import Content
 
 from common import codec, keys
-from common.models import Command, DriverStatus, Event, FlightState, RrnStatus
+from common.models import Command, DriverStatus, Event, FlightState, Pose, RrnStatus, StateFrame
 from common.session import put_msg
+from services.teleop import view
+from services.teleop.config import TeleopConfig
+from services.teleop.model import Fleet
 from tests.support import Collector, free_tcp_port
 from tests.teleop.harness import make_cockpit, pose, run_cockpit, state_frame, text_of, until
+
+# Every field a distinct value, so that no line can pass by showing another field's value.
+KNOWN_FRAME = dict(
+    id="1",
+    seq=7,
+    recv_time=0.0,
+    pitch=3,
+    roll=-4,
+    yaw=-12,
+    vgx=5,
+    vgy=-6,
+    vgz=7,
+    templ=61,
+    temph=63,
+    tof=95,
+    h=83,
+    bat=87,
+    baro=182.36,
+    time=14,
+    agx=-2.0,
+    agy=1.5,
+    agz=-999.0,
+)
+KNOWN_READINGS = [
+    "bat 87 %   time 14 s (motors on)",
+    "pitch +3°   roll -4°   yaw -12° (cw+)",
+    "vgx +5   vgy -6   vgz +7 dm/s",
+    "agx -2   agy +1.5   agz -999 (0.001 g)",
+    "tof 95 cm   h 83 cm   baro 182.36 m",
+    "templ 61 °C   temph 63 °C",
+]
+
+
+def known_frame(**changes: object) -> StateFrame:
+    return StateFrame.model_validate({**KNOWN_FRAME, **changes})
+
+
+def known_pose() -> Pose:
+    return Pose(
+        id="1",
+        t=time.time(),
+        x=1.25,
+        y=-0.5,
+        z=0.83,
+        yaw=12.0,
+        vx=0.3,
+        vy=-0.1,
+        vz=0.05,
+        flight_state=FlightState.HOVERING,
+        stale=False,
+        uncertainty=0.12,
+    )
+
+
+def colour_after(content: Content, label: str) -> str:
+    """The style of the text right after `label` in a rendered panel."""
+    at = content.plain.index(label) + len(label)
+    return " ".join(str(span.style) for span in content.spans if span.start <= at < span.end)
+
+
+def panel(app, name: str) -> Content:  # type: ignore[no-untyped-def]
+    visual = app.query_one(f"#{name}").visual
+    assert isinstance(visual, Content)
+    return visual
+
+
+def screen_text(app) -> str:  # type: ignore[no-untyped-def]
+    """The screen as plain text: the SVG screenshot splits each line into one <text> per style."""
+    return html.unescape(re.sub(r"<[^>]+>", "", app.export_screenshot())).replace("\xa0", " ")
+
+
+def plain(markup: str) -> str:
+    return Text.from_markup(markup).plain
 
 
 @pytest.mark.timeout(40)
@@ -110,16 +189,16 @@ def test_cockpit_shows_pose_flight_state_link_and_command_outcome(
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
         app = cockpit.app
-        assert "no twin" in text_of(app, "#flight")
+        assert "no twin" in text_of(app, "#twin")
         for x in (0.0, 0.3, 0.6, 0.9):
             put_msg(zsession, keys.twin_pose("1"), pose("1", x=x, state=FlightState.MOVING_FORWARDS))
         put_msg(zsession, keys.state("1"), state_frame("1", templ=72, temph=90))
         await pilot.press("t")
         await until(pilot, lambda: "answered ok" in text_of(app, "#commands"), 5.0, "takeoff answered")
         await until(pilot, lambda: "link up" in text_of(app, "#link"), 5.0, "driver link up")
-        flight = text_of(app, "#flight")
-        assert "MovingForwards" in flight and "+0.90 m" in flight
-        assert "tof 90 cm" in flight and "h 80 cm" in flight
+        await until(pilot, lambda: "x +0.90 m" in text_of(app, "#twin"), 5.0, "the last pose")
+        assert "MovingForwards" in text_of(app, "#twin")
+        assert "tof 90 cm" in text_of(app, "#drone") and "h 80 cm" in text_of(app, "#drone")
         track = text_of(app, "#track")
         assert "o" in track and "↑" in track
         svg = app.export_screenshot()
@@ -196,3 +275,103 @@ def test_screenshot_of_the_cockpit_in_a_known_state(tmp_path):
         assert "no twin" not in svg and "no driver" not in svg
 
     run_cockpit(cockpit, body, connect=False)
+
+
+@pytest.mark.timeout(30)
+def test_the_drone_panel_shows_every_field_of_a_known_state_frame_and_the_twin_panel_its_estimate(tmp_path):
+    cockpit = make_cockpit(f"tcp/127.0.0.1:{free_tcp_port()}", ["1"], tmp_path)
+    cockpit.fleet.on_state(known_frame())
+    cockpit.fleet.on_pose(known_pose())
+
+    async def body(pilot) -> None:  # type: ignore[no-untyped-def]
+        app = cockpit.app
+        await pilot.pause(0.3)
+        drone = text_of(app, "#drone").splitlines()
+        assert drone[0].startswith("live frame 7, ") and drone[0].endswith(" s ago")
+        assert drone[1:] == KNOWN_READINGS
+        twin = text_of(app, "#twin").splitlines()
+        assert twin[0].startswith("Hovering   fresh ")
+        assert twin[1:] == [
+            "x +1.25 m   y -0.50 m   z +0.83 m",
+            "yaw +12.0° (ccw+)   ±0.12 m",
+            "vx +0.30   vy -0.10   vz +0.05 m/s",
+        ]
+        assert app.query_one("#drone").border_title == "drone 1: its own readings (tello/1/state)"
+        assert app.query_one("#twin").border_title == "twin's estimate (REP-103 world)"
+        screen = screen_text(app)
+        assert "drone 1: its own readings (tello/1/state)" in screen
+        assert "twin's estimate (REP-103 world)" in screen
+
+    run_cockpit(cockpit, body, connect=False)
+
+
+@pytest.mark.timeout(30)
+def test_the_motor_temperatures_are_green_when_low_and_red_when_high(tmp_path):
+    cockpit = make_cockpit(f"tcp/127.0.0.1:{free_tcp_port()}", ["1"], tmp_path, temp_warm=70, temp_hot=85)
+
+    async def body(pilot) -> None:  # type: ignore[no-untyped-def]
+        app = cockpit.app
+        cockpit.fleet.on_state(known_frame(templ=40, temph=90))
+        await until(pilot, lambda: "temph 90 °C" in text_of(app, "#drone"), 5.0, "the hot frame")
+        assert colour_after(panel(app, "drone"), "templ ") == "green"
+        assert colour_after(panel(app, "drone"), "temph ") == "red"
+        cockpit.fleet.on_state(known_frame(templ=72, temph=84))
+        await until(pilot, lambda: "temph 84 °C" in text_of(app, "#drone"), 5.0, "the warm frame")
+        assert colour_after(panel(app, "drone"), "templ ") == "yellow"
+        assert colour_after(panel(app, "drone"), "temph ") == "yellow"
+
+    run_cockpit(cockpit, body, connect=False)
+
+
+@pytest.mark.timeout(30)
+def test_without_a_twin_the_drone_readings_still_show(tmp_path):
+    cockpit = make_cockpit(f"tcp/127.0.0.1:{free_tcp_port()}", ["1"], tmp_path)
+    cockpit.fleet.on_state(known_frame())
+
+    async def body(pilot) -> None:  # type: ignore[no-untyped-def]
+        app = cockpit.app
+        await pilot.pause(0.3)
+        assert text_of(app, "#drone").splitlines()[1:] == KNOWN_READINGS
+        assert text_of(app, "#twin") == "no twin: nothing on tello/1/twin/pose"
+
+    run_cockpit(cockpit, body, connect=False)
+
+
+@pytest.mark.timeout(30)
+def test_without_state_frames_the_drone_panel_says_so_and_the_twin_still_shows(tmp_path):
+    cockpit = make_cockpit(f"tcp/127.0.0.1:{free_tcp_port()}", ["1"], tmp_path)
+    cockpit.fleet.on_pose(known_pose())
+
+    async def body(pilot) -> None:  # type: ignore[no-untyped-def]
+        app = cockpit.app
+        await pilot.pause(0.3)
+        assert text_of(app, "#drone") == "no state frames from the drone: nothing on tello/1/state yet"
+        assert "x +1.25 m   y -0.50 m   z +0.83 m" in text_of(app, "#twin")
+
+    run_cockpit(cockpit, body, connect=False)
+
+
+def test_state_frames_that_stopped_are_named_and_the_last_readings_kept():
+    now = [100.0]
+    fleet = Fleet(["1"], clock=lambda: now[0])
+    fleet.on_state(known_frame())
+    fleet.on_pose(known_pose())
+    now[0] += 3.0
+    cfg = TeleopConfig(state_timeout_s=1.0, twin_timeout_s=2.0)
+    drone = plain(view.drone(fleet.snapshot("1"), cfg)).splitlines()
+    assert drone[0] == "no state frames for 3 s: the last one reads"
+    assert drone[1:] == KNOWN_READINGS
+    twin = plain(view.twin(fleet.snapshot("1"), cfg)).splitlines()
+    assert twin[0] == "no twin for 3 s: its last pose reads"
+    assert twin[1] == "x +1.25 m   y -0.50 m   z +0.83 m"
+
+
+def test_the_readings_carry_their_configured_units_and_flag_odd_values():
+    fleet = Fleet(["1"], clock=lambda: 0.0)
+    fleet.on_state(known_frame(tof=6553, mid=-1, out_of_range=("vgx", "agz")))
+    drone = plain(view.drone(fleet.snapshot("1"), TeleopConfig(velocity_unit="cm/s"))).splitlines()
+    assert drone[0] == "live frame 7, 0.0 s ago"
+    assert drone[1] == "bat 87 %   time 14 s (motors on)   mid -1"
+    assert drone[3] == "vgx +5   vgy -6   vgz +7 cm/s"
+    assert drone[5] == "tof 6553 cm (out of range)   h 83 cm   baro 182.36 m"
+    assert drone[7] == "clamped to the SDK's bounds: vgx, agz"

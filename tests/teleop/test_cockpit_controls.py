@@ -196,7 +196,8 @@ def test_without_a_router_the_cockpit_says_no_link_and_keeps_running(tmp_path):
         app = cockpit.app
         await pilot.pause(0.3)
         assert "no link" in text_of(app, "#header") and "no link" in text_of(app, "#link")
-        assert "no twin" in text_of(app, "#flight")
+        assert "no twin" in text_of(app, "#twin")
+        assert "no state frames" in text_of(app, "#drone")
         await pilot.press("t", "w", "u")
         assert "not sent" in text_of(app, "#notice")
         assert app.is_running

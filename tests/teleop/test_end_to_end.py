@@ -68,7 +68,7 @@ def test_takeoff_then_held_w_flies_the_sim_forward_and_the_cockpit_follows(
             s = cockpit.fleet.snapshot("1")
             if s.pose is not None:
                 seen_states.add(s.pose.flight_state.value)
-            xs_shown.append(text_of(app, "#flight").splitlines()[1])
+            xs_shown.append(next((r for r in text_of(app, "#twin").splitlines() if r.startswith("x ")), ""))
         assert truth.last().x - start_x > 0.3
         assert FlightState.MOVING_FORWARDS.value in seen_states
         assert len(set(xs_shown)) > 5  # the position on screen kept changing
