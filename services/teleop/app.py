@@ -142,6 +142,7 @@ class CockpitApp(App[None], inherit_bindings=False):
 
     def on_mount(self) -> None:
         self.panels["link"].border_title = "link"
+        self.panels["drone"].border_title = view.drone_title(self.active)
         self.panels["twin"].border_title = view.TWIN_TITLE
         self.panels["track"].border_title = "track (top view: x up, y left)"
         self.panels["help"].border_title = "help"
@@ -242,6 +243,7 @@ class CockpitApp(App[None], inherit_bindings=False):
             return
         self._apply(self.active, self.pilots[self.active].release_all())
         self.active = drone_id
+        self.panels["drone"].border_title = view.drone_title(drone_id)
         self.notice = f"flying drone {drone_id}"
 
     def _tick(self) -> None:
@@ -282,7 +284,6 @@ class CockpitApp(App[None], inherit_bindings=False):
         self.panels["header"].update(
             view.header(self.ids, self.active, pilot.mode, pilot.speed, s.router, batteries)
         )
-        self.panels["drone"].border_title = view.drone_title(s.id)
         self.panels["drone"].update(view.drone(s, self.cfg))
         self.panels["twin"].update(view.twin(s, self.cfg))
         bat = view.battery(s, self.cfg)

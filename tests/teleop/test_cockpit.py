@@ -50,6 +50,9 @@ KNOWN_READINGS = [
     "tof 95 cm   h 83 cm   baro 182.36 m",
     "templ 61 °C   temph 63 °C",
 ]
+# A loaded machine may take seconds to start the app: these tests check the rendering, not the
+# ageing, which test_state_frames_that_stopped_are_named_and_the_last_readings_kept checks on a fake clock.
+NEVER_OLD = dict(state_timeout_s=60.0, twin_timeout_s=60.0)
 
 
 def known_frame(**changes: object) -> StateFrame:
@@ -279,7 +282,7 @@ def test_screenshot_of_the_cockpit_in_a_known_state(tmp_path):
 
 @pytest.mark.timeout(30)
 def test_the_drone_panel_shows_every_field_of_a_known_state_frame_and_the_twin_panel_its_estimate(tmp_path):
-    cockpit = make_cockpit(f"tcp/127.0.0.1:{free_tcp_port()}", ["1"], tmp_path)
+    cockpit = make_cockpit(f"tcp/127.0.0.1:{free_tcp_port()}", ["1"], tmp_path, **NEVER_OLD)
     cockpit.fleet.on_state(known_frame())
     cockpit.fleet.on_pose(known_pose())
 
@@ -307,7 +310,9 @@ def test_the_drone_panel_shows_every_field_of_a_known_state_frame_and_the_twin_p
 
 @pytest.mark.timeout(30)
 def test_the_motor_temperatures_are_green_when_low_and_red_when_high(tmp_path):
-    cockpit = make_cockpit(f"tcp/127.0.0.1:{free_tcp_port()}", ["1"], tmp_path, temp_warm=70, temp_hot=85)
+    cockpit = make_cockpit(
+        f"tcp/127.0.0.1:{free_tcp_port()}", ["1"], tmp_path, temp_warm=70, temp_hot=85, **NEVER_OLD
+    )
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
         app = cockpit.app
@@ -325,7 +330,7 @@ def test_the_motor_temperatures_are_green_when_low_and_red_when_high(tmp_path):
 
 @pytest.mark.timeout(30)
 def test_without_a_twin_the_drone_readings_still_show(tmp_path):
-    cockpit = make_cockpit(f"tcp/127.0.0.1:{free_tcp_port()}", ["1"], tmp_path)
+    cockpit = make_cockpit(f"tcp/127.0.0.1:{free_tcp_port()}", ["1"], tmp_path, **NEVER_OLD)
     cockpit.fleet.on_state(known_frame())
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
@@ -339,7 +344,7 @@ def test_without_a_twin_the_drone_readings_still_show(tmp_path):
 
 @pytest.mark.timeout(30)
 def test_without_state_frames_the_drone_panel_says_so_and_the_twin_still_shows(tmp_path):
-    cockpit = make_cockpit(f"tcp/127.0.0.1:{free_tcp_port()}", ["1"], tmp_path)
+    cockpit = make_cockpit(f"tcp/127.0.0.1:{free_tcp_port()}", ["1"], tmp_path, **NEVER_OLD)
     cockpit.fleet.on_pose(known_pose())
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]

@@ -64,6 +64,7 @@ def test_tab_switches_drones_and_lets_go_of_the_sticks_of_the_first(
         await pilot.press("w")
         await pilot.press("tab")
         assert "[reverse b] 2 [/]" in str(cockpit.app.query_one("#header").content)
+        assert cockpit.app.query_one("#drone").border_title == "drone 2: its own readings (tello/2/state)"
         await pilot.press("t")
         await pilot.press("1")
         await pilot.press("b")
