@@ -119,6 +119,7 @@ class CockpitApp(App[None], inherit_bindings=False):
         self._landing_deadline = 0.0
         # Kept by name: timers may still fire while the app shuts down, when queries find nothing.
         self.panels: dict[str, Static] = {name: Static(id=name) for name in PANELS}
+        self._shown: dict[str, str] = {}  # the markup each panel shows now
         self.panels["help"].update(view.help_text(keymap, cfg))
         self.panels["footer"].update(view.footer(keymap))
 
@@ -281,23 +282,30 @@ class CockpitApp(App[None], inherit_bindings=False):
         batteries = (
             {i: view.battery_level(self.fleet.snapshot(i)) for i in self.ids} if len(self.ids) > 1 else None
         )
-        self.panels["header"].update(
-            view.header(self.ids, self.active, pilot.mode, pilot.speed, s.router, batteries)
-        )
-        self.panels["drone"].update(view.drone(s, self.cfg))
-        self.panels["twin"].update(view.twin(s, self.cfg))
+        self._show("header", view.header(self.ids, self.active, pilot.mode, pilot.speed, s.router, batteries))
+        self._show("drone", view.drone(s, self.cfg))
+        self._show("twin", view.twin(s, self.cfg))
         bat = view.battery(s, self.cfg)
-        self.panels["battery"].update(bat.bar)
+        self._show("battery", bat.bar)
         warning = self.panels["battery-warning"]
-        warning.update(bat.warning)
+        self._show("battery-warning", bat.warning)
         warning.set_class(bool(bat.warning), "shown")
         for grade in ("ok", "warn", "critical", "unknown"):
             self.panels["battery"].set_class(grade == bat.grade, grade)
-        self.panels["link"].update(view.link(s, self.cfg))
+        self._show("link", view.link(s, self.cfg))
         track = self.panels["track"]
         size = track.content_size
         yaw = s.pose.yaw if s.pose is not None else None
-        track.update("\n".join(render_track(list(s.trail), max(size.width, 3), max(size.height, 3), yaw)))
-        self.panels["commands"].update(view.commands(s) + "\n" + view.rrn(s))
+        self._show(
+            "track", "\n".join(render_track(list(s.trail), max(size.width, 3), max(size.height, 3), yaw))
+        )
+        self._show("commands", view.commands(s) + "\n" + view.rrn(s))
         armed = "  [red b]EMERGENCY ARMED[/]" if pilot.emergency_armed else ""
-        self.panels["notice"].update((self.notice or "") + armed)
+        self._show("notice", (self.notice or "") + armed)
+
+    def _show(self, name: str, markup: str) -> None:
+        # An update re-lays the screen out, and between two redraws (5 Hz) most panels stay the same:
+        # skipping those leaves the event loop to the keys on a loaded machine.
+        if self._shown.get(name) != markup:
+            self._shown[name] = markup
+            self.panels[name].update(markup)
