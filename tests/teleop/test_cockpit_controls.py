@@ -64,6 +64,7 @@ def test_tab_switches_drones_and_lets_go_of_the_sticks_of_the_first(
         await pilot.press("w")
         await pilot.press("tab")
         assert "[reverse b] 2 [/]" in str(cockpit.app.query_one("#header").content)
+        assert cockpit.app.query_one("#drone").border_title == "drone 2: its own readings (tello/2/state)"
         await pilot.press("t")
         await pilot.press("1")
         await pilot.press("b")
@@ -196,7 +197,8 @@ def test_without_a_router_the_cockpit_says_no_link_and_keeps_running(tmp_path):
         app = cockpit.app
         await pilot.pause(0.3)
         assert "no link" in text_of(app, "#header") and "no link" in text_of(app, "#link")
-        assert "no twin" in text_of(app, "#flight")
+        assert "no twin" in text_of(app, "#twin")
+        assert "no state frames" in text_of(app, "#drone")
         await pilot.press("t", "w", "u")
         assert "not sent" in text_of(app, "#notice")
         assert app.is_running
