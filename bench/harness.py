@@ -7,6 +7,7 @@ comes from a random private 127.X.Y.Z base, so a running stack is not disturbed.
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import os
 import platform
@@ -313,13 +314,18 @@ class ProcSampler:
 # ---- machine, results, tables ------------------------------------------------
 
 
+def zenoh_version() -> str:
+    """The installed eclipse-zenoh distribution's version (the module itself has no __version__)."""
+    return importlib.metadata.version("eclipse-zenoh")
+
+
 def machine() -> dict[str, object]:
     load = os.getloadavg()
     return {
         "cores": os.cpu_count(),
         "load_avg_1_5_15": [round(x, 2) for x in load],
         "python": platform.python_version(),
-        "zenoh": getattr(zenoh, "__version__", "?"),
+        "zenoh": zenoh_version(),
         "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
 

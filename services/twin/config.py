@@ -1,4 +1,4 @@
-"""The twin's config section `[twin]`: start pose, the SDK velocity convention, filter and classifier tuning.
+"""The twin's config section `[twin]`: start pose and flight speed, the SDK velocity convention, tuning.
 
 The velocity convention must match the drone (or the sim's config): the sim
 defaults to integers in dm/s in the body frame (vgx forward, vgy right, vgz
@@ -20,6 +20,11 @@ class TwinConfig(Section):
     y: float = 0.0
     z: float = 0.0
     yaw: float = 0.0
+
+    # The thesis's TelloAgent.csv also sets the initial flight speed; its value is not printed, so the
+    # default is the 0.5 m/s its experiments flew at (section 7.1). Held until the drone answers a
+    # `speed x` or a `speed?`.
+    speed_cm_s: int = Field(default=50, ge=10, le=100)
 
     velocity_unit: Literal["dm/s", "cm/s"] = "dm/s"
     # body: vgx forward, vgy right of the current heading; world: vgx along, vgy right of the power-on heading.

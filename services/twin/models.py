@@ -38,6 +38,7 @@ class TwinState(BaseModel):
     height_sigma: float  # m, 1-sigma of z
     baro_bias: float  # m, baro reading minus estimated z
     distance_m: float  # flown since the twin started (Euclidean, 3D)
+    speed_cm_s: float  # the drone's flight speed for moves: the config's until the drone answers one
     recording: str | None  # trajectory file being written, None when not recording
     last_cmd: str | None  # last command seen on tello/<id>/cmd
     last_frame: StateFrame | None  # the last raw state frame

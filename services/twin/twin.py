@@ -6,6 +6,7 @@ back. Clocks are injected (wall time for stamps, monotonic for freshness).
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -44,6 +45,7 @@ class DroneTwin:
         self._frames = 0
         self._last_frame: StateFrame | None = None
         self._last_cmd: str | None = None
+        self._speed_cm_s = float(cfg.speed_cm_s)
         self._pose = Pose(
             id=drone_id,
             t=wall(),
@@ -132,6 +134,8 @@ class DroneTwin:
                 self._classifier.command(name, self._wall())
             elif event.type in ("answered", "rejected", "failed"):
                 self._classifier.outcome(name, event.type, event.reply)
+            if event.type == "answered":
+                self._speed_cm_s = _answered_speed(event) or self._speed_cm_s
             events = self._follow_phase(airborne)
             self._log(
                 CommandLogRow(
@@ -207,6 +211,7 @@ class DroneTwin:
                 height_sigma=0.0 if est is None else est.sigma_z,
                 baro_bias=0.0 if est is None else est.baro_bias,
                 distance_m=0.0 if est is None else est.distance,
+                speed_cm_s=self._speed_cm_s,
                 recording=None
                 if self._recorder is None or not self._recorder.active
                 else str(self._recorder.file),
@@ -295,6 +300,21 @@ def _row(est: Estimate, state: FlightState, frame: StateFrame) -> TrajectoryRow:
         flight_state=state,
         battery=frame.bat,
     )
+
+
+def _answered_speed(event: Event) -> float | None:
+    """The flight speed an answered `speed x` set or a `speed?` read, in cm/s; None for other answers."""
+    words = (event.cmd or "").split()
+    reply = (event.reply or "").strip().lower()
+    try:
+        if words[:1] == ["speed"] and len(words) == 2 and reply == "ok":
+            return float(words[1])
+        if words == ["speed?"]:
+            value = float(reply)
+            return value if math.isfinite(value) and value > 0.0 else None
+    except ValueError:
+        return None
+    return None
 
 
 def _token(token: str | int | None) -> str | None:
