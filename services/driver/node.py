@@ -1,7 +1,10 @@
 """The driver process: one I/O thread over every drone's UDP sockets, and the Zenoh edge.
 
 The I/O thread waits on all sockets with `selectors`, ticks every drone's
-safety core every `tick_s`, and executes what the core decides. Zenoh
+safety core every `tick_s` while any core has work in hand (or something just
+arrived), and every IDLE_TICK_S while all are settled (a hovering drone: only
+the keepalive and idle timers, seconds long, run then), and executes what the
+core decides. Zenoh
 callbacks only put what arrived into a queue (commands, controller tokens)
 and wake the I/O thread through a socket pair, so that a command does not
 wait for the next tick;
@@ -32,6 +35,10 @@ from services.driver.link import DroneLink
 from services.driver.safety import Action, DroneSafety, Note, Send
 
 log = logging.getLogger(__name__)
+
+# Settled cores are ticked this often: their timers (keepalive, idle limit) are seconds long, and
+# each wake-up of the I/O thread costs more than the tick itself (most of an idle driver's CPU).
+IDLE_TICK_S = 0.1
 
 _QUIET = {"accepted", "sent", "answered"}
 _LOUD = {"failed", "failsafe", "battery"}
@@ -110,11 +117,16 @@ class Driver:
         stopping = False
         try:
             while True:
+                prompt = False  # a reply, a command or a controller change: the core acts on it at once
+                states = False
                 for key, _ in sel.select(max(0.0, next_tick - time.monotonic())):
                     if key.data is None:
                         self._drain_wakeups()
+                        prompt = True
                         continue
                     drone, is_cmd = key.data
+                    prompt = prompt or is_cmd
+                    states = states or not is_cmd
                     if is_cmd:
                         for reply in drone.link.replies():
                             self._apply(
@@ -126,15 +138,18 @@ class Driver:
                 self._drain_inbox()
                 now = time.monotonic()
                 if now >= next_tick:
-                    next_tick = now + tick_s
                     with self.lock:
                         due = [(d, d.safety.tick(now)) for d in self.drones.values()]
                     for drone, actions in due:
                         if actions:
                             self._execute(drone, actions)
+                    next_tick = now + (tick_s if stopping or not self._settled() else IDLE_TICK_S)
+                elif prompt or (states and not self._settled()):
+                    next_tick = min(next_tick, now + tick_s)
                 if now >= next_router:
                     next_router = now + self.cfg.router_check_s
-                    self._check_router(now)
+                    if self._check_router(now):
+                        next_tick = min(next_tick, now + tick_s)
                 if stop.is_set() and not stopping:
                     stopping = True
                     log.info(
@@ -142,6 +157,7 @@ class Driver:
                     )
                     for drone in self.drones.values():
                         self._apply(drone, lambda d=drone: d.safety.begin_stop(now))
+                    next_tick = min(next_tick, now + tick_s)
                 if stopping and all(d.safety.stop_done(now) for d in self.drones.values()):
                     break
         finally:
@@ -149,6 +165,21 @@ class Driver:
             self._close_zenoh()
             self._close_links()
             log.info("driver stopped")
+
+    def _settled(self) -> bool:
+        """True when no core has anything to send, await or time out soon (a drone hovering, or down)."""
+        with self.lock:
+            return all(
+                s.link == "up"
+                and not s.queue
+                and s.rc is None
+                and s.urgent is None
+                and s.inflight is None
+                and s.failsafe is None
+                and s.deadman_since is None
+                and s.idle_since is None
+                for s in (d.safety for d in self.drones.values())
+            )
 
     def _apply(self, drone: Drone, step: Callable[[], list[Action]]) -> None:
         with self.lock:
@@ -225,18 +256,19 @@ class Driver:
                 names = frozenset(drone.controllers)
                 self._apply(drone, lambda: drone.safety.set_controllers(names, now))
 
-    def _check_router(self, now: float) -> None:
+    def _check_router(self, now: float) -> bool:
+        """True when the router came or went (every core was told)."""
         session = self.session
         if session is None:
-            return
+            return False
         try:
             up = bool(session.info.routers_zid())
         except zenoh.ZError:
-            return
+            return False
         if up:
             self._had_router = True
         if not self._had_router or up == self._router_up:
-            return  # a peer-mode session without a router has none to lose
+            return False  # a peer-mode session without a router has none to lose
         self._router_up = up
         if up:
             log.info("router back: waiting for the controllers' tokens")
@@ -246,6 +278,7 @@ class Driver:
             )
         for drone in self.drones.values():
             self._apply(drone, lambda d=drone: d.safety.set_router(up, now))
+        return True
 
     # ---- the Zenoh edge ----------------------------------------------------
 

@@ -141,6 +141,8 @@ class Physics:
     # ---- the step --------------------------------------------------------
 
     def step(self, dt: float) -> None:
+        # A block whose mode no drone is in is skipped (its masked writes would change nothing):
+        # with a few drones, numpy's per-call overhead, not the arithmetic, is what a step costs.
         if dt <= 0.0:
             return
         p = self.p
@@ -148,15 +150,17 @@ class Physics:
         desired = np.zeros((self.n, 3))
 
         pos_mode = self.mode == POSITION
-        err = self.target - self.odo
-        dist = np.linalg.norm(err, axis=1)
-        reach = np.minimum(self.speed, np.sqrt(2.0 * p.accel * dist))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            dir_ = np.where(dist[:, None] > 1e-9, err / dist[:, None], 0.0)
-        desired[pos_mode] = (dir_ * reach[:, None])[pos_mode]
+        any_pos = bool(pos_mode.any())
+        if any_pos:
+            err = self.target - self.odo
+            dist = np.linalg.norm(err, axis=1)
+            reach = np.minimum(self.speed, np.sqrt(2.0 * p.accel * dist))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                dir_ = np.where(dist[:, None] > 1e-9, err / dist[:, None], 0.0)
+            desired[pos_mode] = (dir_ * reach[:, None])[pos_mode]
 
         vel_mode = self.mode == VELOCITY
-        if vel_mode.any():
+        if vel_mode.any() and self.cmd_body[vel_mode].any():
             c, s = np.cos(np.radians(self.yaw)), np.sin(np.radians(self.yaw))
             b = self.cmd_body
             world = np.stack([c * b[:, 0] - s * b[:, 1], s * b[:, 0] + c * b[:, 1], b[:, 2]], axis=1)
@@ -164,10 +168,13 @@ class Physics:
 
         powered = self.mode != OFF
         dv = desired - self.vel
-        dvn = np.linalg.norm(dv, axis=1)
-        limit = p.accel * dt
-        scale = np.where(dvn > limit, limit / np.maximum(dvn, 1e-12), 1.0)
-        new_vel = self.vel + dv * scale[:, None]
+        if dv.any():
+            dvn = np.linalg.norm(dv, axis=1)
+            limit = p.accel * dt
+            scale = np.where(dvn > limit, limit / np.maximum(dvn, 1e-12), 1.0)
+            new_vel = self.vel + dv * scale[:, None]
+        else:
+            new_vel = old_vel.copy()
 
         off = ~powered
         if off.any():
@@ -180,26 +187,32 @@ class Physics:
         self.acc = (new_vel - old_vel) / dt
         step = new_vel * dt
         self.arrived[:] = False
-        overshoot = pos_mode & (np.linalg.norm(step, axis=1) >= dist)
-        done = pos_mode & ((dist <= p.arrive_tol) | overshoot)
         self.odo += step
-        self.odo[done] = self.target[done]
-        new_vel[done] = 0.0
-        self.arrived[done] = True
+        if any_pos:
+            overshoot = pos_mode & (np.linalg.norm(step, axis=1) >= dist)
+            done = pos_mode & ((dist <= p.arrive_tol) | overshoot)
+            self.odo[done] = self.target[done]
+            new_vel[done] = 0.0
+            self.arrived[done] = True
 
         # Powered flight never sinks below the floor; an unpowered drone stops on the ground.
         low = powered & (self.odo[:, 2] < self.floor)
-        self.odo[low, 2] = self.floor[low]
-        new_vel[low, 2] = np.maximum(new_vel[low, 2], 0.0)
+        if low.any():
+            self.odo[low, 2] = self.floor[low]
+            new_vel[low, 2] = np.maximum(new_vel[low, 2], 0.0)
         ground = self.odo[:, 2] < 0.0
-        self.odo[ground, 2] = 0.0
-        new_vel[ground] = 0.0
+        if ground.any():
+            self.odo[ground, 2] = 0.0
+            new_vel[ground] = 0.0
 
         self.vel = new_vel
         self._step_yaw(dt, powered)
         self._step_disturbance(dt)
 
     def _step_yaw(self, dt: float, powered: np.ndarray) -> None:
+        self.turned[:] = False
+        if not (self.turning.any() or self.yaw_cmd.any() or self.yaw_rate_now.any()):
+            return  # no drone turns or is asked to: the step would leave every yaw as it is
         p = self.p
         err = self.yaw_target - self.yaw
         reach = np.minimum(p.yaw_rate, np.sqrt(2.0 * p.yaw_accel * np.abs(err)))
@@ -211,7 +224,6 @@ class Physics:
         self.yaw += step
         self.yaw[done] = self.yaw_target[done]
         rate[done] = 0.0
-        self.turned[:] = False
         self.turned[done] = True
         self.turning[done] = False
         self.yaw_cmd[done] = 0.0
