@@ -1,4 +1,4 @@
-"""Default UDP addresses on one machine (DESIGN.md, "Addresses on one machine").
+"""Default UDP addresses on one machine (docs/design.md, "World frame and conventions").
 
 Simulated drone number n (1-based) lives at 127.0.1.n:8889; the driver talks
 to it from 127.0.2.n and receives its state on 127.0.2.n:8890. Each drone

@@ -1,6 +1,6 @@
 """Message models: every payload on the wire is one of these, encoded by common.codec.
 
-Field names are part of the contract (DESIGN.md, "Fields"): tests and
+Field names are part of the contract (docs/design.md, "Fields"): tests and
 clients rely on them. Units: state frames keep the SDK's units; poses and
 sim truth are SI in the REP-103 world frame (x forward, y left, z up, yaw
 counter-clockwise positive, degrees).

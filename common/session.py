@@ -24,7 +24,7 @@ log = logging.getLogger(__name__)
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 RETRY = {"period_init_ms": 200, "period_max_ms": 1000, "period_increase_factor": 1.5}
 CONTROLLER_LEASE_MS = 2000
-# zenoh-python has no constant for it; the MIME string is what DESIGN.md asks for.
+# zenoh-python has no constant for it; the MIME string is what docs/design.md ("Payloads") names.
 MSGPACK_ENCODING = zenoh.Encoding(codec.MSGPACK)
 
 

@@ -1,10 +1,10 @@
 """State datagram values from the truth, with the real drone's conventions, quantization and noise.
 
-Conventions (README.md, CONTRACTS.md): vgx/vgy/vgz are integers in dm/s
-(configurable cm/s) in the body frame, NED-like: vgx forward, vgy right,
-vgz down (configurable "world": x along the power-on heading, y to its
-right, z down). yaw: integer deg, clockwise positive, -180..180 from the
-power-on heading. tof and h in cm (tof ~10 on the ground, 6553 out of
+Conventions (docs/design.md, "World frame and conventions"): vgx/vgy/vgz
+are integers in dm/s (configurable cm/s) in the body frame, NED-like: vgx
+forward, vgy right, vgz down (configurable "world": x along the power-on
+heading, y to its right, z down). yaw: integer deg, clockwise positive,
+-180..180 from the power-on heading. tof and h in cm (tof ~10 on the ground, 6553 out of
 range), baro in metres, agx..agz in 0.001 g with agz ~ -1000 when still.
 """
 
