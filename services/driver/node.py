@@ -2,9 +2,9 @@
 
 The I/O thread waits on all sockets with `selectors`, ticks every drone's
 safety core every `tick_s` while any core has work in hand (or something just
-arrived), and every IDLE_TICK_S while all are settled (a hovering drone: only
-the keepalive and idle timers, seconds long, run then), and executes what the
-core decides. Zenoh
+arrived), and with each state datagram (or after IDLE_TICK_S without one)
+while all are settled (a hovering drone: only the keepalive and idle timers,
+seconds long, run then), and executes what the core decides. Zenoh
 callbacks only put what arrived into a queue (commands, controller tokens)
 and wake the I/O thread through a socket pair, so that a command does not
 wait for the next tick;
@@ -36,9 +36,11 @@ from services.driver.safety import Action, DroneSafety, Note, Send
 
 log = logging.getLogger(__name__)
 
-# Settled cores are ticked this often: their timers (keepalive, idle limit) are seconds long, and
-# each wake-up of the I/O thread costs more than the tick itself (most of an idle driver's CPU).
-IDLE_TICK_S = 0.1
+# Settled cores are ticked with each state datagram, and this long after the last tick when none
+# comes (a little over the drone's 10 Hz state period, so that the datagrams, not the timer, wake the
+# thread): their timers (keepalive, idle limit) are seconds long, and each wake-up of the I/O thread
+# costs more than the tick itself (most of an idle driver's CPU).
+IDLE_TICK_S = 0.15
 
 _QUIET = {"accepted", "sent", "answered"}
 _LOUD = {"failed", "failsafe", "battery"}
@@ -114,7 +116,7 @@ class Driver:
         sel.register(self._wake_r, selectors.EVENT_READ, None)
         tick_s = self.cfg.tick_s
         next_tick = next_router = time.monotonic()
-        stopping = False
+        stopping = settled = False
         try:
             while True:
                 prompt = False  # a reply, a command or a controller change: the core acts on it at once
@@ -137,13 +139,14 @@ class Driver:
                             self._state(drone, data)
                 self._drain_inbox()
                 now = time.monotonic()
-                if now >= next_tick:
+                if now >= next_tick or (states and settled):
                     with self.lock:
                         due = [(d, d.safety.tick(now)) for d in self.drones.values()]
                     for drone, actions in due:
                         if actions:
                             self._execute(drone, actions)
-                    next_tick = now + (tick_s if stopping or not self._settled() else IDLE_TICK_S)
+                    settled = not stopping and self._settled()
+                    next_tick = now + (IDLE_TICK_S if settled else tick_s)
                 elif prompt or (states and not self._settled()):
                     next_tick = min(next_tick, now + tick_s)
                 if now >= next_router:
