@@ -24,6 +24,10 @@ class Freshness:
     def age(self, now: float) -> float | None:
         return None if self.last_frame is None else max(0.0, now - self.last_frame)
 
+    def due(self) -> float | None:
+        """When the state goes stale if no frame comes first; None while already stale (or before any)."""
+        return None if self.stale or self.last_frame is None else self.last_frame + self.stale_after_s
+
     def on_frame(self, now: float) -> Change | None:
         """A frame arrived at `now`; FRESH if that ends a stale spell that followed fresh state."""
         was_stale, had_frames = self.stale, self.last_frame is not None

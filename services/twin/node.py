@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -59,13 +60,25 @@ class TwinNode:
         log.info("twin serving %d drone(s): %s", len(self.twins), " ".join(list(self.twins)[:20]))
 
     def run(self, stop: threading.Event) -> None:
-        """Serve until `stop` is set, checking freshness `check_hz` times a second; then close."""
+        """Serve until `stop` is set, checking freshness when a twin may have gone stale; then close."""
         self.start()
         try:
-            while not stop.wait(1.0 / self._cfg.check_hz):
+            while not stop.wait(self._next_check()):
                 self.check()
         finally:
             self.close()
+
+    def _next_check(self) -> float:
+        """Seconds until the earliest moment a twin can go stale, but at least 1 / check_hz.
+
+        Waiting for that moment instead of polling wakes the twin about twice a second, not
+        check_hz times, while frames flow; staleness is still seen within 1 / check_hz of it.
+        """
+        period = 1.0 / self._cfg.check_hz
+        dues = [d for d in (t.stale_due() for t in self.twins.values()) if d is not None]
+        if not dues:
+            return max(period, self._cfg.stale_after_s)  # a frame arriving meanwhile is due later than that
+        return max(period, min(dues) - time.monotonic())
 
     def check(self) -> None:
         for twin in self.twins.values():

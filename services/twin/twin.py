@@ -169,6 +169,11 @@ class DroneTwin:
             stopped = self._recorder.stop()
             return [] if stopped is None else [self._event("recording", action="stop", reason=str(stopped))]
 
+    def stale_due(self) -> float | None:
+        """The monotonic time at which `check` would find this twin stale; None when it cannot."""
+        with self._lock:
+            return self._freshness.due()
+
     def check(self) -> tuple[Pose, Event] | None:
         """The periodic freshness check: the stale pose and the event when the twin just went stale."""
         with self._lock:
