@@ -145,6 +145,13 @@ class Physics:
         # with a few drones, numpy's per-call overhead, not the arithmetic, is what a step costs.
         if dt <= 0.0:
             return
+        if self._all_hover_still():
+            # Nothing moves but what the drones do not know about: the rest of the step is a no-op.
+            self.acc = np.zeros((self.n, 3))
+            self.arrived[:] = False
+            self.turned[:] = False
+            self._step_disturbance(dt)
+            return
         p = self.p
         old_vel = self.vel.copy()
         desired = np.zeros((self.n, 3))
@@ -228,6 +235,16 @@ class Physics:
         self.turning[done] = False
         self.yaw_cmd[done] = 0.0
         self.yaw_rate_now = rate
+
+    def _all_hover_still(self) -> bool:
+        """Every drone holds a zero stick command at rest above its floor, its yaw still."""
+        return bool(
+            (self.mode == VELOCITY).all()
+            and not self.cmd_body.any()
+            and not self.vel.any()
+            and not (self.turning.any() or self.yaw_cmd.any() or self.yaw_rate_now.any())
+            and (self.odo[:, 2] >= self.floor).all()
+        )
 
     def _airborne(self) -> np.ndarray:
         return (self.mode != OFF) & (self.odo[:, 2] > 0.0)
