@@ -1,7 +1,10 @@
 """The driver process: one I/O thread over every drone's UDP sockets, and the Zenoh edge.
 
 The I/O thread waits on all sockets with `selectors`, ticks every drone's
-safety core every `tick_s`, and executes what the core decides. Zenoh
+safety core every `tick_s` while any core has work in hand (or something just
+arrived), and with each state datagram (or after IDLE_TICK_S without one)
+while all are settled (a hovering drone: only the keepalive and idle timers,
+seconds long, run then), and executes what the core decides. Zenoh
 callbacks only put what arrived into a queue (commands, controller tokens)
 and wake the I/O thread through a socket pair, so that a command does not
 wait for the next tick;
@@ -34,6 +37,12 @@ from services.driver.safety import Action, DroneSafety, Note, Send
 from services.driver.video_link import VideoLink
 
 log = logging.getLogger(__name__)
+
+# Settled cores are ticked with each state datagram, and this long after the last tick when none
+# comes (a little over the drone's 10 Hz state period, so that the datagrams, not the timer, wake the
+# thread): their timers (keepalive, idle limit) are seconds long, and each wake-up of the I/O thread
+# costs more than the tick itself (most of an idle driver's CPU).
+IDLE_TICK_S = 0.15
 
 _QUIET = {"accepted", "sent", "answered"}
 _LOUD = {"failed", "failsafe", "battery"}
@@ -124,12 +133,15 @@ class Driver:
             sel.register(self.watch.sock, selectors.EVENT_READ, self.watch)
         tick_s = self.cfg.tick_s
         next_tick = next_router = time.monotonic()
-        stopping = False
+        stopping = settled = False
         try:
             while True:
+                prompt = False  # a reply, a command or a controller change: the core acts on it at once
+                states = False
                 for key, _ in sel.select(max(0.0, next_tick - time.monotonic())):
                     if key.data is None:
                         self._drain_wakeups()
+                        prompt = True
                         continue
                     if isinstance(key.data, VideoLink):
                         self._video(key.data)
@@ -138,6 +150,8 @@ class Driver:
                         key.data.drain()
                         continue
                     drone, is_cmd = key.data
+                    prompt = prompt or is_cmd
+                    states = states or not is_cmd
                     if is_cmd:
                         for reply in drone.link.replies():
                             self._apply(
@@ -148,16 +162,20 @@ class Driver:
                             self._state(drone, data)
                 self._drain_inbox()
                 now = time.monotonic()
-                if now >= next_tick:
-                    next_tick = now + tick_s
+                if now >= next_tick or (states and settled):
                     with self.lock:
                         due = [(d, d.safety.tick(now)) for d in self.drones.values()]
                     for drone, actions in due:
                         if actions:
                             self._execute(drone, actions)
+                    settled = not stopping and self._settled()
+                    next_tick = now + (IDLE_TICK_S if settled else tick_s)
+                elif prompt or (states and not self._settled()):
+                    next_tick = min(next_tick, now + tick_s)
                 if now >= next_router:
                     next_router = now + self.cfg.router_check_s
-                    self._check_router(now)
+                    if self._check_router(now):
+                        next_tick = min(next_tick, now + tick_s)
                 if stop.is_set() and not stopping:
                     stopping = True
                     log.info(
@@ -165,6 +183,7 @@ class Driver:
                     )
                     for drone in self.drones.values():
                         self._apply(drone, lambda d=drone: d.safety.begin_stop(now))
+                    next_tick = min(next_tick, now + tick_s)
                 if stopping and all(d.safety.stop_done(now) for d in self.drones.values()):
                     break
         finally:
@@ -172,6 +191,21 @@ class Driver:
             self._close_zenoh()
             self._close_links()
             log.info("driver stopped")
+
+    def _settled(self) -> bool:
+        """True when no core has anything to send, await or time out soon (a drone hovering, or down)."""
+        with self.lock:
+            return all(
+                s.link == "up"
+                and not s.queue
+                and s.rc is None
+                and s.urgent is None
+                and s.inflight is None
+                and s.failsafe is None
+                and s.deadman_since is None
+                and s.idle_since is None
+                for s in (d.safety for d in self.drones.values())
+            )
 
     def _apply(self, drone: Drone, step: Callable[[], list[Action]]) -> None:
         with self.lock:
@@ -262,18 +296,19 @@ class Driver:
                 names = frozenset(drone.controllers)
                 self._apply(drone, lambda: drone.safety.set_controllers(names, now))
 
-    def _check_router(self, now: float) -> None:
+    def _check_router(self, now: float) -> bool:
+        """True when the router came or went (every core was told)."""
         session = self.session
         if session is None:
-            return
+            return False
         try:
             up = bool(session.info.routers_zid())
         except zenoh.ZError:
-            return
+            return False
         if up:
             self._had_router = True
         if not self._had_router or up == self._router_up:
-            return  # a peer-mode session without a router has none to lose
+            return False  # a peer-mode session without a router has none to lose
         self._router_up = up
         if up:
             log.info("router back: waiting for the controllers' tokens")
@@ -283,6 +318,7 @@ class Driver:
             )
         for drone in self.drones.values():
             self._apply(drone, lambda d=drone: d.safety.set_router(up, now))
+        return True
 
     # ---- the Zenoh edge ----------------------------------------------------
 
