@@ -129,8 +129,8 @@ def parse_args(argv: list[str] | None = None) -> Options:
     parser.add_argument(
         "--secure",
         action="store_true",
-        help="user/password authentication and access control (deploy/secure/; "
-        "credentials created on first run)",
+        help="mutual TLS, user/password authentication and per-drone access control "
+        "(deploy/secure/; CA, certificates and credentials created on first run)",
     )
     parser.add_argument(
         "--config",
@@ -392,7 +392,7 @@ def build_specs(
 ) -> tuple[Spec, list[Spec], Spec | None]:
     """The router, the background services that exist, and teleop (None when headless or absent)."""
     py = sys.executable
-    endpoint = f"tcp/127.0.0.1:{opts.port}"
+    endpoint = f"{'tls' if opts.secure else 'tcp'}/127.0.0.1:{opts.port}"
     router = Spec(
         "router",
         [py, "-m", "deploy.router", "--config", router_config, "--listen", endpoint],
@@ -456,7 +456,12 @@ def main(argv: list[str] | None = None) -> int:
     if opts.secure:
         from deploy import secure_setup
 
-        files = secure_setup.ensure(ROOT / "deploy" / "secure", opts.port)
+        try:
+            pilots = secure_setup.pilots_from_config(Path(opts.config) if opts.config else None)
+        except secure_setup.RightsError as exc:
+            _fail(str(exc))
+        files = secure_setup.ensure(ROOT / "deploy" / "secure", opts.port, pilots=pilots)
+        endpoint = files.endpoint
         router_config = str(files.router)
         zenoh_for = {name: str(files.clients[name]) for name in (*SERVICES, "teleop")}
         print(

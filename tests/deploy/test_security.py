@@ -203,12 +203,15 @@ def test_two_secured_site_routers_relay_only_what_their_clients_may_send(procs: 
     pa, pb = free_tcp_port(), free_tcp_port()
     zid_a, zid_b = "a1a1a1a1a1a1a1a1", "b2b2b2b2b2b2b2b2"
     a = ensure(tmp_path / "a", pa, site=SiteLinks(router_id=zid_a))
-    (tmp_path / "b").mkdir()
-    shutil.copy(a.credentials, tmp_path / "b" / "credentials.txt")  # the same credentials on every machine
+    (tmp_path / "b" / "tls").mkdir(parents=True)
+    # The same credentials and the same CA on every machine.
+    shutil.copy(a.credentials, tmp_path / "b" / "credentials.txt")
+    for name in ("ca.pem", "ca.key"):
+        shutil.copy(tmp_path / "a" / "tls" / name, tmp_path / "b" / "tls" / name)
     b = ensure(
         tmp_path / "b",
         pb,
-        site=SiteLinks(router_id=zid_b, peer_router_ids=(zid_a,), connect=(f"tcp/127.0.0.1:{pa}",)),
+        site=SiteLinks(router_id=zid_b, peer_router_ids=(zid_a,), connect=(a.endpoint,)),
     )
     procs.service("deploy.router", "--config", str(a.router))
     procs.service("deploy.router", "--config", str(b.router))
