@@ -1,0 +1,331 @@
+"""The secured stack, second round: TLS on every link, certificates, per-drone rights, no impersonation.
+
+Each test runs its own secured router (deploy/secure_setup.py) on a free port,
+with pilot alice allowed drones 1-3 and bob drone 4. A denied put or token is
+dropped silently, so every "cannot" is checked against an allowed one sent
+after it (as in test_security.py).
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import struct
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from common import keys
+from common.models import SimTruth, StateFrame
+from deploy import secure_certs
+from deploy.secure_setup import Pilot, RightsError, SecureFiles, ensure, parse_pilot, read_credentials
+from tests.support import (
+    ROOT,
+    Collector,
+    Processes,
+    free_tcp_port,
+    private_loopback_base,
+    wait_for_port,
+    wait_until,
+)
+
+pytestmark = pytest.mark.timeout(90)
+PILOTS = (Pilot("alice", ("1", "2", "3")), Pilot("bob", ("4",)))
+HAVE_SERVICES = all((ROOT / "services" / s / "__main__.py").is_file() for s in ("sim", "driver"))
+
+
+@pytest.fixture
+def secure(procs: Processes, tmp_path: Path) -> SecureFiles:
+    port = free_tcp_port()
+    files = ensure(tmp_path / "secure", port, pilots=PILOTS)
+    procs.service("deploy.router", "--config", str(files.router))
+    wait_for_port(port, 15.0)
+    return files
+
+
+def config_of(files: SecureFiles, user: str, timeout_ms: int = 3000, **tls: str) -> zenoh.Config:
+    conf = zenoh.Config.from_file(str(files.clients[user]))
+    conf.insert_json5("connect/timeout_ms", str(timeout_ms))
+    for name, value in tls.items():
+        conf.insert_json5(f"transport/link/tls/{name}", json.dumps(value))
+    return conf
+
+
+@pytest.fixture
+def sessions(secure: SecureFiles) -> Iterator[dict[str, zenoh.Session]]:
+    opened: dict[str, zenoh.Session] = {}
+    try:
+        for user in ("operator", "observer", "driver", "twin", "alice", "bob"):
+            opened[user] = zenoh.open(config_of(secure, user))
+        yield opened
+    finally:
+        for session in opened.values():
+            session.close()
+
+
+class Inbox:
+    def __init__(self, session: zenoh.Session, key: str):
+        self.payloads: list[bytes] = []
+        self._lock = threading.Lock()
+        self._sub = session.declare_subscriber(key, self._on)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        with self._lock:
+            self.payloads.append(sample.payload.to_bytes())
+
+    def wait_for(self, payload: bytes, timeout: float = 5.0) -> list[bytes]:
+        wait_until(lambda: payload in self.payloads, timeout, what=f"{payload!r}")
+        time.sleep(0.2)
+        with self._lock:
+            return list(self.payloads)
+
+
+class Tokens:
+    """The liveliness tokens a session sees appear under `key`."""
+
+    def __init__(self, session: zenoh.Session, key: str):
+        self.seen: set[str] = set()
+        self._sub = session.liveliness().declare_subscriber(key, lambda s: self.seen.add(str(s.key_expr)))
+
+    def wait_for(self, key: str, timeout: float = 5.0) -> set[str]:
+        wait_until(lambda: key in self.seen, timeout, what=key)
+        time.sleep(0.2)
+        return set(self.seen)
+
+
+class LoopbackCapture:
+    """Every IPv4 packet on `lo`, read by a raw AF_PACKET socket (needs root): TCP and UDP payloads."""
+
+    def __init__(self) -> None:
+        self._sock = socket.socket(socket.AF_PACKET, socket.SOCK_RAW, socket.ntohs(0x0003))
+        self._sock.bind(("lo", 0))
+        self._sock.settimeout(0.2)
+        self.tcp: dict[int, bytearray] = {}  # by either port
+        self.udp = bytearray()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                frame = self._sock.recv(70000)
+            except TimeoutError:
+                continue
+            ip = frame[14:]
+            if len(ip) < 20 or ip[0] >> 4 != 4:
+                continue
+            ihl = (ip[0] & 0x0F) * 4
+            proto, body = ip[9], ip[ihl:]
+            if proto == 6 and len(body) >= 20:
+                sport, dport = struct.unpack("!HH", body[:4])
+                data = body[(body[12] >> 4) * 4 :]
+                for port in (sport, dport):
+                    self.tcp.setdefault(port, bytearray()).extend(data)
+            elif proto == 17 and len(body) >= 8:
+                self.udp.extend(body[8:])
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self._sock.close()
+
+
+def test_certificates_are_private_per_user_and_rotate(tmp_path: Path):
+    from cryptography import x509
+
+    first = ensure(tmp_path, 7000, pilots=PILOTS)
+    tls_dir = tmp_path / "tls"
+    for user in ("router", "operator", "driver", "alice", "bob"):
+        assert (tls_dir / f"{user}.key").stat().st_mode & 0o777 == 0o600
+        cert = x509.load_pem_x509_certificate((tls_dir / f"{user}.pem").read_bytes())
+        assert cert.subject.rfc4514_string() == f"CN={user}"
+    assert (tls_dir / "ca.key").stat().st_mode & 0o777 == 0o600
+    assert "tls/127.0.0.1:7000" in first.clients["alice"].read_text()
+    # Kept across runs; deleting one user's pair reissues that one only; deleting ca.* reissues all.
+    kept = {p.name: p.read_bytes() for p in tls_dir.glob("*.pem")}
+    (tls_dir / "bob.pem").unlink()
+    ensure(tmp_path, 7000, pilots=PILOTS)
+    again = {p.name: p.read_bytes() for p in tls_dir.glob("*.pem")}
+    assert again["bob.pem"] != kept["bob.pem"]
+    assert {k: v for k, v in again.items() if k != "bob.pem"} == {
+        k: v for k, v in kept.items() if k != "bob.pem"
+    }
+    (tls_dir / "ca.pem").unlink()
+    ensure(tmp_path, 7000, pilots=PILOTS)
+    rotated = {p.name: p.read_bytes() for p in tls_dir.glob("*.pem")}
+    assert all(rotated[name] != kept[name] for name in kept)
+
+
+def test_pilot_rights_parse_ranges_and_refuse_bad_entries():
+    assert parse_pilot("alice=1-3,alpha") == Pilot("alice", ("1", "2", "3", "alpha"))
+    for bad in ("alice", "driver=1", "alice=*", "alice=3-1", "a/b=1", "alice=1/2"):
+        with pytest.raises(RightsError):
+            parse_pilot(bad)
+
+
+def test_a_certificate_from_another_authority_cannot_connect(secure: SecureFiles, tmp_path: Path):
+    other = tmp_path / "other-ca"
+    ca = secure_certs.ensure_ca(other)
+    forged = secure_certs.ensure_user_cert(other, ca, "operator", ("127.0.0.1",))
+    # The right password and a certificate named "operator", but signed by another CA.
+    conf = config_of(
+        secure,
+        "operator",
+        timeout_ms=1500,
+        connect_certificate=str(forged.certificate),
+        connect_private_key=str(forged.private_key),
+    )
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(conf)
+    # Nor does a client that does not present any certificate, nor one that trusts another CA.
+    no_cert = zenoh.Config.from_file(str(secure.clients["operator"]))
+    no_cert.insert_json5("connect/timeout_ms", "1500")
+    no_cert.insert_json5("transport/link/tls", json.dumps({"root_ca_certificate": str(secure.ca)}))
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(no_cert)
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(config_of(secure, "operator", timeout_ms=1500, root_ca_certificate=str(ca.certificate)))
+    with zenoh.open(config_of(secure, "operator")):
+        pass  # the generated config itself connects
+
+
+def test_a_password_with_another_users_certificate_gets_no_rights(
+    secure: SecureFiles, sessions: dict[str, zenoh.Session]
+):
+    observer_tls = secure.clients["observer"].parent / "tls"
+    conf = config_of(
+        secure,
+        "operator",
+        connect_certificate=str(observer_tls / "observer.pem"),
+        connect_private_key=str(observer_tls / "observer.key"),
+    )
+    inbox = Inbox(sessions["driver"], keys.cmd("1"))
+    with zenoh.open(conf) as half_operator:
+        time.sleep(0.5)
+        half_operator.put(keys.cmd("1"), b"emergency")
+        sessions["operator"].put(keys.cmd("1"), b"takeoff")
+        assert inbox.wait_for(b"takeoff") == [b"takeoff"]
+
+
+def test_each_pilot_commands_only_its_own_drones(sessions: dict[str, zenoh.Session]):
+    inbox1 = Inbox(sessions["driver"], keys.cmd("1"))
+    inbox4 = Inbox(sessions["driver"], keys.cmd("4"))
+    time.sleep(0.5)
+    sessions["alice"].put(keys.cmd("4"), b"alice-4")
+    sessions["bob"].put(keys.cmd("1"), b"bob-1")
+    sessions["observer"].put(keys.cmd("1"), b"observer-1")
+    sessions["alice"].put(keys.cmd("1"), b"alice-1")
+    sessions["bob"].put(keys.cmd("4"), b"bob-4")
+    sessions["operator"].put(keys.cmd("4"), b"operator-4")
+    assert inbox1.wait_for(b"alice-1") == [b"alice-1"]
+    assert inbox4.wait_for(b"operator-4") == [b"bob-4", b"operator-4"]
+
+
+def test_no_one_poses_as_the_driver_or_as_a_controller_of_a_drone_it_may_not_fly(
+    sessions: dict[str, zenoh.Session],
+):
+    states = Inbox(sessions["twin"], keys.state("1"))
+    # The watcher declares no token: a session sees its own tokens without the router.
+    tokens = Tokens(sessions["operator"], "tello/*/alive/**")
+    time.sleep(0.5)
+    sessions["bob"].put(keys.state("1"), b"bob-state")
+    sessions["driver"].put(keys.state("1"), b"driver-state")
+    assert states.wait_for(b"driver-state") == [b"driver-state"]
+    held = [
+        sessions["bob"].liveliness().declare_token(keys.alive("1", "driver")),
+        sessions["twin"].liveliness().declare_token(keys.alive("1", "driver")),
+        sessions["bob"].liveliness().declare_token(keys.alive_control("1", "bob")),
+        sessions["twin"].liveliness().declare_token(keys.alive_control("1", "twin")),
+        sessions["driver"].liveliness().declare_token(keys.alive("1", "twin")),
+        sessions["observer"].liveliness().declare_token(keys.alive_control("4", "observer")),
+        sessions["bob"].liveliness().declare_token(keys.alive_control("4", "bob")),
+        sessions["alice"].liveliness().declare_token(keys.alive_control("1", "alice")),
+        sessions["twin"].liveliness().declare_token(keys.alive("1", "twin")),
+        sessions["driver"].liveliness().declare_token(keys.alive("1", "driver")),
+    ]
+    seen = tokens.wait_for(keys.alive("1", "driver"))
+    wait_until(lambda: len(tokens.seen) >= 4, 5.0, what="the four allowed tokens")
+    time.sleep(0.3)
+    assert tokens.seen == {
+        keys.alive_control("4", "bob"),
+        keys.alive_control("1", "alice"),
+        keys.alive("1", "twin"),
+        keys.alive("1", "driver"),
+    }, seen
+    for token in held:
+        token.undeclare()
+
+
+def _fly_drone(procs: Processes, secure: SecureFiles, drone: str) -> None:
+    sim_ip, local_ip = private_loopback_base(), private_loopback_base()
+    procs.service(
+        "services.sim", "--id", drone, "--ip", sim_ip, "--no-noise", "--zenoh", str(secure.clients["sim"])
+    )
+    procs.service(
+        "services.driver",
+        "--id",
+        drone,
+        "--drone-ip",
+        sim_ip,
+        "--local-ip",
+        local_ip,
+        "--zenoh",
+        str(secure.clients["driver"]),
+    )
+
+
+@pytest.mark.skipif(not HAVE_SERVICES, reason="needs services/sim and services/driver")
+def test_alice_cannot_fly_drone_4_and_bob_can(procs: Processes, secure: SecureFiles):
+    _fly_drone(procs, secure, "4")
+    with (
+        zenoh.open(config_of(secure, "observer")) as observer,
+        zenoh.open(config_of(secure, "alice")) as alice,
+        zenoh.open(config_of(secure, "bob")) as bob,
+    ):
+        truth = Collector(observer, keys.sim_truth("4"), SimTruth)
+        Collector(observer, keys.state("4"), StateFrame).wait_for(
+            lambda f: True, 30.0, what="state of drone 4"
+        )
+        for _ in range(10):
+            alice.put(keys.cmd("4"), b"takeoff")
+            time.sleep(0.2)
+        time.sleep(1.5)  # a takeoff that got through would have lifted the drone by now
+        assert not any(t.flying or t.z > 0.1 for t in truth.snapshot())
+        bob.put(keys.cmd("4"), b"takeoff")
+        truth.wait_for(lambda t: t.flying and t.z > 0.5, 20.0, what="bob's takeoff")
+        bob.put(keys.cmd("4"), b"land")
+
+
+@pytest.mark.skipif(not HAVE_SERVICES, reason="needs services/sim and services/driver")
+def test_a_capture_of_a_secured_flight_holds_no_password_and_no_command_text(
+    procs: Processes, secure: SecureFiles
+):
+    port = int(secure.endpoint.rsplit(":", 1)[1])
+    capture = LoopbackCapture()
+    try:
+        _fly_drone(procs, secure, "1")
+        with (
+            zenoh.open(config_of(secure, "observer")) as observer,
+            zenoh.open(config_of(secure, "alice")) as alice,
+        ):
+            truth = Collector(observer, keys.sim_truth("1"), SimTruth)
+            Collector(observer, keys.state("1"), StateFrame).wait_for(lambda f: True, 30.0, what="state")
+            alice.put(keys.cmd("1"), b"takeoff")
+            truth.wait_for(lambda t: t.flying and t.z > 0.5, 20.0, what="alice's takeoff")
+            alice.put(keys.cmd("1"), b"land")
+            wait_until(lambda: (last := truth.last()) is not None and not last.flying, 20.0, what="landed")
+    finally:
+        capture.close()
+    zenoh_bytes = bytes(capture.tcp.get(port, b""))
+    assert len(zenoh_bytes) > 10_000, "the capture saw the router's traffic"
+    # The capture does see command text where it is in the clear: the Tello SDK's own UDP link.
+    assert b"takeoff" in capture.udp
+    for word in (b"takeoff", b"land", b"tello/1/cmd", b"alice"):
+        assert word not in zenoh_bytes, word
+    for user, password in read_credentials(secure.credentials).items():
+        assert password.encode() not in zenoh_bytes, user
