@@ -22,7 +22,15 @@ import zenoh
 from common import keys
 from common.models import SimTruth, StateFrame
 from deploy import secure_certs
-from deploy.secure_setup import Pilot, RightsError, SecureFiles, ensure, parse_pilot, read_credentials
+from deploy.secure_setup import (
+    Pilot,
+    RightsError,
+    SecureFiles,
+    ensure,
+    parse_pilot,
+    pilots_from_config,
+    read_credentials,
+)
 from tests.support import (
     ROOT,
     Collector,
@@ -166,6 +174,16 @@ def test_pilot_rights_parse_ranges_and_refuse_bad_entries():
     for bad in ("alice", "driver=1", "alice=*", "alice=3-1", "a/b=1", "alice=1/2"):
         with pytest.raises(RightsError):
             parse_pilot(bad)
+
+
+def test_pilots_come_from_the_security_table_of_the_stack_file(tmp_path: Path):
+    assert pilots_from_config(ROOT / "deploy" / "tello.toml") == ()
+    stack = tmp_path / "tello.toml"
+    stack.write_text('[security]\npilots = { alice = "1-3", bob = "4" }\n')
+    assert pilots_from_config(stack) == PILOTS
+    stack.write_text('[security]\npilot = { alice = "1" }\n')
+    with pytest.raises(RightsError, match="pilot"):
+        pilots_from_config(stack)
 
 
 def test_a_certificate_from_another_authority_cannot_connect(secure: SecureFiles, tmp_path: Path):
@@ -325,7 +343,16 @@ def test_a_capture_of_a_secured_flight_holds_no_password_and_no_command_text(
     assert len(zenoh_bytes) > 10_000, "the capture saw the router's traffic"
     # The capture does see command text where it is in the clear: the Tello SDK's own UDP link.
     assert b"takeoff" in capture.udp
-    for word in (b"takeoff", b"land", b"tello/1/cmd", b"alice"):
+    words = (b"takeoff", b"land", b"tello/1/cmd", b"alice")
+    passwords = read_credentials(secure.credentials)
+    # The figures quoted in docs/security.md (shown with pytest -s).
+    print(
+        f"capture: {len(zenoh_bytes)} B of router TCP payload, {len(capture.udp)} B of UDP payload; "
+        f"'takeoff' in the UDP SDK link {capture.udp.count(b'takeoff')}x; in the router traffic: "
+        + ", ".join(f"{w.decode()!r} {zenoh_bytes.count(w)}x" for w in words)
+        + f", any of {len(passwords)} passwords {sum(zenoh_bytes.count(p.encode()) for p in passwords.values())}x"
+    )
+    for word in words:
         assert word not in zenoh_bytes, word
-    for user, password in read_credentials(secure.credentials).items():
+    for user, password in passwords.items():
         assert password.encode() not in zenoh_bytes, user
