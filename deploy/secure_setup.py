@@ -271,6 +271,11 @@ def ensure(
     pilots: tuple[Pilot, ...] = (),
 ) -> SecureFiles:
     """Create credentials and certificates if missing; (re)write the router and client configs for `port`."""
+    names = [p.user for p in pilots]
+    if len(set(names)) != len(names):
+        raise RightsError(
+            f"pilots named twice: {', '.join(sorted({n for n in names if names.count(n) > 1}))}"
+        )
     secure_dir.mkdir(parents=True, exist_ok=True)
     endpoint = f"tls/{host}:{port}"
     users = [*USERS, *(p.user for p in pilots)]
@@ -330,9 +335,9 @@ def main(argv: list[str] | None = None) -> None:
         pilots = pilots_from_config(Path(args.config) if args.config else None) + tuple(
             parse_pilot(p) for p in args.pilot
         )
+        files = ensure(Path(args.dir), args.port, args.host, site=site, pilots=pilots)
     except (RightsError, OSError, tomllib.TOMLDecodeError) as exc:
         parser.error(str(exc))
-    files = ensure(Path(args.dir), args.port, args.host, site=site, pilots=pilots)
     print(f"router config: {files.router}")
     print(f"credentials:   {files.credentials}")
     for user, path in files.clients.items():

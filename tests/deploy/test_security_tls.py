@@ -169,11 +169,13 @@ def test_certificates_are_private_per_user_and_rotate(tmp_path: Path):
     assert all(rotated[name] != kept[name] for name in kept)
 
 
-def test_pilot_rights_parse_ranges_and_refuse_bad_entries():
+def test_pilot_rights_parse_ranges_and_refuse_bad_entries(tmp_path: Path):
     assert parse_pilot("alice=1-3,alpha") == Pilot("alice", ("1", "2", "3", "alpha"))
     for bad in ("alice", "driver=1", "alice=*", "alice=3-1", "a/b=1", "alice=1/2"):
         with pytest.raises(RightsError):
             parse_pilot(bad)
+    with pytest.raises(RightsError, match="twice"):
+        ensure(tmp_path, 7000, pilots=(Pilot("alice", ("1",)), Pilot("alice", ("2",))))
 
 
 def test_pilots_come_from_the_security_table_of_the_stack_file(tmp_path: Path):
