@@ -85,11 +85,13 @@ class Inbox:
         with self._lock:
             self.payloads.append(sample.payload.to_bytes())
 
-    def wait_for(self, payload: bytes, timeout: float = 5.0) -> list[bytes]:
-        wait_until(lambda: payload in self.payloads, timeout, what=f"{payload!r}")
+    def wait_for(self, *payloads: bytes, timeout: float = 5.0) -> list[bytes]:
+        """Every payload received, once all of `payloads` have arrived (in any order: puts of
+        different sessions are not ordered) and a little more time for anything else."""
+        wait_until(lambda: all(p in self.payloads for p in payloads), timeout, what=f"{payloads!r}")
         time.sleep(0.2)
         with self._lock:
-            return list(self.payloads)
+            return sorted(self.payloads)
 
 
 class Tokens:
@@ -243,7 +245,7 @@ def test_each_pilot_commands_only_its_own_drones(sessions: dict[str, zenoh.Sessi
     sessions["bob"].put(keys.cmd("4"), b"bob-4")
     sessions["operator"].put(keys.cmd("4"), b"operator-4")
     assert inbox1.wait_for(b"alice-1") == [b"alice-1"]
-    assert inbox4.wait_for(b"operator-4") == [b"bob-4", b"operator-4"]
+    assert inbox4.wait_for(b"bob-4", b"operator-4") == [b"bob-4", b"operator-4"]
 
 
 def test_no_one_poses_as_the_driver_or_as_a_controller_of_a_drone_it_may_not_fly(
