@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 import socket
 import struct
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -360,3 +362,27 @@ def test_a_capture_of_a_secured_flight_holds_no_password_and_no_command_text(
         assert word not in zenoh_bytes, word
     for user, password in passwords.items():
         assert password.encode() not in zenoh_bytes, user
+
+
+def test_the_generated_configs_work_unchanged_with_tello_cli_and_zenoh_cli(
+    secure: SecureFiles, sessions: dict[str, zenoh.Session]
+):
+    bin_dir = Path(sys.executable).parent
+    inbox1 = Inbox(sessions["driver"], keys.cmd("1"))
+    inbox4 = Inbox(sessions["driver"], keys.cmd("4"))
+    time.sleep(0.5)
+    alice = str(secure.clients["alice"])
+    for argv in (
+        [bin_dir / "tello-cli", "--zenoh", alice, "send", "4", "land"],
+        [bin_dir / "tello-cli", "--zenoh", alice, "send", "1", "land"],
+        [bin_dir / "zenoh", "--config", alice, "put", "-k", keys.cmd("1"), "-v", "zenoh-cli-takeoff"],
+    ):
+        if not Path(argv[0]).is_file():
+            pytest.skip(f"{argv[0]} not installed")
+        done = subprocess.run([str(a) for a in argv], capture_output=True, text=True, timeout=30)
+        assert done.returncode == 0, done.stderr
+    received = inbox1.wait_for(b"zenoh-cli-takeoff")
+    # tello-cli's command (msgpack) and zenoh-cli's text; alice's `send 4` reached nobody.
+    assert len(received) == 2 and b"zenoh-cli-takeoff" in received
+    assert any(b"land" in p for p in received if p != b"zenoh-cli-takeoff")
+    assert inbox4.payloads == []
