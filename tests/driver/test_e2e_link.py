@@ -55,7 +55,12 @@ def test_burst_is_paced_rc_is_latest_wins_land_jumps_and_spoofs_are_dropped(
         sent = drone.texts()[start:]
         assert sent[sent.index("forward 100") + 1] == "land"
         assert not {"forward 110", "forward 120", "forward 130"} & set(sent)
-        assert stack.has_event("1", type="failed", cmd="forward 100", reason="superseded by land")
+        # The event leaves through the driver's publisher thread: it may follow `land` on the wire.
+        wait_until(
+            lambda: stack.has_event("1", type="failed", cmd="forward 100", reason="superseded by land"),
+            5.0,
+            what="forward 100 failed, superseded by land",
+        )
 
         spoofer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         spoofer.bind((nth_address(stack.sim_base, 100), 0))
