@@ -1,4 +1,5 @@
-"""The Tello SDK 2.0 as data: the command grammar with its ranges, and the state datagram.
+"""The Tello SDK 2.0 (with the EDU's mission pads, and SDK 3.0's additions) as data: the command
+grammar with its ranges, and the state datagram.
 
 Both the driver (which validates and parses) and the simulator (which answers
 and formats) read the same table, so the two cannot disagree on a range.
@@ -13,7 +14,7 @@ from enum import Enum
 
 class ArgKind(Enum):
     INT = "int"
-    FLIP = "flip"
+    CHOICE = "choice"  # one word of `choices`
     TEXT = "text"
 
 
@@ -23,6 +24,7 @@ class Arg:
     kind: ArgKind
     lo: int = 0
     hi: int = 0
+    choices: tuple[str, ...] = ()
 
 
 class Reply(Enum):
@@ -38,6 +40,8 @@ class CommandSpec:
     reply: Reply
     moves: bool  # a flight command: needs the drone in the air (or takes it there)
     doc: str
+    # Trailing arguments given all together or not at all: `go`/`curve` with a mission pad.
+    optional: tuple[Arg, ...] = ()
     # Harmless to send twice: a second copy does not change where the drone is. Only these may be
     # re-sent when the answer is late: UDP loses the drone's `ok`, not only the command, and a
     # repeated move would fly again. New commands default to not repeatable, the safe side.
@@ -54,6 +58,24 @@ def _coord(n: str) -> Arg:
 
 def _rc(n: str) -> Arg:
     return Arg(n, ArgKind.INT, -100, 100)
+
+
+FLIP_DIRECTIONS = ("l", "r", "f", "b")
+PAD_IDS = tuple(f"m{k}" for k in range(1, 9))
+# m-1: the first pad the drone's algorithm finds; m-2: the nearest one.
+MID_CHOICES = (*PAD_IDS, "m-1", "m-2")
+
+
+def _mid(n: str) -> Arg:
+    return Arg(n, ArgKind.CHOICE, choices=MID_CHOICES)
+
+
+def _speed(hi: int) -> Arg:
+    return Arg("speed", ArgKind.INT, 10, hi)
+
+
+def _choice(n: str, *choices: str) -> Arg:
+    return Arg(n, ArgKind.CHOICE, choices=choices)
 
 
 _SPECS = [
@@ -74,13 +96,14 @@ _SPECS = [
     CommandSpec(
         "ccw", (Arg("x", ArgKind.INT, 1, 360),), Reply.OK, True, "rotate counter-clockwise x deg (1-360)"
     ),
-    CommandSpec("flip", (Arg("x", ArgKind.FLIP),), Reply.OK, True, "flip l, r, f or b"),
+    CommandSpec("flip", (_choice("x", *FLIP_DIRECTIONS),), Reply.OK, True, "flip l, r, f or b"),
     CommandSpec(
         "go",
-        (_coord("x"), _coord("y"), _coord("z"), Arg("speed", ArgKind.INT, 10, 100)),
+        (_coord("x"), _coord("y"), _coord("z"), _speed(100)),
         Reply.OK,
         True,
-        "fly to x y z cm in the drone frame at speed cm/s (10-100)",
+        "fly to x y z cm in the drone frame (or in pad mid's frame) at speed cm/s (10-100)",
+        optional=(_mid("mid"),),
     ),
     CommandSpec(
         "curve",
@@ -91,11 +114,73 @@ _SPECS = [
             _coord("x2"),
             _coord("y2"),
             _coord("z2"),
-            Arg("speed", ArgKind.INT, 10, 60),
+            _speed(60),
         ),
         Reply.OK,
         True,
-        "fly a curve through x1 y1 z1 to x2 y2 z2 cm at speed cm/s (10-60)",
+        "fly a curve through x1 y1 z1 to x2 y2 z2 cm (drone frame, or pad mid's) at speed cm/s (10-60)",
+        optional=(_mid("mid"),),
+    ),
+    CommandSpec(
+        "jump",
+        (
+            _coord("x"),
+            _coord("y"),
+            _coord("z"),
+            _speed(100),
+            Arg("yaw", ArgKind.INT, -360, 360),
+            _mid("mid1"),
+            _mid("mid2"),
+        ),
+        Reply.OK,
+        True,
+        "fly to x y z cm in pad mid1's frame, find pad mid2, turn to yaw deg over it at height z",
+    ),
+    CommandSpec("mon", (), Reply.OK, False, "mission-pad detection on", repeatable=True),
+    CommandSpec("moff", (), Reply.OK, False, "mission-pad detection off", repeatable=True),
+    CommandSpec(
+        "mdirection",
+        (Arg("x", ArgKind.INT, 0, 2),),
+        Reply.OK,
+        False,
+        "pad detection: 0 downward camera (20 Hz), 1 forward (20 Hz), 2 both (10 Hz each)",
+        repeatable=True,
+    ),
+    CommandSpec("motoron", (), Reply.OK, False, "SDK 3.0: motors on at idle, on the ground", repeatable=True),
+    CommandSpec("motoroff", (), Reply.OK, False, "SDK 3.0: motors off after motoron", repeatable=True),
+    CommandSpec("throwfly", (), Reply.OK, True, "SDK 3.0: take off when thrown within 5 s"),
+    CommandSpec("reboot", (), Reply.OK, False, "SDK 3.0: restart the drone (the link goes)"),
+    CommandSpec(
+        "setfps",
+        (_choice("fps", "high", "middle", "low"),),
+        Reply.OK,
+        False,
+        "SDK 3.0: video 30/15/5 fps",
+        repeatable=True,
+    ),
+    CommandSpec(
+        "setbitrate",
+        (Arg("x", ArgKind.INT, 0, 5),),
+        Reply.OK,
+        False,
+        "SDK 3.0: video bit rate 1-5 Mbit/s, 0 auto",
+        repeatable=True,
+    ),
+    CommandSpec(
+        "setresolution",
+        (_choice("resolution", "high", "low"),),
+        Reply.OK,
+        False,
+        "SDK 3.0: video 720p (high) or 480p (low)",
+        repeatable=True,
+    ),
+    CommandSpec(
+        "downvision",
+        (Arg("x", ArgKind.INT, 0, 1),),
+        Reply.OK,
+        False,
+        "SDK 3.0: video from the downward camera (1) or the forward one (0)",
+        repeatable=True,
     ),
     CommandSpec(
         "speed",
@@ -112,7 +197,20 @@ _SPECS = [
         True,
         "sticks: a left/right, b forward/back, c up/down, d yaw, each -100..100",
     ),
-    CommandSpec("wifi", (Arg("ssid", ArgKind.TEXT), Arg("pass", ArgKind.TEXT)), Reply.OK, False, "set Wi-Fi"),
+    CommandSpec(
+        "wifi",
+        (Arg("ssid", ArgKind.TEXT), Arg("pass", ArgKind.TEXT)),
+        Reply.OK,
+        False,
+        "rename the drone's own Wi-Fi",
+    ),
+    CommandSpec(
+        "ap",
+        (Arg("ssid", ArgKind.TEXT), Arg("pass", ArgKind.TEXT)),
+        Reply.OK,
+        False,
+        "station mode: join Wi-Fi ssid and reboot (Tello EDU)",
+    ),
     *(
         CommandSpec(q, (), Reply.VALUE, False, f"read {q[:-1]}", repeatable=True)
         for q in ("speed?", "battery?", "time?", "wifi?", "sdk?", "sn?")
@@ -120,8 +218,9 @@ _SPECS = [
 ]
 
 COMMANDS: dict[str, CommandSpec] = {s.name: s for s in _SPECS}
-FLIP_DIRECTIONS = ("l", "r", "f", "b")
 MAX_TEXT_ARG = 32
+# Commands that change how the drone is reached (its own access point, or joining another network).
+NETWORK_COMMANDS = ("wifi", "ap")
 
 
 class CommandError(ValueError):
@@ -133,18 +232,26 @@ def check_args(name: str, args: tuple[int | str, ...]) -> tuple[int | str, ...]:
     spec = COMMANDS.get(name)
     if spec is None:
         raise CommandError(f"unknown command {name!r}")
-    if len(args) != len(spec.args):
-        raise CommandError(f"{name} takes {len(spec.args)} argument(s), got {len(args)}")
+    n = len(spec.args)
+    if len(args) == n:
+        given = spec.args
+    elif spec.optional and len(args) == n + len(spec.optional):
+        given = spec.args + spec.optional
+    else:
+        counts = f"{n} or {n + len(spec.optional)}" if spec.optional else f"{n}"
+        raise CommandError(f"{name} takes {counts} argument(s), got {len(args)}")
     out: list[int | str] = []
-    for arg, value in zip(spec.args, args):
+    for arg, value in zip(given, args):
         if arg.kind is ArgKind.INT:
             if isinstance(value, bool) or not isinstance(value, int):
                 raise CommandError(f"{name}: {arg.name} must be an integer, got {value!r}")
             if not arg.lo <= value <= arg.hi:
                 raise CommandError(f"{name}: {arg.name}={value} out of range {arg.lo}..{arg.hi}")
-        elif arg.kind is ArgKind.FLIP:
-            if value not in FLIP_DIRECTIONS:
-                raise CommandError(f"flip: direction must be one of l r f b, got {value!r}")
+        elif arg.kind is ArgKind.CHOICE:
+            if value not in arg.choices:
+                raise CommandError(
+                    f"{name}: {arg.name} must be one of {' '.join(arg.choices)}, got {value!r}"
+                )
         else:
             if (
                 not isinstance(value, str)
@@ -155,11 +262,22 @@ def check_args(name: str, args: tuple[int | str, ...]) -> tuple[int | str, ...]:
             ):
                 raise CommandError(f"{name}: {arg.name} must be a short word without spaces")
         out.append(value)
-    if name == "go" and all(-20 <= int(v) <= 20 for v in out[:3]):
-        raise CommandError("go: x, y and z may not all be within -20..20")
+    if name in ("go", "jump") and all(-20 <= int(v) <= 20 for v in out[:3]):
+        raise CommandError(f"{name}: x, y and z may not all be within -20..20")
     if name == "curve":
         _check_curve(out)
     return tuple(out)
+
+
+def pad_of(name: str, args: tuple[int | str, ...]) -> str | None:
+    """The mission pad a command is flown against (`jump`: the first), None for the drone's own frame."""
+    spec = COMMANDS.get(name)
+    if spec is None:
+        return None
+    for arg, value in zip(spec.args + spec.optional, args):
+        if arg.choices == MID_CHOICES:
+            return str(value)
+    return None
 
 
 def _check_curve(a: list[int | str]) -> None:
@@ -167,6 +285,8 @@ def _check_curve(a: list[int | str]) -> None:
     p2 = [float(v) for v in a[3:6]]
     if all(-20 <= v <= 20 for v in p1) or all(-20 <= v <= 20 for v in p2):
         raise CommandError("curve: neither point may lie within -20..20 on every axis")
+    if len(a) == 8:
+        return  # in a pad's frame the arc starts where the drone is: only the drone can check its radius
     r = arc_radius_cm((0.0, 0.0, 0.0), tuple(p1), tuple(p2))
     if r is None or not 50.0 <= r <= 1000.0:
         raise CommandError("curve: the arc through the points must have a radius of 0.5-10 m")
@@ -189,7 +309,7 @@ def arc_radius_cm(a: tuple[float, ...], b: tuple[float, ...], c: tuple[float, ..
 def parse_args_text(name: str, words: list[str]) -> tuple[int | str, ...]:
     """Type the words after a command name as the SDK table says: integers for INT arguments, else text."""
     spec = COMMANDS.get(name)
-    kinds = [a.kind for a in spec.args] if spec else []
+    kinds = [a.kind for a in spec.args + spec.optional] if spec else []
     out: list[int | str] = []
     for k, w in enumerate(words):
         if k < len(kinds) and kinds[k] is not ArgKind.INT:

@@ -34,6 +34,12 @@ def parser() -> argparse.ArgumentParser:
     )
     s = p.add_argument_group("safety (config keys of [driver] in brackets)")
     s.add_argument(
+        "--allow-network-change",
+        action="store_true",
+        default=None,
+        help="forward wifi and ap, which change how the drone is reached [allow_network_change, off]",
+    )
+    s.add_argument(
         "--pacing", type=float, metavar="S", help="at most one datagram per S seconds [pacing_s, 0.1]"
     )
     s.add_argument(
@@ -83,6 +89,7 @@ def _main(argv: list[str] | None) -> int:
         "local_ip": args.local_ip,
         "state_port": args.state_port,
         "real": args.real,
+        "allow_network_change": args.allow_network_change,
         "pacing_s": args.pacing,
         "tries": args.tries,
         "queue_max": args.queue_max,

@@ -54,6 +54,7 @@ class DriverConfig(Section):
     state_port: int = Field(addressing.TELLO_STATE_PORT, ge=1, le=65535)
     video_port: int = Field(addressing.TELLO_VIDEO_PORT, ge=1, le=65535)  # camera stream, same local ip
     real: bool = False
+    allow_network_change: bool = False  # forward `wifi` and `ap`, which change how the drone is reached
 
     @field_validator("drone_ip")
     @classmethod
@@ -95,6 +96,7 @@ class DriverConfig(Section):
             gone_s=self.gone_s,
             connect_retry_s=self.connect_retry_s,
             land_wait_s=self.land_wait_s,
+            allow_network_change=self.allow_network_change,
         )
 
     def addresses(self, ids: list[str]) -> dict[str, DroneAddress]:

@@ -21,7 +21,10 @@ Rules (DESIGN.md, "Safety rules of the driver"):
 - after the last try of a repeatable command (or probe) without answer the
   link is lost and the driver lands (repeatedly) until the state shows the
   drone on the ground, or nothing has come from it for `gone_s`;
-- an `error` answer to a flight command while flying lands the drone;
+- an `error` answer to a flight command while flying lands the drone, except the mission-pad
+  answer "Not valid marker": the drone did not see the pad and hovers where it is;
+- `wifi` and `ap` change how the drone is reached: refused unless `allow_network_change`;
+  `reboot` and `ap` restart the drone: refused while it flies;
 - battery below `battery_warn`: one warning per new lowest level; below
   `battery_critical` while flying: land;
 - deadman: when the last controller (or the router) goes while flying,
@@ -61,6 +64,9 @@ class Limits:
     timeout_move_s: float = 5.0  # base time of a move, plus its distance at the current speed
     move_speed_cm_s: float = 50.0  # speed assumed for move timeouts until `speed x` is answered
     rotate_deg_s: float = 30.0
+    throw_window_s: float = 5.0  # `throwfly` waits this long for the throw before its take-off
+    pad_reach_cm: float = 150.0  # how far from a pad the drone may be when it flies in the pad's frame
+    allow_network_change: bool = False
     queue_max: int = 32
     battery_warn: int = 10
     battery_critical: int = 5
@@ -155,7 +161,12 @@ def _matches(job: Job, reply: str) -> bool:
         return True
     if job.spec.reply is sdk.Reply.VALUE:
         return word != "ok"
-    return word == "ok"
+    return word == "ok" or word.startswith("ok,")  # `ap`: "OK,drone will reboot in 3s"
+
+
+def _pad_not_seen(reply: str) -> bool:
+    """The SDK's answer to a pad command whose pad the drone does not see ("Error. Not valid marker")."""
+    return "marker" in reply.lower()
 
 
 def driver_job(text: str) -> Job:
@@ -245,8 +256,11 @@ class DroneSafety:
         return out
 
     def _refusal(self, name: str) -> str | None:
-        if name == "wifi":
-            return "wifi is not forwarded: it would reconfigure the drone's access point and cut the link"
+        if name in sdk.NETWORK_COMMANDS and not self.limits.allow_network_change:
+            return (
+                f"{name} is not forwarded: it changes the drone's network and cuts the link"
+                " (start the driver with --allow-network-change to allow it)"
+            )
         if name in ("emergency", "land"):
             return None
         if self.stopping_since is not None:
@@ -255,6 +269,8 @@ class DroneSafety:
             return f"fail-safe landing in progress ({self.failsafe})"
         if self.link == "lost":
             return "link lost"
+        if name in ("reboot", "ap") and self.flying:
+            return f"{name} restarts the drone: not while it flies"
         if name == "takeoff" and self.battery is not None and self.battery < self.limits.battery_critical:
             return f"battery critical ({self.battery} %): no takeoff"
         if name not in URGENT and name != "rc" and len(self.queue) >= self.limits.queue_max:
@@ -298,7 +314,7 @@ class DroneSafety:
             self._fail(job, f"drone answered {reply!r}", out)
             if job.name == "takeoff":
                 self.flying = self.last_h > FLYING_H_CM  # `error already flying` keeps it in the air
-            elif job.spec.moves and self.flying:
+            elif job.spec.moves and self.flying and not _pad_not_seen(reply):
                 if job.name == "land":
                     if self.failsafe is None:
                         self.failsafe = "error answer to land"
@@ -649,6 +665,10 @@ class DroneSafety:
         lim = self.limits
         if name in ("takeoff", "land"):
             return lim.timeout_takeoff_land_s
+        if name == "throwfly":
+            return lim.timeout_takeoff_land_s + lim.throw_window_s
+        # In a pad's frame the start is anywhere the pad can be seen from: up to pad_reach_cm further.
+        reach = lim.pad_reach_cm if sdk.pad_of(name, args) is not None else 0.0
         if name in ("up", "down", "left", "right", "forward", "back"):
             return lim.timeout_move_s + float(args[0]) / self.speed_cm_s
         if name in ("cw", "ccw"):
@@ -656,13 +676,17 @@ class DroneSafety:
         if name == "flip":
             return lim.timeout_move_s
         if name == "go":
-            x, y, z, speed = (float(a) for a in args)
-            return lim.timeout_move_s + math.hypot(x, y, z) / speed
+            x, y, z, speed = (float(a) for a in args[:4])
+            return lim.timeout_move_s + (math.hypot(x, y, z) + reach) / speed
         if name == "curve":
             p1 = [float(a) for a in args[0:3]]
             p2 = [float(a) for a in args[3:6]]
-            length = math.hypot(*p1) + math.dist(p1, p2)
+            length = math.hypot(*p1) + math.dist(p1, p2) + reach
             return lim.timeout_move_s + 2.0 * length / float(args[6])
+        if name == "jump":
+            x, y, z, speed = (float(a) for a in args[:4])
+            # fly to the point, then over mid2 (seen from there: within reach), then turn up to a full circle
+            return lim.timeout_move_s + (math.hypot(x, y, z) + 2.0 * reach) / speed + 360.0 / lim.rotate_deg_s
         return lim.timeout_short_s
 
     # ---- status ------------------------------------------------------------

@@ -31,6 +31,8 @@ ERROR_BUSY = "error busy"
 ERROR_NOT_FLYING = "error Motor stop"
 ERROR_FLYING = "error already flying"
 ERROR_BATTERY = "error low battery"
+ERROR_NO_PAD = "Error. Not valid marker"  # the Mission Pad guide's answer when the pad is not seen
+AP_REPLY = "OK,drone will reboot in 3s"  # a Tello EDU's answer to `ap`
 
 
 @dataclass(frozen=True)
@@ -116,6 +118,10 @@ class Drone:
         self.faults = FaultState()
         self.state_addr: Addr | None = None
         self.video_on = False  # between `streamon` and `streamoff`
+        self.motors_idle = False  # between `motoron` and `motoroff` (SDK 3.0), on the ground
+        self.video_settings: dict[str, int | str] = {}  # setfps, setbitrate, setresolution, downvision
+        self.pad_detection = False  # between `mon` and `moff`
+        self.pad_direction = 0  # `mdirection`: 0 downward, 1 forward, 2 both
         self.speed_cms = params.default_speed_cms
         self.last_cmd = now
         self.task: Task | None = None
@@ -223,7 +229,8 @@ class Drone:
 
     def _motion(self, name: str, args: tuple[int | str, ...], addr: Addr, now: float) -> list[Reply]:
         ph, i = self.physics, self.i
-        if name == "takeoff":
+        if name in ("takeoff", "throwfly"):
+            # throwfly: nobody throws a simulated drone, so it lifts off as if thrown at once.
             if self.flying or ph.odo[i, 2] > 0.0:
                 return self._reply(ERROR_FLYING, addr)
             if self.battery < self.p.land_battery_pct:
@@ -231,7 +238,8 @@ class Drone:
             target = ph.odo[i].copy()
             target[2] = self.p.takeoff_height
             ph.go_to(i, target, self.p.climb_speed, floor=0.0)
-            self._start(Task(TaskKind.TAKEOFF, addr), "takeoff")
+            self.motors_idle = False
+            self._start(Task(TaskKind.TAKEOFF, addr), name)
             return []
         if not self.flying:
             return self._reply(ERROR_NOT_FLYING, addr)
@@ -256,6 +264,8 @@ class Drone:
         elif name == "flip":
             ph.hover(i)
             self._start(Task(TaskKind.FLIP, addr, until=now + self.p.flip_s), name)
+        elif sdk.pad_of(name, args) is not None:
+            return self._pad_move(name, args, addr)
         else:
             ints = [int(v) for v in args]
             if name == "go":
@@ -269,6 +279,9 @@ class Drone:
             self._start(Task(TaskKind.MOVE, addr, waypoints=points[1:], speed=speed), name)
             ph.go_to(i, points[0], speed)
         return []
+
+    def _pad_move(self, name: str, args: tuple[int | str, ...], addr: Addr) -> list[Reply]:
+        return self._reply(ERROR_NO_PAD, addr)
 
     def _other(self, name: str, args: tuple[int | str, ...], addr: Addr) -> list[Reply]:
         if name == "command":
@@ -287,7 +300,36 @@ class Drone:
             return self._reply("ok", addr)
         if name == "wifi":
             return self._reply("ok", addr)
+        if name in ("mon", "moff"):
+            self.pad_detection = name == "mon"
+            return self._reply("ok", addr)
+        if name == "mdirection":
+            self.pad_direction = int(args[0])
+            return self._reply("ok", addr)
+        if name in ("motoron", "motoroff"):
+            if self.flying:
+                return self._reply(ERROR_FLYING, addr)
+            self.motors_idle = name == "motoron"
+            return self._reply("ok", addr)
+        if name in ("reboot", "ap"):
+            if self.flying:
+                return self._reply(ERROR_FLYING, addr)
+            out = self._reply(AP_REPLY if name == "ap" else "ok", addr)
+            self._reboot()
+            return out
+        if name in ("setfps", "setbitrate", "setresolution", "downvision"):
+            self.video_settings[name] = args[0]
+            return self._reply("ok", addr)
         return self._reply(self._read(name), addr)
+
+    def _reboot(self) -> None:
+        """A restarted drone has left SDK mode: nothing is sent until the next `command`."""
+        log.info("drone %s: rebooting", self.id)
+        self.state_addr = None
+        self.video_on = False
+        self.motors_idle = False
+        self.pad_detection = False
+        self.speed_cms = self.p.default_speed_cms
 
     def _read(self, name: str) -> str:
         if name == "speed?":

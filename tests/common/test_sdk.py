@@ -18,6 +18,23 @@ REAL_STATE = b"pitch:0;roll:0;yaw:-12;vgx:0;vgy:0;vgz:0;templ:61;temph:63;tof:10
         ("speed", (100,)),
         ("battery?", ()),
         ("takeoff", ()),
+        ("go", (0, 0, 100, 50, "m1")),
+        ("go", (-500, 500, 30, 100, "m-2")),
+        ("curve", (100, 0, 80, 100, 100, 80, 30, "m-1")),
+        ("jump", (100, 0, 80, 50, -90, "m1", "m8")),
+        ("mon", ()),
+        ("moff", ()),
+        ("mdirection", (0,)),
+        ("mdirection", (2,)),
+        ("ap", ("fleet", "secret123")),
+        ("motoron", ()),
+        ("motoroff", ()),
+        ("throwfly", ()),
+        ("reboot", ()),
+        ("setfps", ("high",)),
+        ("setbitrate", (5,)),
+        ("setresolution", ("low",)),
+        ("downvision", (0,)),
     ],
 )
 def test_commands_within_the_sdk_ranges_pass(name, args):
@@ -37,12 +54,41 @@ def test_commands_within_the_sdk_ranges_pass(name, args):
         ("forward", ("50",), "integer"),
         ("forward", (True,), "integer"),
         ("forward", (), "takes 1"),
-        ("jump", (), "unknown"),
+        ("barrel-roll", (), "unknown"),
+        ("go", (0, 0, 100, 50, "m9"), "m1 m2 m3"),
+        ("go", (0, 0, 100, 50, "m1", "m2"), "takes 4 or 5"),
+        ("curve", (100, 0, 80, 100, 100, 80, 61, "m1"), "out of range"),
+        ("jump", (100, 0, 80, 50, 90, "m1"), "takes 7"),
+        ("jump", (100, 0, 80, 50, 400, "m1", "m2"), "out of range"),
+        ("jump", (0, 0, 20, 50, 90, "m1", "m2"), "within -20..20"),
+        ("mdirection", (3,), "out of range"),
+        ("setfps", ("30",), "high middle low"),
+        ("setbitrate", (-1,), "out of range"),
+        ("setresolution", ("1080p",), "high low"),
+        ("downvision", (2,), "out of range"),
+        ("ap", ("my net", "pw"), "without spaces"),
+        ("mon", (1,), "takes 0"),
     ],
 )
 def test_commands_outside_the_sdk_ranges_are_refused_with_the_reason(name, args, why):
     with pytest.raises(sdk.CommandError, match=why):
         sdk.check_args(name, args)
+
+
+def test_only_commands_harmless_to_resend_are_repeatable():
+    repeatable = {name for name, spec in sdk.COMMANDS.items() if spec.repeatable}
+    for settles in ("mon", "moff", "mdirection", "setfps", "setbitrate", "setresolution", "downvision"):
+        assert settles in repeatable
+    for acts_once in ("go", "curve", "jump", "throwfly", "reboot", "ap", "wifi", "takeoff", "forward"):
+        assert acts_once not in repeatable
+
+
+def test_text_of_a_pad_command_types_the_pad_as_a_word():
+    args = sdk.parse_args_text("jump", "100 0 80 50 90 m1 m-2".split())
+    assert sdk.check_args("jump", args) == (100, 0, 80, 50, 90, "m1", "m-2")
+    assert sdk.pad_of("jump", args) == "m1"
+    assert sdk.pad_of("go", (0, 0, 100, 50, "m4")) == "m4"
+    assert sdk.pad_of("go", (0, 0, 100, 50)) is None
 
 
 def test_curve_radius_must_be_between_half_a_metre_and_ten():

@@ -12,7 +12,8 @@ import pytest
 from services.driver.safety import Limits
 from tests.driver.harness import Harness
 
-# One of each kind whose repeat changes where the drone is, with its timeout at the default limits (s).
+# One of each kind whose repeat changes where the drone is (or drops the link), with its timeout at the
+# default limits (s). In a pad's frame the drone may start up to pad_reach_cm (1.5 m) away.
 NOT_REPEATED = [
     ("up 20", 5.4),
     ("down 20", 5.4),
@@ -25,9 +26,25 @@ NOT_REPEATED = [
     ("flip l", 5.0),
     ("go 50 50 0 30", 7.4),
     ("curve 100 0 0 100 100 0 30", 18.3),
+    ("go 100 0 0 50 m1", 10.0),
+    ("curve 100 0 0 100 100 0 30 m2", 28.3),
+    ("jump 100 0 80 50 90 m1 m2", 25.6),  # 128 cm + 2 reaches at 50 cm/s, and a full turn at 30 deg/s
 ]
 # Commands harmless to repeat, with their timeout at the default limits (s).
-REPEATED = [("battery?", 1.0), ("speed?", 1.0), ("speed 50", 1.0), ("stop", 1.0), ("land", 10.0)]
+REPEATED = [
+    ("battery?", 1.0),
+    ("speed?", 1.0),
+    ("speed 50", 1.0),
+    ("stop", 1.0),
+    ("land", 10.0),
+    ("mon", 1.0),
+    ("moff", 1.0),
+    ("mdirection 2", 1.0),
+    ("setfps low", 1.0),
+    ("setbitrate 2", 1.0),
+    ("setresolution low", 1.0),
+    ("downvision 0", 1.0),
+]
 
 
 @pytest.mark.parametrize(("text", "timeout"), NOT_REPEATED)
@@ -56,19 +73,20 @@ def test_a_move_whose_answer_is_lost_is_sent_once_and_an_answered_probe_goes_on_
     assert h.safety.status().failed == 1 and h.safety.status().retried == 0
 
 
-def test_a_takeoff_whose_answer_is_lost_is_not_sent_again() -> None:
+@pytest.mark.parametrize(("text", "timeout"), [("takeoff", 10.0), ("throwfly", 15.0)])
+def test_a_takeoff_whose_answer_is_lost_is_not_sent_again(text: str, timeout: float) -> None:
     h = Harness()
     h.connect()
     t0 = h.now  # `command` went out at t0
-    h.cmd("takeoff")
-    h.advance(10.15)
-    assert h.texts(since=t0) == ["takeoff", "battery?"]
+    h.cmd(text)
+    h.advance(timeout + 0.15)
+    assert h.texts(since=t0) == [text, "battery?"]
     h.reply("80")
-    assert h.of("failed")[-1].cmd == "takeoff"
+    assert h.of("failed")[-1].cmd == text
     h.state(h=80)  # the state says where it is: in the air
     assert h.safety.flying
     h.advance(2.0)
-    assert "takeoff" not in h.texts(since=t0 + 0.1)
+    assert text not in h.texts(since=t0 + 0.1)
 
 
 @pytest.mark.parametrize(("text", "timeout"), REPEATED)

@@ -7,7 +7,7 @@ import json
 import msgpack
 import pytest
 
-from services.driver.safety import Send
+from services.driver.safety import Limits, Send
 from tests.driver.harness import Harness
 
 INVALID: list[tuple[str, bytes]] = [
@@ -53,6 +53,27 @@ INVALID: list[tuple[str, bytes]] = [
     ("msgpack integer", msgpack.packb(42)),
     ("msgpack nested args", msgpack.packb({"cmd": "forward", "args": [[50]]})),
     ("wifi is not forwarded", b"wifi myssid mypassword"),
+    ("ap is not forwarded", b"ap myssid mypassword"),
+    ("ap without password", b"ap myssid"),
+    ("reboot while flying", b"reboot"),
+    ("go pad id out of range", b"go 100 0 0 50 m9"),
+    ("go pad as a word", b"go 100 0 0 50 pad1"),
+    ("go pad with speed too high", b"go 100 0 0 101 m1"),
+    ("go pad all within 20", b"go 10 10 10 50 m1"),
+    ("curve pad point within 20", b"curve 10 10 10 100 100 0 30 m2"),
+    ("curve pad two pads", b"curve 100 0 0 100 100 0 30 m1 m2"),
+    ("jump without second pad", b"jump 100 0 80 50 90 m1"),
+    ("jump yaw too large", b"jump 100 0 80 50 361 m1 m2"),
+    ("jump bad pad", b"jump 100 0 80 50 90 m1 m0"),
+    ("jump all within 20", b"jump 10 0 20 50 90 m1 m2"),
+    ("mon with an argument", b"mon 1"),
+    ("mdirection too high", b"mdirection 3"),
+    ("mdirection missing", b"mdirection"),
+    ("setfps unknown rate", b"setfps ultra"),
+    ("setbitrate too high", b"setbitrate 6"),
+    ("setresolution unknown", b"setresolution 4k"),
+    ("downvision 2", b"downvision 2"),
+    ("motoron with an argument", b"motoron 5"),
 ]
 
 
@@ -76,6 +97,59 @@ def test_invalid_command_is_rejected_with_a_reason(why: str, payload: bytes) -> 
     h.payload(b"forward 50")
     h.advance(0.2)
     assert h.last_sent() == "forward 50"
+
+
+@pytest.mark.parametrize("text", ["wifi myssid mypassword", "ap myssid mypassword"])
+def test_network_commands_pass_when_the_driver_allows_them(text: str) -> None:
+    h = Harness(limits=Limits(allow_network_change=True))
+    h.connect()
+    assert h.cmd(text)[0].type == "accepted"
+    h.advance(0.2)
+    assert h.last_sent() == text
+    h.reply("OK,drone will reboot in 3s" if text.startswith("ap") else "ok")
+    assert h.of("answered")[-1].cmd == text
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "go 0 0 100 50 m1",
+        "go 50 0 100 50 m-2",
+        "curve 100 0 80 100 100 80 30 m-1",
+        "jump 100 0 80 50 90 m1 m2",
+        "mon",
+        "moff",
+        "mdirection 2",
+        "motoron",
+        "motoroff",
+        "setfps middle",
+        "setbitrate 0",
+        "setresolution high",
+        "downvision 1",
+    ],
+)
+def test_new_sdk_commands_are_passed_to_the_drone(text: str) -> None:
+    h = Harness()
+    h.fly()
+    h.advance(0.3)
+    assert h.cmd(text)[0].type == "accepted"
+    h.advance(0.2)
+    assert h.last_sent() == text
+
+
+def test_a_pad_not_seen_fails_the_command_and_the_drone_keeps_hovering() -> None:
+    h = Harness()
+    h.fly()
+    h.advance(0.3)
+    h.cmd("go 0 0 100 50 m3", token="pad")
+    h.advance(0.2)
+    h.reply("Error. Not valid marker")
+    assert h.of("failed")[-1].token == "pad"
+    assert h.safety.flying and not h.of("failsafe")
+    h.cmd("go 100 0 0 50")  # an error to a move in the drone's own frame still lands
+    h.advance(0.2)
+    h.reply("error")
+    assert h.of("failsafe")[-1].action == "land"
 
 
 def test_rejection_keeps_the_clients_token() -> None:

@@ -27,8 +27,8 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 def _arg(arg: sdk.Arg) -> st.SearchStrategy[int | str]:
     if arg.kind is sdk.ArgKind.INT:
         return st.integers(arg.lo, arg.hi)
-    if arg.kind is sdk.ArgKind.FLIP:
-        return st.sampled_from(sdk.FLIP_DIRECTIONS)
+    if arg.kind is sdk.ArgKind.CHOICE:
+        return st.sampled_from(arg.choices)
     return st.text(alphabet="abcdefghijklmnopqrstuvwxyz0123456789", min_size=1, max_size=sdk.MAX_TEXT_ARG)
 
 
@@ -36,7 +36,7 @@ def _arg(arg: sdk.Arg) -> st.SearchStrategy[int | str]:
 def valid_commands(draw: st.DrawFn) -> Command:
     spec = draw(st.sampled_from([s for s in sdk.COMMANDS.values() if s.name not in ("curve",)]))
     args = tuple(draw(_arg(a)) for a in spec.args)
-    if spec.name == "go" and all(-20 <= int(v) <= 20 for v in args[:3]):
+    if spec.name in ("go", "jump") and all(-20 <= int(v) <= 20 for v in args[:3]):
         args = (21, *args[1:])
     token = draw(st.none() | st.integers(0, 2**31) | st.text(max_size=16))
     return Command(

@@ -217,3 +217,41 @@ def test_fault_payloads_are_json_msgpack_or_the_word_clear():
     for bad in (b'{"drop_replies": 2}', b'{"nonsense": 1}', b"\xc1", b"[1, 2]"):
         with pytest.raises(codec.DecodeError):
             decode_faults(bad)
+
+
+@pytest.mark.parametrize(
+    "text", ["mon", "moff", "mdirection 1", "setfps low", "setbitrate 3", "setresolution low", "downvision 1"]
+)
+def test_settings_of_sdk_2_and_3_are_answered_ok(text):
+    sim = Clocked()
+    sim.send("command")
+    assert sim.send(text) == ["ok"]
+
+
+def test_motoron_spins_up_on_the_ground_only():
+    sim = Clocked()
+    sim.send("command")
+    assert sim.send("motoron") == ["ok"] and sim.world.drones[0].motors_idle
+    assert sim.send("motoroff") == ["ok"] and not sim.world.drones[0].motors_idle
+    sim.airborne()
+    assert sim.send("motoron") == ["error already flying"]
+
+
+def test_throwfly_takes_off_as_if_thrown():
+    sim = Clocked()
+    sim.send("command")
+    sim.until_reply("throwfly")
+    assert sim.truth().flying and sim.truth().z > 0.5
+
+
+@pytest.mark.parametrize(
+    ("text", "answer"), [("reboot", "ok"), ("ap fleet secret", "OK,drone will reboot in 3s")]
+)
+def test_reboot_and_ap_answer_then_leave_sdk_mode(text, answer):
+    sim = Clocked()
+    sim.send("command")
+    assert sim.world.drones[0].state_addr is not None
+    assert sim.send(text) == [answer]
+    assert sim.world.drones[0].state_addr is None  # no state until the next `command`
+    sim.airborne()
+    assert sim.send(text) == ["error already flying"]
