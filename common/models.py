@@ -104,7 +104,15 @@ class StateFrame(_OpenMsg):
     agx: float
     agy: float
     agz: float
+    # Mission pads (a Tello EDU's prefix; None when the drone sends none): `mid` -2 with detection
+    # off, -1 with no pad seen, else the pad seen 1..8; then the drone's position in that pad's frame
+    # (cm; x along the pad's rocket, y to its left, z up; -200 off, -100 none seen) and its pitch,
+    # roll and yaw relative to the pad (deg, the Tello's own signs: yaw clockwise positive).
     mid: int | None = None
+    pad_x: int | None = None
+    pad_y: int | None = None
+    pad_z: int | None = None
+    mpry: tuple[int, int, int] | None = None
     out_of_range: tuple[str, ...] = ()  # fields whose values lie outside sdk.STATE_BOUNDS
 
     @classmethod
@@ -128,15 +136,29 @@ class StateFrame(_OpenMsg):
         ints = {name: int(round(fields[name])) for name in sdk.STATE_INT_FIELDS}
         floats = {name: fields[name] for name in sdk.STATE_FLOAT_FIELDS}
         mid = values.get("mid")
+        pad = (
+            mid is not None
+            and mid in (-2, -1, *range(1, 9))
+            and all(f in values for f in sdk.MISSION_PAD_FIELDS)
+        )
+        has_mpry = pad and all(f in values for f in sdk.MPRY_FIELDS)
         return cls(
             id=drone_id,
             seq=seq,
             recv_time=recv_time,
             **ints,
             **floats,
-            mid=int(mid) if mid is not None and -1 <= mid <= 8 else None,
+            mid=int(mid) if pad and mid is not None else None,
+            pad_x=_cm(values["x"]) if pad else None,
+            pad_y=_cm(values["y"]) if pad else None,
+            pad_z=_cm(values["z"]) if pad else None,
+            mpry=tuple(_cm(values[f]) for f in sdk.MPRY_FIELDS) if has_mpry else None,  # type: ignore[arg-type]
             out_of_range=tuple(out_of_range),
         )
+
+
+def _cm(v: float) -> int:
+    return int(round(min(max(v, -10000.0), 10000.0)))
 
 
 class FlightState(str, Enum):

@@ -331,6 +331,10 @@ def to_text(name: str, args: tuple[int | str, ...]) -> str:
 STATE_INT_FIELDS = ("pitch", "roll", "yaw", "vgx", "vgy", "vgz", "templ", "temph", "tof", "h", "bat", "time")
 STATE_FLOAT_FIELDS = ("baro", "agx", "agy", "agz")
 MISSION_PAD_FIELDS = ("mid", "x", "y", "z")
+MPRY_FIELDS = ("mpry_pitch", "mpry_roll", "mpry_yaw")  # the three numbers of `mpry:p,r,y`
+# What the prefix says with detection off, and with detection on but no pad seen.
+PAD_OFF = {"mid": -2, "x": -200, "y": -200, "z": -200}
+PAD_NONE = {"mid": -1, "x": -100, "y": -100, "z": -100}
 STATE_FIELDS = STATE_INT_FIELDS + STATE_FLOAT_FIELDS
 MAX_STATE_DATAGRAM = 1024
 
@@ -378,7 +382,9 @@ def parse_state_text(data: bytes) -> dict[str, float]:
         key, sep, raw = pair.partition(":")
         if not sep:
             raise StateParseError(f"malformed pair {pair[:20]!r}")
-        if key in STATE_FIELDS or key in MISSION_PAD_FIELDS:
+        if key == "mpry":
+            _parse_mpry(raw, values)
+        elif key in STATE_FIELDS or key in MISSION_PAD_FIELDS:
             try:
                 number = float(raw)
             except ValueError as exc:
@@ -392,11 +398,31 @@ def parse_state_text(data: bytes) -> dict[str, float]:
     return values
 
 
+def _parse_mpry(raw: str, values: dict[str, float]) -> None:
+    numbers = raw.split(",")
+    if len(numbers) != 3:
+        raise StateParseError(f"mpry: three numbers expected, got {raw[:20]!r}")
+    for name, number in zip(MPRY_FIELDS, numbers):
+        try:
+            v = float(number)
+        except ValueError as exc:
+            raise StateParseError(f"mpry: not a number: {raw[:20]!r}") from exc
+        if not math.isfinite(v):
+            raise StateParseError("mpry: not a finite number")
+        values[name] = v
+
+
 def format_state_text(values: dict[str, float], mission_pad: bool = False) -> bytes:
-    """The exact SDK text of one state datagram (integers where the drone sends integers)."""
+    """The exact SDK text of one state datagram (integers where the drone sends integers).
+
+    With `mission_pad` (a Tello EDU) the pad prefix comes first, from the values' mission-pad
+    fields; without them it says detection is off.
+    """
     parts: list[str] = []
     if mission_pad:
-        parts += ["mid:-1", "x:0", "y:0", "z:0", "mpry:0,0,0"]
+        for f in MISSION_PAD_FIELDS:
+            parts.append(f"{f}:{int(round(values.get(f, PAD_OFF[f])))}")
+        parts.append("mpry:" + ",".join(str(int(round(values.get(f, 0)))) for f in MPRY_FIELDS))
     for f in STATE_INT_FIELDS[:-1]:
         parts.append(f"{f}:{int(round(values[f]))}")
     parts.append(f"baro:{values['baro']:.2f}")

@@ -9,6 +9,7 @@ import time
 from common import addressing
 from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
 from common.config import load_section
+from common.pads import PadLayout
 from services.sim.camera import Cameras
 from services.sim.config import SimConfig
 from services.sim.node import SimNode
@@ -95,7 +96,8 @@ def _main() -> int:
     ids = drone_ids(args)
     cfg = config_from(args)
     stop = stop_event()
-    world = World(ids, cfg.world_params(), time.monotonic())
+    pads = load_section(PadLayout, args.config, "pads")
+    world = World(ids, cfg.world_params(pads), time.monotonic())
     node = SimNode(args.zenoh, ids)
     cameras = Cameras(ids, cfg.camera_params())
     server = UdpServer(world, addresses(cfg, ids), cfg.physics_hz, cfg.state_hz, edge=node, cameras=cameras)

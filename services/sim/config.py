@@ -8,8 +8,10 @@ from pydantic import Field
 
 from common import addressing
 from common.config import Section
+from common.pads import PadLayout
 from services.sim.camera import CameraParams
 from services.sim.drone import DroneParams
+from services.sim.pads import PadParams
 from services.sim.physics import PhysicsParams
 from services.sim.power import PowerParams
 from services.sim.scene import Room
@@ -28,7 +30,13 @@ class SimConfig(Section):
     camera_gop: int = Field(default=30, ge=1, le=600)  # frames between key frames
     room: tuple[float, float, float] = (8.0, 8.0, 3.0)  # flying area seen by the camera: x, y, height, m
     seed: int = 0
-    mission_pad: bool = False  # prefix state datagrams with mid/x/y/z/mpry
+    mission_pad: bool = False  # a Tello EDU: mission-pad commands, state prefixed with mid/x/y/z/mpry
+    # Pad detection (the layout is the shared [pads] section): height band over the pad, camera cone.
+    pad_min_height: float = Field(default=0.3, ge=0.0, le=5.0)
+    pad_max_height: float = Field(default=1.2, gt=0.0, le=5.0)
+    pad_fov_deg: float = Field(default=60.0, gt=0.0, lt=180.0)
+    pad_noise_cm: float = Field(default=2.0, ge=0.0, le=50.0)  # 1-sigma per coordinate of a fix
+    pad_miss: float = Field(default=0.05, ge=0.0, le=1.0)  # probability that one detection finds nothing
     noise: bool = True  # sensor noise, hover jitter and slow drift; False for determinism
     velocity_unit: Literal["dm/s", "cm/s"] = "dm/s"
     velocity_frame: Literal["body", "world"] = "body"
@@ -57,8 +65,16 @@ class SimConfig(Section):
             room=Room(*self.room),
         )
 
-    def world_params(self) -> WorldParams:
+    def world_params(self, pads: PadLayout | None = None) -> WorldParams:
         return WorldParams(
+            pads=pads or PadLayout(),
+            pad=PadParams(
+                min_height=self.pad_min_height,
+                max_height=self.pad_max_height,
+                fov_deg=self.pad_fov_deg,
+                noise_cm=self.pad_noise_cm,
+                miss=self.pad_miss,
+            ),
             physics=PhysicsParams(
                 accel=self.accel,
                 yaw_rate=self.yaw_rate,

@@ -18,8 +18,10 @@ import numpy as np
 
 from common import sdk
 from common.models import FlightState, SimFaults
+from common.pads import PadPose
 from services.sim import paths
-from services.sim.physics import OFF, Physics
+from services.sim.pads import PadDetector, PadFix
+from services.sim.physics import OFF, Physics, wrap_deg
 from services.sim.power import Power
 
 log = logging.getLogger(__name__)
@@ -75,6 +77,12 @@ class Task:
     waypoints: list[np.ndarray] = field(default_factory=list)  # odometry-frame targets still to fly
     speed: float = 0.0  # m/s
     until: float = 0.0  # FLIP: when it ends
+    # `jump`: once at the first point, find this pad, fly over it at height `over_z`, then turn to
+    # `turn_to` (deg CCW, odometry heading); `over_yaw` is the asked yaw (deg clockwise from the rocket).
+    find_pad: str | None = None
+    over_z: float = 0.0
+    over_yaw: float = 0.0
+    turn_to: float | None = None
 
 
 @dataclass
@@ -108,6 +116,8 @@ class Drone:
         params: DroneParams,
         rng: random.Random,
         now: float,
+        pads: PadDetector,
+        edu: bool = False,
     ):
         self.id = drone_id
         self.i = index
@@ -120,6 +130,8 @@ class Drone:
         self.video_on = False  # between `streamon` and `streamoff`
         self.motors_idle = False  # between `motoron` and `motoroff` (SDK 3.0), on the ground
         self.video_settings: dict[str, int | str] = {}  # setfps, setbitrate, setresolution, downvision
+        self.edu = edu  # a Tello EDU: knows the mission-pad commands and sends the pad prefix
+        self.pads = pads
         self.pad_detection = False  # between `mon` and `moff`
         self.pad_direction = 0  # `mdirection`: 0 downward, 1 forward, 2 both
         self.speed_cms = params.default_speed_cms
@@ -280,8 +292,85 @@ class Drone:
             ph.go_to(i, points[0], speed)
         return []
 
+    # ---- mission pads ----------------------------------------------------------
+
+    @property
+    def pad_fix(self) -> PadFix | None:
+        """The nearest pad of the last detection, None with detection off or nothing seen."""
+        visible = self.pads.visible if self.pad_detection else []
+        return visible[0] if visible else None
+
+    def _seen(self, mid: str) -> PadFix | None:
+        """The last detection of pad `mid` (m-1, m-2: the pad found, the nearest: here both the nearest)."""
+        if not self.pad_detection:
+            return None
+        if mid in ("m-1", "m-2"):
+            return self.pad_fix
+        return next((f for f in self.pads.visible if f.pad.id == mid), None)
+
+    def _detect(self, now: float) -> None:
+        if not self.pad_detection:
+            return
+        ph, i = self.physics, self.i
+        x, y = (ph.odo[i, :2] + ph.offset[i]).tolist()
+        z = float(ph.odo[i, 2])
+        self.pads.see(x, y, z, float(ph.yaw[i]), self.pad_direction, now)
+
+    def _odo_point(self, fix: PadFix, x_cm: float, y_cm: float, z_cm: float) -> np.ndarray:
+        """A point of the pad's frame (cm) in the drone's odometry: the fix tells how far odometry is off."""
+        ph, i = self.physics, self.i
+        here = fix.world()
+        there = fix.pad.to_world(PadPose(x_cm / 100.0, y_cm / 100.0, 0.0))
+        shift = ph.odo[i, :2] - np.array([here.x, here.y])
+        return np.array([there.x + shift[0], there.y + shift[1], z_cm / 100.0])
+
     def _pad_move(self, name: str, args: tuple[int | str, ...], addr: Addr) -> list[Reply]:
-        return self._reply(ERROR_NO_PAD, addr)
+        """`go`/`curve` in a pad's frame, `jump`: hover with an error when the pad is not seen."""
+        fix = self._seen(str(sdk.pad_of(name, args)))
+        if fix is None:
+            return self._reply(ERROR_NO_PAD, addr)
+        ph, i = self.physics, self.i
+        c = [int(v) for v in args if isinstance(v, int)]
+        start = ph.odo[i].copy()
+        if name == "curve":
+            a = self._odo_point(fix, c[0], c[1], c[2]) - start
+            b = self._odo_point(fix, c[3], c[4], c[5]) - start
+            r = sdk.arc_radius_cm((0.0, 0.0, 0.0), tuple(a * 100.0), tuple(b * 100.0))
+            if r is None or not 50.0 <= r <= 1000.0:
+                return self._reply(ERROR, addr)
+            a_cm = (round(a[0] * 100), round(a[1] * 100), round(a[2] * 100))
+            b_cm = (round(b[0] * 100), round(b[1] * 100), round(b[2] * 100))
+            points = [start + w for w in paths.curve_waypoints(a_cm, b_cm)]
+            speed = c[6] / 100.0
+            task = Task(TaskKind.MOVE, addr, waypoints=points[1:], speed=speed)
+        else:
+            points = [self._odo_point(fix, c[0], c[1], c[2])]
+            speed = c[3] / 100.0
+            task = Task(TaskKind.MOVE, addr, speed=speed)
+            if name == "jump":
+                task.find_pad, task.over_z, task.over_yaw = str(args[6]), c[2] / 100.0, float(c[4])
+        ph.hover(i)
+        self._start(task, f"{name} over {fix.pad.id}")
+        ph.go_to(i, points[0], speed)
+        return []
+
+    def _jump_over(self, task: Task) -> list[Reply]:
+        """The first leg of `jump` is done: over the second pad, then turn to the asked yaw over it."""
+        assert task.find_pad is not None
+        wanted, task.find_pad = task.find_pad, None
+        fix = self._seen(wanted)
+        if fix is None:
+            self.physics.hover(self.i)
+            self.task = None
+            log.info("drone %s: jump does not see pad %s", self.id, wanted)
+            return self._reply(ERROR_NO_PAD, task.requester) if task.requester is not None else []
+        ph, i = self.physics, self.i
+        ph.go_to(i, self._odo_point(fix, 0.0, 0.0, task.over_z * 100.0), task.speed)
+        # `jump`'s yaw reads like the SDK's other angles: clockwise positive, here from the pad's rocket.
+        # The fix gives the heading error of odometry as it gives the position's.
+        yaw_error = float(ph.yaw[i]) - fix.world().yaw
+        task.turn_to = fix.pad.yaw - task.over_yaw + yaw_error
+        return []
 
     def _other(self, name: str, args: tuple[int | str, ...], addr: Addr) -> list[Reply]:
         if name == "command":
@@ -300,8 +389,12 @@ class Drone:
             return self._reply("ok", addr)
         if name == "wifi":
             return self._reply("ok", addr)
+        if name in ("mon", "moff", "mdirection") and not self.edu:
+            return self._reply(ERROR, addr)  # a Tello without mission pads does not know these
         if name in ("mon", "moff"):
             self.pad_detection = name == "mon"
+            if not self.pad_detection:
+                self.pads.reset()
             return self._reply("ok", addr)
         if name == "mdirection":
             self.pad_direction = int(args[0])
@@ -329,6 +422,7 @@ class Drone:
         self.video_on = False
         self.motors_idle = False
         self.pad_detection = False
+        self.pads.reset()
         self.speed_cms = self.p.default_speed_cms
 
     def _read(self, name: str) -> str:
@@ -348,7 +442,8 @@ class Drone:
     # ---- time ----------------------------------------------------------------
 
     def update(self, now: float) -> list[Reply]:
-        """Call after each physics step: finished tasks answer, safety rules act."""
+        """Call after each physics step: the pad detector runs, finished tasks answer, safety rules act."""
+        self._detect(now)
         out: list[Reply] = []
         task = self.task
         if task is not None:
@@ -374,6 +469,13 @@ class Drone:
             if done and task.waypoints:
                 ph.go_to(i, task.waypoints.pop(0), task.speed)
                 done = False
+            elif done and task.find_pad is not None:
+                return self._jump_over(task)
+            elif done and task.turn_to is not None:
+                ph.hover(i)
+                ph.turn(i, float(wrap_deg(task.turn_to - float(ph.yaw[i]))))
+                task.kind, task.turn_to = TaskKind.TURN, None
+                return []
         if not done:
             return []
         if task.kind is TaskKind.LAND:

@@ -10,12 +10,14 @@ from __future__ import annotations
 import random
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from common.models import SimTruth
+from common.pads import PadLayout
 from services.sim.drone import Addr, Drone, DroneParams, Reply
+from services.sim.pads import PadDetector, PadParams, state_fields
 from services.sim.physics import OFF, Physics, PhysicsParams
 from services.sim.power import Power, PowerParams
 from services.sim.scene import Pose
@@ -32,6 +34,8 @@ class WorldParams:
     drone: DroneParams = DroneParams()
     seed: int = 0
     wind: tuple[float, float] = (0.0, 0.0)
+    pads: PadLayout = field(default_factory=PadLayout)
+    pad: PadParams = PadParams()
 
 
 class World:
@@ -52,6 +56,13 @@ class World:
                 params.drone,
                 random.Random(f"{params.seed}/{drone_id}"),
                 now,
+                PadDetector(
+                    params.pads,
+                    params.pad,
+                    random.Random(f"{params.seed}/{drone_id}/pads"),
+                    noise=params.sensors.noise,
+                ),
+                edu=params.sensors.mission_pad,
             )
             for i, drone_id in enumerate(ids)
         ]
@@ -76,7 +87,12 @@ class World:
 
     def states(self, indices: Sequence[int] | None = None) -> list[dict[str, float]]:
         """State datagram values of the drones at `indices` (default all), in that order."""
-        return self.sensors.sample(self.physics, self.power, indices)
+        values = self.sensors.sample(self.physics, self.power, indices)
+        if self.params.sensors.mission_pad:
+            for i, v in zip(range(len(self.drones)) if indices is None else indices, values):
+                d = self.drones[i]
+                v.update(state_fields(d.pad_fix, d.pad_detection, v["pitch"], v["roll"]))
+        return values
 
     def datagram(self, values: dict[str, float]) -> bytes:
         return self.sensors.datagram(values)

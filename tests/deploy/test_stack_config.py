@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from common.config import Section, load_section
+from common.pads import PadLayout
 from deploy.supervisor import parse_args
 from tests.support import ROOT
 
@@ -41,6 +42,10 @@ def test_each_section_of_the_example_is_valid_for_its_service(service: str):
     # The example documents the defaults: every value it sets is the default.
     for name in sections[service]:
         assert getattr(cfg, name) == getattr(defaults, name), f"[{service}] {name} differs from the default"
+
+
+def test_the_pad_layout_of_the_example_is_the_default():
+    assert load_section(PadLayout, STACK, "pads") == PadLayout()
 
 
 def test_run_all_reads_the_stack_section_and_flags_win(tmp_path: Path):

@@ -223,7 +223,7 @@ def test_fault_payloads_are_json_msgpack_or_the_word_clear():
     "text", ["mon", "moff", "mdirection 1", "setfps low", "setbitrate 3", "setresolution low", "downvision 1"]
 )
 def test_settings_of_sdk_2_and_3_are_answered_ok(text):
-    sim = Clocked()
+    sim = Clocked(mission_pad=True)  # a Tello EDU
     sim.send("command")
     assert sim.send(text) == ["ok"]
 

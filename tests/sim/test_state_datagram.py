@@ -17,7 +17,7 @@ def test_state_text_parses_with_and_without_mission_pad(mission_pad):
     sim = Clocked(mission_pad=mission_pad, noise=True)
     data = datagram(sim)
     assert data.endswith(b";\r\n")
-    assert data.startswith(b"mid:-1;x:0;y:0;z:0;mpry:0,0,0;") == mission_pad
+    assert data.startswith(b"mid:-2;x:-200;y:-200;z:-200;mpry:0,0,0;") == mission_pad  # detection off
     values = sdk.parse_state_text(data)
     assert set(sdk.STATE_FIELDS) <= set(values)
 
