@@ -199,6 +199,7 @@ class Pose(_Kinematics):
     uncertainty: float = 0.0  # 1-sigma horizontal position uncertainty, m
     battery: int | None = None
     seq: int | None = None  # sequence number of the state frame behind this pose
+    fix_age_s: float | None = None  # s since the last mission-pad fix fused into the pose, None if none
 
 
 class SimTruth(_Kinematics):

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
 from common.config import load_section
+from common.pads import PadLayout
 from common.session import open_session_until
 from services.twin.config import TwinConfig
 from services.twin.node import TwinNode
@@ -22,6 +23,7 @@ def _main() -> int:
     setup_logging(args.log_level)
     ids = drone_ids(args)
     cfg = load_section(TwinConfig, args.config, "twin", {"record_dir": args.record_dir})
+    pads = load_section(PadLayout, args.config, "pads")
     try:
         Path(cfg.record_dir).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -29,7 +31,7 @@ def _main() -> int:
     stop = stop_event()
     with open_session_until(stop, args.zenoh) as session:
         if session is not None:
-            TwinNode(session, ids, cfg).run(stop)
+            TwinNode(session, ids, cfg, pads).run(stop)
     return 0
 
 

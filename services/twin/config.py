@@ -35,6 +35,9 @@ class TwinConfig(Section):
     max_gap_s: float = Field(default=1.0, gt=0.0)  # a longer gap between frames is integrated only this far
     velocity_sigma: float = Field(default=0.03, ge=0.0)  # m/s, 1-sigma noise of one velocity reading
     velocity_scale_sigma: float = Field(default=0.01, ge=0.0)  # relative 1-sigma scale error of vgx/vgy
+    # Mission-pad fixes (the layout is the shared [pads] section).
+    pad_sigma: float = Field(default=0.03, gt=0.0)  # m, 1-sigma of one fix's horizontal position
+    pad_yaw_gain: float = Field(default=0.2, ge=0.0, le=1.0)  # share of a fix's heading error corrected
 
     # Height filter (z, vz, baro bias): measurement and process noise, 1-sigma.
     h_sigma: float = Field(default=0.02, gt=0.0)  # m

@@ -6,6 +6,13 @@ over the true time between frames (the driver's receive times), because
 frames do not arrive every 100 ms exactly. Height comes from a small Kalman
 filter over (z, vz, baro bias) that fuses h, tof (when valid), baro and vgz.
 
+A mission-pad fix (a frame whose `mid` names a pad of the layout) is an
+absolute position and heading: the pad's pose in the world plus the
+drone's pose in the pad's frame. It is fused into x, y as a Kalman update
+against the dead-reckoning variance, so drift stops growing while a pad is
+in view, and into the heading as a correction of the drone's yaw (which
+drifts on a real Tello) by a fixed gain.
+
 ThesisEstimator is the thesis's horizontal estimate (section 6.2.3,
 equations 6.1-6.6), kept as the baseline the twin is measured against; the
 twin does not use it.
@@ -18,6 +25,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from common.models import FlightState, StateFrame
+from common.pads import PadLayout, PadPose
 from services.twin.config import TwinConfig
 
 _UNIT = {"dm/s": 0.1, "cm/s": 0.01}
@@ -60,6 +68,7 @@ class Estimate:
     sigma_z: float  # 1-sigma height uncertainty, m
     baro_bias: float  # m: baro reading minus z
     distance: float  # m flown (Euclidean, 3D) since the start
+    fix_t: float | None = None  # receive time of the last mission-pad fix, None if none yet
 
 
 class HeightFilter:
@@ -136,8 +145,11 @@ class HeightFilter:
 class PoseEstimator:
     """Feed it every state frame in arrival order; it returns the pose estimate after each."""
 
-    def __init__(self, cfg: TwinConfig):
+    def __init__(self, cfg: TwinConfig, pads: PadLayout | None = None):
         self._cfg = cfg
+        self._pads = pads or PadLayout()
+        self._yaw_offset = 0.0  # deg: what pad fixes have learnt of the drone's heading error
+        self._fix_t: float | None = None
         self._unit = _UNIT[cfg.velocity_unit]
         self._x = cfg.x
         self._y = cfg.y
@@ -152,7 +164,34 @@ class PoseEstimator:
         self.last: Estimate | None = None
 
     def _world_yaw(self, tello_yaw: float) -> float:
-        return wrap_deg(self._cfg.yaw - tello_yaw)
+        return wrap_deg(self._cfg.yaw - tello_yaw + self._yaw_offset)
+
+    def _pad_fix(self, frame: StateFrame) -> PadPose | None:
+        """The world pose (x, y, yaw) that the frame's pad fix gives, None without one."""
+        if frame.mid is None or frame.mid < 1 or frame.pad_x is None or frame.pad_y is None:
+            return None
+        pad = self._pads.get(f"m{frame.mid}")
+        if pad is None:
+            return None  # a pad that is not in the layout says nothing about the world
+        # mpry's yaw is clockwise; without mpry the fix has a position only (yaw NaN).
+        yaw_in_pad = -float(frame.mpry[2]) if frame.mpry is not None else math.nan
+        return pad.to_world(PadPose(frame.pad_x / 100.0, frame.pad_y / 100.0, yaw_in_pad))
+
+    def _fuse(self, fix: PadPose, t: float, yaw_w: float) -> None:
+        cfg = self._cfg
+        # Dead reckoning's variance knows the readings' noise, not the wind that carries a hovering
+        # drone off: never trust it more than one fix, nor less than the error the fix shows.
+        miss2 = (fix.x - self._x) ** 2 + (fix.y - self._y) ** 2
+        var = max(self._var_xy + (cfg.velocity_scale_sigma * self._path_xy) ** 2, cfg.pad_sigma**2, miss2)
+        gain = var / (var + cfg.pad_sigma**2)
+        self._x += gain * (fix.x - self._x)
+        self._y += gain * (fix.y - self._y)
+        # The scale error so far is part of what the fix corrected: start its path again.
+        self._var_xy = (1.0 - gain) * var
+        self._path_xy = 0.0
+        if not math.isnan(fix.yaw):
+            self._yaw_offset = wrap_deg(self._yaw_offset + cfg.pad_yaw_gain * wrap_deg(fix.yaw - yaw_w))
+        self._fix_t = t
 
     def _velocities(self, frame: StateFrame, yaw_w: float) -> tuple[float, float, float, float, float]:
         """World (vx, vy), body (forward, left) and vz up, in m/s."""
@@ -194,6 +233,11 @@ class PoseEstimator:
             self._var_xy += (cfg.velocity_sigma * dt) ** 2
             self._path_xy += step
 
+        fix = self._pad_fix(frame)
+        if fix is not None:
+            self._fuse(fix, frame.recv_time, yaw_w)
+            yaw_w = self._world_yaw(frame.yaw)
+
         z_before = self._height.s[0]
         self._height.predict(dt)
         self._height.measure(frame, vz, airborne)
@@ -225,6 +269,7 @@ class PoseEstimator:
             sigma_z=math.sqrt(max(0.0, self._height.var_z)),
             baro_bias=self._height.s[2],
             distance=self._distance,
+            fix_t=self._fix_t,
         )
         return self.last
 

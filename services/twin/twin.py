@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 from common.codec import Rejection
 from common.models import Command, Event, FlightState, Pose, StateFrame
+from common.pads import PadLayout
 from services.twin.config import TwinConfig
 from services.twin.estimator import Estimate, PoseEstimator
 from services.twin.flight_state import FlightStateClassifier, Motion
@@ -31,6 +32,7 @@ class DroneTwin:
         recorder: Recorder | None = None,
         wall: Callable[[], float] = time.time,
         mono: Callable[[], float] = time.monotonic,
+        pads: PadLayout | None = None,
     ):
         self.id = drone_id
         self._cfg = cfg
@@ -38,7 +40,7 @@ class DroneTwin:
         self._wall = wall
         self._mono = mono
         self._lock = threading.Lock()
-        self._estimator = PoseEstimator(cfg)
+        self._estimator = PoseEstimator(cfg, pads)
         self._classifier = FlightStateClassifier(cfg)
         self._freshness = Freshness(cfg.stale_after_s)
         self._frames = 0
@@ -270,6 +272,7 @@ class DroneTwin:
             uncertainty=est.sigma_xy,
             battery=frame.bat,
             seq=frame.seq,
+            fix_age_s=None if est.fix_t is None else max(0.0, est.t - est.fix_t),
         )
 
     def _log(self, row: CommandLogRow) -> None:
