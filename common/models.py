@@ -1,6 +1,6 @@
 """Message models: every payload on the wire is one of these, encoded by common.codec.
 
-Field names are part of the contract (DESIGN.md, "Fields"): tests and
+Field names are part of the contract (docs/design.md, "Fields"): tests and
 clients rely on them. Units: state frames keep the SDK's units; poses and
 sim truth are SI in the REP-103 world frame (x forward, y left, z up, yaw
 counter-clockwise positive, degrees).
@@ -314,6 +314,8 @@ class DriverStatus(_OpenMsg):
     retried: int = 0
     failed: int = 0
     foreign_datagrams: int = 0  # state datagrams from an address other than the drone's
+    interface: str | None = None  # the network interface the drone's sockets are bound to, if any
+    wrong_interface: int = 0  # datagrams for the drone's sockets that came in on another interface (dropped)
     failsafe: str | None = None  # reason of the fail-safe landing in progress, if any
     video: VideoHealth | None = None  # None until the first video datagram
 

@@ -27,10 +27,11 @@ from pathlib import Path
 from typing import TextIO
 
 ROOT = Path(__file__).resolve().parents[1]
-SERVICES = ("sim", "driver", "twin", "rrn")
+SERVICES = ("sim", "driver", "twin", "rrn", "viz", "recorder")
 DEFAULT_PORT = 7447
 DEFAULT_SIM_IP = "127.0.1.1"
 DEFAULT_LOCAL_IP = "127.0.2.1"
+DEFAULT_VIZ_PORT = 8765  # the Foxglove app's default
 STOP_GRACE_S = 5.0
 DRIVER_STOP_GRACE_S = 15.0  # the driver lands flying drones on SIGTERM (its land_wait_s, default 10 s)
 POLL_S = 0.2
@@ -102,6 +103,11 @@ class Options:
     max_restarts: int
     restart_window: float
     extra_env: dict[str, str] = field(default_factory=dict)
+    interfaces: list[str] = field(default_factory=list)  # --real: one Wi-Fi adapter per drone
+    viz_port: int = DEFAULT_VIZ_PORT
+    no_viz: bool = False
+    no_record: bool = False
+    record_dir: Path = ROOT / "flights"
 
 
 def parse_args(argv: list[str] | None = None) -> Options:
@@ -125,6 +131,13 @@ def parse_args(argv: list[str] | None = None) -> Options:
     )
     parser.add_argument(
         "--real", action="store_true", help="fly a REAL Tello: no simulator, driver --real (prints a warning)"
+    )
+    parser.add_argument(
+        "--interface",
+        nargs="+",
+        metavar="NAME",
+        help="with --real: one Wi-Fi adapter per drone, in the order of the ids (plain Tellos, all at "
+        "192.168.10.1; ids 1..N for N names); needs root or CAP_NET_RAW (docs/deploy.md)",
     )
     parser.add_argument(
         "--secure",
@@ -165,6 +178,19 @@ def parse_args(argv: list[str] | None = None) -> Options:
         help=f"comma-separated subset of services to start ({','.join(SERVICES)},teleop)",
     )
     parser.add_argument(
+        "--viz-port",
+        type=int,
+        default=DEFAULT_VIZ_PORT,
+        metavar="PORT",
+        help=f"Foxglove WebSocket port of the viewer bridge on 127.0.0.1 (default {DEFAULT_VIZ_PORT})",
+    )
+    parser.add_argument("--no-viz", action="store_true", help="do not start the Foxglove viewer bridge")
+    parser.add_argument(
+        "--no-record",
+        action="store_true",
+        help="do not start the flight recorder (its MCAP files go to flights/ beside the log dir)",
+    )
+    parser.add_argument(
         "--max-restarts",
         type=int,
         default=5,
@@ -180,7 +206,17 @@ def parse_args(argv: list[str] | None = None) -> Options:
     )
     args = parser.parse_args(argv)
     stack = _stack_section(args.config)
-    drones = _pick(args.drones, stack, "drones", 1, int)
+    interfaces: list[str] = args.interface or []
+    if interfaces and not args.real:
+        _fail("--interface is for --real (a plain Tello on each adapter); the simulator needs none")
+    if interfaces:
+        drones = len(interfaces) if args.drones is None else args.drones
+        if drones != len(interfaces):
+            _fail(
+                f"--drones {drones} with {len(interfaces)} --interface name(s): give one interface per drone"
+            )
+    else:
+        drones = _pick(args.drones, stack, "drones", 1, int)
     if drones < 1:
         _fail("--drones must be at least 1")
     only = [s.strip() for s in args.only.split(",") if s.strip()] if args.only else None
@@ -200,6 +236,11 @@ def parse_args(argv: list[str] | None = None) -> Options:
         only=only,
         max_restarts=args.max_restarts,
         restart_window=args.restart_window,
+        interfaces=interfaces,
+        viz_port=args.viz_port,
+        no_viz=args.no_viz,
+        no_record=args.no_record,
+        record_dir=Path(args.log_dir).resolve().parent / "flights",
     )
 
 
@@ -404,13 +445,17 @@ def build_specs(
     per_service: dict[str, list[str]] = {
         "sim": ["--drones", str(opts.drones), "--ip", opts.sim_ip],
         "driver": ["--drones", str(opts.drones)]
-        + (["--real"] if opts.real else ["--drone-ip", opts.sim_ip, "--local-ip", opts.local_ip]),
+        + (["--real"] if opts.real else ["--drone-ip", opts.sim_ip, "--local-ip", opts.local_ip])
+        + (["--interface", *opts.interfaces] if opts.interfaces else []),
         "twin": ["--drones", str(opts.drones)],
         "rrn": ["--drones", str(opts.drones)],
+        "viz": ["--drones", str(opts.drones), "--viz-port", str(opts.viz_port)],
+        "recorder": ["--dir", str(opts.record_dir)],  # records every key of every drone
     }
+    turned_off = {"sim": opts.real, "viz": opts.no_viz, "recorder": opts.no_record}
     services = []
     for name in SERVICES:
-        if name not in wanted or not service_exists(name) or (name == "sim" and opts.real):
+        if name not in wanted or not service_exists(name) or turned_off.get(name, False):
             continue
         services.append(
             Spec(
@@ -458,7 +503,10 @@ def main(argv: list[str] | None = None) -> int:
 
         files = secure_setup.ensure(ROOT / "deploy" / "secure", opts.port)
         router_config = str(files.router)
-        zenoh_for = {name: str(files.clients[name]) for name in (*SERVICES, "teleop")}
+        # The viewer and the recorder only read: they use the observer's credentials.
+        zenoh_for = {
+            name: str(files.clients.get(name, files.clients["observer"])) for name in (*SERVICES, "teleop")
+        }
         print(
             f"run_all: secure mode: router {files.router}; operator config {files.clients['operator']}, "
             f"observer config {files.clients['observer']}",

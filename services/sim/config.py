@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from common import addressing
 from common.config import Section
@@ -29,6 +29,7 @@ class SimConfig(Section):
     camera_fps: float = Field(default=30.0, gt=0.0, le=60.0)
     camera_gop: int = Field(default=30, ge=1, le=600)  # frames between key frames
     room: tuple[float, float, float] = (8.0, 8.0, 3.0)  # flying area seen by the camera: x, y, height, m
+    interface: list[str] | None = None  # one per drone: every drone at `ip`, bound to its interface
     seed: int = 0
     mission_pad: bool = False  # a Tello EDU: mission-pad commands, state prefixed with mid/x/y/z/mpry
     # Pad detection (the layout is the shared [pads] section): height band over the pad, camera cone.
@@ -64,6 +65,11 @@ class SimConfig(Section):
             gop=self.camera_gop,
             room=Room(*self.room),
         )
+
+    @field_validator("interface", mode="before")
+    @classmethod
+    def _one_or_list(cls, v: object) -> object:
+        return [v] if isinstance(v, str) else v
 
     def world_params(self, pads: PadLayout | None = None) -> WorldParams:
         return WorldParams(
