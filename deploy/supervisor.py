@@ -104,6 +104,7 @@ class Options:
     restart_window: float
     extra_env: dict[str, str] = field(default_factory=dict)
     interfaces: list[str] = field(default_factory=list)  # --real: one Wi-Fi adapter per drone
+    drone_ips: list[str] = field(default_factory=list)  # station mode: one address per drone
     viz_port: int = DEFAULT_VIZ_PORT
     no_viz: bool = False
     no_record: bool = False
@@ -138,6 +139,13 @@ def parse_args(argv: list[str] | None = None) -> Options:
         metavar="NAME",
         help="with --real: one Wi-Fi adapter per drone, in the order of the ids (plain Tellos, all at "
         "192.168.10.1; ids 1..N for N names); needs root or CAP_NET_RAW (docs/deploy.md)",
+    )
+    parser.add_argument(
+        "--drone-ip",
+        nargs="+",
+        metavar="IP",
+        help="station mode: one address per drone, in the order of the ids (Tello EDUs on one Wi-Fi "
+        "network after `ap`, with --real; loopback addresses for the simulator); ids 1..N for N addresses",
     )
     parser.add_argument(
         "--secure",
@@ -207,9 +215,21 @@ def parse_args(argv: list[str] | None = None) -> Options:
     args = parser.parse_args(argv)
     stack = _stack_section(args.config)
     interfaces: list[str] = args.interface or []
+    drone_ips: list[str] = args.drone_ip or []
     if interfaces and not args.real:
         _fail("--interface is for --real (a plain Tello on each adapter); the simulator needs none")
-    if interfaces:
+    if interfaces and drone_ips:
+        _fail("--interface (plain Tellos, one adapter each) and --drone-ip (station mode) exclude each other")
+    if drone_ips:
+        twice = sorted({ip for ip in drone_ips if drone_ips.count(ip) > 1})
+        if twice:
+            _fail(
+                f"--drone-ip: {', '.join(twice)} given twice: in station mode each drone has its own address"
+            )
+        drones = len(drone_ips) if args.drones is None else args.drones
+        if drones != len(drone_ips):
+            _fail(f"--drones {drones} with {len(drone_ips)} --drone-ip address(es): give one per drone")
+    elif interfaces:
         drones = len(interfaces) if args.drones is None else args.drones
         if drones != len(interfaces):
             _fail(
@@ -237,6 +257,7 @@ def parse_args(argv: list[str] | None = None) -> Options:
         max_restarts=args.max_restarts,
         restart_window=args.restart_window,
         interfaces=interfaces,
+        drone_ips=drone_ips,
         viz_port=args.viz_port,
         no_viz=args.no_viz,
         no_record=args.no_record,
@@ -443,9 +464,17 @@ def build_specs(
     common_flags = ["--config", opts.config] if opts.config else []
     ids = [str(n) for n in range(1, opts.drones + 1)]
     per_service: dict[str, list[str]] = {
-        "sim": ["--drones", str(opts.drones), "--ip", opts.sim_ip],
+        "sim": ["--drones", str(opts.drones)]
+        + (["--drone-ip", *opts.drone_ips] if opts.drone_ips else ["--ip", opts.sim_ip]),
         "driver": ["--drones", str(opts.drones)]
-        + (["--real"] if opts.real else ["--drone-ip", opts.sim_ip, "--local-ip", opts.local_ip])
+        + (["--real"] if opts.real else ["--local-ip", opts.local_ip])
+        + (
+            ["--drone-ip", *opts.drone_ips]
+            if opts.drone_ips
+            else []
+            if opts.real
+            else ["--drone-ip", opts.sim_ip]
+        )
         + (["--interface", *opts.interfaces] if opts.interfaces else []),
         "twin": ["--drones", str(opts.drones)],
         "rrn": ["--drones", str(opts.drones)],

@@ -17,7 +17,10 @@ def parser() -> argparse.ArgumentParser:
     p = base_parser("tello-driver", __doc__.splitlines()[0])
     a = p.add_argument_group("drone addresses")
     a.add_argument(
-        "--drone-ip", metavar="BASE", help="drone n at BASE+n-1 (default 127.0.1.1); with --real: the drone"
+        "--drone-ip",
+        nargs="+",
+        metavar="IP",
+        help="one: drone n at IP+n-1 (default 127.0.1.1; with --real: the drone); one per drone: station mode",
     )
     a.add_argument("--drone-port", type=int, metavar="PORT", help="drone command port (default 8889)")
     a.add_argument(

@@ -29,6 +29,12 @@ def parser() -> argparse.ArgumentParser:
         help=f"address of drone 1; drone n at BASE+n-1 (default {addressing.SIM_BASE_IP})",
     )
     p.add_argument(
+        "--drone-ip",
+        nargs="+",
+        metavar="IP",
+        help="station mode: one loopback address per drone, each on the same port (as Tello EDUs on one network)",
+    )
+    p.add_argument(
         "--port", type=int, help=f"command port of every drone (default {addressing.TELLO_CMD_PORT})"
     )
     p.add_argument(
@@ -72,6 +78,7 @@ def config_from(args: argparse.Namespace) -> SimConfig:
         "camera_width": size[0],
         "camera_height": size[1],
         "ip": args.ip,
+        "drone_ip": args.drone_ip,
         "port": args.port,
         "state_port": args.state_port,
         "interface": args.interface,
@@ -93,13 +100,20 @@ def addresses(cfg: SimConfig, ids: list[str]) -> list[tuple[str, int]]:
         except ValueError as exc:
             fail(f"--interface: {exc}")
         out = [(cfg.ip, cfg.port) for _ in ids]
+    elif cfg.drone_ip is not None:
+        if len(cfg.drone_ip) != len(ids):
+            fail(f"--drone-ip: {len(cfg.drone_ip)} address(es) for {len(ids)} drone(s); give one per drone")
+        twice = sorted({ip for ip in cfg.drone_ip if cfg.drone_ip.count(ip) > 1})
+        if twice:
+            fail(f"--drone-ip: {', '.join(twice)} given twice: each drone has its own address")
+        out = [(ip, cfg.port) for ip in cfg.drone_ip]
     else:
         try:
             out = [(addressing.drone_address(cfg.ip, numbers[i]), cfg.port) for i in ids]
         except ValueError as exc:
             fail(f"--ip {cfg.ip}: {exc}")
     if not all(addressing.is_loopback(a) for a, _ in out):
-        fail(f"--ip {cfg.ip}: the sim binds loopback addresses only (127.x.y.z)")
+        fail(f"{', '.join(a for a, _ in out)}: the sim binds loopback addresses only (127.x.y.z)")
     return out
 
 

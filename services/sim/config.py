@@ -21,6 +21,7 @@ from services.sim.world import WorldParams
 
 class SimConfig(Section):
     ip: str = addressing.SIM_BASE_IP  # drone number n binds drone_address(ip, n)
+    drone_ip: list[str] | None = None  # station mode: one address per drone, in the order of the ids
     port: int = Field(default=addressing.TELLO_CMD_PORT, ge=1, le=65535)
     state_port: int = Field(default=addressing.TELLO_STATE_PORT, ge=1, le=65535)
     video_port: int = Field(default=addressing.TELLO_VIDEO_PORT, ge=1, le=65535)  # where streamon sends

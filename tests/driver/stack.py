@@ -28,12 +28,14 @@ class Stack:
     sim_base: str
     local_base: str
     driver: Proc | None = None
+    drone_ips: list[str] | None = None  # station mode: one address per drone instead of the sim_base scheme
     events: dict[str, Collector[Event]] = field(default_factory=dict)
     truth: dict[str, Collector[SimTruth]] = field(default_factory=dict)
 
     def start_sim(self) -> Proc:
+        where = ["--drone-ip", *self.drone_ips] if self.drone_ips else ["--ip", self.sim_base]
         proc = self.procs.service(
-            "services.sim", "--id", *self.ids, "--ip", self.sim_base, "--zenoh", self.router, "--no-noise"
+            "services.sim", "--id", *self.ids, *where, "--zenoh", self.router, "--no-noise"
         )
         for i in self.ids:
             self.truth[i] = Collector(self.session, keys.sim_truth(i), SimTruth)
@@ -54,7 +56,7 @@ class Stack:
             "--id",
             *ids,
             "--drone-ip",
-            self.sim_base,
+            *(self.drone_ips or [self.sim_base]),
             "--local-ip",
             self.local_base,
             "--zenoh",

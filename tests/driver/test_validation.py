@@ -55,7 +55,6 @@ INVALID: list[tuple[str, bytes]] = [
     ("wifi is not forwarded", b"wifi myssid mypassword"),
     ("ap is not forwarded", b"ap myssid mypassword"),
     ("ap without password", b"ap myssid"),
-    ("reboot while flying", b"reboot"),
     ("go pad id out of range", b"go 100 0 0 50 m9"),
     ("go pad as a word", b"go 100 0 0 50 pad1"),
     ("go pad with speed too high", b"go 100 0 0 101 m1"),
@@ -135,6 +134,18 @@ def test_new_sdk_commands_are_passed_to_the_drone(text: str) -> None:
     assert h.cmd(text)[0].type == "accepted"
     h.advance(0.2)
     assert h.last_sent() == text
+
+
+@pytest.mark.parametrize("text", ["reboot", "ap myssid mypassword"])
+def test_a_restart_of_the_drone_is_refused_while_it_flies(text: str) -> None:
+    h = Harness(limits=Limits(allow_network_change=True))
+    h.fly()
+    h.advance(0.3)
+    sent_before = len(h.sent)
+    note = h.cmd(text)[0]
+    assert note.type == "rejected" and "not while it flies" in (note.reason or "")
+    h.advance(0.3)
+    assert len(h.sent) == sent_before
 
 
 def test_a_pad_not_seen_fails_the_command_and_the_drone_keeps_hovering() -> None:
