@@ -6,7 +6,7 @@ import ipaddress
 from dataclasses import dataclass
 from typing import Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from common import addressing
 from common.config import ConfigError, Section
@@ -26,8 +26,10 @@ class DroneAddress:
     interface: str | None = None  # every socket of the drone bound to this device (SO_BINDTODEVICE)
 
 
-class StationDrone(Section):
+class StationDrone(BaseModel):
     """One `[[driver.drones]]` entry: a Tello EDU in station mode, at its own address on a shared network."""
+
+    model_config = ConfigDict(extra="forbid")  # a typo in an entry must not pass
 
     id: str = Field(min_length=1, max_length=64)
     address: str  # the drone's IPv4 address; it listens on drone_port and sends state to state_port

@@ -113,7 +113,8 @@ def addresses(cfg: SimConfig, ids: list[str]) -> list[tuple[str, int]]:
         except ValueError as exc:
             fail(f"--ip {cfg.ip}: {exc}")
     if not all(addressing.is_loopback(a) for a, _ in out):
-        fail(f"{', '.join(a for a, _ in out)}: the sim binds loopback addresses only (127.x.y.z)")
+        where = f"--drone-ip {' '.join(cfg.drone_ip)}" if cfg.drone_ip else f"--ip {cfg.ip}"
+        fail(f"{where}: the sim binds loopback addresses only (127.x.y.z)")
     return out
 
 
