@@ -17,7 +17,10 @@ def parser() -> argparse.ArgumentParser:
     p = base_parser("tello-driver", __doc__.splitlines()[0])
     a = p.add_argument_group("drone addresses")
     a.add_argument(
-        "--drone-ip", metavar="BASE", help="drone n at BASE+n-1 (default 127.0.1.1); with --real: the drone"
+        "--drone-ip",
+        nargs="+",
+        metavar="IP",
+        help="one: drone n at IP+n-1 (default 127.0.1.1; with --real: the drone); one per drone: station mode",
     )
     a.add_argument("--drone-port", type=int, metavar="PORT", help="drone command port (default 8889)")
     a.add_argument(
@@ -41,6 +44,12 @@ def parser() -> argparse.ArgumentParser:
         help="a real Tello (default 192.168.10.1); one drone without --local-ip binds the wildcard",
     )
     s = p.add_argument_group("safety (config keys of [driver] in brackets)")
+    s.add_argument(
+        "--allow-network-change",
+        action="store_true",
+        default=None,
+        help="forward wifi and ap, which change how the drone is reached [allow_network_change, off]",
+    )
     s.add_argument(
         "--pacing", type=float, metavar="S", help="at most one datagram per S seconds [pacing_s, 0.1]"
     )
@@ -92,6 +101,7 @@ def _main(argv: list[str] | None) -> int:
         "state_port": args.state_port,
         "interface": args.interface,
         "real": args.real,
+        "allow_network_change": args.allow_network_change,
         "pacing_s": args.pacing,
         "tries": args.tries,
         "queue_max": args.queue_max,

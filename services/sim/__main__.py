@@ -9,6 +9,7 @@ import time
 from common import addressing
 from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
 from common.config import load_section
+from common.pads import PadLayout
 from services.sim.camera import Cameras
 from services.sim.config import SimConfig
 from services.sim.node import SimNode
@@ -26,6 +27,12 @@ def parser() -> argparse.ArgumentParser:
         "--ip",
         metavar="BASE",
         help=f"address of drone 1; drone n at BASE+n-1 (default {addressing.SIM_BASE_IP})",
+    )
+    p.add_argument(
+        "--drone-ip",
+        nargs="+",
+        metavar="IP",
+        help="station mode: one loopback address per drone, each on the same port (as Tello EDUs on one network)",
     )
     p.add_argument(
         "--port", type=int, help=f"command port of every drone (default {addressing.TELLO_CMD_PORT})"
@@ -71,6 +78,7 @@ def config_from(args: argparse.Namespace) -> SimConfig:
         "camera_width": size[0],
         "camera_height": size[1],
         "ip": args.ip,
+        "drone_ip": args.drone_ip,
         "port": args.port,
         "state_port": args.state_port,
         "interface": args.interface,
@@ -92,13 +100,21 @@ def addresses(cfg: SimConfig, ids: list[str]) -> list[tuple[str, int]]:
         except ValueError as exc:
             fail(f"--interface: {exc}")
         out = [(cfg.ip, cfg.port) for _ in ids]
+    elif cfg.drone_ip is not None:
+        if len(cfg.drone_ip) != len(ids):
+            fail(f"--drone-ip: {len(cfg.drone_ip)} address(es) for {len(ids)} drone(s); give one per drone")
+        twice = sorted({ip for ip in cfg.drone_ip if cfg.drone_ip.count(ip) > 1})
+        if twice:
+            fail(f"--drone-ip: {', '.join(twice)} given twice: each drone has its own address")
+        out = [(ip, cfg.port) for ip in cfg.drone_ip]
     else:
         try:
             out = [(addressing.drone_address(cfg.ip, numbers[i]), cfg.port) for i in ids]
         except ValueError as exc:
             fail(f"--ip {cfg.ip}: {exc}")
     if not all(addressing.is_loopback(a) for a, _ in out):
-        fail(f"--ip {cfg.ip}: the sim binds loopback addresses only (127.x.y.z)")
+        where = f"--drone-ip {' '.join(cfg.drone_ip)}" if cfg.drone_ip else f"--ip {cfg.ip}"
+        fail(f"{where}: the sim binds loopback addresses only (127.x.y.z)")
     return out
 
 
@@ -112,7 +128,8 @@ def _main() -> int:
     ids = drone_ids(args)
     cfg = config_from(args)
     stop = stop_event()
-    world = World(ids, cfg.world_params(), time.monotonic())
+    pads = load_section(PadLayout, args.config, "pads")
+    world = World(ids, cfg.world_params(pads), time.monotonic())
     node = SimNode(args.zenoh, ids)
     cameras = Cameras(ids, cfg.camera_params())
     server = UdpServer(
