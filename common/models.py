@@ -177,6 +177,20 @@ class Pose(_Kinematics):
     uncertainty: float = 0.0  # 1-sigma horizontal position uncertainty, m
     battery: int | None = None
     seq: int | None = None  # sequence number of the state frame behind this pose
+    # With a map (docs/map.md): m to the fence's nearest side, floor or ceiling (negative outside),
+    # m to the nearest obstacle (0 inside) and its id.
+    fence_distance: float | None = None
+    obstacle_distance: float | None = None
+    obstacle: str | None = None
+
+
+class Collision(_OpenMsg):
+    """A simulated drone touched an obstacle or a wall of the map (docs/map.md)."""
+
+    t: float  # Unix time, s
+    what: str  # `obstacle <id>`, `wall` or `ceiling`
+    speed: float  # m/s at the moment of the hit
+    crashed: bool  # a hard hit: motors off, the drone fell
 
 
 class SimTruth(_Kinematics):
@@ -185,6 +199,7 @@ class SimTruth(_Kinematics):
     flying: bool
     battery: float
     flight_state: FlightState = FlightState.UNKNOWN  # what the sim is doing, in the twin's vocabulary
+    collision: Collision | None = None  # the last collision since the last takeoff
 
 
 class SimFaults(_Msg):
@@ -226,6 +241,7 @@ EventType = Literal[
     "controller",
     "recording",
     "rrn",
+    "guard",
     "info",
 ]
 

@@ -9,6 +9,7 @@ import time
 from common import addressing
 from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
 from common.config import load_section
+from common.worldmap import MapError, WorldMap, load_map
 from services.sim.camera import Cameras
 from services.sim.config import SimConfig
 from services.sim.node import SimNode
@@ -51,6 +52,7 @@ def parser() -> argparse.ArgumentParser:
         type=_size,
         help="camera frames, e.g. 320x240 for a fleet (default 960x720, the real Tello's)",
     )
+    p.add_argument("--map", metavar="FILE", help="GeoJSON map of the flying area (docs/map.md)")
     p.add_argument(
         "--no-noise", action="store_true", help="no sensor noise, jitter or slow drift (deterministic)"
     )
@@ -78,6 +80,7 @@ def config_from(args: argparse.Namespace) -> SimConfig:
         "mission_pad": args.mission_pad,
         "drift": tuple(args.drift) if args.drift else None,
         "noise": False if args.no_noise else None,
+        "map": args.map,
     }
     return load_section(SimConfig, args.config, "sim", overrides)
 
@@ -102,6 +105,19 @@ def addresses(cfg: SimConfig, ids: list[str]) -> list[tuple[str, int]]:
     return out
 
 
+def _map(cfg: SimConfig) -> WorldMap | None:
+    if cfg.map is None:
+        return None
+    try:
+        worldmap = load_map(cfg.map)
+    except MapError as exc:
+        fail(f"{exc} (fix the map or leave out --map)")
+    log.info(
+        "sim: map %s: %d obstacle(s), walls %s", worldmap.name, len(worldmap.obstacles), worldmap.fence.walls
+    )
+    return worldmap
+
+
 def main() -> None:
     run_main(_main)
 
@@ -111,8 +127,9 @@ def _main() -> int:
     setup_logging(args.log_level)
     ids = drone_ids(args)
     cfg = config_from(args)
+    worldmap = _map(cfg)
     stop = stop_event()
-    world = World(ids, cfg.world_params(), time.monotonic())
+    world = World(ids, cfg.world_params(), time.monotonic(), worldmap)
     node = SimNode(args.zenoh, ids)
     cameras = Cameras(ids, cfg.camera_params())
     server = UdpServer(

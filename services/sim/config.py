@@ -48,6 +48,9 @@ class SimConfig(Section):
     flight_minutes: float = Field(default=12.0, gt=0.0)
     land_battery_pct: float = Field(default=1.0, ge=0.0, le=100.0)
     baro_base_m: float = 100.0
+    map: str | None = None  # GeoJSON map (docs/map.md): start points, obstacles and walls to collide with
+    drone_radius_m: float = Field(default=0.1, gt=0.0, le=1.0)  # the body that collides
+    crash_speed_mps: float = Field(default=0.8, gt=0.0)  # a faster hit cuts the motors
 
     def camera_params(self) -> CameraParams:
         return CameraParams(
@@ -90,4 +93,6 @@ class SimConfig(Section):
             ),
             seed=self.seed,
             wind=self.drift,
+            drone_radius=self.drone_radius_m,
+            crash_speed=self.crash_speed_mps,
         )

@@ -16,9 +16,8 @@ from enum import Enum
 
 import numpy as np
 
-from common import sdk
+from common import paths, sdk
 from common.models import FlightState, SimFaults
-from services.sim import paths
 from services.sim.physics import OFF, Physics
 from services.sim.power import Power
 
@@ -75,6 +74,14 @@ class Task:
     until: float = 0.0  # FLIP: when it ends
 
 
+@dataclass(frozen=True)
+class CollisionRecord:
+    what: str
+    speed: float  # m/s
+    crashed: bool
+    at: float  # the sim's clock
+
+
 @dataclass
 class FaultState:
     drop_replies: float = 0.0
@@ -119,6 +126,7 @@ class Drone:
         self.speed_cms = params.default_speed_cms
         self.last_cmd = now
         self.task: Task | None = None
+        self.collision: CollisionRecord | None = None  # the last one since takeoff
 
     # ---- state ---------------------------------------------------------
 
@@ -228,6 +236,7 @@ class Drone:
                 return self._reply(ERROR_FLYING, addr)
             if self.battery < self.p.land_battery_pct:
                 return self._reply(ERROR_BATTERY, addr)
+            self.collision = None
             target = ph.odo[i].copy()
             target[2] = self.p.takeoff_height
             ph.go_to(i, target, self.p.climb_speed, floor=0.0)
@@ -302,6 +311,22 @@ class Drone:
             return self.p.sdk_version
         assert name == "sn?", name  # the last read of sdk.COMMANDS
         return f"0TQSIM{self.id[:8].upper():0>8}"
+
+    def collided(self, what: str, speed: float, crashed: bool, now: float) -> None:
+        """The world stopped this drone at `what`: a move in progress ends unanswered, as after `stop`;
+        a crash cuts the motors."""
+        first = self.collision is None or self.collision.what != what or crashed
+        self.collision = CollisionRecord(what, speed, crashed, now)
+        if crashed:
+            self._interrupt("a crash")
+            self.physics.motors_off(self.i)
+            log.warning("drone %s: crashed into %s at %.2f m/s: motors off", self.id, what, speed)
+            return
+        if self.task is not None and self.task.kind is not TaskKind.LAND:
+            self._interrupt(f"a collision with {what}")
+            self.physics.hover(self.i)
+        if first:
+            log.warning("drone %s: touched %s at %.2f m/s, stopped", self.id, what, speed)
 
     # ---- time ----------------------------------------------------------------
 

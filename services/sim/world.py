@@ -14,7 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.models import SimTruth
+from common.models import Collision, SimTruth
+from common.worldmap import WorldMap
+from services.sim.collide import hits
 from services.sim.drone import Addr, Drone, DroneParams, Reply
 from services.sim.physics import OFF, Physics, PhysicsParams
 from services.sim.power import Power, PowerParams
@@ -32,15 +34,23 @@ class WorldParams:
     drone: DroneParams = DroneParams()
     seed: int = 0
     wind: tuple[float, float] = (0.0, 0.0)
+    drone_radius: float = 0.1  # m, the body that collides with the map
+    crash_speed: float = 0.8  # m/s: a faster hit ends the flight
 
 
 class World:
-    def __init__(self, ids: list[str], params: WorldParams, now: float):
+    def __init__(self, ids: list[str], params: WorldParams, now: float, worldmap: WorldMap | None = None):
         n = len(ids)
         self.params = params
+        self.map = worldmap
         rng = np.random.default_rng(params.seed)
         self.physics = Physics(n, params.physics, rng)
         self.physics.wind[:] = params.wind
+        if worldmap is not None:
+            for i, drone_id in enumerate(ids):
+                start = worldmap.start(drone_id)
+                if start is not None:
+                    self.physics.offset[i] = start  # the drone's odometry starts at zero where it stands
         self.power = Power(n, params.power)
         self.sensors = Sensors(params.sensors, rng)
         self.drones = [
@@ -66,13 +76,31 @@ class World:
         self.last_step = now
         if dt <= 0.0:
             return []
+        before = (self.physics.odo.copy(), self.physics.offset.copy())
         self.physics.step(dt)
+        if self.map is not None:
+            self._collide(before, dt, now)
         self.power.step(dt, self.physics.mode != OFF)
         out: list[tuple[Drone, Reply]] = []
         for drone in self.drones:
             for reply in drone.update(now):
                 out.append((drone, reply))
         return out
+
+    def _collide(self, before: tuple[np.ndarray, np.ndarray], dt: float, now: float) -> None:
+        assert self.map is not None
+        ph = self.physics
+        odo, offset = before
+        moved = ph.position() - np.column_stack([odo[:, :2] + offset, odo[:, 2]])
+        speeds = np.linalg.norm(moved, axis=1) / dt
+        airborne = (ph.mode != OFF) & (ph.odo[:, 2] > 0.0)
+        for hit in hits(
+            self.map, ph.position(), speeds, airborne, self.params.drone_radius, self.params.crash_speed
+        ):
+            i = hit.index
+            ph.odo[i], ph.offset[i] = odo[i], offset[i]
+            ph.vel[i] = 0.0
+            self.drones[i].collided(hit.what, hit.speed, hit.crashed, now)
 
     def states(self, indices: Sequence[int] | None = None) -> list[dict[str, float]]:
         """State datagram values of the drones at `indices` (default all), in that order."""
@@ -106,6 +134,14 @@ class World:
                 flying=d.flying,
                 battery=bat[i],
                 flight_state=d.flight_state(),
+                collision=None
+                if d.collision is None
+                else Collision(
+                    t=t - (self.last_step - d.collision.at),
+                    what=d.collision.what,
+                    speed=round(d.collision.speed, 3),
+                    crashed=d.collision.crashed,
+                ),
             )
             for i, d in (
                 (i, self.drones[i]) for i in (range(len(self.drones)) if indices is None else indices)

@@ -1,5 +1,7 @@
 """Waypoints of `go` and `curve` in the body frame at the start of the command (forward, left, up; m).
 
+Shared by the sim (which flies them) and the driver's guard (which checks them against the map).
+
 The sim reads `go x y z` and `curve` coordinates as x forward, y left, z up
 (cm), and flies a curve as straight segments along the arc through the
 start point and both given points.
