@@ -9,6 +9,7 @@ from collections.abc import Sequence
 
 from common import addressing
 from common.models import SimFaults, SimTruth
+from common.worldmap import WorldMap
 from services.sim.config import SimConfig
 from services.sim.drone import Reply
 from services.sim.udp import UdpServer
@@ -19,10 +20,10 @@ DT = 0.02
 
 
 class Clocked:
-    def __init__(self, ids: list[str] | None = None, **config: object):
+    def __init__(self, ids: list[str] | None = None, worldmap: WorldMap | None = None, **config: object):
         self.now = 1000.0
         cfg = SimConfig(**{"noise": False, **config})  # type: ignore[arg-type]
-        self.world = World(ids or ["1"], cfg.world_params(), self.now)
+        self.world = World(ids or ["1"], cfg.world_params(), self.now, worldmap)
         self.replies: list[tuple[str, str]] = []  # (drone id, text)
 
     def send(self, text: str, index: int = 0) -> list[str]:
