@@ -7,6 +7,7 @@ from pathlib import Path
 from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
 from common.config import load_section
 from common.session import open_session_until
+from common.worldmap import MapError, load_map
 from services.twin.config import TwinConfig
 from services.twin.node import TwinNode
 
@@ -18,10 +19,15 @@ def _main() -> int:
         metavar="DIR",
         help="directory for trajectory and command-log CSVs (config [twin] record_dir; default ./recordings)",
     )
+    parser.add_argument("--map", metavar="FILE", help="GeoJSON map of the flying area (docs/map.md)")
     args = parser.parse_args()
     setup_logging(args.log_level)
     ids = drone_ids(args)
-    cfg = load_section(TwinConfig, args.config, "twin", {"record_dir": args.record_dir})
+    cfg = load_section(TwinConfig, args.config, "twin", {"record_dir": args.record_dir, "map": args.map})
+    try:
+        worldmap = None if cfg.map is None else load_map(cfg.map)
+    except MapError as exc:
+        fail(f"{exc} (fix the map or leave out --map)")
     try:
         Path(cfg.record_dir).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -29,7 +35,7 @@ def _main() -> int:
     stop = stop_event()
     with open_session_until(stop, args.zenoh) as session:
         if session is not None:
-            TwinNode(session, ids, cfg).run(stop)
+            TwinNode(session, ids, cfg, worldmap).run(stop)
     return 0
 
 

@@ -29,6 +29,7 @@ class TwinConfig(Section):
     stale_after_s: float = Field(default=0.5, gt=0.0)
     check_hz: float = Field(default=10.0, gt=0.0, le=100.0)
     record_dir: str = "recordings"
+    map: str | None = None  # GeoJSON map (docs/map.md): start points, and distances published with the pose
     trajectory_memory: int = Field(default=100_000, ge=1)  # points of the current recording kept for queries
 
     # Horizontal dead reckoning.

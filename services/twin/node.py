@@ -22,6 +22,7 @@ from pydantic import ValidationError
 from common import codec, keys
 from common.models import Event, Pose, StateFrame
 from common.session import guarded, msgpack_publisher, put_msg, query_param, reply_msg
+from common.worldmap import WorldMap
 from services.twin.config import TwinConfig
 from services.twin.recording import Recorder
 from services.twin.twin import DroneTwin
@@ -33,12 +34,15 @@ SERVICE = "twin"
 
 
 class TwinNode:
-    def __init__(self, session: zenoh.Session, ids: list[str], cfg: TwinConfig):
+    def __init__(
+        self, session: zenoh.Session, ids: list[str], cfg: TwinConfig, worldmap: WorldMap | None = None
+    ):
         self._session = session
         self._cfg = cfg
         record_dir = Path(cfg.record_dir)
         self.twins: dict[str, DroneTwin] = {
-            i: DroneTwin(i, cfg, Recorder(record_dir, i, cfg.trajectory_memory)) for i in ids
+            i: DroneTwin(i, cfg, Recorder(record_dir, i, cfg.trajectory_memory), worldmap=worldmap)
+            for i in ids
         }
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._declared: list[zenoh.Subscriber | zenoh.Queryable | zenoh.LivelinessToken] = []

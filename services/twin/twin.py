@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 from common.codec import Rejection
 from common.models import Command, Event, FlightState, Pose, StateFrame
+from common.worldmap import WorldMap
 from services.twin.config import TwinConfig
 from services.twin.estimator import Estimate, PoseEstimator
 from services.twin.flight_state import FlightStateClassifier, Motion
@@ -31,8 +32,13 @@ class DroneTwin:
         recorder: Recorder | None = None,
         wall: Callable[[], float] = time.time,
         mono: Callable[[], float] = time.monotonic,
+        worldmap: WorldMap | None = None,
     ):
         self.id = drone_id
+        start = None if worldmap is None else worldmap.start(drone_id)
+        if start is not None:  # the map's start point of this drone beats the fleet-wide one
+            cfg = cfg.model_copy(update={"x": start[0], "y": start[1]})
+        self._map = worldmap
         self._cfg = cfg
         self._recorder = recorder
         self._wall = wall
@@ -255,6 +261,11 @@ class DroneTwin:
         return []
 
     def _pose_of(self, est: Estimate, state: FlightState, frame: StateFrame) -> Pose:
+        fence = obstacle = near = None
+        if self._map is not None:
+            where = self._map.whereabouts((est.x, est.y, est.z))
+            fence, obstacle, near = round(where.fence, 3), where.obstacle, where.obstacle_id
+            obstacle = None if obstacle is None else round(obstacle, 3)
         return Pose(
             id=self.id,
             t=est.t,
@@ -270,6 +281,9 @@ class DroneTwin:
             uncertainty=est.sigma_xy,
             battery=frame.bat,
             seq=frame.seq,
+            fence_distance=fence,
+            obstacle_distance=obstacle,
+            obstacle=near,
         )
 
     def _log(self, row: CommandLogRow) -> None:
