@@ -7,7 +7,9 @@ import argparse
 from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
 from common.config import load_section
 from common.session import make_config
+from common.worldmap import MapError, load_map
 from services.driver.config import DriverConfig
+from services.driver.guard import Guard
 from services.driver.ifwatch import WatchError
 from services.driver.link import LinkError
 from services.driver.node import Driver
@@ -74,6 +76,11 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--land-wait", type=float, metavar="S", help="on stop, wait this long for landing [land_wait_s, 10]"
     )
+    s.add_argument(
+        "--map",
+        metavar="FILE",
+        help="GeoJSON map of the flying area (docs/map.md): the guard checks every command against it [map]",
+    )
     return p
 
 
@@ -101,12 +108,17 @@ def _main(argv: list[str] | None) -> int:
         "battery_warn": args.battery_warn,
         "battery_critical": args.battery_critical,
         "land_wait_s": args.land_wait,
+        "map": args.map,
     }
     cfg = load_section(DriverConfig, args.config, "driver", overrides)
     zconf = make_config(args.zenoh)
     stop = stop_event()
     try:
-        driver = Driver(cfg, ids, zconf)
+        guard = None if cfg.map is None else Guard(load_map(cfg.map), cfg.guard.params())
+    except MapError as exc:
+        fail(f"{exc} (fix the map or leave out --map)")
+    try:
+        driver = Driver(cfg, ids, zconf, guard)
     except (LinkError, WatchError) as exc:
         fail(str(exc))
     driver.run(stop)

@@ -10,6 +10,7 @@ from pydantic import Field, field_validator, model_validator
 
 from common import addressing
 from common.config import ConfigError, Section
+from services.driver.guard import GuardParams
 from services.driver.safety import Limits
 
 WILDCARD = "0.0.0.0"
@@ -24,6 +25,23 @@ class DroneAddress:
     local_ip: str
     state_port: int
     interface: str | None = None  # every socket of the drone bound to this device (SO_BINDTODEVICE)
+
+
+class GuardConfig(Section):
+    """`[driver.guard]`: the guard's tuning (services/driver/guard.py); it is on when `map` is set."""
+
+    margin_m: float = Field(0.3, ge=0.0, le=5.0)
+    separation_m: float = Field(1.0, ge=0.0, le=20.0)
+    lookahead_s: float = Field(1.0, gt=0.0, le=10.0)
+    pose_max_age_s: float = Field(0.5, gt=0.0, le=10.0)
+    stale_policy: Literal["refuse", "warn"] = "refuse"
+    rc_speed_mps: float = Field(1.0, gt=0.0, le=20.0)
+    rc_vertical_mps: float = Field(0.8, gt=0.0, le=20.0)
+    takeoff_height_m: float = Field(0.8, gt=0.0, le=5.0)
+    outside_hover_s: float = Field(2.0, ge=0.0, le=60.0)
+
+    def params(self) -> GuardParams:
+        return GuardParams(**self.model_dump())
 
 
 class DriverConfig(Section):
@@ -56,6 +74,8 @@ class DriverConfig(Section):
     video_port: int = Field(addressing.TELLO_VIDEO_PORT, ge=1, le=65535)  # camera stream, same local ip
     interface: list[str] | None = None  # one network interface per drone, in the order of the ids
     real: bool = False
+    map: str | None = None  # GeoJSON map (docs/map.md): turns the guard on
+    guard: GuardConfig = GuardConfig()
 
     @field_validator("interface", mode="before")
     @classmethod

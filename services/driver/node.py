@@ -28,6 +28,7 @@ from common import codec, keys, sdk
 from common.models import DriverStatus, Event, StateFrame, VideoFrame
 from common.session import MSGPACK_ENCODING, msgpack_publisher, reply_msg
 from services.driver.config import DriverConfig
+from services.driver.guard import Guard, guard_tick, guarded_submit
 from services.driver.ifwatch import Bound, WrongInterfaceWatch
 from services.driver.link import DroneLink
 from services.driver.safety import Action, DroneSafety, Note, Send
@@ -59,15 +60,16 @@ class Drone:
 class Inbound:
     """Something a Zenoh callback received, handled later on the I/O thread."""
 
-    kind: str  # "cmd" or "control"
+    kind: str  # "cmd", "control" or "pose"
     key: str
     payload: bytes = b""
     present: bool = True
 
 
 class Driver:
-    def __init__(self, cfg: DriverConfig, ids: list[str], zconf: zenoh.Config):
+    def __init__(self, cfg: DriverConfig, ids: list[str], zconf: zenoh.Config, guard: Guard | None = None):
         self.cfg = cfg
+        self.guard = guard
         self.zconf = zconf
         self.inbox: queue.SimpleQueue[Inbound] = queue.SimpleQueue()
         self._wake_r, self._wake_w = socket.socketpair()
@@ -155,6 +157,10 @@ class Driver:
                     for drone, actions in due:
                         if actions:
                             self._execute(drone, actions)
+                    with self.lock:
+                        held = guard_tick(self.guard, {i: d.safety for i, d in self.drones.items()}, now)
+                    for drone_id, actions in held.items():
+                        self._execute(self.drones[drone_id], actions)
                 if now >= next_router:
                     next_router = now + self.cfg.router_check_s
                     self._check_router(now)
@@ -243,6 +249,10 @@ class Driver:
                 item = self.inbox.get_nowait()
             except queue.Empty:
                 return
+            if item.kind == "pose":
+                if self.guard is not None:  # every drone's pose, served here or not: separation
+                    self.guard.on_pose_payload(item.payload, time.monotonic())
+                continue
             try:
                 drone_id = keys.drone_id_of(item.key)
             except (ValueError, keys.InvalidDroneId):
@@ -252,7 +262,9 @@ class Driver:
                 continue  # another driver's drone
             now = time.monotonic()
             if item.kind == "cmd":
-                self._apply(drone, lambda: drone.safety.submit_payload(item.payload, now))
+                self._apply(
+                    drone, lambda: guarded_submit(self.guard, drone.safety, drone.id, item.payload, now)
+                )
             else:
                 name = item.key.rsplit("/", 1)[-1]
                 if item.present:
@@ -317,7 +329,12 @@ class Driver:
             inbox.put(Inbound("control", str(sample.key_expr), present=sample.kind == zenoh.SampleKind.PUT))
             self._wake()
 
+        def on_pose(sample: zenoh.Sample) -> None:
+            inbox.put(Inbound("pose", str(sample.key_expr), sample.payload.to_bytes()))
+
         self._decls.append(session.declare_subscriber(keys.cmd(keys.ANY), on_cmd))
+        if self.guard is not None:
+            self._decls.append(session.declare_subscriber(keys.twin_pose(keys.ANY), on_pose))
         self._decls.append(
             session.liveliness().declare_subscriber(
                 keys.alive_control_all(keys.ANY), on_control, history=True

@@ -1,0 +1,312 @@
+"""The guard: commands checked against the map (docs/map.md) and the other drones' twin poses.
+
+Pure: the edge hands in twin poses and commands with the monotonic `now`,
+and executes what comes back through the drone's safety core. Rules:
+
+- `forward`/`back`/`left`/`right`/`up`/`down`, `go`, `curve` and `takeoff`
+  are refused (a `rejected` event with the reason) when their path, from
+  the twin's pose, leaves the fence or passes within `margin_m` of an
+  obstacle, or passes within `separation_m` of another drone (where it is,
+  and where its last accepted move takes it);
+- `rc` that would carry the drone into the fence or an obstacle within
+  `lookahead_s`, or closer than `separation_m` to a drone it converges on,
+  is answered with a hover (`rc 0 0 0 0`, a `guard` event);
+- on every check (`check_s`): a flying drone under `rc` is held the same
+  way, and a drone found outside the fence hovers (`stop`), then lands
+  after `outside_hover_s` (PX4's geofence action);
+- without a fresh twin pose (none, stale, or older than `pose_max_age_s`)
+  a command that moves the drone follows `stale_policy`: `refuse` it, or
+  `warn` (pass it, with a `guard` event). Never a silent pass.
+
+Commands that do not move the drone (`land`, `stop`, `emergency`, reads,
+`speed`, turns) always pass: the guard never stands between a pilot and
+a landing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from common import codec, paths
+from common.models import Command, FlightState, Pose
+from common.worldmap import Vec3, WorldMap
+from services.driver.safety import Action, DroneSafety, Note
+
+SOURCE = "guard"
+HOVER = Command(cmd="rc", args=(0, 0, 0, 0), source=SOURCE)
+STOP = Command(cmd="stop", source=SOURCE)
+LAND = Command(cmd="land", source=SOURCE)
+
+_BODY = {
+    "forward": (1.0, 0.0, 0.0),
+    "back": (-1.0, 0.0, 0.0),
+    "left": (0.0, 1.0, 0.0),
+    "right": (0.0, -1.0, 0.0),
+    "up": (0.0, 0.0, 1.0),
+    "down": (0.0, 0.0, -1.0),
+}
+_GROUNDED = (FlightState.STANDBY, FlightState.UNKNOWN)
+
+
+@dataclass(frozen=True)
+class GuardParams:
+    margin_m: float = 0.3  # keep this far from obstacles and inside the fence's sides and ceiling
+    separation_m: float = 1.0  # least distance between two drones
+    lookahead_s: float = 1.0  # rc: how far ahead its velocity is followed
+    pose_max_age_s: float = 0.5  # an older twin pose counts as missing
+    stale_policy: Literal["refuse", "warn"] = "refuse"
+    rc_speed_mps: float = 1.0  # horizontal speed at full stick (the sim's rc_speed)
+    rc_vertical_mps: float = 0.8
+    takeoff_height_m: float = 0.8
+    outside_hover_s: float = 2.0  # outside the fence: hover this long, then land
+    check_s: float = 0.1  # interval of the rc and fence checks
+    plan_memory_s: float = 30.0  # another drone's accepted move counts this long
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What to do with one command: submit `command` (the original or a hover), or refuse it."""
+
+    command: Command | None
+    refusal: str | None = None
+    notes: tuple[Note, ...] = ()
+
+
+@dataclass
+class _Seen:
+    pose: Pose
+    at: float  # monotonic time it arrived
+    rc: Vec3 | None = None  # world velocity commanded by the last non-zero rc, m/s
+    plan: Vec3 | None = None  # end of the last accepted move
+    plan_at: float = 0.0
+    outside_since: float | None = None
+    landing: bool = False
+
+
+@dataclass
+class Guard:
+    worldmap: WorldMap
+    params: GuardParams = GuardParams()
+    seen: dict[str, _Seen] = field(default_factory=dict)
+    next_check: float = 0.0
+
+    # ---- inputs ------------------------------------------------------------
+
+    def on_pose(self, pose: Pose, now: float) -> None:
+        old = self.seen.get(pose.id)
+        if old is None:
+            self.seen[pose.id] = _Seen(pose, now)
+        else:
+            old.pose, old.at = pose, now
+
+    def on_pose_payload(self, payload: bytes, now: float) -> None:
+        try:
+            self.on_pose(codec.decode(payload, Pose), now)
+        except codec.DecodeError:
+            return  # not a pose: the twin's problem, and the drone counts as without one
+
+    def check(self, drone_id: str, command: Command, now: float) -> Verdict:
+        """The guard's verdict on one command for `drone_id`."""
+        name = command.cmd
+        if name not in _BODY and name not in ("go", "curve", "takeoff", "rc"):
+            return Verdict(command)
+        if name == "rc" and all(int(v) == 0 for v in command.args):
+            self._rc(drone_id, None)
+            return Verdict(command)
+        seen = self._fresh(drone_id, now)
+        text = command.sdk_text()
+        if seen is None:
+            why = f"no fresh twin pose of drone {drone_id}"
+            if self.params.stale_policy == "refuse":
+                return Verdict(None, f"guard: {why} (stale_policy refuse)")
+            note = Note(SOURCE, cmd=text, reason=f"{why}: passed unchecked (stale_policy warn)")
+            return Verdict(command, notes=(note,))
+        if name == "rc":
+            return self._check_rc(drone_id, seen, command, now)
+        points = self._path(seen.pose, command)
+        conflict = self.worldmap.path_conflict(points, self.params.margin_m)
+        if conflict is None:
+            conflict = self._crowding(drone_id, points, now)
+        if conflict is not None:
+            return Verdict(None, f"guard: {text} {conflict}")
+        seen.plan, seen.plan_at = points[-1], now
+        seen.rc = None
+        return Verdict(command)
+
+    def tick(self, now: float, flying: Mapping[str, bool]) -> list[tuple[str, Command, Note]]:
+        """Interventions for the served drones (`flying` by id): what to submit, and why."""
+        if now < self.next_check:
+            return []
+        self.next_check = now + self.params.check_s
+        out: list[tuple[str, Command, Note]] = []
+        for drone_id, airborne in flying.items():
+            seen = self._fresh(drone_id, now)
+            if seen is None or not airborne:
+                if seen is not None:
+                    seen.outside_since, seen.landing = None, False
+                continue
+            outside = self.worldmap.fence_margin(_xyz(seen.pose))
+            if outside < 0.0:
+                out += self._outside(drone_id, seen, -outside, now)
+                continue
+            seen.outside_since, seen.landing = None, False
+            if seen.rc is not None:
+                why = self._rc_conflict(drone_id, seen, seen.rc)
+                if why is not None:
+                    seen.rc = None
+                    out.append((drone_id, HOVER, Note(SOURCE, action="hover", reason=f"rc {why}")))
+        return out
+
+    # ---- rules -------------------------------------------------------------
+
+    def _check_rc(self, drone_id: str, seen: _Seen, command: Command, now: float) -> Verdict:
+        a, b, c, _ = (int(v) / 100.0 for v in command.args)
+        p = self.params
+        body = (b * p.rc_speed_mps, -a * p.rc_speed_mps, c * p.rc_vertical_mps)
+        velocity = _to_world(seen.pose.yaw, body)
+        why = self._rc_conflict(drone_id, seen, velocity)
+        if why is None:
+            seen.rc = velocity
+            return Verdict(command)
+        seen.rc = None
+        note = Note(SOURCE, cmd=command.sdk_text(), action="hover", reason=f"rc {why}")
+        return Verdict(HOVER, notes=(note,))
+
+    def _rc_conflict(self, drone_id: str, seen: _Seen, velocity: Vec3) -> str | None:
+        p = self.params
+        here = _xyz(seen.pose)
+        ahead = tuple(h + v * p.lookahead_s for h, v in zip(here, velocity))
+        conflict = self.worldmap.path_conflict([here, ahead], p.margin_m)  # type: ignore[list-item]
+        if conflict is not None:
+            return f"{conflict} within {p.lookahead_s:g} s"
+        for other_id, other in self.seen.items():
+            if other_id == drone_id or other.pose.stale:
+                continue
+            there = _xyz(other.pose)
+            theirs = (other.pose.vx, other.pose.vy, other.pose.vz)
+            closest = _closest_approach(here, velocity, there, theirs, p.lookahead_s)
+            now_apart = _dist(here, there)
+            if closest < p.separation_m and closest < now_apart - 1e-6:
+                return f"converges on drone {other_id} ({closest:.2f} m within {p.lookahead_s:g} s)"
+        return None
+
+    def _crowding(self, drone_id: str, points: Sequence[Vec3], now: float) -> str | None:
+        p = self.params
+        for other_id, other in self.seen.items():
+            if other_id == drone_id or other.pose.stale or other.pose.flight_state in _GROUNDED:
+                continue
+            spots = [_xyz(other.pose)]
+            if other.plan is not None and now - other.plan_at <= p.plan_memory_s:
+                spots.append(other.plan)
+            for spot in spots:
+                d = min(_segment_distance(a, b, spot) for a, b in zip(points, points[1:]))
+                if d < p.separation_m:
+                    return f"comes within {d:.2f} m of drone {other_id} (separation {p.separation_m:g} m)"
+        return None
+
+    def _outside(self, drone_id: str, seen: _Seen, by: float, now: float) -> list[tuple[str, Command, Note]]:
+        reason = f"outside the fence by {by:.2f} m"
+        if seen.outside_since is None:
+            seen.outside_since = now
+            seen.rc = None
+            return [(drone_id, STOP, Note(SOURCE, action="hover", reason=reason))]
+        if not seen.landing and now - seen.outside_since >= self.params.outside_hover_s:
+            seen.landing = True
+            return [(drone_id, LAND, Note(SOURCE, action="land", reason=reason))]
+        return []
+
+    # ---- helpers -------------------------------------------------------------
+
+    def _fresh(self, drone_id: str, now: float) -> _Seen | None:
+        seen = self.seen.get(drone_id)
+        if seen is None or seen.pose.stale or now - seen.at > self.params.pose_max_age_s:
+            return None
+        return seen
+
+    def _rc(self, drone_id: str, velocity: Vec3 | None) -> None:
+        seen = self.seen.get(drone_id)
+        if seen is not None:
+            seen.rc = velocity
+
+    def _path(self, pose: Pose, command: Command) -> list[Vec3]:
+        here = _xyz(pose)
+        name = command.cmd
+        if name == "takeoff":
+            low = max(here[2], self.worldmap.fence.floor)
+            return [(here[0], here[1], low), (here[0], here[1], max(low, self.params.takeoff_height_m))]
+        ints = [int(v) for v in command.args]
+        if name in _BODY:
+            body = [tuple(ints[0] / 100.0 * u for u in _BODY[name])]
+        elif name == "go":
+            body = [tuple(w.tolist()) for w in paths.go_waypoints(ints[0], ints[1], ints[2])]
+        else:
+            legs = paths.curve_waypoints((ints[0], ints[1], ints[2]), (ints[3], ints[4], ints[5]))
+            body = [tuple(w.tolist()) for w in legs]
+        points: list[Vec3] = [here]
+        for b in body:
+            d = _to_world(pose.yaw, b)  # type: ignore[arg-type]
+            points.append((here[0] + d[0], here[1] + d[1], here[2] + d[2]))
+        return points
+
+
+def guarded_submit(
+    guard: Guard | None, safety: DroneSafety, drone_id: str, payload: bytes, now: float
+) -> list[Action]:
+    """The driver's hook where a command from tello/<id>/cmd is accepted: the guard's verdict first."""
+    decoded = codec.decode_command(payload)
+    if guard is None or isinstance(decoded, codec.Rejection):
+        return safety.submit_payload(payload, now)
+    verdict = guard.check(drone_id, decoded, now)
+    out: list[Action] = list(verdict.notes)
+    if verdict.command is None:
+        out += safety.reject(verdict.refusal or "guard", decoded.sdk_text(), decoded.token, decoded.source)
+        return out
+    return out + safety.submit(verdict.command, now)
+
+
+def guard_tick(
+    guard: Guard | None, safeties: Mapping[str, DroneSafety], now: float
+) -> dict[str, list[Action]]:
+    """The guard's periodic interventions, submitted through each drone's safety core."""
+    if guard is None:
+        return {}
+    out: dict[str, list[Action]] = {}
+    flying = {i: s.flying for i, s in safeties.items()}
+    for drone_id, command, note in guard.tick(now, flying):
+        out.setdefault(drone_id, []).extend([note, *safeties[drone_id].submit(command, now)])
+    return out
+
+
+def _xyz(pose: Pose) -> Vec3:
+    return (pose.x, pose.y, pose.z)
+
+
+def _to_world(yaw_deg: float, body: Vec3) -> Vec3:
+    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    return (c * body[0] - s * body[1], s * body[0] + c * body[1], body[2])
+
+
+def _dist(a: Vec3, b: Vec3) -> float:
+    return math.dist(a, b)
+
+
+def _segment_distance(a: Vec3, b: Vec3, p: Vec3) -> float:
+    av, bv, pv = np.asarray(a), np.asarray(b), np.asarray(p)
+    ab = bv - av
+    denom = float(ab @ ab)
+    t = 0.0 if denom < 1e-12 else min(1.0, max(0.0, float((pv - av) @ ab) / denom))
+    return float(np.linalg.norm(av + t * ab - pv))
+
+
+def _closest_approach(p1: Vec3, v1: Vec3, p2: Vec3, v2: Vec3, horizon: float) -> float:
+    """Least distance of two points moving at constant velocity over [0, horizon] s."""
+    dp = np.asarray(p2) - np.asarray(p1)
+    dv = np.asarray(v2) - np.asarray(v1)
+    denom = float(dv @ dv)
+    t = 0.0 if denom < 1e-12 else min(horizon, max(0.0, -float(dp @ dv) / denom))
+    return float(np.linalg.norm(dp + t * dv))

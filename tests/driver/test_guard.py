@@ -1,0 +1,148 @@
+"""The guard: commands checked against the map and the other drones, tick by tick, no sockets."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from common.models import Command, FlightState, Pose
+from common.worldmap import load_map
+from services.driver.guard import Guard, GuardParams, guard_tick, guarded_submit
+from services.driver.safety import DroneSafety, Limits, Note
+
+ROOM = load_map(Path(__file__).resolve().parents[2] / "deploy" / "room.geojson")
+
+
+def pose(drone_id: str, x: float, y: float, z: float = 1.0, yaw: float = 0.0, **kw: float) -> Pose:
+    fields = {"vx": 0.0, "vy": 0.0, "vz": 0.0, **kw}
+    return Pose(
+        id=drone_id, t=0.0, x=x, y=y, z=z, yaw=yaw, flight_state=FlightState.HOVERING, stale=False, **fields
+    )
+
+
+def cmd(text: str) -> Command:
+    return Command.from_text(text, source="test")
+
+
+def test_move_into_the_pillar_is_refused_with_its_reason() -> None:
+    guard = Guard(ROOM)
+    guard.on_pose(pose("1", 0.0, 0.0), now=10.0)
+    verdict = guard.check("1", cmd("forward 400"), now=10.1)
+    assert verdict.command is None
+    assert (
+        verdict.refusal is not None
+        and "forward 400" in verdict.refusal
+        and "obstacle pillar" in verdict.refusal
+    )
+    assert guard.check("1", cmd("forward 100"), now=10.1).command == cmd("forward 100")
+
+
+def test_the_path_follows_the_twins_heading_and_go_and_curve_are_checked() -> None:
+    guard = Guard(ROOM)
+    guard.on_pose(pose("1", 0.0, 0.0, yaw=90.0), now=0.0)  # facing +y: forward 400 runs into the wall
+    assert "fence" in (guard.check("1", cmd("forward 400"), 0.1).refusal or "")
+    assert "pillar" in (guard.check("1", cmd("go 0 -400 0 50"), 0.1).refusal or "")  # right of +y is +x
+    assert guard.check("1", cmd("curve 100 100 0 200 0 0 30"), 0.1).command is None  # bulges out the wall
+    assert guard.check("1", cmd("curve 30 -30 0 150 0 0 30"), 0.1).command is not None
+
+
+def test_turns_landing_and_reads_always_pass_even_without_a_pose() -> None:
+    guard = Guard(ROOM)
+    for text in ("land", "stop", "emergency", "cw 90", "battery?", "speed 50"):
+        assert guard.check("1", cmd(text), 0.0).command == cmd(text)
+
+
+def test_without_a_fresh_pose_the_policy_refuses_or_warns() -> None:
+    refuse = Guard(ROOM)
+    assert "no fresh twin pose" in (refuse.check("1", cmd("forward 50"), 0.0).refusal or "")
+    refuse.on_pose(pose("1", 0.0, 0.0), now=0.0)
+    assert refuse.check("1", cmd("forward 50"), 0.4).command is not None
+    assert refuse.check("1", cmd("forward 50"), 0.6).command is None  # older than pose_max_age_s
+    warn = Guard(ROOM, GuardParams(stale_policy="warn"))
+    verdict = warn.check("1", cmd("forward 50"), 0.0)
+    assert verdict.command is not None
+    assert [n.type for n in verdict.notes] == ["guard"] and "unchecked" in (verdict.notes[0].reason or "")
+
+
+def test_rc_toward_the_fence_is_answered_with_a_hover() -> None:
+    guard = Guard(ROOM)
+    guard.on_pose(pose("1", 0.0, 2.3), now=0.0)  # 0.7 m from the wall at y = 3
+    verdict = guard.check("1", cmd("rc -100 0 0 0"), 0.05)  # full stick left: 1 m in 1 s
+    assert verdict.command == Command(cmd="rc", args=(0, 0, 0, 0), source="guard")
+    assert verdict.notes[0].action == "hover" and "fence" in (verdict.notes[0].reason or "")
+    assert guard.check("1", cmd("rc 100 0 0 0"), 0.05).command == cmd("rc 100 0 0 0")  # away is fine
+
+
+def test_rc_that_reaches_the_fence_later_is_held_by_the_periodic_check() -> None:
+    guard = Guard(ROOM)
+    guard.on_pose(pose("1", 0.0, 1.0), now=0.0)
+    assert guard.check("1", cmd("rc -50 0 0 0"), 0.0).command == cmd("rc -50 0 0 0")  # 0.5 m/s left
+    assert guard.tick(0.0, {"1": True}) == []
+    guard.on_pose(pose("1", 0.0, 2.5, vy=0.5), now=3.0)
+    held = guard.tick(3.0, {"1": True})
+    assert [(i, c.sdk_text(), n.action) for i, c, n in held] == [("1", "rc 0 0 0 0", "hover")]
+
+
+def test_a_drone_outside_the_fence_hovers_then_lands() -> None:
+    guard = Guard(ROOM, GuardParams(outside_hover_s=2.0))
+    guard.on_pose(pose("1", 0.0, 3.2), now=0.0)
+    first = guard.tick(0.0, {"1": True})
+    assert [(c.cmd, n.action) for _, c, n in first] == [("stop", "hover")]
+    assert "outside the fence by 0.20 m" in (first[0][2].reason or "")
+    guard.on_pose(pose("1", 0.0, 3.2), now=1.0)
+    assert guard.tick(1.0, {"1": True}) == []
+    guard.on_pose(pose("1", 0.0, 3.2), now=2.1)
+    assert [(c.cmd, n.action) for _, c, n in guard.tick(2.1, {"1": True})] == [("land", "land")]
+    guard.on_pose(pose("1", 0.0, 3.2), now=2.5)
+    assert guard.tick(2.5, {"1": True}) == []  # one landing, not one per check
+
+
+def test_two_drones_converging_under_rc_are_stopped() -> None:
+    guard = Guard(ROOM)
+    guard.on_pose(pose("1", 0.0, 1.0), now=0.0)
+    guard.on_pose(pose("2", 0.0, -0.2, vy=0.5), now=0.0)  # drone 2 flies toward drone 1 at 0.5 m/s
+    verdict = guard.check("1", cmd("rc 100 0 0 0"), 0.0)  # drone 1 right, toward drone 2, at 1 m/s
+    assert verdict.command is not None and verdict.command.args == (0, 0, 0, 0)
+    assert "converges on drone 2" in (verdict.notes[0].reason or "")
+    assert guard.check("1", cmd("rc -100 0 0 0"), 0.0).command == cmd("rc -100 0 0 0")  # apart: fine
+
+
+def test_a_move_closer_than_the_separation_to_another_drone_or_its_target_is_refused() -> None:
+    guard = Guard(ROOM, GuardParams(separation_m=1.0))
+    guard.on_pose(pose("1", 0.0, 1.0), now=0.0)
+    guard.on_pose(pose("2", 0.0, -1.0), now=0.0)
+    assert "drone 2" in (guard.check("1", cmd("right 150"), 0.1).refusal or "")
+    assert guard.check("2", cmd("forward 150"), 0.1).command is not None  # drone 2 will be at (1.5, -1)
+    refusal = guard.check("1", cmd("go 150 -150 0 50"), 0.2).refusal or ""
+    assert "within 0.50 m of drone 2" in refusal  # where drone 2's accepted move takes it
+
+
+def test_the_hook_turns_a_refusal_into_a_rejected_event_and_passes_the_rest() -> None:
+    safety = DroneSafety(Limits())
+    guard = Guard(ROOM)
+    guard.on_pose(pose("1", 0.0, 0.0), now=0.0)
+    out = guarded_submit(guard, safety, "1", b"forward 400", 0.1)
+    assert [a for a in out if isinstance(a, Note)][0].type == "rejected"
+    assert "obstacle pillar" in (out[0].reason or "") and safety.rejected == 1
+    out = guarded_submit(guard, safety, "1", b"forward 100", 0.1)
+    assert [a.type for a in out if isinstance(a, Note)][0] == "accepted"
+    assert guarded_submit(None, DroneSafety(Limits()), "1", b"forward 400", 0.1)[0].type == "accepted"
+
+
+def test_guard_tick_submits_its_hover_through_the_safety_core() -> None:
+    safety = DroneSafety(Limits())
+    safety.flying = True
+    guard = Guard(ROOM)
+    guard.on_pose(pose("1", 0.0, 3.2), now=0.0)
+    out = guard_tick(guard, {"1": safety}, 0.0)["1"]
+    notes = [a for a in out if isinstance(a, Note)]
+    assert [n.type for n in notes][:2] == ["guard", "accepted"] and notes[1].cmd == "stop"
+    assert guard_tick(None, {"1": safety}, 0.0) == {}
+
+
+@pytest.mark.parametrize("text", ["takeoff"])
+def test_takeoff_under_the_table_is_refused(text: str) -> None:
+    guard = Guard(ROOM)
+    guard.on_pose(pose("1", 3.7, 2.0, z=0.0), now=0.0)
+    assert "table" in (guard.check("1", cmd(text), 0.1).refusal or "")
