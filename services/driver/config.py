@@ -6,7 +6,7 @@ import ipaddress
 from dataclasses import dataclass
 from typing import Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from common import addressing
 from common.config import ConfigError, Section
@@ -27,8 +27,10 @@ class DroneAddress:
     interface: str | None = None  # every socket of the drone bound to this device (SO_BINDTODEVICE)
 
 
-class GuardConfig(Section):
+class GuardConfig(BaseModel):
     """`[driver.guard]`: the guard's tuning (services/driver/guard.py); it is on when `map` is set."""
+
+    model_config = ConfigDict(extra="forbid")
 
     margin_m: float = Field(0.3, ge=0.0, le=5.0)
     separation_m: float = Field(1.0, ge=0.0, le=20.0)
