@@ -7,7 +7,6 @@ import argparse
 from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
 from common.config import load_section
 from common.session import make_config
-from common.worldmap import MapError, load_map
 from services.driver.config import DriverConfig
 from services.driver.guard import Guard
 from services.driver.ifwatch import WatchError
@@ -113,10 +112,14 @@ def _main(argv: list[str] | None) -> int:
     cfg = load_section(DriverConfig, args.config, "driver", overrides)
     zconf = make_config(args.zenoh)
     stop = stop_event()
-    try:
-        guard = None if cfg.map is None else Guard(load_map(cfg.map), cfg.guard.params())
-    except MapError as exc:
-        fail(f"{exc} (fix the map or leave out --map)")
+    guard = None
+    if cfg.map is not None:
+        from common.worldmap import MapError, load_map  # shapely: paid only with a map
+
+        try:
+            guard = Guard(load_map(cfg.map), cfg.guard.params())
+        except MapError as exc:
+            fail(f"{exc} (fix the map or leave out --map)")
     try:
         driver = Driver(cfg, ids, zconf, guard)
     except (LinkError, WatchError) as exc:

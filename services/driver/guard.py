@@ -28,14 +28,16 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from common import codec, paths
 from common.models import Command, FlightState, Pose
-from common.worldmap import Vec3, WorldMap
 from services.driver.safety import Action, DroneSafety, Note
+
+if TYPE_CHECKING:  # shapely loads only in a process given a map
+    from common.worldmap import Vec3, WorldMap
 
 SOURCE = "guard"
 HOVER = Command(cmd="rc", args=(0, 0, 0, 0), source=SOURCE)

@@ -5,16 +5,19 @@ from __future__ import annotations
 import argparse
 import logging
 import time
+from typing import TYPE_CHECKING
 
 from common import addressing
 from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
 from common.config import load_section
-from common.worldmap import MapError, WorldMap, load_map
 from services.sim.camera import Cameras
 from services.sim.config import SimConfig
 from services.sim.node import SimNode
 from services.sim.udp import SimBindError, UdpServer
 from services.sim.world import World
+
+if TYPE_CHECKING:
+    from common.worldmap import WorldMap
 
 log = logging.getLogger(__name__)
 
@@ -108,6 +111,8 @@ def addresses(cfg: SimConfig, ids: list[str]) -> list[tuple[str, int]]:
 def _map(cfg: SimConfig) -> WorldMap | None:
     if cfg.map is None:
         return None
+    from common.worldmap import MapError, load_map  # shapely: paid only with a map
+
     try:
         worldmap = load_map(cfg.map)
     except MapError as exc:

@@ -9,10 +9,12 @@ Tello's does when a propeller guard strikes a wall at speed.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from common.worldmap import WorldMap
+if TYPE_CHECKING:  # shapely loads only in a process given a map
+    from common.worldmap import WorldMap
 
 
 @dataclass(frozen=True)

@@ -11,17 +11,20 @@ import random
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from common.models import Collision, SimTruth
-from common.worldmap import WorldMap
 from services.sim.collide import hits
 from services.sim.drone import Addr, Drone, DroneParams, Reply
 from services.sim.physics import OFF, Physics, PhysicsParams
 from services.sim.power import Power, PowerParams
 from services.sim.scene import Pose
 from services.sim.sensors import SensorParams, Sensors
+
+if TYPE_CHECKING:  # shapely loads only in a process given a map
+    from common.worldmap import WorldMap
 
 MAX_STEP_S = 0.1  # a longer gap (a stalled process) is simulated as this much time
 

@@ -7,7 +7,6 @@ from pathlib import Path
 from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
 from common.config import load_section
 from common.session import open_session_until
-from common.worldmap import MapError, load_map
 from services.twin.config import TwinConfig
 from services.twin.node import TwinNode
 
@@ -24,10 +23,14 @@ def _main() -> int:
     setup_logging(args.log_level)
     ids = drone_ids(args)
     cfg = load_section(TwinConfig, args.config, "twin", {"record_dir": args.record_dir, "map": args.map})
-    try:
-        worldmap = None if cfg.map is None else load_map(cfg.map)
-    except MapError as exc:
-        fail(f"{exc} (fix the map or leave out --map)")
+    worldmap = None
+    if cfg.map is not None:
+        from common.worldmap import MapError, load_map  # shapely: paid only with a map
+
+        try:
+            worldmap = load_map(cfg.map)
+        except MapError as exc:
+            fail(f"{exc} (fix the map or leave out --map)")
     try:
         Path(cfg.record_dir).mkdir(parents=True, exist_ok=True)
     except OSError as exc:

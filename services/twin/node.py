@@ -14,6 +14,7 @@ import logging
 import threading
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import msgpack
 import zenoh
@@ -22,10 +23,12 @@ from pydantic import ValidationError
 from common import codec, keys
 from common.models import Event, Pose, StateFrame
 from common.session import guarded, msgpack_publisher, put_msg, query_param, reply_msg
-from common.worldmap import WorldMap
 from services.twin.config import TwinConfig
 from services.twin.recording import Recorder
 from services.twin.twin import DroneTwin
+
+if TYPE_CHECKING:  # shapely loads only in a process given a map
+    from common.worldmap import WorldMap
 
 log = logging.getLogger(__name__)
 

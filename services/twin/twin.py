@@ -9,16 +9,19 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from common.codec import Rejection
 from common.models import Command, Event, FlightState, Pose, StateFrame
-from common.worldmap import WorldMap
 from services.twin.config import TwinConfig
 from services.twin.estimator import Estimate, PoseEstimator
 from services.twin.flight_state import FlightStateClassifier, Motion
 from services.twin.freshness import Change, Freshness
 from services.twin.models import FreshnessInfo, TrajectoryReply, TwinState
 from services.twin.recording import CommandLogRow, Recorder, TrajectoryRow
+
+if TYPE_CHECKING:  # shapely loads only in a process given a map
+    from common.worldmap import WorldMap
 
 # Outcomes worth a line in the command log; the twin's own events (stale, fresh, recording) are not.
 LOGGED_EVENTS = frozenset({"accepted", "rejected", "sent", "answered", "retried", "failed", "failsafe"})
