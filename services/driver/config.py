@@ -10,6 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from common import addressing
 from common.config import ConfigError, Section
+from services.driver.guard import GuardParams
 from services.driver.safety import Limits
 
 WILDCARD = "0.0.0.0"
@@ -41,6 +42,25 @@ class StationDrone(BaseModel):
         if v is not None:
             ipaddress.IPv4Address(v)
         return v
+
+
+class GuardConfig(BaseModel):
+    """`[driver.guard]`: the guard's tuning (services/driver/guard.py); it is on when `map` is set."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    margin_m: float = Field(0.3, ge=0.0, le=5.0)
+    separation_m: float = Field(1.0, ge=0.0, le=20.0)
+    lookahead_s: float = Field(1.0, gt=0.0, le=10.0)
+    pose_max_age_s: float = Field(0.5, gt=0.0, le=10.0)
+    stale_policy: Literal["refuse", "warn"] = "refuse"
+    rc_speed_mps: float = Field(1.0, gt=0.0, le=20.0)
+    rc_vertical_mps: float = Field(0.8, gt=0.0, le=20.0)
+    takeoff_height_m: float = Field(0.8, gt=0.0, le=5.0)
+    outside_hover_s: float = Field(2.0, ge=0.0, le=60.0)
+
+    def params(self) -> GuardParams:
+        return GuardParams(**self.model_dump())
 
 
 class DriverConfig(Section):
@@ -77,6 +97,8 @@ class DriverConfig(Section):
     interface: list[str] | None = None  # one network interface per drone, in the order of the ids
     real: bool = False
     allow_network_change: bool = False  # forward `wifi` and `ap`, which change how the drone is reached
+    map: str | None = None  # GeoJSON map (docs/map.md): turns the guard on
+    guard: GuardConfig = GuardConfig()
 
     @field_validator("interface", "drone_ip", mode="before")
     @classmethod

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 import time
+from typing import TYPE_CHECKING
 
 from common import addressing
 from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
@@ -15,6 +16,9 @@ from services.sim.config import SimConfig
 from services.sim.node import SimNode
 from services.sim.udp import SimBindError, UdpServer
 from services.sim.world import World
+
+if TYPE_CHECKING:
+    from common.worldmap import WorldMap
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +62,7 @@ def parser() -> argparse.ArgumentParser:
         type=_size,
         help="camera frames, e.g. 320x240 for a fleet (default 960x720, the real Tello's)",
     )
+    p.add_argument("--map", metavar="FILE", help="GeoJSON map of the flying area (docs/map.md)")
     p.add_argument(
         "--no-noise", action="store_true", help="no sensor noise, jitter or slow drift (deterministic)"
     )
@@ -86,6 +91,7 @@ def config_from(args: argparse.Namespace) -> SimConfig:
         "mission_pad": args.mission_pad,
         "drift": tuple(args.drift) if args.drift else None,
         "noise": False if args.no_noise else None,
+        "map": args.map,
     }
     return load_section(SimConfig, args.config, "sim", overrides)
 
@@ -118,6 +124,21 @@ def addresses(cfg: SimConfig, ids: list[str]) -> list[tuple[str, int]]:
     return out
 
 
+def _map(cfg: SimConfig) -> WorldMap | None:
+    if cfg.map is None:
+        return None
+    from common.worldmap import MapError, load_map  # shapely: paid only with a map
+
+    try:
+        worldmap = load_map(cfg.map)
+    except MapError as exc:
+        fail(f"{exc} (fix the map or leave out --map)")
+    log.info(
+        "sim: map %s: %d obstacle(s), walls %s", worldmap.name, len(worldmap.obstacles), worldmap.fence.walls
+    )
+    return worldmap
+
+
 def main() -> None:
     run_main(_main)
 
@@ -127,9 +148,10 @@ def _main() -> int:
     setup_logging(args.log_level)
     ids = drone_ids(args)
     cfg = config_from(args)
+    worldmap = _map(cfg)
     stop = stop_event()
     pads = load_section(PadLayout, args.config, "pads")
-    world = World(ids, cfg.world_params(pads), time.monotonic())
+    world = World(ids, cfg.world_params(pads), time.monotonic(), worldmap)
     node = SimNode(args.zenoh, ids)
     cameras = Cameras(ids, cfg.camera_params())
     server = UdpServer(

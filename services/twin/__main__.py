@@ -19,10 +19,19 @@ def _main() -> int:
         metavar="DIR",
         help="directory for trajectory and command-log CSVs (config [twin] record_dir; default ./recordings)",
     )
+    parser.add_argument("--map", metavar="FILE", help="GeoJSON map of the flying area (docs/map.md)")
     args = parser.parse_args()
     setup_logging(args.log_level)
     ids = drone_ids(args)
-    cfg = load_section(TwinConfig, args.config, "twin", {"record_dir": args.record_dir})
+    cfg = load_section(TwinConfig, args.config, "twin", {"record_dir": args.record_dir, "map": args.map})
+    worldmap = None
+    if cfg.map is not None:
+        from common.worldmap import MapError, load_map  # shapely: paid only with a map
+
+        try:
+            worldmap = load_map(cfg.map)
+        except MapError as exc:
+            fail(f"{exc} (fix the map or leave out --map)")
     pads = load_section(PadLayout, args.config, "pads")
     try:
         Path(cfg.record_dir).mkdir(parents=True, exist_ok=True)
@@ -31,7 +40,7 @@ def _main() -> int:
     stop = stop_event()
     with open_session_until(stop, args.zenoh) as session:
         if session is not None:
-            TwinNode(session, ids, cfg, pads).run(stop)
+            TwinNode(session, ids, cfg, pads, worldmap).run(stop)
     return 0
 
 

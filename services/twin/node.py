@@ -15,6 +15,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import msgpack
 import zenoh
@@ -28,6 +29,9 @@ from services.twin.config import TwinConfig
 from services.twin.recording import Recorder
 from services.twin.twin import DroneTwin
 
+if TYPE_CHECKING:  # shapely loads only in a process given a map
+    from common.worldmap import WorldMap
+
 log = logging.getLogger(__name__)
 
 PER_ID_LIMIT = 16  # above this many ids, one wildcard declaration per key serves them all
@@ -36,13 +40,19 @@ SERVICE = "twin"
 
 class TwinNode:
     def __init__(
-        self, session: zenoh.Session, ids: list[str], cfg: TwinConfig, pads: PadLayout | None = None
+        self,
+        session: zenoh.Session,
+        ids: list[str],
+        cfg: TwinConfig,
+        pads: PadLayout | None = None,
+        worldmap: WorldMap | None = None,
     ):
         self._session = session
         self._cfg = cfg
         record_dir = Path(cfg.record_dir)
         self.twins: dict[str, DroneTwin] = {
-            i: DroneTwin(i, cfg, Recorder(record_dir, i, cfg.trajectory_memory), pads=pads) for i in ids
+            i: DroneTwin(i, cfg, Recorder(record_dir, i, cfg.trajectory_memory), pads=pads, worldmap=worldmap)
+            for i in ids
         }
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._declared: list[zenoh.Subscriber | zenoh.Queryable | zenoh.LivelinessToken] = []

@@ -10,6 +10,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from common.codec import Rejection
 from common.models import Command, Event, FlightState, Pose, StateFrame
@@ -20,6 +21,9 @@ from services.twin.flight_state import FlightStateClassifier, Motion
 from services.twin.freshness import Change, Freshness
 from services.twin.models import FreshnessInfo, TrajectoryReply, TwinState
 from services.twin.recording import CommandLogRow, Recorder, TrajectoryRow
+
+if TYPE_CHECKING:  # shapely loads only in a process given a map
+    from common.worldmap import WorldMap
 
 # Outcomes worth a line in the command log; the twin's own events (stale, fresh, recording) are not.
 LOGGED_EVENTS = frozenset({"accepted", "rejected", "sent", "answered", "retried", "failed", "failsafe"})
@@ -34,8 +38,13 @@ class DroneTwin:
         wall: Callable[[], float] = time.time,
         mono: Callable[[], float] = time.monotonic,
         pads: PadLayout | None = None,
+        worldmap: WorldMap | None = None,
     ):
         self.id = drone_id
+        start = None if worldmap is None else worldmap.start(drone_id)
+        if start is not None:  # the map's start point of this drone beats the fleet-wide one
+            cfg = cfg.model_copy(update={"x": start[0], "y": start[1]})
+        self._map = worldmap
         self._cfg = cfg
         self._recorder = recorder
         self._wall = wall
@@ -267,6 +276,11 @@ class DroneTwin:
         return []
 
     def _pose_of(self, est: Estimate, state: FlightState, frame: StateFrame) -> Pose:
+        fence = obstacle = near = None
+        if self._map is not None:
+            where = self._map.whereabouts((est.x, est.y, est.z))
+            fence, obstacle, near = round(where.fence, 3), where.obstacle, where.obstacle_id
+            obstacle = None if obstacle is None else round(obstacle, 3)
         return Pose(
             id=self.id,
             t=est.t,
@@ -283,6 +297,9 @@ class DroneTwin:
             battery=frame.bat,
             seq=frame.seq,
             fix_age_s=None if est.fix_t is None else max(0.0, est.t - est.fix_t),
+            fence_distance=fence,
+            obstacle_distance=obstacle,
+            obstacle=near,
         )
 
     def _log(self, row: CommandLogRow) -> None:
