@@ -100,6 +100,8 @@ class BackgroundSession:
 
     `on_open(session)` runs once on the worker thread when the session is open,
     under the lock that close() takes, so a close never interleaves with it.
+    `on_close(session)` runs in close(), under the same lock, before the session
+    closes, and only if on_open ran: the undeclaring half of on_open.
     """
 
     def __init__(
@@ -108,12 +110,14 @@ class BackgroundSession:
         name: str,
         on_open: Callable[[zenoh.Session], None] | None = None,
         lease_ms: int | None = None,
+        on_close: Callable[[zenoh.Session], None] | None = None,
     ):
         # Built here, not on the worker: a bad --zenoh is the caller's one-line error.
         self._conf = make_config(zenoh_arg, lease_ms)
         self._conf.insert_json5("connect/timeout_ms", str(ATTEMPT_MS))
         self._name = name
         self._on_open = on_open
+        self._on_close = on_close
         self._lock = threading.Lock()
         self._closed = threading.Event()
         self._opened = threading.Event()
@@ -141,6 +145,11 @@ class BackgroundSession:
         with self._lock:
             self._closed.set()
             session, self._session = self._session, None
+            if session is not None and self._on_close is not None:
+                try:
+                    self._on_close(session)
+                except Exception:
+                    log.exception("%s: undeclaring on the Zenoh session failed; closing it", self._name)
         if session is not None:
             session.close()
         self._thread.join(ATTEMPT_MS / 1000.0 + 2.0)

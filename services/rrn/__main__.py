@@ -1,30 +1,32 @@
-"""tello-rrn: record-and-repeat navigation over Zenoh."""
+"""tello-rrn: record routes flown on tello/<id>/cmd and fly them again, open or closed loop."""
 
 from __future__ import annotations
 
-from common.cli import base_parser, drone_ids, run_main, setup_logging, stop_event
-from common.config import load_section
+import argparse
+
+from common.service import ServiceContext, ServiceSpec, service_main
 from services.rrn.config import RrnConfig
-from services.rrn.node import run
+from services.rrn.node import RrnNode
 
 
-def _main() -> int:
-    parser = base_parser(
-        "tello-rrn", "Record routes flown on tello/<id>/cmd and fly them again, open or closed loop."
-    )
+def _flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--routes-dir", metavar="DIR", help="where route files go (default: [rrn] routes_dir, ./routes)"
+        "--routes-dir",
+        dest="routes_dir",
+        metavar="DIR",
+        help="where route files go (default: [rrn] routes_dir, ./routes)",
     )
-    args = parser.parse_args()
-    setup_logging(args.log_level)
-    ids = drone_ids(args)
-    cfg = load_section(RrnConfig, args.config, "rrn", {"routes_dir": args.routes_dir})
-    run(ids, cfg, args.zenoh, stop_event())
-    return 0
 
 
-def main() -> None:
-    run_main(_main)
+SPEC = ServiceSpec("tello-rrn", __doc__, "rrn", RrnConfig, add_flags=_flags)
+
+
+def serve(ctx: ServiceContext[RrnConfig]) -> None:
+    RrnNode(ctx.ids, ctx.config, ctx.zenoh_arg).run(ctx.stop)
+
+
+def main(argv: list[str] | None = None) -> None:
+    service_main(SPEC, serve, argv)
 
 
 if __name__ == "__main__":

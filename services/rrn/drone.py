@@ -1,7 +1,7 @@
 """One drone's record-and-repeat: recording, repeating and status behind one lock. No Zenoh here.
 
 The node hands in decoded messages and the clock's ticks; each call returns
-an Outbox of what to publish (commands, events) and whether the status changed.
+the Effects to publish (commands, events) and whether the status changed.
 """
 
 from __future__ import annotations
@@ -42,7 +42,9 @@ def fix_of(pose: Pose) -> Fix:
 
 
 @dataclass
-class Outbox:
+class Effects:
+    """What one input made the drone's rrn do: commands to send, events to publish, a status change."""
+
     commands: list[Command] = field(default_factory=list)
     events: list[Event] = field(default_factory=list)
     status_changed: bool = False
@@ -73,30 +75,30 @@ class DroneRrn:
         with self._lock:
             self._fix = fix_of(pose)
 
-    def on_cmd(self, decoded: Command | Rejection) -> Outbox:
+    def on_cmd(self, decoded: Command | Rejection) -> Effects:
         """A sample on tello/<id>/cmd: a pilot's flight command ends a repeat (the pilot always wins).
 
         Reads, `speed` and undecodable samples do not fly the drone, so they leave a repeat alone.
         """
         with self._lock:
             if not isinstance(decoded, Command):
-                return Outbox()
+                return Effects()
             if decoded.token is not None:
                 self._tokens[decoded.token] = decoded
                 while len(self._tokens) > TOKEN_CACHE:
                     self._tokens.popitem(last=False)
             flies = decoded.spec.moves or decoded.cmd == "emergency"
             if decoded.source == RRN_SOURCE or not flies or not self.repeating:
-                return Outbox()
+                return Effects()
             assert self._repeater is not None
             self._repeater.pilot(self._clock(), decoded.sdk_text())
             return self._follow_repeat()
 
-    def on_event(self, event: Event) -> Outbox:
+    def on_event(self, event: Event) -> Effects:
         with self._lock:
             if event.type == "accepted" and self._recorder is not None:
                 self._record(event)
-                return Outbox(status_changed=True)
+                return Effects(status_changed=True)
             if (
                 event.type in ("answered", "failed", "rejected")
                 and self.repeating
@@ -106,21 +108,21 @@ class DroneRrn:
                 detail = event.reply if event.type == "answered" else event.reason
                 commands = self._repeater.on_outcome(self._clock(), Outcome(event.token, event.type, detail))
                 return self._follow_repeat(commands)
-            return Outbox()
+            return Effects()
 
-    def on_control(self, payload: bytes) -> Outbox:
+    def on_control(self, payload: bytes) -> Effects:
         with self._lock:
             try:
                 control = parse_control(payload)
             except ControlError as exc:
                 log.warning("drone %s: rrn/control: %s", self.id, exc)
-                return Outbox(events=[self._event("rejected", f"rrn/control: {exc}")])
+                return Effects(events=[self._event("rejected", f"rrn/control: {exc}")])
             return self._control(control)
 
-    def tick(self) -> Outbox:
+    def tick(self) -> Effects:
         with self._lock:
             if not self.repeating:
-                return Outbox()
+                return Effects()
             assert self._repeater is not None
             return self._follow_repeat(self._repeater.tick(self._clock(), self._fix))
 
@@ -171,7 +173,7 @@ class DroneRrn:
 
     # ---- internals ------------------------------------------------------------
 
-    def _control(self, control: Control) -> Outbox:
+    def _control(self, control: Control) -> Effects:
         if control.action == "record":
             return self._start_recording(control.route)
         if control.action == "repeat":
@@ -182,13 +184,13 @@ class DroneRrn:
             assert self._repeater is not None
             commands = self._repeater.abort(self._clock(), f"{control.action} on rrn/control")
             return self._follow_repeat(commands)
-        return Outbox()
+        return Effects()
 
-    def _start_recording(self, name: str | None) -> Outbox:
+    def _start_recording(self, name: str | None) -> Effects:
         if self._recorder is not None:
-            return Outbox(events=[self._event("rejected", f"already recording {self._route}")])
+            return Effects(events=[self._event("rejected", f"already recording {self._route}")])
         if self.repeating:
-            return Outbox(events=[self._event("rejected", f"cannot record while repeating {self._route}")])
+            return Effects(events=[self._event("rejected", f"cannot record while repeating {self._route}")])
         now = self._clock()
         fix = self._fix
         if fix is None or fix.stale or now - fix.t > self.cfg.pose_max_age_s:
@@ -206,7 +208,9 @@ class DroneRrn:
         self._repeater = None
         self._set("recording", route=name, mode=None, steps=None, reason=None)
         log.info("drone %s: recording route %s from the %s", self.id, name, start_state)
-        return Outbox(events=[self._event("recording", f"route {name} ({start_state})")], status_changed=True)
+        return Effects(
+            events=[self._event("recording", f"route {name} ({start_state})")], status_changed=True
+        )
 
     def _record(self, event: Event) -> None:
         assert self._recorder is not None and self._fix is not None
@@ -224,7 +228,7 @@ class DroneRrn:
             command = command.model_copy(update={"source": event.source})
         self._recorder.on_accepted(event.t, command, self._fix.pose)
 
-    def _stop_recording(self) -> Outbox:
+    def _stop_recording(self) -> Effects:
         assert self._recorder is not None and self._writer is not None
         rec, writer = self._recorder, self._writer
         self._recorder = self._writer = None
@@ -233,33 +237,33 @@ class DroneRrn:
             writer.close()
             writer.path.unlink(missing_ok=True)
             self._set("idle", route=None, steps=None, reason="nothing recorded: no command was accepted")
-            return Outbox(
+            return Effects(
                 events=[self._event("recording", f"route {rec.name}: nothing recorded, discarded")],
                 status_changed=True,
             )
         rec.stop(self._clock(), end)
         self._set("idle", route=rec.name, steps=rec.commands, reason=None)
         log.info("drone %s: route %s recorded, %d commands", self.id, rec.name, rec.commands)
-        return Outbox(
+        return Effects(
             events=[self._event("recording", f"route {rec.name} recorded: {rec.commands} commands")],
             status_changed=True,
         )
 
-    def _start_repeat(self, name: str, mode: Mode) -> Outbox:
+    def _start_repeat(self, name: str, mode: Mode) -> Effects:
         if self._recorder is not None:
             return self._refuse("repeat", f"recording {self._route} in progress: stop it first", name, mode)
         if self.repeating:
-            return Outbox(events=[self._event("rejected", f"already repeating {self._route}")])
+            return Effects(events=[self._event("rejected", f"already repeating {self._route}")])
         try:
             route = self.store.load(name)
         except RouteError as exc:
             return self._refuse("repeat", str(exc), name, mode)
         now = self._clock()
-        reason = refusal(route, self._fix, now, self.cfg.settings())
+        reason = refusal(route, self._fix, now, self.cfg)
         if reason is not None:
             return self._refuse("repeat", reason, route.name, mode)
         self._runs += 1
-        self._repeater = Repeater(route, mode, self.cfg.settings(), f"rrn-{self.id}-{self._runs}")
+        self._repeater = Repeater(route, mode, self.cfg, f"rrn-{self.id}-{self._runs}")
         self._set("repeating", route=route.name, mode=mode, steps=len(route.steps), reason=None)
         out = self._follow_repeat(self._repeater.start(now, self._fix))
         out.events.insert(
@@ -267,11 +271,11 @@ class DroneRrn:
         )
         return out
 
-    def _follow_repeat(self, commands: list[Command] | None = None) -> Outbox:
+    def _follow_repeat(self, commands: list[Command] | None = None) -> Effects:
         """Bring the status in line with the repeater after it acted."""
         rep = self._repeater
         assert rep is not None
-        out = Outbox(commands=list(commands or []), status_changed=True)
+        out = Effects(commands=list(commands or []), status_changed=True)
         if rep.state == "repeating" or self._state != "repeating":
             return out
         self._set(rep.state, reason=rep.reason)
@@ -287,11 +291,11 @@ class DroneRrn:
             )
         return out
 
-    def _refuse(self, what: str, reason: str, route: str | None = None, mode: Mode | None = None) -> Outbox:
+    def _refuse(self, what: str, reason: str, route: str | None = None, mode: Mode | None = None) -> Effects:
         log.warning("drone %s: %s refused: %s", self.id, what, reason)
         self._repeater = None
         self._set("refused", route=route, mode=mode, steps=None, reason=f"{what} refused: {reason}")
-        return Outbox(events=[self._event("refused", f"{what} refused: {reason}")], status_changed=True)
+        return Effects(events=[self._event("refused", f"{what} refused: {reason}")], status_changed=True)
 
     def _set(self, state: RrnState, **fields: object) -> None:
         self._state = state

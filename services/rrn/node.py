@@ -9,9 +9,10 @@ import zenoh
 
 from common import codec, keys
 from common.models import Event, Pose
-from common.session import CONTROLLER_LEASE_MS, guarded, open_session_until, put_bytes, put_msg, reply_msg
+from common.service import BackgroundSession
+from common.session import CONTROLLER_LEASE_MS, guarded, put_bytes, put_msg, reply_msg
 from services.rrn.config import RrnConfig
-from services.rrn.drone import DroneRrn, Outbox
+from services.rrn.drone import DroneRrn, Effects
 
 log = logging.getLogger(__name__)
 
@@ -67,7 +68,7 @@ class DroneNode:
     def tick(self) -> None:
         self.apply(self.rrn.tick())
 
-    def apply(self, out: Outbox) -> None:
+    def apply(self, out: Effects) -> None:
         # One sender at a time, so that commands leave in the order the repeater decided them.
         with self._send_lock:
             for command in out.commands:
@@ -98,26 +99,48 @@ class DroneNode:
         for h in self._handles:
             h.undeclare()
         self._presence.undeclare()
-        self.rrn.close()
 
 
-def run(ids: list[str], cfg: RrnConfig, zenoh_arg: str | None, stop: threading.Event) -> None:
-    """Serve every id until `stop` is set; the session has the controllers' short lease."""
-    with open_session_until(stop, zenoh_arg, lease_ms=CONTROLLER_LEASE_MS) as session:
-        if session is None:
-            return
-        nodes = [DroneNode(session, DroneRrn(i, cfg)) for i in ids]
-        log.info("rrn serving %s, routes in %s", ", ".join(ids), cfg.routes_dir)
+class RrnNode:
+    """Every served drone's DroneRrn, wired to Zenoh once the background session opens.
+
+    The session has the controllers' short lease: a frozen rrn loses its controller token soon.
+    """
+
+    def __init__(self, ids: list[str], cfg: RrnConfig, zenoh_arg: str | None):
+        self.cfg = cfg
+        self.drones = [DroneRrn(i, cfg) for i in ids]
+        self._nodes: list[DroneNode] = []
+        self._bg = BackgroundSession(
+            zenoh_arg, "rrn", on_open=self._declare, on_close=self._undeclare, lease_ms=CONTROLLER_LEASE_MS
+        )
+
+    def run(self, stop: threading.Event) -> None:
+        """Serve every id until `stop` is set; the repeats' clock ticks every `tick_s`."""
+        self._bg.start()
+        log.info("rrn serving %s, routes in %s", ", ".join(d.id for d in self.drones), self.cfg.routes_dir)
         try:
-            ticks_per_status = max(1, round(cfg.status_period_s / cfg.tick_s))
+            ticks_per_status = max(1, round(self.cfg.status_period_s / self.cfg.tick_s))
             n = 0
-            while not stop.wait(cfg.tick_s):
+            while not stop.wait(self.cfg.tick_s):
                 n += 1
-                for node in nodes:
+                for node in self._nodes:
                     node.tick()
                     if n % ticks_per_status == 0:
                         node.publish_status()
         finally:
-            for node in nodes:
-                node.close()
-            log.info("rrn stopped")
+            self.close()
+
+    def close(self) -> None:
+        self._bg.close()
+        for rrn in self.drones:
+            rrn.close()
+        log.info("rrn stopped")
+
+    def _declare(self, session: zenoh.Session) -> None:
+        self._nodes = [DroneNode(session, rrn) for rrn in self.drones]
+
+    def _undeclare(self, session: zenoh.Session) -> None:
+        nodes, self._nodes = self._nodes, []
+        for node in nodes:
+            node.close()

@@ -32,6 +32,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from pydantic import Field
+
+from common.angles import wrap_deg
+from common.config import Section
 from common.models import Command
 from services.rrn.route import Pose4, Route, Step
 
@@ -58,22 +62,23 @@ class Fix:
     stale: bool
 
 
-@dataclass(frozen=True)
-class Settings:
-    validation_radius: float = 0.3  # m
-    correction_speed: int = 60  # cm/s, for go corrections
-    move_speed: int = 100  # cm/s, for converted moves when the route sets no `speed`
-    max_corrections: int = 2  # go corrections per step, at most
-    settle_s: float = 0.4  # wait after an answer, so that the twin's pose has caught up
-    pose_max_age_s: float = 1.0
-    outcome_timeout_s: float = 30.0
-    hold_tolerance: float = 0.05  # m: the stick hold ends this close to the recorded pose (0 disables it)
-    hold_timeout_s: float = 4.0
-    hold_gain: float = 1.2  # 1/s: stick velocity per metre of error
-    hold_max_speed: float = 0.3  # m/s
-    rc_full_speed: float = 1.0  # m/s of a full stick (100), horizontal
-    rc_full_climb: float = 0.8  # m/s of a full stick, vertical
-    rc_period_s: float = 0.1  # the hold sends sticks at most this often
+class Settings(Section):
+    """How a repeat flies and checks; RrnConfig is these fields and the service's own."""
+
+    validation_radius: float = Field(0.3, gt=0.0, le=5.0)  # m: a repeat aborts to a hover beyond it
+    correction_speed: int = Field(60, ge=10, le=100)  # cm/s of closed-loop `go` corrections
+    move_speed: int = Field(100, ge=10, le=100)  # cm/s of converted moves when the route sets no `speed`
+    max_corrections: int = Field(2, ge=0, le=10)  # closed-loop corrections per step
+    settle_s: float = Field(0.4, ge=0.0, le=5.0)  # wait after each answer, so the twin's pose catches up
+    pose_max_age_s: float = Field(1.0, gt=0.0, le=10.0)  # older twin poses count as stale
+    outcome_timeout_s: float = Field(30.0, gt=0.0, le=300.0)  # no answer within it: abort
+    hold_tolerance: float = Field(0.05, ge=0.0, le=1.0)  # m: the stick hold ends this close (0: none)
+    hold_timeout_s: float = Field(4.0, ge=0.0, le=30.0)
+    hold_gain: float = Field(1.2, gt=0.0, le=5.0)  # 1/s: stick velocity per metre of error
+    hold_max_speed: float = Field(0.3, gt=0.0, le=1.0)  # m/s
+    rc_full_speed: float = Field(1.0, gt=0.0)  # m/s of a full stick (100), horizontal
+    rc_full_climb: float = Field(0.8, gt=0.0)  # m/s of a full stick, vertical
+    rc_period_s: float = Field(0.1, gt=0.0)  # the hold sends sticks at most this often
 
 
 @dataclass(frozen=True)
@@ -81,10 +86,6 @@ class Outcome:
     token: str | int
     kind: OutcomeKind
     detail: str | None = None  # the reply (answered) or the reason (failed, rejected)
-
-
-def wrap180(deg: float) -> float:
-    return (deg + 180.0) % 360.0 - 180.0
 
 
 def body_offset_cm(current: Pose4, target: Pose4) -> tuple[int, int, int]:
@@ -114,7 +115,7 @@ def go_commands(current: Pose4, target: Pose4, speed: int) -> list[Command]:
 
 def rotation_to(current_yaw: float, target_yaw: float) -> Command | None:
     """`cw`/`ccw` by the shorter way to `target_yaw` (counter-clockwise positive); None under 1 deg."""
-    delta = wrap180(target_yaw - current_yaw)
+    delta = wrap_deg(target_yaw - current_yaw)
     degrees = round(abs(delta))
     if degrees < 1:
         return None
@@ -233,8 +234,10 @@ class Repeater:
         if outcome.kind == "rejected":
             return self._abort(f"driver rejected {text!r}: {outcome.detail}", True)
         if outcome.kind == "failed":
-            # The driver lands after a failed command; a stop now would only delay that.
-            return self._abort(f"{text!r} failed: {outcome.detail}", False)
+            # Unanswered, the move may or may not have flown (the driver does not repeat it and
+            # keeps the drone in the air): hover where it is. Where the driver lands instead (an
+            # error answer, a lost link), it lets no stop supersede the landing.
+            return self._abort(f"{text!r} failed: {outcome.detail}", True)
         if (outcome.detail or "").strip().lower().startswith("error"):
             return self._abort(f"drone answered {outcome.detail!r} to {text!r}", False)
         self._waiting = None

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.angles import wrap_deg
+
 GRAVITY = 9.81
 
 OFF = 0
@@ -43,11 +45,6 @@ class PhysicsParams:
     slow_drift_tau: float = 20.0  # s, correlation time of the slow drift
     arrive_tol: float = 0.002  # m
     arrive_yaw_tol: float = 0.2  # deg
-
-
-def wrap_deg(a: np.ndarray | float) -> np.ndarray | float:
-    """Angle in (-180, 180]."""
-    return -((-np.asarray(a) + 180.0) % 360.0 - 180.0)
 
 
 class Physics:
@@ -127,7 +124,7 @@ class Physics:
         return out
 
     def yaw_wrapped(self) -> np.ndarray:
-        return np.asarray(wrap_deg(self.yaw))
+        return wrap_deg(self.yaw)
 
     def body_to_world(self, i: int, v: np.ndarray) -> np.ndarray:
         c, s = np.cos(np.radians(self.yaw[i])), np.sin(np.radians(self.yaw[i]))

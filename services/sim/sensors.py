@@ -17,7 +17,8 @@ from typing import Literal
 import numpy as np
 
 from common import sdk
-from services.sim.physics import GRAVITY, Physics, wrap_deg
+from common.angles import wrap_deg
+from services.sim.physics import GRAVITY, Physics
 from services.sim.power import Power
 
 VelocityUnit = Literal["dm/s", "cm/s"]
@@ -86,7 +87,7 @@ class Sensors:
         tof = z * 100.0 + TOF_GROUND_CM + jitter(p.tof_noise_cm)
         tof = np.where(tof > TOF_MAX_CM, TOF_OUT_OF_RANGE, np.maximum(tof, 0.0))
         baro = p.baro_base_m + z + jitter(p.baro_noise_m)
-        yaw_cw = -np.asarray(wrap_deg(physics.yaw))
+        yaw_cw = wrap_deg(-physics.yaw)  # the SDK's yaw: clockwise positive
         templ = np.floor(power.temperature)
         temph = templ + 2.0
         bat = np.round(power.battery)

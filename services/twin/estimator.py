@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+from common.angles import wrap_deg
 from common.models import FlightState, StateFrame
 from services.twin.config import TwinConfig
 
@@ -34,11 +35,6 @@ MOVING = frozenset(
         FlightState.ROTATING_CCW,
     }
 )
-
-
-def wrap_deg(angle: float) -> float:
-    """An angle in degrees brought into [-180, 180)."""
-    return (angle + 180.0) % 360.0 - 180.0
 
 
 @dataclass(frozen=True)

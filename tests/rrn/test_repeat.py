@@ -141,6 +141,19 @@ def test_an_error_answer_aborts_the_repeat(route: Route):
     assert rep.state == "aborted" and "error Motor stop" in (rep.reason or "")
 
 
+def test_a_failed_move_aborts_the_repeat_with_stop_so_the_drone_hovers(route: Route):
+    rep = Repeater(route, "open", Settings(settle_s=0.0), "t")
+    first = rep.start(0.0, fix(0.0, 0, 0, 0))
+    rep.on_outcome(1.0, Outcome(first[0].token, "answered", "ok"))
+    move = rep.tick(6.0, fix(6.0, 0, 0, 0.8))
+    assert [c.sdk_text() for c in move] == ["forward 50"]
+    reason = "no answer within 9.0 s; not repeated, outcome unknown (link up)"
+    out = rep.on_outcome(15.0, Outcome(move[0].token, "failed", reason))
+    assert [c.cmd for c in out] == ["stop"] and out[0].token not in (None, move[0].token)
+    assert rep.state == "aborted" and "outcome unknown" in (rep.reason or "")
+    assert rep.tick(16.0, fix(16.0, 0.5, 0, 0.8)) == []
+
+
 def test_no_answer_in_time_aborts_with_stop(route: Route):
     rep = Repeater(route, "open", Settings(outcome_timeout_s=5.0), "t")
     rep.start(0.0, fix(0.0, 0, 0, 0))

@@ -3,7 +3,7 @@ import math
 import pytest
 
 from services.twin.config import TwinConfig
-from services.twin.estimator import PoseEstimator, wrap_deg
+from services.twin.estimator import PoseEstimator
 from tests.twin.frames import frame
 
 
@@ -128,8 +128,3 @@ def test_uncertainty_grows_with_flying_and_not_while_still():
 def test_standing_on_the_ground_readings_do_not_move_the_drone():
     e = run(PoseEstimator(TwinConfig()), ticks(2.0), airborne=False, vgx=1, vgy=-1, h=0, tof=10)
     assert (e.x, e.y, e.sigma_xy) == (0.0, 0.0, 0.0)
-
-
-@pytest.mark.parametrize("angle,wrapped", [(190.0, -170.0), (-180.0, -180.0), (180.0, -180.0), (359.0, -1.0)])
-def test_wrap_deg(angle: float, wrapped: float):
-    assert wrap_deg(angle) == pytest.approx(wrapped)
