@@ -1,27 +1,27 @@
-"""tello-sim: simulated Tello drones speaking the SDK over UDP on loopback."""
+"""tello-sim: simulated Tello drones: the real SDK over UDP on loopback, truth and faults over Zenoh."""
 
 from __future__ import annotations
 
 import argparse
-import logging
-import time
 
 from common import addressing
-from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
-from common.config import load_section
-from services.sim.camera import Cameras
+from common.service import ServiceContext, ServiceSpec, service_main
 from services.sim.config import SimConfig
 from services.sim.node import SimNode
-from services.sim.udp import SimBindError, UdpServer
-from services.sim.world import World
-
-log = logging.getLogger(__name__)
 
 
-def parser() -> argparse.ArgumentParser:
-    p = base_parser(
-        "tello-sim", "Simulated Tello drones: the real SDK over UDP on loopback, truth and faults over Zenoh."
-    )
+class _CameraSize(argparse.Action):
+    """`--camera-size WxH` sets the two fields it stands for, camera_width and camera_height."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[no-untyped-def]
+        try:
+            w, h = (int(v) for v in str(values).lower().split("x"))
+        except ValueError:
+            parser.error(f"argument --camera-size: {values!r}: give WIDTHxHEIGHT, e.g. 320x240")
+        namespace.camera_width, namespace.camera_height = w, h
+
+
+def _flags(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--ip",
         metavar="BASE",
@@ -31,7 +31,10 @@ def parser() -> argparse.ArgumentParser:
         "--port", type=int, help=f"command port of every drone (default {addressing.TELLO_CMD_PORT})"
     )
     p.add_argument(
-        "--state-port", type=int, help=f"port state is sent to (default {addressing.TELLO_STATE_PORT})"
+        "--state-port",
+        dest="state_port",
+        type=int,
+        help=f"port state is sent to (default {addressing.TELLO_STATE_PORT})",
     )
     p.add_argument(
         "--interface",
@@ -42,100 +45,37 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=int, help="seed of noise, drift and fault dice (default 0)")
     p.add_argument(
-        "--mission-pad", action="store_true", default=None, help="prefix state with the mission-pad fields"
+        "--mission-pad",
+        dest="mission_pad",
+        action="store_true",
+        default=None,
+        help="prefix state with the mission-pad fields",
     )
     p.add_argument("--drift", type=float, nargs=2, metavar=("VX", "VY"), help="wind, world frame m/s")
     p.add_argument(
         "--camera-size",
         metavar="WxH",
-        type=_size,
+        action=_CameraSize,
         help="camera frames, e.g. 320x240 for a fleet (default 960x720, the real Tello's)",
     )
     p.add_argument(
-        "--no-noise", action="store_true", help="no sensor noise, jitter or slow drift (deterministic)"
+        "--no-noise",
+        dest="noise",
+        action="store_false",
+        default=None,
+        help="no sensor noise, jitter or slow drift (deterministic)",
     )
-    return p
 
 
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: give WIDTHxHEIGHT, e.g. 320x240") from None
-    return w, h
+SPEC = ServiceSpec("tello-sim", __doc__, "sim", SimConfig, add_flags=_flags)
 
 
-def config_from(args: argparse.Namespace) -> SimConfig:
-    size = args.camera_size or (None, None)
-    overrides: dict[str, object] = {
-        "camera_width": size[0],
-        "camera_height": size[1],
-        "ip": args.ip,
-        "port": args.port,
-        "state_port": args.state_port,
-        "interface": args.interface,
-        "seed": args.seed,
-        "mission_pad": args.mission_pad,
-        "drift": tuple(args.drift) if args.drift else None,
-        "noise": False if args.no_noise else None,
-    }
-    return load_section(SimConfig, args.config, "sim", overrides)
+def serve(ctx: ServiceContext[SimConfig]) -> None:
+    SimNode(ctx.ids, ctx.config, ctx.zenoh_arg).run(ctx.stop)
 
 
-def addresses(cfg: SimConfig, ids: list[str]) -> list[tuple[str, int]]:
-    numbers = addressing.drone_numbers(ids)
-    if cfg.interface is not None:
-        if len(cfg.interface) != len(ids):
-            fail(f"--interface: {len(cfg.interface)} name(s) for {len(ids)} drone(s); give one per drone")
-        try:
-            addressing.check_interfaces(cfg.interface)
-        except ValueError as exc:
-            fail(f"--interface: {exc}")
-        out = [(cfg.ip, cfg.port) for _ in ids]
-    else:
-        try:
-            out = [(addressing.drone_address(cfg.ip, numbers[i]), cfg.port) for i in ids]
-        except ValueError as exc:
-            fail(f"--ip {cfg.ip}: {exc}")
-    if not all(addressing.is_loopback(a) for a, _ in out):
-        fail(f"--ip {cfg.ip}: the sim binds loopback addresses only (127.x.y.z)")
-    return out
-
-
-def main() -> None:
-    run_main(_main)
-
-
-def _main() -> int:
-    args = parser().parse_args()
-    setup_logging(args.log_level)
-    ids = drone_ids(args)
-    cfg = config_from(args)
-    stop = stop_event()
-    world = World(ids, cfg.world_params(), time.monotonic())
-    node = SimNode(args.zenoh, ids)
-    cameras = Cameras(ids, cfg.camera_params())
-    server = UdpServer(
-        world,
-        addresses(cfg, ids),
-        cfg.physics_hz,
-        cfg.state_hz,
-        edge=node,
-        cameras=cameras,
-        interfaces=cfg.interface,
-    )
-    try:
-        server.open()
-    except SimBindError as exc:
-        fail(str(exc))
-    node.start()
-    try:
-        server.run(stop)
-    finally:
-        server.close()
-        node.close()
-    log.info("sim: stopped")
-    return 0
+def main(argv: list[str] | None = None) -> None:
+    service_main(SPEC, serve, argv)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,8 @@
-"""The Zenoh edge of the sim: truth out, faults in, presence tokens.
+"""The sim's node: the UDP loop, and its Zenoh edge (truth out, faults in, presence tokens).
 
-The session is opened in a background thread and retried until a router
-answers, so the UDP side never waits for Zenoh: without a router the
-drones fly and answer as usual; truth and faults start when it appears.
+The session opens in the background (common.service.BackgroundSession), so the
+UDP side never waits for Zenoh: without a router the drones fly and answer as
+usual; truth and faults start when it appears.
 """
 
 from __future__ import annotations
@@ -10,17 +10,22 @@ from __future__ import annotations
 import logging
 import queue
 import threading
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 
 import zenoh
 
-from common import codec, keys
+from common import addressing, codec, keys
+from common.config import ConfigError
 from common.models import SimFaults, SimTruth
-from common.session import make_config, msgpack_publisher
+from common.service import BackgroundSession
+from common.session import msgpack_publisher
+from services.sim.camera import Cameras
+from services.sim.config import SimConfig
+from services.sim.udp import SimBindError, UdpServer
+from services.sim.world import World
 
 log = logging.getLogger(__name__)
-
-CONNECT_ATTEMPT_MS = 1000  # one open attempt; then try again, so that close() is never stuck
 
 
 def decode_faults(payload: bytes) -> SimFaults:
@@ -30,35 +35,75 @@ def decode_faults(payload: bytes) -> SimFaults:
     return codec.decode(payload, SimFaults)
 
 
+def addresses(cfg: SimConfig, ids: list[str]) -> list[tuple[str, int]]:
+    """Each drone's command address: drone n at ip+n-1, or all at `ip` on their own interfaces."""
+    numbers = addressing.drone_numbers(ids)
+    if cfg.interface is not None:
+        if len(cfg.interface) != len(ids):
+            raise ConfigError(
+                f"--interface: {len(cfg.interface)} name(s) for {len(ids)} drone(s); give one per drone"
+            )
+        try:
+            addressing.check_interfaces(cfg.interface)
+        except ValueError as exc:
+            raise ConfigError(f"--interface: {exc}") from None
+        out = [(cfg.ip, cfg.port) for _ in ids]
+    else:
+        try:
+            out = [(addressing.drone_address(cfg.ip, numbers[i]), cfg.port) for i in ids]
+        except ValueError as exc:
+            raise ConfigError(f"--ip {cfg.ip}: {exc}") from None
+    if not all(addressing.is_loopback(a) for a, _ in out):
+        raise ConfigError(f"--ip {cfg.ip}: the sim binds loopback addresses only (127.x.y.z)")
+    return out
+
+
 class SimNode:
-    def __init__(self, zenoh_arg: str | None, ids: list[str]):
-        # Built here, not in the thread: a bad --zenoh is the caller's one-line error.
-        self.conf = make_config(zenoh_arg)
-        self.conf.insert_json5("connect/timeout_ms", str(CONNECT_ATTEMPT_MS))
+    """The simulated fleet's UDP loop, with truth out and faults in once the background session opens."""
+
+    def __init__(self, ids: list[str], cfg: SimConfig, zenoh_arg: str | None):
         self.ids = ids
+        self.cfg = cfg
+        self._addresses = addresses(cfg, ids)
         self._faults: queue.SimpleQueue[tuple[int, SimFaults]] = queue.SimpleQueue()
         self._publishers: list[zenoh.Publisher] = []
-        self._ready = threading.Event()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._main, name="sim-zenoh", daemon=True)
+        self._declared: list[zenoh.Subscriber | zenoh.LivelinessToken] = []
+        self._bg = BackgroundSession(zenoh_arg, "sim", on_open=self._declare, on_close=self._undeclare)
 
-    def start(self) -> None:
-        self._thread.start()
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(CONNECT_ATTEMPT_MS / 1000.0 + 5.0)
+    def run(self, stop: threading.Event) -> None:
+        """Fly and answer on UDP until `stop` is set; Zenoh joins in whenever a router answers."""
+        world = World(self.ids, self.cfg.world_params(), time.monotonic())
+        server = UdpServer(
+            world,
+            self._addresses,
+            self.cfg.physics_hz,
+            self.cfg.state_hz,
+            edge=self,
+            cameras=Cameras(self.ids, self.cfg.camera_params()),
+            interfaces=self.cfg.interface,
+        )
+        try:
+            server.open()
+        except SimBindError as exc:
+            raise ConfigError(str(exc)) from None
+        self._bg.start()
+        try:
+            server.run(stop)
+        finally:
+            server.close()
+            self._bg.close()
+            log.info("sim: stopped")
 
     # ---- Edge (called from the UDP loop) --------------------------------
 
     def ready(self) -> bool:
-        return self._ready.is_set() and not self._stop.is_set()
+        return self._bg.session is not None
 
     def publish_truths(self, indices: Sequence[int], truths: list[SimTruth]) -> None:
+        publishers = self._publishers
         for i, truth in zip(indices, truths):
-            pub = self._publishers[i]
             try:
-                pub.put(codec.to_msgpack(truth))
+                publishers[i].put(codec.to_msgpack(truth))
             except Exception as exc:  # a session closing under us; the next tick checks ready()
                 log.debug("drone %s: truth not published: %s", truth.id, exc)
                 return
@@ -71,46 +116,28 @@ class SimNode:
             except queue.Empty:
                 return out
 
-    # ---- the session thread ---------------------------------------------
+    # ---- the session's declarations -------------------------------------
 
-    def _main(self) -> None:
-        zenoh.try_init_log_from_env()
-        waiting_logged = False
-        while not self._stop.is_set():
-            try:
-                session = zenoh.open(self.conf)
-            except Exception as exc:  # zenoh.ZError, or a config zenoh refuses only at open
-                if not waiting_logged:
-                    log.info("sim: no Zenoh router yet (%s); UDP runs, retrying", str(exc).split(" at ")[0])
-                    waiting_logged = True
-                self._stop.wait(0.2)
-                continue
-            try:
-                self._serve(session)
-            finally:
-                self._ready.clear()
-                session.close()
-            return
-
-    def _serve(self, session: zenoh.Session) -> None:
-        tokens = [session.liveliness().declare_token(keys.alive(i, "sim")) for i in self.ids]
-        subs = [
+    def _declare(self, session: zenoh.Session) -> None:
+        self._declared = [session.liveliness().declare_token(keys.alive(i, "sim")) for i in self.ids]
+        self._declared += [
             session.declare_subscriber(keys.sim_faults(drone_id), self._on_faults(index, drone_id))
             for index, drone_id in enumerate(self.ids)
         ]
         # DROP: a slow router must never stall the UDP loop that publishes.
         self._publishers = [msgpack_publisher(session, keys.sim_truth(i), block=False) for i in self.ids]
-        self._ready.set()
         log.info(
             "sim: Zenoh session open; truth on %s",
             keys.sim_truth(self.ids[0]) + (" ..." if len(self.ids) > 1 else ""),
         )
-        self._stop.wait()
-        self._ready.clear()
-        for item in [*self._publishers, *subs, *tokens]:
-            item.undeclare()
 
-    def _on_faults(self, index: int, drone_id: str):  # type: ignore[no-untyped-def]
+    def _undeclare(self, session: zenoh.Session) -> None:
+        publishers, self._publishers = self._publishers, []
+        for item in [*publishers, *self._declared]:
+            item.undeclare()
+        self._declared = []
+
+    def _on_faults(self, index: int, drone_id: str) -> Callable[[zenoh.Sample], None]:
         def callback(sample: zenoh.Sample) -> None:
             try:
                 faults = decode_faults(sample.payload.to_bytes())
