@@ -7,6 +7,7 @@ drone at once. Nothing outside this module writes a `tello/...` string.
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 
 ROOT = "tello"
 ANY = "*"
@@ -107,12 +108,28 @@ def alive_control_all(drone_id: str) -> str:
     return _key(drone_id, "alive", "control", "*")
 
 
+def alive_all(drone_id: str = ANY) -> str:
+    """Every presence and controller token of a drone (of every drone by default)."""
+    return _key(drone_id, "alive", "**")
+
+
+@dataclass(frozen=True)
+class ParsedKey:
+    drone_id: str
+    suffix: str  # what follows the id: `state`, `twin/pose`, `alive/control/teleop`
+
+
+def parse(key: str) -> ParsedKey:
+    """The id and the suffix of a concrete `tello/<id>/...` key; ValueError if it is not one."""
+    parts = str(key).split("/", 2)
+    if len(parts) < 3 or parts[0] != ROOT or not parts[2]:
+        raise ValueError(f"not a tello key: {key!r}")
+    return ParsedKey(validate_id(parts[1]), parts[2])
+
+
 def drone_id_of(key: str) -> str:
     """The id chunk of a concrete `tello/<id>/...` key."""
-    parts = str(key).split("/")
-    if len(parts) < 3 or parts[0] != ROOT:
-        raise ValueError(f"not a tello key: {key!r}")
-    return validate_id(parts[1])
+    return parse(key).drone_id
 
 
 def fleet() -> str:
@@ -122,6 +139,4 @@ def fleet() -> str:
 
 def retarget(key: str, drone_id: str) -> str:
     """The same `tello/<id>/...` key for another drone id (a replay under another id)."""
-    drone_id_of(key)
-    _, _, rest = str(key).split("/", 2)
-    return _key(drone_id, rest)
+    return _key(drone_id, parse(key).suffix)

@@ -2,39 +2,39 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
-from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
-from common.config import load_section
-from common.session import open_session_until
+from common.config import ConfigError
+from common.service import ServiceContext, ServiceSpec, service_main
 from services.twin.config import TwinConfig
 from services.twin.node import TwinNode
 
 
-def _main() -> int:
-    parser = base_parser("tello-twin", __doc__.splitlines()[0])
+def _flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--record-dir",
+        dest="record_dir",
         metavar="DIR",
         help="directory for trajectory and command-log CSVs (config [twin] record_dir; default ./recordings)",
     )
-    args = parser.parse_args()
-    setup_logging(args.log_level)
-    ids = drone_ids(args)
-    cfg = load_section(TwinConfig, args.config, "twin", {"record_dir": args.record_dir})
+
+
+SPEC = ServiceSpec("tello-twin", __doc__, "twin", TwinConfig, add_flags=_flags)
+
+
+def serve(ctx: ServiceContext[TwinConfig]) -> None:
     try:
-        Path(cfg.record_dir).mkdir(parents=True, exist_ok=True)
+        Path(ctx.config.record_dir).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        fail(f"record_dir {cfg.record_dir}: cannot create it: {exc.strerror or exc} (use --record-dir DIR)")
-    stop = stop_event()
-    with open_session_until(stop, args.zenoh) as session:
-        if session is not None:
-            TwinNode(session, ids, cfg).run(stop)
-    return 0
+        raise ConfigError(
+            f"record_dir {ctx.config.record_dir}: cannot create it: {exc.strerror or exc} (use --record-dir DIR)"
+        ) from None
+    TwinNode(ctx.ids, ctx.config, ctx.zenoh_arg).run(ctx.stop)
 
 
-def main() -> None:
-    run_main(_main)
+def main(argv: list[str] | None = None) -> None:
+    service_main(SPEC, serve, argv)
 
 
 if __name__ == "__main__":

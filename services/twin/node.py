@@ -21,6 +21,7 @@ from pydantic import ValidationError
 
 from common import codec, keys
 from common.models import Event, Pose, StateFrame
+from common.service import BackgroundSession
 from common.session import guarded, msgpack_publisher, put_msg, query_param, reply_msg
 from services.twin.config import TwinConfig
 from services.twin.recording import Recorder
@@ -33,34 +34,22 @@ SERVICE = "twin"
 
 
 class TwinNode:
-    def __init__(self, session: zenoh.Session, ids: list[str], cfg: TwinConfig):
-        self._session = session
+    """Every served drone's DroneTwin, wired to Zenoh once the background session opens."""
+
+    def __init__(self, ids: list[str], cfg: TwinConfig, zenoh_arg: str | None):
         self._cfg = cfg
         record_dir = Path(cfg.record_dir)
         self.twins: dict[str, DroneTwin] = {
             i: DroneTwin(i, cfg, Recorder(record_dir, i, cfg.trajectory_memory)) for i in ids
         }
+        self._session: zenoh.Session | None = None
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._declared: list[zenoh.Subscriber | zenoh.Queryable | zenoh.LivelinessToken] = []
-
-    def start(self) -> None:
-        s = self._session
-        for i in self.twins:
-            self._publishers[i] = msgpack_publisher(s, keys.twin_pose(i))
-        self._listen(keys.state, self._on_state)
-        self._listen(keys.cmd, self._on_cmd)
-        self._listen(keys.events, self._on_event)
-        self._listen(keys.twin_record, self._on_record)
-        self._answer(keys.twin_pose, lambda q, t: reply_msg(q, keys.twin_pose(t.id), t.pose()))
-        self._answer(keys.twin_state, lambda q, t: reply_msg(q, keys.twin_state(t.id), t.state()))
-        self._answer(keys.twin_trajectory, self._reply_trajectory)
-        for i in self.twins:  # last: a token means this twin listens and answers
-            self._declared.append(s.liveliness().declare_token(keys.alive(i, SERVICE)))
-        log.info("twin serving %d drone(s): %s", len(self.twins), " ".join(list(self.twins)[:20]))
+        self._bg = BackgroundSession(zenoh_arg, SERVICE, on_open=self._declare, on_close=self._undeclare)
 
     def run(self, stop: threading.Event) -> None:
         """Serve until `stop` is set, checking freshness `check_hz` times a second; then close."""
-        self.start()
+        self._bg.start()
         try:
             while not stop.wait(1.0 / self._cfg.check_hz):
                 self.check()
@@ -68,6 +57,8 @@ class TwinNode:
             self.close()
 
     def check(self) -> None:
+        if self._session is None:
+            return
         for twin in self.twins.values():
             stale = twin.check()
             if stale is not None:
@@ -76,21 +67,42 @@ class TwinNode:
                 self._emit([event])
 
     def close(self) -> None:
+        self._bg.close()
+        for twin in self.twins.values():
+            twin.close()
+        log.info("twin stopped, recordings closed")
+
+    def _declare(self, session: zenoh.Session) -> None:
+        self._session = session
+        for i in self.twins:
+            self._publishers[i] = msgpack_publisher(session, keys.twin_pose(i))
+        self._listen(keys.state, self._on_state)
+        self._listen(keys.cmd, self._on_cmd)
+        self._listen(keys.events, self._on_event)
+        self._listen(keys.twin_record, self._on_record)
+        self._answer(keys.twin_pose, lambda q, t: reply_msg(q, keys.twin_pose(t.id), t.pose()))
+        self._answer(keys.twin_state, lambda q, t: reply_msg(q, keys.twin_state(t.id), t.state()))
+        self._answer(keys.twin_trajectory, self._reply_trajectory)
+        for i in self.twins:  # last: a token means this twin listens and answers
+            self._declared.append(session.liveliness().declare_token(keys.alive(i, SERVICE)))
+        log.info("twin serving %d drone(s): %s", len(self.twins), " ".join(list(self.twins)[:20]))
+
+    def _undeclare(self, session: zenoh.Session) -> None:
+        self._session = None
         for d in reversed(self._declared):
             d.undeclare()
         self._declared.clear()
         for p in self._publishers.values():
             p.undeclare()
         self._publishers.clear()
-        for twin in self.twins.values():
-            twin.close()
-        log.info("twin stopped, recordings closed")
 
     # ---- declarations -----------------------------------------------------
 
     def _listen(self, key_of: Callable[[str], str], handler: Callable[[DroneTwin, bytes], None]) -> None:
+        assert self._session is not None
+
         def on_sample(sample: zenoh.Sample) -> None:
-            twin = self.twins.get(_id_chunk(str(sample.key_expr)))
+            twin = self.twins.get(keys.parse(str(sample.key_expr)).drone_id)
             if twin is not None:
                 handler(twin, sample.payload.to_bytes())
 
@@ -104,6 +116,8 @@ class TwinNode:
     def _answer(
         self, key_of: Callable[[str], str], handler: Callable[[zenoh.Query, DroneTwin], None]
     ) -> None:
+        assert self._session is not None
+
         def on_query(query: zenoh.Query, ids: list[str]) -> None:
             asked = zenoh.KeyExpr(str(query.key_expr))
             for i in ids:
@@ -172,9 +186,5 @@ class TwinNode:
                 log.info("drone %s: fresh again", e.id)
             elif e.type == "info":
                 log.warning("drone %s: %s", e.id, e.reason)
-            put_msg(self._session, keys.events(e.id), e)
-
-
-def _id_chunk(key: str) -> str:
-    parts = key.split("/", 2)
-    return parts[1] if len(parts) > 2 else ""
+            if self._session is not None:
+                put_msg(self._session, keys.events(e.id), e)
