@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import logging
-import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -80,53 +79,6 @@ def open_session(zenoh_arg: str | None = None, lease_ms: int | None = None) -> I
         yield session
     finally:
         session.close()
-
-
-@contextmanager
-def open_session_until(
-    stop: threading.Event, zenoh_arg: str | None = None, lease_ms: int | None = None
-) -> Iterator[zenoh.Session | None]:
-    """Like open_session, but wait for the router in a worker thread.
-
-    zenoh.open blocks in native code until a router answers, and Python runs
-    signal handlers only in the main thread: a service blocked there would
-    ignore SIGINT/SIGTERM. Yields None if `stop` is set before the session opens.
-    """
-    conf = make_config(zenoh_arg, lease_ms)
-    zenoh.try_init_log_from_env()
-    lock = threading.Lock()
-    opened = threading.Event()
-    result: list[zenoh.Session | BaseException] = []
-    abandoned = False
-
-    def opener() -> None:
-        try:
-            got: zenoh.Session | BaseException = zenoh.open(conf)
-        except Exception as exc:
-            got = exc
-        with lock:
-            if abandoned and isinstance(got, zenoh.Session):
-                got.close()
-                return
-            result.append(got)
-        opened.set()
-
-    threading.Thread(target=opener, name="zenoh-open", daemon=True).start()
-    while not opened.wait(0.1):
-        if stop.is_set():
-            break
-    with lock:
-        abandoned = not result
-    if abandoned:
-        yield None
-        return
-    got = result[0]
-    if isinstance(got, BaseException):
-        raise SessionConfigError(f"cannot open the Zenoh session: {got}")
-    try:
-        yield got
-    finally:
-        got.close()
 
 
 def put_msg(session: zenoh.Session, key: str, msg: BaseModel) -> None:

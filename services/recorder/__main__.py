@@ -6,22 +6,29 @@ import argparse
 from pathlib import Path
 
 from common import keys
-from common.cli import base_parser, fail, run_main, setup_logging, stop_event
-from common.config import load_section
+from common.cli import fail, run_main, setup_logging, stop_event
+from common.service import ServiceContext, ServiceSpec, service_main
 from services.recorder.config import RecorderConfig
-from services.recorder.node import ReplayPlan, record, replay
+from services.recorder.node import RecorderNode, ReplayPlan, replay
 
 
-def _record() -> int:
-    parser = base_parser("tello-record", "Record every key of the fleet (tello/**) into rotating MCAP files.")
+def _flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--dir", metavar="DIR", help="where the MCAP files go (default: [recorder] dir, ./flights)"
     )
-    args = parser.parse_args()
-    setup_logging(args.log_level)
-    cfg = load_section(RecorderConfig, args.config, "recorder", {"dir": args.dir})
-    record(cfg, args.zenoh, stop_event())
-    return 0
+
+
+SPEC = ServiceSpec(
+    "tello-record",
+    "Record every key of the fleet (tello/**) into rotating MCAP files.",
+    "recorder",
+    RecorderConfig,
+    add_flags=_flags,
+)
+
+
+def serve(ctx: ServiceContext[RecorderConfig]) -> None:
+    RecorderNode(ctx.config, ctx.zenoh_arg).run(ctx.stop)
 
 
 def _rename(pairs: list[str]) -> dict[str, str]:
@@ -71,8 +78,8 @@ def _replay() -> int:
     return 0
 
 
-def main() -> None:
-    run_main(_record)
+def main(argv: list[str] | None = None) -> None:
+    service_main(SPEC, serve, argv)
 
 
 def replay_main() -> None:

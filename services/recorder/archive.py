@@ -43,14 +43,8 @@ _MODELS: dict[str, type[BaseModel]] = {
 }
 
 
-def suffix_of(key: str) -> str:
-    """`state` of `tello/1/state`, `twin/pose` of `tello/1/twin/pose`."""
-    keys.drone_id_of(key)
-    return key.split("/", 2)[2]
-
-
 def model_of(key: str) -> type[BaseModel] | None:
-    return _MODELS.get(suffix_of(key))
+    return _MODELS.get(keys.parse(key).suffix)
 
 
 @dataclass(frozen=True)

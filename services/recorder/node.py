@@ -12,8 +12,9 @@ from pathlib import Path
 import zenoh
 
 from common import keys
-from common.session import guarded, open_session_until, put_bytes
-from services.recorder.archive import Outgoing, Pacer, Record, suffix_of, to_outgoing, to_record
+from common.service import BackgroundSession
+from common.session import guarded, put_bytes
+from services.recorder.archive import Outgoing, Pacer, Record, to_outgoing, to_record
 from services.recorder.config import RecorderConfig
 from services.recorder.reader import read_recording
 from services.recorder.writer import FlightWriter
@@ -24,12 +25,30 @@ TICK_S = 0.1
 
 
 class RecorderNode:
-    """One subscriber on `tello/**`; the writer behind one lock (Zenoh calls back on several threads)."""
+    """One subscriber on `tello/**` once the background session opens; the writer behind one lock."""
 
-    def __init__(self, session: zenoh.Session, cfg: RecorderConfig):
+    def __init__(self, cfg: RecorderConfig, zenoh_arg: str | None):
         self.writer = FlightWriter(cfg)
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()  # Zenoh calls back on several threads
+        self._sub: zenoh.Subscriber | None = None
+        self._bg = BackgroundSession(zenoh_arg, "recorder", on_open=self._declare, on_close=self._undeclare)
+
+    def run(self, stop: threading.Event) -> None:
+        """Record until `stop` is set; the writer rotates and flushes on each tick."""
+        self._bg.start()
+        try:
+            while not stop.wait(TICK_S):
+                self.tick()
+        finally:
+            self.close()
+
+    def _declare(self, session: zenoh.Session) -> None:
         self._sub = session.declare_subscriber(keys.fleet(), guarded("recorder", self._on_sample))
+
+    def _undeclare(self, session: zenoh.Session) -> None:
+        if self._sub is not None:
+            self._sub.undeclare()
+            self._sub = None
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         self.apply(to_record(str(sample.key_expr), sample.payload.to_bytes(), time.time()))
@@ -43,21 +62,9 @@ class RecorderNode:
             self.writer.tick()
 
     def close(self) -> None:
-        self._sub.undeclare()
+        self._bg.close()
         with self._lock:
             self.writer.close()
-
-
-def record(cfg: RecorderConfig, zenoh_arg: str | None, stop: threading.Event) -> None:
-    with open_session_until(stop, zenoh_arg) as session:
-        if session is None:
-            return
-        node = RecorderNode(session, cfg)
-        try:
-            while not stop.wait(TICK_S):
-                node.tick()
-        finally:
-            node.close()
 
 
 @dataclass(frozen=True)
@@ -72,16 +79,18 @@ def outgoing(plan: ReplayPlan) -> Iterable[Outgoing]:
     """The recording's messages in file order, filtered and renamed as the plan asks."""
     for path in plan.files:
         for stored in read_recording(path):
-            if plan.only and suffix_of(stored.key) not in plan.only:
+            parsed = keys.parse(stored.key)
+            if plan.only and parsed.suffix not in plan.only:
                 continue
-            drone = keys.drone_id_of(stored.key)
-            key = keys.retarget(stored.key, plan.rename[drone]) if drone in plan.rename else stored.key
+            renamed = plan.rename.get(parsed.drone_id)
+            key = stored.key if renamed is None else keys.retarget(stored.key, renamed)
             yield to_outgoing(stored.form, key, stored.data, stored.log_time_ns)
 
 
 def replay(plan: ReplayPlan, zenoh_arg: str | None, stop: threading.Event) -> int:
     """Put every planned message at its pace; returns how many were put."""
-    with open_session_until(stop, zenoh_arg) as session:
+    with BackgroundSession(zenoh_arg, "replay") as bg:
+        session = bg.wait(stop)
         if session is None:
             return 0
         sent = 0

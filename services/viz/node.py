@@ -20,7 +20,8 @@ from pydantic import BaseModel
 from common import codec, keys
 from common.config import ConfigError
 from common.models import DriverStatus, Event, Pose, RrnStatus, SimTruth, StateFrame
-from common.session import guarded, open_session_until
+from common.service import BackgroundSession
+from common.session import guarded
 from services.viz.config import VizConfig
 from services.viz.scene import FleetScene, JsonMessage, Publication
 
@@ -39,11 +40,11 @@ _TYPED: dict[type, Callable[..., Any]] = {
 class VizNode:
     """One Foxglove server for every served drone."""
 
-    def __init__(self, session: zenoh.Session, ids: list[str], cfg: VizConfig):
-        self.session = session
+    def __init__(self, ids: list[str], cfg: VizConfig, zenoh_arg: str | None):
         self.ids = frozenset(ids)
         self.cfg = cfg
         self.scene = FleetScene(trail_points=cfg.trail_points, scene_hz=cfg.scene_hz)
+        self._bg = BackgroundSession(zenoh_arg, "viz", on_open=self._declare, on_close=self._undeclare)
         self.context = foxglove.Context()
         try:
             self.server = foxglove.start_server(
@@ -59,18 +60,46 @@ class VizNode:
             ) from None
         self._channels: dict[str, Any] = {}
         self._lock = threading.Lock()  # Zenoh calls back on several threads; the scene is one state
-        self._handles = [
-            self._listen(keys.twin_pose, Pose, self.scene.on_pose),
-            self._listen(keys.state, StateFrame, self.scene.on_state),
-            self._listen(keys.events, Event, self.scene.on_event),
-            self._listen(keys.sim_truth, SimTruth, self.scene.on_truth),
-            self._listen(keys.rrn_status, RrnStatus, self.scene.on_rrn_status),
-        ]
-        self._presence = [session.liveliness().declare_token(keys.alive(i, "viz")) for i in ids]
+        self._declared: list[zenoh.Subscriber | zenoh.LivelinessToken] = []
         log.info("viz serving %d drone(s) on ws://%s:%d", len(self.ids), cfg.host, self.server.port)
 
+    def run(self, stop: threading.Event) -> None:
+        """Serve until `stop` is set, asking the drivers' status every `status_poll_s`."""
+        self._bg.start()
+        try:
+            while not stop.wait(self.cfg.status_poll_s):
+                session = self._bg.session
+                if session is not None:
+                    self.poll_driver_status(session)
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        self._bg.close()
+        self.server.stop()
+        log.info("viz stopped")
+
+    def _declare(self, session: zenoh.Session) -> None:
+        self._declared = [
+            self._listen(session, keys.twin_pose, Pose, self.scene.on_pose),
+            self._listen(session, keys.state, StateFrame, self.scene.on_state),
+            self._listen(session, keys.events, Event, self.scene.on_event),
+            self._listen(session, keys.sim_truth, SimTruth, self.scene.on_truth),
+            self._listen(session, keys.rrn_status, RrnStatus, self.scene.on_rrn_status),
+        ]
+        self._declared += [session.liveliness().declare_token(keys.alive(i, "viz")) for i in sorted(self.ids)]
+
+    def _undeclare(self, session: zenoh.Session) -> None:
+        declared, self._declared = self._declared, []
+        for d in declared:
+            d.undeclare()
+
     def _listen(
-        self, key_of: Callable[[str], str], model: type[M], into: Callable[[M], list[Publication]]
+        self,
+        session: zenoh.Session,
+        key_of: Callable[[str], str],
+        model: type[M],
+        into: Callable[[M], list[Publication]],
     ) -> zenoh.Subscriber:
         key = key_of(keys.ANY)
 
@@ -79,11 +108,11 @@ class VizNode:
             if getattr(msg, "id", None) in self.ids:
                 self.apply(into, msg)
 
-        return self.session.declare_subscriber(key, guarded(key, on_sample))
+        return session.declare_subscriber(key, guarded(key, on_sample))
 
-    def poll_driver_status(self) -> None:
+    def poll_driver_status(self, session: zenoh.Session) -> None:
         """The driver answers its status on a queryable; ask every drone's at once."""
-        for reply in self.session.get(keys.driver_status(keys.ANY), timeout=self.cfg.status_poll_s):
+        for reply in session.get(keys.driver_status(keys.ANY), timeout=self.cfg.status_poll_s):
             if reply.ok is not None:
                 status = codec.decode(reply.ok.payload.to_bytes(), DriverStatus)
                 if status.id in self.ids:
@@ -107,25 +136,6 @@ class VizNode:
             self._channels[pub.topic] = channel
         return channel
 
-    def close(self) -> None:
-        for h in [*self._handles, *self._presence]:
-            h.undeclare()
-        self.server.stop()
-
 
 def _payload(pub: Publication) -> Any:
     return pub.message.data if isinstance(pub.message, JsonMessage) else pub.message
-
-
-def run(ids: list[str], cfg: VizConfig, zenoh_arg: str | None, stop: threading.Event) -> None:
-    """Serve until `stop` is set."""
-    with open_session_until(stop, zenoh_arg) as session:
-        if session is None:
-            return
-        node = VizNode(session, ids, cfg)
-        try:
-            while not stop.wait(cfg.status_poll_s):
-                node.poll_driver_status()
-        finally:
-            node.close()
-            log.info("viz stopped")
