@@ -58,7 +58,7 @@ if __package__ in (None, ""):
 from common import sdk  # noqa: E402
 from common.models import Command, SimTruth, StateFrame  # noqa: E402
 from services.rrn.drone import fix_of  # noqa: E402
-from services.rrn.recorder import Recorder  # noqa: E402
+from services.rrn.recorder import RouteRecorder  # noqa: E402
 from services.rrn.repeat import Mode, Outcome, Repeater, Settings  # noqa: E402
 from services.rrn.route import Pose4, Route, RouteWriter, load_route  # noqa: E402
 from services.sim.config import SimConfig  # noqa: E402
@@ -165,13 +165,13 @@ class Recording:
 
 
 def record(path: Path, unit: str) -> Recording:
-    """The pilot flies Table 7.1's L without noise; rrn's Recorder writes each command with its time and pose."""
+    """The pilot flies Table 7.1's L without noise; rrn's RouteRecorder writes each command with its time and pose."""
     stack = Stack(SimConfig(seed=0, noise=False, velocity_unit=unit))
     stack.run(1.0)
     path.unlink(missing_ok=True)
     start = stack.twin.pose()
     writer = RouteWriter(path, "1", stack.now, "ground", Pose4(start.x, start.y, start.z, start.yaw))
-    recorder = Recorder("1", path.stem, writer, stack.now, "ground")
+    recorder = RouteRecorder("1", path.stem, writer, stack.now, "ground")
     truths: list[SimTruth] = []
     for step in THESIS_L:
         command = Command.from_text(step.text, source="pilot")

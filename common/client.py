@@ -238,10 +238,10 @@ class Client:
             sub.undeclare()
 
     def put_json(self, key: str, data: dict[str, object]) -> None:
-        self.session.put(key, json.dumps(data).encode(), encoding=zenoh.Encoding(codec.JSON))
+        put_bytes(self.session, key, json.dumps(data).encode(), zenoh.Encoding(codec.JSON))
 
     def put_text(self, key: str, text: str) -> None:
-        self.session.put(key, text.encode(), encoding=zenoh.Encoding(codec.TEXT))
+        put_bytes(self.session, key, text.encode(), zenoh.Encoding(codec.TEXT))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -298,7 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
     rrn.add_argument("rest", nargs="*", metavar="ARG", help="for repeat: route name and mode")
 
     alive = sub.add_parser("alive", help="list the liveliness tokens (services, controllers) as JSON lines")
-    alive.add_argument("key", nargs="?", default="tello/*/alive/**", help="default 'tello/*/alive/**'")
+    alive.add_argument("key", nargs="?", default=keys.alive_all(), help=f"default '{keys.alive_all()}'")
     alive.add_argument("--timeout", type=float, default=2.0, metavar="S", help="query timeout (default 2 s)")
 
     video = sub.add_parser(

@@ -42,6 +42,10 @@ class CommandSpec:
     # re-sent when the answer is late: UDP loses the drone's `ok`, not only the command, and a
     # repeated move would fly again. New commands default to not repeatable, the safe side.
     repeatable: bool = False
+    # A straight move: its unit vector in the body frame (forward, left, up), REP-103 like the world.
+    direction: tuple[float, float, float] | None = None
+    # A rotation: +1 counter-clockwise (the world's yaw grows), -1 clockwise; 0 for everything else.
+    turn: int = 0
 
 
 def _dist(n: str) -> Arg:
@@ -67,12 +71,26 @@ _SPECS = [
     CommandSpec("streamon", (), Reply.OK, False, "video on", repeatable=True),
     CommandSpec("streamoff", (), Reply.OK, False, "video off", repeatable=True),
     *(
-        CommandSpec(d, (_dist("x"),), Reply.OK, True, f"fly {d} x cm (20-500)")
-        for d in ("up", "down", "left", "right", "forward", "back")
+        CommandSpec(d, (_dist("x"),), Reply.OK, True, f"fly {d} x cm (20-500)", direction=v)
+        for d, v in (
+            ("up", (0.0, 0.0, 1.0)),
+            ("down", (0.0, 0.0, -1.0)),
+            ("left", (0.0, 1.0, 0.0)),
+            ("right", (0.0, -1.0, 0.0)),
+            ("forward", (1.0, 0.0, 0.0)),
+            ("back", (-1.0, 0.0, 0.0)),
+        )
     ),
-    CommandSpec("cw", (Arg("x", ArgKind.INT, 1, 360),), Reply.OK, True, "rotate clockwise x deg (1-360)"),
     CommandSpec(
-        "ccw", (Arg("x", ArgKind.INT, 1, 360),), Reply.OK, True, "rotate counter-clockwise x deg (1-360)"
+        "cw", (Arg("x", ArgKind.INT, 1, 360),), Reply.OK, True, "rotate clockwise x deg (1-360)", turn=-1
+    ),
+    CommandSpec(
+        "ccw",
+        (Arg("x", ArgKind.INT, 1, 360),),
+        Reply.OK,
+        True,
+        "rotate counter-clockwise x deg (1-360)",
+        turn=1,
     ),
     CommandSpec("flip", (Arg("x", ArgKind.FLIP),), Reply.OK, True, "flip l, r, f or b"),
     CommandSpec(
@@ -120,6 +138,8 @@ _SPECS = [
 ]
 
 COMMANDS: dict[str, CommandSpec] = {s.name: s for s in _SPECS}
+STRAIGHT_MOVES = frozenset(s.name for s in _SPECS if s.direction is not None)
+TURNS: dict[int, str] = {s.turn: s.name for s in _SPECS if s.turn}  # +1: ccw, -1: cw
 FLIP_DIRECTIONS = ("l", "r", "f", "b")
 MAX_TEXT_ARG = 32
 

@@ -20,7 +20,7 @@ from common.models import Command, Event, FlightState, Pose, RrnState, RrnStatus
 from services.rrn.config import RrnConfig
 from services.rrn.control import Control, ControlError, parse_control
 from services.rrn.models import RouteInfo
-from services.rrn.recorder import RRN_SOURCE, Recorder
+from services.rrn.recorder import RRN_SOURCE, RouteRecorder
 from services.rrn.repeat import Fix, Mode, Outcome, Repeater, refusal
 from services.rrn.route import Pose4, RouteError, RouteStore, RouteWriter, load_route
 
@@ -58,7 +58,7 @@ class DroneRrn:
         self._clock = clock
         self._lock = threading.RLock()
         self._fix: Fix | None = None
-        self._recorder: Recorder | None = None
+        self._recorder: RouteRecorder | None = None
         self._writer: RouteWriter | None = None
         self._repeater: Repeater | None = None
         self._runs = 0
@@ -204,7 +204,7 @@ class DroneRrn:
             return self._refuse("record", str(exc))
         start_state = "air" if fix.airborne else "ground"
         self._writer = RouteWriter(path, self.id, now, start_state, fix.pose)
-        self._recorder = Recorder(self.id, name, self._writer, now, start_state)
+        self._recorder = RouteRecorder(self.id, name, self._writer, now, start_state)
         self._repeater = None
         self._set("recording", route=name, mode=None, steps=None, reason=None)
         log.info("drone %s: recording route %s from the %s", self.id, name, start_state)

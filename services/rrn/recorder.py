@@ -34,7 +34,7 @@ def recordable(command: Command) -> bool:
 
 
 @dataclass
-class Recorder:
+class RouteRecorder:
     """One recording in progress. Times are seconds since `started` (the clock is the caller's)."""
 
     drone_id: str

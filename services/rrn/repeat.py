@@ -34,6 +34,7 @@ from typing import Literal
 
 from pydantic import Field
 
+from common import sdk
 from common.angles import wrap_deg
 from common.config import Section
 from common.models import Command
@@ -45,8 +46,7 @@ Mode = Literal["open", "closed"]
 OutcomeKind = Literal["answered", "failed", "rejected"]
 RepeatState = Literal["repeating", "aborted", "done"]
 
-TRANSLATIONS = frozenset({"up", "down", "left", "right", "forward", "back", "go", "curve"})
-ROTATIONS = frozenset({"cw", "ccw"})
+TRANSLATIONS = sdk.STRAIGHT_MOVES | {"go", "curve"}
 GO_MIN_CM = 20  # the SDK refuses a go with x, y and z all within -20..20 cm
 GO_MAX_CM = 500
 SOURCE = "rrn"
@@ -119,7 +119,7 @@ def rotation_to(current_yaw: float, target_yaw: float) -> Command | None:
     degrees = round(abs(delta))
     if degrees < 1:
         return None
-    return Command(cmd="ccw" if delta > 0 else "cw", args=(degrees,), source=SOURCE)
+    return Command(cmd=sdk.TURNS[1 if delta > 0 else -1], args=(degrees,), source=SOURCE)
 
 
 def hold_sticks(current: Pose4, target: Pose4, s: Settings) -> Command:
@@ -312,7 +312,7 @@ class Repeater:
         if step.command.cmd in TRANSLATIONS:
             speed = int(step.command.args[-1]) if step.command.cmd in ("go", "curve") else self._speed
             return go_commands(fix.pose, target, min(speed, 100)) or [recorded]
-        if step.command.cmd in ROTATIONS and int(step.command.args[0]) <= 180:
+        if step.command.spec.turn and int(step.command.args[0]) <= 180:
             turn = rotation_to(fix.pose.yaw, target.yaw)
             return [turn] if turn is not None else []
         return [recorded]

@@ -52,7 +52,7 @@ class DroneParams:
 
 
 @dataclass(frozen=True)
-class Reply:
+class SimReply:
     text: str
     addr: Addr
     delay: float  # s from now
@@ -85,18 +85,10 @@ class FaultState:
     link_cut: bool = False
 
 
-_MOVES_BODY = {
-    "forward": (1.0, 0.0, 0.0),
-    "back": (-1.0, 0.0, 0.0),
-    "left": (0.0, 1.0, 0.0),
-    "right": (0.0, -1.0, 0.0),
-    "up": (0.0, 0.0, 1.0),
-    "down": (0.0, 0.0, -1.0),
-}
 _INTERRUPTS = ("stop", "land", "emergency")
 
 
-class Drone:
+class SimDrone:
     def __init__(
         self,
         drone_id: str,
@@ -186,7 +178,7 @@ class Drone:
 
     # ---- commands ----------------------------------------------------------
 
-    def handle(self, text: str, addr: Addr, now: float) -> list[Reply]:
+    def handle(self, text: str, addr: Addr, now: float) -> list[SimReply]:
         """One command datagram's text from `addr`; returns the immediate replies."""
         if self.faults.link_cut:
             return []
@@ -221,7 +213,7 @@ class Drone:
             self.i, b * p.rc_speed, -a * p.rc_speed, c * p.rc_vertical, -d * p.rc_yaw_rate
         )
 
-    def _motion(self, name: str, args: tuple[int | str, ...], addr: Addr, now: float) -> list[Reply]:
+    def _motion(self, name: str, args: tuple[int | str, ...], addr: Addr, now: float) -> list[SimReply]:
         ph, i = self.physics, self.i
         if name == "takeoff":
             if self.flying or ph.odo[i, 2] > 0.0:
@@ -244,14 +236,16 @@ class Drone:
             self._land(addr)
             return []
         speed = self.speed_cms / 100.0
-        if name in _MOVES_BODY:
+        spec = sdk.COMMANDS[name]
+        if spec.direction is not None:
             d = int(args[0]) / 100.0
+            forward, left, up = spec.direction
             ph.hover(i)
-            ph.go_body(i, tuple(d * u for u in _MOVES_BODY[name]), speed)  # type: ignore[arg-type]
+            ph.go_body(i, (d * forward, d * left, d * up), speed)
             self._start(Task(TaskKind.MOVE, addr, speed=speed), name)
-        elif name in ("cw", "ccw"):
+        elif spec.turn:
             ph.hover(i)
-            ph.turn(i, -float(args[0]) if name == "cw" else float(args[0]))
+            ph.turn(i, spec.turn * float(args[0]))
             self._start(Task(TaskKind.TURN, addr), name)
         elif name == "flip":
             ph.hover(i)
@@ -270,7 +264,7 @@ class Drone:
             ph.go_to(i, points[0], speed)
         return []
 
-    def _other(self, name: str, args: tuple[int | str, ...], addr: Addr) -> list[Reply]:
+    def _other(self, name: str, args: tuple[int | str, ...], addr: Addr) -> list[SimReply]:
         if name == "command":
             self.state_addr = (addr[0], self.p.state_port)
             return self._reply("ok", addr)
@@ -305,9 +299,9 @@ class Drone:
 
     # ---- time ----------------------------------------------------------------
 
-    def update(self, now: float) -> list[Reply]:
+    def update(self, now: float) -> list[SimReply]:
         """Call after each physics step: finished tasks answer, safety rules act."""
-        out: list[Reply] = []
+        out: list[SimReply] = []
         task = self.task
         if task is not None:
             out = self._progress(task, now)
@@ -321,7 +315,7 @@ class Drone:
                 self._land(None)
         return out
 
-    def _progress(self, task: Task, now: float) -> list[Reply]:
+    def _progress(self, task: Task, now: float) -> list[SimReply]:
         ph, i = self.physics, self.i
         if task.kind is TaskKind.TURN:
             done = not ph.turning[i]
@@ -360,9 +354,9 @@ class Drone:
             log.info("drone %s: %s interrupted by %s (no reply)", self.id, self.task.kind.value, by)
             self.task = None
 
-    def _reply(self, text: str, addr: Addr) -> list[Reply]:
+    def _reply(self, text: str, addr: Addr) -> list[SimReply]:
         f = self.faults
         if f.link_cut or (f.drop_replies > 0.0 and self.rng.random() < f.drop_replies):
             log.debug("drone %s: reply %r dropped (fault)", self.id, text)
             return []
-        return [Reply(text, addr, f.reply_delay_s + f.latency_s)]
+        return [SimReply(text, addr, f.reply_delay_s + f.latency_s)]

@@ -23,7 +23,7 @@ from typing import Protocol
 
 from common.models import SimFaults, SimTruth
 from services.sim.camera import Cameras
-from services.sim.drone import Addr, Reply
+from services.sim.drone import Addr, SimReply
 from services.sim.world import World
 
 log = logging.getLogger(__name__)
@@ -187,13 +187,13 @@ class UdpServer:
             text = ""
         if not text or not all(c.isprintable() or c in "\r\n\t" for c in text):
             log.warning("drone %s: datagram from %s:%d is not SDK text -> error", drone.id, *addr)
-            self._queue_reply(index, Reply("error", addr, 0.0), now)
+            self._queue_reply(index, SimReply("error", addr, 0.0), now)
             return
         try:
             replies = self.world.handle(index, text, addr, now)
         except Exception:
             log.exception("drone %s: command %r failed", drone.id, text[:40])
-            replies = [Reply("error", addr, 0.0)]
+            replies = [SimReply("error", addr, 0.0)]
         for reply in replies:
             self._queue_reply(index, reply, now)
 
@@ -205,7 +205,7 @@ class UdpServer:
 
     # ---- outbound ------------------------------------------------------
 
-    def _queue_reply(self, index: int, reply: Reply, now: float) -> None:
+    def _queue_reply(self, index: int, reply: SimReply, now: float) -> None:
         self._push(index, reply.text.encode(), reply.addr, now + reply.delay)
 
     def _push(self, index: int, data: bytes, addr: Addr, due: float) -> None:

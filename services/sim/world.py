@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from common.models import SimTruth
-from services.sim.drone import Addr, Drone, DroneParams, Reply
+from services.sim.drone import Addr, DroneParams, SimDrone, SimReply
 from services.sim.physics import OFF, Physics, PhysicsParams
 from services.sim.power import Power, PowerParams
 from services.sim.scene import Pose
@@ -44,7 +44,7 @@ class World:
         self.power = Power(n, params.power)
         self.sensors = Sensors(params.sensors, rng)
         self.drones = [
-            Drone(
+            SimDrone(
                 drone_id,
                 i,
                 self.physics,
@@ -57,10 +57,10 @@ class World:
         ]
         self.last_step = now
 
-    def handle(self, index: int, text: str, addr: Addr, now: float) -> list[Reply]:
+    def handle(self, index: int, text: str, addr: Addr, now: float) -> list[SimReply]:
         return self.drones[index].handle(text, addr, now)
 
-    def step(self, now: float) -> list[tuple[Drone, Reply]]:
+    def step(self, now: float) -> list[tuple[SimDrone, SimReply]]:
         """Advance to `now`; returns the replies of moves that finished."""
         dt = min(now - self.last_step, MAX_STEP_S)
         self.last_step = now
@@ -68,7 +68,7 @@ class World:
             return []
         self.physics.step(dt)
         self.power.step(dt, self.physics.mode != OFF)
-        out: list[tuple[Drone, Reply]] = []
+        out: list[tuple[SimDrone, SimReply]] = []
         for drone in self.drones:
             for reply in drone.update(now):
                 out.append((drone, reply))

@@ -150,7 +150,7 @@ class Watch:
         return status is not None and status.link == "up"
 
     def tokens(self) -> set[str]:
-        replies = self.session.liveliness().get(f"tello/{self.id}/alive/**", timeout=1.0)
+        replies = self.session.liveliness().get(keys.alive_all(self.id), timeout=1.0)
         return {str(r.ok.key_expr) for r in replies if r.ok is not None}
 
     def last_truth(self) -> SimTruth:

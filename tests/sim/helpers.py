@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from common import addressing
 from common.models import SimFaults, SimTruth
 from services.sim.config import SimConfig
-from services.sim.drone import Reply
+from services.sim.drone import SimReply
 from services.sim.udp import UdpServer
 from services.sim.world import World
 
@@ -30,7 +30,7 @@ class Clocked:
         self._keep(self.world.drones[index].id, out)
         return [r.text for r in out]
 
-    def _keep(self, drone_id: str, replies: list[Reply]) -> None:
+    def _keep(self, drone_id: str, replies: list[SimReply]) -> None:
         self.replies += [(drone_id, r.text) for r in replies]
 
     def run(self, seconds: float) -> list[str]:
