@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import argparse
 import logging
 import os
-import signal
 import sys
+import threading
 from pathlib import Path
 
-from common.cli import LOG_FORMAT, base_parser, drone_ids, fail, run_main
-from common.config import load_section
+from common.cli import LOG_FORMAT, fail
+from common.service import ServiceContext, ServiceSpec, service_main
 from services.teleop.app import CockpitApp
 from services.teleop.cmdlog import CommandLog
 from services.teleop.config import TeleopConfig
@@ -22,12 +23,7 @@ log = logging.getLogger(__name__)
 RUN_LOG = "teleop-run.log"  # beside run_all.sh's <service>.log files, which are the supervisor's to write
 
 
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt  # until the cockpit takes SIGTERM over: close the session on the way out
-
-
-def _main() -> int:
-    parser = base_parser("tello-teleop", __doc__.splitlines()[0])
+def _flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--log-dir",
         default="logs",
@@ -35,11 +31,19 @@ def _main() -> int:
         help=f"where the command-log CSV and {RUN_LOG} go (default: ./logs)",
     )
     parser.add_argument(
-        "--step-mode", action="store_true", help="start in step mode (one move per key press)"
+        "--step-mode",
+        dest="step_mode",
+        action="store_true",
+        default=None,
+        help="start in step mode (one move per key press)",
     )
-    args = parser.parse_args()
-    ids = drone_ids(args)
-    cfg = load_section(TeleopConfig, args.config, "teleop", {"step_mode": True if args.step_mode else None})
+
+
+SPEC = ServiceSpec("tello-teleop", __doc__, "teleop", TeleopConfig, add_flags=_flags)
+
+
+def serve(ctx: ServiceContext[TeleopConfig]) -> None:
+    cfg, log_dir = ctx.config, ctx.args.log_dir
     try:
         keymap = build_keymap(cfg.keys)
     except KeymapError as exc:
@@ -47,29 +51,38 @@ def _main() -> int:
     if not sys.stdin.isatty() or not sys.stdout.isatty():
         fail("tello-teleop needs a terminal (run it in a terminal, ssh -t or tmux)")
     try:
-        cmdlog = CommandLog(args.log_dir)
+        cmdlog = CommandLog(log_dir)
     except OSError as exc:
-        fail(f"--log-dir {args.log_dir}: {exc.strerror}")
+        fail(f"--log-dir {log_dir}: {exc.strerror}")
     # The screen belongs to the cockpit: log lines go to a file next to the command log.
     logging.basicConfig(
-        level=getattr(logging, args.log_level), format=LOG_FORMAT, filename=str(Path(args.log_dir) / RUN_LOG)
+        level=logging.getLogger().level, format=LOG_FORMAT, filename=str(Path(log_dir) / RUN_LOG), force=True
     )
-    fleet = Fleet(ids, trail_limit=cfg.trail_points)
-    node = TeleopNode(ids, args.zenoh, fleet, cmdlog, poll_s=cfg.status_poll_s)
-    log.info("teleop: ids %s, command log %s", ", ".join(ids), cmdlog.path)
-    signal.signal(signal.SIGTERM, _interrupt)
+    fleet = Fleet(ctx.ids, trail_limit=cfg.trail_points)
+    node = TeleopNode(ctx.ids, cfg, ctx.zenoh_arg, fleet, cmdlog)
+    app = CockpitApp(ctx.ids, cfg, keymap, node, fleet)
+    log.info("teleop: ids %s, command log %s", ", ".join(ctx.ids), cmdlog.path)
+    threading.Thread(target=_quit_on, args=(ctx.stop, app), name="teleop-stop", daemon=True).start()
     node.start()
     try:
-        CockpitApp(ids, cfg, keymap, node, fleet).run()
+        app.run()
     finally:
         node.close()
         cmdlog.close()
-    return 0
 
 
-def main() -> None:
+def _quit_on(stop: threading.Event, app: CockpitApp) -> None:
+    """SIGTERM (or SIGINT outside the cockpit's raw terminal) quits the cockpit as its quit key would."""
+    stop.wait()
     try:
-        run_main(_main)
+        app.call_from_thread(app.exit)
+    except RuntimeError:
+        pass  # the app has ended by itself
+
+
+def main(argv: list[str] | None = None) -> None:
+    try:
+        service_main(SPEC, serve, argv)
     except SystemExit as exc:
         # Everything is closed by now. Skip the interpreter's finalization: under load, zenoh's
         # runtime threads may still drop our callbacks then, and a thread taking the GIL during

@@ -20,7 +20,7 @@ from services.teleop.config import TeleopConfig
 from services.teleop.keymap import SELECT_DRONE, Action, Keymap, key_label
 from services.teleop.model import Fleet
 from services.teleop.node import TeleopNode
-from services.teleop.pilot import PILOT_ACTIONS, KeyPilot, Output, PilotSettings
+from services.teleop.pilot import PILOT_ACTIONS, KeyPilot, Output
 from services.teleop.plot import render_track
 
 log = logging.getLogger(__name__)
@@ -47,21 +47,6 @@ PANELS = (
 )
 LAND_FLUSH_S = 0.3  # let the last puts leave before the session closes
 LAND_WAIT_S = 12.0  # quitting with "land first": wait this long at most for the landings to finish
-
-
-def pilot_settings(cfg: TeleopConfig) -> PilotSettings:
-    return PilotSettings(
-        stick_rate_hz=cfg.stick_rate_hz,
-        hold_first_s=cfg.hold_first_s,
-        hold_repeat_s=cfg.hold_repeat_s,
-        speed=cfg.speed,
-        speed_increment=cfg.speed_increment,
-        step_cm=cfg.step_cm,
-        step_deg=cfg.step_deg,
-        step_mode=cfg.step_mode,
-        emergency_confirm=cfg.emergency_confirm,
-        emergency_window_s=cfg.emergency_window_s,
-    )
 
 
 class CockpitApp(App[None], inherit_bindings=False):
@@ -107,7 +92,7 @@ class CockpitApp(App[None], inherit_bindings=False):
         self.keymap = keymap
         self.node = node
         self.fleet = fleet
-        self.pilots = {i: KeyPilot(pilot_settings(cfg), clock) for i in ids}
+        self.pilots = {i: KeyPilot(cfg, clock) for i in ids}
         self.active = ids[0]
         self.notice = ""
         self._clock = clock

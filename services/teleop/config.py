@@ -4,24 +4,12 @@ from __future__ import annotations
 
 from pydantic import Field, field_validator, model_validator
 
-from common.config import Section
+from services.teleop.pilot import PilotSettings
 
 
-class TeleopConfig(Section):
-    """Pilot feel, cockpit thresholds and key overrides. Units: s, Hz, cm, deg, cm/s, deg C, %."""
+class TeleopConfig(PilotSettings):
+    """The pilot's feel (PilotSettings), cockpit thresholds and key overrides. Units: s, deg C, %."""
 
-    stick_rate_hz: float = Field(15.0, gt=0.0, le=50.0)  # rc commands per second while a key is held
-    # Terminals send no key-up: a key counts as held until its auto-repeat falls silent this long.
-    # The first repeat comes only after the terminal's repeat delay (0.25-0.66 s: X11 defaults to 660 ms), hence two values.
-    hold_first_s: float = Field(0.7, gt=0.0, le=2.0)
-    hold_repeat_s: float = Field(0.3, gt=0.0, le=2.0)
-    speed: int = Field(50, ge=10, le=100)  # stick deflection (rc units) and step-mode speed (cm/s)
-    speed_increment: int = Field(10, ge=1, le=50)
-    step_cm: int = Field(50, ge=20, le=500)
-    step_deg: int = Field(45, ge=1, le=360)
-    step_mode: bool = False
-    emergency_confirm: bool = True
-    emergency_window_s: float = Field(1.0, gt=0.0, le=5.0)
     battery_warn: int = Field(20, ge=0, le=100)
     battery_critical: int = Field(10, ge=0, le=100)
     temp_warm: int = Field(70, ge=0, le=150)

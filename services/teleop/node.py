@@ -1,7 +1,7 @@
 """The Zenoh edge of teleop: commands out, state/pose/events/status in, presence and controller tokens.
 
-The session opens in a worker thread: with no router, common.session waits
-for one forever, and the cockpit must stay usable meanwhile ("no link").
+The session opens in the background (common.service.BackgroundSession), retried
+until a router answers: the cockpit stays usable meanwhile ("no link").
 """
 
 from __future__ import annotations
@@ -17,15 +17,19 @@ import zenoh
 from pydantic import BaseModel
 
 from common import codec, keys
+from common.codec import TEXT
 from common.models import Command, DriverStatus, Event, Pose, RrnStatus, StateFrame
-from common.session import CONTROLLER_LEASE_MS, guarded, make_config, put_bytes
+from common.service import BackgroundSession
+from common.session import CONTROLLER_LEASE_MS, guarded, put_bytes
 from services.teleop.cmdlog import CommandLog
+from services.teleop.config import TeleopConfig
 from services.teleop.model import Fleet
 
 log = logging.getLogger(__name__)
 
 SERVICE = "teleop"
 QUERY_TIMEOUT_S = 1.0
+TEXT_ENCODING = zenoh.Encoding(TEXT)
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -34,32 +38,33 @@ class TeleopNode:
     """Owns the session; `send` and `rrn_control` are safe from any thread, and never block on the network."""
 
     def __init__(
-        self, ids: list[str], zenoh_arg: str | None, fleet: Fleet, cmdlog: CommandLog, poll_s: float = 0.7
+        self, ids: list[str], cfg: TeleopConfig, zenoh_arg: str | None, fleet: Fleet, cmdlog: CommandLog
     ):
         self.ids = ids
         self.fleet = fleet
         self.cmdlog = cmdlog
-        self.poll_s = poll_s
-        self._conf = make_config(zenoh_arg, lease_ms=CONTROLLER_LEASE_MS)  # a bad --zenoh fails here, at once
+        self.poll_s = cfg.status_poll_s
         self._prefix = f"tp{secrets.token_hex(3)}"
         self._count = 0
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._session: zenoh.Session | None = None
-        self._keep: list[object] = []  # subscribers and tokens: undeclared on close
-        self._threads: list[threading.Thread] = []
+        self._keep: list[zenoh.Subscriber | zenoh.LivelinessToken | zenoh.LivelinessSubscriber] = []
+        self._poller: threading.Thread | None = None
+        # The controllers' short lease: a frozen cockpit loses its controller tokens soon.
+        self._bg = BackgroundSession(
+            zenoh_arg, SERVICE, on_open=self._declare, on_close=self._undeclare, lease_ms=CONTROLLER_LEASE_MS
+        )
 
     @property
     def connected(self) -> bool:
-        return self._session is not None
+        return self._bg.session is not None
 
     def start(self) -> None:
-        opener = threading.Thread(target=self._open, name="teleop-zenoh-open", daemon=True)
-        opener.start()
+        self._bg.start()
 
     def send(self, drone_id: str, command: Command) -> str | None:
         """Put `command` on tello/<id>/cmd with a fresh token, log it; None when there is no session yet."""
-        session = self._session
+        session = self._bg.session
         if session is None:
             return None
         with self._lock:
@@ -80,11 +85,11 @@ class TeleopNode:
 
     def rrn_control(self, drone_id: str, text: str) -> bool:
         """Put RRN control text (`record`, `stop`, `repeat last`, `abort`) on tello/<id>/rrn/control."""
-        session = self._session
+        session = self._bg.session
         if session is None:
             return False
         try:
-            session.put(keys.rrn_control(drone_id), text.encode())
+            put_bytes(session, keys.rrn_control(drone_id), text.encode(), TEXT_ENCODING)
         except zenoh.ZError as exc:
             log.warning("drone %s: rrn %s failed: %s", drone_id, text, exc)
             return False
@@ -94,78 +99,43 @@ class TeleopNode:
 
     def close(self) -> None:
         self._stop.set()
-        for t in self._threads:
-            t.join(timeout=QUERY_TIMEOUT_S + 1.0)
-        with self._lock:
-            session, self._session = self._session, None
-        if session is not None:
-            for item in reversed(self._keep):
-                try:
-                    item.undeclare()  # type: ignore[attr-defined]
-                except zenoh.ZError:
-                    pass
-            self._keep.clear()
-            session.close()
+        if self._poller is not None:
+            self._poller.join(timeout=QUERY_TIMEOUT_S + 1.0)
+        self._bg.close()
         log.info("teleop node closed (ids %s)", ", ".join(self.ids))
 
     # ---- internals -------------------------------------------------------
-
-    def _open(self) -> None:
-        zenoh.try_init_log_from_env()
-        try:
-            session = zenoh.open(self._conf)
-        except zenoh.ZError as exc:
-            log.error("cannot open the Zenoh session: %s", exc)
-            self.fleet.set_router("lost")
-            return
-        if self._stop.is_set():
-            session.close()
-            return
-        self._declare(session)
-        with self._lock:
-            self._session = session
-        self.fleet.set_router("up" if session.info.routers_zid() else "lost")
-        log.info("teleop: session open, serving %s", ", ".join(self.ids))
-        poller = threading.Thread(target=self._poll, args=(session,), name="teleop-poll", daemon=True)
-        self._threads.append(poller)
-        poller.start()
 
     def _declare(self, session: zenoh.Session) -> None:
         live = session.liveliness()
         for i in self.ids:
             self._keep.append(live.declare_token(keys.alive(i, SERVICE)))
             self._keep.append(live.declare_token(keys.alive_control(i, SERVICE)))
-            self._keep.append(
-                session.declare_subscriber(
-                    keys.twin_pose(i), guarded("pose", self._decoder(Pose, self.fleet.on_pose))
-                )
-            )
-            self._keep.append(
-                session.declare_subscriber(
-                    keys.state(i), guarded("state", self._decoder(StateFrame, self.fleet.on_state))
-                )
-            )
-            self._keep.append(
-                session.declare_subscriber(
-                    keys.events(i), guarded("events", self._decoder(Event, self.fleet.on_event))
-                )
-            )
-            self._keep.append(
-                session.declare_subscriber(
-                    keys.rrn_status(i), guarded("rrn", self._decoder(RrnStatus, self.fleet.on_rrn))
-                )
-            )
-            self._keep.append(
-                session.declare_subscriber(
-                    keys.driver_status(i),
-                    guarded("status", self._decoder(DriverStatus, self.fleet.on_status)),
-                )
-            )
+            self._listen(session, keys.twin_pose(i), Pose, self.fleet.on_pose)
+            self._listen(session, keys.state(i), StateFrame, self.fleet.on_state)
+            self._listen(session, keys.events(i), Event, self.fleet.on_event)
+            self._listen(session, keys.rrn_status(i), RrnStatus, self.fleet.on_rrn)
+            self._listen(session, keys.driver_status(i), DriverStatus, self.fleet.on_status)
             self._keep.append(
                 live.declare_subscriber(
                     keys.alive(i, "driver"), guarded("driver-alive", self._on_driver_alive), history=True
                 )
             )
+        self.fleet.set_router("up" if session.info.routers_zid() else "lost")
+        log.info("teleop: session open, serving %s", ", ".join(self.ids))
+        self._poller = threading.Thread(target=self._poll, args=(session,), name="teleop-poll", daemon=True)
+        self._poller.start()
+
+    def _undeclare(self, session: zenoh.Session) -> None:
+        for item in reversed(self._keep):
+            try:
+                item.undeclare()
+            except zenoh.ZError:
+                pass
+        self._keep.clear()
+
+    def _listen(self, session: zenoh.Session, key: str, model: type[M], sink: Callable[[M], None]) -> None:
+        self._keep.append(session.declare_subscriber(key, guarded(key, self._decoder(model, sink))))
 
     def _decoder(self, model: type[M], sink: Callable[[M], None]) -> Callable[[zenoh.Sample], None]:
         def on(sample: zenoh.Sample) -> None:

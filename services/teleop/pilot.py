@@ -17,33 +17,33 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
+from pydantic import Field
+
+from common import sdk
+from common.config import Section
 from common.models import Command
 from services.teleop.keymap import MOTIONS, Action
 
 SOURCE = "teleop"
 ZERO = (0, 0, 0, 0)
 
+
 # rc channels: a left/right (right +), b forward/back (forward +), c up/down (up +), d yaw (cw +).
-RC_CHANNEL: dict[Action, tuple[int, int]] = {
-    Action.RIGHT: (0, 1),
-    Action.LEFT: (0, -1),
-    Action.FORWARD: (1, 1),
-    Action.BACK: (1, -1),
-    Action.UP: (2, 1),
-    Action.DOWN: (2, -1),
-    Action.CW: (3, 1),
-    Action.CCW: (3, -1),
-}
-STEP_COMMAND: dict[Action, str] = {
-    Action.FORWARD: "forward",
-    Action.BACK: "back",
-    Action.LEFT: "left",
-    Action.RIGHT: "right",
-    Action.UP: "up",
-    Action.DOWN: "down",
-    Action.CW: "cw",
-    Action.CCW: "ccw",
-}
+def _rc_channel(command: str) -> tuple[int, int]:
+    """The stick channel and sign of a motion command, from the SDK table's direction and turn."""
+    spec = sdk.COMMANDS[command]
+    if spec.turn:
+        return 3, -spec.turn
+    assert spec.direction is not None
+    forward, left, up = spec.direction
+    sticks = (-left, forward, up)
+    channel = next(k for k, v in enumerate(sticks) if v)
+    return channel, round(sticks[channel])
+
+
+# Each motion key is the SDK command of its name: a step of it, or a deflection of its stick.
+STEP_COMMAND: dict[Action, str] = {a: a.value for a in MOTIONS}
+RC_CHANNEL: dict[Action, tuple[int, int]] = {a: _rc_channel(a.value) for a in MOTIONS}
 PILOT_ACTIONS = MOTIONS | {
     Action.STOP,
     Action.TAKEOFF,
@@ -61,18 +61,21 @@ class Mode(str, Enum):
     STEP = "step"
 
 
-@dataclass(frozen=True)
-class PilotSettings:
-    stick_rate_hz: float = 15.0
-    hold_first_s: float = 0.7
-    hold_repeat_s: float = 0.3
-    speed: int = 50
-    speed_increment: int = 10
-    step_cm: int = 50
-    step_deg: int = 45
+class PilotSettings(Section):
+    """The pilot's feel; TeleopConfig is these fields and the cockpit's own. Units: s, Hz, cm, deg, cm/s."""
+
+    stick_rate_hz: float = Field(15.0, gt=0.0, le=50.0)  # rc commands per second while a key is held
+    # Terminals send no key-up: a key counts as held until its auto-repeat falls silent this long.
+    # The first repeat comes only after the terminal's repeat delay (0.25-0.66 s: X11 defaults to 660 ms), hence two values.
+    hold_first_s: float = Field(0.7, gt=0.0, le=2.0)
+    hold_repeat_s: float = Field(0.3, gt=0.0, le=2.0)
+    speed: int = Field(50, ge=10, le=100)  # stick deflection (rc units) and step-mode speed (cm/s)
+    speed_increment: int = Field(10, ge=1, le=50)
+    step_cm: int = Field(50, ge=20, le=500)
+    step_deg: int = Field(45, ge=1, le=360)
     step_mode: bool = False
     emergency_confirm: bool = True
-    emergency_window_s: float = 1.0
+    emergency_window_s: float = Field(1.0, gt=0.0, le=5.0)
 
 
 @dataclass(frozen=True)

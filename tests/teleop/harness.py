@@ -95,7 +95,7 @@ def make_cockpit(endpoint: str, ids: list[str], log_dir: Path, **cfg: object) ->
     config = TeleopConfig.model_validate(cfg)
     fleet = Fleet(ids)
     cmdlog = CommandLog(log_dir)
-    node = TeleopNode(ids, endpoint, fleet, cmdlog, poll_s=config.status_poll_s)
+    node = TeleopNode(ids, config, endpoint, fleet, cmdlog)
     app = CockpitApp(ids, config, build_keymap(config.keys), node, fleet)
     return Cockpit(app, node, fleet, cmdlog)
 
