@@ -152,7 +152,8 @@ class BackgroundSession:
                     log.exception("%s: undeclaring on the Zenoh session failed; closing it", self._name)
         if session is not None:
             session.close()
-        self._thread.join(ATTEMPT_MS / 1000.0 + 2.0)
+        if self._thread.ident is not None:  # close() before start() has no worker to wait for
+            self._thread.join(ATTEMPT_MS / 1000.0 + 2.0)
 
     def __enter__(self) -> BackgroundSession:
         return self.start()

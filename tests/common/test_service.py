@@ -52,6 +52,15 @@ def test_close_before_any_router_returns_promptly_and_opens_nothing():
     assert bg.wait(threading.Event(), poll_s=0.01) is None
 
 
+def test_close_without_start_is_harmless_and_start_after_it_opens_nothing():
+    opened: list[object] = []
+    bg = BackgroundSession(f"tcp/127.0.0.1:{free_tcp_port()}", "demo", on_open=opened.append)
+    bg.close()
+    bg.start()
+    bg.close()
+    assert bg.session is None and opened == []
+
+
 @pytest.mark.timeout(60)
 def test_a_router_that_starts_later_is_found_and_on_open_runs_once(procs: Processes):
     port = free_tcp_port()
