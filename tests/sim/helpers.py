@@ -11,7 +11,7 @@ from common import addressing
 from common.models import SimFaults, SimTruth
 from common.worldmap import WorldMap
 from services.sim.config import SimConfig
-from services.sim.drone import Reply
+from services.sim.drone import SimReply
 from services.sim.udp import UdpServer
 from services.sim.world import World
 
@@ -31,7 +31,7 @@ class Clocked:
         self._keep(self.world.drones[index].id, out)
         return [r.text for r in out]
 
-    def _keep(self, drone_id: str, replies: list[Reply]) -> None:
+    def _keep(self, drone_id: str, replies: list[SimReply]) -> None:
         self.replies += [(drone_id, r.text) for r in replies]
 
     def run(self, seconds: float) -> list[str]:
