@@ -7,8 +7,10 @@ the driver's pacing, its per-command timeouts instead of blind re-sends of
 moves, and its fail-safes; errors are raised as TelloException, as
 djitellopy raises them, with the driver's reason (the typed
 tello_twin error is the exception's __cause__). What the twin cannot do
-raises NotSupported, a TelloException that says so: video (get_frame_read),
+raises NotSupported, a TelloException that says so: the video settings,
 mission pads, and the SDK words the driver's table (common/sdk.py) lacks.
+`get_frame_read()` decodes the driver's tello/<id>/video (tello_twin.frames)
+instead of opening UDP 11111, which the driver owns.
 docs/client.md maps every method.
 
 Which drone a Tello flies: `host` is a drone id (`Tello("3")`), or an
@@ -26,15 +28,19 @@ from __future__ import annotations
 import ipaddress
 import logging
 import os
+from collections import deque
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
-from threading import Barrier
+from threading import Barrier, Event, Lock, Thread
+
+import numpy as np
 
 from common import keys
 from common.addressing import SIM_BASE_IP, nth_address
 from common.models import StateFrame
 from tello_twin.drone import Drone
 from tello_twin.errors import TelloTwinError
+from tello_twin.frames import Frames
 
 ENV_HOSTS = "TELLO_TWIN_HOSTS"
 SIM_DRONES = 254  # the simulator's default scheme: 127.0.1.1 .. 127.0.1.254
@@ -131,6 +137,7 @@ class Tello:
         self.vs_udp_port = vs_udp
         self.stream_on = False
         self.is_flying = False
+        self.background_frame_read: BackgroundFrameRead | None = None
         self.drone = Drone(drone_id_for_host(host))
         self.drone._hold()
         self.LOGGER.info("Tello instance for drone %s (host %s) over tello-twin", self.drone.id, host)
@@ -217,6 +224,9 @@ class Tello:
     def streamoff(self) -> None:
         self.send_control_command("streamoff")
         self.stream_on = False
+        if self.background_frame_read is not None:
+            self.background_frame_read.stop()
+            self.background_frame_read = None
 
     def emergency(self) -> None:
         self.send_command_without_return("emergency")
@@ -327,28 +337,44 @@ class Tello:
         raise _not_in_table("reboot")
 
     def set_video_bitrate(self, bitrate: int) -> None:
-        raise NotSupported("set_video_bitrate", "video is not part of the twin yet")
+        raise _not_in_table("setbitrate")
 
     def set_video_resolution(self, resolution: str) -> None:
-        raise NotSupported("set_video_resolution", "video is not part of the twin yet")
+        raise _not_in_table("setresolution")
 
     def set_video_fps(self, fps: str) -> None:
-        raise NotSupported("set_video_fps", "video is not part of the twin yet")
+        raise _not_in_table("setfps")
 
     def set_video_direction(self, direction: int) -> None:
-        raise NotSupported("set_video_direction", "video is not part of the twin yet")
+        raise _not_in_table("downvision")
 
     def send_expansion_command(self, expansion_cmd: str) -> None:
         raise _not_in_table("EXT")
 
     def change_vs_udp(self, udp_port: int) -> None:
-        raise NotSupported("change_vs_udp", "video is not part of the twin yet")
+        raise NotSupported("change_vs_udp", "the driver owns the video port")
 
     def get_udp_video_address(self) -> str:
-        raise NotSupported("get_udp_video_address", "video is not part of the twin yet")
+        raise NotSupported("get_udp_video_address", "the driver owns the video port; frames come over Zenoh")
 
-    def get_frame_read(self, with_queue: bool = False, max_queue_len: int = 32) -> object:
-        raise NotSupported("get_frame_read", "video is not part of the twin yet (no frames are relayed)")
+    def get_frame_read(self, with_queue: bool = False, max_queue_len: int = 32) -> BackgroundFrameRead:
+        """The frame reader (one per Tello, as djitellopy's): `.frame` is the newest decoded RGB frame.
+
+        Waits up to FRAME_GRAB_TIMEOUT s for the first frame and raises
+        TelloException without one, as djitellopy does when its decoder
+        cannot open the stream (call `streamon()` first).
+        """
+        if self.background_frame_read is None:
+            reader = BackgroundFrameRead(self, with_queue, max_queue_len)
+            reader.start()
+            if not reader.wait_first(Tello.FRAME_GRAB_TIMEOUT):
+                reader.stop()
+                raise TelloException(
+                    f"Failed to grab video frames from video stream: none on tello/{self.drone.id}/video "
+                    f"within {Tello.FRAME_GRAB_TIMEOUT} s (streamon first)"
+                )
+            self.background_frame_read = reader
+        return self.background_frame_read
 
     # ---- reads through the driver --------------------------------------------
 
@@ -513,7 +539,65 @@ class Tello:
                 self.streamoff()
         except TelloException:
             pass
+        if self.background_frame_read is not None:
+            self.background_frame_read.stop()
         self.drone.close()
+
+
+class BackgroundFrameRead:
+    """djitellopy's frame reader: `.frame` (newest RGB frame), or a queue of them with `with_queue`.
+
+    A thread takes the decoded frames of the drone's `Drone.frames()` stream;
+    `.frame` is djitellopy's black 300x400 picture until the first one.
+    """
+
+    def __init__(self, tello: Tello, with_queue: bool = False, maxsize: int = 32):
+        self.lock = Lock()
+        self._frame = np.zeros([300, 400, 3], dtype=np.uint8)
+        self.frames: deque[np.ndarray] = deque([], maxsize)
+        self.with_queue = with_queue
+        self.stopped = False
+        self._first = Event()
+        self._source: Frames = tello.drone.frames(maxlen=1)  # only the newest matters to `.frame`
+        self.worker = Thread(target=self.update_frame, daemon=True, name=f"frame-read-{tello.drone.id}")
+
+    def start(self) -> None:
+        self.worker.start()
+
+    def update_frame(self) -> None:
+        for picture in self._source:
+            with self.lock:
+                if self.with_queue:
+                    self.frames.append(picture.image)
+                else:
+                    self._frame = picture.image
+            self._first.set()
+
+    def wait_first(self, timeout: float) -> bool:
+        return self._first.wait(timeout)
+
+    def get_queued_frame(self) -> np.ndarray | None:
+        with self.lock:
+            try:
+                return self.frames.popleft()
+            except IndexError:
+                return None
+
+    @property
+    def frame(self) -> np.ndarray | None:
+        if self.with_queue:
+            return self.get_queued_frame()
+        with self.lock:
+            return self._frame
+
+    @frame.setter
+    def frame(self, value: np.ndarray) -> None:
+        with self.lock:
+            self._frame = value
+
+    def stop(self) -> None:
+        self.stopped = True
+        self._source.close()
 
 
 def _args(words: list[str]) -> tuple[int | str, ...]:
@@ -580,4 +664,11 @@ class TelloSwarm:
         return len(self.tellos)
 
 
-__all__ = ["NotSupported", "Tello", "TelloException", "TelloSwarm", "drone_id_for_host"]
+__all__ = [
+    "BackgroundFrameRead",
+    "NotSupported",
+    "Tello",
+    "TelloException",
+    "TelloSwarm",
+    "drone_id_for_host",
+]

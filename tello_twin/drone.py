@@ -18,6 +18,7 @@ import asyncio
 import logging
 import math
 from concurrent.futures import TimeoutError as FutureTimeout
+from typing import Any
 
 import zenoh
 from pydantic import BaseModel, ValidationError
@@ -28,7 +29,8 @@ from common.outcome import Outcome
 from tello_twin import commands
 from tello_twin.connection import Connection, DroneLink
 from tello_twin.errors import CommandFailed, CommandRejected, CommandTimeout, TelloTwinError, error_for
-from tello_twin.streams import DEFAULT_MAXLEN, Stream
+from tello_twin.frames import PICTURES_MAXLEN, Frames
+from tello_twin.streams import DEFAULT_MAXLEN, Buffered, Stream
 
 log = logging.getLogger(__name__)
 
@@ -81,7 +83,7 @@ class _DroneBase:
         self.timeout = timeout
         self.controller = name or self.connection.controller_name()
         self._token = None
-        self._streams: list[Stream[BaseModel]] = []
+        self._streams: list[Buffered[Any]] = []
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.id!r})"
@@ -124,6 +126,15 @@ class _DroneBase:
     def events(self, maxlen: int = DEFAULT_MAXLEN, idle_timeout: float | None = None) -> Stream[Event]:
         """Every event of the drone: outcomes, fail-safes, battery, link, controllers."""
         return self._stream(keys.events(self.id), Event, maxlen, idle_timeout)  # type: ignore[return-value]
+
+    def frames(self, maxlen: int = PICTURES_MAXLEN, idle_timeout: float | None = None) -> Frames:
+        """The camera's decoded frames (`Picture`, `.image` an RGB numpy array) once `streamon` is answered.
+
+        Decoded on a thread of the stream's own; the newest `maxlen` pictures are kept (see tello_twin.frames).
+        """
+        frames = Frames(self.link.session, self.id, maxlen, idle_timeout, on_close=self._streams.remove)
+        self._streams.append(frames)
+        return frames
 
     def _query(self, key: str, model: type[BaseModel]) -> BaseModel:
         for reply in self.link.session.get(key, timeout=QUERY_TIMEOUT_S):

@@ -14,7 +14,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import AsyncIterator, Callable, Iterator
-from typing import Generic, TypeVar
+from typing import Generic, Self, TypeVar
 
 import zenoh
 from pydantic import BaseModel
@@ -22,40 +22,33 @@ from pydantic import BaseModel
 from common import codec
 
 M = TypeVar("M", bound=BaseModel)
+T = TypeVar("T")
 
 DEFAULT_MAXLEN = 64
 
 
-class Stream(Generic[M]):
+class Buffered(Generic[T]):
+    """The bounded buffer and its readers (sync and async); a subclass feeds it with `_push`."""
+
     def __init__(
         self,
-        session: zenoh.Session,
-        key: str,
-        model: type[M],
         maxlen: int = DEFAULT_MAXLEN,
         idle_timeout: float | None = None,
-        on_close: Callable[[Stream[M]], None] | None = None,
+        on_close: Callable[[Buffered[T]], None] | None = None,
     ):
         if maxlen < 1:
             raise ValueError("maxlen must be at least 1")
-        self.key = key
-        self.model = model
         self.idle_timeout = idle_timeout
         self.dropped = 0
-        self._buf: deque[M] = deque()
+        self._buf: deque[T] = deque()
         self._maxlen = maxlen
         self._cond = threading.Condition()
         self._closed = False
         self._loop: asyncio.AbstractEventLoop | None = None
         self._wake: asyncio.Event | None = None
         self._on_close = on_close
-        self._sub = session.declare_subscriber(key, self._on_sample)
 
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        try:
-            msg = codec.decode(sample.payload.to_bytes(), self.model)
-        except codec.DecodeError:
-            return
+    def _push(self, msg: T) -> None:
         with self._cond:
             if self._closed:
                 return
@@ -68,6 +61,9 @@ class Stream(Generic[M]):
         if loop is not None and wake is not None:
             loop.call_soon_threadsafe(wake.set)
 
+    def _stop_feeding(self) -> None:
+        """Called once by close(), after the buffer is closed: undeclare what feeds it."""
+
     @property
     def closed(self) -> bool:
         return self._closed
@@ -79,13 +75,13 @@ class Stream(Generic[M]):
             self._closed = True
             self._cond.notify_all()
             loop, wake = self._loop, self._wake
-        self._sub.undeclare()
+        self._stop_feeding()
         if loop is not None and wake is not None and not loop.is_closed():
             loop.call_soon_threadsafe(wake.set)
         if self._on_close is not None:
             self._on_close(self)
 
-    def __enter__(self) -> Stream[M]:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -93,10 +89,10 @@ class Stream(Generic[M]):
 
     # ---- sync --------------------------------------------------------------
 
-    def __iter__(self) -> Iterator[M]:
+    def __iter__(self) -> Iterator[T]:
         return self
 
-    def __next__(self) -> M:
+    def __next__(self) -> T:
         deadline = None if self.idle_timeout is None else time.monotonic() + self.idle_timeout
         with self._cond:
             while not self._buf:
@@ -110,10 +106,10 @@ class Stream(Generic[M]):
 
     # ---- async -------------------------------------------------------------
 
-    def __aiter__(self) -> AsyncIterator[M]:
+    def __aiter__(self) -> AsyncIterator[T]:
         return self
 
-    async def __anext__(self) -> M:
+    async def __anext__(self) -> T:
         with self._cond:
             if self._wake is None:
                 self._loop = asyncio.get_running_loop()
@@ -134,3 +130,31 @@ class Stream(Generic[M]):
                 await asyncio.wait_for(wake.wait(), remaining)
             except TimeoutError:
                 raise StopAsyncIteration from None
+
+
+class Stream(Buffered[M]):
+    """One key's messages, decoded into `model` (undecodable payloads are skipped)."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        key: str,
+        model: type[M],
+        maxlen: int = DEFAULT_MAXLEN,
+        idle_timeout: float | None = None,
+        on_close: Callable[[Buffered[M]], None] | None = None,
+    ):
+        super().__init__(maxlen, idle_timeout, on_close)
+        self.key = key
+        self.model = model
+        self._sub = session.declare_subscriber(key, self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), self.model)
+        except codec.DecodeError:
+            return
+        self._push(msg)
+
+    def _stop_feeding(self) -> None:
+        self._sub.undeclare()

@@ -19,6 +19,7 @@ from tests.support import Processes, client_config, start_router, wait_until
 
 IDS = [str(n) for n in range(1, 11)]
 GRACE_S = 1.0
+CAMERA = (160, 120)  # small, so that a camera test costs this loaded machine little
 
 
 @dataclass
@@ -41,7 +42,7 @@ def cstack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ClientStack]:
         router = start_router(procs)
         with zenoh.open(client_config(router)) as session:
             stack = new_stack(procs, router, session, IDS)
-            stack.start_sim()
+            stack.start_sim("--camera-size", f"{CAMERA[0]}x{CAMERA[1]}")
             stack.start_driver("--grace", str(GRACE_S))
             procs.service(
                 "services.twin", "--id", *IDS, "--zenoh", router, "--record-dir", str(procs.log_dir)

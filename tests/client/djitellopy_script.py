@@ -31,7 +31,12 @@ print(f"attitude={tello.query_attitude()}")
 try:
     tello.get_frame_read()
 except TelloException as exc:
-    print(f"video={exc}")
+    print(f"no_stream={exc}")
+tello.streamon()
+frame = tello.get_frame_read().frame
+print(f"frame_shape={list(frame.shape)}")
+print(f"frame_std={frame.std():.1f}")
+tello.streamoff()
 tello.move_back(20)
 tello.land()
 print(f"landed_height={tello.get_height()}")

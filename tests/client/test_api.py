@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import json
 import os
 import random
 import signal
@@ -10,6 +11,7 @@ import subprocess
 import sys
 import threading
 
+import numpy as np
 import pytest
 
 from common.models import FlightState, SimFaults
@@ -24,7 +26,7 @@ from tello_twin import (
     NoDriver,
     TelloTwinError,
 )
-from tests.client.conftest import IDS, ClientStack
+from tests.client.conftest import CAMERA, IDS, ClientStack
 from tests.support import ROOT, wait_until
 
 
@@ -158,6 +160,21 @@ def test_poses_stream_is_bounded_and_ends(cstack: ClientStack) -> None:
 
 
 @pytest.mark.timeout(60)
+def test_frames_are_the_decoded_camera_bounded_and_end_when_closed(cstack: ClientStack) -> None:
+    with drone(cstack, "4") as d, d.frames(maxlen=2, idle_timeout=10.0) as frames:
+        d.streamon()
+        first = next(frames)
+        assert first.id == "4" and first.image.dtype == np.uint8
+        assert first.image.shape == (CAMERA[1], CAMERA[0], 3)
+        assert first.image.std() > 5  # the rendered scene, not a blank picture
+        wait_until(lambda: frames.dropped > 0, 5.0, what="an unread frames stream dropping its oldest")
+        got = [next(frames) for _ in range(2)]
+        assert first.seq < got[0].seq < got[1].seq  # oldest dropped, order kept
+        d.streamoff()
+    assert list(frames) == []  # closed: the loop ends
+
+
+@pytest.mark.timeout(60)
 def test_async_drone_reads_and_streams(cstack: ClientStack) -> None:
     async def main() -> tuple[int, list[int], object]:
         async with AsyncDrone("6", connection=cstack.conn) as d:
@@ -249,7 +266,9 @@ def test_a_djitellopy_script_runs_unchanged_but_for_its_import(cstack: ClientSta
     assert int(values["battery"]) == int(values["query_battery"])
     assert int(values["height"]) >= 70 and int(values["landed_height"]) <= 10
     assert values["query_speed"] == "50" and values["sdk"] == "20" and values["sn"].endswith("00000007")
-    assert values["video"].startswith("get_frame_read is not supported by tello-twin")
+    assert values["no_stream"].startswith("Failed to grab video frames")  # before streamon, as djitellopy
+    assert json.loads(values["frame_shape"]) == [CAMERA[1], CAMERA[0], 3]  # RGB, height x width
+    assert float(values["frame_std"]) > 5  # a picture of the scene, not the black placeholder
     assert set(eval(values["attitude"])) == {"pitch", "roll", "yaw"}  # noqa: S307 (our own script's dict)
     assert cstack.truth("7").x != pytest.approx(x0, abs=0.2)  # it flew
 

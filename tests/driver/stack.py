@@ -31,9 +31,17 @@ class Stack:
     events: dict[str, Collector[Event]] = field(default_factory=dict)
     truth: dict[str, Collector[SimTruth]] = field(default_factory=dict)
 
-    def start_sim(self) -> Proc:
+    def start_sim(self, *flags: str) -> Proc:
         proc = self.procs.service(
-            "services.sim", "--id", *self.ids, "--ip", self.sim_base, "--zenoh", self.router, "--no-noise"
+            "services.sim",
+            "--id",
+            *self.ids,
+            "--ip",
+            self.sim_base,
+            "--zenoh",
+            self.router,
+            "--no-noise",
+            *flags,
         )
         for i in self.ids:
             self.truth[i] = Collector(self.session, keys.sim_truth(i), SimTruth)
