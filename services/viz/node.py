@@ -13,13 +13,19 @@ from typing import Any, TypeVar
 
 import foxglove
 import zenoh
-from foxglove.channels import FrameTransformChannel, LogChannel, PoseInFrameChannel, SceneUpdateChannel
-from foxglove.messages import FrameTransform, Log, PoseInFrame, SceneUpdate
+from foxglove.channels import (
+    CompressedVideoChannel,
+    FrameTransformChannel,
+    LogChannel,
+    PoseInFrameChannel,
+    SceneUpdateChannel,
+)
+from foxglove.messages import CompressedVideo, FrameTransform, Log, PoseInFrame, SceneUpdate
 from pydantic import BaseModel
 
 from common import codec, keys
 from common.config import ConfigError
-from common.models import DriverStatus, Event, Pose, RrnStatus, SimTruth, StateFrame
+from common.models import DriverStatus, Event, Pose, RrnStatus, SimTruth, StateFrame, VideoFrame
 from common.session import guarded, open_session_until
 from services.viz.config import VizConfig
 from services.viz.scene import FleetScene, JsonMessage, Publication
@@ -33,6 +39,7 @@ _TYPED: dict[type, Callable[..., Any]] = {
     FrameTransform: FrameTransformChannel,
     SceneUpdate: SceneUpdateChannel,
     Log: LogChannel,
+    CompressedVideo: CompressedVideoChannel,
 }
 
 
@@ -65,6 +72,7 @@ class VizNode:
             self._listen(keys.events, Event, self.scene.on_event),
             self._listen(keys.sim_truth, SimTruth, self.scene.on_truth),
             self._listen(keys.rrn_status, RrnStatus, self.scene.on_rrn_status),
+            self._listen(keys.video, VideoFrame, self.scene.on_video),
         ]
         self._presence = [session.liveliness().declare_token(keys.alive(i, "viz")) for i in ids]
         log.info("viz serving %d drone(s) on ws://%s:%d", len(self.ids), cfg.host, self.server.port)

@@ -5,8 +5,10 @@ Theory of operation:
   its pydantic JSON schema, so every field is a plottable series and a table row.
 - Topics under `/viz/` carry Foxglove schemas: `/viz/tf` (FrameTransform world -> <id>, one per
   twin pose), `/viz/<id>/pose` (PoseInFrame in world), `/viz/scene` (SceneUpdate: each drone's
-  body, locked to its frame; its trail and the sim's truth in world) and `/viz/log` (Log: events).
-- Every pose and frame is forwarded; only the scene (trail, truth) is throttled to `scene_hz` per
+  body, locked to its frame; its trail and the sim's truth in world), `/viz/log` (Log: events) and
+  `/viz/<id>/camera` (CompressedVideo, format h264: each access unit of tello/<id>/video as it came,
+  Annex-B with SPS and PPS in front of every key frame, which is what Foxglove's decoder wants).
+- Every pose, state frame and access unit is forwarded; only the scene (trail, truth) is throttled to `scene_hz` per
   drone, because a trail is hundreds of points and the body moves with its transform anyway.
 - Time stamps come from the data (pose t, frame recv_time, event t), never from the bridge's clock.
 """
@@ -21,6 +23,7 @@ from typing import Any
 from foxglove.messages import (
     ArrowPrimitive,
     Color,
+    CompressedVideo,
     CubePrimitive,
     FrameTransform,
     LinePrimitive,
@@ -41,7 +44,7 @@ from foxglove.messages import Pose as FxPose
 from pydantic import BaseModel
 
 from common import keys
-from common.models import DriverStatus, Event, Pose, RrnStatus, SimTruth, StateFrame
+from common.models import DriverStatus, Event, Pose, RrnStatus, SimTruth, StateFrame, VideoFrame
 
 WORLD = "world"
 TF_TOPIC = "/viz/tf"
@@ -60,6 +63,10 @@ def pose_topic(drone_id: str) -> str:
     return f"/viz/{keys.validate_id(drone_id)}/pose"
 
 
+def camera_topic(drone_id: str) -> str:
+    return f"/viz/{keys.validate_id(drone_id)}/camera"
+
+
 def mirror_topic(key: str) -> str:
     """The topic that carries a Zenoh key's payload as JSON."""
     return "/" + key
@@ -73,7 +80,7 @@ class JsonMessage:
     data: dict[str, Any]
 
 
-FoxgloveMessage = PoseInFrame | FrameTransform | SceneUpdate | Log | JsonMessage
+FoxgloveMessage = PoseInFrame | FrameTransform | SceneUpdate | Log | CompressedVideo | JsonMessage
 
 
 @dataclass(frozen=True)
@@ -223,6 +230,16 @@ class FleetScene:
 
     def on_rrn_status(self, status: RrnStatus) -> list[Publication]:
         return [_json(keys.rrn_status(status.id), status, status.t)]
+
+    def on_video(self, frame: VideoFrame) -> list[Publication]:
+        """One access unit, in the drone's frame (the camera looks along its body's x axis)."""
+        video = CompressedVideo(
+            timestamp=Timestamp.from_epoch_secs(frame.recv_time),
+            frame_id=frame.id,
+            data=frame.data,
+            format="h264",
+        )
+        return [Publication(camera_topic(frame.id), video, ns(frame.recv_time))]
 
     def on_event(self, event: Event) -> list[Publication]:
         return [

@@ -7,7 +7,9 @@ import json
 import pytest
 
 from common import keys
-from common.models import Pose
+from common.models import Pose, VideoFrame
+from common.video import Decoder
+from tests.driver.stack import new_stack
 from tests.support import Collector, Processes, free_tcp_port, wait_for_port
 from tests.twin.test_end_to_end import start_stack
 from tests.viz.foxglove_ws import FoxgloveClient, protobuf_class
@@ -49,3 +51,39 @@ def test_three_drones_are_advertised_with_foxglove_schemas_and_their_poses_decod
         assert msg.log_time_ns == pytest.approx(twin.t * 1e9, abs=1000)
         seen[drone] = seen.get(drone, 0) + 1
     assert sorted(seen) == list(IDS) and min(seen.values()) >= 5  # 2 s of 10 Hz poses each
+
+
+@pytest.mark.timeout(90)
+def test_a_streaming_drones_access_units_arrive_as_h264_compressed_video_on_its_own_channel(
+    procs: Processes, router, zsession
+):
+    stack = new_stack(procs, router, zsession, ["1", "2"])
+    stack.start_sim("--camera-size", "160x120")
+    stack.start_driver()
+    port = free_tcp_port()
+    procs.service("services.viz", "--id", "1", "2", "--zenoh", router, "--viz-port", str(port))
+    wait_for_port(port, 20.0)
+    published = Collector(zsession, keys.video("2"), VideoFrame)
+    stack.put("streamon", "2")
+    stack.wait_event("2", 5.0, "streamon answered", type="answered", cmd="streamon", reply="ok")
+    with FoxgloveClient(f"ws://127.0.0.1:{port}") as client:
+        adv = client.wait_for_topics({"/viz/2/camera"}, 20.0)["/viz/2/camera"]
+        assert adv.schema_name == "foxglove.CompressedVideo"
+        client.subscribe([adv])
+        got = client.pump(3.0)
+        assert "/viz/1/camera" not in {c.topic for c in client.channels.values()}  # drone 1 never streamed
+    video = protobuf_class(adv)
+    frames = published.snapshot()
+    units = []
+    for msg in got:
+        fx = video.FromString(msg.data)
+        assert (fx.format, fx.frame_id) == ("h264", "2")
+        t = fx.timestamp.seconds + fx.timestamp.nanos / 1e9
+        # One message per access unit, as it was published: Annex-B, nothing re-encoded.
+        [unit] = [f for f in frames if abs(f.recv_time - t) < 1e-6 and f.data == fx.data]
+        units.append(unit)
+    assert [u.seq for u in units] == sorted({u.seq for u in units})  # each once, in order
+    assert len(units) >= 30  # 3 s of a 30 fps stream, with room for a loaded machine
+    decoder = Decoder()
+    pictures = [p for u in units for p in decoder.decode(u)]
+    assert pictures and pictures[0].shape == (120, 160, 3)  # a key frame came, and it decodes

@@ -4,10 +4,18 @@ from __future__ import annotations
 
 import math
 
-from foxglove.messages import FrameTransform, Log, LogLevel, PoseInFrame, SceneUpdate
+from foxglove.messages import CompressedVideo, FrameTransform, Log, LogLevel, PoseInFrame, SceneUpdate
 
-from common.models import Event, FlightState, Pose
-from services.viz.scene import LOG_TOPIC, SCENE_TOPIC, TF_TOPIC, FleetScene, JsonMessage, pose_topic
+from common.models import Event, FlightState, Pose, VideoFrame
+from services.viz.scene import (
+    LOG_TOPIC,
+    SCENE_TOPIC,
+    TF_TOPIC,
+    FleetScene,
+    JsonMessage,
+    camera_topic,
+    pose_topic,
+)
 from tests.viz.foxglove_ws import decoded
 
 
@@ -78,3 +86,13 @@ def test_yaw_is_a_rotation_about_z():
 
     q = decoded(FrameTransform(rotation=yaw_quaternion(90.0))).rotation
     assert math.isclose(q.z, math.sqrt(0.5)) and math.isclose(q.w, math.sqrt(0.5))
+
+
+def test_an_access_unit_is_one_h264_compressed_video_message_on_its_drones_camera_topic():
+    data = b"\x00\x00\x00\x01\x67sps\x00\x00\x00\x01\x68pps\x00\x00\x00\x01\x65idr"
+    [pub] = FleetScene().on_video(VideoFrame(id="7", seq=3, recv_time=12.5, key=True, data=data))
+    assert pub.topic == camera_topic("7") == "/viz/7/camera" and pub.log_time_ns == 12_500_000_000
+    assert isinstance(pub.message, CompressedVideo)
+    got = decoded(pub.message)
+    assert (got.format, got.frame_id, got.data) == ("h264", "7", data)  # the access unit unchanged
+    assert got.timestamp.seconds == 12 and got.timestamp.nanos == 500_000_000
