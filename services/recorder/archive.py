@@ -5,10 +5,13 @@ Theory of operation:
   encoding `json`) on the topic named by its key, with the JSON schema of the project's model for
   that key where there is one, so the file opens in Foxglove with every field plottable. Any other
   payload (SDK text commands, `start`/`stop`) is stored as `{"text": ...}` on `<key>:text`.
+- A msgpack object with binary fields (the camera's access units on `tello/<id>/video`) is stored
+  as its msgpack bytes unchanged (MCAP message encoding `msgpack`, with its model's JSON schema):
+  JSON has no bytes, and a camera stream must come back bit for bit.
 - A message's log time is the data's own time (`recv_time` of a state frame, `t` of the rest), or
   the recorder's clock for a payload without one.
-- Replay turns JSON back into msgpack (the project's stream encoding, which every service reads)
-  and text back into text, in file order; pacing follows the log times.
+- Replay turns JSON back into msgpack (the project's stream encoding, which every service reads),
+  puts msgpack as it was kept and text back as text, in file order; pacing follows the log times.
 - A file is closed and a new one begun when it reaches max bytes or max age; files beyond the
   newest `keep` are deleted.
 """
@@ -24,9 +27,10 @@ import msgpack
 from pydantic import BaseModel
 
 from common import codec, keys
-from common.models import Command, DriverStatus, Event, Pose, RrnStatus, SimTruth, StateFrame
+from common.models import Command, DriverStatus, Event, Pose, RrnStatus, SimTruth, StateFrame, VideoFrame
 
 JSON_FORM = "json"
+MSGPACK_FORM = "msgpack"
 TEXT_FORM = "text"
 TEXT_SUFFIX = ":text"
 TEXT_ENCODING = "text/plain"
@@ -40,6 +44,7 @@ _MODELS: dict[str, type[BaseModel]] = {
     "sim/truth": SimTruth,
     "driver/status": DriverStatus,
     "rrn/status": RrnStatus,
+    "video": VideoFrame,
 }
 
 
@@ -60,7 +65,7 @@ class Record:
     topic: str
     form: str  # JSON_FORM or TEXT_FORM
     key: str
-    data: bytes  # JSON
+    data: bytes  # JSON, or the payload itself in MSGPACK_FORM
     log_time_ns: int
 
 
@@ -70,6 +75,8 @@ def to_record(key: str, payload: bytes, now: float) -> Record:
         obj = codec.decode_obj(payload)
     except codec.DecodeError:
         obj = None
+    if isinstance(obj, dict) and any(isinstance(v, bytes) for v in obj.values()):
+        return Record(key, MSGPACK_FORM, key, payload, _ns(_data_time(obj, now)))
     if isinstance(obj, dict):
         return Record(key, JSON_FORM, key, json.dumps(obj).encode(), _ns(_data_time(obj, now)))
     text = payload.decode("utf-8", errors="replace")
@@ -99,6 +106,8 @@ class Outgoing:
 
 
 def to_outgoing(form: str, key: str, data: bytes, log_time_ns: int) -> Outgoing:
+    if form == MSGPACK_FORM:
+        return Outgoing(key, data, codec.MSGPACK, log_time_ns)
     obj = json.loads(data)
     if form == TEXT_FORM:
         return Outgoing(key, str(obj["text"]).encode(), TEXT_ENCODING, log_time_ns)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from collections.abc import Callable
@@ -10,7 +11,7 @@ from pathlib import Path
 import foxglove
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions, MCAPWriter
 
-from services.recorder.archive import JSON_FORM, Record, Rotation, expired, model_of
+from services.recorder.archive import JSON_FORM, MSGPACK_FORM, Record, Rotation, expired, model_of
 from services.recorder.config import RecorderConfig
 
 log = logging.getLogger(__name__)
@@ -47,11 +48,12 @@ class FlightWriter:
     def write(self, record: Record) -> None:
         channel = self._channels.get(record.topic)
         if channel is None:
-            model = model_of(record.key) if record.form == JSON_FORM else None
+            model = model_of(record.key) if record.form in (JSON_FORM, MSGPACK_FORM) else None
             schema = model.model_json_schema() if model is not None else {"type": "object", "title": "text"}
             channel = foxglove.Channel(
                 record.topic,
-                schema=schema,
+                schema=_binary_schema(record.topic, schema) if record.form == MSGPACK_FORM else schema,
+                message_encoding=MSGPACK_FORM if record.form == MSGPACK_FORM else None,
                 context=self.context,
                 metadata={"key": record.key, "form": record.form},
             )
@@ -75,3 +77,9 @@ class FlightWriter:
     def close(self) -> None:
         self._writer.close()
         log.info("recording closed: %s", self.path)
+
+
+def _binary_schema(topic: str, schema: dict[str, object]) -> foxglove.Schema:
+    """A JSON schema that describes msgpack messages (MCAP names the schema's and the messages' encodings apart)."""
+    name = str(schema.get("title", topic))
+    return foxglove.Schema(name=name, encoding="jsonschema", data=json.dumps(schema).encode())

@@ -7,8 +7,10 @@ from pathlib import Path
 import msgpack
 
 from common import codec
+from common.models import VideoFrame
 from services.recorder.archive import (
     JSON_FORM,
+    MSGPACK_FORM,
     TEXT_FORM,
     Pacer,
     Rotation,
@@ -25,6 +27,16 @@ def test_a_msgpack_frame_is_kept_as_json_at_its_own_time_and_replays_as_the_same
     assert rec.log_time_ns == 1765000000123456000
     out = to_outgoing(rec.form, rec.key, rec.data, rec.log_time_ns)
     assert out.encoding == codec.MSGPACK and msgpack.unpackb(out.payload) == frame
+
+
+def test_an_access_unit_is_kept_as_its_msgpack_bytes_at_its_receive_time_and_replays_unchanged():
+    unit = VideoFrame(id="1", seq=9, recv_time=1765000000.5, key=True, data=b"\x00\x00\x00\x01\x65\x88\xff")
+    payload = codec.to_msgpack_binary(unit)
+    rec = to_record("tello/1/video", payload, now=5.0)
+    assert rec.form == MSGPACK_FORM and rec.topic == "tello/1/video" and rec.data == payload
+    assert rec.log_time_ns == 1765000000500000000
+    out = to_outgoing(rec.form, rec.key, rec.data, rec.log_time_ns)
+    assert out.encoding == codec.MSGPACK and codec.decode(out.payload, VideoFrame) == unit
 
 
 def test_an_sdk_text_command_is_kept_as_text_and_replays_as_the_same_bytes():

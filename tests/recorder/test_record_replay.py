@@ -17,7 +17,10 @@ from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 
 from common import codec, keys
-from common.models import Event, Pose
+from common.models import Event, Pose, VideoFrame
+from common.video import Decoder
+from services.recorder.reader import read_recording
+from tests.driver.stack import new_stack
 from tests.support import BLOCK, Collector, Processes, wait_until
 from tests.twin.test_end_to_end import start_stack
 
@@ -34,6 +37,8 @@ def read_back(files: list[Path]) -> dict[str, list[object]]:
                         channels[record.id] = record
                     elif isinstance(record, Message):
                         ch = channels[record.channel_id]
+                        if ch.metadata["form"] == "msgpack":
+                            continue  # the camera: test_a_recorded_camera_stream_... reads it
                         obj = json.loads(record.data)
                         out[ch.metadata["key"]].append(obj["text"] if ch.metadata["form"] == "text" else obj)
             except (EndOfFile, RecordLengthLimitExceeded):
@@ -162,3 +167,44 @@ def test_a_recorder_killed_with_sigkill_leaves_a_file_readable_up_to_its_last_ch
     got = [m["seq"] for m in read_back(recordings(tmp_path))[key]]
     assert got == list(range(len(got))), "the readable part is what was sent, in order"
     assert len(got) == len(sent_at)
+
+
+@pytest.mark.timeout(120)
+def test_a_recorded_camera_stream_reads_back_as_the_same_access_units_and_replays_them(
+    procs: Processes, router, zsession, tmp_path
+):
+    stack = new_stack(procs, router, zsession, ["1"])
+    stack.start_sim("--camera-size", "160x120")
+    stack.start_driver()
+    recorder = procs.service("services.recorder", "--zenoh", router, "--config", recorder_config(tmp_path))
+    wait_until(lambda: recordings(tmp_path), 20.0, what="the recorder's file")
+    time.sleep(0.5)  # the recorder's subscription is declared with its file
+    live = Collector(zsession, keys.video("1"), VideoFrame)
+    stack.put("streamon")
+    stack.wait_event("1", 5.0, "streamon answered", type="answered", cmd="streamon", reply="ok")
+    wait_until(lambda: len(live.snapshot()) >= 45, 15.0, what="45 access units")
+    stack.put("streamoff")
+    stack.wait_event("1", 5.0, "streamoff answered", type="answered", cmd="streamoff", reply="ok")
+    time.sleep(0.5)  # the last units on their way
+    assert recorder.stop() == 0
+
+    published = live.snapshot()
+    stored = [s for path in recordings(tmp_path) for s in read_recording(path) if s.key == keys.video("1")]
+    assert {s.form for s in stored} == {"msgpack"}
+    recorded = [codec.decode(s.data, VideoFrame) for s in stored]
+    assert recorded == published  # every access unit, bit for bit, in order
+    assert [s.log_time_ns for s in stored] == [round(f.recv_time * 1e9) for f in published]
+
+    replayed = Collector(zsession, keys.video("r1"), VideoFrame)
+    replay = procs.service(
+        "services.recorder",
+        "replay",
+        *map(str, recordings(tmp_path)),
+        *("--zenoh", router, "--only", "video", "--as", "1=r1"),
+    )
+    assert replay.popen.wait(60) == 0
+    wait_until(lambda: len(replayed.snapshot()) >= len(recorded), 5.0, what="the replayed stream")
+    assert replayed.snapshot() == recorded
+    decoder = Decoder()
+    pictures = [p for f in replayed.snapshot() for p in decoder.decode(f)]
+    assert len(pictures) >= 30 and pictures[0].shape == (120, 160, 3) and decoder.errors == 0
