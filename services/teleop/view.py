@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from rich.markup import escape
 
+from common.models import VideoHealth
 from services.teleop.config import TeleopConfig
 from services.teleop.keymap import Action, Keymap, key_label
 from services.teleop.model import Snapshot
@@ -15,6 +16,7 @@ BAR_CELLS = 20
 DASH = "—"
 TWIN_TITLE = "twin's estimate (REP-103 world)"  # short: at 80 columns its panel is 28 wide
 TOF_OUT_OF_RANGE = 6553  # what the tof sensor reads beyond its range (TELLO_SDK.md)
+CAMERA_STOPPED_S = 1.0  # a 30 fps stream without a frame this long has stopped
 
 
 @dataclass(frozen=True)
@@ -155,6 +157,7 @@ def link(s: Snapshot, cfg: TeleopConfig) -> str:
         driver = f"driver [{colour} b]link {st.link}[/]"
         age = f"{st.state_age:.1f} s" if st.state_age is not None else DASH
         drone = f"state age {age}   queue {st.queue}   ctl {', '.join(st.controllers) or DASH}"
+        drone += "\n" + camera(st.video)
     if s.pose_age is None:
         twin = "[red b]no twin[/]"
     elif s.pose_age > cfg.twin_timeout_s:
@@ -164,6 +167,17 @@ def link(s: Snapshot, cfg: TeleopConfig) -> str:
             f"twin {'[red]stale[/]' if s.pose and s.pose.stale else '[green]fresh[/]'} ({s.pose_age:.1f} s)"
         )
     return f"{router}   {driver}\n{drone}\n{twin}"
+
+
+def camera(v: VideoHealth | None) -> str:
+    """The stream's health as the driver sees it; gaps are losses since the driver started."""
+    if v is None:
+        return "camera  [dim]off[/]"
+    gaps = f"gaps [yellow b]{v.gaps}[/]" if v.gaps else "gaps 0"
+    if v.age is None or v.age > CAMERA_STOPPED_S:
+        since = f" {v.age:.0f} s" if v.age is not None else ""
+        return f"camera  [dim]stopped{since}[/]   {gaps}"
+    return f"camera  [green]{v.fps:.0f} fps[/]   {v.kbps:.0f} kbps   {gaps}"
 
 
 def commands(s: Snapshot) -> str:

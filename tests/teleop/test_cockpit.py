@@ -12,7 +12,7 @@ from rich.text import Text
 from textual.content import Content
 
 from common import codec, keys
-from common.models import Command, DriverStatus, Event, FlightState, Pose, RrnStatus, StateFrame
+from common.models import Command, DriverStatus, Event, FlightState, Pose, RrnStatus, StateFrame, VideoHealth
 from common.session import put_msg
 from services.teleop import view
 from services.teleop.config import TeleopConfig
@@ -380,3 +380,33 @@ def test_the_readings_carry_their_configured_units_and_flag_odd_values():
     assert drone[3] == "vgx +5   vgy -6   vgz +7 cm/s"
     assert drone[5] == "tof 6553 cm (out of range)   h 83 cm   baro 182.36 m"
     assert drone[7] == "clamped to the SDK's bounds: vgx, agz"
+
+
+def test_the_link_panel_shows_the_current_drones_camera_health_from_the_driver_status():
+    fleet = Fleet(["1", "2"], clock=lambda: 50.0)
+    cfg = TeleopConfig()
+
+    def status(drone: str, video: VideoHealth | None) -> DriverStatus:
+        return DriverStatus(
+            id=drone,
+            t=50.0,
+            link="up",
+            state_age=0.1,
+            queue=0,
+            battery=80,
+            flying=False,
+            last_cmd=None,
+            last_reply=None,
+            video=video,
+        )
+
+    def health(fps: float, gaps: int, age: float | None) -> VideoHealth:
+        return VideoHealth(fps=fps, kbps=420.0, frames=300, key_frames=10, gaps=gaps, dropped=0, age=age)
+
+    fleet.on_status(status("1", health(29.6, 2, 0.03)))
+    fleet.on_status(status("2", None))
+    one = plain(view.link(fleet.snapshot("1"), cfg)).splitlines()
+    assert "camera  30 fps   420 kbps   gaps 2" in one
+    assert "camera  off" in plain(view.link(fleet.snapshot("2"), cfg)).splitlines()  # never streamed
+    fleet.on_status(status("1", health(0.0, 2, 4.2)))
+    assert "camera  stopped 4 s   gaps 2" in plain(view.link(fleet.snapshot("1"), cfg)).splitlines()
