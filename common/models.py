@@ -253,7 +253,7 @@ class VideoFrame(_OpenMsg):
 
     id: str
     seq: int  # per drone, +1 per published access unit: a jump means frames were lost
-    recv_time: float  # Unix time, s, when the driver received the frame's last datagram
+    recv_time: float  # Unix time, s, when the frame's last datagram arrived (the kernel's stamp)
     key: bool  # an IDR frame with SPS and PPS in front: a decoder can start here
     data: bytes
 
@@ -269,6 +269,10 @@ class VideoHealth(_OpenMsg):
     dropped: int  # access units not published while waiting for a key frame
     age: float | None  # s since the last access unit, None if none yet
     foreign_datagrams: int = 0  # video datagrams from an address other than the drone's
+    # The driver's own share, over the last access units: the kernel's arrival stamp of the
+    # datagram that completed one -> its put on tello/<id>/video returned (ms); None before any.
+    publish_ms_p50: float | None = None
+    publish_ms_p99: float | None = None
 
 
 LinkState = Literal["connecting", "up", "lost"]

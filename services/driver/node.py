@@ -257,6 +257,9 @@ class Driver:
                     pub.put(codec.to_msgpack_binary(frame))
                 except zenoh.ZError as exc:
                     log.debug("drone %s: video frame not published: %s", drone.id, exc)
+                    continue
+                with self.lock:  # the status thread reads the latencies
+                    video.health.published(time.time() - au.t)
 
     def _wake(self) -> None:
         try:

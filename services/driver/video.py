@@ -28,6 +28,7 @@ of a frame is shorter than 1460 bytes. The rules, applied per datagram:
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -265,7 +266,22 @@ class StreamHealth:
     key_frames: int = 0
     bytes: int = 0
     last: float | None = None
+    latencies: int = 300  # publish latencies kept for the percentiles (10 s at 30 fps)
     _recent: deque[tuple[float, int]] = field(default_factory=deque)
+    _publish_s: deque[float] = field(default_factory=deque)
+
+    def published(self, seconds: float) -> None:
+        """One access unit's arrival -> published, s."""
+        self._publish_s.append(seconds)
+        while len(self._publish_s) > self.latencies:
+            self._publish_s.popleft()
+
+    def publish_ms(self, quantile: float) -> float | None:
+        """The quantile (nearest rank) of the kept publish latencies, ms; None before any."""
+        if not self._publish_s:
+            return None
+        ordered = sorted(self._publish_s)
+        return 1000.0 * ordered[min(len(ordered) - 1, max(0, math.ceil(quantile * len(ordered)) - 1))]
 
     def record(self, au: AccessUnit, now: float) -> None:
         self.frames += 1

@@ -138,6 +138,9 @@ def test_streams_of_two_drones_never_mix_and_frames_change_as_a_drone_turns(stac
     assert status is not None and status.video is not None
     assert status.video.fps > 10 and status.video.kbps > 0 and status.video.gaps == 0
     assert status.video.frames >= 25 and status.video.key_frames >= 1 and status.video.age < 1.0
+    # The driver measures its own share (kernel arrival -> put): there, and ordered, whatever its size.
+    assert status.video.publish_ms_p50 is not None and status.video.publish_ms_p99 is not None
+    assert 0 < status.video.publish_ms_p50 <= status.video.publish_ms_p99
 
 
 @pytest.mark.timeout(60)

@@ -156,6 +156,16 @@ def test_stream_health_counts_frames_and_rates_over_its_window() -> None:
     assert h.rates(10.0) == (0.0, 0.0)
 
 
+def test_publish_latency_percentiles_are_over_the_last_kept_units() -> None:
+    h = StreamHealth(latencies=100)
+    assert h.publish_ms(0.99) is None  # nothing published yet
+    for ms in [50.0] * 100 + [float(k) for k in range(1, 101)]:  # the 50s are pushed out
+        h.published(ms / 1000.0)
+    assert h.publish_ms(0.5) == pytest.approx(50.0)
+    assert h.publish_ms(0.99) == pytest.approx(99.0)
+    assert h.publish_ms(1.0) == pytest.approx(100.0)
+
+
 def test_frames_of_the_generated_stream_differ_as_the_drone_turns(stream: list[bytes]) -> None:
     ctx = av.CodecContext.create("h264", "r")
     frames = [f.to_ndarray(format="rgb24") for au in stream for f in ctx.decode(av.Packet(au))]
