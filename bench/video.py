@@ -13,8 +13,11 @@
    - t0. Beside it, the same frames sent straight over UDP to a socket of
    this process that reassembles and decodes them (no driver, no Zenoh).
    "driver + router" is the last datagram sent -> the sample arrived at the
-   subscriber: an upper bound of the driver's share (datagram in ->
-   access unit published), which also holds the router hop.
+   subscriber, which also holds the router hop. The driver's own share
+   (datagram in -> access unit published) is the driver's figure in its
+   status (VideoHealth.publish_ms_p50/p99): the kernel's arrival stamp of a
+   frame's last datagram -> its put returned, over its last 300 frames,
+   which are this run's when --frames is 300 or more.
 
     python bench/video.py [--drones 10] [--size 160x120] [--seconds 8] [--frames 300]
 """
@@ -38,7 +41,7 @@ import zenoh  # noqa: E402
 from bench import harness  # noqa: E402
 from common import codec, keys  # noqa: E402
 from common.addressing import drone_address  # noqa: E402
-from common.models import VideoFrame  # noqa: E402
+from common.models import DriverStatus, VideoFrame  # noqa: E402
 from services.driver.video import Reassembler  # noqa: E402
 from services.sim.camera import Encoder, packetize  # noqa: E402
 from services.sim.scene import Camera, Pose, Room  # noqa: E402
@@ -181,6 +184,8 @@ def latency(width: int, height: int, count: int) -> dict[str, object]:
                 enc.close()
                 if path == "udp":
                     rx.close()
+                else:
+                    own = driver_share(session)
             sub.undeclare()
     return {
         "size": f"{width}x{height}",
@@ -188,9 +193,21 @@ def latency(width: int, height: int, count: int) -> dict[str, object]:
         "through_driver_and_zenoh_ms": harness.percentiles(through),
         "straight_udp_ms": harness.percentiles(direct),
         "driver_plus_router_ms": harness.percentiles(through_driver),
+        "driver_own_ms": own,
         "goal_driver_p99_ms": GOAL_DRIVER_P99_MS,
+        "goal_met": own["p99"] is not None and own["p99"] <= GOAL_DRIVER_P99_MS,
         "received": len(through),
     }
+
+
+def driver_share(session: zenoh.Session) -> dict[str, float | None]:
+    """The driver's own measure of datagram in -> access unit published, from its status."""
+    for reply in session.get(keys.driver_status("1"), timeout=2.0):
+        if reply.ok is not None:
+            video = codec.decode(reply.ok.payload.to_bytes(), DriverStatus).video
+            if video is not None:
+                return {"p50": video.publish_ms_p50, "p99": video.publish_ms_p99}
+    return {"p50": None, "p99": None}
 
 
 def main() -> None:
@@ -219,8 +236,17 @@ def main() -> None:
                 ("render -> decoded straight over UDP", "straight_udp_ms"),
                 ("last datagram -> sample (driver + router)", "driver_plus_router_ms"),
             )
+        ]
+        + [
+            [
+                "datagram in -> published (driver's own)",
+                lat["driver_own_ms"]["p50"],
+                lat["driver_own_ms"]["p99"],
+                "",
+            ]
         ],
     )
+    print(f"driver's share p99 <= {GOAL_DRIVER_P99_MS} ms: {'met' if lat['goal_met'] else 'NOT met'}")
     flt = fleet(args.drones, args.size, args.seconds)
     harness.print_table(
         f"fleet: {flt['drones']} streaming sim drones at {flt['size']}",
