@@ -73,6 +73,7 @@ class Buffered(Generic[T]):
             if self._closed:
                 return
             self._closed = True
+            self._buf.clear()  # closing ends the loop at once, not after what is still buffered
             self._cond.notify_all()
             loop, wake = self._loop, self._wake
         self._stop_feeding()
