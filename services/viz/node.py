@@ -13,13 +13,19 @@ from typing import Any, TypeVar
 
 import foxglove
 import zenoh
-from foxglove.channels import FrameTransformChannel, LogChannel, PoseInFrameChannel, SceneUpdateChannel
-from foxglove.messages import FrameTransform, Log, PoseInFrame, SceneUpdate
+from foxglove.channels import (
+    CompressedVideoChannel,
+    FrameTransformChannel,
+    LogChannel,
+    PoseInFrameChannel,
+    SceneUpdateChannel,
+)
+from foxglove.messages import CompressedVideo, FrameTransform, Log, PoseInFrame, SceneUpdate
 from pydantic import BaseModel
 
 from common import codec, keys
 from common.config import ConfigError
-from common.models import DriverStatus, Event, Pose, RrnStatus, SimTruth, StateFrame
+from common.models import DriverStatus, Event, Pose, RrnStatus, SimTruth, StateFrame, VideoFrame
 from common.service import BackgroundSession
 from common.session import guarded
 from services.viz.config import VizConfig
@@ -34,6 +40,7 @@ _TYPED: dict[type, Callable[..., Any]] = {
     FrameTransform: FrameTransformChannel,
     SceneUpdate: SceneUpdateChannel,
     Log: LogChannel,
+    CompressedVideo: CompressedVideoChannel,
 }
 
 
@@ -86,6 +93,7 @@ class VizNode:
             self._listen(session, keys.events, Event, self.scene.on_event),
             self._listen(session, keys.sim_truth, SimTruth, self.scene.on_truth),
             self._listen(session, keys.rrn_status, RrnStatus, self.scene.on_rrn_status),
+            self._listen(session, keys.video, VideoFrame, self.scene.on_video),
         ]
         self._declared += [session.liveliness().declare_token(keys.alive(i, "viz")) for i in sorted(self.ids)]
 
