@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from rich.markup import escape
 
+from common.models import StateFrame
 from services.teleop.config import TeleopConfig
 from services.teleop.keymap import Action, Keymap, key_label
 from services.teleop.model import Snapshot
@@ -91,6 +92,21 @@ def _accel(v: float) -> str:
     return f"{v:+g}"
 
 
+def _signed(v: int | None) -> str:
+    return "?" if v is None else f"{v:+d}"
+
+
+def mission_pad(st: StateFrame) -> str:
+    """An EDU's pad fields: which pad it sees and where it is over it (the pad's frame, cm; mpry in deg, cw+)."""
+    if st.mid == -2:
+        return "mid -2: pad detection off (mon turns it on)"
+    if st.mid == -1:
+        return "mid -1: no pad in view"
+    where = f"x {_signed(st.pad_x)}   y {_signed(st.pad_y)}   z {_signed(st.pad_z)} cm"
+    mpry = f"   mpry {st.mpry[0]:+d}° {st.mpry[1]:+d}° {st.mpry[2]:+d}°" if st.mpry is not None else ""
+    return f"[b]over pad m{st.mid}[/]   {where}{mpry}"
+
+
 def drone(s: Snapshot, cfg: TeleopConfig) -> str:
     """The drone's own readings, every field of its latest state frame, in the SDK's units (TELLO_SDK.md)."""
     st = s.state
@@ -101,18 +117,19 @@ def drone(s: Snapshot, cfg: TeleopConfig) -> str:
         head = f"[red b]no state frames[/] for {age:.0f} s: the last one reads"
     else:
         head = f"[green]live[/] frame {st.seq}, {age:.1f} s ago"
-    pad = f"   mid {st.mid}" if st.mid is not None else ""
     tof = f"tof {st.tof} cm" + (" (out of range)" if st.tof >= TOF_OUT_OF_RANGE else "")
     temps = f"templ {temperature(st.templ, cfg)} °C   temph {temperature(st.temph, cfg)} °C"
     lines = [
         head,
-        f"bat {st.bat} %   time {st.time} s (motors on){pad}",
+        f"bat {st.bat} %   time {st.time} s (motors on)",
         f"pitch {st.pitch:+d}°   roll {st.roll:+d}°   yaw {st.yaw:+d}° (cw+)",
         f"vgx {st.vgx:+d}   vgy {st.vgy:+d}   vgz {st.vgz:+d} {cfg.velocity_unit}",
         f"agx {_accel(st.agx)}   agy {_accel(st.agy)}   agz {_accel(st.agz)} (0.001 g)",
         f"{tof}   h {st.h} cm   baro {st.baro:.2f} m",
         temps,
     ]
+    if st.mid is not None:
+        lines.append(mission_pad(st))
     if st.out_of_range:
         lines.append(f"[red]clamped to the SDK's bounds:[/] {escape(', '.join(st.out_of_range))}")
     return "\n".join(lines)

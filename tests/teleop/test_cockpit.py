@@ -376,7 +376,19 @@ def test_the_readings_carry_their_configured_units_and_flag_odd_values():
     fleet.on_state(known_frame(tof=6553, mid=-1, out_of_range=("vgx", "agz")))
     drone = plain(view.drone(fleet.snapshot("1"), TeleopConfig(velocity_unit="cm/s"))).splitlines()
     assert drone[0] == "live frame 7, 0.0 s ago"
-    assert drone[1] == "bat 87 %   time 14 s (motors on)   mid -1"
+    assert drone[1] == "bat 87 %   time 14 s (motors on)"
     assert drone[3] == "vgx +5   vgy -6   vgz +7 cm/s"
     assert drone[5] == "tof 6553 cm (out of range)   h 83 cm   baro 182.36 m"
-    assert drone[7] == "clamped to the SDK's bounds: vgx, agz"
+    assert drone[7] == "mid -1: no pad in view"
+    assert drone[8] == "clamped to the SDK's bounds: vgx, agz"
+
+
+def test_an_edu_frame_shows_which_pad_it_sees_and_where_the_drone_is_over_it():
+    fleet = Fleet(["1"], clock=lambda: 0.0)
+    fleet.on_state(known_frame(mid=3, pad_x=12, pad_y=-4, pad_z=81, mpry=(1, -2, -15)))
+    drone = plain(view.drone(fleet.snapshot("1"), TeleopConfig())).splitlines()
+    assert drone[1:7] == KNOWN_READINGS
+    assert drone[7] == "over pad m3   x +12   y -4   z +81 cm   mpry +1° -2° -15°"
+    fleet.on_state(known_frame(seq=8, mid=-2, pad_x=-200, pad_y=-200, pad_z=-200, mpry=(0, 0, 0)))
+    drone = plain(view.drone(fleet.snapshot("1"), TeleopConfig())).splitlines()
+    assert drone[7] == "mid -2: pad detection off (mon turns it on)"
