@@ -21,8 +21,8 @@ import math
 import random
 from dataclasses import dataclass, field
 
-from common import sdk
 from common.models import Command, Event, FlightState, Pose, SimTruth, StateFrame
+from common.pads import PadLayout
 from services.sim.config import SimConfig
 from services.sim.world import World
 from services.twin.config import TwinConfig
@@ -192,11 +192,23 @@ def fly(
     state_hz: float = 10.0,
     physics_hz: float = 50.0,
     recv_jitter_s: float = 0.008,
+    pads: PadLayout | None = None,
+    twin_pads: bool = True,
 ) -> Flight:
-    sim_cfg = sim_cfg or SimConfig(seed=seed)
+    """`pads` lays mission pads on the sim's floor (an EDU: frames carry the pad prefix; a route's `mon`
+    turns detection on); the twin knows the same layout unless `twin_pads` is False (then it sees the
+    same frames and ignores their pad fields: the same flight without fixes)."""
+    sim_cfg = sim_cfg or SimConfig(seed=seed, mission_pad=pads is not None)
     clock = [T0]
-    world = World(["1"], sim_cfg.world_params(), T0)
-    twin = DroneTwin("1", twin_cfg or TwinConfig(), None, wall=lambda: clock[0], mono=lambda: clock[0])
+    world = World(["1"], sim_cfg.world_params(pads or PadLayout(layout=())), T0)
+    twin = DroneTwin(
+        "1",
+        twin_cfg or TwinConfig(),
+        None,
+        wall=lambda: clock[0],
+        mono=lambda: clock[0],
+        pads=pads if pads is not None and twin_pads else PadLayout(layout=()),
+    )
     jitter = random.Random(seed)
     flight = Flight()
     dt = 1.0 / physics_hz
@@ -219,15 +231,8 @@ def fly(
                 next_state += 1.0 / state_hz
                 values = world.states()[0]
                 truth = world.truths(now)[0]
-                parsed = sdk.parse_state_text(world.datagram(values))
-                frame = StateFrame.model_validate(
-                    {
-                        **{k: int(v) if k in sdk.STATE_INT_FIELDS else v for k, v in parsed.items()},
-                        "id": "1",
-                        "seq": seq,
-                        "recv_time": now + abs(jitter.gauss(0.002, recv_jitter_s)),
-                    }
-                )
+                recv_time = now + abs(jitter.gauss(0.002, recv_jitter_s))
+                frame = StateFrame.from_datagram("1", seq, recv_time, world.datagram(values))
                 seq += 1
                 pose, _ = twin.on_frame(frame)
                 flight.samples.append(Sample(truth, pose, frame))
