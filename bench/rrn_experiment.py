@@ -31,7 +31,10 @@ radius are then the model's prediction, not fitted.
 
 It runs twice: with the state's velocities in dm/s (the sim's default, as
 real Tellos report them) and in cm/s (sim and twin configured so; --no-cm
-skips it).
+skips it), and a third time (--no-pads skips it) by a Tello EDU with
+detection on (`mon` before the recording and each repeat) over eight
+mission pads laid under the L (L_PADS), whose fixes the twin fuses: rrn's
+closed loop then steers against the fused pose.
 
     python bench/rrn_experiment.py [--repeats 10] [--seed 7] [--quick] [--no-plot]
 
@@ -55,8 +58,8 @@ from pathlib import Path
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import sdk  # noqa: E402
 from common.models import Command, SimTruth, StateFrame  # noqa: E402
+from common.pads import Pad, PadLayout  # noqa: E402
 from services.rrn.drone import fix_of  # noqa: E402
 from services.rrn.recorder import Recorder  # noqa: E402
 from services.rrn.repeat import Mode, Outcome, Repeater, Settings  # noqa: E402
@@ -92,6 +95,25 @@ THESIS_ABORTS = {
     "0.5": "6 of 10 complete; the others end at commands 7 and 10; none after command 11",
 }
 RADII = (0.3, 0.4, 0.5)
+# Eight pads under the L (the SDK knows m1-m8): on its corners and halfway along its long legs, x forward,
+# y left (its right legs are -y). The recording and every repeat of the pad run fly over the same ones.
+L_PADS = PadLayout(
+    layout=tuple(
+        Pad(id=f"m{k + 1}", x=x, y=y)  # type: ignore[arg-type]
+        for k, (x, y) in enumerate(
+            (
+                (0.0, 0.0),
+                (0.9, 0.0),
+                (1.8, 0.0),
+                (1.8, -0.5),
+                (1.2, -0.5),
+                (0.6, -0.5),
+                (0.6, -1.0),
+                (0.0, -1.0),
+            )
+        )
+    )
+)
 NO_ABORT = 100.0
 # The sim's slow drift (Ornstein-Uhlenbeck, 1-sigma m/s per axis): fitted so that the open loop's mean twin
 # deviation at command 14 (dm/s) is Table 7.1's 0.52 m (seed 7, 10 repeats: 0.522 m); nothing else is fitted.
@@ -106,15 +128,18 @@ ADDR = ("127.0.0.1", 9000)
 class Stack:
     """The sim's model and a twin on one simulated clock; commands go to the sim as the driver would send them."""
 
-    def __init__(self, sim: SimConfig):
+    def __init__(self, sim: SimConfig, pads: PadLayout | None = None):
         self.now = T0
-        self.world = World(["1"], sim.world_params(), self.now)
+        self.world = World(
+            ["1"], sim.model_copy(update={"mission_pad": pads is not None}).world_params(pads), self.now
+        )
         self.twin = DroneTwin(
             "1",
             TwinConfig(velocity_unit=sim.velocity_unit),
             None,
             wall=lambda: self.now,
             mono=lambda: self.now,
+            pads=pads or PadLayout(layout=()),
         )
         self.ticks = 0
         self.seq = 0
@@ -125,17 +150,9 @@ class Stack:
         self.ticks += 1
         self.replies += [r.text for _, r in self.world.step(self.now)]
         if self.ticks % STATE_EVERY == 0:
-            parsed = sdk.parse_state_text(self.world.datagram(self.world.states()[0]))
             self.seq += 1
-            frame = StateFrame.model_validate(
-                {
-                    **{k: int(v) if k in sdk.STATE_INT_FIELDS else v for k, v in parsed.items()},
-                    "id": "1",
-                    "seq": self.seq,
-                    "recv_time": self.now + 0.002,
-                }
-            )
-            self.twin.on_frame(frame)
+            data = self.world.datagram(self.world.states()[0])
+            self.twin.on_frame(StateFrame.from_datagram("1", self.seq, self.now + 0.002, data))
 
     def send(self, command: Command) -> None:
         self.twin.on_command(command)
@@ -164,10 +181,13 @@ class Recording:
     truths: list[SimTruth]  # truth at each command
 
 
-def record(path: Path, unit: str) -> Recording:
+def record(path: Path, unit: str, pads: PadLayout | None = None) -> Recording:
     """The pilot flies Table 7.1's L without noise; rrn's Recorder writes each command with its time and pose."""
-    stack = Stack(SimConfig(seed=0, noise=False, velocity_unit=unit))
+    stack = Stack(SimConfig(seed=0, noise=False, velocity_unit=unit), pads)
     stack.run(1.0)
+    if pads is not None:
+        stack.send(Command.from_text("mon"))
+        stack.run(1.0)
     path.unlink(missing_ok=True)
     start = stack.twin.pose()
     writer = RouteWriter(path, "1", stack.now, "ground", Pose4(start.x, start.y, start.z, start.yaw))
@@ -206,9 +226,22 @@ class Run:
     seconds: float
 
 
-def repeat(rec: Recording, mode: Mode, radius: float, seed: int, drift: float, unit: str) -> Run:
-    stack = Stack(SimConfig(seed=seed, slow_drift_mps=drift, velocity_unit=unit))
+def repeat(
+    rec: Recording,
+    mode: Mode,
+    radius: float,
+    seed: int,
+    drift: float,
+    unit: str,
+    pads: PadLayout | None = None,
+) -> Run:
+    stack = Stack(SimConfig(seed=seed, slow_drift_mps=drift, velocity_unit=unit), pads)
     stack.run(1.0)
+    if pads is not None:
+        stack.send(
+            Command.from_text("mon")
+        )  # detection on before the repeat, as the pilot did when recording
+        stack.run(1.0)
     rep = Repeater(rec.route, mode, Settings(validation_radius=radius), f"bench-{seed}")
     n = len(rec.route.steps)
     twin_dev: list[float | None] = [None] * n
@@ -279,15 +312,17 @@ class ModeResult:
 
 
 def experiment(
-    repeats: int, seed: int, drift: float, unit: str, route_path: Path
+    repeats: int, seed: int, drift: float, unit: str, route_path: Path, pads: PadLayout | None = None
 ) -> tuple[Recording, dict[Mode, ModeResult]]:
-    rec = record(route_path, unit)
+    rec = record(route_path, unit, pads)
     out: dict[Mode, ModeResult] = {}
     for mode in ("open", "closed"):
-        result = ModeResult([repeat(rec, mode, NO_ABORT, seed + k, drift, unit) for k in range(repeats)])
+        result = ModeResult(
+            [repeat(rec, mode, NO_ABORT, seed + k, drift, unit, pads) for k in range(repeats)]
+        )
         for r in RADII:
             key = f"{r:.1f}"
-            runs = [repeat(rec, mode, r, seed + k, drift, unit) for k in range(repeats)]
+            runs = [repeat(rec, mode, r, seed + k, drift, unit, pads) for k in range(repeats)]
             result.completed[key] = sum(run.state == "done" for run in runs)
             result.aborted_at[key] = [run.aborted_at for run in runs]
             result.aborts[key] = [run.reason for run in runs if run.state != "done"]
@@ -392,6 +427,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--drift", type=float, default=SLOW_DRIFT_MPS, help="sim slow drift, 1-sigma m/s")
     parser.add_argument("--no-cm", action="store_true", help="skip the second run with velocities in cm/s")
+    parser.add_argument(
+        "--no-pads", action="store_true", help="skip the run with mission pads under the route"
+    )
     parser.add_argument("--quick", action="store_true", help="3 repeats (for bench/run_all.py)")
     parser.add_argument("--no-plot", action="store_true")
     parser.add_argument("--out", type=Path, default=RESULTS)
@@ -429,6 +467,17 @@ def main(argv: list[str] | None = None) -> int:
         print("\nstate velocities in cm/s (sim and twin configured so)")
         print(table(cm))
         doc["velocity_cm_s"] = {"open_loop": cm["open"].summary(), "closed_loop": cm["closed"].summary()}
+    if not args.no_pads:
+        # dm/s as before, an EDU with detection on and eight pads under the L; the twin fuses their fixes.
+        with tempfile.TemporaryDirectory() as tmp:
+            _, padded = experiment(repeats, args.seed, args.drift, "dm/s", Path(tmp) / "route.csv", L_PADS)
+        print("\nmission pads under the route (dm/s; the twin fuses each pad fix)")
+        print(table(padded))
+        doc["pads"] = {
+            "layout": [p.model_dump() for p in L_PADS.layout],
+            "open_loop": padded["open"].summary(),
+            "closed_loop": padded["closed"].summary(),
+        }
     doc["wall_seconds"] = round(time.monotonic() - began, 1)
     (args.out / "rrn_experiment.json").write_text(json.dumps(doc, indent=2) + "\n")
     if not args.no_plot:
