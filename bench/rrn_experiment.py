@@ -4,7 +4,7 @@ The route is Table 7.1's 14 commands (tests/twin/routes.py THESIS_L), flown
 the way the thesis's pilot flew it: each Move key starts a motion at 0.5 m/s
 (`rc` with 50 on one stick, what teleop's stick mode sends) that lasts until
 the next Stop (`stop`), a 1.5 s pause after Takeoff and each Stop. rrn's own
-Recorder records it once with its timestamps, in the sim without noise; rrn's
+RouteRecorder records it once with its timestamps, in the sim without noise; rrn's
 Repeater then flies it --repeats times per mode with the sim's seeded noise
 and slow drift (seed = --seed + repeat number, so both modes meet the same
 drift). Open loop replays each command the recorded time gap after the last
