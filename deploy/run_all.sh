@@ -5,10 +5,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 for arg in "$@"; do
   case "$arg" in
-    -h|--help) exec python3 -m deploy.supervisor --help ;;
+    -h|--help) exec python3 -m deploy.run_all --help ;;
   esac
 done
 . deploy/venv.sh
 ensure_venv
 # exec: the supervisor gets Ctrl-C/SIGTERM itself and stops every process it started, by pid.
-exec .venv/bin/python -m deploy.supervisor "$@"
+exec .venv/bin/python -m deploy.run_all "$@"

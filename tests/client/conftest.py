@@ -14,8 +14,7 @@ import pytest
 import zenoh
 
 from tello_twin import Connection
-from tests.driver.stack import Stack, new_stack
-from tests.support import Processes, client_config, start_router, wait_until
+from tests.support import Processes, Stack, client_config, start_router, wait_until
 
 IDS = [str(n) for n in range(1, 11)]
 GRACE_S = 1.0
@@ -40,7 +39,7 @@ def cstack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ClientStack]:
     try:
         router = start_router(procs)
         with zenoh.open(client_config(router)) as session:
-            stack = new_stack(procs, router, session, IDS)
+            stack = Stack.start(procs, router, ids=IDS, session=session)
             stack.start_sim()
             stack.start_driver("--grace", str(GRACE_S))
             procs.service(

@@ -16,16 +16,8 @@ import pytest
 import zenoh
 
 from common.models import SimTruth
-from deploy.supervisor import (
-    Options,
-    RestartBudget,
-    Spec,
-    Supervisor,
-    build_specs,
-    parse_args,
-    port_in_use,
-    service_exists,
-)
+from deploy.run_all import Options, build_specs, parse_args
+from deploy.supervisor import RestartBudget, Spec, Supervisor, port_in_use
 from tests.support import (
     ROOT,
     Collector,
@@ -111,7 +103,7 @@ def runs(tmp_path: Path) -> Iterator[list[RunAll]]:
 
 
 def background_services() -> list[str]:
-    return [name for name in ("sim", "driver", "twin", "rrn") if service_exists(name)]
+    return ["sim", "driver", "twin", "rrn"]
 
 
 def tokens(endpoint: str) -> set[str]:

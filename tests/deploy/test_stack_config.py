@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from common.config import Section, load_section
-from deploy.supervisor import parse_args
+from deploy.run_all import parse_args
 from tests.support import ROOT
 
 STACK = ROOT / "deploy" / "tello.toml"

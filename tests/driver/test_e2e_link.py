@@ -13,16 +13,25 @@ import zenoh
 from common import keys
 from common.addressing import nth_address
 from common.models import StateFrame
-from tests.driver.stack import fake_drone, new_stack, state_text
 from tests.driver.test_validation import INVALID
-from tests.support import BLOCK, Collector, Processes, free_tcp_port, private_loopback_base, wait_until
+from tests.support import (
+    BLOCK,
+    Collector,
+    Processes,
+    Stack,
+    fake_drone,
+    free_tcp_port,
+    private_loopback_base,
+    state_text,
+    wait_until,
+)
 
 
 @pytest.mark.timeout(60)
 def test_burst_is_paced_rc_is_latest_wins_land_jumps_and_spoofs_are_dropped(
     procs: Processes, router: str, zsession: zenoh.Session
 ) -> None:
-    stack = new_stack(procs, router, zsession)
+    stack = Stack.start(procs, router, session=zsession)
     drone = fake_drone(stack.local_base, stack.sim_base)
     try:
         states = Collector(zsession, keys.state("1"), StateFrame)
@@ -106,7 +115,7 @@ def test_link_runs_without_a_router_and_the_driver_still_stops_cleanly(procs: Pr
 def test_invalid_commands_through_zenoh_reach_nothing_and_the_next_valid_one_flies(
     procs: Processes, router: str, zsession: zenoh.Session
 ) -> None:
-    stack = new_stack(procs, router, zsession)
+    stack = Stack.start(procs, router, session=zsession)
     drone = fake_drone(stack.local_base, stack.sim_base)
     try:
         stack.start_driver("--keepalive", "10")
@@ -131,11 +140,11 @@ def test_invalid_commands_through_zenoh_reach_nothing_and_the_next_valid_one_fli
 def test_a_flying_drone_that_never_answers_a_move_gets_it_once_and_the_next_command_flies(
     procs: Processes, router: str, zsession: zenoh.Session, tmp_path: Path
 ) -> None:
-    stack = new_stack(procs, router, zsession)
+    stack = Stack.start(procs, router, session=zsession)
     drone = fake_drone(stack.local_base, stack.sim_base, h=80)  # in the air; moves are never answered
     try:
         # forward 50 is awaited 0.5 s + 50 cm at 50 cm/s
-        stack.start_driver(config={"timeout_move_s": 0.5, "keepalive_s": 10.0}, tmp=tmp_path)
+        stack.start_driver(config={"timeout_move_s": 0.5, "keepalive_s": 10.0})
         wait_until(lambda: (s := stack.status()) is not None and s.flying, 5.0, what="driver sees it flying")
         start = len(drone.texts())
         zsession.put(

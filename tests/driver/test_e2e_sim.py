@@ -14,8 +14,16 @@ import zenoh
 
 from common import keys
 from common.models import SimFaults
-from tests.driver.stack import new_stack
-from tests.support import BLOCK, ROOT, Processes, client_config, free_tcp_port, start_router, wait_until
+from tests.support import (
+    BLOCK,
+    ROOT,
+    Processes,
+    Stack,
+    client_config,
+    free_tcp_port,
+    start_router,
+    wait_until,
+)
 
 ZENOH_CLI = ROOT / ".venv" / "bin" / "zenoh"
 
@@ -24,7 +32,7 @@ ZENOH_CLI = ROOT / ".venv" / "bin" / "zenoh"
 def test_text_commands_fly_the_sim_and_sigterm_lands_first(
     procs: Processes, router: str, zsession: zenoh.Session
 ) -> None:
-    stack = new_stack(procs, router, zsession)
+    stack = Stack.start(procs, router, session=zsession)
     stack.start_sim()
     driver = stack.start_driver()
 
@@ -74,9 +82,9 @@ def test_text_commands_fly_the_sim_and_sigterm_lands_first(
 def test_dropped_replies_three_tries_then_land_and_link_lost(
     procs: Processes, router: str, zsession: zenoh.Session, tmp_path: Path
 ) -> None:
-    stack = new_stack(procs, router, zsession)
+    stack = Stack.start(procs, router, session=zsession)
     stack.start_sim()
-    stack.start_driver(config={"timeout_short_s": 0.5}, tmp=tmp_path)
+    stack.start_driver(config={"timeout_short_s": 0.5})
     stack.take_off()
 
     stack.fault(SimFaults(drop_replies=1.0))
@@ -101,10 +109,10 @@ def test_dropped_replies_three_tries_then_land_and_link_lost(
 def test_dropped_replies_a_move_flies_once_then_probes_then_land_and_link_lost(
     procs: Processes, router: str, zsession: zenoh.Session, tmp_path: Path
 ) -> None:
-    stack = new_stack(procs, router, zsession)
+    stack = Stack.start(procs, router, session=zsession)
     stack.start_sim()
     # forward 50 is awaited 1 s + 50 cm at 50 cm/s; the sim flies it at 1 m/s
-    stack.start_driver(config={"timeout_short_s": 0.5, "timeout_move_s": 1.0}, tmp=tmp_path)
+    stack.start_driver(config={"timeout_short_s": 0.5, "timeout_move_s": 1.0})
     stack.take_off()
     before = stack.truth["1"].last()
     assert before is not None
@@ -140,7 +148,7 @@ def test_dropped_replies_a_move_flies_once_then_probes_then_land_and_link_lost(
 
 @pytest.mark.timeout(60)
 def test_error_answers_and_low_battery_land(procs: Processes, router: str, zsession: zenoh.Session) -> None:
-    stack = new_stack(procs, router, zsession)
+    stack = Stack.start(procs, router, session=zsession)
     stack.start_sim()
     stack.start_driver()
     stack.take_off()
@@ -177,7 +185,7 @@ def test_error_answers_and_low_battery_land(procs: Processes, router: str, zsess
 def test_controller_killed_hover_then_land_and_a_return_cancels(
     procs: Processes, router: str, zsession: zenoh.Session
 ) -> None:
-    stack = new_stack(procs, router, zsession)
+    stack = Stack.start(procs, router, session=zsession)
     stack.start_sim()
     stack.start_driver("--grace", "3")
 
@@ -226,7 +234,7 @@ def test_idle_driver_keeps_the_sim_up_idle_limit_lands_and_a_killed_driver_leave
 ) -> None:
     # drones 1 and 2 on a driver with the default idle limit (1 with a controller token, 2 without);
     # drone 3 on a second driver with a short idle limit
-    stack = new_stack(procs, router, zsession, ["1", "2", "3"])
+    stack = Stack.start(procs, router, ids=["1", "2", "3"], session=zsession)
     stack.start_sim()
     main = stack.new_driver(["1", "2"])
     short = stack.new_driver(["3"], "--idle-limit", "3", "--grace", "1")
@@ -264,7 +272,7 @@ def test_router_restart_within_grace_keeps_flying_and_a_lasting_loss_lands(procs
     port = free_tcp_port()
     endpoint = start_router(procs, port)
     with zenoh.open(client_config(endpoint)) as session:
-        stack = new_stack(procs, endpoint, session)
+        stack = Stack.start(procs, endpoint, session=session)
         stack.start_sim()
         driver = stack.start_driver("--grace", "5")
         procs.start(

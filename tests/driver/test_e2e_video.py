@@ -20,8 +20,7 @@ from common import codec, keys
 from common.models import SimTruth, VideoFrame
 from common.video import Decoder
 from services.sim.scene import PALETTE_RGB, WALL_NAMES
-from tests.driver.stack import Stack, new_stack
-from tests.support import ROOT, Collector, Processes, client_config, start_router, wait_until
+from tests.support import ROOT, Collector, Processes, Stack, client_config, start_router, wait_until
 
 SIZE = (160, 120)
 
@@ -75,7 +74,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
     try:
         router = start_router(procs)
         with zenoh.open(client_config(router)) as session:
-            s = new_stack(procs, router, session, ["1", "2"])
+            s = Stack.start(procs, router, ids=["1", "2"], session=session)
             procs.service(
                 "services.sim",
                 *("--id", "1", "2", "--ip", s.sim_base, "--zenoh", router, "--no-noise"),

@@ -11,8 +11,7 @@ from common.addressing import REAL_TELLO_IP, nth_address
 from common.models import StateFrame
 from services.driver.config import DriverConfig, DroneAddress
 from services.driver.link import DroneLink, LinkError
-from tests.driver.stack import state_text
-from tests.support import private_loopback_base, wait_until
+from tests.support import private_loopback_base, state_text, wait_until
 
 
 def _udp(ip: str, port: int = 0) -> socket.socket:

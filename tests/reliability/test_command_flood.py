@@ -12,9 +12,7 @@ import pytest
 from common import keys
 from common.addressing import drone_address
 from common.models import Event
-from tests.driver.stack import FakeDrone
-from tests.reliability.stack import Watch, rss_mb
-from tests.support import BLOCK, private_loopback_base, wait_until
+from tests.support import BLOCK, FakeDrone, Probe, private_loopback_base, rss_mb, wait_until
 
 PACING_S = 0.1
 QUEUE_MAX = 32
@@ -50,7 +48,7 @@ def test_a_thousand_commands_in_one_second_are_paced_bounded_and_accounted_for(p
             "--land-wait",
             "0",
         )
-        watch = Watch(zsession)
+        watch = Probe(zsession)
         wait_until(watch.link_up, 20.0, interval=0.2, what="driver link up")
         time.sleep(0.5)
         rss_before = rss_mb(driver.popen.pid)

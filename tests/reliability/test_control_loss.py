@@ -19,20 +19,21 @@ from common import keys
 from common.models import Command, FlightState
 from common.session import CONTROLLER_LEASE_MS
 from services.rrn.route import Pose4, RouteWriter
-from tests.reliability.stack import SERVICES, Stack, Watch
-from tests.support import client_config, free_tcp_port, start_router, wait_until
+from tests.support import Probe, Stack, client_config, free_tcp_port, start_router, wait_until
 
 LEASE_S = CONTROLLER_LEASE_MS / 1000
 GRACE_S = 6.0
 LANDING_S = 0.8 / 0.5  # the sim descends at 0.5 m/s from 0.8 m
 
+SERVICES = ("sim", "driver", "twin", "rrn")  # the stack these tests start
 
-def controllers(watch: Watch) -> tuple[str, ...]:
+
+def controllers(watch: Probe) -> tuple[str, ...]:
     status = watch.status()
     return status.controllers if status is not None else ()
 
 
-def moving_forward(watch: Watch, after: float) -> bool:
+def moving_forward(watch: Probe, after: float) -> bool:
     last = watch.truth.last()
     return last is not None and last.t > after and last.vx > 0.5
 
@@ -44,14 +45,14 @@ def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_
     port = free_tcp_port()
     endpoint = start_router(procs, port)
     router = procs.procs[-1]
-    stack = Stack(procs, endpoint, tmp_path, {"driver": {"grace_s": GRACE_S}})
-    stack.sim()
-    stack.driver()
-    stack.twin()
-    stack.rrn()
+    stack = Stack.start(procs, endpoint, config={"driver": {"grace_s": GRACE_S}}, tmp=tmp_path)
+    stack.service("sim")
+    stack.service("driver")
+    stack.service("twin")
+    stack.service("rrn")
     pilot = stack.controller("pilot")
     with zenoh.open(client_config(endpoint)) as session:
-        watch = Watch(session)
+        watch = Probe(session)
         wait_until(
             lambda: "pilot" in controllers(watch), 30.0, interval=0.2, what="the driver sees the pilot"
         )
@@ -156,13 +157,13 @@ def write_route(routes_dir: Path, name: str) -> None:
 @pytest.mark.timeout(80)
 def test_rrn_killed_during_a_repeat_hovers_the_drone_then_lands_it(procs, router, zsession, tmp_path):
     grace = 3.0
-    stack = Stack(procs, router, tmp_path, {"driver": {"grace_s": grace}})
+    stack = Stack.start(procs, router, config={"driver": {"grace_s": grace}}, tmp=tmp_path)
     write_route(stack.routes_dir, "line")
-    stack.sim()
-    stack.driver()
-    stack.twin()
-    rrn = stack.rrn()
-    watch = Watch(zsession)
+    stack.service("sim")
+    stack.service("driver")
+    stack.service("twin")
+    rrn = stack.service("rrn")
+    watch = Probe(zsession)
     wait_until(watch.link_up, 30.0, interval=0.2, what="driver link up")
     wait_until(watch.fresh_pose, 20.0, interval=0.2, what="a fresh twin pose")
     wait_until(lambda: keys.alive("1", "rrn") in watch.tokens(), 20.0, interval=0.2, what="rrn up")

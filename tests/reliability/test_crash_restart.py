@@ -17,8 +17,7 @@ import pytest
 
 from common.models import FlightState
 from services.twin.recording import load_command_log, load_trajectory
-from tests.reliability.stack import Stack, Watch
-from tests.support import wait_until
+from tests.support import Probe, Stack, wait_until
 
 WATCHDOG_S = 4.0
 
@@ -27,19 +26,19 @@ WATCHDOG_S = 4.0
 def test_killed_twin_and_driver_while_flying_lose_nothing_and_the_drone_lands_by_itself(
     procs, router, zsession, tmp_path
 ):
-    stack = Stack(
+    stack = Stack.start(
         procs,
         router,
-        tmp_path,
-        {
+        tmp=tmp_path,
+        config={
             "sim": {"watchdog_s": WATCHDOG_S},
             "driver": {"keepalive_s": 1.0},  # well below the shortened watchdog
         },
     )
-    stack.sim()
-    stack.driver()
-    twin = stack.twin()
-    watch = Watch(zsession)
+    stack.service("sim")
+    stack.service("driver")
+    twin = stack.service("twin")
+    watch = Probe(zsession)
     watch.take_off()
     started = watch.events.wait_for(
         lambda e: e.type == "recording" and e.action == "start", 5.0, "recording started"
@@ -64,7 +63,7 @@ def test_killed_twin_and_driver_while_flying_lose_nothing_and_the_drone_lands_by
 
     # A new twin picks the pose up at once (height from the state; x from its own start) and records anew.
     restarted = time.time()
-    stack.twin()
+    stack.service("twin")
     pose = wait_until(watch.fresh_pose, 15.0, interval=0.2, what="a fresh pose from the new twin")
     assert pose.t > restarted and pose.z == pytest.approx(watch.last_truth().z, abs=0.1)
     again = watch.events.wait_for(
@@ -89,7 +88,7 @@ def test_killed_twin_and_driver_while_flying_lose_nothing_and_the_drone_lands_by
 
     # A new driver takes the link over: state flows again, and it flies.
     restarted = time.time()
-    stack.driver()
+    stack.service("driver")
     wait_until(watch.link_up, 15.0, interval=0.2, what="new driver link up")
     frame = watch.state.wait_for(lambda f: f.recv_time > restarted, 5.0, "state from the new driver")
     assert frame.h < 10

@@ -11,8 +11,8 @@ import time
 import pytest
 
 from common import sdk
-from tests.reliability.stack import Stack, Watch
-from tests.support import wait_until
+from common.models import SimFaults
+from tests.support import Probe, Stack, wait_until
 
 SEED = 66  # sim --seed: its reply dice for drone 1 are random.Random("66/1")
 DROP = 0.3
@@ -66,23 +66,23 @@ def test_lossy_replies_retry_reads_never_moves_a_stopped_state_stream_recovers_a
     assert lost == 0 and retries >= 4 and len(failed_moves) >= 3, (
         "pick a seed whose dice retry reads often, lose some moves' replies, but never three probes in a row"
     )
-    stack = Stack(
+    stack = Stack.start(
         procs,
         router,
-        tmp_path,
-        {
+        tmp=tmp_path,
+        config={
             "driver": {"timeout_short_s": 0.6, "timeout_move_s": 1.5, "rotate_deg_s": 90.0},
             "twin": {"stale_after_s": 0.5},
         },
     )
-    stack.sim("--seed", str(SEED))
-    stack.driver()
-    stack.twin()
-    watch = Watch(zsession)
+    stack.service("sim", "--seed", str(SEED))
+    stack.service("driver")
+    stack.service("twin")
+    watch = Probe(zsession)
     watch.take_off()
 
     # 30 % of the replies dropped, on the sim's seeded dice: the same replies are lost on every run.
-    watch.fault(drop_replies=DROP)
+    watch.fault(SimFaults(drop_replies=DROP))
     time.sleep(0.5)
     start = time.time()
     first = watch.last_truth()
@@ -92,7 +92,7 @@ def test_lossy_replies_retry_reads_never_moves_a_stopped_state_stream_recovers_a
         watch.events.wait_for(
             lambda e: e.type in ("answered", "failed") and e.cmd == text and e.t >= t0, 10.0, f"`{text}` done"
         )
-    watch.fault(clear=True)
+    watch.fault(SimFaults(clear=True))
     failed = watch.events_of("failed", start)
     assert [e.cmd for e in failed] == failed_moves
     assert all(e.reason and "not repeated, outcome unknown (the link is up)" in e.reason for e in failed)
@@ -111,7 +111,7 @@ def test_lossy_replies_retry_reads_never_moves_a_stopped_state_stream_recovers_a
     assert status is not None and status.link == "up" and status.flying
 
     # The state stream stops: the twin goes stale and the driver's state age grows; nothing lands.
-    watch.fault(state_stream=False)
+    watch.fault(SimFaults(state_stream=False))
     cut = time.time()
     stale = watch.events.wait_for(lambda e: e.type == "stale" and e.t > cut, 3.0, "twin stale")
     assert stale.t - cut < 0.5 + 0.1 + 0.2 + 0.3  # threshold + check period + one frame + delivery
@@ -122,7 +122,7 @@ def test_lossy_replies_retry_reads_never_moves_a_stopped_state_stream_recovers_a
         assert status is not None and status.state_age is not None
         ages.append(status.state_age)
     assert ages == sorted(ages) and ages[-1] - ages[0] > 0.8 and ages[-1] > 1.5, ages
-    watch.fault(state_stream=True)
+    watch.fault(SimFaults(state_stream=True))
     back = time.time()
     watch.events.wait_for(lambda e: e.type == "fresh" and e.t > back, 3.0, "twin fresh again")
     wait_until(
@@ -135,12 +135,12 @@ def test_lossy_replies_retry_reads_never_moves_a_stopped_state_stream_recovers_a
     assert watch.last_truth().flying
 
     # The battery runs low: the twin's pose and the driver's status show it; at the critical level it lands.
-    watch.fault(battery=9.0)
+    watch.fault(SimFaults(battery=9.0))
     wait_until(
         lambda: (p := watch.pose()) is not None and p.battery == 9, 3.0, interval=0.1, what="twin shows 9 %"
     )
     assert watch.status().battery == 9 and watch.last_truth().flying
-    watch.fault(battery=4.0)
+    watch.fault(SimFaults(battery=4.0))
     low = time.time()
     watch.landed_after(low, 8.0)
     assert watch.pose().battery == 4

@@ -10,19 +10,20 @@ import pytest
 import zenoh
 
 from common import keys
-from tests.reliability.stack import SERVICES, Stack, Watch, cpu_seconds
-from tests.support import client_config, free_tcp_port, start_router, wait_until
+from tests.support import Probe, Stack, client_config, cpu_seconds, free_tcp_port, start_router, wait_until
 
 WINDOW_S = 2.0
 IDLE_SHARE = 0.1  # of one core, over the window: waiting is not a busy loop
+
+SERVICES = ("sim", "driver", "twin", "rrn")  # the stack these tests start
 
 
 @pytest.mark.timeout(60)
 def test_services_started_before_the_router_wait_quietly_and_connect_when_it_comes(procs, tmp_path):
     port = free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{port}"
-    stack = Stack(procs, endpoint, tmp_path)
-    started = [stack.sim(), stack.driver(), stack.twin(), stack.rrn()]
+    stack = Stack.start(procs, endpoint, tmp=tmp_path)
+    started = [stack.service("sim"), stack.service("driver"), stack.service("twin"), stack.service("rrn")]
 
     samples: list[dict[str, float]] = []
 
@@ -43,7 +44,7 @@ def test_services_started_before_the_router_wait_quietly_and_connect_when_it_com
     start_router(procs, port)
     up = time.monotonic()
     with zenoh.open(client_config(endpoint)) as session:
-        watch = Watch(session)
+        watch = Probe(session)
         expected = {keys.alive(stack.drone_id, s) for s in SERVICES}
         wait_until(lambda: expected <= watch.tokens(), 10.0, interval=0.1, what=f"tokens {sorted(expected)}")
         assert time.monotonic() - up < 5.0
@@ -62,8 +63,8 @@ def test_services_started_before_the_router_wait_quietly_and_connect_when_it_com
 @pytest.mark.timeout(40)
 def test_a_service_waiting_for_the_router_stops_cleanly_on_sigterm(procs, tmp_path):
     """Ctrl-C or a supervisor's SIGTERM must stop a service even before it ever reached a router."""
-    stack = Stack(procs, f"tcp/127.0.0.1:{free_tcp_port()}", tmp_path)
-    waiting = [stack.sim(), stack.driver(), stack.twin(), stack.rrn()]
+    stack = Stack.start(procs, f"tcp/127.0.0.1:{free_tcp_port()}", tmp=tmp_path)
+    waiting = [stack.service("sim"), stack.service("driver"), stack.service("twin"), stack.service("rrn")]
     time.sleep(3.0)
     assert not stack.exited(), stack.exited()
     for proc in waiting:

@@ -1,0 +1,52 @@
+"""Test support, one copy of each helper: processes, ports, Zenoh probes, the Stack, a fake drone, /proc.
+
+- processes: the process manager (children stopped by pid at teardown) and start_router
+- net, wait: free ports, private loopback addresses, wait_until
+- zenoh_io: client configs, Collector, get_one
+- stack: Stack.start(procs, endpoint, services, ids, config), wired as deploy/wiring.py wires run_all.sh
+- probe: Probe, one drone's truth, events, state, status and pose
+- fake_drone: FakeDrone, a UDP socket standing in for a Tello
+- procstat: CPU and memory of a process from /proc
+"""
+
+from tests.support.fake_drone import FakeDrone, fake_drone, state_text
+from tests.support.net import (
+    free_tcp_port,
+    free_udp_port,
+    private_loopback_base,
+    udp_port_free,
+    wait_for_port,
+)
+from tests.support.probe import Probe
+from tests.support.processes import ROOT, Proc, Processes, start_router
+from tests.support.procstat import ProcSampler, Usage, cpu_seconds, rss_mb
+from tests.support.stack import Stack, write_config
+from tests.support.wait import wait_until
+from tests.support.zenoh_io import BLOCK, Collector, client_config, get_one
+
+__all__ = [
+    "BLOCK",
+    "ROOT",
+    "Collector",
+    "FakeDrone",
+    "Probe",
+    "Proc",
+    "ProcSampler",
+    "Processes",
+    "Stack",
+    "Usage",
+    "client_config",
+    "cpu_seconds",
+    "fake_drone",
+    "free_tcp_port",
+    "free_udp_port",
+    "get_one",
+    "private_loopback_base",
+    "rss_mb",
+    "start_router",
+    "state_text",
+    "udp_port_free",
+    "wait_for_port",
+    "wait_until",
+    "write_config",
+]

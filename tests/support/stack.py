@@ -1,0 +1,199 @@
+"""The one Stack: tello-twin's services as child processes, wired exactly as deploy/run_all.sh wires them.
+
+Each service's command line comes from deploy/wiring.py (the supervisor's
+table), on private loopback addresses (private_loopback_base) and a router
+the test started; timers are shortened through one TOML file that every
+service reads its own section of. Every process goes through the test's
+`procs`, so it is stopped by pid at teardown even on failure.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+
+from common.models import DriverStatus, Event, SimFaults, SimTruth
+from deploy.wiring import Layout, service_argv
+from tests.support.net import private_loopback_base
+from tests.support.probe import Probe
+from tests.support.processes import Proc, Processes
+from tests.support.wait import wait_until
+from tests.support.zenoh_io import Collector
+
+# The sim without sensor noise, so that tests can compare heights and positions exactly.
+TEST_SECTIONS: dict[str, dict[str, object]] = {"sim": {"noise": False}}
+
+
+def toml_value(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    return repr(value)
+
+
+def write_config(path: Path, sections: dict[str, dict[str, object]]) -> Path:
+    lines: list[str] = []
+    for name, values in sections.items():
+        lines.append(f"[{name}]")
+        lines += [f"{k} = {toml_value(v)}" for k, v in values.items()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@dataclass
+class Stack:
+    """Router endpoint, stack config and the service processes for drones `ids`, with a probe per drone."""
+
+    procs: Processes
+    endpoint: str
+    tmp: Path
+    sections: dict[str, dict[str, object]] = field(default_factory=dict)
+    ids: list[str] = field(default_factory=lambda: ["1"])
+    session: zenoh.Session | None = None  # the test's own session, for the probes
+    sim_base: str = field(default_factory=private_loopback_base)
+    local_base: str = field(default_factory=private_loopback_base)
+    running: dict[str, Proc] = field(default_factory=dict)
+    driver: Proc | None = None  # the driver started last
+    probes: dict[str, Probe] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.tmp.mkdir(parents=True, exist_ok=True)
+        sections = {
+            name: {**TEST_SECTIONS.get(name, {}), **self.sections.get(name, {})}
+            for name in (*TEST_SECTIONS, *self.sections)
+        }
+        self.config = write_config(self.tmp / "stack.toml", sections)
+        self.record_dir = self.tmp / "recordings"
+        self.routes_dir = self.tmp / "routes"
+
+    @classmethod
+    def start(
+        cls,
+        procs: Processes,
+        endpoint: str,
+        services: Sequence[str] = (),
+        ids: Sequence[str] = ("1",),
+        config: dict[str, dict[str, object]] | None = None,
+        session: zenoh.Session | None = None,
+        tmp: Path | None = None,
+    ) -> Stack:
+        """A stack on `endpoint` for drones `ids` with `config`'s sections; `services` started in order."""
+        where = tmp or procs.log_dir / f"stack-{len(procs.procs)}"
+        stack = cls(procs, endpoint, where, config or {}, list(ids), session)
+        for name in services:
+            stack.service(name)
+        return stack
+
+    @property
+    def drone_id(self) -> str:
+        return self.ids[0]
+
+    def layout(self, ids: Sequence[str]) -> Layout:
+        return Layout(
+            ids=list(ids),
+            sim_ip=self.sim_base,
+            local_ip=self.local_base,
+            record_dir=self.record_dir,
+            log_dir=self.tmp,
+            config=str(self.config),
+        )
+
+    def service(self, name: str, *extra: str, ids: Sequence[str] | None = None) -> Proc:
+        """Start one service as run_all.sh does, plus `extra` flags (later flags win)."""
+        argv = service_argv(name, self.layout(ids or self.ids), self.endpoint)
+        dirs = {"twin": ["--record-dir", str(self.record_dir)], "rrn": ["--routes-dir", str(self.routes_dir)]}
+        proc = self.procs.start(name, *argv[1:], *dirs.get(name, []), *extra)
+        self.running[name] = proc
+        return proc
+
+    def controller(self, name: str = "pilot", rc: str | None = None) -> Proc:
+        """A stand-in pilot holding a controller token (tests/reliability/controller.py)."""
+        args = ["--zenoh", self.endpoint, "--id", self.drone_id, "--name", name]
+        proc = self.procs.service("tests.reliability.controller", *args, *(["--rc", rc] if rc else []))
+        self.running[f"controller-{name}"] = proc
+        return proc
+
+    def exited(self) -> list[str]:
+        return [f"{name} (rc {p.popen.poll()})" for name, p in self.running.items() if not p.alive()]
+
+    # ---- with the test's session: probes, and waits on them ----------------------
+
+    def probe(self, drone: str = "1") -> Probe:
+        if drone not in self.probes:
+            assert self.session is not None, "a Stack without a session has no probes"
+            self.probes[drone] = Probe(self.session, drone)
+        return self.probes[drone]
+
+    def start_sim(self) -> Proc:
+        """The sim, waited for until it publishes the truth of every drone."""
+        for i in self.ids:
+            self.probe(i)
+        proc = self.service("sim")
+        for i in self.ids:
+            wait_until(lambda i=i: self.probe(i).truth.last(), 15.0, what=f"sim truth of drone {i}")
+        return proc
+
+    def start_driver(self, *flags: str, config: dict[str, object] | None = None) -> Proc:
+        self.driver = self.new_driver(self.ids, *flags, config=config)
+        return self.driver
+
+    def new_driver(self, ids: list[str], *flags: str, config: dict[str, object] | None = None) -> Proc:
+        """A driver for `ids` (DEBUG log), started and waited for until its link to every drone is up."""
+        args = ["--log-level", "DEBUG", *flags]
+        if config:
+            path = self.tmp / f"driver-{len(self.procs.procs)}.json"
+            path.write_text(json.dumps({"driver": config}))
+            args += ["--config", str(path)]
+        for i in ids:
+            self.probe(i)
+        proc = self.service("driver", *args, ids=ids)
+        for i in ids:
+            wait_until(
+                lambda i=i: (s := self.status(i)) is not None and s.link == "up",
+                15.0,
+                what=f"driver link up for drone {i}",
+            )
+        return proc
+
+    @property
+    def events(self) -> dict[str, Collector[Event]]:
+        return {i: p.events for i, p in self.probes.items()}
+
+    @property
+    def truth(self) -> dict[str, Collector[SimTruth]]:
+        return {i: p.truth for i, p in self.probes.items()}
+
+    def put(self, text: str, drone: str = "1") -> None:
+        self.probe(drone).put(text)
+
+    def fault(self, faults: SimFaults, drone: str = "1") -> None:
+        self.probe(drone).fault(faults)
+
+    def status(self, drone: str = "1") -> DriverStatus | None:
+        return self.probe(drone).status()
+
+    def wait_event(self, drone: str, timeout: float, what: str, **match: object) -> Event:
+        return self.probe(drone).wait_event(timeout, what, **match)
+
+    def has_event(self, drone: str, **match: object) -> bool:
+        return self.probe(drone).has_event(**match)
+
+    def flying(self, drone: str = "1") -> bool:
+        return self.probe(drone).flying()
+
+    def take_off(self, drone: str = "1") -> None:
+        self.probe(drone).take_off()
+
+    def wait_landed(self, drone: str = "1", timeout: float = 10.0) -> None:
+        self.probe(drone).wait_landed(timeout)
+
+    def close(self) -> None:
+        for probe in self.probes.values():
+            probe.close()

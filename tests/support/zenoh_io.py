@@ -1,0 +1,73 @@
+"""The test's side of Zenoh: client configs, collectors of decoded messages, queries."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from typing import Generic, TypeVar
+
+import zenoh
+from pydantic import BaseModel
+
+from common import codec
+from tests.support.wait import wait_until
+
+M = TypeVar("M", bound=BaseModel)
+
+# Tests put with BLOCK so that a loaded machine delays their messages instead of dropping them.
+BLOCK = zenoh.CongestionControl.BLOCK
+
+
+def client_config(endpoint: str) -> zenoh.Config:
+    from common.session import make_config
+
+    return make_config(endpoint)
+
+
+class Collector(Generic[M]):
+    """Subscribes to a key and keeps every decoded message (undecodable ones are counted)."""
+
+    def __init__(self, session: zenoh.Session, key: str, model: type[M]):
+        self.model = model
+        self.items: list[M] = []
+        self.bad = 0
+        self._lock = threading.Lock()
+        self._sub = session.declare_subscriber(key, self._on)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), self.model)
+        except codec.DecodeError:
+            self.bad += 1
+            return
+        with self._lock:
+            self.items.append(msg)
+
+    def snapshot(self) -> list[M]:
+        with self._lock:
+            return list(self.items)
+
+    def last(self) -> M | None:
+        with self._lock:
+            return self.items[-1] if self.items else None
+
+    def wait_for(self, predicate: Callable[[M], bool], timeout: float, what: str = "message") -> M:
+        def find() -> M | None:
+            for item in self.snapshot():
+                if predicate(item):
+                    return item
+            return None
+
+        return wait_until(find, timeout, what=what)
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+def get_one(session: zenoh.Session, selector: str, model: type[M], timeout: float = 3.0) -> list[M]:
+    """z_get `selector` and decode every OK reply into `model`."""
+    out: list[M] = []
+    for reply in session.get(selector, timeout=timeout):
+        if reply.ok is not None:
+            out.append(codec.decode(reply.ok.payload.to_bytes(), model))
+    return out
