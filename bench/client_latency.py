@@ -26,7 +26,8 @@ from pathlib import Path
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench import harness  # noqa: E402
+from bench import measurement, reporting  # noqa: E402
+from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common.addressing import drone_address, nth_address  # noqa: E402
 from tello_twin import Connection, Drone  # noqa: E402
 
@@ -94,8 +95,8 @@ def measure_djitellopy(drone_ip: str, local_ip: str, n: int, moves: int) -> tupl
 
 
 def run(n: int = 300, moves: int = 20) -> dict[str, object]:
-    bases = harness.private_bases()
-    with harness.Stack("client_latency") as stack:
+    bases = private_bases()
+    with Stack("client_latency") as stack:
         endpoint = stack.router()
         stack.service("services.sim", "--id", "1", "2", "--ip", bases.sim, "--no-noise")
         stack.service(
@@ -109,8 +110,8 @@ def run(n: int = 300, moves: int = 20) -> dict[str, object]:
             "--pacing",
             str(PACING_MS / 1000.0),
         )
-        with harness.open_session(endpoint) as session:
-            harness.wait_alive(session, ["1"], "driver")
+        with open_session(endpoint) as session:
+            wait_alive(session, ["1"], "driver")
         time.sleep(1.0)
         project_reads, project_returns = measure_project(endpoint, n, moves)
         dji_reads, dji_returns = measure_djitellopy(
@@ -123,12 +124,12 @@ def run(n: int = 300, moves: int = 20) -> dict[str, object]:
         "driver_pacing_ms": PACING_MS,
         "read_interval_ms": 2 * PACING_MS,
         "battery_read_ms": {
-            "tello_twin": harness.percentiles(project_reads),
-            "djitellopy": harness.percentiles(dji_reads),
+            "tello_twin": measurement.percentiles(project_reads),
+            "djitellopy": measurement.percentiles(dji_reads),
         },
         "move_return_after_ok_ms": {
-            "tello_twin": harness.percentiles(project_returns),
-            "djitellopy": harness.percentiles(dji_returns),
+            "tello_twin": measurement.percentiles(project_returns),
+            "djitellopy": measurement.percentiles(dji_returns),
         },
         "goals": {"read_p50_ms": 2.0, "read_p99_ms": 5.0, "move_return_ms": 20.0},
     }
@@ -139,7 +140,7 @@ def report(result: dict[str, object]) -> None:
     for figure in ("battery_read_ms", "move_return_after_ok_ms"):
         for path, p in result[figure].items():  # type: ignore[attr-defined]
             rows.append([figure, path, p["p50"], p["p90"], p["p99"], p["max"]])
-    harness.print_table(
+    reporting.print_table(
         f"Client API latency ({result['n_reads']} reads, {result['n_moves']} moves; ms)",
         ["figure", "path", "p50", "p90", "p99", "max"],
         rows,
@@ -155,7 +156,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     result = run(100, 10) if args.quick else run(args.n, args.moves)
     report(result)
-    print(f"wrote {harness.write_result('client_latency', result)}")
+    print(f"wrote {reporting.write_result('client_latency', result)}")
 
 
 if __name__ == "__main__":

@@ -31,7 +31,8 @@ if __package__ in (None, ""):
 
 import zenoh  # noqa: E402
 
-from bench import harness  # noqa: E402
+from bench import fakes, measurement, reporting  # noqa: E402
+from bench.stack import ROOT, Bases, Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.addressing import nth_address  # noqa: E402
 from tests.support import wait_until  # noqa: E402
@@ -42,7 +43,7 @@ def rc_text(k: int) -> str:
     return f"rc {1 + k % 99} {(k // 99) % 199 - 99} {(k // (99 * 199)) % 199 - 99} 0"
 
 
-def _latencies(drone: harness.FakeDrone, sent: dict[str, int]) -> tuple[list[float], int]:
+def _latencies(drone: fakes.FakeDrone, sent: dict[str, int]) -> tuple[list[float], int]:
     """ms from send to arrival for every sent text that arrived; and how many never did."""
     arrived: dict[str, int] = {}
     for t, data in drone.arrivals:
@@ -53,7 +54,7 @@ def _latencies(drone: harness.FakeDrone, sent: dict[str, int]) -> tuple[list[flo
     return lat, len(sent) - len(lat)
 
 
-def _settle(drone: harness.FakeDrone, sent: dict[str, int], timeout: float = 2.0) -> None:
+def _settle(drone: fakes.FakeDrone, sent: dict[str, int], timeout: float = 2.0) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         got = {d.decode("ascii", "replace").strip() for _, d in drone.arrivals}
@@ -63,14 +64,14 @@ def _settle(drone: harness.FakeDrone, sent: dict[str, int], timeout: float = 2.0
 
 
 def measure_project(
-    drone: harness.FakeDrone,
-    bases: harness.Bases,
+    drone: fakes.FakeDrone,
+    bases: Bases,
     n: int,
     pacing_ms: float,
     start_k: int,
     tick_ms: float | None = None,
 ) -> tuple[list[float], int]:
-    with harness.Stack("cmd_latency") as stack, tempfile.TemporaryDirectory() as tmp:
+    with Stack("cmd_latency") as stack, tempfile.TemporaryDirectory() as tmp:
         endpoint = stack.router()
         extra: list[str] = []
         if tick_ms is not None:
@@ -91,11 +92,11 @@ def measure_project(
             str(pacing_ms / 1000.0),
             *extra,
         )
-        with harness.open_session(endpoint) as session:
+        with open_session(endpoint) as session:
             token = session.liveliness().declare_token(keys.alive_control("1", "bench"))
             drone.wait_for_command()
             drone.streaming.set()
-            harness.wait_alive(session, ["1"], "driver")
+            wait_alive(session, ["1"], "driver")
             session.put(keys.cmd("1"), "takeoff")
             time.sleep(1.0)
             sent = _paced(lambda text: session.put(keys.cmd("1"), text), start_k, n, 2.0 * pacing_ms / 1000.0)
@@ -106,14 +107,14 @@ def measure_project(
 
 
 def measure_relay(
-    drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int
+    drone: fakes.FakeDrone, local_ip: str, n: int, interval: float, start_k: int
 ) -> tuple[list[float], int]:
     """The same puts through bench/zenoh_relay.py: router hop and one Python callback, no validation or pacing."""
-    with harness.Stack("cmd_relay") as stack:
+    with Stack("cmd_relay") as stack:
         endpoint = stack.router()
         stack.procs.start(
             "relay",
-            str(harness.ROOT / "bench" / "zenoh_relay.py"),
+            str(ROOT / "bench" / "zenoh_relay.py"),
             "--zenoh",
             endpoint,
             "--key",
@@ -123,7 +124,7 @@ def measure_relay(
             "--to",
             f"{drone.ip}:8889",
         )
-        with harness.open_session(endpoint) as session:
+        with open_session(endpoint) as session:
             wait_until(lambda: _relay_ready(session, drone), 15.0, interval=0.2, what="the relay")
             sent = _paced(lambda text: session.put(keys.cmd("1"), text), start_k, n, interval)
             _settle(drone, sent)
@@ -145,7 +146,7 @@ def _paced(send: Callable[[str], None], start_k: int, n: int, interval: float) -
     return sent
 
 
-def _relay_ready(session: zenoh.Session, drone: harness.FakeDrone) -> bool:
+def _relay_ready(session: zenoh.Session, drone: fakes.FakeDrone) -> bool:
     """Probe with a datagram the relay must forward."""
     before = len(drone.arrivals)
     session.put(keys.cmd("1"), "relay-probe")
@@ -154,7 +155,7 @@ def _relay_ready(session: zenoh.Session, drone: harness.FakeDrone) -> bool:
 
 
 def measure_raw(
-    drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int
+    drone: fakes.FakeDrone, local_ip: str, n: int, interval: float, start_k: int
 ) -> tuple[list[float], int]:
     """What djitellopy does underneath: sendto() of the SDK text from a plain UDP socket."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
@@ -165,7 +166,7 @@ def measure_raw(
 
 
 def measure_djitellopy(
-    drone: harness.FakeDrone, local_ip: str, n: int, interval: float, start_k: int
+    drone: fakes.FakeDrone, local_ip: str, n: int, interval: float, start_k: int
 ) -> tuple[list[float], int]:
     """djitellopy's send_rc_control, its wildcard binds redirected to a private address (never 0.0.0.0:8889)."""
     import logging
@@ -201,10 +202,10 @@ def run(
     plot: bool = True,
 ) -> dict[str, object]:
     """Every path over the same fake drone; with `compare_tick_ms`, the driver once more with that tick."""
-    bases = harness.private_bases()
+    bases = private_bases()
     interval = 2.0 * pacing_ms / 1000.0
     nb = baseline_n or n
-    with harness.FakeDrone(bases.sim) as drone:
+    with fakes.bench_drone(bases.sim) as drone:
         project, project_lost = measure_project(drone, bases, n, pacing_ms, 0, tick_ms)
         relay, relay_lost = measure_relay(drone, nth_address(bases.driver, 22), nb, interval, n + 2 * nb)
         raw, raw_lost = measure_raw(drone, nth_address(bases.driver, 20), nb, interval, n)
@@ -216,7 +217,7 @@ def run(
         fast: list[float] = []
         if compare_tick_ms is not None:
             fast, _ = measure_project(drone, bases, nb, pacing_ms, n + 3 * nb, compare_tick_ms)
-    p, r, z = harness.percentiles(project), harness.percentiles(raw), harness.percentiles(relay)
+    p, r, z = measurement.percentiles(project), measurement.percentiles(raw), measurement.percentiles(relay)
     result: dict[str, object] = {
         "n": n,
         "baseline_n": nb,
@@ -235,12 +236,12 @@ def run(
         "put_interval_ms": interval * 1000.0,
     }
     if djitellopy:
-        result["djitellopy_ms"] = harness.percentiles(dji)
+        result["djitellopy_ms"] = measurement.percentiles(dji)
     if compare_tick_ms is not None:
-        result["project_fast_tick_ms"] = harness.percentiles(fast)
+        result["project_fast_tick_ms"] = measurement.percentiles(fast)
         result["fast_tick_ms"] = compare_tick_ms
     if plot:
-        harness.plot_cdf(
+        reporting.plot_cdf(
             "cmd_latency",
             {
                 "project (driver)": project,
@@ -266,7 +267,7 @@ def report(result: dict[str, object]) -> None:
         )
         if key in result
     ]
-    harness.print_table(
+    reporting.print_table(
         f"Command latency, {result['n']} rc commands (ms)", ["path", "p50", "p90", "p99", "max"], rows
     )
     print(
@@ -304,7 +305,7 @@ def main(argv: list[str] | None = None) -> None:
         args.n, args.pacing_ms, not args.no_djitellopy, 300 if args.quick else None, args.tick_ms, compare
     )
     report(result)
-    print(f"wrote {harness.write_result('cmd_latency', result)}")
+    print(f"wrote {reporting.write_result('cmd_latency', result)}")
 
 
 if __name__ == "__main__":

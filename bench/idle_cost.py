@@ -17,17 +17,18 @@ from pathlib import Path
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench import harness  # noqa: E402
+from bench import measurement, reporting  # noqa: E402
+from bench.stack import ROOT, Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.models import SimTruth  # noqa: E402
 from tests.support import Collector  # noqa: E402
 
-ROOT = harness.ROOT
+ROOT = ROOT
 
 
 def run(seconds: float = 30.0) -> dict[str, object]:
-    bases = harness.private_bases()
-    with harness.Stack("idle") as stack:
+    bases = private_bases()
+    with Stack("idle") as stack:
         endpoint = stack.router()
         stack.service(
             "services.sim", "--id", "1", "--ip", bases.sim, "--port", "8889", "--state-port", "8890"
@@ -47,17 +48,17 @@ def run(seconds: float = 30.0) -> dict[str, object]:
         with_rrn = (ROOT / "services" / "rrn" / "__main__.py").exists()
         if with_rrn:
             stack.service("services.rrn", "--id", "1", "--routes-dir", str(stack.procs.log_dir / "routes"))
-        with harness.open_session(endpoint) as session:
+        with open_session(endpoint) as session:
             token = session.liveliness().declare_token(keys.alive_control("1", "bench"))
             truth = Collector(session, keys.sim_truth("1"), SimTruth)
-            harness.wait_alive(session, ["1"], "driver")
-            harness.wait_alive(session, ["1"], "twin")
+            wait_alive(session, ["1"], "driver")
+            wait_alive(session, ["1"], "twin")
             time.sleep(1.0)
             session.put(keys.cmd("1"), "takeoff")
             truth.wait_for(lambda t: t.flying and t.z > 0.7, 20.0, what="the drone hovering at ~0.8 m")
             time.sleep(1.0)
             truth.close()
-            with harness.ProcSampler(stack.pids()) as sampler:
+            with measurement.ProcSampler(stack.pids()) as sampler:
                 time.sleep(seconds)
             usage = sampler.usage()
             stack.check_alive()
@@ -77,7 +78,7 @@ def report(result: dict[str, object]) -> None:
     rss: dict[str, float] = result["rss_mb"]  # type: ignore[assignment]
     rows = [[name, cpu[name], rss.get(name, float("nan"))] for name in cpu]
     rows.append(["total", result["total_cpu_percent"], result["total_rss_mb"]])
-    harness.print_table(
+    reporting.print_table(
         f"Idle cost, 1 drone hovering, {result['seconds']} s (CPU % of one core)",
         ["process", "cpu %", "rss MB"],
         rows,
@@ -91,7 +92,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     result = run(10.0 if args.quick else args.seconds)
     report(result)
-    print(f"wrote {harness.write_result('idle_cost', result)}")
+    print(f"wrote {reporting.write_result('idle_cost', result)}")
 
 
 if __name__ == "__main__":

@@ -21,9 +21,10 @@ from pathlib import Path
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench import harness  # noqa: E402
+from bench import measurement, reporting  # noqa: E402
+from bench.stack import ROOT  # noqa: E402
 
-BENCH = harness.ROOT / "bench"
+BENCH = ROOT / "bench"
 # In order: the in-process one first, then the ones that start stacks, the longest last.
 SUITE = ["twin_accuracy", "cmd_latency", "state_latency", "idle_cost", "scale", "rrn_experiment"]
 TIMEOUT_S = {"quick": 240, "full": 1800}
@@ -31,14 +32,12 @@ TIMEOUT_S = {"quick": 240, "full": 1800}
 
 def run_one(name: str, quick: bool) -> tuple[bool, float]:
     script = BENCH / f"{name}.py"
-    extra = ["--profile"] if name == "scale" and not quick and harness.py_spy() else []
+    extra = ["--profile"] if name == "scale" and not quick and measurement.py_spy() else []
     argv = [sys.executable, str(script), *(["--quick"] if quick else []), *extra]
     print(f"\n===== {name} =====", flush=True)
     t0 = time.monotonic()
     try:
-        rc = subprocess.run(
-            argv, cwd=harness.ROOT, timeout=TIMEOUT_S["quick" if quick else "full"]
-        ).returncode
+        rc = subprocess.run(argv, cwd=ROOT, timeout=TIMEOUT_S["quick" if quick else "full"]).returncode
     except subprocess.TimeoutExpired:
         print(f"{name}: timed out", flush=True)
         rc = -1
@@ -48,7 +47,7 @@ def run_one(name: str, quick: bool) -> tuple[bool, float]:
 
 
 def load(name: str) -> dict[str, object] | None:
-    path = harness.RESULTS / f"{name}.json"
+    path = reporting.RESULTS / f"{name}.json"
     return json.loads(path.read_text()) if path.exists() else None
 
 
@@ -192,7 +191,7 @@ def measured_when() -> str:
 
 def markdown(rows: list[Row]) -> str:
     lines = [
-        f"On {harness.machine()['cores']} shared cores; written at (and 1-minute load average then): "
+        f"On {reporting.machine()['cores']} shared cores; written at (and 1-minute load average then): "
         f"{measured_when()}.",
         "",
         "| figure | measured | goal | met |",
@@ -225,12 +224,12 @@ def main(argv: list[str] | None = None) -> int:
         if not ok:
             failed.append(name)
     rows = summary()
-    harness.print_table(
+    reporting.print_table(
         "All figures (bench/results/*.json)", ["figure", "measured", "goal", "met"], rows, left=4
     )
     if args.markdown:
         print("\n" + markdown(rows))
-    m = harness.machine()
+    m = reporting.machine()
     print(
         f"\nmachine: {m['cores']} cores, load average {m['load_avg_1_5_15']}; "
         f"took {time.monotonic() - t0:.0f} s ({', '.join(f'{k} {v:.0f} s' for k, v in times.items())})"

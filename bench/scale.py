@@ -37,7 +37,8 @@ if __package__ in (None, ""):
 import numpy as np  # noqa: E402
 import zenoh  # noqa: E402
 
-from bench import harness  # noqa: E402
+from bench import measurement, reporting  # noqa: E402
+from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.models import Pose, SimTruth, StateFrame  # noqa: E402
 
@@ -65,15 +66,15 @@ class Tap:
 
 def _by_drone(items: list[tuple[float, str, bytes]], model: type) -> dict[str, list[tuple[float, object]]]:
     out: dict[str, list[tuple[float, object]]] = defaultdict(list)
-    for arrival, msg in harness.decode_all([(t, p) for t, _, p in items], model):
+    for arrival, msg in measurement.decode_all([(t, p) for t, _, p in items], model):
         out[msg.id].append((arrival, msg))  # type: ignore[attr-defined]
     return out
 
 
 def measure(n: int, seconds: float, profile: bool = False, state_tap: bool = True) -> dict[str, object]:
-    bases = harness.private_bases()
+    bases = private_bases()
     ids = [str(i) for i in range(1, n + 1)]
-    with harness.Stack(f"scale{n}") as stack:
+    with Stack(f"scale{n}") as stack:
         endpoint = stack.router()
         stack.service(
             "services.sim", "--drones", str(n), "--ip", bases.sim, "--port", "8889", "--state-port", "8890"
@@ -90,7 +91,7 @@ def measure(n: int, seconds: float, profile: bool = False, state_tap: bool = Tru
             "8890",
         )
         stack.service("services.twin", "--drones", str(n), "--record-dir", str(stack.procs.log_dir / "rec"))
-        with harness.open_session(endpoint) as session:
+        with open_session(endpoint) as session:
             truths, frames, poses = Tap(), Tap(), Tap()
             subs = [
                 session.declare_subscriber(keys.sim_truth(keys.ANY), truths),
@@ -98,19 +99,19 @@ def measure(n: int, seconds: float, profile: bool = False, state_tap: bool = Tru
             ]
             if state_tap:
                 subs.append(session.declare_subscriber(keys.state(keys.ANY), frames))
-            harness.wait_alive(session, ids, "driver", timeout=60.0)
-            harness.wait_alive(session, ids, "twin", timeout=60.0)
+            wait_alive(session, ids, "driver", timeout=60.0)
+            wait_alive(session, ids, "twin", timeout=60.0)
             time.sleep(2.0)  # links up and the first frames through before counting
             pids = {**stack.pids(), "bench": os.getpid()}
-            profiles: list[harness.Profile] = []
-            with harness.ProcSampler(pids) as sampler:
+            profiles: list[measurement.Profile] = []
+            with measurement.ProcSampler(pids) as sampler:
                 for tap in (truths, frames, poses):
                     tap.on = True
                 t_start = time.time()
                 if profile:
                     # The router's work is all in Rust threads, which py-spy (Python frames) does not see.
                     targets = {k: v for k, v in pids.items() if k in ("sim", "driver", "twin")}
-                    profiles = harness.profile(targets, seconds, harness.RESULTS / f"scale{n}")
+                    profiles = measurement.profile(targets, seconds, reporting.RESULTS / f"scale{n}")
                 time.sleep(max(0.0, t_start + seconds - time.time()))
                 t_end = time.time()
                 time.sleep(0.5)  # the frames sent just before t_end are still on their way
@@ -177,12 +178,12 @@ def _count(
             count.poses += 1
             mine.append((poses[seq][1] - sends[k]) * 1000.0)
     lags += mine
-    count.lag_p50_ms = harness.percentiles(mine)["p50"]
+    count.lag_p50_ms = measurement.percentiles(mine)["p50"]
     return count
 
 
 def _row(
-    n: int, truths: Tap, frames: Tap, poses: Tap, t_start: float, t_end: float, usage: harness.Usage
+    n: int, truths: Tap, frames: Tap, poses: Tap, t_start: float, t_end: float, usage: measurement.Usage
 ) -> dict[str, object]:
     sends = {d: sorted(m.t for _, m in items) for d, items in _by_drone(truths.items, SimTruth).items()}  # type: ignore[attr-defined]
     frame_seqs = {
@@ -201,8 +202,8 @@ def _row(
         )
         for d in (str(i) for i in range(1, n + 1))
     ]
-    lag = harness.percentiles(lags)
-    state_lag = harness.percentiles(state_lags)
+    lag = measurement.percentiles(lags)
+    state_lag = measurement.percentiles(state_lags)
     tenth = max(1, n // 10)
     return {
         "drones": n,
@@ -260,7 +261,7 @@ def verdict(rows: list[dict[str, object]]) -> str:
         )
         load = row.get("load_avg_1m")
         if load is not None:
-            why.append(f"load average {load} on {harness.machine()['cores']} cores while measuring")
+            why.append(f"load average {load} on {reporting.machine()['cores']} cores while measuring")
         return f"breaks at {row['drones']} drones: " + "; ".join(why)
     return f"meets the goal up to {rows[-1]['drones']} drones (0 lost, lag p99 <= {GOAL_LAG_P99_MS:.0f} ms)"
 
@@ -320,8 +321,8 @@ def plot(rows: list[dict[str, object]]) -> None:
     cpu_ax.grid(True, alpha=0.3)
     fig.suptitle("Scale: one sim, one driver, one twin")
     fig.tight_layout()
-    harness.RESULTS.mkdir(parents=True, exist_ok=True)
-    fig.savefig(harness.RESULTS / "scale.png", dpi=100)
+    reporting.RESULTS.mkdir(parents=True, exist_ok=True)
+    fig.savefig(reporting.RESULTS / "scale.png", dpi=100)
     plt.close(fig)
 
 
@@ -355,7 +356,7 @@ def report(result: dict[str, object]) -> None:
                 *(rss.get(k, float("nan")) for k in names),
             ]
         )
-    harness.print_table(
+    reporting.print_table(
         f"Scale: drones at 10 Hz, {result['seconds']} s windows",
         [
             "drones",
@@ -399,11 +400,11 @@ def main(argv: list[str] | None = None) -> None:
         help="do not subscribe to tello/*/state (less load here; no before/after-driver split)",
     )
     args = parser.parse_args(argv)
-    if args.profile and harness.py_spy() is None:
+    if args.profile and measurement.py_spy() is None:
         parser.error("--profile needs py-spy (pip install -e .[dev])")
     result = run(args.drones, 8.0 if args.quick else args.seconds, args.profile, not args.no_state_tap)
     report(result)
-    print(f"wrote {harness.write_result('scale', result)}")
+    print(f"wrote {reporting.write_result('scale', result)}")
 
 
 if __name__ == "__main__":

@@ -23,7 +23,8 @@ if __package__ in (None, ""):
 
 import zenoh  # noqa: E402
 
-from bench import harness  # noqa: E402
+from bench import fakes, measurement, reporting  # noqa: E402
+from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.models import Pose, StateFrame  # noqa: E402
 
@@ -47,8 +48,8 @@ class Arrivals:
 
 
 def run(seconds: float = 60.0) -> dict[str, object]:
-    bases = harness.private_bases()
-    with harness.FakeDrone(bases.sim) as drone, harness.Stack("state_latency") as stack:
+    bases = private_bases()
+    with fakes.bench_drone(bases.sim) as drone, Stack("state_latency") as stack:
         endpoint = stack.router()
         stack.service(
             "services.driver",
@@ -62,14 +63,14 @@ def run(seconds: float = 60.0) -> dict[str, object]:
             "8890",
         )
         stack.service("services.twin", "--id", "1", "--record-dir", str(stack.procs.log_dir / "rec"))
-        with harness.open_session(endpoint) as session:
+        with open_session(endpoint) as session:
             frames, poses = Arrivals(), Arrivals()
             subs = [
                 session.declare_subscriber(keys.state("1"), frames),
                 session.declare_subscriber(keys.twin_pose("1"), poses),
             ]
             drone.wait_for_command()
-            harness.wait_alive(session, ["1"], "twin")
+            wait_alive(session, ["1"], "twin")
             drone.streaming.set()
             time.sleep(1.0)  # let the twin see its first frames (and the driver its link) before counting
             first = max(drone.state_sent) if drone.state_sent else 0
@@ -81,10 +82,10 @@ def run(seconds: float = 60.0) -> dict[str, object]:
                 sub.undeclare()
     sent = {c: t for c, t in drone.state_sent.items() if first < c <= last}
     by_seq: dict[int, tuple[int, float, float]] = {}  # seq -> (counter, driver recv_time, frame arrival here)
-    for arrival, frame in harness.decode_all(frames.snapshot(), StateFrame):
+    for arrival, frame in measurement.decode_all(frames.snapshot(), StateFrame):
         by_seq[frame.seq] = (frame.time, frame.recv_time, arrival)  # type: ignore[attr-defined]
     to_pose, to_frame, to_driver = [], [], []
-    for arrival, pose in harness.decode_all(poses.snapshot(), Pose):
+    for arrival, pose in measurement.decode_all(poses.snapshot(), Pose):
         seq = pose.seq  # type: ignore[attr-defined]
         if seq not in by_seq:
             continue
@@ -95,8 +96,8 @@ def run(seconds: float = 60.0) -> dict[str, object]:
         to_pose.append((arrival - t0) * 1000.0)
         to_frame.append((frame_arrival - t0) * 1000.0)
         to_driver.append((recv_time - t0) * 1000.0)
-    pose_ms, frame_ms, driver_ms = (harness.percentiles(v) for v in (to_pose, to_frame, to_driver))
-    harness.plot_cdf(
+    pose_ms, frame_ms, driver_ms = (measurement.percentiles(v) for v in (to_pose, to_frame, to_driver))
+    reporting.plot_cdf(
         "state_latency",
         {
             "-> driver receive": to_driver,
@@ -125,7 +126,7 @@ def report(result: dict[str, object]) -> None:
             ("datagram -> twin Pose on Zenoh", "pose_ms"),
         )
     ]
-    harness.print_table(
+    reporting.print_table(
         f"State-to-pose latency, {result['n']} of {result['sent']} frames (ms)",
         ["stage", "p50", "p90", "p99", "max"],
         rows,
@@ -139,7 +140,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     result = run(15.0 if args.quick else args.seconds)
     report(result)
-    print(f"wrote {harness.write_result('state_latency', result)}")
+    print(f"wrote {reporting.write_result('state_latency', result)}")
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench import harness  # noqa: E402
+from bench import reporting  # noqa: E402
 from services.twin.estimator import ThesisEstimator  # noqa: E402
 from tests.twin import routes  # noqa: E402
 
@@ -117,8 +117,8 @@ def run(seeds: int = 5, plots: bool = True) -> dict[str, object]:
             f = routes.fly(route, seed=seed)
             scores.append(score(f))
             if plots and seed == 0:
-                harness.RESULTS.mkdir(parents=True, exist_ok=True)
-                plot(name, f, harness.RESULTS / f"twin_accuracy_{name}.png")
+                reporting.RESULTS.mkdir(parents=True, exist_ok=True)
+                plot(name, f, reporting.RESULTS / f"twin_accuracy_{name}.png")
 
         def mean(attr: str) -> float:
             return round(float(np.mean([getattr(s, attr) for s in scores])), 4)
@@ -159,7 +159,7 @@ def report(result: dict[str, object]) -> None:
         ]
         for name, r in table.items()
     ]
-    harness.print_table(
+    reporting.print_table(
         f"Twin accuracy vs sim truth, mean of {result['seeds']} seeds (m)",
         ["route", "path", "final", "mean", "max", "max %path", "thesis final", "better", "state agree %"],
         rows,
@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     result = run(3 if args.quick else args.seeds, not args.no_plots)
     report(result)
-    print(f"wrote {harness.write_result('twin_accuracy', result)}")
+    print(f"wrote {reporting.write_result('twin_accuracy', result)}")
 
 
 if __name__ == "__main__":

@@ -35,7 +35,8 @@ if __package__ in (None, ""):
 import av  # noqa: E402
 import zenoh  # noqa: E402
 
-from bench import harness  # noqa: E402
+from bench import fakes, measurement, reporting  # noqa: E402
+from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common import codec, keys  # noqa: E402
 from common.addressing import drone_address  # noqa: E402
 from common.models import VideoFrame  # noqa: E402
@@ -69,18 +70,18 @@ def cost_per_frame(width: int, height: int, frames: int) -> dict[str, float]:
 
 
 def fleet(n: int, size: str, seconds: float) -> dict[str, object]:
-    bases = harness.private_bases()
+    bases = private_bases()
     ids = [str(i) for i in range(1, n + 1)]
     counts: dict[str, int] = {i: 0 for i in ids}
     lock = threading.Lock()
-    with harness.Stack("video") as stack:
+    with Stack("video") as stack:
         stack.router()
         sim = stack.service("services.sim", "--drones", str(n), "--ip", bases.sim, "--camera-size", size)
         drv = stack.service(
             "services.driver", "--drones", str(n), "--drone-ip", bases.sim, "--local-ip", bases.driver
         )
-        with harness.open_session(stack.endpoint) as session:
-            harness.wait_alive(session, ids, "driver")
+        with open_session(stack.endpoint) as session:
+            wait_alive(session, ids, "driver")
             time.sleep(2.0)  # links up
             for i in ids:
                 session.put(keys.cmd(i), b"streamon")
@@ -93,7 +94,7 @@ def fleet(n: int, size: str, seconds: float) -> dict[str, object]:
             time.sleep(2.0)  # every stream running
             with lock:
                 start = dict(counts)
-            with harness.ProcSampler({"sim": sim, "driver": drv}) as sampler:
+            with measurement.ProcSampler({"sim": sim, "driver": drv}) as sampler:
                 time.sleep(seconds)
             usage = sampler.usage()
             with lock:
@@ -115,7 +116,7 @@ def fleet(n: int, size: str, seconds: float) -> dict[str, object]:
 
 def latency(width: int, height: int, count: int) -> dict[str, object]:
     """Glass to glass through the driver and Zenoh, and straight over UDP, at 30 fps."""
-    bases = harness.private_bases()
+    bases = private_bases()
     drone_ip = drone_address(bases.sim, 1)
     received: queue.SimpleQueue[tuple[float, bytes]] = queue.SimpleQueue()
     t0: list[float] = []
@@ -123,12 +124,12 @@ def latency(width: int, height: int, count: int) -> dict[str, object]:
     through: list[float] = []
     through_driver: list[float] = []
     direct: list[float] = []
-    with harness.Stack("video-latency") as stack, harness.FakeDrone(drone_ip) as fake:
+    with Stack("video-latency") as stack, fakes.bench_drone(drone_ip) as fake:
         stack.router()
         stack.service("services.driver", "--drone-ip", bases.sim, "--local-ip", bases.driver)
         fake.wait_for_command()
-        with harness.open_session(stack.endpoint) as session:
-            harness.wait_alive(session, ["1"], "driver")
+        with open_session(stack.endpoint) as session:
+            wait_alive(session, ["1"], "driver")
             sub = session.declare_subscriber(
                 keys.video("1"), lambda s: received.put((time.perf_counter(), s.payload.to_bytes()))
             )
@@ -185,9 +186,9 @@ def latency(width: int, height: int, count: int) -> dict[str, object]:
     return {
         "size": f"{width}x{height}",
         "frames": count,
-        "through_driver_and_zenoh_ms": harness.percentiles(through),
-        "straight_udp_ms": harness.percentiles(direct),
-        "driver_plus_router_ms": harness.percentiles(through_driver),
+        "through_driver_and_zenoh_ms": measurement.percentiles(through),
+        "straight_udp_ms": measurement.percentiles(direct),
+        "driver_plus_router_ms": measurement.percentiles(through_driver),
         "goal_driver_p99_ms": GOAL_DRIVER_P99_MS,
         "received": len(through),
     }
@@ -202,14 +203,14 @@ def main() -> None:
     args = p.parse_args()
 
     costs = {f"{w}x{h}": cost_per_frame(w, h, 60 if w > 320 else 150) for w, h in SIZES}
-    harness.print_table(
+    reporting.print_table(
         "sim camera cost per frame (this process)",
         ["size", "render ms", "encode ms", "% core per stream at 30 fps"],
         [[k, v["render_ms"], v["encode_ms"], v["cpu_pct_per_stream_30fps"]] for k, v in costs.items()],
     )
     w, h = (int(v) for v in args.size.split("x"))
     lat = latency(w, h, args.frames)
-    harness.print_table(
+    reporting.print_table(
         f"frame latency at {lat['size']}, ms ({lat['received']} of {args.frames} frames through the driver)",
         ["path", "p50", "p99", "max"],
         [
@@ -222,7 +223,7 @@ def main() -> None:
         ],
     )
     flt = fleet(args.drones, args.size, args.seconds)
-    harness.print_table(
+    reporting.print_table(
         f"fleet: {flt['drones']} streaming sim drones at {flt['size']}",
         ["sim % core", "per stream", "driver % core", "per stream", "fps/drone min", "mean"],
         [
@@ -236,7 +237,7 @@ def main() -> None:
             ]
         ],
     )
-    path = harness.write_result("video", {"cost_per_frame": costs, "latency": lat, "fleet": flt})
+    path = reporting.write_result("video", {"cost_per_frame": costs, "latency": lat, "fleet": flt})
     print(f"\nwrote {path}")
 
 

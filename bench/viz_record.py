@@ -23,7 +23,8 @@ import msgpack
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench import harness  # noqa: E402
+from bench import fakes, measurement, reporting  # noqa: E402
+from bench.stack import Stack, open_session, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.models import StateFrame  # noqa: E402
 from common.session import msgpack_publisher  # noqa: E402
@@ -68,12 +69,12 @@ def _paced(seconds: float, put_tick: Callable[[int, float], object]) -> int:
 def bridge(drones: int, seconds: float) -> dict[str, object]:
     ids = [str(i) for i in range(1, drones + 1)]
     port = free_tcp_port()
-    with harness.Stack("viz") as stack:
+    with Stack("viz") as stack:
         endpoint = stack.router()
         stack.service("services.viz", "--drones", str(drones), "--viz-port", str(port))
         wait_for_port(port, 30.0)
-        with harness.open_session(endpoint) as session:
-            harness.wait_alive(session, ids, "viz")
+        with open_session(endpoint) as session:
+            wait_alive(session, ids, "viz")
             pubs = {i: msgpack_publisher(session, keys.twin_pose(i)) for i in ids}
             with FoxgloveClient(f"ws://127.0.0.1:{port}") as client:
                 for i in ids:  # a first pose advertises each drone's channels
@@ -90,7 +91,7 @@ def bridge(drones: int, seconds: float) -> dict[str, object]:
 
                 thread = threading.Thread(target=reader)
                 thread.start()
-                with harness.ProcSampler(stack.pids()) as sampler:
+                with measurement.ProcSampler(stack.pids()) as sampler:
                     ticks = _paced(seconds, lambda n, t: [pubs[i].put(_pose(i, n + 1, t)) for i in ids])
                 time.sleep(2.0)
                 stop.set()
@@ -110,7 +111,7 @@ def bridge(drones: int, seconds: float) -> dict[str, object]:
         "poses_sent": sent,
         "poses_received": len(received),
         "dropped": sent - len(received),
-        "latency_ms": harness.percentiles(latencies),
+        "latency_ms": measurement.percentiles(latencies),
         "viz_cpu_percent": usage.cpu_percent.get("viz"),
         "viz_rss_mb": usage.rss_mb.get("viz"),
     }
@@ -120,12 +121,12 @@ def recorder(drones: int, seconds: float) -> dict[str, object]:
     from services.recorder.reader import read_recording
 
     ids = [str(i) for i in range(1, drones + 1)]
-    frame = StateFrame.from_datagram("1", 0, 0.0, harness.state_datagram(0)).model_dump(mode="json")
-    with harness.Stack("record") as stack:
+    frame = StateFrame.from_datagram("1", 0, 0.0, fakes.state_datagram(0)).model_dump(mode="json")
+    with Stack("record") as stack:
         endpoint = stack.router()
         out = stack.procs.log_dir / "flights"
         stack.service("services.recorder", "--dir", str(out))
-        with harness.open_session(endpoint) as session:
+        with open_session(endpoint) as session:
             wait_until(lambda: list(out.glob("*.mcap")), 30.0, what="the recorder's file")
             time.sleep(1.0)
             pubs = {
@@ -157,7 +158,7 @@ def recorder(drones: int, seconds: float) -> dict[str, object]:
                         )
                     )
 
-            with harness.ProcSampler(stack.pids()) as sampler:
+            with measurement.ProcSampler(stack.pids()) as sampler:
                 start = time.monotonic()
                 ticks = _paced(seconds, tick)
                 elapsed = time.monotonic() - start
@@ -191,7 +192,7 @@ def main(argv: list[str] | None = None) -> None:
     seconds = 10.0 if args.quick else args.seconds
     result = {"bridge": bridge(50, seconds), "recorder": recorder(200, seconds)}
     b, r = result["bridge"], result["recorder"]
-    harness.print_table(
+    reporting.print_table(
         "Viewer bridge and recorder",
         ["figure", "value"],
         [
@@ -205,7 +206,7 @@ def main(argv: list[str] | None = None) -> None:
             ["recorder: CPU % of a core", r["recorder_cpu_percent"]],
         ],
     )
-    print(f"wrote {harness.write_result('viz_record', result)}")
+    print(f"wrote {reporting.write_result('viz_record', result)}")
 
 
 if __name__ == "__main__":

@@ -37,3 +37,14 @@ def router(procs: Processes) -> str:
 def zsession(router: str) -> Iterator[zenoh.Session]:
     with zenoh.open(client_config(router)) as session:
         yield session
+
+
+# The fixtures that start processes or a router: a test using any of them is end-to-end.
+E2E_FIXTURES = {"procs", "cstack"}
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark `e2e` every test that starts processes through the shared fixtures (others mark their module)."""
+    for item in items:
+        if E2E_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.e2e)

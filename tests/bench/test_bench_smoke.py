@@ -10,7 +10,7 @@ import json
 
 import pytest
 
-from bench import harness, twin_accuracy
+from bench import measurement, reporting, twin_accuracy
 
 ROUTE_KEYS = {
     "path_m",
@@ -24,9 +24,9 @@ ROUTE_KEYS = {
 
 @pytest.mark.timeout(60)
 def test_twin_accuracy_writes_every_route_with_the_promised_keys(tmp_path, monkeypatch):
-    monkeypatch.setattr(harness, "RESULTS", tmp_path)
+    monkeypatch.setattr(reporting, "RESULTS", tmp_path)
     result = twin_accuracy.run(seeds=1, plots=False)
-    path = harness.write_result("twin_accuracy", result)
+    path = reporting.write_result("twin_accuracy", result)
 
     data = json.loads(path.read_text())
     assert set(data["routes"]) >= {"thesis_rectangle_stops", "thesis_rectangle_no_stops", "thesis_l"}
@@ -37,7 +37,7 @@ def test_twin_accuracy_writes_every_route_with_the_promised_keys(tmp_path, monke
 
 
 def test_percentiles_of_known_values():
-    p = harness.percentiles([float(v) for v in range(1, 101)])
+    p = measurement.percentiles([float(v) for v in range(1, 101)])
     assert p["max"] == 100.0
     assert 50.0 <= p["p50"] <= 51.0
     assert 99.0 <= p["p99"] <= 100.0

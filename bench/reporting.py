@@ -1,0 +1,87 @@
+"""What a benchmark reports: bench/results/<name>.json with the machine's description, tables, CDF plots."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import zenoh
+
+RESULTS = Path(__file__).resolve().parents[1] / "bench" / "results"
+
+
+def machine() -> dict[str, object]:
+    load = os.getloadavg()
+    return {
+        "cores": os.cpu_count(),
+        "load_avg_1_5_15": [round(x, 2) for x in load],
+        "python": platform.python_version(),
+        "zenoh": getattr(zenoh, "__version__", "?"),
+        "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
+def write_result(name: str, data: dict[str, object]) -> Path:
+    """bench/results/<name>.json, with the machine's description under "machine"."""
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    path = RESULTS / f"{name}.json"
+    path.write_text(json.dumps({**data, "machine": machine()}, indent=2) + "\n")
+    return path
+
+
+def print_table(title: str, headers: Sequence[str], rows: Sequence[Sequence[object]], left: int = 1) -> None:
+    """A plain-text table; the first `left` columns are aligned left, the others right."""
+    cells = [[_fmt(c) for c in r] for r in rows]
+    widths = [max(len(h), *(len(r[k]) for r in cells)) if cells else len(h) for k, h in enumerate(headers)]
+
+    def line(values: Sequence[str]) -> str:
+        return "  ".join(
+            v.ljust(w) if k < left else v.rjust(w) for k, (v, w) in enumerate(zip(values, widths))
+        )
+
+    print(f"\n{title}")
+    print(line(headers))
+    print(line(["-" * w for w in widths]))
+    for r in cells:
+        print(line(r))
+
+
+def _fmt(value: object) -> str:
+    if isinstance(value, float):
+        return f"{value:.3f}" if abs(value) < 10 else f"{value:.1f}"
+    return str(value)
+
+
+def plot_cdf(name: str, series: dict[str, Sequence[float]], title: str, xlabel: str = "ms") -> Path | None:
+    """bench/results/<name>.png: the cumulative distribution of each series (log x), for comparing tails."""
+    try:
+        import matplotlib
+    except ImportError:
+        return None
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for label, values in series.items():
+        if not len(values):
+            continue
+        a = np.sort(np.asarray(values, dtype=float))
+        ax.plot(np.clip(a, 1e-3, None), np.arange(1, len(a) + 1) / len(a), label=f"{label} (n={len(a)})")
+    ax.set_xscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("fraction")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.axhline(0.99, color="grey", lw=0.8, ls=":")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(title)
+    fig.tight_layout()
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / f"{name}.png"
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out

@@ -1,0 +1,94 @@
+"""A benchmark's private stack: router and services as child processes on private loopback bases.
+
+Benchmarks never touch the defaults of ./deploy/run_all.sh (tcp/127.0.0.1:7447,
+127.0.1.x, 127.0.2.x): the router listens on a free port and every UDP address
+comes from a random private 127.X.Y.Z base, so a running stack is not disturbed.
+Processes go through tests/support's process manager (stopped by pid).
+"""
+
+from __future__ import annotations
+
+import random
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import zenoh
+
+from common import keys
+from tests.support import Processes, free_tcp_port, start_router, wait_until
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Bases:
+    """Private loopback bases: the drones (sim or fake drone) and the driver's local addresses."""
+
+    sim: str
+    driver: str
+
+
+def private_bases() -> Bases:
+    """Two random bases in different 127.X.0.0/16 ranges, each with room for 254 * 4 drones."""
+    a, b = random.sample(range(30, 99), 2)  # tests use 127.100-250.*.*; run_all.sh uses 127.0.*.*
+    return Bases(sim=f"127.{a}.{random.randint(0, 250)}.1", driver=f"127.{b}.{random.randint(0, 250)}.1")
+
+
+class Stack:
+    """Router and services as child processes, every one stopped by pid when the block ends."""
+
+    def __init__(self, name: str):
+        self._tmp = tempfile.TemporaryDirectory(prefix=f"bench-{name}-")
+        self.procs = Processes(Path(self._tmp.name))
+        self.endpoint = ""
+
+    def __enter__(self) -> Stack:
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        try:
+            self.procs.stop_all()
+            if exc_type is not None:
+                print(self.procs.dump_logs())
+        finally:
+            self._tmp.cleanup()
+
+    def router(self) -> str:
+        self.endpoint = start_router(self.procs, free_tcp_port())
+        return self.endpoint
+
+    def service(self, module: str, *args: str) -> int:
+        """Start `python -m module args... --zenoh <router>`; returns the pid."""
+        proc = self.procs.service(module, *args, "--zenoh", self.endpoint, "--log-level", "WARNING")
+        return proc.popen.pid
+
+    def pids(self) -> dict[str, int]:
+        return {p.name: p.popen.pid for p in self.procs.procs if p.alive()}
+
+    def check_alive(self) -> None:
+        dead = [p for p in self.procs.procs if not p.alive()]
+        if dead:
+            raise RuntimeError(f"{', '.join(p.name for p in dead)} exited early:\n{self.procs.dump_logs()}")
+
+
+def open_session(endpoint: str) -> zenoh.Session:
+    from common.session import make_config
+
+    return zenoh.open(make_config(endpoint))
+
+
+def wait_alive(session: zenoh.Session, drone_ids: Sequence[str], service: str, timeout: float = 30.0) -> None:
+    """Wait until every drone's `tello/<id>/alive/<service>` liveliness token is up."""
+    wanted = {keys.alive(i, service) for i in drone_ids}
+
+    def all_up() -> bool:
+        seen = {
+            str(r.ok.key_expr)
+            for r in session.liveliness().get(keys.alive(keys.ANY, service), timeout=2.0)
+            if r.ok
+        }
+        return wanted <= seen
+
+    wait_until(all_up, timeout, interval=0.2, what=f"{service} tokens of {len(wanted)} drone(s)")
