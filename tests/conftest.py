@@ -39,12 +39,16 @@ def zsession(router: str) -> Iterator[zenoh.Session]:
         yield session
 
 
-# The fixtures that start processes or a router: a test using any of them is end-to-end.
+# A test is end-to-end (marked `e2e`) when it starts processes or a router: through the
+# shared fixtures, or in a module that starts its own (its globals hold a process helper).
 E2E_FIXTURES = {"procs", "cstack"}
+E2E_MODULE_NAMES = {"Processes", "subprocess", "start_router", "PtyTeleop", "RunningSim"}
 
 
+@pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Mark `e2e` every test that starts processes through the shared fixtures (others mark their module)."""
     for item in items:
-        if E2E_FIXTURES & set(getattr(item, "fixturenames", ())):
+        module = getattr(item, "module", None)
+        names = set(vars(module)) if module is not None else set()
+        if E2E_FIXTURES & set(getattr(item, "fixturenames", ())) or E2E_MODULE_NAMES & names:
             item.add_marker(pytest.mark.e2e)
