@@ -15,8 +15,8 @@ import pytest
 
 from common import addressing
 from common.models import SimTruth
-from tests.sim.helpers import RunningSim, udp_port_free
-from tests.support import wait_until
+from tests.sim.helpers import RunningSim
+from tests.support import udp_port_free, wait_until
 
 djitellopy_tello = pytest.importorskip("djitellopy.tello")
 

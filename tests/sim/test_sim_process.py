@@ -10,11 +10,12 @@ import zenoh
 
 from common import addressing, keys
 from common.models import SimTruth
-from tests.sim.helpers import UdpClient, free_udp_port
+from tests.sim.helpers import UdpClient
 from tests.support import (
     Collector,
     client_config,
     free_tcp_port,
+    free_udp_port,
     private_loopback_base,
     start_router,
     wait_until,

@@ -12,8 +12,8 @@ from common import sdk
 from common.models import SimFaults
 from services.sim.udp import SimBindError, UdpServer
 from services.sim.world import World, WorldParams
-from tests.sim.helpers import RunningSim, UdpClient, free_udp_port
-from tests.support import private_loopback_base, wait_until
+from tests.sim.helpers import RunningSim, UdpClient
+from tests.support import free_udp_port, private_loopback_base, wait_until
 
 
 @pytest.fixture
