@@ -17,10 +17,10 @@ import pytest
 import zenoh
 
 from common import codec, keys
-from common.models import SimTruth, VideoFrame
+from common.models import VideoFrame
 from common.video import Decoder
 from services.sim.scene import PALETTE_RGB, WALL_NAMES
-from tests.support import ROOT, Collector, Processes, Stack, client_config, start_router, wait_until
+from tests.support import ROOT, Processes, Stack, client_config, start_router, wait_until
 
 SIZE = (160, 120)
 
@@ -75,14 +75,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
         router = start_router(procs)
         with zenoh.open(client_config(router)) as session:
             s = Stack.start(procs, router, ids=["1", "2"], session=session)
-            procs.service(
-                "services.sim",
-                *("--id", "1", "2", "--ip", s.sim_base, "--zenoh", router, "--no-noise"),
-                *("--camera-size", f"{SIZE[0]}x{SIZE[1]}"),
-            )
-            for i in s.ids:
-                s.truth[i] = Collector(session, keys.sim_truth(i), SimTruth)
-                wait_until(lambda i=i: s.truth[i].last(), 15.0, what=f"sim truth of drone {i}")
+            s.start_sim("--camera-size", f"{SIZE[0]}x{SIZE[1]}")
             s.start_driver()
             yield s
     except BaseException:
@@ -160,7 +153,7 @@ def test_tello_cli_video_writes_an_mp4_with_the_frames_it_prints(stack: Stack, t
     stream_on(stack, "1")
     out, png = tmp_path / "flight.mp4", tmp_path / "view.png"
     cli = subprocess.run(
-        [sys.executable, "-m", "common.client", "--zenoh", stack.router, "video", "1"]
+        [sys.executable, "-m", "common.client", "--zenoh", stack.endpoint, "video", "1"]
         + ["--out", str(out), "--snapshot", str(png), "--frames", "45", "--seconds", "30"],
         capture_output=True,
         timeout=40,

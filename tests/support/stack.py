@@ -131,11 +131,11 @@ class Stack:
             self.probes[drone] = Probe(self.session, drone)
         return self.probes[drone]
 
-    def start_sim(self) -> Proc:
-        """The sim, waited for until it publishes the truth of every drone."""
+    def start_sim(self, *extra: str) -> Proc:
+        """The sim (plus `extra` flags), waited for until it publishes the truth of every drone."""
         for i in self.ids:
             self.probe(i)
-        proc = self.service("sim")
+        proc = self.service("sim", *extra)
         for i in self.ids:
             wait_until(lambda i=i: self.probe(i).truth.last(), 15.0, what=f"sim truth of drone {i}")
         return proc
