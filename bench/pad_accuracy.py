@@ -29,7 +29,7 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench import harness  # noqa: E402
+from bench import reporting  # noqa: E402
 from common.pads import Pad, PadLayout  # noqa: E402
 from tests.twin import routes  # noqa: E402
 
@@ -132,7 +132,7 @@ def report(result: dict[str, object]) -> None:
         ]
         for name, r in table.items()
     ]
-    harness.print_table(
+    reporting.print_table(
         f"Twin error vs sim truth with pads and without, mean of {result['seeds']} seeds (m)",
         [
             "route",
@@ -157,7 +157,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     result = run(args.seeds)
     report(result)
-    print(f"wrote {harness.write_result('pad_accuracy', result)}")
+    print(f"wrote {reporting.write_result('pad_accuracy', result)}")
 
 
 if __name__ == "__main__":

@@ -37,3 +37,18 @@ def router(procs: Processes) -> str:
 def zsession(router: str) -> Iterator[zenoh.Session]:
     with zenoh.open(client_config(router)) as session:
         yield session
+
+
+# A test is end-to-end (marked `e2e`) when it starts processes or a router: through the
+# shared fixtures, or in a module that starts its own (its globals hold a process helper).
+E2E_FIXTURES = {"procs", "cstack"}
+E2E_MODULE_NAMES = {"Processes", "subprocess", "start_router", "PtyTeleop", "RunningSim"}
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        module = getattr(item, "module", None)
+        names = set(vars(module)) if module is not None else set()
+        if E2E_FIXTURES & set(getattr(item, "fixturenames", ())) or E2E_MODULE_NAMES & names:
+            item.add_marker(pytest.mark.e2e)

@@ -373,8 +373,9 @@ def test_the_generated_configs_work_unchanged_with_tello_cli_and_zenoh_cli(
     time.sleep(0.5)
     alice = str(secure.clients["alice"])
     for argv in (
-        [bin_dir / "tello-cli", "--zenoh", alice, "send", "4", "land"],
-        [bin_dir / "tello-cli", "--zenoh", alice, "send", "1", "land"],
+        # --no-wait: no driver here, the test's inboxes stand in for it.
+        [bin_dir / "tello-cli", "--zenoh", alice, "send", "--no-wait", "4", "land"],
+        [bin_dir / "tello-cli", "--zenoh", alice, "send", "--no-wait", "1", "land"],
         [bin_dir / "zenoh", "--config", alice, "put", "-k", keys.cmd("1"), "-v", "zenoh-cli-takeoff"],
     ):
         if not Path(argv[0]).is_file():

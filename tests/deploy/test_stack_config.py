@@ -13,7 +13,7 @@ import pytest
 
 from common.config import Section, load_section
 from common.pads import PadLayout
-from deploy.supervisor import parse_args
+from deploy.run_all import parse_args
 from tests.support import ROOT
 
 STACK = ROOT / "deploy" / "tello.toml"

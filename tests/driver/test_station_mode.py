@@ -6,7 +6,7 @@ import pytest
 import zenoh
 
 from common.config import ConfigError
-from deploy.supervisor import parse_args
+from deploy.run_all import parse_args
 from services.driver.config import DriverConfig, StationDrone
 from tests.driver.stack import new_stack
 from tests.support import Processes, private_loopback_base, wait_until
