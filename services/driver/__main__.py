@@ -4,17 +4,16 @@ from __future__ import annotations
 
 import argparse
 
-from common.cli import base_parser, drone_ids, fail, run_main, setup_logging, stop_event
-from common.config import load_section
-from common.session import make_config
+from common.cli import fail
+from common.service import ServiceContext, ServiceSpec, service_main
 from services.driver.config import DriverConfig
 from services.driver.ifwatch import WatchError
 from services.driver.link import LinkError
 from services.driver.node import Driver
 
 
-def parser() -> argparse.ArgumentParser:
-    p = base_parser("tello-driver", __doc__.splitlines()[0])
+def _flags(p: argparse.ArgumentParser) -> None:
+    """The driver's own flags; each `dest` is a field of DriverConfig, so the flag overrides that key."""
     a = p.add_argument_group("drone addresses")
     a.add_argument(
         "--drone-ip", metavar="BASE", help="drone n at BASE+n-1 (default 127.0.1.1); with --real: the drone"
@@ -42,28 +41,42 @@ def parser() -> argparse.ArgumentParser:
     )
     s = p.add_argument_group("safety (config keys of [driver] in brackets)")
     s.add_argument(
-        "--pacing", type=float, metavar="S", help="at most one datagram per S seconds [pacing_s, 0.1]"
+        "--pacing",
+        dest="pacing_s",
+        type=float,
+        metavar="S",
+        help="at most one datagram per S seconds [pacing_s, 0.1]",
     )
     s.add_argument(
-        "--tries", type=int, metavar="N", help="sends of an answered command before link lost [tries, 3]"
+        "--tries",
+        type=int,
+        metavar="N",
+        help="sends of a command harmless to repeat, or of the probe after a late move, before the link"
+        " counts as lost [tries, 3]",
     )
     s.add_argument(
         "--queue-max", type=int, metavar="N", help="queued commands before rejecting [queue_max, 32]"
     )
     s.add_argument(
         "--grace",
+        dest="grace_s",
         type=float,
         metavar="S",
         help="hover this long before landing when control is lost [grace_s, 5]",
     )
     s.add_argument(
         "--idle-limit",
+        dest="idle_limit_s",
         type=float,
         metavar="S",
         help="no controller and no command this long: hover, then land [idle_limit_s, 60]",
     )
     s.add_argument(
-        "--keepalive", type=float, metavar="S", help="keep the drone's 15 s watchdog away [keepalive_s, 5]"
+        "--keepalive",
+        dest="keepalive_s",
+        type=float,
+        metavar="S",
+        help="keep the drone's 15 s watchdog away [keepalive_s, 5]",
     )
     s.add_argument(
         "--battery-warn", type=int, metavar="PCT", help="warn below this battery %% [battery_warn, 10]"
@@ -72,45 +85,27 @@ def parser() -> argparse.ArgumentParser:
         "--battery-critical", type=int, metavar="PCT", help="land below this battery %% [battery_critical, 5]"
     )
     s.add_argument(
-        "--land-wait", type=float, metavar="S", help="on stop, wait this long for landing [land_wait_s, 10]"
+        "--land-wait",
+        dest="land_wait_s",
+        type=float,
+        metavar="S",
+        help="on stop, wait this long for landing [land_wait_s, 10]",
     )
-    return p
+
+
+SPEC = ServiceSpec("tello-driver", __doc__, "driver", DriverConfig, add_flags=_flags)
+
+
+def serve(ctx: ServiceContext[DriverConfig]) -> None:
+    try:
+        driver = Driver(ctx.config, ctx.ids, ctx.zenoh_arg)
+    except (LinkError, WatchError) as exc:
+        fail(str(exc))
+    driver.run(ctx.stop)
 
 
 def main(argv: list[str] | None = None) -> None:
-    run_main(lambda: _main(argv))
-
-
-def _main(argv: list[str] | None) -> int:
-    args = parser().parse_args(argv)
-    setup_logging(args.log_level)
-    ids = drone_ids(args)
-    overrides: dict[str, object] = {
-        "drone_ip": args.drone_ip,
-        "drone_port": args.drone_port,
-        "local_ip": args.local_ip,
-        "state_port": args.state_port,
-        "interface": args.interface,
-        "real": args.real,
-        "pacing_s": args.pacing,
-        "tries": args.tries,
-        "queue_max": args.queue_max,
-        "grace_s": args.grace,
-        "idle_limit_s": args.idle_limit,
-        "keepalive_s": args.keepalive,
-        "battery_warn": args.battery_warn,
-        "battery_critical": args.battery_critical,
-        "land_wait_s": args.land_wait,
-    }
-    cfg = load_section(DriverConfig, args.config, "driver", overrides)
-    zconf = make_config(args.zenoh)
-    stop = stop_event()
-    try:
-        driver = Driver(cfg, ids, zconf)
-    except (LinkError, WatchError) as exc:
-        fail(str(exc))
-    driver.run(stop)
-    return 0
+    service_main(SPEC, serve, argv)
 
 
 if __name__ == "__main__":

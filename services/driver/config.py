@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import ipaddress
 from dataclasses import dataclass
-from typing import Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, field_validator
 
 from common import addressing
-from common.config import ConfigError, Section
-from services.driver.safety import Limits
+from common.config import ConfigError
+from services.driver.limits import Limits
 
 WILDCARD = "0.0.0.0"
 
@@ -26,27 +25,12 @@ class DroneAddress:
     interface: str | None = None  # every socket of the drone bound to this device (SO_BINDTODEVICE)
 
 
-class DriverConfig(Section):
-    """`[driver]` in a TOML/JSON config file; command-line flags override single keys."""
+class DriverConfig(Limits):
+    """`[driver]` in a TOML/JSON config file; command-line flags override single keys.
 
-    pacing_s: float = Field(0.1, ge=0.02, le=5.0)  # at most one datagram per interval
-    tries: int = Field(3, ge=1, le=10)  # an answered command is sent this many times in all
-    timeout_short_s: float = Field(1.0, gt=0.0, le=30.0)  # reads and simple commands
-    timeout_takeoff_land_s: float = Field(10.0, gt=0.0, le=60.0)
-    timeout_move_s: float = Field(5.0, gt=0.0, le=60.0)  # base of a move's timeout, plus distance / speed
-    move_speed_cm_s: float = Field(50.0, ge=10.0, le=100.0)  # assumed until `speed x` is answered
-    rotate_deg_s: float = Field(30.0, gt=0.0, le=360.0)
-    queue_max: int = Field(32, ge=1, le=1000)
-    battery_warn: int = Field(10, ge=0, le=100)  # warnings below this %
-    battery_critical: int = Field(5, ge=0, le=100)  # land below this %
-    grace_s: float = Field(5.0, ge=0.0, le=120.0)  # hover this long before landing when control is lost
-    idle_limit_s: float = Field(60.0, gt=0.0, le=3600.0)  # no controller and no command: hover, then land
-    keepalive_s: float = Field(5.0, gt=0.0, le=14.0)  # below the drone's own 15 s watchdog
-    keepalive_cmd: Literal["battery?", "command", "rc 0 0 0 0"] = "battery?"
-    land_repeat_s: float = Field(1.0, gt=0.0, le=10.0)  # interval of repeated fail-safe landings
-    gone_s: float = Field(20.0, gt=0.0, le=600.0)  # nothing heard this long: stop landing, reconnect
-    connect_retry_s: float = Field(1.0, gt=0.0, le=30.0)  # `command` re-sent until answered
-    land_wait_s: float = Field(10.0, ge=0.0, le=60.0)  # on SIGINT/SIGTERM: wait this long for landing
+    The safety fields are `Limits`' (inherited): the core takes this section as its limits.
+    """
+
     tick_s: float = Field(0.01, ge=0.001, le=0.1)
     router_check_s: float = Field(0.5, gt=0.0, le=10.0)
     drone_ip: str | None = None  # base of the drone scheme (default 127.0.1.1; --real: the drone itself)
@@ -75,34 +59,6 @@ class DriverConfig(Section):
         for ip in v or []:
             ipaddress.IPv4Address(ip)
         return v
-
-    @model_validator(mode="after")
-    def _levels(self) -> DriverConfig:
-        if self.battery_critical > self.battery_warn:
-            raise ValueError("battery_critical must not exceed battery_warn")
-        return self
-
-    def limits(self) -> Limits:
-        return Limits(
-            pacing_s=self.pacing_s,
-            tries=self.tries,
-            timeout_short_s=self.timeout_short_s,
-            timeout_takeoff_land_s=self.timeout_takeoff_land_s,
-            timeout_move_s=self.timeout_move_s,
-            move_speed_cm_s=self.move_speed_cm_s,
-            rotate_deg_s=self.rotate_deg_s,
-            queue_max=self.queue_max,
-            battery_warn=self.battery_warn,
-            battery_critical=self.battery_critical,
-            grace_s=self.grace_s,
-            idle_limit_s=self.idle_limit_s,
-            keepalive_s=self.keepalive_s,
-            keepalive_cmd=self.keepalive_cmd,
-            land_repeat_s=self.land_repeat_s,
-            gone_s=self.gone_s,
-            connect_retry_s=self.connect_retry_s,
-            land_wait_s=self.land_wait_s,
-        )
 
     def addresses(self, ids: list[str]) -> dict[str, DroneAddress]:
         """Each drone's addresses: the loopback scheme by default, the real Tello with `real`."""

@@ -5,9 +5,10 @@ safety core every `tick_s`, and executes what the core decides. Zenoh
 callbacks only put what arrived into a queue (commands, controller tokens)
 and wake the I/O thread through a socket pair, so that a command does not
 wait for the next tick;
-the status queryable reads a snapshot under a lock. The Zenoh session is
-opened on a helper thread, because opening blocks until a router answers:
-the drones' links (and their safety) run from the first moment, router or not.
+the status queryable reads a snapshot under a lock. The Zenoh session is a
+`BackgroundSession` (common.service): opened on its own thread and retried
+with the shared back-off until a router answers, while the drones' links
+(and their safety) run from the first moment, router or not.
 """
 
 from __future__ import annotations
@@ -26,11 +27,12 @@ from pydantic import BaseModel
 
 from common import codec, keys, sdk
 from common.models import DriverStatus, Event, StateFrame, VideoFrame
+from common.service import BackgroundSession
 from common.session import MSGPACK_ENCODING, msgpack_publisher, reply_msg
 from services.driver.config import DriverConfig
 from services.driver.ifwatch import Bound, WrongInterfaceWatch
 from services.driver.link import DroneLink
-from services.driver.safety import Action, DroneSafety, Note, Send
+from services.driver.safety import Action, DroneSafety, Send
 from services.driver.video_link import VideoLink
 
 log = logging.getLogger(__name__)
@@ -66,24 +68,20 @@ class Inbound:
 
 
 class Driver:
-    def __init__(self, cfg: DriverConfig, ids: list[str], zconf: zenoh.Config):
+    def __init__(self, cfg: DriverConfig, ids: list[str], zenoh_arg: str | None):
         self.cfg = cfg
-        self.zconf = zconf
+        self.zenoh = BackgroundSession(zenoh_arg, "driver", on_open=self._declare)
         self.inbox: queue.SimpleQueue[Inbound] = queue.SimpleQueue()
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
         self.lock = threading.Lock()
-        self.session: zenoh.Session | None = None
-        self._zlock = threading.Lock()
-        self._closing = False
         self._decls: list[object] = []
         self._had_router = False
         self._router_up = True
         self.outbox = Outbox()
         self.drones: dict[str, Drone] = {}
         self.watch: WrongInterfaceWatch | None = None
-        limits = cfg.limits()
         try:
             for drone_id, addr in cfg.addresses(ids).items():
                 link = DroneLink(drone_id, addr)
@@ -92,7 +90,7 @@ class Driver:
                 except Exception:
                     link.close()
                     raise
-                self.drones[drone_id] = Drone(drone_id, link, DroneSafety(limits), video)
+                self.drones[drone_id] = Drone(drone_id, link, DroneSafety(cfg, drone_id), video)
                 log.info(
                     "drone %s: %s -> %s:%d, state on %s:%d%s",
                     drone_id,
@@ -113,7 +111,7 @@ class Driver:
     # ---- the I/O thread ----------------------------------------------------
 
     def run(self, stop: threading.Event) -> None:
-        threading.Thread(target=self._open_zenoh, name="zenoh-open", daemon=True).start()
+        self.zenoh.start()
         sel = selectors.DefaultSelector()
         for drone in self.drones.values():
             sel.register(drone.link.cmd_sock, selectors.EVENT_READ, (drone, True))
@@ -185,15 +183,16 @@ class Driver:
             else:
                 self._event(drone, action)
 
-    def _event(self, drone: Drone, note: Note) -> None:
-        loud = note.type in _LOUD or note.state == "lost"
-        level = logging.DEBUG if note.type in _QUIET else logging.WARNING if loud else logging.INFO
+    def _event(self, drone: Drone, event: Event) -> None:
+        loud = event.type in _LOUD or event.state == "lost"
+        level = logging.DEBUG if event.type in _QUIET else logging.WARNING if loud else logging.INFO
         if log.isEnabledFor(level):
-            details = " ".join(f"{k}={v}" for k, v in vars(note).items() if v is not None and k != "type")
-            log.log(level, "drone %s: %s %s", drone.id, note.type, details)
+            fields = event.model_dump(exclude_none=True, exclude={"type", "id", "t"})
+            details = " ".join(f"{k}={v}" for k, v in fields.items())
+            log.log(level, "drone %s: %s %s", drone.id, event.type, details)
         pub = drone.events_pub
         if pub is not None:
-            self.outbox.put(pub, Event(id=drone.id, t=time.time(), **vars(note)))
+            self.outbox.put(pub, event)
 
     def _state(self, drone: Drone, data: bytes) -> None:
         now = time.monotonic()
@@ -263,7 +262,7 @@ class Driver:
                 self._apply(drone, lambda: drone.safety.set_controllers(names, now))
 
     def _check_router(self, now: float) -> None:
-        session = self.session
+        session = self.zenoh.session
         if session is None:
             return
         try:
@@ -285,26 +284,6 @@ class Driver:
             self._apply(drone, lambda d=drone: d.safety.set_router(up, now))
 
     # ---- the Zenoh edge ----------------------------------------------------
-
-    def _open_zenoh(self) -> None:
-        zenoh.try_init_log_from_env()
-        try:
-            session = zenoh.open(self.zconf)
-        except zenoh.ZError as exc:
-            log.error("cannot open the Zenoh session: %s (the drones' links keep running)", exc)
-            return
-        with self._zlock:
-            if self._closing:
-                session.close()
-                return
-            try:
-                self._declare(session)
-            except zenoh.ZError as exc:
-                log.error("cannot declare on Zenoh: %s", exc)
-                session.close()
-                return
-            self.session = session
-        log.info("Zenoh session %s open, serving %d drone(s)", session.zid(), len(self.drones))
 
     def _declare(self, session: zenoh.Session) -> None:
         inbox = self.inbox
@@ -348,40 +327,24 @@ class Driver:
 
     def status(self, drone: Drone) -> DriverStatus:
         with self.lock:
-            s = drone.safety.status()
-            video = drone.video.status(time.monotonic())
-        age = None if s.last_state is None else round(time.monotonic() - s.last_state, 3)
-        return DriverStatus(
-            id=drone.id,
-            t=time.time(),
-            link=s.link,
-            state_age=age,
-            queue=s.queue,
-            battery=s.battery,
-            flying=s.flying,
-            last_cmd=s.last_cmd,
-            last_reply=s.last_reply,
-            controllers=s.controllers,
-            rejected=s.rejected,
-            retried=s.retried,
-            failed=s.failed,
-            foreign_datagrams=drone.link.foreign,
-            interface=drone.link.addr.interface,
-            wrong_interface=0 if self.watch is None else self.watch.counts[drone.id],
-            failsafe=s.failsafe,
-            video=video,
+            now = time.monotonic()
+            core = drone.safety.status(now)
+            video = drone.video.status(now)
+        return core.model_copy(
+            update={
+                "foreign_datagrams": drone.link.foreign,
+                "interface": drone.link.addr.interface,
+                "wrong_interface": 0 if self.watch is None else self.watch.counts[drone.id],
+                "video": video,
+            }
         )
 
     def _close_zenoh(self) -> None:
-        with self._zlock:
-            self._closing = True
-            session, self.session = self.session, None
         for drone in self.drones.values():
             drone.state_pub = drone.events_pub = drone.video_pub = None
-        self.outbox.close()
-        if session is not None:
-            self._decls.clear()
-            session.close()
+        self.outbox.close()  # drains what is queued into the still open session
+        self.zenoh.close()
+        self._decls.clear()
 
     def _close_links(self) -> None:
         for drone in self.drones.values():

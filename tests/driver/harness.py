@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from common.models import Command
-from services.driver.safety import Action, DroneSafety, Limits, Note, Send
+from common.models import Command, Event
+from services.driver.safety import Action, DroneSafety, Limits, Send
 
 TICK = 0.01
 
@@ -15,10 +15,10 @@ class Harness:
     limits: Limits = field(default_factory=Limits)
     now: float = 100.0
     sent: list[tuple[float, str]] = field(default_factory=list)
-    notes: list[Note] = field(default_factory=list)
+    notes: list[Event] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self.safety = DroneSafety(self.limits)
+        self.safety = DroneSafety(self.limits, "1")
 
     def take(self, actions: list[Action]) -> list[Action]:
         for a in actions:
@@ -55,7 +55,7 @@ class Harness:
     def last_sent(self) -> str | None:
         return self.sent[-1][1] if self.sent else None
 
-    def of(self, kind: str) -> list[Note]:
+    def of(self, kind: str) -> list[Event]:
         return [n for n in self.notes if n.type == kind]
 
     def connect(self) -> None:
@@ -63,7 +63,7 @@ class Harness:
         self.advance(TICK)
         assert self.last_sent() == "command"
         self.reply("ok")
-        assert self.safety.link == "up"
+        assert self.safety.sched.link == "up"
 
     def fly(self) -> None:
         """Link up, take off (answered), state at 80 cm."""
@@ -74,7 +74,7 @@ class Harness:
         self.state(h=40)
         self.reply("ok")
         self.state(h=80)
-        assert self.safety.flying
+        assert self.safety.fs.flying
 
     def answer_until_quiet(self, seconds: float, reply: str = "ok", h: int = 80) -> None:
         """Advance, answering every answered command at once and streaming state at 10 Hz."""
@@ -86,5 +86,5 @@ class Harness:
             if self.now >= next_state:
                 next_state += 0.1
                 self.state(h=h)
-            if len(self.sent) > before and self.safety.inflight is not None:
+            if len(self.sent) > before and self.safety.sched.inflight is not None:
                 self.reply("battery?" in self.sent[-1][1] and "80" or reply)

@@ -164,7 +164,7 @@ def test_keepalive_keeps_the_drone_watchdog_away() -> None:
     gaps = [b - a for a, b in zip(times, times[1:])]
     assert max(gaps) < 5.1
     assert h.texts(since=h.now - 30.0).count("battery?") >= 5
-    assert h.safety.flying
+    assert h.safety.fs.flying
 
 
 def test_clean_stop_lands_first() -> None:
@@ -192,7 +192,7 @@ def test_drone_landed_by_itself_is_seen_in_the_state() -> None:
     h = Harness()
     h.fly()
     h.state(h=0)
-    assert not h.safety.flying
+    assert not h.safety.fs.flying
 
 
 def test_router_loss_after_the_tokens_vanished_is_named_as_the_cause() -> None:
@@ -219,7 +219,7 @@ def test_takeoff_refused_in_the_air_does_not_land() -> None:
     h.advance(0.2)
     h.reply("error already flying")
     h.advance(0.5)
-    assert h.safety.flying
+    assert h.safety.fs.flying
     assert "land" not in h.texts()
 
 
@@ -241,4 +241,4 @@ def test_a_nonsense_battery_answer_is_ignored() -> None:
     h.cmd("battery?")
     h.advance(0.2)
     h.reply("inf")
-    assert h.safety.battery == 50
+    assert h.safety.fs.battery == 50

@@ -51,9 +51,9 @@ def test_a_move_whose_answer_is_lost_is_sent_once_and_an_answered_probe_goes_on_
     assert h.texts(since=t0 - 1e-6) == [text, "battery?", "speed 50"]
     h.reply("ok")
     assert h.of("answered")[-1].token == "next"
-    assert h.safety.link == "up" and h.safety.flying and h.safety.failsafe is None
+    assert h.safety.sched.link == "up" and h.safety.fs.flying and h.safety.fs.failsafe is None
     assert not h.of("retried") and not h.of("failsafe")
-    assert h.safety.status().failed == 1 and h.safety.status().retried == 0
+    assert h.safety.status(h.now).failed == 1 and h.safety.status(h.now).retried == 0
 
 
 def test_a_takeoff_whose_answer_is_lost_is_not_sent_again() -> None:
@@ -66,7 +66,7 @@ def test_a_takeoff_whose_answer_is_lost_is_not_sent_again() -> None:
     h.reply("80")
     assert h.of("failed")[-1].cmd == "takeoff"
     h.state(h=80)  # the state says where it is: in the air
-    assert h.safety.flying
+    assert h.safety.fs.flying
     h.advance(2.0)
     assert "takeoff" not in h.texts(since=t0 + 0.1)
 
@@ -80,7 +80,7 @@ def test_a_command_harmless_to_repeat_is_sent_tries_times(text: str, timeout: fl
     h.advance(3 * timeout + 0.2)
     assert h.texts(since=t0 - 1e-6)[:3] == [text] * 3
     assert [n.attempt for n in h.of("retried")] == [2, 3]
-    assert h.safety.link == "lost"
+    assert h.safety.sched.link == "lost"
 
 
 def test_move_and_probes_unanswered_lose_the_link_and_land() -> None:
@@ -116,7 +116,7 @@ def test_a_land_while_probing_reports_the_move_and_lands() -> None:
         failed["forward 50"] == "no answer within 6.0 s; not repeated, outcome unknown (superseded by land)"
     )
     h.reply("ok")
-    assert not h.safety.flying
+    assert not h.safety.fs.flying
     assert h.texts().count("forward 50") == 1
 
 

@@ -10,9 +10,9 @@ def test_command_is_resent_until_answered_then_link_up() -> None:
     h = Harness()
     h.advance(3.5)
     assert h.texts() == ["command"] * 4  # at 0, 1, 2, 3 s: the drone may start after the driver
-    assert h.safety.link == "connecting"
+    assert h.safety.sched.link == "connecting"
     h.reply("ok")
-    assert h.safety.link == "up"
+    assert h.safety.sched.link == "up"
     assert [n.state for n in h.of("link")] == ["up"]
 
 
@@ -90,7 +90,7 @@ def test_emergency_is_sent_at_once() -> None:
     assert h.last_sent() == "forward 50"
     actions = h.cmd("emergency")  # within the pacing interval of the move
     assert Send("emergency") in actions
-    assert not h.safety.flying
+    assert not h.safety.fs.flying
 
 
 def test_rc_is_latest_wins() -> None:
@@ -113,7 +113,7 @@ def test_rc_never_waits_behind_a_long_move() -> None:
     h.cmd("rc 10 0 0 0")
     h.advance(0.2)
     assert h.last_sent() == "rc 10 0 0 0"
-    assert h.safety.inflight is not None and h.safety.inflight.name == "forward"
+    assert h.safety.sched.inflight is not None and h.safety.sched.inflight.name == "forward"
 
 
 def test_queue_bound_rejects_with_a_reason() -> None:
@@ -141,7 +141,7 @@ def test_three_tries_then_link_lost_and_land() -> None:
     assert h.of("failed")[-1].reason == "no answer after 3 tries"
     assert h.of("failed")[-1].token == 7
     assert [n.reason for n in h.of("link")] == ["drone answered command", "link_lost"]
-    assert h.safety.link == "lost"
+    assert h.safety.sched.link == "lost"
     assert h.of("failsafe")[-1].action == "land"
     assert h.of("failsafe")[-1].reason == "link_lost"
     t_lost = h.now
@@ -154,7 +154,7 @@ def test_three_tries_then_link_lost_and_land() -> None:
     h.advance(2.0)
     assert "land" not in h.texts(since=h.now - 1.9)
     assert "command" in h.texts(since=h.now - 1.9)  # reconnecting on the ground
-    assert h.safety.status().link == "lost"
+    assert h.safety.status(h.now).link == "lost"
     assert h.cmd("takeoff")[0].type == "rejected"
 
 
@@ -179,9 +179,9 @@ def test_late_answer_of_a_superseded_read_is_not_the_land_answer() -> None:
     h.advance(0.2)
     assert h.last_sent() == "land"
     h.reply("80")  # the read's answer arrives late
-    assert h.safety.flying
+    assert h.safety.fs.flying
     h.reply("ok")
-    assert not h.safety.flying
+    assert not h.safety.fs.flying
 
 
 def test_a_continuous_rc_stream_does_not_starve_queued_commands() -> None:

@@ -72,5 +72,5 @@ def test_pacing_and_outcomes_hold_for_any_sequence(sequence: list[tuple[str, obj
     assert all(text in user_texts or text in DRIVER_TEXTS for _, text in h.sent)
     user_notes = [n for n in h.notes if n.source != "driver"]
     assert len([n for n in user_notes if n.type in ("accepted", "rejected")]) == submitted
-    if h.safety.inflight is not None:
-        assert h.safety.inflight.answered
+    if h.safety.sched.inflight is not None:
+        assert h.safety.sched.inflight.answered

@@ -1,0 +1,30 @@
+"""How long the driver waits for each kind of command's answer before it counts as late."""
+
+from __future__ import annotations
+
+import math
+
+from common.models import Command
+from services.driver.limits import Limits
+
+
+def timeout(limits: Limits, command: Command, speed_cm_s: float) -> float:
+    """Reads and simple commands are short; a move's time grows with its distance at the current speed."""
+    name, args = command.cmd, command.args
+    if name in ("takeoff", "land"):
+        return limits.timeout_takeoff_land_s
+    if name in ("up", "down", "left", "right", "forward", "back"):
+        return limits.timeout_move_s + float(args[0]) / speed_cm_s
+    if name in ("cw", "ccw"):
+        return limits.timeout_move_s + float(args[0]) / limits.rotate_deg_s
+    if name == "flip":
+        return limits.timeout_move_s
+    if name == "go":
+        x, y, z, speed = (float(a) for a in args)
+        return limits.timeout_move_s + math.hypot(x, y, z) / speed
+    if name == "curve":
+        p1 = [float(a) for a in args[0:3]]
+        p2 = [float(a) for a in args[3:6]]
+        length = math.hypot(*p1) + math.dist(p1, p2)
+        return limits.timeout_move_s + 2.0 * length / float(args[6])
+    return limits.timeout_short_s
