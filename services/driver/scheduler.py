@@ -170,13 +170,13 @@ class Scheduler:
                 self.fail(self.inflight, f"superseded by {job.name}", out)
             self.give_up(f"superseded by {job.name}", out)
             return self.send(job, now, out)
-        job = self.inflight
-        if job is not None and job.resend:
-            job.resend = False
+        late = self.inflight
+        if late is not None and late.resend:
+            late.resend = False
             self.retried += 1
-            out.append(self.ev.of("retried", job, attempt=job.attempt + 1))
-            return self.send(job, now, out)
-        if self.unanswered is not None and job is None:
+            out.append(self.ev.of("retried", late, attempt=late.attempt + 1))
+            return self.send(late, now, out)
+        if self.unanswered is not None and late is None:
             return self.send(self._probe(), now, out)
         if self.link == "connecting":
             if self.inflight is None and now >= self.next_connect:
@@ -185,8 +185,8 @@ class Scheduler:
             return None
         queue_ready = self.inflight is None and bool(self.queue)
         if self.rc is not None and not (queue_ready and self.last_was_rc):
-            job, self.rc = self.rc, None
-            return self.send(job, now, out)
+            rc, self.rc = self.rc, None
+            return self.send(rc, now, out)
         if queue_ready:
             return self.send(self.queue.popleft(), now, out)
         if self.inflight is None and now - self.last_send >= self.limits.keepalive_s:
