@@ -1,6 +1,6 @@
 """Message models: every payload on the wire is one of these, encoded by common.codec.
 
-Field names are part of the contract (DESIGN.md, "Fields"): tests and
+Field names are part of the contract (docs/design.md, "Fields"): tests and
 clients rely on them. Units: state frames keep the SDK's units; poses and
 sim truth are SI in the REP-103 world frame (x forward, y left, z up, yaw
 counter-clockwise positive, degrees).
@@ -104,7 +104,15 @@ class StateFrame(_OpenMsg):
     agx: float
     agy: float
     agz: float
+    # Mission pads (a Tello EDU's prefix; None when the drone sends none): `mid` -2 with detection
+    # off, -1 with no pad seen, else the pad seen 1..8; then the drone's position in that pad's frame
+    # (cm; x along the pad's rocket, y to its left, z up; -200 off, -100 none seen) and its pitch,
+    # roll and yaw relative to the pad (deg, the Tello's own signs: yaw clockwise positive).
     mid: int | None = None
+    pad_x: int | None = None
+    pad_y: int | None = None
+    pad_z: int | None = None
+    mpry: tuple[int, int, int] | None = None
     out_of_range: tuple[str, ...] = ()  # fields whose values lie outside sdk.STATE_BOUNDS
 
     @classmethod
@@ -128,15 +136,29 @@ class StateFrame(_OpenMsg):
         ints = {name: int(round(fields[name])) for name in sdk.STATE_INT_FIELDS}
         floats = {name: fields[name] for name in sdk.STATE_FLOAT_FIELDS}
         mid = values.get("mid")
+        pad = (
+            mid is not None
+            and mid in (-2, -1, *range(1, 9))
+            and all(f in values for f in sdk.MISSION_PAD_FIELDS)
+        )
+        has_mpry = pad and all(f in values for f in sdk.MPRY_FIELDS)
         return cls(
             id=drone_id,
             seq=seq,
             recv_time=recv_time,
             **ints,
             **floats,
-            mid=int(mid) if mid is not None and -1 <= mid <= 8 else None,
+            mid=int(mid) if pad and mid is not None else None,
+            pad_x=_cm(values["x"]) if pad else None,
+            pad_y=_cm(values["y"]) if pad else None,
+            pad_z=_cm(values["z"]) if pad else None,
+            mpry=tuple(_cm(values[f]) for f in sdk.MPRY_FIELDS) if has_mpry else None,  # type: ignore[arg-type]
             out_of_range=tuple(out_of_range),
         )
+
+
+def _cm(v: float) -> int:
+    return int(round(min(max(v, -10000.0), 10000.0)))
 
 
 class FlightState(str, Enum):
@@ -177,6 +199,21 @@ class Pose(_Kinematics):
     uncertainty: float = 0.0  # 1-sigma horizontal position uncertainty, m
     battery: int | None = None
     seq: int | None = None  # sequence number of the state frame behind this pose
+    fix_age_s: float | None = None  # s since the last mission-pad fix fused into the pose, None if none
+    # With a map (docs/map.md): m to the fence's nearest side, floor or ceiling (negative outside),
+    # m to the nearest obstacle (0 inside) and its id.
+    fence_distance: float | None = None
+    obstacle_distance: float | None = None
+    obstacle: str | None = None
+
+
+class Collision(_OpenMsg):
+    """A simulated drone touched an obstacle or a wall of the map (docs/map.md)."""
+
+    t: float  # Unix time, s
+    what: str  # `obstacle <id>`, `wall` or `ceiling`
+    speed: float  # m/s at the moment of the hit
+    crashed: bool  # a hard hit: motors off, the drone fell
 
 
 class SimTruth(_Kinematics):
@@ -185,6 +222,7 @@ class SimTruth(_Kinematics):
     flying: bool
     battery: float
     flight_state: FlightState = FlightState.UNKNOWN  # what the sim is doing, in the twin's vocabulary
+    collision: Collision | None = None  # the last collision since the last takeoff
 
 
 class SimFaults(_Msg):
@@ -226,6 +264,7 @@ EventType = Literal[
     "controller",
     "recording",
     "rrn",
+    "guard",
     "info",
 ]
 

@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 
 from common.cli import fail
+from common.mapfile import load_optional_map
 from common.service import ServiceContext, ServiceSpec, service_main
 from services.driver.config import DriverConfig
+from services.driver.guard import Guard
 from services.driver.ifwatch import WatchError
 from services.driver.link import LinkError
 from services.driver.node import Driver
@@ -16,7 +18,10 @@ def _flags(p: argparse.ArgumentParser) -> None:
     """The driver's own flags; each `dest` is a field of DriverConfig, so the flag overrides that key."""
     a = p.add_argument_group("drone addresses")
     a.add_argument(
-        "--drone-ip", metavar="BASE", help="drone n at BASE+n-1 (default 127.0.1.1); with --real: the drone"
+        "--drone-ip",
+        nargs="+",
+        metavar="IP",
+        help="one: drone n at IP+n-1 (default 127.0.1.1; with --real: the drone); one per drone: station mode",
     )
     a.add_argument("--drone-port", type=int, metavar="PORT", help="drone command port (default 8889)")
     a.add_argument(
@@ -40,6 +45,12 @@ def _flags(p: argparse.ArgumentParser) -> None:
         help="a real Tello (default 192.168.10.1); one drone without --local-ip binds the wildcard",
     )
     s = p.add_argument_group("safety (config keys of [driver] in brackets)")
+    s.add_argument(
+        "--allow-network-change",
+        action="store_true",
+        default=None,
+        help="forward wifi and ap, which change how the drone is reached [allow_network_change, off]",
+    )
     s.add_argument(
         "--pacing",
         dest="pacing_s",
@@ -91,14 +102,21 @@ def _flags(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="on stop, wait this long for landing [land_wait_s, 10]",
     )
+    s.add_argument(
+        "--map",
+        metavar="FILE",
+        help="GeoJSON map of the flying area (docs/map.md): the guard checks every command against it [map]",
+    )
 
 
 SPEC = ServiceSpec("tello-driver", __doc__, "driver", DriverConfig, add_flags=_flags)
 
 
 def serve(ctx: ServiceContext[DriverConfig]) -> None:
+    worldmap = load_optional_map(ctx.config.map)
+    guard = None if worldmap is None else Guard(worldmap, ctx.config.guard.params())
     try:
-        driver = Driver(ctx.config, ctx.ids, ctx.zenoh_arg)
+        driver = Driver(ctx.config, ctx.ids, ctx.zenoh_arg, guard)
     except (LinkError, WatchError) as exc:
         fail(str(exc))
     driver.run(ctx.stop)

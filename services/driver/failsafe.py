@@ -10,12 +10,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from services.driver.jobs import Events, driver_job
+from services.driver.jobs import Events, Job, driver_job
 from services.driver.limits import Limits
 from services.driver.scheduler import Action, Scheduler
 
 # Height (cm, SDK `h`) above which the state says the drone is in the air.
 FLYING_H_CM = 10
+
+
+def _pad_not_seen(reply: str) -> bool:
+    """The SDK's answer to a pad command whose pad the drone does not see ("Error. Not valid marker")."""
+    return "marker" in reply.lower()
 
 
 @dataclass
@@ -61,18 +66,18 @@ class FailSafes:
         if self.flying and level < self.limits.battery_critical:
             self.land(f"battery critical ({level} %)", out)
 
-    def on_error_answer(self, name: str, text: str, moves: bool, now: float, out: list[Action]) -> None:
-        """The drone answered `error` to `name`: a flight command refused while flying lands the drone."""
-        if name == "takeoff":
+    def on_error_answer(self, job: Job, reply: str, now: float, out: list[Action]) -> None:
+        """The drone answered `error` to `job`: a flight command refused while flying lands the drone."""
+        if job.name == "takeoff":
             self.flying = self.last_h > FLYING_H_CM  # `error already flying` keeps it in the air
-        elif moves and self.flying:
-            if name == "land":
+        elif job.command.spec.moves and self.flying and not _pad_not_seen(reply):
+            if job.name == "land":
                 if self.failsafe is None:
                     self.failsafe = "error answer to land"
                     out.append(self.ev.of("failsafe", action="land", reason=self.failsafe))
                 self.land_again_at = now + self.limits.land_repeat_s
             else:
-                self.land(f"error answer to {text}", out)
+                self.land(f"error answer to {job.text}", out)
 
     def on_ground(self) -> None:
         self.flying = False

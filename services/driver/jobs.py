@@ -57,7 +57,7 @@ def is_answer(job: Job, reply: str) -> bool:
         return True
     if job.command.spec.reply is sdk.Reply.VALUE:
         return word != "ok"
-    return word == "ok"
+    return word == "ok" or word.startswith("ok,")  # `ap`: "OK,drone will reboot in 3s"
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,10 @@ class Limits(Section):
     timeout_move_s: float = Field(5.0, gt=0.0, le=60.0)  # base of a move's timeout, plus distance / speed
     move_speed_cm_s: float = Field(50.0, ge=10.0, le=100.0)  # assumed until `speed x` is answered
     rotate_deg_s: float = Field(30.0, gt=0.0, le=360.0)
+    throw_window_s: float = Field(5.0, gt=0.0, le=60.0)  # `throwfly` waits this long for the throw
+    # How far from a pad the drone may start when it flies in the pad's frame (added to the distance).
+    pad_reach_cm: float = Field(150.0, ge=0.0, le=1000.0)
+    allow_network_change: bool = False  # forward `wifi` and `ap`, which change how the drone is reached
     queue_max: int = Field(32, ge=1, le=1000)
     battery_warn: int = Field(10, ge=0, le=100)  # warnings below this %
     battery_critical: int = Field(5, ge=0, le=100)  # land below this %

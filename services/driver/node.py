@@ -1,7 +1,10 @@
 """The driver process: one I/O thread over every drone's UDP sockets, and the Zenoh edge.
 
 The I/O thread waits on all sockets with `selectors`, ticks every drone's
-safety core every `tick_s`, and executes what the core decides. Zenoh
+safety core every `tick_s` while any core has work in hand (or something just
+arrived), and with each state datagram (or after IDLE_TICK_S without one)
+while all are settled (a hovering drone: only the keepalive and idle timers,
+seconds long, run then), and executes what the core decides. Zenoh
 callbacks only put what arrived into a queue (commands, controller tokens)
 and wake the I/O thread through a socket pair, so that a command does not
 wait for the next tick;
@@ -30,12 +33,19 @@ from common.models import DriverStatus, Event, StateFrame, VideoFrame
 from common.service import BackgroundSession
 from common.session import MSGPACK_ENCODING, msgpack_publisher, reply_msg
 from services.driver.config import DriverConfig
+from services.driver.guard import Guard, guard_tick, guarded_submit
 from services.driver.ifwatch import Bound, WrongInterfaceWatch
 from services.driver.link import DroneLink
 from services.driver.safety import Action, DroneSafety, Send
 from services.driver.video_link import VideoLink
 
 log = logging.getLogger(__name__)
+
+# Settled cores are ticked with each state datagram, and this long after the last tick when none
+# comes (a little over the drone's 10 Hz state period, so that the datagrams, not the timer, wake the
+# thread): their timers (keepalive, idle limit) are seconds long, and each wake-up of the I/O thread
+# costs more than the tick itself (most of an idle driver's CPU).
+IDLE_TICK_S = 0.15
 
 _QUIET = {"accepted", "sent", "answered"}
 _LOUD = {"failed", "failsafe", "battery"}
@@ -61,15 +71,16 @@ class Drone:
 class Inbound:
     """Something a Zenoh callback received, handled later on the I/O thread."""
 
-    kind: str  # "cmd" or "control"
+    kind: str  # "cmd", "control" or "pose"
     key: str
     payload: bytes = b""
     present: bool = True
 
 
 class Driver:
-    def __init__(self, cfg: DriverConfig, ids: list[str], zenoh_arg: str | None):
+    def __init__(self, cfg: DriverConfig, ids: list[str], zenoh_arg: str | None, guard: Guard | None = None):
         self.cfg = cfg
+        self.guard = guard
         self.zenoh = BackgroundSession(zenoh_arg, "driver", on_open=self._declare)
         self.inbox: queue.SimpleQueue[Inbound] = queue.SimpleQueue()
         self._wake_r, self._wake_w = socket.socketpair()
@@ -122,12 +133,15 @@ class Driver:
             sel.register(self.watch.sock, selectors.EVENT_READ, self.watch)
         tick_s = self.cfg.tick_s
         next_tick = next_router = time.monotonic()
-        stopping = False
+        stopping = settled = False
         try:
             while True:
+                prompt = False  # a reply, a command or a controller change: the core acts on it at once
+                states = False
                 for key, _ in sel.select(max(0.0, next_tick - time.monotonic())):
                     if key.data is None:
                         self._drain_wakeups()
+                        prompt = True
                         continue
                     if isinstance(key.data, VideoLink):
                         self._video(key.data)
@@ -136,6 +150,8 @@ class Driver:
                         key.data.drain()
                         continue
                     drone, is_cmd = key.data
+                    prompt = prompt or is_cmd
+                    states = states or not is_cmd
                     if is_cmd:
                         for reply in drone.link.replies():
                             self._apply(
@@ -146,16 +162,24 @@ class Driver:
                             self._state(drone, data)
                 self._drain_inbox()
                 now = time.monotonic()
-                if now >= next_tick:
-                    next_tick = now + tick_s
+                if now >= next_tick or (states and settled):
                     with self.lock:
                         due = [(d, d.safety.tick(now)) for d in self.drones.values()]
                     for drone, actions in due:
                         if actions:
                             self._execute(drone, actions)
+                    with self.lock:
+                        held = guard_tick(self.guard, {i: d.safety for i, d in self.drones.items()}, now)
+                    for drone_id, actions in held.items():
+                        self._execute(self.drones[drone_id], actions)
+                    settled = not stopping and self._settled()
+                    next_tick = now + (IDLE_TICK_S if settled else tick_s)
+                elif prompt or (states and not self._settled()):
+                    next_tick = min(next_tick, now + tick_s)
                 if now >= next_router:
                     next_router = now + self.cfg.router_check_s
-                    self._check_router(now)
+                    if self._check_router(now):
+                        next_tick = min(next_tick, now + tick_s)
                 if stop.is_set() and not stopping:
                     stopping = True
                     log.info(
@@ -163,6 +187,7 @@ class Driver:
                     )
                     for drone in self.drones.values():
                         self._apply(drone, lambda d=drone: d.safety.begin_stop(now))
+                    next_tick = min(next_tick, now + tick_s)
                 if stopping and all(d.safety.stop_done(now) for d in self.drones.values()):
                     break
         finally:
@@ -170,6 +195,21 @@ class Driver:
             self._close_zenoh()
             self._close_links()
             log.info("driver stopped")
+
+    def _settled(self) -> bool:
+        """True when no core has anything to send, await or time out soon (a drone hovering, or down)."""
+        with self.lock:
+            return all(
+                s.link == "up"
+                and not s.queue
+                and s.rc is None
+                and s.urgent is None
+                and s.inflight is None
+                and fs.failsafe is None
+                and fs.deadman_since is None
+                and fs.idle_since is None
+                for s, fs in ((d.safety.sched, d.safety.fs) for d in self.drones.values())
+            )
 
     def _apply(self, drone: Drone, step: Callable[[], list[Action]]) -> None:
         with self.lock:
@@ -242,6 +282,10 @@ class Driver:
                 item = self.inbox.get_nowait()
             except queue.Empty:
                 return
+            if item.kind == "pose":
+                if self.guard is not None:  # every drone's pose, served here or not: separation
+                    self.guard.on_pose_payload(item.payload, time.monotonic())
+                continue
             try:
                 drone_id = keys.drone_id_of(item.key)
             except (ValueError, keys.InvalidDroneId):
@@ -251,7 +295,9 @@ class Driver:
                 continue  # another driver's drone
             now = time.monotonic()
             if item.kind == "cmd":
-                self._apply(drone, lambda: drone.safety.submit_payload(item.payload, now))
+                self._apply(
+                    drone, lambda: guarded_submit(self.guard, drone.safety, drone.id, item.payload, now)
+                )
             else:
                 name = item.key.rsplit("/", 1)[-1]
                 if item.present:
@@ -261,18 +307,19 @@ class Driver:
                 names = frozenset(drone.controllers)
                 self._apply(drone, lambda: drone.safety.set_controllers(names, now))
 
-    def _check_router(self, now: float) -> None:
+    def _check_router(self, now: float) -> bool:
+        """True when the router came or went (every core was told)."""
         session = self.zenoh.session
         if session is None:
-            return
+            return False
         try:
             up = bool(session.info.routers_zid())
         except zenoh.ZError:
-            return
+            return False
         if up:
             self._had_router = True
         if not self._had_router or up == self._router_up:
-            return  # a peer-mode session without a router has none to lose
+            return False  # a peer-mode session without a router has none to lose
         self._router_up = up
         if up:
             log.info("router back: waiting for the controllers' tokens")
@@ -282,6 +329,7 @@ class Driver:
             )
         for drone in self.drones.values():
             self._apply(drone, lambda d=drone: d.safety.set_router(up, now))
+        return True
 
     # ---- the Zenoh edge ----------------------------------------------------
 
@@ -296,7 +344,12 @@ class Driver:
             inbox.put(Inbound("control", str(sample.key_expr), present=sample.kind == zenoh.SampleKind.PUT))
             self._wake()
 
+        def on_pose(sample: zenoh.Sample) -> None:
+            inbox.put(Inbound("pose", str(sample.key_expr), sample.payload.to_bytes()))
+
         self._decls.append(session.declare_subscriber(keys.cmd(keys.ANY), on_cmd))
+        if self.guard is not None:
+            self._decls.append(session.declare_subscriber(keys.twin_pose(keys.ANY), on_pose))
         self._decls.append(
             session.liveliness().declare_subscriber(
                 keys.alive_control_all(keys.ANY), on_control, history=True

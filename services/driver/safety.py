@@ -35,13 +35,20 @@ Probes (scheduler.py)
   `land_repeat_s` while the drone flies and was heard within `gone_s`, then
   `command` every `connect_retry_s` until it answers.
 
+Admission (this module)
+- `wifi` and `ap` change how the drone is reached: refused unless
+  `allow_network_change`; `reboot` and `ap` restart the drone: refused while
+  it flies.
+
 The fail-safe ladder (failsafe.py): hover (`stop`), then land
 - deadman: once a controller was seen in a flight, losing the last one (or
   the router) hovers at once and lands after `grace_s` unless it returns;
 - idle: flying, no controller and no command for `idle_limit_s`: hover,
   then land after `grace_s` unless a command or a controller arrives;
-- an `error` answer to a flight command while flying lands; an `error` to
-  `land` is followed by another `land` after `land_repeat_s`;
+- an `error` answer to a flight command while flying lands, except the
+  mission-pad answer "Not valid marker" (the drone did not see the pad and
+  hovers where it is); an `error` to `land` is followed by another `land`
+  after `land_repeat_s`;
 - battery: one warning per new lowest level below `battery_warn`; below
   `battery_critical` while flying: land; no takeoff below it;
 - during a fail-safe landing, a lost link or a stop only `land` and
@@ -56,7 +63,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from common import codec
+from common import codec, sdk
 from common.models import Command, DriverStatus, Event
 from services.driver.failsafe import FailSafes
 from services.driver.jobs import Events, Job
@@ -117,8 +124,11 @@ class DroneSafety:
         return out
 
     def _refusal(self, name: str) -> str | None:
-        if name == "wifi":
-            return "wifi is not forwarded: it would reconfigure the drone's access point and cut the link"
+        if name in sdk.NETWORK_COMMANDS and not self.limits.allow_network_change:
+            return (
+                f"{name} is not forwarded: it changes the drone's network and cuts the link"
+                " (start the driver with --allow-network-change to allow it)"
+            )
         if name in ("emergency", "land"):
             return None
         if self.fs.stopping_since is not None:
@@ -127,6 +137,8 @@ class DroneSafety:
             return f"fail-safe landing in progress ({self.fs.failsafe})"
         if self.sched.link == "lost":
             return "link lost"
+        if name in ("reboot", "ap") and self.fs.flying:
+            return f"{name} restarts the drone: not while it flies"
         battery = self.fs.battery
         if name == "takeoff" and battery is not None and battery < self.limits.battery_critical:
             return f"battery critical ({battery} %): no takeoff"
@@ -146,7 +158,7 @@ class DroneSafety:
             return out
         if reply.lower().startswith("error"):
             self.sched.fail(job, f"drone answered {reply!r}", out)
-            self.fs.on_error_answer(job.name, job.text, job.command.spec.moves, now, out)
+            self.fs.on_error_answer(job, reply, now, out)
         elif job.name == "takeoff":
             self.fs.flying = True
             self.fs.last_activity = now

@@ -8,8 +8,10 @@ from pydantic import Field, field_validator
 
 from common import addressing
 from common.config import Section
+from common.pads import PadLayout
 from services.sim.camera import CameraParams
 from services.sim.drone import DroneParams
+from services.sim.pads import PadParams
 from services.sim.physics import PhysicsParams
 from services.sim.power import PowerParams
 from services.sim.scene import Room
@@ -19,6 +21,7 @@ from services.sim.world import WorldParams
 
 class SimConfig(Section):
     ip: str = addressing.SIM_BASE_IP  # drone number n binds drone_address(ip, n)
+    drone_ip: list[str] | None = None  # station mode: one address per drone, in the order of the ids
     port: int = Field(default=addressing.TELLO_CMD_PORT, ge=1, le=65535)
     state_port: int = Field(default=addressing.TELLO_STATE_PORT, ge=1, le=65535)
     video_port: int = Field(default=addressing.TELLO_VIDEO_PORT, ge=1, le=65535)  # where streamon sends
@@ -29,7 +32,13 @@ class SimConfig(Section):
     room: tuple[float, float, float] = (8.0, 8.0, 3.0)  # flying area seen by the camera: x, y, height, m
     interface: list[str] | None = None  # one per drone: every drone at `ip`, bound to its interface
     seed: int = 0
-    mission_pad: bool = False  # prefix state datagrams with mid/x/y/z/mpry
+    mission_pad: bool = False  # a Tello EDU: mission-pad commands, state prefixed with mid/x/y/z/mpry
+    # Pad detection (the layout is the shared [pads] section): height band over the pad, camera cone.
+    pad_min_height: float = Field(default=0.3, ge=0.0, le=5.0)
+    pad_max_height: float = Field(default=1.2, gt=0.0, le=5.0)
+    pad_fov_deg: float = Field(default=60.0, gt=0.0, lt=180.0)
+    pad_noise_cm: float = Field(default=2.0, ge=0.0, le=50.0)  # 1-sigma per coordinate of a fix
+    pad_miss: float = Field(default=0.05, ge=0.0, le=1.0)  # probability that one detection finds nothing
     noise: bool = True  # sensor noise, hover jitter and slow drift; False for determinism
     velocity_unit: Literal["dm/s", "cm/s"] = "dm/s"
     velocity_frame: Literal["body", "world"] = "body"
@@ -48,6 +57,9 @@ class SimConfig(Section):
     flight_minutes: float = Field(default=12.0, gt=0.0)
     land_battery_pct: float = Field(default=1.0, ge=0.0, le=100.0)
     baro_base_m: float = 100.0
+    map: str | None = None  # GeoJSON map (docs/map.md): start points, obstacles and walls to collide with
+    drone_radius_m: float = Field(default=0.1, gt=0.0, le=1.0)  # the body that collides
+    crash_speed_mps: float = Field(default=0.8, gt=0.0)  # a faster hit cuts the motors
 
     def camera_params(self) -> CameraParams:
         return CameraParams(
@@ -63,8 +75,16 @@ class SimConfig(Section):
     def _one_or_list(cls, v: object) -> object:
         return [v] if isinstance(v, str) else v
 
-    def world_params(self) -> WorldParams:
+    def world_params(self, pads: PadLayout | None = None) -> WorldParams:
         return WorldParams(
+            pads=pads or PadLayout(),
+            pad=PadParams(
+                min_height=self.pad_min_height,
+                max_height=self.pad_max_height,
+                fov_deg=self.pad_fov_deg,
+                noise_cm=self.pad_noise_cm,
+                miss=self.pad_miss,
+            ),
             physics=PhysicsParams(
                 accel=self.accel,
                 yaw_rate=self.yaw_rate,
@@ -90,4 +110,6 @@ class SimConfig(Section):
             ),
             seed=self.seed,
             wind=self.drift,
+            drone_radius=self.drone_radius_m,
+            crash_speed=self.crash_speed_mps,
         )

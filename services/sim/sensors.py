@@ -1,10 +1,10 @@
 """State datagram values from the truth, with the real drone's conventions, quantization and noise.
 
-Conventions (README.md, CONTRACTS.md): vgx/vgy/vgz are integers in dm/s
-(configurable cm/s) in the body frame, NED-like: vgx forward, vgy right,
-vgz down (configurable "world": x along the power-on heading, y to its
-right, z down). yaw: integer deg, clockwise positive, -180..180 from the
-power-on heading. tof and h in cm (tof ~10 on the ground, 6553 out of
+Conventions (docs/design.md, "World frame and conventions"): vgx/vgy/vgz
+are integers in dm/s (configurable cm/s) in the body frame, NED-like: vgx
+forward, vgy right, vgz down (configurable "world": x along the power-on
+heading, y to its right, z down). yaw: integer deg, clockwise positive,
+-180..180 from the power-on heading. tof and h in cm (tof ~10 on the ground, 6553 out of
 range), baro in metres, agx..agz in 0.001 g with agz ~ -1000 when still.
 """
 
@@ -17,7 +17,8 @@ from typing import Literal
 import numpy as np
 
 from common import sdk
-from services.sim.physics import GRAVITY, Physics, wrap_deg
+from common.angles import wrap_deg
+from services.sim.physics import GRAVITY, Physics
 from services.sim.power import Power
 
 VelocityUnit = Literal["dm/s", "cm/s"]
@@ -86,7 +87,7 @@ class Sensors:
         tof = z * 100.0 + TOF_GROUND_CM + jitter(p.tof_noise_cm)
         tof = np.where(tof > TOF_MAX_CM, TOF_OUT_OF_RANGE, np.maximum(tof, 0.0))
         baro = p.baro_base_m + z + jitter(p.baro_noise_m)
-        yaw_cw = -np.asarray(wrap_deg(physics.yaw))
+        yaw_cw = wrap_deg(-physics.yaw)  # the SDK's yaw: clockwise positive
         templ = np.floor(power.temperature)
         temph = templ + 2.0
         bat = np.round(power.battery)

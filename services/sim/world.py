@@ -10,16 +10,23 @@ from __future__ import annotations
 import random
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from common.models import SimTruth
-from services.sim.drone import Addr, Drone, DroneParams, Reply
+from common.models import Collision, SimTruth
+from common.pads import PadLayout
+from services.sim.collide import hits
+from services.sim.drone import Addr, DroneParams, SimDrone, SimReply
+from services.sim.pads import PadDetector, PadParams, state_fields
 from services.sim.physics import OFF, Physics, PhysicsParams
 from services.sim.power import Power, PowerParams
 from services.sim.scene import Pose
 from services.sim.sensors import SensorParams, Sensors
+
+if TYPE_CHECKING:  # shapely loads only in a process given a map
+    from common.worldmap import WorldMap
 
 MAX_STEP_S = 0.1  # a longer gap (a stalled process) is simulated as this much time
 
@@ -32,19 +39,29 @@ class WorldParams:
     drone: DroneParams = DroneParams()
     seed: int = 0
     wind: tuple[float, float] = (0.0, 0.0)
+    pads: PadLayout = field(default_factory=PadLayout)
+    pad: PadParams = PadParams()
+    drone_radius: float = 0.1  # m, the body that collides with the map
+    crash_speed: float = 0.8  # m/s: a faster hit ends the flight
 
 
 class World:
-    def __init__(self, ids: list[str], params: WorldParams, now: float):
+    def __init__(self, ids: list[str], params: WorldParams, now: float, worldmap: WorldMap | None = None):
         n = len(ids)
         self.params = params
+        self.map = worldmap
         rng = np.random.default_rng(params.seed)
         self.physics = Physics(n, params.physics, rng)
         self.physics.wind[:] = params.wind
+        if worldmap is not None:
+            for i, drone_id in enumerate(ids):
+                start = worldmap.start(drone_id)
+                if start is not None:
+                    self.physics.offset[i] = start  # the drone's odometry starts at zero where it stands
         self.power = Power(n, params.power)
         self.sensors = Sensors(params.sensors, rng)
         self.drones = [
-            Drone(
+            SimDrone(
                 drone_id,
                 i,
                 self.physics,
@@ -52,31 +69,61 @@ class World:
                 params.drone,
                 random.Random(f"{params.seed}/{drone_id}"),
                 now,
+                PadDetector(
+                    params.pads,
+                    params.pad,
+                    random.Random(f"{params.seed}/{drone_id}/pads"),
+                    noise=params.sensors.noise,
+                ),
+                edu=params.sensors.mission_pad,
             )
             for i, drone_id in enumerate(ids)
         ]
         self.last_step = now
 
-    def handle(self, index: int, text: str, addr: Addr, now: float) -> list[Reply]:
+    def handle(self, index: int, text: str, addr: Addr, now: float) -> list[SimReply]:
         return self.drones[index].handle(text, addr, now)
 
-    def step(self, now: float) -> list[tuple[Drone, Reply]]:
+    def step(self, now: float) -> list[tuple[SimDrone, SimReply]]:
         """Advance to `now`; returns the replies of moves that finished."""
         dt = min(now - self.last_step, MAX_STEP_S)
         self.last_step = now
         if dt <= 0.0:
             return []
+        before = (self.physics.odo.copy(), self.physics.offset.copy())
         self.physics.step(dt)
+        if self.map is not None:
+            self._collide(before, dt, now)
         self.power.step(dt, self.physics.mode != OFF)
-        out: list[tuple[Drone, Reply]] = []
+        out: list[tuple[SimDrone, SimReply]] = []
         for drone in self.drones:
             for reply in drone.update(now):
                 out.append((drone, reply))
         return out
 
+    def _collide(self, before: tuple[np.ndarray, np.ndarray], dt: float, now: float) -> None:
+        assert self.map is not None
+        ph = self.physics
+        odo, offset = before
+        moved = ph.position() - np.column_stack([odo[:, :2] + offset, odo[:, 2]])
+        speeds = np.linalg.norm(moved, axis=1) / dt
+        airborne = (ph.mode != OFF) & (ph.odo[:, 2] > 0.0)
+        for hit in hits(
+            self.map, ph.position(), speeds, airborne, self.params.drone_radius, self.params.crash_speed
+        ):
+            i = hit.index
+            ph.odo[i], ph.offset[i] = odo[i], offset[i]
+            ph.vel[i] = 0.0
+            self.drones[i].collided(hit.what, hit.speed, hit.crashed, now)
+
     def states(self, indices: Sequence[int] | None = None) -> list[dict[str, float]]:
         """State datagram values of the drones at `indices` (default all), in that order."""
-        return self.sensors.sample(self.physics, self.power, indices)
+        values = self.sensors.sample(self.physics, self.power, indices)
+        if self.params.sensors.mission_pad:
+            for i, v in zip(range(len(self.drones)) if indices is None else indices, values):
+                d = self.drones[i]
+                v.update(state_fields(d.pad_fix, d.pad_detection, v["pitch"], v["roll"]))
+        return values
 
     def datagram(self, values: dict[str, float]) -> bytes:
         return self.sensors.datagram(values)
@@ -106,6 +153,14 @@ class World:
                 flying=d.flying,
                 battery=bat[i],
                 flight_state=d.flight_state(),
+                collision=None
+                if d.collision is None
+                else Collision(
+                    t=t - (self.last_step - d.collision.at),
+                    what=d.collision.what,
+                    speed=round(d.collision.speed, 3),
+                    crashed=d.collision.crashed,
+                ),
             )
             for i, d in (
                 (i, self.drones[i]) for i in (range(len(self.drones)) if indices is None else indices)

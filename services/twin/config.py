@@ -1,4 +1,4 @@
-"""The twin's config section `[twin]`: start pose, the SDK velocity convention, filter and classifier tuning.
+"""The twin's config section `[twin]`: start pose and flight speed, the SDK velocity convention, tuning.
 
 The velocity convention must match the drone (or the sim's config): the sim
 defaults to integers in dm/s in the body frame (vgx forward, vgy right, vgz
@@ -21,6 +21,11 @@ class TwinConfig(Section):
     z: float = 0.0
     yaw: float = 0.0
 
+    # The thesis's TelloAgent.csv also sets the initial flight speed; its value is not printed, so the
+    # default is the 0.5 m/s its experiments flew at (section 7.1). Held until the drone answers a
+    # `speed x` or a `speed?`.
+    speed_cm_s: int = Field(default=50, ge=10, le=100)
+
     velocity_unit: Literal["dm/s", "cm/s"] = "dm/s"
     # body: vgx forward, vgy right of the current heading; world: vgx along, vgy right of the power-on heading.
     velocity_frame: Literal["body", "world"] = "body"
@@ -29,12 +34,16 @@ class TwinConfig(Section):
     stale_after_s: float = Field(default=0.5, gt=0.0)
     check_hz: float = Field(default=10.0, gt=0.0, le=100.0)
     record_dir: str = "recordings"
+    map: str | None = None  # GeoJSON map (docs/map.md): start points, and distances published with the pose
     trajectory_memory: int = Field(default=100_000, ge=1)  # points of the current recording kept for queries
 
     # Horizontal dead reckoning.
     max_gap_s: float = Field(default=1.0, gt=0.0)  # a longer gap between frames is integrated only this far
     velocity_sigma: float = Field(default=0.03, ge=0.0)  # m/s, 1-sigma noise of one velocity reading
     velocity_scale_sigma: float = Field(default=0.01, ge=0.0)  # relative 1-sigma scale error of vgx/vgy
+    # Mission-pad fixes (the layout is the shared [pads] section).
+    pad_sigma: float = Field(default=0.03, gt=0.0)  # m, 1-sigma of one fix's horizontal position
+    pad_yaw_gain: float = Field(default=0.2, ge=0.0, le=1.0)  # share of a fix's heading error corrected
 
     # Height filter (z, vz, baro bias): measurement and process noise, 1-sigma.
     h_sigma: float = Field(default=0.02, gt=0.0)  # m

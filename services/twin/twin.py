@@ -6,18 +6,24 @@ back. Clocks are injected (wall time for stamps, monotonic for freshness).
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from common.codec import Rejection
 from common.models import Command, Event, FlightState, Pose, StateFrame
+from common.pads import PadLayout
 from services.twin.config import TwinConfig
 from services.twin.estimator import Estimate, PoseEstimator
 from services.twin.flight_state import FlightStateClassifier, Motion
 from services.twin.freshness import Change, Freshness
 from services.twin.models import FreshnessInfo, TrajectoryReply, TwinState
 from services.twin.recording import CommandLogRow, Recorder, TrajectoryRow
+
+if TYPE_CHECKING:  # shapely loads only in a process given a map
+    from common.worldmap import WorldMap
 
 # Outcomes worth a line in the command log; the twin's own events (stale, fresh, recording) are not.
 LOGGED_EVENTS = frozenset({"accepted", "rejected", "sent", "answered", "retried", "failed", "failsafe"})
@@ -31,19 +37,26 @@ class DroneTwin:
         recorder: Recorder | None = None,
         wall: Callable[[], float] = time.time,
         mono: Callable[[], float] = time.monotonic,
+        pads: PadLayout | None = None,
+        worldmap: WorldMap | None = None,
     ):
         self.id = drone_id
+        start = None if worldmap is None else worldmap.start(drone_id)
+        if start is not None:  # the map's start point of this drone beats the fleet-wide one
+            cfg = cfg.model_copy(update={"x": start[0], "y": start[1]})
+        self._map = worldmap
         self._cfg = cfg
         self._recorder = recorder
         self._wall = wall
         self._mono = mono
         self._lock = threading.Lock()
-        self._estimator = PoseEstimator(cfg)
+        self._estimator = PoseEstimator(cfg, pads)
         self._classifier = FlightStateClassifier(cfg)
         self._freshness = Freshness(cfg.stale_after_s)
         self._frames = 0
         self._last_frame: StateFrame | None = None
         self._last_cmd: str | None = None
+        self._speed_cm_s = float(cfg.speed_cm_s)
         self._pose = Pose(
             id=drone_id,
             t=wall(),
@@ -132,6 +145,8 @@ class DroneTwin:
                 self._classifier.command(name, self._wall())
             elif event.type in ("answered", "rejected", "failed"):
                 self._classifier.outcome(name, event.type, event.reply)
+            if event.type == "answered":
+                self._speed_cm_s = _answered_speed(event) or self._speed_cm_s
             events = self._follow_phase(airborne)
             self._log(
                 CommandLogRow(
@@ -164,6 +179,11 @@ class DroneTwin:
                 return [self._event("recording", action="start", reason=str(started))]
             stopped = self._recorder.stop()
             return [] if stopped is None else [self._event("recording", action="stop", reason=str(stopped))]
+
+    def stale_due(self) -> float | None:
+        """The monotonic time at which `check` would find this twin stale; None when it cannot."""
+        with self._lock:
+            return self._freshness.due()
 
     def check(self) -> tuple[Pose, Event] | None:
         """The periodic freshness check: the stale pose and the event when the twin just went stale."""
@@ -207,6 +227,7 @@ class DroneTwin:
                 height_sigma=0.0 if est is None else est.sigma_z,
                 baro_bias=0.0 if est is None else est.baro_bias,
                 distance_m=0.0 if est is None else est.distance,
+                speed_cm_s=self._speed_cm_s,
                 recording=None
                 if self._recorder is None or not self._recorder.active
                 else str(self._recorder.file),
@@ -255,6 +276,11 @@ class DroneTwin:
         return []
 
     def _pose_of(self, est: Estimate, state: FlightState, frame: StateFrame) -> Pose:
+        fence = obstacle = near = None
+        if self._map is not None:
+            where = self._map.whereabouts((est.x, est.y, est.z))
+            fence, obstacle, near = round(where.fence, 3), where.obstacle, where.obstacle_id
+            obstacle = None if obstacle is None else round(obstacle, 3)
         return Pose(
             id=self.id,
             t=est.t,
@@ -270,6 +296,10 @@ class DroneTwin:
             uncertainty=est.sigma_xy,
             battery=frame.bat,
             seq=frame.seq,
+            fix_age_s=None if est.fix_t is None else max(0.0, est.t - est.fix_t),
+            fence_distance=fence,
+            obstacle_distance=obstacle,
+            obstacle=near,
         )
 
     def _log(self, row: CommandLogRow) -> None:
@@ -295,6 +325,21 @@ def _row(est: Estimate, state: FlightState, frame: StateFrame) -> TrajectoryRow:
         flight_state=state,
         battery=frame.bat,
     )
+
+
+def _answered_speed(event: Event) -> float | None:
+    """The flight speed an answered `speed x` set or a `speed?` read, in cm/s; None for other answers."""
+    words = (event.cmd or "").split()
+    reply = (event.reply or "").strip().lower()
+    try:
+        if words[:1] == ["speed"] and len(words) == 2 and reply == "ok":
+            return float(words[1])
+        if words == ["speed?"]:
+            value = float(reply)
+            return value if math.isfinite(value) and value > 0.0 else None
+    except ValueError:
+        return None
+    return None
 
 
 def _token(token: str | int | None) -> str | None:
