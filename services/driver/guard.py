@@ -26,15 +26,17 @@ a landing.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from common import codec, paths
-from common.models import Command, FlightState, Pose
-from services.driver.safety import Action, DroneSafety, Note
+from common.models import Command, Event, FlightState, Pose
+from services.driver.jobs import Events
+from services.driver.safety import Action, DroneSafety
 
 if TYPE_CHECKING:  # shapely loads only in a process given a map
     from common.worldmap import Vec3, WorldMap
@@ -76,7 +78,7 @@ class Verdict:
 
     command: Command | None
     refusal: str | None = None
-    notes: tuple[Note, ...] = ()
+    events: tuple[Event, ...] = ()
 
 
 @dataclass
@@ -96,6 +98,7 @@ class Guard:
     params: GuardParams = GuardParams()
     seen: dict[str, _Seen] = field(default_factory=dict)
     next_check: float = 0.0
+    clock: Callable[[], float] = time.time  # the wall clock of its events (injected in tests)
 
     # ---- inputs ------------------------------------------------------------
 
@@ -126,8 +129,8 @@ class Guard:
             why = f"no fresh twin pose of drone {drone_id}"
             if self.params.stale_policy == "refuse":
                 return Verdict(None, f"guard: {why} (stale_policy refuse)")
-            note = Note(SOURCE, cmd=text, reason=f"{why}: passed unchecked (stale_policy warn)")
-            return Verdict(command, notes=(note,))
+            event = self._event(drone_id, cmd=text, reason=f"{why}: passed unchecked (stale_policy warn)")
+            return Verdict(command, events=(event,))
         if name == "rc":
             return self._check_rc(drone_id, seen, command, now)
         points = self._path(seen.pose, command)
@@ -140,12 +143,12 @@ class Guard:
         seen.rc = None
         return Verdict(command)
 
-    def tick(self, now: float, flying: Mapping[str, bool]) -> list[tuple[str, Command, Note]]:
+    def tick(self, now: float, flying: Mapping[str, bool]) -> list[tuple[str, Command, Event]]:
         """Interventions for the served drones (`flying` by id): what to submit, and why."""
         if now < self.next_check:
             return []
         self.next_check = now + self.params.check_s
-        out: list[tuple[str, Command, Note]] = []
+        out: list[tuple[str, Command, Event]] = []
         for drone_id, airborne in flying.items():
             seen = self._fresh(drone_id, now)
             if seen is None or not airborne:
@@ -161,7 +164,7 @@ class Guard:
                 why = self._rc_conflict(drone_id, seen, seen.rc)
                 if why is not None:
                     seen.rc = None
-                    out.append((drone_id, HOVER, Note(SOURCE, action="hover", reason=f"rc {why}")))
+                    out.append((drone_id, HOVER, self._event(drone_id, action="hover", reason=f"rc {why}")))
         return out
 
     # ---- rules -------------------------------------------------------------
@@ -176,8 +179,8 @@ class Guard:
             seen.rc = velocity
             return Verdict(command)
         seen.rc = None
-        note = Note(SOURCE, cmd=command.sdk_text(), action="hover", reason=f"rc {why}")
-        return Verdict(HOVER, notes=(note,))
+        event = self._event(drone_id, cmd=command.sdk_text(), action="hover", reason=f"rc {why}")
+        return Verdict(HOVER, events=(event,))
 
     def _rc_conflict(self, drone_id: str, seen: _Seen, velocity: Vec3) -> str | None:
         p = self.params
@@ -211,18 +214,21 @@ class Guard:
                     return f"comes within {d:.2f} m of drone {other_id} (separation {p.separation_m:g} m)"
         return None
 
-    def _outside(self, drone_id: str, seen: _Seen, by: float, now: float) -> list[tuple[str, Command, Note]]:
+    def _outside(self, drone_id: str, seen: _Seen, by: float, now: float) -> list[tuple[str, Command, Event]]:
         reason = f"outside the fence by {by:.2f} m"
         if seen.outside_since is None:
             seen.outside_since = now
             seen.rc = None
-            return [(drone_id, STOP, Note(SOURCE, action="hover", reason=reason))]
+            return [(drone_id, STOP, self._event(drone_id, action="hover", reason=reason))]
         if not seen.landing and now - seen.outside_since >= self.params.outside_hover_s:
             seen.landing = True
-            return [(drone_id, LAND, Note(SOURCE, action="land", reason=reason))]
+            return [(drone_id, LAND, self._event(drone_id, action="land", reason=reason))]
         return []
 
     # ---- helpers -------------------------------------------------------------
+
+    def _event(self, drone_id: str, reason: str, cmd: str | None = None, action: str | None = None) -> Event:
+        return Events(drone_id, self.clock).of("guard", cmd=cmd, reason=reason, action=action)
 
     def _fresh(self, drone_id: str, now: float) -> _Seen | None:
         seen = self.seen.get(drone_id)
@@ -264,7 +270,7 @@ def guarded_submit(
     if guard is None or isinstance(decoded, codec.Rejection):
         return safety.submit_payload(payload, now)
     verdict = guard.check(drone_id, decoded, now)
-    out: list[Action] = list(verdict.notes)
+    out: list[Action] = list(verdict.events)
     if verdict.command is None:
         out += safety.reject(verdict.refusal or "guard", decoded.sdk_text(), decoded.token, decoded.source)
         return out
@@ -278,9 +284,9 @@ def guard_tick(
     if guard is None:
         return {}
     out: dict[str, list[Action]] = {}
-    flying = {i: s.flying for i, s in safeties.items()}
-    for drone_id, command, note in guard.tick(now, flying):
-        out.setdefault(drone_id, []).extend([note, *safeties[drone_id].submit(command, now)])
+    flying = {i: s.fs.flying for i, s in safeties.items()}
+    for drone_id, command, event in guard.tick(now, flying):
+        out.setdefault(drone_id, []).extend([event, *safeties[drone_id].submit(command, now)])
     return out
 
 

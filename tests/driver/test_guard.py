@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from common.models import Command, FlightState, Pose
+from common.models import Command, Event, FlightState, Pose
 from common.worldmap import load_map
 from services.driver.guard import Guard, GuardParams, guard_tick, guarded_submit
-from services.driver.safety import DroneSafety, Limits, Note
+from services.driver.safety import DroneSafety, Limits
 
 ROOM = load_map(Path(__file__).resolve().parents[2] / "deploy" / "room.geojson")
 
@@ -62,7 +62,9 @@ def test_without_a_fresh_pose_the_policy_refuses_or_warns() -> None:
     warn = Guard(ROOM, GuardParams(stale_policy="warn"))
     verdict = warn.check("1", cmd("forward 50"), 0.0)
     assert verdict.command is not None
-    assert [n.type for n in verdict.notes] == ["guard"] and "unchecked" in (verdict.notes[0].reason or "")
+    assert [(e.type, e.id) for e in verdict.events] == [("guard", "1")] and "unchecked" in (
+        verdict.events[0].reason or ""
+    )
 
 
 def test_rc_toward_the_fence_is_answered_with_a_hover() -> None:
@@ -70,7 +72,7 @@ def test_rc_toward_the_fence_is_answered_with_a_hover() -> None:
     guard.on_pose(pose("1", 0.0, 2.3), now=0.0)  # 0.7 m from the wall at y = 3
     verdict = guard.check("1", cmd("rc -100 0 0 0"), 0.05)  # full stick left: 1 m in 1 s
     assert verdict.command == Command(cmd="rc", args=(0, 0, 0, 0), source="guard")
-    assert verdict.notes[0].action == "hover" and "fence" in (verdict.notes[0].reason or "")
+    assert verdict.events[0].action == "hover" and "fence" in (verdict.events[0].reason or "")
     assert guard.check("1", cmd("rc 100 0 0 0"), 0.05).command == cmd("rc 100 0 0 0")  # away is fine
 
 
@@ -104,7 +106,7 @@ def test_two_drones_converging_under_rc_are_stopped() -> None:
     guard.on_pose(pose("2", 0.0, -0.2, vy=0.5), now=0.0)  # drone 2 flies toward drone 1 at 0.5 m/s
     verdict = guard.check("1", cmd("rc 100 0 0 0"), 0.0)  # drone 1 right, toward drone 2, at 1 m/s
     assert verdict.command is not None and verdict.command.args == (0, 0, 0, 0)
-    assert "converges on drone 2" in (verdict.notes[0].reason or "")
+    assert "converges on drone 2" in (verdict.events[0].reason or "")
     assert guard.check("1", cmd("rc -100 0 0 0"), 0.0).command == cmd("rc -100 0 0 0")  # apart: fine
 
 
@@ -119,25 +121,25 @@ def test_a_move_closer_than_the_separation_to_another_drone_or_its_target_is_ref
 
 
 def test_the_hook_turns_a_refusal_into_a_rejected_event_and_passes_the_rest() -> None:
-    safety = DroneSafety(Limits())
+    safety = DroneSafety(Limits(), "1")
     guard = Guard(ROOM)
     guard.on_pose(pose("1", 0.0, 0.0), now=0.0)
     out = guarded_submit(guard, safety, "1", b"forward 400", 0.1)
-    assert [a for a in out if isinstance(a, Note)][0].type == "rejected"
+    assert [a for a in out if isinstance(a, Event)][0].type == "rejected"
     assert "obstacle pillar" in (out[0].reason or "") and safety.rejected == 1
     out = guarded_submit(guard, safety, "1", b"forward 100", 0.1)
-    assert [a.type for a in out if isinstance(a, Note)][0] == "accepted"
-    assert guarded_submit(None, DroneSafety(Limits()), "1", b"forward 400", 0.1)[0].type == "accepted"
+    assert [a.type for a in out if isinstance(a, Event)][0] == "accepted"
+    assert guarded_submit(None, DroneSafety(Limits(), "1"), "1", b"forward 400", 0.1)[0].type == "accepted"
 
 
 def test_guard_tick_submits_its_hover_through_the_safety_core() -> None:
-    safety = DroneSafety(Limits())
-    safety.flying = True
+    safety = DroneSafety(Limits(), "1")
+    safety.fs.flying = True
     guard = Guard(ROOM)
     guard.on_pose(pose("1", 0.0, 3.2), now=0.0)
     out = guard_tick(guard, {"1": safety}, 0.0)["1"]
-    notes = [a for a in out if isinstance(a, Note)]
-    assert [n.type for n in notes][:2] == ["guard", "accepted"] and notes[1].cmd == "stop"
+    events = [a for a in out if isinstance(a, Event)]
+    assert [e.type for e in events][:2] == ["guard", "accepted"] and events[1].cmd == "stop"
     assert guard_tick(None, {"1": safety}, 0.0) == {}
 
 

@@ -156,7 +156,7 @@ def test_a_pad_not_seen_fails_the_command_and_the_drone_keeps_hovering() -> None
     h.advance(0.2)
     h.reply("Error. Not valid marker")
     assert h.of("failed")[-1].token == "pad"
-    assert h.safety.flying and not h.of("failsafe")
+    assert h.safety.fs.flying and not h.of("failsafe")
     h.cmd("go 100 0 0 50")  # an error to a move in the drone's own frame still lands
     h.advance(0.2)
     h.reply("error")
