@@ -77,10 +77,19 @@ class ServiceSpec(Generic[C]):
         return ServiceContext(ids, config, args.zenoh, stop_event(), args)
 
 
+# The shared flags of common.cli.base_parser: they choose ids, files and logging, never a config field
+# (the driver's config has a `drones` list of its own, which `--drones N` must not fill).
+SHARED_FLAGS = frozenset({"ids", "drones", "zenoh", "config", "log_level"})
+
+
 def flag_overrides(args: argparse.Namespace, model: type[Section]) -> dict[str, object]:
-    """Every flag given on the command line whose dest names a field of `model`, by that name."""
+    """Every service flag given on the command line whose dest names a field of `model`, by that name."""
     given = vars(args)
-    return {name: given[name] for name in model.model_fields if given.get(name) is not None}
+    return {
+        name: given[name]
+        for name in model.model_fields
+        if name not in SHARED_FLAGS and given.get(name) is not None
+    }
 
 
 def service_main(

@@ -13,6 +13,7 @@ from tests.support import Processes, free_tcp_port, start_router, wait_until
 class DemoConfig(Section):
     period_s: float = 0.5
     name: str = "demo"
+    drones: list[str] = []  # a field named like a shared flag (the driver's station-mode list)
 
 
 def _flags(p):
@@ -30,6 +31,12 @@ def test_a_flag_overrides_the_config_field_of_its_name_and_other_flags_do_not(tm
     assert ctx.config == DemoConfig(period_s=0.25, name="from-file")
     assert ctx.ids == ["3", "4"]
     assert flag_overrides(ctx.args, DemoConfig) == {"period_s": 0.25}
+
+
+def test_the_shared_drones_flag_picks_ids_and_never_fills_a_config_field_of_that_name():
+    ctx = SPEC.context(["--drones", "3"])
+    assert ctx.ids == ["1", "2", "3"]
+    assert ctx.config.drones == []
 
 
 def test_a_bad_value_in_the_section_is_refused_with_its_field_named(tmp_path):

@@ -60,12 +60,17 @@ def test_services_started_before_the_router_wait_quietly_and_connect_when_it_com
     assert not stack.exited(), stack.exited()
 
 
-@pytest.mark.timeout(40)
+@pytest.mark.timeout(90)
 def test_a_service_waiting_for_the_router_stops_cleanly_on_sigterm(procs, tmp_path):
     """Ctrl-C or a supervisor's SIGTERM must stop a service even before it ever reached a router."""
     stack = Stack.start(procs, f"tcp/127.0.0.1:{free_tcp_port()}", tmp=tmp_path)
     waiting = [stack.service("sim"), stack.service("driver"), stack.service("twin"), stack.service("rrn")]
-    time.sleep(3.0)
+    # Each says so once its first attempt fails: by then it is past its imports and its signal
+    # handlers are set (a fixed sleep sent SIGTERM to a process still importing on a loaded machine).
+    for proc in waiting:
+        wait_until(
+            lambda p=proc: "no Zenoh router yet" in p.log(), 60.0, what=f"{proc.name} waiting for the router"
+        )
     assert not stack.exited(), stack.exited()
     for proc in waiting:
         proc.signal(signal.SIGTERM)
