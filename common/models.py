@@ -179,12 +179,23 @@ class Pose(_Kinematics):
     seq: int | None = None  # sequence number of the state frame behind this pose
 
 
+class ReceivedCommand(_OpenMsg):
+    """One command datagram as a simulated drone received it (a field of SimTruth)."""
+
+    seq: int  # per drone, 1 for the first datagram since the sim started: a jump means truths were lost
+    t: float  # arrival, s: the kernel's receive time (Unix) at the UDP edge; compare only differences
+    text: str
+
+
 class SimTruth(_Kinematics):
     """Ground truth of a simulated drone (tello/<id>/sim/truth)."""
 
     flying: bool
     battery: float
     flight_state: FlightState = FlightState.UNKNOWN  # what the sim is doing, in the twin's vocabulary
+    # What the drone received since its previous truth (optional, so older payloads still decode):
+    # what the driver sent, not what it meant to, for the chaos soak's pacing and no-repeat checks.
+    received: tuple[ReceivedCommand, ...] = ()
 
 
 class SimFaults(_Msg):

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import logging
 import random
+from collections import deque
 from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
 
 from common import sdk
-from common.models import FlightState, SimFaults
+from common.models import FlightState, ReceivedCommand, SimFaults
 from services.sim import paths
 from services.sim.physics import OFF, Physics
 from services.sim.power import Power
@@ -31,6 +32,7 @@ ERROR_BUSY = "error busy"
 ERROR_NOT_FLYING = "error Motor stop"
 ERROR_FLYING = "error already flying"
 ERROR_BATTERY = "error low battery"
+HEARD_MAX = 256  # received commands kept for the next truth; no truth is taken while Zenoh is down
 
 
 @dataclass(frozen=True)
@@ -119,6 +121,8 @@ class Drone:
         self.speed_cms = params.default_speed_cms
         self.last_cmd = now
         self.task: Task | None = None
+        self.received = 0  # command datagrams taken in since start (the link not cut)
+        self._heard: deque[ReceivedCommand] = deque(maxlen=HEARD_MAX)  # since the last take_heard()
 
     # ---- state ---------------------------------------------------------
 
@@ -160,6 +164,12 @@ class Drone:
         size, state = max(candidates, key=lambda c: c[0])
         return state if size > 0.05 else FlightState.HOVERING
 
+    def take_heard(self) -> tuple[ReceivedCommand, ...]:
+        """The command datagrams received since the previous call (each truth carries its own)."""
+        heard = tuple(self._heard)
+        self._heard.clear()
+        return heard
+
     # ---- faults ----------------------------------------------------------
 
     def apply_faults(self, faults: SimFaults) -> None:
@@ -186,14 +196,21 @@ class Drone:
 
     # ---- commands ----------------------------------------------------------
 
-    def handle(self, text: str, addr: Addr, now: float) -> list[Reply]:
-        """One command datagram's text from `addr`; returns the immediate replies."""
+    def handle(self, text: str, addr: Addr, now: float, arrived: float | None = None) -> list[Reply]:
+        """One command datagram's text from `addr`; returns the immediate replies.
+
+        `arrived` (the kernel's receive time, else `now`) is what the truth reports as its arrival.
+        """
         if self.faults.link_cut:
             return []
         words = text.split()
         if not words:
             return []
         self.last_cmd = now
+        self.received += 1
+        self._heard.append(
+            ReceivedCommand(seq=self.received, t=now if arrived is None else arrived, text=text.strip()[:64])
+        )
         name = words[0].lower()
         try:
             args = sdk.check_args(name, sdk.parse_args_text(name, words[1:]))

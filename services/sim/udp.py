@@ -15,6 +15,7 @@ import heapq
 import logging
 import selectors
 import socket
+import struct
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -32,6 +33,11 @@ MAX_DATAGRAM = 1024  # longer command datagrams are ignored
 RECV_BUFFER = 65536
 MAX_READS_PER_WAKE = 64  # per socket, so one flooding client cannot starve the others
 STATE_SLOTS = 10
+# The kernel's receive time of each command datagram (Linux; Python names neither constant): what a
+# drone's truth reports as a command's arrival, so a stalled loop does not make paced datagrams look bunched.
+SO_TIMESTAMPNS = 35
+TIMESPEC = struct.Struct("@qq")
+ANCILLARY_SIZE = socket.CMSG_SPACE(TIMESPEC.size)
 
 
 class SimBindError(RuntimeError):
@@ -109,6 +115,7 @@ class UdpServer:
                 else:
                     why = exc.strerror
                 raise SimBindError(f"cannot bind {where}: {why}") from None
+            sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
             sock.setblocking(False)
             self.selector.register(sock, selectors.EVENT_READ, index)
             self.socks.append(sock)
@@ -166,15 +173,17 @@ class UdpServer:
     def _receive(self, sock: socket.socket, index: int) -> None:
         for _ in range(MAX_READS_PER_WAKE):
             try:
-                data, addr = sock.recvfrom(RECV_BUFFER)
+                data, ancillary, _, addr = sock.recvmsg(RECV_BUFFER, ANCILLARY_SIZE)
             except BlockingIOError:
                 return
             except OSError as exc:
                 log.debug("drone %s: recv: %s", self.world.drones[index].id, exc)
                 return
-            self._datagram(index, data, addr, self.clock())
+            self._datagram(index, data, addr, self.clock(), _arrival(ancillary))
 
-    def _datagram(self, index: int, data: bytes, addr: Addr, now: float) -> None:
+    def _datagram(
+        self, index: int, data: bytes, addr: Addr, now: float, arrived: float | None = None
+    ) -> None:
         drone = self.world.drones[index]
         if drone.faults.link_cut or not data.strip():
             return
@@ -190,7 +199,7 @@ class UdpServer:
             self._queue_reply(index, Reply("error", addr, 0.0), now)
             return
         try:
-            replies = self.world.handle(index, text, addr, now)
+            replies = self.world.handle(index, text, addr, now, arrived)
         except Exception:
             log.exception("drone %s: command %r failed", drone.id, text[:40])
             replies = [Reply("error", addr, 0.0)]
@@ -256,3 +265,12 @@ class UdpServer:
                 self.socks[item.index].sendto(item.data, item.addr)
             except OSError as exc:
                 log.debug("drone %s: send to %s:%d failed: %s", drone.id, *item.addr, exc)
+
+
+def _arrival(ancillary: list[tuple[int, int, bytes]]) -> float | None:
+    """The kernel's receive timestamp (Unix time, s) of a datagram, None if it gave none."""
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(data) >= TIMESPEC.size:
+            sec, nsec = TIMESPEC.unpack_from(data)
+            return sec + nsec * 1e-9
+    return None

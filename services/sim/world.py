@@ -57,8 +57,10 @@ class World:
         ]
         self.last_step = now
 
-    def handle(self, index: int, text: str, addr: Addr, now: float) -> list[Reply]:
-        return self.drones[index].handle(text, addr, now)
+    def handle(
+        self, index: int, text: str, addr: Addr, now: float, arrived: float | None = None
+    ) -> list[Reply]:
+        return self.drones[index].handle(text, addr, now, arrived)
 
     def step(self, now: float) -> list[tuple[Drone, Reply]]:
         """Advance to `now`; returns the replies of moves that finished."""
@@ -87,6 +89,8 @@ class World:
         return Pose(x, y, z, float(self.physics.yaw_wrapped()[index]))
 
     def truths(self, t: float | None = None, indices: Sequence[int] | None = None) -> list[SimTruth]:
+        """Truth of the drones at `indices` (default all); each carries the commands received since
+        that drone's previous truth, so a caller that drops a truth loses those (their `seq` shows it)."""
         t = time.time() if t is None else t
         pos = self.physics.position().tolist()
         vel = self.physics.true_velocity().tolist()
@@ -106,6 +110,7 @@ class World:
                 flying=d.flying,
                 battery=bat[i],
                 flight_state=d.flight_state(),
+                received=d.take_heard(),
             )
             for i, d in (
                 (i, self.drones[i]) for i in (range(len(self.drones)) if indices is None else indices)

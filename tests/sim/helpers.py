@@ -91,6 +91,10 @@ class RecordingEdge:
         with self._lock:
             self._faults.append((index, faults))
 
+    def snapshot(self) -> list[SimTruth]:
+        with self._lock:
+            return list(self.truths)
+
     def last(self, drone_id: str) -> SimTruth:
         with self._lock:
             for truth in reversed(self.truths):

@@ -217,3 +217,17 @@ def test_fault_payloads_are_json_msgpack_or_the_word_clear():
     for bad in (b'{"drop_replies": 2}', b'{"nonsense": 1}', b"\xc1", b"[1, 2]"):
         with pytest.raises(codec.DecodeError):
             decode_faults(bad)
+
+
+def test_each_truth_lists_the_commands_received_since_the_previous_one_in_order():
+    sim = Clocked().airborne()
+    sim.truth()  # hands over command and takeoff
+    sim.send("rc 0 10 0 0")
+    sim.send("forward 1000")  # out of range: received all the same
+    sim.run(0.1)
+    sim.world.drones[0].faults.link_cut = True
+    sim.send("forward 50")  # never reaches the drone
+    heard = sim.truth().received
+    assert [(r.seq, r.text) for r in heard] == [(3, "rc 0 10 0 0"), (4, "forward 1000")]
+    assert heard[1].t >= heard[0].t
+    assert sim.truth().received == ()

@@ -155,3 +155,25 @@ def test_a_fleets_state_datagrams_are_spread_over_the_period_not_sent_in_one_bur
     finally:
         client.close()
         fleet.close()
+
+
+@pytest.mark.timeout(20)
+def test_truth_reports_each_commands_kernel_arrival_time_in_order(sim):
+    client = UdpClient(sim.addresses[0])
+    try:
+        before = time.time()
+        assert client.ask("command") == "ok"
+        client.send("rc 0 0 0 0")
+        time.sleep(0.15)
+        client.send("rc 0 0 0 1")
+        after = time.time()
+
+        def received() -> list:
+            return [r for t in sim.edge.snapshot() if t.id == "1" for r in t.received]
+
+        heard = wait_until(lambda: len(received()) >= 3 and received(), 3.0, what="3 commands in truth")
+        assert [(r.seq, r.text) for r in heard] == [(1, "command"), (2, "rc 0 0 0 0"), (3, "rc 0 0 0 1")]
+        assert before <= heard[0].t <= heard[1].t <= after
+        assert heard[2].t - heard[1].t >= 0.15
+    finally:
+        client.close()
