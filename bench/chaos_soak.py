@@ -50,7 +50,7 @@ import zenoh
 
 from bench.chaos_invariants import Bounds, DroneRecord, Interval, Issue, Sample, Violation, check, subtract
 from bench.chaos_schedule import Fault, make_schedule
-from bench.harness import RESULTS, percentiles, print_table, write_result
+from bench.harness import RESULTS, machine, percentiles, print_table
 from common import codec, keys
 from common.models import DriverStatus, RrnStatus, SimFaults, SimTruth
 from common.session import CONTROLLER_LEASE_MS, make_config
@@ -111,6 +111,7 @@ class Options:
     seed: int
     mean_gap_s: float
     name: str
+    out: Path  # the results file; the schedule's log goes beside it as <out>.log
 
 
 def parse_args(argv: list[str] | None = None) -> Options:
@@ -120,8 +121,9 @@ def parse_args(argv: list[str] | None = None) -> Options:
     p.add_argument("--seed", type=int, default=1, help="seed of the schedule and the flyer (default 1)")
     p.add_argument("--mean-gap", type=float, default=3.0, help="mean s between two faults (default 3)")
     p.add_argument("--name", default="chaos_soak", help="results file bench/results/<name>.json and .log")
+    p.add_argument("--out", type=Path, help="write the results here instead (the log beside it, .log)")
     a = p.parse_args(argv)
-    return Options(a.seconds, a.drones, a.seed, a.mean_gap, a.name)
+    return Options(a.seconds, a.drones, a.seed, a.mean_gap, a.name, a.out or RESULTS / f"{a.name}.json")
 
 
 # ---- the supervised stack ---------------------------------------------------
@@ -681,8 +683,8 @@ def intervals(chaos: Chaos, recorder: Recorder, end: float) -> dict[str, DroneRe
 def soak(opts: Options) -> dict[str, object]:
     ids = [str(n) for n in range(1, opts.drones + 1)]
     schedule = make_schedule(opts.seed, opts.seconds, ids, opts.mean_gap_s)
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    log_path = RESULTS / f"{opts.name}.log"
+    opts.out.parent.mkdir(parents=True, exist_ok=True)
+    log_path = opts.out.with_suffix(".log")
     with tempfile.TemporaryDirectory(prefix="chaos-soak-") as tmp_name, open(log_path, "w") as log_file:
         tmp = Path(tmp_name)
         procs = Processes(tmp)
@@ -840,8 +842,8 @@ def main(argv: list[str] | None = None) -> int:
     for v in result["violation_details"]:  # type: ignore[union-attr]
         print(f"  {v['kind']} drone {v['drone']} at {v['t']:.1f}: {v['detail']}")
     print(f"observed: {result['observed']}; flown: {result['flown']}")
-    path = write_result(opts.name, result)
-    print(f"wrote {path}")
+    opts.out.write_text(json.dumps({**result, "machine": machine()}, indent=2) + "\n")
+    print(f"wrote {opts.out}")
     return 0 if result["violations"] == 0 else 1
 
 
