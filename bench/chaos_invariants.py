@@ -49,12 +49,20 @@ Invariants (each violation names the drone, the time and the evidence):
    same text: each issue explains one receipt, at or after it (clock slack
    0.5 s) and at most `issue_horizon_s` later.
 
+5. recording: every twin pose the soak saw (the twin writes a pose's
+   trajectory row, flushed, before it publishes the pose) whose time lies
+   within a recording file's first and last row has its row in that file
+   (times written to the millisecond), and every line of every file parses.
+   A SIGKILL may cut the line being written: the loader drops such a last
+   line (counted as `cut_lines`); its pose was never published.
+
 Only what was observed is checked: truths lost while the router was down hide
 their commands (counted as `unobserved`, from seq gaps) and their samples.
 """
 
 from __future__ import annotations
 
+import bisect
 from collections import defaultdict
 from dataclasses import dataclass, field
 
@@ -129,6 +137,9 @@ class Observed:
     once_only: int = 0
     landings: int = 0
     takeoffs: int = 0
+    recordings: int = 0
+    recorded_rows: int = 0
+    cut_lines: int = 0
 
 
 def check(drones: dict[str, DroneRecord], b: Bounds) -> tuple[list[Violation], Observed]:
@@ -302,4 +313,48 @@ def _repeats(drone: str, rec: DroneRecord, b: Bounds, seen: Observed) -> list[Vi
                 f"{r.text!r} (seq {r.seq}) reached the drone more often than it was asked for",
             )
         )
+    return out
+
+
+@dataclass(frozen=True)
+class Recording:
+    """One trajectory file of the twin as loaded: its rows' times, or why it did not load."""
+
+    name: str
+    times: list[float]
+    cut: bool = False
+    error: str | None = None
+
+
+def check_recordings(
+    drone: str, files: list[Recording], poses: list[float], seen: Observed, tolerance_s: float = 0.0015
+) -> list[Violation]:
+    out: list[Violation] = []
+    for f in files:
+        seen.recordings += 1
+        seen.cut_lines += int(f.cut)
+        if f.error is not None:
+            out.append(Violation("recording", drone, 0.0, f.error))
+            continue
+        seen.recorded_rows += len(f.times)
+        if not f.times:
+            continue
+        times = sorted(f.times)
+        missing = []
+        for t in poses:
+            if not times[0] <= t <= times[-1]:
+                continue
+            k = bisect.bisect_left(times, t)
+            near = min(abs(times[j] - t) for j in (k - 1, k) if 0 <= j < len(times))
+            if near > tolerance_s:
+                missing.append(t)
+        if missing:
+            out.append(
+                Violation(
+                    "recording",
+                    drone,
+                    missing[0],
+                    f"{f.name}: {len(missing)} published pose(s) without their row, the first at {missing[0]:.3f}",
+                )
+            )
     return out

@@ -48,12 +48,25 @@ from typing import TextIO
 
 import zenoh
 
-from bench.chaos_invariants import Bounds, DroneRecord, Interval, Issue, Sample, Violation, check, subtract
+from bench.chaos_invariants import (
+    Bounds,
+    DroneRecord,
+    Interval,
+    Issue,
+    Recording,
+    Sample,
+    Violation,
+    check,
+    check_recordings,
+    subtract,
+)
 from bench.chaos_schedule import Fault, make_schedule
 from bench.harness import RESULTS, machine, percentiles, print_table
 from common import codec, keys
-from common.models import DriverStatus, RrnStatus, SimFaults, SimTruth
+from common.linefile import LineFileError, complete_lines
+from common.models import DriverStatus, Pose, RrnStatus, SimFaults, SimTruth
 from common.session import CONTROLLER_LEASE_MS, make_config
+from services.twin.recording import RecordingFileError, load_trajectory
 from tests.reliability.stack import write_config
 from tests.support import (
     BLOCK,
@@ -218,7 +231,9 @@ class Recorder:
         self.last: dict[str, SimTruth] = {}
         self.repeating: dict[str, float | None] = {i: None for i in ids}  # start of the running repeat
         self.repeats: dict[str, list[Interval]] = {i: [] for i in ids}
+        self.poses: dict[str, list[float]] = {i: [] for i in ids}
         self.subs = [
+            session.declare_subscriber(keys.twin_pose(keys.ANY), self._on_pose),
             session.declare_subscriber(keys.sim_truth(keys.ANY), self._on_truth),
             session.declare_subscriber(keys.rrn_status(keys.ANY), self._on_rrn),
         ]
@@ -235,6 +250,15 @@ class Recorder:
             rec.samples.append(Sample(truth.t, truth.flying, truth.z))
             rec.received.extend(truth.received)
             self.last[truth.id] = truth
+
+    def _on_pose(self, sample: zenoh.Sample) -> None:
+        try:
+            pose = codec.decode(sample.payload.to_bytes(), Pose)
+        except codec.DecodeError:
+            return
+        if pose.id in self.poses and not pose.stale:
+            with self.lock:
+                self.poses[pose.id].append(pose.t)
 
     def _on_rrn(self, sample: zenoh.Sample) -> None:
         try:
@@ -766,7 +790,23 @@ def _soak(opts, ids, schedule, run, procs, tmp, log_file, log_path) -> dict[str,
             )
             violations, seen = check(drones, bounds)
         violations += restart_violations(chaos, run)
+        with recorder.lock:
+            poses = {d: list(ts) for d, ts in recorder.poses.items()}
+        for d in ids:
+            violations += check_recordings(d, load_recordings(tmp / "recordings" / d), poses[d], seen)
         return summary(opts, schedule, chaos, flyer, violations, seen, end - start, log_path)
+
+
+def load_recordings(folder: Path) -> list[Recording]:
+    """The twin's trajectory files of one drone, as they are now (the open one included)."""
+    out = []
+    for path in sorted(folder.glob("*-trajectory.csv")):
+        try:
+            cut = complete_lines(path).cut_line is not None
+            out.append(Recording(path.name, [row.t for row in load_trajectory(path)], cut))
+        except (RecordingFileError, LineFileError) as exc:
+            out.append(Recording(path.name, [], error=str(exc)))
+    return out
 
 
 def restart_violations(chaos: Chaos, run: RunAll) -> list[Violation]:

@@ -2,7 +2,18 @@
 
 from __future__ import annotations
 
-from bench.chaos_invariants import Bounds, DroneRecord, Interval, Issue, Sample, check, subtract
+from bench.chaos_invariants import (
+    Bounds,
+    DroneRecord,
+    Interval,
+    Issue,
+    Observed,
+    Recording,
+    Sample,
+    check,
+    check_recordings,
+    subtract,
+)
 from bench.chaos_schedule import make_schedule
 from common.models import ReceivedCommand
 
@@ -98,3 +109,16 @@ def test_the_seed_reproduces_the_schedule_and_no_target_is_faulted_again_before_
         sum(1 for f in one if f.what == "kill:driver" and m <= f.at < m + 60.0) for m in range(0, 600, 10)
     )
     assert kills_per_minute <= 6  # within run_all.sh's --max-restarts 20 per 60 s
+
+
+def test_a_published_pose_without_its_recording_row_is_a_lost_line_and_a_corrupt_file_is_flagged():
+    rows = [100.0 + n / 10 for n in range(50)]
+    poses = [round(t + 0.0004, 4) for t in rows] + [90.0, 200.0]  # outside the file: between flights
+    seen = Observed()
+    assert check_recordings("1", [Recording("a.csv", rows, cut=True)], poses, seen) == []
+    assert (seen.recordings, seen.recorded_rows, seen.cut_lines) == (1, 50, 1)
+    lost = [t for t in rows if t != rows[20]]
+    (v,) = check_recordings("1", [Recording("a.csv", lost)], poses, seen)
+    assert v.kind == "recording" and "1 published pose(s)" in v.detail
+    (bad,) = check_recordings("1", [Recording("b.csv", [], error="b.csv:7: bad x")], poses, seen)
+    assert bad.detail == "b.csv:7: bad x"
