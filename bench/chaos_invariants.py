@@ -32,6 +32,10 @@ Invariants (each violation names the drone, the time and the evidence):
    - it became reachable again at r in (u, t) (a restarted driver knows no
      controller: its idle rule lands) and t - r > idle_limit_s + grace_s +
      landing + slack_s.
+   - it landed and took off again at T in (u, t] (the flyer's take-off, put
+     while its controller was up, may reach a driver that has not seen the
+     controller's token again yet: the deadman is not armed in that flight)
+     and t - T > idle_limit_s + grace_s + landing + slack_s.
    landing = the highest truth height in [u, t] / land_speed + 1 s.
 2. surprise landing: the drone went from flying (last sample t1) to landed
    (first sample t2) while no interval of `no_control`, `unreachable` or
@@ -204,9 +208,18 @@ def _deadman(drone: str, rec: DroneRecord, samples: list[Sample], b: Bounds) -> 
         landing = _landing_s(samples, u, s.t, b)
         unreachable_now = _chain_at(rec.unreachable, s.t)
         returns = [iv.end for iv in rec.unreachable if u < iv.end < s.t]
+        again = [b.t for a, b in zip(samples, samples[1:]) if u < b.t <= s.t and b.flying and not a.flying]
         if unreachable_now is not None:
             o = unreachable_now[0]
             bound, since, how = b.watchdog_s + landing + b.slack_s, o, "unreachable (the drone's watchdog)"
+        elif again:
+            # Landed and taken off again during the loss: the driver may not have seen a controller
+            # in this flight, so its idle rule is what lands it.
+            bound, since, how = (
+                b.idle_limit_s + b.grace_s + landing + b.slack_s,
+                max(again),
+                "taken off again (idle rule)",
+            )
         elif returns:
             r = max(returns)
             bound, since, how = b.idle_limit_s + b.grace_s + landing + b.slack_s, r, "driver back (idle rule)"

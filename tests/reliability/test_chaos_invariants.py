@@ -122,3 +122,13 @@ def test_a_published_pose_without_its_recording_row_is_a_lost_line_and_a_corrupt
     assert v.kind == "recording" and "1 published pose(s)" in v.detail
     (bad,) = check_recordings("1", [Recording("b.csv", [], error="b.csv:7: bad x")], poses, seen)
     assert bad.detail == "b.csv:7: bad x"
+
+
+def test_a_take_off_during_a_loss_restarts_the_clock_under_the_idle_rule():
+    loss = [Interval(0.0, 60.0, "kill:router", detect_s=10.5)]
+    samples = [s for s in flight(60.0) if not 4.0 <= s.t < 8.0]
+    samples += [Sample(t / 10, False, 0.0) for t in range(40, 80)]
+    samples = sorted(samples, key=lambda s: s.t)
+    # Down at 4 s, up again at 8 s: idle 20 + grace 3 + landing 3 + slack 2 = 28 s from 8 s.
+    assert kinds(DroneRecord(samples=[s for s in samples if s.t < 35.0], no_control=loss)) == []
+    assert kinds(DroneRecord(samples=samples, no_control=loss)) == ["deadman"]
