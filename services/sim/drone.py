@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import logging
 import random
+from collections import deque
 from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
 
 from common import paths, sdk
-from common.models import FlightState, SimFaults
+from common.models import FlightState, ReceivedCommand, SimFaults
 from common.pads import PadPose
 from services.sim.pads import PadDetector, PadFix
 from services.sim.physics import OFF, Physics, wrap_deg
@@ -34,6 +35,7 @@ ERROR_FLYING = "error already flying"
 ERROR_BATTERY = "error low battery"
 ERROR_NO_PAD = "Error. Not valid marker"  # the Mission Pad guide's answer when the pad is not seen
 AP_REPLY = "OK,drone will reboot in 3s"  # a Tello EDU's answer to `ap`
+HEARD_MAX = 256  # received commands kept for the next truth; no truth is taken while Zenoh is down
 
 
 @dataclass(frozen=True)
@@ -137,6 +139,8 @@ class SimDrone:
         self.last_cmd = now
         self.task: Task | None = None
         self.collision: CollisionRecord | None = None  # the last one since takeoff
+        self.received = 0  # command datagrams taken in since start (the link not cut)
+        self._heard: deque[ReceivedCommand] = deque(maxlen=HEARD_MAX)  # since the last take_heard()
 
     # ---- state ---------------------------------------------------------
 
@@ -178,6 +182,12 @@ class SimDrone:
         size, state = max(candidates, key=lambda c: c[0])
         return state if size > 0.05 else FlightState.HOVERING
 
+    def take_heard(self) -> tuple[ReceivedCommand, ...]:
+        """The command datagrams received since the previous call (each truth carries its own)."""
+        heard = tuple(self._heard)
+        self._heard.clear()
+        return heard
+
     # ---- faults ----------------------------------------------------------
 
     def apply_faults(self, faults: SimFaults) -> None:
@@ -204,14 +214,21 @@ class SimDrone:
 
     # ---- commands ----------------------------------------------------------
 
-    def handle(self, text: str, addr: Addr, now: float) -> list[SimReply]:
-        """One command datagram's text from `addr`; returns the immediate replies."""
+    def handle(self, text: str, addr: Addr, now: float, arrived: float | None = None) -> list[SimReply]:
+        """One command datagram's text from `addr`; returns the immediate replies.
+
+        `arrived` (the kernel's receive time, else `now`) is what the truth reports as its arrival.
+        """
         if self.faults.link_cut:
             return []
         words = text.split()
         if not words:
             return []
         self.last_cmd = now
+        self.received += 1
+        self._heard.append(
+            ReceivedCommand(seq=self.received, t=now if arrived is None else arrived, text=text.strip()[:64])
+        )
         name = words[0].lower()
         try:
             args = sdk.check_args(name, sdk.parse_args_text(name, words[1:]))

@@ -81,8 +81,10 @@ class World:
         ]
         self.last_step = now
 
-    def handle(self, index: int, text: str, addr: Addr, now: float) -> list[SimReply]:
-        return self.drones[index].handle(text, addr, now)
+    def handle(
+        self, index: int, text: str, addr: Addr, now: float, arrived: float | None = None
+    ) -> list[SimReply]:
+        return self.drones[index].handle(text, addr, now, arrived)
 
     def step(self, now: float) -> list[tuple[SimDrone, SimReply]]:
         """Advance to `now`; returns the replies of moves that finished."""
@@ -134,6 +136,8 @@ class World:
         return Pose(x, y, z, float(self.physics.yaw_wrapped()[index]))
 
     def truths(self, t: float | None = None, indices: Sequence[int] | None = None) -> list[SimTruth]:
+        """Truth of the drones at `indices` (default all); each carries the commands received since
+        that drone's previous truth, so a caller that drops a truth loses those (their `seq` shows it)."""
         t = time.time() if t is None else t
         pos = self.physics.position().tolist()
         vel = self.physics.true_velocity().tolist()
@@ -161,6 +165,7 @@ class World:
                     speed=round(d.collision.speed, 3),
                     crashed=d.collision.crashed,
                 ),
+                received=d.take_heard(),
             )
             for i, d in (
                 (i, self.drones[i]) for i in (range(len(self.drones)) if indices is None else indices)

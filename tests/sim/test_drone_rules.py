@@ -255,3 +255,17 @@ def test_reboot_and_ap_answer_then_leave_sdk_mode(text, answer):
     assert sim.world.drones[0].state_addr is None  # no state until the next `command`
     sim.airborne()
     assert sim.send(text) == ["error already flying"]
+
+
+def test_each_truth_lists_the_commands_received_since_the_previous_one_in_order():
+    sim = Clocked().airborne()
+    sim.truth()  # hands over command and takeoff
+    sim.send("rc 0 10 0 0")
+    sim.send("forward 1000")  # out of range: received all the same
+    sim.run(0.1)
+    sim.world.drones[0].faults.link_cut = True
+    sim.send("forward 50")  # never reaches the drone
+    heard = sim.truth().received
+    assert [(r.seq, r.text) for r in heard] == [(3, "rc 0 10 0 0"), (4, "forward 1000")]
+    assert heard[1].t >= heard[0].t
+    assert sim.truth().received == ()
