@@ -47,7 +47,6 @@ from pathlib import Path
 from typing import TextIO
 
 import zenoh
-from tests.reliability.stack import write_config
 
 from bench.chaos_invariants import (
     Bounds,
@@ -62,7 +61,8 @@ from bench.chaos_invariants import (
     subtract,
 )
 from bench.chaos_schedule import Fault, make_schedule
-from bench.harness import RESULTS, machine, percentiles, print_table
+from bench.measurement import percentiles
+from bench.reporting import RESULTS, machine, print_table
 from common import codec, keys
 from common.linefile import LineFileError, complete_lines
 from common.models import DriverStatus, Pose, RrnStatus, SimFaults, SimTruth
@@ -78,6 +78,7 @@ from tests.support import (
     wait_for_port,
     wait_until,
 )
+from tests.support.stack import write_config
 
 log = logging.getLogger("chaos_soak")
 
