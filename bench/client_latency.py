@@ -65,7 +65,7 @@ def measure_djitellopy(drone_ip: str, local_ip: str, n: int, moves: int) -> tupl
         def bind(self, address: tuple[str, int]) -> None:  # type: ignore[override]
             super().bind((local_ip, address[1]) if address[0] in ("", "0.0.0.0") else address)
 
-        def recvfrom(self, size: int, *flags: int) -> tuple[bytes, object]:  # type: ignore[override]
+        def recvfrom(self, size: int, *flags: int) -> tuple[bytes, object]:
             data, addr = super().recvfrom(size, *flags)
             received.append((time.time(), data))
             return data, addr

@@ -194,6 +194,7 @@ class Client:
                 )
             else:
                 err = reply.err
+                assert err is not None  # a zenoh Reply carries exactly one of ok and err
                 yield json.dumps(
                     {"key": None, "error": decode_payload(err.payload.to_bytes(), str(err.encoding))},
                     default=_jsonable,

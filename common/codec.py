@@ -8,6 +8,7 @@ because every input from the network is untrusted.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TypeVar
 
@@ -49,7 +50,7 @@ def encode(msg: BaseModel, fmt: str = JSON) -> tuple[bytes, str]:
     return to_json(msg), JSON
 
 
-def encode_list(items: list[BaseModel], fmt: str = JSON) -> tuple[bytes, str]:
+def encode_list(items: Sequence[BaseModel], fmt: str = JSON) -> tuple[bytes, str]:
     data = [m.model_dump(mode="json") for m in items]
     if fmt in ("msgpack", MSGPACK):
         return msgpack.packb(data, use_bin_type=True), MSGPACK

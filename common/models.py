@@ -141,19 +141,26 @@ class StateFrame(_OpenMsg):
             and mid in (-2, -1, *range(1, 9))
             and all(f in values for f in sdk.MISSION_PAD_FIELDS)
         )
-        has_mpry = pad and all(f in values for f in sdk.MPRY_FIELDS)
-        return cls(
-            id=drone_id,
-            seq=seq,
-            recv_time=recv_time,
-            **ints,
-            **floats,
-            mid=int(mid) if pad and mid is not None else None,
-            pad_x=_cm(values["x"]) if pad else None,
-            pad_y=_cm(values["y"]) if pad else None,
-            pad_z=_cm(values["z"]) if pad else None,
-            mpry=tuple(_cm(values[f]) for f in sdk.MPRY_FIELDS) if has_mpry else None,  # type: ignore[arg-type]
-            out_of_range=tuple(out_of_range),
+        mpry: tuple[int, int, int] | None = None
+        if pad and all(f in values for f in sdk.MPRY_FIELDS):
+            p, r, y = (_cm(values[f]) for f in sdk.MPRY_FIELDS)
+            mpry = (p, r, y)
+        # The numeric fields are named by sdk's tables, so they go through validation by name
+        # (pydantic's constructor does the same) rather than as keyword arguments mypy cannot match.
+        return cls.model_validate(
+            {
+                "id": drone_id,
+                "seq": seq,
+                "recv_time": recv_time,
+                **ints,
+                **floats,
+                "mid": int(mid) if pad and mid is not None else None,
+                "pad_x": _cm(values["x"]) if pad else None,
+                "pad_y": _cm(values["y"]) if pad else None,
+                "pad_z": _cm(values["z"]) if pad else None,
+                "mpry": mpry,
+                "out_of_range": tuple(out_of_range),
+            }
         )
 
 

@@ -9,14 +9,17 @@ from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TypeVar
 
 import zenoh
 from pydantic import BaseModel
 
 from common import codec
+
+T = TypeVar("T")
 
 log = logging.getLogger(__name__)
 
@@ -112,20 +115,21 @@ def query_param(query: zenoh.Query, name: str) -> str | None:
     return query.selector.parameters.get(name)
 
 
-def reply_msg(query: zenoh.Query, key: str, msg: BaseModel | list[BaseModel]) -> None:
+def reply_msg(query: zenoh.Query, key: str, msg: BaseModel | Sequence[BaseModel]) -> None:
     """Answer a query on the concrete `key`, in the format the selector asks for."""
     fmt = query_format(query)
-    if isinstance(msg, list):
-        payload, enc = codec.encode_list(msg, fmt)
-    else:
+    if isinstance(msg, BaseModel):
         payload, enc = codec.encode(msg, fmt)
+    else:
+        payload, enc = codec.encode_list(msg, fmt)
     query.reply(key, payload, encoding=zenoh.Encoding(enc))
 
 
-def guarded(name: str, fn: Callable[[zenoh.Sample], None]) -> Callable[[zenoh.Sample], None]:
-    """Wrap a Zenoh callback so that one bad message is logged instead of killing the callback."""
+def guarded(name: str, fn: Callable[[T], None]) -> Callable[[T], None]:
+    """Wrap a Zenoh callback (a subscriber's Sample, a queryable's Query) so that one bad message
+    is logged instead of killing the callback."""
 
-    def wrapper(arg):  # type: ignore[no-untyped-def]
+    def wrapper(arg: T) -> None:
         try:
             fn(arg)
         except Exception:

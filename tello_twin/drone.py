@@ -17,8 +17,9 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+from collections.abc import Callable, Coroutine
 from concurrent.futures import TimeoutError as FutureTimeout
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import zenoh
 from pydantic import BaseModel, ValidationError
@@ -31,6 +32,10 @@ from tello_twin.connection import Connection, DroneLink
 from tello_twin.errors import CommandFailed, CommandRejected, CommandTimeout, TelloTwinError, error_for
 from tello_twin.frames import PICTURES_MAXLEN, Frames
 from tello_twin.streams import DEFAULT_MAXLEN, Buffered, Stream
+
+M = TypeVar("M", bound=BaseModel)
+# What an SDK command's method returns: the typed answer of a read, None otherwise.
+Reply = int | float | str | None
 
 log = logging.getLogger(__name__)
 
@@ -108,8 +113,8 @@ class _DroneBase:
         except ValueError:
             raise CommandFailed(self.id, event.cmd, f"unexpected answer {event.reply!r}") from None
 
-    def _stream(self, key: str, model: type[BaseModel], maxlen: int, idle_timeout: float | None) -> Stream:  # type: ignore[type-arg]
-        stream: Stream[BaseModel] = Stream(
+    def _stream(self, key: str, model: type[M], maxlen: int, idle_timeout: float | None) -> Stream[M]:
+        stream: Stream[M] = Stream(
             self.link.session, key, model, maxlen, idle_timeout, on_close=self._streams.remove
         )
         self._streams.append(stream)
@@ -117,15 +122,15 @@ class _DroneBase:
 
     def poses(self, maxlen: int = DEFAULT_MAXLEN, idle_timeout: float | None = None) -> Stream[Pose]:
         """The twin's poses as they are published (10 Hz); see tello_twin.streams for the buffer and the end."""
-        return self._stream(keys.twin_pose(self.id), Pose, maxlen, idle_timeout)  # type: ignore[return-value]
+        return self._stream(keys.twin_pose(self.id), Pose, maxlen, idle_timeout)
 
     def states(self, maxlen: int = DEFAULT_MAXLEN, idle_timeout: float | None = None) -> Stream[StateFrame]:
         """The driver's state frames (10 Hz, SDK fields and units)."""
-        return self._stream(keys.state(self.id), StateFrame, maxlen, idle_timeout)  # type: ignore[return-value]
+        return self._stream(keys.state(self.id), StateFrame, maxlen, idle_timeout)
 
     def events(self, maxlen: int = DEFAULT_MAXLEN, idle_timeout: float | None = None) -> Stream[Event]:
         """Every event of the drone: outcomes, fail-safes, battery, link, controllers."""
-        return self._stream(keys.events(self.id), Event, maxlen, idle_timeout)  # type: ignore[return-value]
+        return self._stream(keys.events(self.id), Event, maxlen, idle_timeout)
 
     def frames(self, maxlen: int = PICTURES_MAXLEN, idle_timeout: float | None = None) -> Frames:
         """The camera's decoded frames (`Picture`, `.image` an RGB numpy array) once `streamon` is answered.
@@ -183,6 +188,11 @@ class Drone(_DroneBase):
     `set_speed(50)`, `battery() -> int`, ...
     """
 
+    if TYPE_CHECKING:
+        # The SDK's methods are installed at import (commands.install), where mypy cannot see
+        # them; this types them as what _sync_method builds, for a caller such as `d.land()`.
+        def __getattr__(self, name: str) -> Callable[..., Reply]: ...
+
     def call(self, name: str, *args: int | str) -> Event:
         """Run one SDK command and return the event that ended it (answered, or sent for rc)."""
         command = self._command(name, args)
@@ -237,6 +247,10 @@ class Drone(_DroneBase):
 class AsyncDrone(_DroneBase):
     """One drone, asyncio: the same methods as Drone, each a coroutine. `async with AsyncDrone(1) as d:`."""
 
+    if TYPE_CHECKING:
+        # As Drone's: the installed SDK methods, typed as what _async_method builds.
+        def __getattr__(self, name: str) -> Callable[..., Coroutine[Any, Any, Reply]]: ...
+
     async def call(self, name: str, *args: int | str) -> Event:
         command = self._command(name, args)
         fut = self.link.submit(command)
@@ -269,10 +283,10 @@ class AsyncDrone(_DroneBase):
         self.close()
 
 
-def _sync_method(m: commands.Method):  # type: ignore[no-untyped-def]
+def _sync_method(m: commands.Method) -> Callable[..., Reply]:
     sig = m.signature()
 
-    def method(self: Drone, *args: int | str, **kwargs: int | str) -> int | float | str | None:
+    def method(self: Drone, *args: int | str, **kwargs: int | str) -> Reply:
         bound = sig.bind(self, *args, **kwargs)
         command_args = tuple(bound.arguments[p] for p in m.params)
         event = self.call(m.spec.name, *command_args)
@@ -281,10 +295,10 @@ def _sync_method(m: commands.Method):  # type: ignore[no-untyped-def]
     return method
 
 
-def _async_method(m: commands.Method):  # type: ignore[no-untyped-def]
+def _async_method(m: commands.Method) -> Callable[..., Coroutine[Any, Any, Reply]]:
     sig = m.signature()
 
-    async def method(self: AsyncDrone, *args: int | str, **kwargs: int | str) -> int | float | str | None:
+    async def method(self: AsyncDrone, *args: int | str, **kwargs: int | str) -> Reply:
         bound = sig.bind(self, *args, **kwargs)
         command_args = tuple(bound.arguments[p] for p in m.params)
         event = await self.call(m.spec.name, *command_args)
