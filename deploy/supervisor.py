@@ -24,8 +24,9 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import NoReturn, TextIO, TypeVar
 
+V = TypeVar("V")  # the type of one [stack] setting
 ROOT = Path(__file__).resolve().parents[1]
 SERVICES = ("sim", "driver", "twin", "rrn", "viz", "recorder")
 DEFAULT_PORT = 7447
@@ -286,7 +287,7 @@ def _stack_section(path: str | None) -> dict[str, object]:
     return stack
 
 
-def _pick(flag: object, stack: dict[str, object], name: str, default: object, kind: type) -> object:
+def _pick(flag: V | None, stack: dict[str, object], name: str, default: V, kind: type[V]) -> V:
     if flag is not None:
         return flag
     value = stack.get(name, default)
@@ -295,7 +296,7 @@ def _pick(flag: object, stack: dict[str, object], name: str, default: object, ki
     return value
 
 
-def _fail(message: str) -> None:
+def _fail(message: str) -> NoReturn:
     print(f"run_all: error: {message}", file=sys.stderr)
     raise SystemExit(2)
 

@@ -41,7 +41,7 @@ def private_loopback_base() -> str:
 
 
 def wait_until(
-    predicate: Callable[[], T], timeout: float, interval: float = 0.02, what: str = "condition"
+    predicate: Callable[[], T | None], timeout: float, interval: float = 0.02, what: str = "condition"
 ) -> T:
     """Poll `predicate` until it returns something truthy; AssertionError after `timeout` s."""
     deadline = time.monotonic() + timeout

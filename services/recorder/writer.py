@@ -49,7 +49,9 @@ class FlightWriter:
         channel = self._channels.get(record.topic)
         if channel is None:
             model = model_of(record.key) if record.form in (JSON_FORM, MSGPACK_FORM) else None
-            schema = model.model_json_schema() if model is not None else {"type": "object", "title": "text"}
+            schema: dict[str, object] = (
+                model.model_json_schema() if model is not None else {"type": "object", "title": "text"}
+            )
             channel = foxglove.Channel(
                 record.topic,
                 schema=_binary_schema(record.topic, schema) if record.form == MSGPACK_FORM else schema,

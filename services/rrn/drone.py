@@ -22,7 +22,7 @@ from services.rrn.control import Control, ControlError, parse_control
 from services.rrn.models import RouteInfo
 from services.rrn.recorder import RRN_SOURCE, RouteRecorder
 from services.rrn.repeat import Fix, Mode, Outcome, Repeater, refusal
-from services.rrn.route import Pose4, RouteError, RouteStore, RouteWriter, load_route
+from services.rrn.route import Pose4, RouteError, RouteStore, RouteWriter, StartState, load_route
 
 log = logging.getLogger(__name__)
 
@@ -202,7 +202,7 @@ class DroneRrn:
                 raise RouteError(f"route {name!r} exists already")
         except RouteError as exc:
             return self._refuse("record", str(exc))
-        start_state = "air" if fix.airborne else "ground"
+        start_state: StartState = "air" if fix.airborne else "ground"
         self._writer = RouteWriter(path, self.id, now, start_state, fix.pose)
         self._recorder = RouteRecorder(self.id, name, self._writer, now, start_state)
         self._repeater = None

@@ -29,7 +29,7 @@ class DroneNode:
         self._status_key = keys.rrn_status(i)
         self._send_lock = threading.RLock()  # a put may deliver to our own subscribers on this thread
         self._controller: zenoh.LivelinessToken | None = None
-        self._handles = [
+        self._handles: list[zenoh.Subscriber[None] | zenoh.Queryable[None]] = [
             session.declare_subscriber(keys.twin_pose(i), guarded(f"{i} pose", self._on_pose)),
             session.declare_subscriber(self._events_key, guarded(f"{i} events", self._on_event)),
             session.declare_subscriber(self._cmd_key, guarded(f"{i} cmd", self._on_cmd)),

@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Literal
 
 import numpy as np
 
@@ -32,7 +33,7 @@ class CameraParams:
     room: Room = Room()
 
 
-def encoder_name() -> str:
+def encoder_name() -> Literal["libx264", "h264"]:
     import av.error
 
     try:

@@ -102,6 +102,7 @@ class UdpServer:
             except OSError as exc:
                 sock.close()
                 self.close()
+                why: str | None  # OSError.strerror is None when the error has no errno
                 if exc.errno == errno.EADDRINUSE:
                     why = "in use (is another sim running?)"
                 elif exc.errno == errno.EPERM:

@@ -146,8 +146,7 @@ class Fleet:
             if event.type == "link" and event.state:
                 d.link_event = event.state
             token = str(event.token) if event.token is not None else None
-            rec = d.commands.get(token) if token else None
-            if rec is not None:
+            if token and (rec := d.commands.get(token)) is not None:
                 outcome, ok = _outcome(event)
                 # a final verdict is not overwritten by a late progress event, except by a failure
                 if outcome is not None and (rec.ok is None or ok is False):
@@ -223,7 +222,7 @@ def _outcome(event: Event) -> tuple[str | None, bool | None]:
 
 
 def _alarm_text(event: Event) -> str:
-    parts = [event.type]
+    parts: list[str] = [event.type]
     for value in (event.action, event.state, event.reason):
         if value:
             parts.append(str(value))

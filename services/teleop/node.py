@@ -48,7 +48,7 @@ class TeleopNode:
         self._count = 0
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._keep: list[zenoh.Subscriber | zenoh.LivelinessToken | zenoh.LivelinessSubscriber] = []
+        self._keep: list[zenoh.Subscriber[None] | zenoh.LivelinessToken] = []
         self._poller: threading.Thread | None = None
         # The controllers' short lease: a frozen cockpit loses its controller tokens soon.
         self._bg = BackgroundSession(

@@ -144,25 +144,23 @@ class TwinNode:
     ) -> None:
         assert self._session is not None
 
-        def on_query(query: zenoh.Query, ids: list[str]) -> None:
-            asked = zenoh.KeyExpr(str(query.key_expr))
-            for i in ids:
-                if asked.intersects(zenoh.KeyExpr(key_of(i))):
-                    handler(query, self.twins[i])
+        def on_query(ids: list[str]) -> Callable[[zenoh.Query], None]:
+            def answer(query: zenoh.Query) -> None:
+                asked = zenoh.KeyExpr(str(query.key_expr))
+                for i in ids:
+                    if asked.intersects(zenoh.KeyExpr(key_of(i))):
+                        handler(query, self.twins[i])
+
+            return answer
 
         name = key_of(keys.ANY)
         if len(self.twins) > PER_ID_LIMIT:
-            every = list(self.twins)
             self._declared.append(
-                self._session.declare_queryable(name, guarded(name, lambda q: on_query(q, every)))
+                self._session.declare_queryable(name, guarded(name, on_query(list(self.twins))))
             )
             return
         for i in self.twins:
-            self._declared.append(
-                self._session.declare_queryable(
-                    key_of(i), guarded(name, lambda q, only=[i]: on_query(q, only))
-                )
-            )
+            self._declared.append(self._session.declare_queryable(key_of(i), guarded(name, on_query([i]))))
 
     # ---- handlers -----------------------------------------------------------
 
@@ -192,11 +190,13 @@ class TwinNode:
 
     def _reply_trajectory(self, query: zenoh.Query, twin: DroneTwin) -> None:
         raw = query_param(query, "last")
-        try:
-            last = None if raw is None else int(raw)
-        except ValueError:
-            query.reply_err(f"last must be an integer, got {raw[:16]!r}".encode())
-            return
+        last = None
+        if raw is not None:
+            try:
+                last = int(raw)
+            except ValueError:
+                query.reply_err(f"last must be an integer, got {raw[:16]!r}".encode())
+                return
         reply_msg(query, keys.twin_trajectory(twin.id), twin.trajectory(last))
 
     def _publish(self, pose: Pose) -> None:

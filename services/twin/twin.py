@@ -97,7 +97,7 @@ class DroneTwin:
             # The frame that ends a flight belongs to it, and so does the one that starts it.
             rec = self._recorder
             recording = rec is not None and rec.active
-            if recording:
+            if rec is not None and recording:
                 rec.point(_row(est, state, frame))
             events += self._follow_phase(airborne)
             if not recording and rec is not None and rec.active:

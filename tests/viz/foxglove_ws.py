@@ -15,10 +15,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from google.protobuf.message import Message
 from websockets.sync.client import ClientConnection, connect
+from websockets.typing import Subprotocol
 
 # The SDK 0.30 server speaks the protocol under its new name; foxglove.websocket.v1 is refused.
-SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+SUBPROTOCOLS = [Subprotocol("foxglove.sdk.v1"), Subprotocol("foxglove.websocket.v1")]
 MESSAGE_DATA = 0x01
 
 
@@ -109,13 +111,13 @@ class FoxgloveClient:
         self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
 
-def protobuf_class(channel: Advertised) -> type:
+def protobuf_class(channel: Advertised) -> type[Message]:
     """The message class of a protobuf channel, built from the FileDescriptorSet it advertised."""
     assert channel.encoding == "protobuf" and channel.schema_encoding == "protobuf"
     return _class_of(channel.schema_name, base64.b64decode(channel.schema))
 
 
-def _class_of(schema_name: str, descriptor_set: bytes) -> type:
+def _class_of(schema_name: str, descriptor_set: bytes) -> type[Message]:
     fds = descriptor_pb2.FileDescriptorSet.FromString(descriptor_set)
     pool = descriptor_pool.DescriptorPool()
     for fd in fds.file:
