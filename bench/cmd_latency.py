@@ -131,7 +131,7 @@ def measure_relay(
     return _latencies(drone, sent)
 
 
-def _paced(send: Callable[[str], None], start_k: int, n: int, interval: float) -> dict[str, int]:
+def _paced(send: Callable[[str], object], start_k: int, n: int, interval: float) -> dict[str, int]:
     """Send n distinct rc commands with `send`, one per `interval`; their send times (perf_counter ns)."""
     sent: dict[str, int] = {}
     next_t = time.perf_counter()

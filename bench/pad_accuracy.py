@@ -41,7 +41,12 @@ _RECTANGLE = ((0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (2.0, -1.0), (1.0, -1.0), (0.0
 _L = ((0.0, 0.0), (0.9, 0.0), (1.8, 0.0), (1.8, -0.5), (1.2, -0.5), (0.6, -0.5), (0.6, -1.0), (0.0, -1.0))
 _LOOP = ((0.0, 0.0), (2.0, 0.0), (4.0, 0.0), (4.0, -1.0), (4.0, -2.0), (2.0, -2.0), (0.0, -2.0), (0.0, -1.0))
 
-_LOOP_ONCE = [routes.move("forward", 4.0), routes.STOP, routes.move("right", 2.0), routes.STOP]
+_LOOP_ONCE: list[routes.Step] = [
+    routes.move("forward", 4.0),
+    routes.STOP,
+    routes.move("right", 2.0),
+    routes.STOP,
+]
 _LOOP_ONCE += [routes.move("back", 4.0), routes.STOP, routes.move("left", 2.0), routes.STOP]
 LONG_LOOP: list[routes.Step] = [routes.TAKEOFF, *_LOOP_ONCE, *_LOOP_ONCE, routes.LAND]
 
@@ -54,7 +59,7 @@ ROUTES: dict[str, tuple[list[routes.Step], tuple[tuple[float, float], ...]]] = {
 
 
 def layout(points: tuple[tuple[float, float], ...]) -> PadLayout:
-    return PadLayout(layout=tuple(Pad(id=f"m{k + 1}", x=x, y=y) for k, (x, y) in enumerate(points)))  # type: ignore[arg-type]
+    return PadLayout(layout=tuple(Pad(id=f"m{k + 1}", x=x, y=y) for k, (x, y) in enumerate(points)))
 
 
 @dataclass

@@ -66,6 +66,7 @@ from services.rrn.repeat import Mode, Outcome, Repeater, Settings  # noqa: E402
 from services.rrn.route import Pose4, Route, RouteWriter, load_route  # noqa: E402
 from services.sim.config import SimConfig  # noqa: E402
 from services.sim.physics import PhysicsParams  # noqa: E402
+from services.sim.sensors import VelocityUnit  # noqa: E402
 from services.sim.world import World  # noqa: E402
 from services.twin.config import TwinConfig  # noqa: E402
 from services.twin.twin import DroneTwin  # noqa: E402
@@ -99,7 +100,7 @@ RADII = (0.3, 0.4, 0.5)
 # y left (its right legs are -y). The recording and every repeat of the pad run fly over the same ones.
 L_PADS = PadLayout(
     layout=tuple(
-        Pad(id=f"m{k + 1}", x=x, y=y)  # type: ignore[arg-type]
+        Pad(id=f"m{k + 1}", x=x, y=y)
         for k, (x, y) in enumerate(
             (
                 (0.0, 0.0),
@@ -181,7 +182,7 @@ class Recording:
     truths: list[SimTruth]  # truth at each command
 
 
-def record(path: Path, unit: str, pads: PadLayout | None = None) -> Recording:
+def record(path: Path, unit: VelocityUnit, pads: PadLayout | None = None) -> Recording:
     """The pilot flies Table 7.1's L without noise; rrn's RouteRecorder writes each command with its time and pose."""
     stack = Stack(SimConfig(seed=0, noise=False, velocity_unit=unit), pads)
     stack.run(1.0)
@@ -232,7 +233,7 @@ def repeat(
     radius: float,
     seed: int,
     drift: float,
-    unit: str,
+    unit: VelocityUnit,
     pads: PadLayout | None = None,
 ) -> Run:
     stack = Stack(SimConfig(seed=seed, slow_drift_mps=drift, velocity_unit=unit), pads)
@@ -312,7 +313,7 @@ class ModeResult:
 
 
 def experiment(
-    repeats: int, seed: int, drift: float, unit: str, route_path: Path, pads: PadLayout | None = None
+    repeats: int, seed: int, drift: float, unit: VelocityUnit, route_path: Path, pads: PadLayout | None = None
 ) -> tuple[Recording, dict[Mode, ModeResult]]:
     rec = record(route_path, unit, pads)
     out: dict[Mode, ModeResult] = {}
@@ -364,6 +365,9 @@ def _fmt(v: float | None) -> str:
     return "-" if v is None else f"{v:.3f}"
 
 
+MODE_COLOURS: tuple[tuple[Mode, str], ...] = (("open", "tab:red"), ("closed", "tab:blue"))
+
+
 def plot(results: dict[Mode, ModeResult], path: Path, cm: dict[Mode, ModeResult] | None = None) -> None:
     import matplotlib
 
@@ -373,7 +377,7 @@ def plot(results: dict[Mode, ModeResult], path: Path, cm: dict[Mode, ModeResult]
     fig, (ax, bars) = plt.subplots(1, 2, figsize=(13, 4.8), gridspec_kw={"width_ratios": [3, 2]})
     xs = list(range(1, len(TABLE_7_1) + 1))
     ax.plot(xs, [m for _, m in TABLE_7_1], color="black", marker="s", lw=2, label="Table 7.1 (real Tello)")
-    for mode, colour in (("open", "tab:red"), ("closed", "tab:blue")):
+    for mode, colour in MODE_COLOURS:
         runs = results[mode].measured
         for r in runs:
             ax.plot(
@@ -389,7 +393,7 @@ def plot(results: dict[Mode, ModeResult], path: Path, cm: dict[Mode, ModeResult]
             label=f"sim, {mode} loop (mean of {len(runs)})",
         )
     if cm is not None:
-        for mode, colour in (("open", "tab:red"), ("closed", "tab:blue")):
+        for mode, colour in MODE_COLOURS:
             means = mean_per_command(cm[mode].measured)
             ax.plot(
                 xs,
@@ -399,15 +403,15 @@ def plot(results: dict[Mode, ModeResult], path: Path, cm: dict[Mode, ModeResult]
                 lw=1.5,
                 label=f"sim, {mode} loop, velocities in cm/s",
             )
-    for r in RADII:
-        ax.axhline(r, color="grey", ls=":", lw=1)
+    for radius in RADII:
+        ax.axhline(radius, color="grey", ls=":", lw=1)
     ax.set_xticks(xs, [f"{i}\n{name}" for i, (name, _) in enumerate(TABLE_7_1, 1)], fontsize=6)
     ax.set_ylabel("deviation, eq. 7.1 (m, twin, 2D)")
     ax.set_title("Table 7.1's L repeated: deviation at each command")
     ax.legend(fontsize=7)
     width = 0.27
-    for k, r in enumerate(RADII):
-        key = f"{r:.1f}"
+    for k, radius in enumerate(RADII):
+        key = f"{radius:.1f}"
         at = results["open"].aborted_at[key]
         counts = [sum(a == c for a in at) for c in xs] + [sum(a is None for a in at)]
         bars.bar([x + (k - 1) * width for x in [*xs, 15]], counts, width, label=f"r = {key} m")

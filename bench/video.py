@@ -31,6 +31,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import TypedDict
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -42,7 +43,7 @@ from bench import harness  # noqa: E402
 from common import codec, keys  # noqa: E402
 from common.addressing import drone_address  # noqa: E402
 from common.models import DriverStatus, VideoFrame  # noqa: E402
-from services.driver.video import Reassembler  # noqa: E402
+from services.driver.video import AccessUnit, Reassembler  # noqa: E402
 from services.sim.camera import Encoder, packetize  # noqa: E402
 from services.sim.scene import Camera, Pose, Room  # noqa: E402
 
@@ -116,7 +117,21 @@ def fleet(n: int, size: str, seconds: float) -> dict[str, object]:
     }
 
 
-def latency(width: int, height: int, count: int) -> dict[str, object]:
+class Latency(TypedDict):
+    """latency()'s figures, as bench/results/video.json holds them."""
+
+    size: str
+    frames: int
+    through_driver_and_zenoh_ms: dict[str, float]
+    straight_udp_ms: dict[str, float]
+    driver_plus_router_ms: dict[str, float]
+    driver_own_ms: dict[str, float | None]
+    goal_driver_p99_ms: float
+    goal_met: bool
+    received: int
+
+
+def latency(width: int, height: int, count: int) -> Latency:
     """Glass to glass through the driver and Zenoh, and straight over UDP, at 30 fps."""
     bases = harness.private_bases()
     drone_ip = drone_address(bases.sim, 1)
@@ -163,7 +178,7 @@ def latency(width: int, height: int, count: int) -> dict[str, object]:
                         fake.sock.sendto(g, target)
                     sent = time.perf_counter()
                     if path == "udp":
-                        units = []
+                        units: list[AccessUnit] = []
                         while not units:
                             units = reassembler.push(rx.recv(65536), 0.0)
                         for u in units:
@@ -230,11 +245,11 @@ def main() -> None:
         f"frame latency at {lat['size']}, ms ({lat['received']} of {args.frames} frames through the driver)",
         ["path", "p50", "p99", "max"],
         [
-            [name, lat[key]["p50"], lat[key]["p99"], lat[key]["max"]]
-            for name, key in (
-                ("render -> decoded via driver + Zenoh", "through_driver_and_zenoh_ms"),
-                ("render -> decoded straight over UDP", "straight_udp_ms"),
-                ("last datagram -> sample (driver + router)", "driver_plus_router_ms"),
+            [name, figures["p50"], figures["p99"], figures["max"]]
+            for name, figures in (
+                ("render -> decoded via driver + Zenoh", lat["through_driver_and_zenoh_ms"]),
+                ("render -> decoded straight over UDP", lat["straight_udp_ms"]),
+                ("last datagram -> sample (driver + router)", lat["driver_plus_router_ms"]),
             )
         ]
         + [

@@ -18,6 +18,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TypedDict
 
 import msgpack
 
@@ -65,7 +66,32 @@ def _paced(seconds: float, put_tick: Callable[[int, float], object]) -> int:
     return n
 
 
-def bridge(drones: int, seconds: float) -> dict[str, object]:
+class BridgeResult(TypedDict):
+    drones: int
+    hz: float
+    seconds: float
+    poses_sent: int
+    poses_received: int
+    dropped: int
+    latency_ms: dict[str, float]
+    viz_cpu_percent: float | None
+    viz_rss_mb: float | None
+
+
+class RecorderResult(TypedDict):
+    drones: int
+    hz_per_key: float
+    keys_per_drone: int
+    seconds: float
+    messages_sent: int
+    messages_recorded: int
+    bytes: int
+    bytes_per_drone_minute: int
+    recorder_cpu_percent: float | None
+    recorder_rss_mb: float | None
+
+
+def bridge(drones: int, seconds: float) -> BridgeResult:
     ids = [str(i) for i in range(1, drones + 1)]
     port = free_tcp_port()
     with harness.Stack("viz") as stack:
@@ -116,7 +142,7 @@ def bridge(drones: int, seconds: float) -> dict[str, object]:
     }
 
 
-def recorder(drones: int, seconds: float) -> dict[str, object]:
+def recorder(drones: int, seconds: float) -> RecorderResult:
     from services.recorder.reader import read_recording
 
     ids = [str(i) for i in range(1, drones + 1)]
@@ -189,8 +215,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true", help="10 s each")
     args = parser.parse_args(argv)
     seconds = 10.0 if args.quick else args.seconds
-    result = {"bridge": bridge(50, seconds), "recorder": recorder(200, seconds)}
-    b, r = result["bridge"], result["recorder"]
+    b, r = bridge(50, seconds), recorder(200, seconds)
     harness.print_table(
         "Viewer bridge and recorder",
         ["figure", "value"],
@@ -205,7 +230,7 @@ def main(argv: list[str] | None = None) -> None:
             ["recorder: CPU % of a core", r["recorder_cpu_percent"]],
         ],
     )
-    print(f"wrote {harness.write_result('viz_record', result)}")
+    print(f"wrote {harness.write_result('viz_record', {'bridge': b, 'recorder': r})}")
 
 
 if __name__ == "__main__":
