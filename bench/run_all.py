@@ -17,6 +17,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -47,7 +48,8 @@ def run_one(name: str, quick: bool) -> tuple[bool, float]:
     return rc == 0, took
 
 
-def load(name: str) -> dict[str, object] | None:
+def load(name: str) -> dict[str, Any] | None:
+    """A result file as json.loads gives it: each bench writes its own shape, read here by key."""
     path = harness.RESULTS / f"{name}.json"
     return json.loads(path.read_text()) if path.exists() else None
 
