@@ -30,6 +30,7 @@ import time
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NotRequired, Protocol, TypedDict, TypeVar
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -63,14 +64,58 @@ class Tap:
             self.items.append(item)
 
 
-def _by_drone(items: list[tuple[float, str, bytes]], model: type) -> dict[str, list[tuple[float, object]]]:
-    out: dict[str, list[tuple[float, object]]] = defaultdict(list)
+class _HasId(Protocol):
+    id: str
+
+
+M = TypeVar("M", bound=_HasId)
+
+
+class ProcessProfile(TypedDict):
+    samples: int
+    self: list[tuple[str, float]]
+    project: list[tuple[str, float]]
+
+
+class Row(TypedDict):
+    """One N's figures, as bench/results/scale.json holds them."""
+
+    drones: int
+    frames_sent: int
+    frames_received: int
+    lag_p50_ms: float
+    lag_p99_ms: float
+    cpu: dict[str, float]
+    rss_mb: dict[str, float]
+    frames_at_driver: int
+    state_frames_received: int
+    state_lag_p50_ms: float
+    state_lag_p99_ms: float
+    lag_max_ms: float
+    lag_p50_first_tenth_ms: float
+    lag_p50_last_tenth_ms: float
+    seconds: float
+    load_avg_1m: float
+    profile: NotRequired[dict[str, ProcessProfile]]
+
+
+class Result(TypedDict):
+    rows: list[Row]
+    verdict: str
+    seconds: float
+    # "drones": the N profiled, then each process's ProcessProfile
+    profile: NotRequired[dict[str, int | ProcessProfile]]
+
+
+def _by_drone(items: list[tuple[float, str, bytes]], model: type[M]) -> dict[str, list[tuple[float, M]]]:
+    out: dict[str, list[tuple[float, M]]] = defaultdict(list)
     for arrival, msg in harness.decode_all([(t, p) for t, _, p in items], model):
-        out[msg.id].append((arrival, msg))  # type: ignore[attr-defined]
+        assert isinstance(msg, model)  # decode_all decodes into `model` (it is typed for any model)
+        out[msg.id].append((arrival, msg))
     return out
 
 
-def measure(n: int, seconds: float, profile: bool = False, state_tap: bool = True) -> dict[str, object]:
+def measure(n: int, seconds: float, profile: bool = False, state_tap: bool = True) -> Row:
     bases = harness.private_bases()
     ids = [str(i) for i in range(1, n + 1)]
     with harness.Stack(f"scale{n}") as stack:
@@ -183,14 +228,14 @@ def _count(
 
 def _row(
     n: int, truths: Tap, frames: Tap, poses: Tap, t_start: float, t_end: float, usage: harness.Usage
-) -> dict[str, object]:
-    sends = {d: sorted(m.t for _, m in items) for d, items in _by_drone(truths.items, SimTruth).items()}  # type: ignore[attr-defined]
+) -> Row:
+    sends = {d: sorted(m.t for _, m in items) for d, items in _by_drone(truths.items, SimTruth).items()}
     frame_seqs = {
-        d: {m.seq: (m.recv_time, a) for a, m in items}  # type: ignore[attr-defined]
+        d: {m.seq: (m.recv_time, a) for a, m in items}
         for d, items in _by_drone(frames.items, StateFrame).items()
     }
     pose_seqs = {
-        d: {m.seq: (m.t, a) for a, m in items if m.seq is not None}  # type: ignore[attr-defined]
+        d: {m.seq: (m.t, a) for a, m in items if m.seq is not None}
         for d, items in _by_drone(poses.items, Pose).items()
     }
     lags: list[float] = []
@@ -232,13 +277,13 @@ def _nearest(sends: list[float], t: float) -> int | None:
     return best if best is not None and abs(sends[best] - t) < ANCHOR_S else None
 
 
-def verdict(rows: list[dict[str, object]]) -> str:
+def verdict(rows: list[Row]) -> str:
     """Where the goal (0 lost frames, pose lag p99 <= 50 ms) first fails, and what the figures say about why."""
     for row in rows:
-        sent, at_driver, got = (int(row[k]) for k in ("frames_sent", "frames_at_driver", "frames_received"))  # type: ignore[call-overload]
-        if sent - got <= 0 and float(row["lag_p99_ms"]) <= GOAL_LAG_P99_MS:  # type: ignore[arg-type]
+        sent, at_driver, got = row["frames_sent"], row["frames_at_driver"], row["frames_received"]
+        if sent - got <= 0 and row["lag_p99_ms"] <= GOAL_LAG_P99_MS:
             continue
-        cpu: dict[str, float] = row["cpu"]  # type: ignore[assignment]
+        cpu = row["cpu"]
         busy = [
             f"{name} {pct:.0f} %" for name, pct in cpu.items() if pct >= SATURATED_CPU and name != "bench"
         ]
@@ -265,32 +310,25 @@ def verdict(rows: list[dict[str, object]]) -> str:
     return f"meets the goal up to {rows[-1]['drones']} drones (0 lost, lag p99 <= {GOAL_LAG_P99_MS:.0f} ms)"
 
 
-def run(
-    counts: list[int], seconds: float, profile: bool = False, state_tap: bool = True
-) -> dict[str, object]:
-    rows = []
+def run(counts: list[int], seconds: float, profile: bool = False, state_tap: bool = True) -> Result:
+    rows: list[Row] = []
     for n in counts:
         rows.append(measure(n, seconds, state_tap=state_tap))
         report_row(rows[-1])
-    result: dict[str, object] = {"rows": rows, "verdict": verdict(rows), "seconds": seconds}
+    result: Result = {"rows": rows, "verdict": verdict(rows), "seconds": seconds}
     plot(rows)
-    broken = [
-        r
-        for r in rows
-        if int(r["frames_sent"]) > int(r["frames_received"])  # type: ignore[call-overload]
-        or float(r["lag_p99_ms"]) > GOAL_LAG_P99_MS
-    ]  # type: ignore[arg-type]
+    broken = [r for r in rows if r["frames_sent"] > r["frames_received"] or r["lag_p99_ms"] > GOAL_LAG_P99_MS]
     if profile and broken:
-        n = int(broken[0]["drones"])  # type: ignore[call-overload]
+        n = broken[0]["drones"]
         print(
             f"  profiling {n} drones with py-spy (a separate run, so the figures above are unprofiled)",
             flush=True,
         )
-        result["profile"] = {"drones": n, **measure(n, seconds, profile=True).get("profile", {})}  # type: ignore[dict-item]
+        result["profile"] = {"drones": n, **measure(n, seconds, profile=True).get("profile", {})}
     return result
 
 
-def plot(rows: list[dict[str, object]]) -> None:
+def plot(rows: list[Row]) -> None:
     """bench/results/scale.png: pose lag and CPU per process against the number of drones."""
     try:
         import matplotlib
@@ -299,21 +337,21 @@ def plot(rows: list[dict[str, object]]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    n = [int(r["drones"]) for r in rows]  # type: ignore[call-overload]
+    n = [r["drones"] for r in rows]
     fig, (lag_ax, cpu_ax) = plt.subplots(1, 2, figsize=(10, 4))
-    for key, label in (
-        ("lag_p50_ms", "pose lag p50"),
-        ("lag_p99_ms", "pose lag p99"),
-        ("state_lag_p99_ms", "StateFrame lag p99"),
+    for lags, label in (
+        ([r["lag_p50_ms"] for r in rows], "pose lag p50"),
+        ([r["lag_p99_ms"] for r in rows], "pose lag p99"),
+        ([r["state_lag_p99_ms"] for r in rows], "StateFrame lag p99"),
     ):
-        lag_ax.plot(n, [r[key] for r in rows], marker="o", label=label)
+        lag_ax.plot(n, lags, marker="o", label=label)
     lag_ax.axhline(GOAL_LAG_P99_MS, color="grey", ls=":", label="goal p99")
     lag_ax.set_xlabel("drones (10 Hz each)")
     lag_ax.set_ylabel("ms")
     lag_ax.legend(fontsize=8)
     lag_ax.grid(True, alpha=0.3)
     for name in ("router", "sim", "driver", "twin"):
-        cpu_ax.plot(n, [r["cpu"].get(name, float("nan")) for r in rows], marker="o", label=name)  # type: ignore[attr-defined]
+        cpu_ax.plot(n, [r["cpu"].get(name, float("nan")) for r in rows], marker="o", label=name)
     cpu_ax.set_xlabel("drones (10 Hz each)")
     cpu_ax.set_ylabel("CPU % of one core")
     cpu_ax.legend(fontsize=8)
@@ -325,9 +363,8 @@ def plot(rows: list[dict[str, object]]) -> None:
     plt.close(fig)
 
 
-def report_row(row: dict[str, object]) -> None:
-    cpu: dict[str, float] = row["cpu"]  # type: ignore[assignment]
-    rss: dict[str, float] = row["rss_mb"]  # type: ignore[assignment]
+def report_row(row: Row) -> None:
+    cpu, rss = row["cpu"], row["rss_mb"]
     print(
         f"  {row['drones']:>3} drones: sent {row['frames_sent']}, received {row['frames_received']}, "
         f"lag p50 {row['lag_p50_ms']} p99 {row['lag_p99_ms']} ms, cpu {cpu}, rss {rss}",
@@ -335,14 +372,13 @@ def report_row(row: dict[str, object]) -> None:
     )
 
 
-def report(result: dict[str, object]) -> None:
-    rows: list[dict[str, object]] = result["rows"]  # type: ignore[assignment]
+def report(result: Result) -> None:
+    rows = result["rows"]
     names = ["router", "sim", "driver", "twin"]
     table = []
     for r in rows:
-        cpu: dict[str, float] = r["cpu"]  # type: ignore[assignment]
-        rss: dict[str, float] = r["rss_mb"]  # type: ignore[assignment]
-        lost = int(r["frames_sent"]) - int(r["frames_received"])  # type: ignore[arg-type]
+        cpu, rss = r["cpu"], r["rss_mb"]
+        lost = r["frames_sent"] - r["frames_received"]
         table.append(
             [
                 r["drones"],
@@ -371,9 +407,9 @@ def report(result: dict[str, object]) -> None:
     )
     print(result["verdict"])
     prof = result.get("profile")
-    if isinstance(prof, dict):
+    if prof is not None:
         for name, p in prof.items():
-            if name == "drones":
+            if isinstance(p, int):  # "drones", the N profiled
                 continue
             print(f"\n  py-spy, {prof['drones']} drones, {name} ({p['samples']} busy samples): most time in")
             for func, pct in p["self"][:6]:
@@ -403,7 +439,7 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--profile needs py-spy (pip install -e .[dev])")
     result = run(args.drones, 8.0 if args.quick else args.seconds, args.profile, not args.no_state_tap)
     report(result)
-    print(f"wrote {harness.write_result('scale', result)}")
+    print(f"wrote {harness.write_result('scale', dict(result))}")
 
 
 if __name__ == "__main__":
