@@ -1,10 +1,14 @@
 #!/usr/bin/env bash
-# Create .venv with the dev extras if needed, check style (ruff), then run the whole test suite
-# (args go to pytest). A lint or format fault fails the run before any test starts.
+# Create .venv with the dev extras if needed, check style (ruff) and types (mypy), then run the
+# whole test suite (args go to pytest). A lint, format or type fault fails the run before any test starts.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . deploy/venv.sh
 ensure_venv dev
 .venv/bin/ruff check --quiet .
 .venv/bin/ruff format --check --quiet .
+# Types ([tool.mypy] in pyproject.toml) over the packages that are clean; services/driver and bench
+# (whose harness imports the driver's modules) join when they are clean, and then this becomes `mypy`.
+.venv/bin/mypy common tello_twin deploy services/recorder services/rrn services/sim services/teleop \
+    services/twin services/viz
 exec .venv/bin/python -m pytest "$@"
