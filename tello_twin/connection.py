@@ -67,7 +67,7 @@ class DroneLink:
         self._state_sub: zenoh.Subscriber | None = None
         self._state_seen = threading.Condition(self._lock)
         self._driver_seen = threading.Condition(self._lock)
-        self._decls: list[object] = [
+        self._decls: list[zenoh.Subscriber[None]] = [
             session.declare_subscriber(keys.events(drone_id), self._on_event),
             session.liveliness().declare_subscriber(
                 keys.alive(drone_id, "driver"), self._on_driver, history=True
@@ -158,7 +158,7 @@ class DroneLink:
         if self._state_sub is not None:
             self._state_sub.undeclare()
         for decl in self._decls:
-            decl.undeclare()  # type: ignore[attr-defined]
+            decl.undeclare()
         self._decls.clear()
 
 

@@ -141,7 +141,7 @@ class _DroneBase:
         self._streams.append(frames)
         return frames
 
-    def _query(self, key: str, model: type[BaseModel]) -> BaseModel:
+    def _query(self, key: str, model: type[M]) -> M:
         for reply in self.link.session.get(key, timeout=QUERY_TIMEOUT_S):
             if reply.ok is not None:
                 return codec.decode(reply.ok.payload.to_bytes(), model)
@@ -149,10 +149,10 @@ class _DroneBase:
         raise CommandTimeout(self.id, None, f"no {service} answered {key} within {QUERY_TIMEOUT_S:g} s")
 
     def _pose(self) -> Pose:
-        return self._query(keys.twin_pose(self.id), Pose)  # type: ignore[return-value]
+        return self._query(keys.twin_pose(self.id), Pose)
 
     def _status(self) -> DriverStatus:
-        return self._query(keys.driver_status(self.id), DriverStatus)  # type: ignore[return-value]
+        return self._query(keys.driver_status(self.id), DriverStatus)
 
     def _state(self, timeout: float) -> StateFrame:
         frame = self.link.latest_state(timeout)
