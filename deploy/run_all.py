@@ -16,6 +16,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NoReturn, TypeVar
 
 from deploy.supervisor import POLL_S, STOP_GRACE_S, Spec, Supervisor, port_in_use
 from deploy.wiring import (
@@ -27,6 +28,8 @@ from deploy.wiring import (
     Layout,
     service_argv,
 )
+
+V = TypeVar("V")
 
 DEFAULT_PORT = 7447
 DRIVER_STOP_GRACE_S = 15.0  # the driver lands flying drones on SIGTERM (its land_wait_s, default 10 s)
@@ -238,7 +241,7 @@ def _stack_section(path: str | None) -> dict[str, object]:
     return stack
 
 
-def _pick(flag: object, stack: dict[str, object], name: str, default: object, kind: type) -> object:
+def _pick(flag: V | None, stack: dict[str, object], name: str, default: V, kind: type[V]) -> V:
     if flag is not None:
         return flag
     value = stack.get(name, default)
@@ -247,7 +250,7 @@ def _pick(flag: object, stack: dict[str, object], name: str, default: object, ki
     return value
 
 
-def _fail(message: str) -> None:
+def _fail(message: str) -> NoReturn:
     print(f"run_all: error: {message}", file=sys.stderr)
     raise SystemExit(2)
 

@@ -10,7 +10,7 @@ T = TypeVar("T")
 
 
 def wait_until(
-    predicate: Callable[[], T], timeout: float, interval: float = 0.02, what: str = "condition"
+    predicate: Callable[[], T | None], timeout: float, interval: float = 0.02, what: str = "condition"
 ) -> T:
     """Poll `predicate` until it returns something truthy; AssertionError after `timeout` s."""
     deadline = time.monotonic() + timeout
