@@ -85,9 +85,14 @@ def test_the_driver_refuses_a_missing_interface_at_start_in_one_line() -> None:
 def test_without_cap_net_raw_the_driver_says_what_it_needs() -> None:
     if os.geteuid() != 0 or shutil.which("setpriv") is None:
         pytest.skip("needs root and setpriv, to run the driver as an unprivileged user")
+    unprivileged = ["setpriv", "--reuid", "65534", "--regid", "65534", "--clear-groups", "--inh-caps=-all"]
+    readable = subprocess.run(
+        [*unprivileged, "test", "-r", str(ROOT / "services" / "driver" / "__main__.py")]
+    )
+    if readable.returncode != 0:
+        pytest.skip(f"user nobody cannot read {ROOT} (a checkout under a private directory)")
     out = subprocess.run(
-        ["setpriv", "--reuid", "65534", "--regid", "65534", "--clear-groups", "--inh-caps=-all"]
-        + [sys.executable, "-m", "services.driver", "--id", "1", "--interface", "lo"],
+        unprivileged + [sys.executable, "-m", "services.driver", "--id", "1", "--interface", "lo"],
         cwd=ROOT,
         capture_output=True,
         text=True,
