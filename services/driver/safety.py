@@ -7,7 +7,7 @@ what happened (a command, a reply, a state frame, the controllers, the
 router) with the monotonic time `now`, calls `tick(now)` about every 10 ms,
 and executes the actions returned: `Send` a datagram, publish an `Event` on
 tello/<id>/events. Every rule below is stated once here and kept in one
-module (DESIGN.md, "Safety rules of the driver"):
+module (docs/design.md, "Safety rules of the driver"):
 
 Pacing and the queue (scheduler.py)
 - at most one datagram per `pacing_s`; `emergency` goes out at once;
