@@ -14,6 +14,7 @@ Standard library only, so that `run_all.sh --help` works before .venv exists.
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 import signal
 import socket
@@ -73,12 +74,22 @@ class Child:
     starts: int = 0
 
 
-def _set_pdeathsig() -> None:
-    """In the child: get SIGTERM if the supervisor dies, so that no orphan survives it."""
+def _set_pdeathsig(supervisor_pid: int) -> None:
+    """In the child: get SIGTERM if the supervisor dies, so that no orphan survives it.
+
+    Between fork and exec the child still has the supervisor's Python signal handlers, which only
+    note a signal: a SIGTERM from the supervisor's death in that window was swallowed, and a viewer
+    and a recorder started then outlived a SIGKILLed run_all. So the default action comes back
+    first; and a supervisor already gone before the prctl is caught by checking the parent after it.
+    """
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
     try:
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
     except (OSError, AttributeError):
         pass
+    if os.getppid() != supervisor_pid:
+        os.kill(os.getpid(), signal.SIGTERM)
 
 
 def port_in_use(port: int) -> bool:
@@ -118,7 +129,9 @@ class Supervisor:
         log_path = self.log_dir / f"{spec.name}.log"
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         if spec.foreground:
-            popen = subprocess.Popen(spec.argv, cwd=ROOT, env=env, preexec_fn=_set_pdeathsig)
+            popen = subprocess.Popen(
+                spec.argv, cwd=ROOT, env=env, preexec_fn=functools.partial(_set_pdeathsig, os.getpid())
+            )
         else:
             log = open(log_path, "ab")
             log.write(
@@ -133,7 +146,7 @@ class Supervisor:
                 stderr=subprocess.STDOUT,
                 env=env,
                 start_new_session=True,
-                preexec_fn=_set_pdeathsig,
+                preexec_fn=functools.partial(_set_pdeathsig, os.getpid()),
             )
             log.close()
         child.popen = popen
