@@ -107,14 +107,14 @@ def test_without_cap_net_raw_the_driver_says_what_it_needs() -> None:
 
 def test_a_datagram_is_charged_to_the_drones_whose_ports_it_missed_not_to_the_one_it_reached() -> None:
     bound = [
-        Bound("1", 11, "192.168.10.2", 40001),
-        Bound("1", 11, "192.168.10.2", 8890),
-        Bound("2", 12, "192.168.10.2", 40002),
-        Bound("2", 12, "192.168.10.2", 8890),
+        Bound("1", 11, "127.77.0.2", 40001),
+        Bound("1", 11, "127.77.0.2", 8890),
+        Bound("2", 12, "127.77.0.2", 40002),
+        Bound("2", 12, "127.77.0.2", 8890),
         Bound("3", 13, "0.0.0.0", 8890),
     ]
-    assert charged(bound, 11, "192.168.10.2", 8890) == []  # drone 1's state on its own adapter
-    assert charged(bound, 12, "192.168.10.2", 40001) == ["1"]  # on drone 2's adapter, at drone 1's port
-    assert charged(bound, 99, "192.168.10.2", 8890) == ["1", "2", "3"]  # from a stranger's network
-    assert charged(bound, 12, "192.168.10.9", 8890) == ["3"]  # only the wildcard takes that address
-    assert charged(bound, 11, "192.168.10.2", 5000) == []  # no drone's port
+    assert charged(bound, 11, "127.77.0.2", 8890) == []  # drone 1's state on its own adapter
+    assert charged(bound, 12, "127.77.0.2", 40001) == ["1"]  # on drone 2's adapter, at drone 1's port
+    assert charged(bound, 99, "127.77.0.2", 8890) == ["1", "2", "3"]  # from a stranger's network
+    assert charged(bound, 12, "127.77.0.9", 8890) == ["3"]  # only the wildcard takes that address
+    assert charged(bound, 11, "127.77.0.2", 5000) == []  # no drone's port
