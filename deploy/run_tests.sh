@@ -7,8 +7,7 @@ cd "$(dirname "$0")/.."
 ensure_venv dev
 .venv/bin/ruff check --quiet .
 .venv/bin/ruff format --check --quiet .
-# Types ([tool.mypy] in pyproject.toml) over the packages that are clean; services/driver and bench
-# (whose harness imports the driver's modules) join when they are clean, and then this becomes `mypy`.
-.venv/bin/mypy common tello_twin deploy services/recorder services/rrn services/sim services/teleop \
-    services/twin services/viz
+# Types ([tool.mypy] in pyproject.toml) over every package but bench, which joins when it is clean
+# (its results dicts are still untyped); then this becomes `mypy`.
+.venv/bin/mypy common tello_twin deploy services
 exec .venv/bin/python -m pytest "$@"

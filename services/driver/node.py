@@ -154,9 +154,7 @@ class Driver:
                     states = states or not is_cmd
                     if is_cmd:
                         for reply in drone.link.replies():
-                            self._apply(
-                                drone, lambda d=drone, r=reply: d.safety.on_reply(r, time.monotonic())
-                            )
+                            self._apply(drone, lambda: drone.safety.on_reply(reply, time.monotonic()))
                     else:
                         for data in drone.link.states():
                             self._state(drone, data)
@@ -186,7 +184,7 @@ class Driver:
                         "stopping: landing every flying drone first (at most %g s)", self.cfg.land_wait_s
                     )
                     for drone in self.drones.values():
-                        self._apply(drone, lambda d=drone: d.safety.begin_stop(now))
+                        self._apply(drone, lambda: drone.safety.begin_stop(now))
                     next_tick = min(next_tick, now + tick_s)
                 if stopping and all(d.safety.stop_done(now) for d in self.drones.values()):
                     break
@@ -212,6 +210,7 @@ class Driver:
             )
 
     def _apply(self, drone: Drone, step: Callable[[], list[Action]]) -> None:
+        # `step` runs here, under the lock, before the caller's loop moves on.
         with self.lock:
             actions = step()
         self._execute(drone, actions)
@@ -331,7 +330,7 @@ class Driver:
                 "router lost: every controller counts as lost (hover, land after %g s)", self.cfg.grace_s
             )
         for drone in self.drones.values():
-            self._apply(drone, lambda d=drone: d.safety.set_router(up, now))
+            self._apply(drone, lambda: drone.safety.set_router(up, now))
         return True
 
     # ---- the Zenoh edge ----------------------------------------------------
