@@ -1,18 +1,17 @@
-"""End-to-end set-up for driver tests: router, sim, driver on private loopback addresses, and probes."""
+"""The driver tests' first end-to-end stack, still used by four tests written against it while
+tests/support's Stack was being made (station mode, the guard, the recorder, the viewer); new tests use
+tests.support.Stack."""
 
 from __future__ import annotations
 
 import json
-import socket
 import struct
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import zenoh
 
 from common import keys
-from common.addressing import drone_address
 from common.models import DriverStatus, Event, SimFaults, SimTruth
 from tests.support import BLOCK, Collector, Proc, Processes, get_one, private_loopback_base, wait_until
 
@@ -131,90 +130,3 @@ def new_stack(procs: Processes, router: str, session: zenoh.Session, ids: list[s
 
 SO_TIMESTAMPNS = 35  # Linux <asm-generic/socket.h>; the socket module does not export it
 TIMESPEC = struct.Struct("qq")
-
-
-class FakeDrone:
-    """A UDP socket standing in for drone 1: answers reads and simple commands, streams the state of a
-    drone at height `h` (landed by default), and records every datagram with the kernel's arrival stamp.
-
-    Pacing is a property of the wire: the test process's own scheduling must not
-    make two datagrams look closer than they arrived, so SO_TIMESTAMPNS has the
-    kernel stamp each datagram when it lands in the socket. Moves are never
-    answered: they stay in flight.
-    """
-
-    def __init__(
-        self, ip: str, driver_ip: str, port: int = 8889, state_port: int = 8890, bat: int = 55, h: int = 0
-    ):
-        self.driver = (driver_ip, state_port)
-        self.bat = bat
-        self.h = h
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
-        self.sock.bind((ip, port))
-        self.sock.settimeout(0.05)
-        self._arrivals: list[tuple[float, str]] = []  # (kernel receive time, Unix s; text)
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._threads = [
-            threading.Thread(target=self._serve, daemon=True),
-            threading.Thread(target=self._stream, daemon=True),
-        ]
-        for t in self._threads:
-            t.start()
-
-    def _serve(self) -> None:
-        while not self._stop.is_set():
-            try:
-                data, ancdata, _, source = self.sock.recvmsg(2048, socket.CMSG_SPACE(TIMESPEC.size))
-            except (TimeoutError, OSError):
-                continue
-            stamp = next(
-                (
-                    TIMESPEC.unpack(d[: TIMESPEC.size])
-                    for level, kind, d in ancdata
-                    if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS
-                ),
-                None,
-            )
-            assert stamp is not None, "no kernel timestamp on a datagram"
-            text = data.decode(errors="replace")
-            with self._lock:
-                self._arrivals.append((stamp[0] + stamp[1] / 1e9, text))
-            word = text.split()[0] if text.split() else ""
-            if word.endswith("?"):
-                self.sock.sendto(str(self.bat).encode(), source)
-            elif word in ("command", "speed", "land", "stop", "emergency"):
-                self.sock.sendto(b"ok", source)
-
-    def _stream(self) -> None:
-        while not self._stop.wait(0.1):
-            try:
-                self.sock.sendto(state_text(self.bat, self.h), self.driver)
-            except OSError:
-                return
-
-    def texts(self) -> list[str]:
-        with self._lock:
-            return [t for _, t in self._arrivals]
-
-    def times(self) -> list[float]:
-        with self._lock:
-            return [t for t, _ in self._arrivals]
-
-    def close(self) -> None:
-        self._stop.set()
-        for t in self._threads:
-            t.join(1.0)
-        self.sock.close()
-
-
-def state_text(bat: int, h: int = 0) -> bytes:
-    return (
-        f"pitch:0;roll:0;yaw:0;vgx:0;vgy:0;vgz:0;templ:60;temph:62;tof:{h + 10};h:{h};bat:{bat};"
-        "baro:100.00;time:0;agx:0.00;agy:0.00;agz:-1000.00;\r\n"
-    ).encode()
-
-
-def fake_drone(local_base: str, sim_base: str, h: int = 0) -> FakeDrone:
-    return FakeDrone(drone_address(sim_base, 1), drone_address(local_base, 1), h=h)
