@@ -5,7 +5,6 @@ tests.support.Stack."""
 from __future__ import annotations
 
 import json
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -126,7 +125,3 @@ class Stack:
 
 def new_stack(procs: Processes, router: str, session: zenoh.Session, ids: list[str] | None = None) -> Stack:
     return Stack(procs, router, session, ids or ["1"], private_loopback_base(), private_loopback_base())
-
-
-SO_TIMESTAMPNS = 35  # Linux <asm-generic/socket.h>; the socket module does not export it
-TIMESPEC = struct.Struct("qq")
