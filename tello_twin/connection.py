@@ -19,6 +19,7 @@ import itertools
 import logging
 import os
 import threading
+import time
 import uuid
 from concurrent.futures import Future, InvalidStateError
 
@@ -35,6 +36,7 @@ log = logging.getLogger(__name__)
 ENV_ZENOH = "TELLO_TWIN_ZENOH"  # the default --zenoh value of scripts that do not pass one
 CONNECT_TIMEOUT_S = 5.0
 DRIVER_CHECK_S = 1.0  # how long a call waits for a driver's token to be seen
+DRIVERS_LIST_S = 3.0  # how long Fleet() asks for drivers' tokens before it concludes there are none
 
 
 class RouterUnreachable(ConnectionError):
@@ -129,10 +131,15 @@ class DroneLink:
         """Whether the driver's token is alive; waits up to DRIVER_CHECK_S for the subscriber's history.
 
         A liveliness query right after the subscriber's declaration can come
-        back empty (seen with zenoh 1.x), so the subscriber is the one source.
+        back empty (seen with zenoh 1.x), so the subscriber comes first and a
+        query is asked only when it has not shown the driver in time.
         """
         with self._lock:
-            return self._driver_seen.wait_for(lambda: self._driver_up, DRIVER_CHECK_S)
+            if self._driver_seen.wait_for(lambda: self._driver_up, DRIVER_CHECK_S):
+                return True
+        # a busy router can deliver the history late; its answer to a query settles it
+        replies = self.session.liveliness().get(keys.alive(self.id, "driver"), timeout=DRIVERS_LIST_S)
+        return any(r.ok is not None for r in replies)
 
     # ---- state ---------------------------------------------------------------
 
@@ -199,12 +206,21 @@ class Connection:
         """tello/<id>/alive/control/<name>: "someone is flying this drone" (the driver's deadman)."""
         return self.session.liveliness().declare_token(keys.alive_control(drone_id, name))
 
-    def drivers_up(self, timeout: float = DRIVER_CHECK_S) -> list[str]:
-        """The ids whose driver token is alive now."""
-        replies = self.session.liveliness().get(keys.alive(keys.ANY, "driver"), timeout=timeout)
-        return sorted(
-            {keys.drone_id_of(str(r.ok.key_expr)) for r in replies if r.ok is not None}, key=_id_order
-        )
+    def drivers_up(self, timeout: float = DRIVERS_LIST_S) -> list[str]:
+        """The ids whose driver token is alive now.
+
+        An empty answer is asked again until `timeout`: a liveliness query can
+        come back empty while the router is busy (seen in CI with zenoh 1.x),
+        and a fleet of no drones is the one answer a caller cannot act on.
+        """
+        deadline = time.monotonic() + timeout
+        while True:
+            left = max(deadline - time.monotonic(), 0.1)
+            replies = self.session.liveliness().get(keys.alive(keys.ANY, "driver"), timeout=left)
+            ids = {keys.drone_id_of(str(r.ok.key_expr)) for r in replies if r.ok is not None}
+            if ids or time.monotonic() >= deadline:
+                return sorted(ids, key=_id_order)
+            time.sleep(0.1)
 
     def close(self) -> None:
         with self._lock:
