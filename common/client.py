@@ -6,6 +6,7 @@ tello-cli get 'tello/*/twin/pose'                           every reply as a JSO
 tello-cli fault 1 '{"drop_replies": true}'                  simulator fault injection
 tello-cli rrn 1 record|stop|abort|repeat last [open|closed] record-and-repeat control
 tello-cli record 1 start|stop                               explicit trajectory recording
+tello-cli mission run FILE [--wait] | abort | status        fleet missions (docs/missions.md)
 tello-cli alive ['tello/*/alive/**']                        who is up: liveliness tokens
 tello-cli video 1 --out f.mp4 [--seconds S] [--frames N]    record the camera (no re-encoding)
 tello-cli video 1 --snapshot f.png --frames 30              decode the stream, save the last frame
@@ -28,6 +29,9 @@ from pydantic import ValidationError
 
 from common import codec, keys
 from common.cli import fail, run_main, setup_logging, stop_event
+from common.missioncli import ACTIONS as MISSION_ACTIONS
+from common.missioncli import mission_command
+from common.missionfile import load_mission
 from common.models import Command, Event, SimFaults, VideoFrame
 from common.outcome import Outcome, OutcomeTracker
 from common.session import DEFAULT_ENDPOINT, make_config, put_bytes
@@ -316,6 +320,11 @@ def build_parser() -> argparse.ArgumentParser:
     record = sub.add_parser("record", help="start or stop the twin's explicit trajectory recording")
     record.add_argument("id", help="drone id")
     record.add_argument("action", choices=("start", "stop"))
+
+    mission = sub.add_parser("mission", help="fleet missions: run FILE [--wait] | abort | status")
+    mission.add_argument("action", choices=MISSION_ACTIONS)
+    mission.add_argument("file", nargs="?", help="for run: the mission file (TOML, docs/missions.md)")
+    mission.add_argument("--wait", action="store_true", help="run: wait for the end (exit 0 if done)")
     return parser
 
 
@@ -333,11 +342,15 @@ def run(argv: list[str] | None = None) -> int:
             faults = parse_faults(args.faults)
         elif args.command == "rrn":
             rrn_text = parse_rrn(args.action, args.rest)
+        elif args.command == "mission":
+            mission = load_mission(args.file) if args.action == "run" and args.file else None
+            if args.action == "run" and mission is None:
+                raise ValueError("mission run: give the mission FILE")
         elif args.command == "video" and not (args.out or args.snapshot):
             raise ValueError("video: give --out FILE.mp4, --snapshot FILE.png or both")
     except ValidationError as exc:
         fail(f"{args.command}: {codec.validation_reason(exc)}")
-    except ValueError as exc:
+    except ValueError as exc:  # a MissionError too: it names the file, the step and the field
         fail(str(exc))
 
     conf = make_config(args.zenoh)
@@ -378,6 +391,8 @@ def run(argv: list[str] | None = None) -> int:
             client.put_text(keys.rrn_control(drone), rrn_text)
         elif args.command == "record":
             client.put_text(keys.twin_record(drone), args.action)
+        elif args.command == "mission":
+            return mission_command(session, args.action, mission, args.wait)
         elif args.command == "video":
             done = client.video(drone, args.out, args.snapshot, args.seconds, args.frames)
             print(json.dumps(done), flush=True)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 ROOT = "tello"
 ANY = "*"
+FLEET = "fleet"  # tello/fleet/...: keys of the whole fleet, not of one drone
 
 _ID_RE = re.compile(r"^[A-Za-z0-9_\-.]{1,64}$")
 
@@ -84,6 +85,16 @@ def rrn_status(drone_id: str) -> str:
 
 def rrn_routes(drone_id: str) -> str:
     return _key(drone_id, "rrn", "routes")
+
+
+def mission_status() -> str:
+    """The fleet mission service's status (services/mission); `fleet` is not a drone here."""
+    return f"{ROOT}/{FLEET}/mission/status"
+
+
+def mission_control() -> str:
+    """`run` a mission, `abort` it: from tello-cli, the cockpit or any client."""
+    return f"{ROOT}/{FLEET}/mission/control"
 
 
 def sim_truth(drone_id: str) -> str:

@@ -373,3 +373,21 @@ class RrnStatus(_OpenMsg):
     steps: int | None = None
     deviation: float | None = None  # m, twin pose vs recorded pose at the current step
     reason: str | None = None
+
+
+MissionState = Literal["idle", "running", "done", "aborted", "refused"]
+
+
+class MissionStatus(_OpenMsg):
+    """A fleet mission's progress, streamed and answered on tello/fleet/mission/status."""
+
+    t: float
+    state: MissionState
+    name: str | None = None
+    run: int = 0  # +1 per mission started by this service
+    drones: tuple[str, ...] = ()
+    step: int | None = None  # 0 = the takeoff, 1..steps the mission's steps, steps + 1 = the landing
+    steps: int | None = None
+    step_name: str | None = None  # `takeoff`, `step 2`, `formation triangle`, `land`
+    started: float | None = None  # Unix time, s, the takeoff was sent
+    reason: str | None = None  # why it stopped (aborted) or did not start (refused)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SERVICES = ("sim", "driver", "twin", "rrn", "viz", "recorder")  # start order; teleop comes last
+SERVICES = ("sim", "driver", "twin", "rrn", "mission", "viz", "recorder")  # start order; teleop comes last
 DEFAULT_SIM_IP = "127.0.1.1"
 DEFAULT_LOCAL_IP = "127.0.2.1"
 DEFAULT_VIZ_PORT = 8765  # the Foxglove app's default
@@ -61,6 +61,7 @@ def service_argv(name: str, layout: Layout, zenoh: str) -> list[str]:
         + (["--interface", *layout.interfaces] if layout.interfaces else []),
         "twin": drone_flags(layout.ids),
         "rrn": drone_flags(layout.ids),
+        "mission": drone_flags(layout.ids),
         "viz": [*drone_flags(layout.ids), "--viz-port", str(layout.viz_port)],
         "recorder": ["--dir", str(layout.record_dir)],  # records every key of every drone
         "teleop": ["--id", *layout.ids, "--log-dir", str(layout.log_dir)],

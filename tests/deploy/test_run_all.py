@@ -236,7 +236,7 @@ def opts(**changes: object) -> Options:
 
 def test_every_service_serves_all_drones_with_the_stack_config():
     zenoh_for = {
-        n: "tcp/127.0.0.1:7500" for n in ("sim", "driver", "twin", "rrn", "viz", "recorder", "teleop")
+        n: "tcp/127.0.0.1:7500" for n in ("sim", "driver", "twin", "rrn", "mission", "viz", "recorder", "teleop")
     }
     router, services, teleop = build_specs(opts(), zenoh_for, "deploy/router.json5")
     assert router.argv[-2:] == ["--listen", "tcp/127.0.0.1:7500"]
@@ -252,7 +252,7 @@ def test_every_service_serves_all_drones_with_the_stack_config():
 
 
 def test_real_mode_has_no_simulator_and_a_real_driver():
-    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "viz", "recorder", "teleop")}
+    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "mission", "viz", "recorder", "teleop")}
     _, services, _ = build_specs(opts(real=True, headless=True), zenoh_for, "r")
     assert "sim" not in [s.name for s in services]
     for spec in services:
@@ -261,7 +261,7 @@ def test_real_mode_has_no_simulator_and_a_real_driver():
 
 
 def test_real_fleet_gives_the_driver_one_interface_per_drone():
-    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "viz", "recorder", "teleop")}
+    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "mission", "viz", "recorder", "teleop")}
     o = parse_args(["--real", "--headless", "--interface", "wlan1", "wlan2", "wlan3"])
     assert o.drones == 3
     _, services, _ = build_specs(o, zenoh_for, "r")
@@ -287,7 +287,7 @@ def test_run_all_refuses_interfaces_it_cannot_use(
 
 
 def test_the_viewer_and_the_recorder_start_unless_turned_off():
-    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "viz", "recorder", "teleop")}
+    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "mission", "viz", "recorder", "teleop")}
     _, services, _ = build_specs(opts(headless=True, viz_port=9000), zenoh_for, "r")
     by_name = {s.name: s.argv for s in services}
     assert by_name["viz"][by_name["viz"].index("--viz-port") + 1] == "9000"

@@ -1,0 +1,56 @@
+"""Parsing what arrives on tello/fleet/mission/control: `abort` as text, or a JSON object.
+
+JSON: {"action": "run", "mission": {...}} (the mission file's content, common.missionfile) or
+{"action": "abort"}.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Literal
+
+from common.missionfile import Mission, MissionError, parse_mission
+
+MAX_CONTROL_BYTES = 256 * 1024
+
+
+class ControlError(ValueError):
+    """A control message that means nothing; the message says what was expected."""
+
+
+@dataclass(frozen=True)
+class Control:
+    action: Literal["run", "abort"]
+    mission: Mission | None = None  # run: the validated mission
+
+
+def parse_control(payload: bytes) -> Control:
+    if len(payload) > MAX_CONTROL_BYTES:
+        raise ControlError(f"control payload too large ({len(payload)} bytes)")
+    try:
+        text = payload.decode("utf-8").strip()
+    except UnicodeDecodeError:
+        raise ControlError("control payload is not UTF-8 text or JSON") from None
+    if text.lower() == "abort":
+        return Control("abort")
+    if not text.startswith("{"):
+        raise ControlError(f"unknown control {text[:20]!r}: expected abort or a JSON object")
+    try:
+        obj = json.loads(text)
+    except ValueError:
+        raise ControlError("malformed JSON") from None
+    if not isinstance(obj, dict):
+        raise ControlError("JSON control must be an object")
+    unknown = set(obj) - {"action", "mission"}
+    if unknown:
+        raise ControlError(f"unknown field(s): {', '.join(sorted(unknown))}")
+    action = obj.get("action")
+    if action == "abort":
+        return Control("abort")
+    if action != "run":
+        raise ControlError(f"action must be run or abort, got {str(action)[:20]!r}")
+    try:
+        return Control("run", parse_mission(obj.get("mission"), "mission"))
+    except MissionError as exc:
+        raise ControlError(str(exc)) from None
