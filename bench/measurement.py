@@ -31,7 +31,7 @@ def percentiles(values_ms: Sequence[float]) -> dict[str, float]:
 
 def decode_all(raw: list[tuple[float, bytes]], model: type) -> list[tuple[float, object]]:
     """Decode (arrival, payload) pairs after the measurement, so callbacks stay cheap while it runs."""
-    out = []
+    out: list[tuple[float, object]] = []
     for t, payload in raw:
         try:
             out.append((t, codec.decode(payload, model)))
