@@ -15,6 +15,10 @@ wires them. Each run is started as `tello-cli mission run` starts one.
   sample of every run (the other drone's truth interpolated to the sample's
   time); goal: never below the driver guard's `separation_m`.
 
+The fleet lands where the triangle is; between two runs a return mission
+(not measured) flies the formation's changes backwards to the start points
+and lands there.
+
     python bench/formation.py [--runs 3] [--quick]
 """
 
@@ -35,9 +39,10 @@ if __package__ in (None, ""):
 from bench import measurement, reporting  # noqa: E402
 from bench.stack import ROOT, Stack, open_session, private_bases  # noqa: E402
 from common import keys  # noqa: E402
-from common.missionfile import Mission, load_mission, run_payload  # noqa: E402
+from common.missionfile import Formation, Mission, load_mission, run_payload  # noqa: E402
 from common.models import Event, MissionStatus, SimTruth  # noqa: E402
 from common.session import put_bytes  # noqa: E402
+from common.worldmap import load_map  # noqa: E402
 from services.driver.config import GuardConfig  # noqa: E402
 from services.mission.plan import plan_of  # noqa: E402
 from tests.support import Collector, wait_until  # noqa: E402
@@ -86,11 +91,12 @@ def _step_of(token: str | int | None) -> tuple[int, int] | None:
 
 def step_skews(
     run: int,
+    label: int,
     names: list[str],
     events: dict[str, list[Event]],
     truths: dict[str, list[SimTruth]],
 ) -> list[StepSkew]:
-    """Per step of `run`: the first mission command of each drone, sent by the driver and received by the sim."""
+    """Per step of the service's `run` (reported as run `label`): each drone's first command, sent and received."""
     first_sent: dict[int, dict[str, Event]] = {}
     for drone, evs in events.items():
         for e in evs:
@@ -107,7 +113,7 @@ def step_skews(
         sent_times = [e.t for e in sent.values()]
         out.append(
             StepSkew(
-                run,
+                label,
                 step,
                 names[step],
                 len(sent),
@@ -151,9 +157,21 @@ def closest_approach(truths: dict[str, list[SimTruth]], t0: float, t1: float) ->
     return best
 
 
+def return_mission(mission: Mission) -> Mission:
+    """The formation's changes backwards, then the start points at the same height: back to the start."""
+    assert mission.formation is not None
+    starts = load_map(WORLD).starts
+    last = mission.formation[-1].positions
+    home = Formation(name="home", positions={i: (*starts[i], last[i][2]) for i in mission.ids})
+    back = [*reversed(mission.formation[:-1]), home]
+    return mission.model_copy(update={"name": f"{mission.name}-return", "formation": back})
+
+
 class Bench:
     def __init__(self, stack: Stack, mission: Mission):
         self.mission = mission
+        self.back = return_mission(mission)
+        self.missions = 0  # flown by the service so far (its status's `run`)
         self.ids = mission.ids
         self.names = [s.name for s in plan_of(mission)]
         endpoint = stack.router()
@@ -184,11 +202,13 @@ class Bench:
             lambda: (s := self.status.last()) is not None and s.state != "running", 30.0, what="mission idle"
         )
 
-    def fly(self, run: int) -> RunResult:
+    def start(self, mission: Mission) -> MissionStatus:
+        """Fly `mission` to its end, every drone landed after it."""
         self.ready()
-        time.sleep(1.0)  # the twin's poses settle after the landing of the previous run
-        t0 = time.time()
-        put_bytes(self.session, keys.mission_control(), run_payload(self.mission))
+        time.sleep(1.0)  # the twin's poses settle after the previous landing
+        self.missions += 1
+        run = self.missions
+        put_bytes(self.session, keys.mission_control(), run_payload(mission))
         end = wait_until(
             lambda: next(
                 (
@@ -199,19 +219,29 @@ class Bench:
                 None,
             ),
             RUN_TIMEOUT_S,
-            what=f"run {run} to end",
+            what=f"mission {mission.name} (run {run}) to end",
         )
         for i in self.ids:
             self.wired.probe(i).wait_landed(30.0)
+        return end
+
+    def go_back(self) -> None:
+        end = self.start(self.back)
+        if end.state != "done":
+            raise RuntimeError(f"the return mission did not complete: {end.state}: {end.reason}")
+
+    def fly(self, n: int) -> RunResult:
+        t0 = time.time()
+        end = self.start(self.mission)
         t1 = time.time()
         truths = {i: self.wired.probe(i).truth.snapshot() for i in self.ids}
         events = {i: self.wired.probe(i).events.snapshot() for i in self.ids}
         return RunResult(
-            run,
+            n,
             end.state,
             end.reason,
             round(t1 - t0, 1),
-            step_skews(run, self.names, events, truths),
+            step_skews(end.run, n, self.names, events, truths),
             closest_approach(truths, t0, t1),
         )
 
@@ -229,6 +259,8 @@ def run(runs: int) -> dict[str, object]:
         bench = Bench(stack, mission)
         try:
             for n in range(1, runs + 1):
+                if n > 1:
+                    bench.go_back()
                 result = bench.fly(n)
                 results.append(result)
                 print(f"run {n}: {result.state} in {result.seconds:g} s {result.reason or ''}", flush=True)

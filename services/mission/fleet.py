@@ -230,8 +230,10 @@ class FleetMission:
         pose = self._poses.get(drone)
         if pose is None:
             return "no twin pose: is the twin running?"
-        if pose.stale or now - pose.t > self.cfg.pose_max_age_s:
-            return "the twin's pose is not fresh (link lost?)"
+        if pose.stale:
+            return "the twin's pose is stale: no state from the drone (link lost?)"
+        if now - pose.t > self.cfg.pose_max_age_s:
+            return f"no twin pose for {now - pose.t:.1f} s (is the twin running?)"
         return None
 
     def _begin(self, k: int, now: float) -> Effects:

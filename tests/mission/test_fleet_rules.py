@@ -115,7 +115,10 @@ def test_no_outcome_in_time_and_a_stale_twin_stop_the_mission():
     rig.core.on_pose(pose("2", rig.clock.now, z=0.8, state=FlightState.HOVERING, stale=True))
     out = rig.core.tick()
     assert texts(out) == {"1": ["stop"], "2": ["stop"], "3": ["stop"]}
-    assert rig.core.status().reason == "step 1: drone 2: the twin's pose is not fresh (link lost?)"
+    assert (
+        rig.core.status().reason
+        == "step 1: drone 2: the twin's pose is stale: no state from the drone (link lost?)"
+    )
 
 
 def test_abort_from_a_client_hovers_the_fleet_at_any_step():
@@ -138,7 +141,7 @@ def test_a_mission_is_refused_unless_every_drone_is_served_fresh_and_on_the_grou
     rig = Rig(["1", "2", "3"])
     rig.clock.now += 5.0  # every pose is 5 s old
     rig.run(SEQUENCE)
-    assert rig.core.status().reason == "drone 1: the twin's pose is not fresh (link lost?)"
+    assert rig.core.status().reason == "drone 1: no twin pose for 5.0 s (is the twin running?)"
 
     rig = Rig(["1", "2", "3"])
     rig.core.on_pose(pose("2", rig.clock.now, y=2.0, z=1.0, state=FlightState.HOVERING))
