@@ -8,9 +8,9 @@ whether the status changed). The rules:
 
 Start (`run`)
 - refused (status `refused`, with the reason) while a mission runs, when the
-  mission names a drone this service does not serve, or when a drone has no
-  fresh twin pose (not stale, at most `pose_max_age_s` old) or is not on the
-  ground;
+  mission names a drone this service does not serve, or when a drone's twin
+  pose is stale, or its newest fresh one older than `pose_max_age_s`, or it
+  is not on the ground;
 - otherwise step 0 begins: every drone is sent `takeoff` in the same call.
 
 Steps
@@ -29,7 +29,9 @@ Stop
   than `ok`, a `failed` or `rejected` command (the driver or its guard refused
   it), no outcome within `outcome_timeout_s`, a `link` event `lost`, a
   `failsafe` or `guard` event that hovers or lands the drone, no fresh twin
-  pose; so does `abort` from any client;
+  pose for `pose_max_age_s` (a stale spell shorter than that, as a loaded
+  machine makes now and then, passes; a lost link is the driver's to see
+  first); so does `abort` from any client;
 - then every drone of the mission is sent `stop` (hover) in the same call,
   once, the status is `aborted` with the reason, and nothing more is sent.
   Outcomes arriving later are ignored. The driver's own fail-safes (a lost
@@ -42,6 +44,7 @@ command the service sent).
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -93,6 +96,7 @@ class FleetMission:
         self._clock = clock
         self._lock = threading.RLock()
         self._poses: dict[str, Pose] = {}
+        self._fresh_at: dict[str, float] = {}  # t of each drone's newest pose that was not stale
         self._plan: list[PlanStep] = []
         self._drones: dict[str, _Drone] = {}
         self._run = 0
@@ -108,6 +112,8 @@ class FleetMission:
     def on_pose(self, pose: Pose) -> None:
         with self._lock:
             self._poses[pose.id] = pose
+            if not pose.stale:
+                self._fresh_at[pose.id] = pose.t
 
     def on_control(self, control: Control) -> Effects:
         with self._lock:
@@ -220,6 +226,8 @@ class FleetMission:
             return f"drone(s) {', '.join(unknown)} not served by this mission service (serving {', '.join(self.ids)})"
         for i in ids:
             stale = self._stale(i, now)
+            if stale is None and self._poses[i].stale:
+                stale = "the twin's pose is stale: no state from the drone"
             if stale is not None:
                 return f"drone {i}: {stale}"
             if not on_ground(self._poses[i]):
@@ -227,14 +235,16 @@ class FleetMission:
         return None
 
     def _stale(self, drone: str, now: float) -> str | None:
+        """Why the drone's twin pose cannot be trusted, or None: no fresh pose for `pose_max_age_s`."""
         pose = self._poses.get(drone)
         if pose is None:
             return "no twin pose: is the twin running?"
+        age = now - self._fresh_at.get(drone, -math.inf)
+        if age <= self.cfg.pose_max_age_s:
+            return None
         if pose.stale:
-            return "the twin's pose is stale: no state from the drone (link lost?)"
-        if now - pose.t > self.cfg.pose_max_age_s:
-            return f"no twin pose for {now - pose.t:.1f} s (is the twin running?)"
-        return None
+            return f"the twin's pose has been stale for over {self.cfg.pose_max_age_s:g} s: no state from the drone (link lost?)"
+        return f"no fresh twin pose for {age:.1f} s (is the twin running?)"
 
     def _begin(self, k: int, now: float) -> Effects:
         self._step = k

@@ -111,13 +111,19 @@ def test_no_outcome_in_time_and_a_stale_twin_stop_the_mission():
 
     rig = Rig(["1", "2", "3"])
     flown_to_step_1(rig)
-    rig.clock.now += 0.5
-    rig.core.on_pose(pose("2", rig.clock.now, z=0.8, state=FlightState.HOVERING, stale=True))
+    # A stale spell shorter than pose_max_age_s (3 s) passes; a longer one stops the mission.
+    fresh_until = rig.clock.now
+    for _ in range(2):
+        rig.clock.now += 1.4
+        for i in ("1", "3"):
+            rig.core.on_pose(pose(i, rig.clock.now, z=0.8, state=FlightState.HOVERING))
+        rig.core.on_pose(pose("2", rig.clock.now, z=0.8, state=FlightState.HOVERING, stale=True))
+        assert rig.core.tick().commands == []
+    rig.clock.now = fresh_until + 3.1
     out = rig.core.tick()
     assert texts(out) == {"1": ["stop"], "2": ["stop"], "3": ["stop"]}
-    assert (
-        rig.core.status().reason
-        == "step 1: drone 2: the twin's pose is stale: no state from the drone (link lost?)"
+    assert rig.core.status().reason == (
+        "step 1: drone 2: the twin's pose has been stale for over 3 s: no state from the drone (link lost?)"
     )
 
 
@@ -141,7 +147,12 @@ def test_a_mission_is_refused_unless_every_drone_is_served_fresh_and_on_the_grou
     rig = Rig(["1", "2", "3"])
     rig.clock.now += 5.0  # every pose is 5 s old
     rig.run(SEQUENCE)
-    assert rig.core.status().reason == "drone 1: no twin pose for 5.0 s (is the twin running?)"
+    assert rig.core.status().reason == "drone 1: no fresh twin pose for 5.0 s (is the twin running?)"
+
+    rig = Rig(["1", "2", "3"])
+    rig.core.on_pose(pose("3", rig.clock.now, y=3.0, stale=True))
+    rig.run(SEQUENCE)
+    assert rig.core.status().reason == "drone 3: the twin's pose is stale: no state from the drone"
 
     rig = Rig(["1", "2", "3"])
     rig.core.on_pose(pose("2", rig.clock.now, y=2.0, z=1.0, state=FlightState.HOVERING))
