@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Callable
 
 import zenoh
 
@@ -22,6 +23,8 @@ SERVICE = "mission"
 
 class MissionNode:
     """The served drones' poses and events into one FleetMission; its effects out through `apply`.
+
+    A controller token per drone is held exactly while the mission flies it, as rrn holds one.
 
     The session has the controllers' short lease: a frozen mission service loses its tokens soon,
     and each driver's deadman hovers and lands its drone.
@@ -50,7 +53,7 @@ class MissionNode:
                 if self._session is None:
                     continue
                 n += 1
-                self.apply(self.mission.tick())
+                self._step(self.mission.tick)
                 if n % ticks_per_status == 0:
                     self._publish_status()
         finally:
@@ -67,47 +70,51 @@ class MissionNode:
             event = codec.decode(sample.payload.to_bytes(), Event)
         except codec.DecodeError:
             return
-        self.apply(self.mission.on_event(keys.drone_id_of(str(sample.key_expr)), event))
+        drone = keys.drone_id_of(str(sample.key_expr))
+        self._step(lambda: self.mission.on_event(drone, event))
 
     def _on_control(self, sample: zenoh.Sample) -> None:
         try:
             control = parse_control(sample.payload.to_bytes())
         except ControlError as exc:
             log.warning("mission/control: %s", exc)
-            self.apply(self.mission.on_bad_control(f"mission/control: {exc}"))
+            reason = f"mission/control: {exc}"
+            self._step(lambda: self.mission.on_bad_control(reason))
             return
-        self.apply(self.mission.on_control(control))
+        self._step(lambda: self.mission.on_control(control))
 
     def _on_status_query(self, query: zenoh.Query) -> None:
         reply_msg(query, keys.mission_status(), self.mission.status())
 
     # ---- the one way out ---------------------------------------------------------
 
+    def _step(self, decide: Callable[[], Effects]) -> None:
+        """The core decides and its effects leave under one lock: a `stop` decided after a step's
+        commands can never overtake them on the way out."""
+        with self._send_lock:
+            self.apply(decide())
+
     def apply(self, out: Effects) -> None:
         session = self._session
         if session is None:
             return
-        # One sender at a time, so that commands leave in the order the core decided them.
         with self._send_lock:
-            self._follow_controllers(session)
+            flying = set(self.mission.flying_ids)
+            for drone in flying - set(self._controllers):  # before its first command
+                self._controllers[drone] = session.liveliness().declare_token(
+                    keys.alive_control(drone, SERVICE)
+                )
             for drone, command in out.commands:
                 log.info("drone %s: mission sends %s (token %s)", drone, command.sdk_text(), command.token)
                 put_bytes(session, keys.cmd(drone), codec.command_payload(command))
-            self._follow_controllers(session)
+            for drone in set(self._controllers) - flying:  # after its last command (the stop)
+                self._controllers.pop(drone).undeclare()
             if out.status_changed:
                 self._publish_status()
 
     def _publish_status(self) -> None:
         if self._session is not None:
             put_msg(self._session, keys.mission_status(), self.mission.status())
-
-    def _follow_controllers(self, session: zenoh.Session) -> None:
-        """Hold a controller token per drone exactly while the mission flies it, as rrn does."""
-        flying = set(self.mission.flying_ids)
-        for drone in flying - set(self._controllers):
-            self._controllers[drone] = session.liveliness().declare_token(keys.alive_control(drone, SERVICE))
-        for drone in set(self._controllers) - flying:
-            self._controllers.pop(drone).undeclare()
 
     # ---- the session's life ------------------------------------------------------
 
