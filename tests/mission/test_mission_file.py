@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from common.client import run as cli
 from common.missionfile import MissionError, load_mission, parse_mission, run_payload
 from services.mission.control import ControlError, parse_control
 from services.mission.plan import GoTo, Hover, Send, plan_of
@@ -107,3 +108,17 @@ def test_control_runs_a_mission_given_as_json_and_aborts_as_text_or_json():
 def test_a_mission_given_as_data_names_its_source():
     with pytest.raises(MissionError, match=r"^control: drones.1 step 1: "):
         parse_mission({"name": "x", "drones": {"1": ["forward 1"]}}, "control")
+
+
+def test_tello_cli_refuses_a_bad_mission_file_before_connecting(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = write(tmp_path, 'name = "m"\n[drones]\n1 = ["forward 5000"]\n')
+    # No router listens on this port: the file is refused before any connection is tried.
+    with pytest.raises(SystemExit) as exc:
+        cli(["--zenoh", "tcp/127.0.0.1:9", "mission", "run", str(path)])
+    assert exc.value.code == 2
+    assert f"error: mission {path}: drones.1 step 1: " in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli(["--zenoh", "tcp/127.0.0.1:9", "mission", "run"])
+    assert "mission run: give the mission FILE" in capsys.readouterr().err
