@@ -17,7 +17,7 @@ from deploy.run_all import parse_args
 from tests.support import ROOT
 
 STACK = ROOT / "deploy" / "tello.toml"
-SERVICES = ("sim", "driver", "twin", "rrn", "teleop")
+SERVICES = ("sim", "driver", "twin", "rrn", "mission", "teleop")
 
 
 def section_model(service: str) -> type[Section]:
