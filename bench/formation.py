@@ -225,10 +225,8 @@ class Bench:
             self.wired.probe(i).wait_landed(30.0)
         return end
 
-    def go_back(self) -> None:
-        end = self.start(self.back)
-        if end.state != "done":
-            raise RuntimeError(f"the return mission did not complete: {end.state}: {end.reason}")
+    def go_back(self) -> MissionStatus:
+        return self.start(self.back)
 
     def fly(self, n: int) -> RunResult:
         t0 = time.time()
@@ -255,12 +253,17 @@ def run(runs: int) -> dict[str, object]:
     mission = load_mission(MISSION)
     separation = GuardConfig().separation_m  # the driver runs with the guard's defaults on the map
     results: list[RunResult] = []
+    returns: list[dict[str, object]] = []  # return missions that did not complete (the bench stops there)
     with Stack("formation") as stack:
         bench = Bench(stack, mission)
         try:
             for n in range(1, runs + 1):
                 if n > 1:
-                    bench.go_back()
+                    back = bench.go_back()
+                    if back.state != "done":
+                        returns.append({"before_run": n, "state": back.state, "reason": back.reason})
+                        print(f"return mission before run {n}: {back.state}: {back.reason}", flush=True)
+                        break
                 result = bench.fly(n)
                 results.append(result)
                 print(f"run {n}: {result.state} in {result.seconds:g} s {result.reason or ''}", flush=True)
@@ -279,7 +282,9 @@ def run(runs: int) -> dict[str, object]:
         "map": str(WORLD.relative_to(ROOT)),
         "drones": len(mission.ids),
         "runs": runs,
+        "flown": len(results),
         "completed": sum(r.state == "done" for r in results),
+        "return_failures": returns,
         "failures": [
             {"run": r.run, "state": r.state, "reason": r.reason} for r in results if r.state != "done"
         ],
@@ -314,7 +319,10 @@ def report(result: dict[str, object]) -> None:
         f"min separation {result['min_separation_m']} m between drones {result['min_separation_pair']} "
         f"(guard separation {result['separation_m']} m: {'met' if result['separation_goal_met'] else 'NOT met'})"
     )
-    print(f"completed {result['completed']} of {result['runs']} runs; failures: {result['failures']}")
+    print(
+        f"completed {result['completed']} of {result['runs']} runs; failures: {result['failures']}; "
+        f"return missions that failed: {result['return_failures']}"
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
