@@ -15,11 +15,13 @@ wires them. Each run is started as `tello-cli mission run` starts one.
   sample of every run (the other drone's truth interpolated to the sample's
   time); goal: never below the driver guard's `separation_m`.
 
-The fleet lands where the triangle is; between two runs a return mission
-(not measured) flies the formation's changes backwards to the start points
-and lands there.
+Each run is a fresh stack, the drones powered on at their start points (the
+twins start there too). With --consecutive one stack flies every run: between
+two runs a return mission (not measured) flies the formation's changes
+backwards to the start points, and the twins' dead-reckoning error adds up
+from run to run (`twin_error_after_m`); written to formation_consecutive.json.
 
-    python bench/formation.py [--runs 3] [--quick]
+    python bench/formation.py [--runs 3] [--quick] [--consecutive]
 """
 
 from __future__ import annotations
@@ -79,6 +81,8 @@ class RunResult:
     seconds: float
     skews: list[StepSkew]
     closest: Closest | None
+    closest_after_s: float | None  # when the closest approach came, s after the mission was started
+    twin_error_m: float  # after the landing: the largest distance between a drone's twin pose and its truth
 
 
 def _step_of(token: str | int | None) -> tuple[int, int] | None:
@@ -234,14 +238,26 @@ class Bench:
         t1 = time.time()
         truths = {i: self.wired.probe(i).truth.snapshot() for i in self.ids}
         events = {i: self.wired.probe(i).events.snapshot() for i in self.ids}
+        closest = closest_approach(truths, t0, t1)
         return RunResult(
             n,
             end.state,
             end.reason,
             round(t1 - t0, 1),
             step_skews(end.run, n, self.names, events, truths),
-            closest_approach(truths, t0, t1),
+            closest,
+            round(closest.t - t0, 1) if closest is not None else None,
+            self.twin_error(),
         )
+
+    def twin_error(self) -> float:
+        worst = 0.0
+        for i in self.ids:
+            probe = self.wired.probe(i)
+            pose, truth = probe.pose(), probe.last_truth()
+            if pose is not None:
+                worst = max(worst, math.dist((pose.x, pose.y, pose.z), (truth.x, truth.y, truth.z)))
+        return round(worst, 3)
 
     def close(self) -> None:
         self.status.close()
@@ -249,29 +265,45 @@ class Bench:
         self.session.close()
 
 
-def run(runs: int) -> dict[str, object]:
+def _flown(bench: Bench, n: int) -> RunResult:
+    result = bench.fly(n)
+    print(f"run {n}: {result.state} in {result.seconds:g} s {result.reason or ''}", flush=True)
+    return result
+
+
+def run(runs: int, consecutive: bool) -> dict[str, object]:
     mission = load_mission(MISSION)
     separation = GuardConfig().separation_m  # the driver runs with the guard's defaults on the map
     results: list[RunResult] = []
     returns: list[dict[str, object]] = []  # return missions that did not complete (the bench stops there)
-    with Stack("formation") as stack:
-        bench = Bench(stack, mission)
-        try:
-            for n in range(1, runs + 1):
-                if n > 1:
-                    back = bench.go_back()
-                    if back.state != "done":
-                        returns.append({"before_run": n, "state": back.state, "reason": back.reason})
-                        print(f"return mission before run {n}: {back.state}: {back.reason}", flush=True)
+    if consecutive:
+        with Stack("formation") as stack:
+            bench = Bench(stack, mission)
+            try:
+                for n in range(1, runs + 1):
+                    if n > 1:
+                        back = bench.go_back()
+                        if back.state != "done":
+                            returns.append({"before_run": n, "state": back.state, "reason": back.reason})
+                            print(f"return mission before run {n}: {back.state}: {back.reason}", flush=True)
+                            break
+                    results.append(_flown(bench, n))
+                    if results[-1].state != "done":
                         break
-                result = bench.fly(n)
-                results.append(result)
-                print(f"run {n}: {result.state} in {result.seconds:g} s {result.reason or ''}", flush=True)
-                if result.state != "done":
-                    break
-        finally:
-            bench.close()
-        stack.check_alive()
+            finally:
+                bench.close()
+            stack.check_alive()
+    else:
+        for n in range(1, runs + 1):
+            with Stack("formation") as stack:
+                bench = Bench(stack, mission)
+                try:
+                    results.append(_flown(bench, n))
+                finally:
+                    bench.close()
+                stack.check_alive()
+            if results[-1].state != "done":
+                break
     skews = [s for r in results for s in r.skews]
     closest = [r.closest for r in results if r.closest is not None]
     worst = min(closest, key=lambda c: c.distance) if closest else None
@@ -282,6 +314,7 @@ def run(runs: int) -> dict[str, object]:
         "map": str(WORLD.relative_to(ROOT)),
         "drones": len(mission.ids),
         "runs": runs,
+        "consecutive": consecutive,
         "flown": len(results),
         "completed": sum(r.state == "done" for r in results),
         "return_failures": returns,
@@ -289,6 +322,16 @@ def run(runs: int) -> dict[str, object]:
             {"run": r.run, "state": r.state, "reason": r.reason} for r in results if r.state != "done"
         ],
         "seconds_per_run": [r.seconds for r in results],
+        "per_run": [
+            {
+                "run": r.run,
+                "min_separation_m": r.closest.distance if r.closest else None,
+                "pair": list(r.closest.pair) if r.closest else None,
+                "after_s": r.closest_after_s,
+                "twin_error_after_m": r.twin_error_m,
+            }
+            for r in results
+        ],
         "steps": [s.__dict__ for s in skews],
         "skew_arrival_ms": arrival,
         "skew_sent_ms": sent,
@@ -319,6 +362,15 @@ def report(result: dict[str, object]) -> None:
         f"min separation {result['min_separation_m']} m between drones {result['min_separation_pair']} "
         f"(guard separation {result['separation_m']} m: {'met' if result['separation_goal_met'] else 'NOT met'})"
     )
+    per_run: list[dict[str, object]] = result["per_run"]  # type: ignore[assignment]
+    reporting.print_table(
+        "per run",
+        ["run", "min separation m", "pair", "after s", "twin error after m"],
+        [
+            [r["run"], r["min_separation_m"], r["pair"], r["after_s"], r["twin_error_after_m"]]
+            for r in per_run
+        ],
+    )
     print(
         f"completed {result['completed']} of {result['runs']} runs; failures: {result['failures']}; "
         f"return missions that failed: {result['return_failures']}"
@@ -329,10 +381,15 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3, help="missions flown one after another (default 3)")
     parser.add_argument("--quick", action="store_true", help="one run")
+    parser.add_argument(
+        "--consecutive",
+        action="store_true",
+        help="one stack for every run, a return mission between runs (the twins' drift adds up)",
+    )
     args = parser.parse_args(argv)
-    result = run(1 if args.quick else args.runs)
+    result = run(1 if args.quick else args.runs, args.consecutive)
     report(result)
-    path = reporting.write_result("formation", result)
+    path = reporting.write_result("formation_consecutive" if args.consecutive else "formation", result)
     print(f"\nwrote {path}")
 
 
