@@ -7,10 +7,11 @@ clock ticks; every call returns the Effects to publish (commands per drone,
 whether the status changed). The rules:
 
 Start (`run`)
-- refused (status `refused`, with the reason) while a mission runs, when the
-  mission names a drone this service does not serve, or when a drone's twin
-  pose is stale, or its newest fresh one older than `pose_max_age_s`, or it
-  is not on the ground;
+- while a mission runs, another `run` is ignored (logged): the running one
+  goes on, its status unchanged;
+- refused (status `refused`, with the reason) when the mission names a drone
+  this service does not serve, or when a drone's twin pose is stale, or its
+  newest fresh one older than `pose_max_age_s`, or it is not on the ground;
 - otherwise step 0 begins: every drone is sent `takeoff` in the same call.
 
 Steps
