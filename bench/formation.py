@@ -298,12 +298,10 @@ def run(runs: int, consecutive: bool) -> dict[str, object]:
             with Stack("formation") as stack:
                 bench = Bench(stack, mission)
                 try:
-                    results.append(_flown(bench, n))
+                    results.append(_flown(bench, n))  # a stopped run is reported; the next one starts afresh
                 finally:
                     bench.close()
                 stack.check_alive()
-            if results[-1].state != "done":
-                break
     skews = [s for r in results for s in r.skews]
     closest = [r.closest for r in results if r.closest is not None]
     worst = min(closest, key=lambda c: c.distance) if closest else None
