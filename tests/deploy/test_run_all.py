@@ -236,7 +236,8 @@ def opts(**changes: object) -> Options:
 
 def test_every_service_serves_all_drones_with_the_stack_config():
     zenoh_for = {
-        n: "tcp/127.0.0.1:7500" for n in ("sim", "driver", "twin", "rrn", "mission", "viz", "recorder", "teleop")
+        n: "tcp/127.0.0.1:7500"
+        for n in ("sim", "driver", "twin", "rrn", "mission", "viz", "recorder", "teleop")
     }
     router, services, teleop = build_specs(opts(), zenoh_for, "deploy/router.json5")
     assert router.argv[-2:] == ["--listen", "tcp/127.0.0.1:7500"]
