@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
 
 import zenoh
@@ -19,6 +20,7 @@ from services.mission.fleet import Effects, FleetMission
 log = logging.getLogger(__name__)
 
 SERVICE = "mission"
+IDLE_TICK_S = 0.25  # no mission running: nothing to time but the status re-publication
 
 
 class MissionNode:
@@ -43,18 +45,18 @@ class MissionNode:
         )
 
     def run(self, stop: threading.Event) -> None:
-        """Serve until `stop` is set; the mission's clock ticks every `tick_s`."""
+        """Serve until `stop` is set; the clock ticks every `tick_s` while a mission runs, slower when idle
+        (a `run` sends its takeoffs from the control callback, not from a tick)."""
         self._bg.start()
         log.info("mission serving %s", ", ".join(self.mission.ids))
         try:
-            ticks_per_status = max(1, round(self.cfg.status_period_s / self.cfg.tick_s))
-            n = 0
-            while not stop.wait(self.cfg.tick_s):
+            next_status = time.monotonic() + self.cfg.status_period_s
+            while not stop.wait(self.cfg.tick_s if self.mission.running else IDLE_TICK_S):
                 if self._session is None:
                     continue
-                n += 1
                 self._step(self.mission.tick)
-                if n % ticks_per_status == 0:
+                if time.monotonic() >= next_status:
+                    next_status = time.monotonic() + self.cfg.status_period_s
                     self._publish_status()
         finally:
             self._bg.close()
