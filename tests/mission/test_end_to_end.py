@@ -3,7 +3,7 @@
 Three drones stand 1.5 m apart on the map (the guard's separation is 1 m). One
 mission flies to the end, started with `tello-cli mission run --wait`; one
 loses drone 2's link (the sim drops its replies) and the fleet hovers while the
-driver lands drone 2.
+driver lands drone 2; one is aborted with `tello-cli mission abort`.
 """
 
 from __future__ import annotations
@@ -125,6 +125,15 @@ def fleet(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Fleet]:
         procs.stop_all()
 
 
+def stop_sent(fleet: Fleet, drone: str, after: float) -> Event:
+    """The driver's `sent` of the mission's `stop` to `drone`, at most 0.5 s before `after` or later."""
+    return fleet.stack.events[drone].wait_for(
+        lambda e: e.type == "sent" and e.cmd == "stop" and e.source == "mission" and e.t >= after - 0.5,
+        5.0,
+        f"stop sent to drone {drone}",
+    )
+
+
 def step_of(event: Event) -> int:
     return int(str(event.token).split("-")[2])
 
@@ -201,7 +210,7 @@ def test_a_drone_losing_its_link_stops_the_mission_the_fleet_hovers_and_the_lost
         # The others were sent `stop` by the mission and hover; the driver lands drone 2 (lost link).
         for i in ("1", "3"):
             probe = fleet.stack.probe(i)
-            probe.wait_event(5.0, f"stop sent to drone {i}", type="sent", cmd="stop", source="mission")
+            stop_sent(fleet, i, t_abort)
             hover = probe.hover_after(t_abort, 10.0)
             assert hover.flying and hover.z > 0.5
         lost = fleet.stack.probe("2")
@@ -221,3 +230,26 @@ def test_a_drone_losing_its_link_stops_the_mission_the_fleet_hovers_and_the_lost
             fleet.stack.probe(i).wait_landed(GRACE_S + 15.0)
     finally:
         fleet.stack.fault(SimFaults(clear=True), drone="2")
+
+
+def test_tello_cli_aborts_a_running_mission_and_the_fleet_hovers(
+    fleet: Fleet, capsys: pytest.CaptureFixture[str]
+) -> None:
+    fleet.wait_ready()
+    path = fleet.write(
+        "long.toml", 'name = "long"\n[drones]\n' + "".join(f'{i} = ["hover 30"]\n' for i in IDS)
+    )
+    assert cli(["--zenoh", fleet.endpoint, "mission", "run", str(path)]) == 0
+    running = MissionStatus.model_validate_json(capsys.readouterr().out.splitlines()[-1])
+    fleet.status.wait_for(lambda s: s.run == running.run and s.step == 1, 40.0, "step 1 (the hover)")
+    assert cli(["--zenoh", fleet.endpoint, "mission", "abort"]) == 0
+    aborted = fleet.status.wait_for(lambda s: s.run == running.run and s.state == "aborted", 10.0, "aborted")
+    assert aborted.reason == "aborted by a client at step 1"
+    for i in IDS:
+        probe = fleet.stack.probe(i)
+        stop_sent(fleet, i, aborted.t)
+        assert probe.hover_after(aborted.t, 10.0).z > 0.5
+    assert cli(["--zenoh", fleet.endpoint, "mission", "status"]) == 0
+    assert MissionStatus.model_validate_json(capsys.readouterr().out.splitlines()[-1]).state == "aborted"
+    for i in IDS:  # nobody took over: each driver's deadman lands its drone
+        fleet.stack.probe(i).wait_landed(GRACE_S + 15.0)
