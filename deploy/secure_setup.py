@@ -6,7 +6,7 @@ Writes into deploy/secure/ (all git-ignored, mode 0600 because they hold passwor
   router.json5      router config: mutual TLS, usrpwd authentication, access_control (router.json5.in)
   <user>.json5      a client config per user: operator (may fly every drone), observer (may only
                     read), each pilot (may fly the drones its rights name), and one per service
-                    (driver, sim, twin, rrn, teleop)
+                    (driver, sim, twin, rrn, teleop, mission)
 
 Rights per drone (which pilot may fly which drone ids) come from `--pilot alice=1-3` flags or
 from the [security] table of a tello.toml (`pilots = { alice = "1-3", bob = "4" }`).
@@ -28,10 +28,10 @@ from deploy import secure_certs
 
 SECURE_DIR = Path(__file__).resolve().parent / "secure"
 TEMPLATE = SECURE_DIR / "router.json5.in"
-USERS = ("router", "operator", "observer", "driver", "sim", "twin", "rrn", "teleop")
+USERS = ("router", "operator", "observer", "driver", "sim", "twin", "rrn", "teleop", "mission")
 CLIENT_USERS = USERS[1:]
-# Users that fly every drone: the operator, and the services that command (teleop, rrn).
-FLY_ALL = ("operator", "teleop", "rrn")
+# Users that fly every drone: the operator, and the services that command (teleop, rrn, mission).
+FLY_ALL = ("operator", "teleop", "rrn", "mission")
 RETRY = {"period_init_ms": 200, "period_max_ms": 1000, "period_increase_factor": 1.5}
 
 

@@ -113,6 +113,28 @@ def test_only_the_operator_command_reaches_the_driver(sessions: dict[str, zenoh.
     assert inbox.wait_for(b"takeoff") == [b"takeoff"]
 
 
+def test_the_mission_service_flies_and_reports_but_only_the_operator_starts_a_mission(secure: SecureFiles):
+    users = ("operator", "observer", "driver", "mission", "twin")
+    opened = {user: zenoh.open(config_of(secure, user)) for user in users}
+    try:
+        commands = Inbox(opened["driver"], keys.cmd("2"))
+        controls = Inbox(opened["mission"], keys.mission_control())
+        status = Inbox(opened["observer"], keys.mission_status())
+        time.sleep(0.5)
+        opened["mission"].put(keys.cmd("2"), b"takeoff")
+        opened["observer"].put(keys.mission_control(), b"observer-run")
+        opened["twin"].put(keys.mission_control(), b"twin-run")
+        opened["operator"].put(keys.mission_control(), b"operator-run")
+        opened["twin"].put(keys.mission_status(), b"forged")
+        opened["mission"].put(keys.mission_status(), b"real")
+        assert commands.wait_for(b"takeoff") == [b"takeoff"]
+        assert controls.wait_for(b"operator-run") == [b"operator-run"]
+        assert status.wait_for(b"real") == [b"real"]
+    finally:
+        for session in opened.values():
+            session.close()
+
+
 def test_only_the_driver_may_publish_state(sessions: dict[str, zenoh.Session]):
     # The reader is the twin: a session's own puts reach its own subscribers without the router.
     inbox = Inbox(sessions["twin"], keys.state("1"))
