@@ -42,7 +42,7 @@ import tempfile
 import threading
 import time
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TextIO
 
@@ -53,6 +53,7 @@ from bench.chaos_invariants import (
     DroneRecord,
     Interval,
     Issue,
+    Observed,
     Recording,
     Sample,
     Violation,
@@ -705,7 +706,7 @@ def intervals(chaos: Chaos, recorder: Recorder, end: float) -> dict[str, DroneRe
     return out
 
 
-def soak(opts: Options) -> dict[str, object]:
+def soak(opts: Options) -> SoakResult:
     ids = [str(n) for n in range(1, opts.drones + 1)]
     schedule = make_schedule(opts.seed, opts.seconds, ids, opts.mean_gap_s)
     opts.out.parent.mkdir(parents=True, exist_ok=True)
@@ -721,7 +722,16 @@ def soak(opts: Options) -> dict[str, object]:
             procs.stop_all()
 
 
-def _soak(opts, ids, schedule, run, procs, tmp, log_file, log_path) -> dict[str, object]:  # type: ignore[no-untyped-def]
+def _soak(
+    opts: Options,
+    ids: list[str],
+    schedule: list[Fault],
+    run: RunAll,
+    procs: Processes,
+    tmp: Path,
+    log_file: TextIO,
+    log_path: Path,
+) -> SoakResult:
     for fault in schedule:
         log_file.write(json.dumps({"schedule": fault.as_dict()}) + "\n")
     wait_for_port(run.port, 90.0)
@@ -825,46 +835,87 @@ def restart_violations(chaos: Chaos, run: RunAll) -> list[Violation]:
     return out
 
 
-def summary(opts, schedule, chaos, flyer, violations, seen, elapsed, log_path) -> dict[str, object]:  # type: ignore[no-untyped-def]
+@dataclass(frozen=True)
+class Recovery:
+    """How long one kind of fault took to recover from, s after its end, over its `n` faults."""
+
+    n: int
+    p50: float
+    p99: float
+    max: float
+
+
+@dataclass(frozen=True)
+class ReportedBounds:
+    grace_s: float = GRACE_S
+    idle_limit_s: float = IDLE_LIMIT_S
+    watchdog_s: float = WATCHDOG_S
+    pacing_s: float = PACING_S
+    recover_limit_s: float = RECOVER_LIMIT_S
+
+
+@dataclass
+class SoakResult:
+    """bench/results/<name>.json (beside "machine")."""
+
+    command: str
+    seed: int
+    seconds: float
+    drones: int
+    schedule_log: str
+    faults_scheduled: int
+    faults_injected: int
+    faults_by_kind: dict[str, int]
+    violations: int
+    violations_by_kind: dict[str, int]
+    violation_details: list[Violation]
+    recovery_s_by_kind: dict[str, Recovery]
+    observed: Observed
+    flown: dict[str, int]
+    bounds: ReportedBounds = field(default_factory=ReportedBounds)
+
+
+def recovery(values_ms: list[float]) -> Recovery:
+    p = percentiles(values_ms)
+    return Recovery(len(values_ms), *(round(p[q] / 1000.0, 2) for q in ("p50", "p99", "max")))
+
+
+def summary(
+    opts: Options,
+    schedule: list[Fault],
+    chaos: Chaos,
+    flyer: Flyer,
+    violations: list[Violation],
+    seen: Observed,
+    elapsed: float,
+    log_path: Path,
+) -> SoakResult:
     by_kind: dict[str, int] = defaultdict(int)
-    recovery: dict[str, list[float]] = defaultdict(list)
+    recovery_ms: dict[str, list[float]] = defaultdict(list)
     for a in chaos.applied:
         by_kind[a.fault.what] += 1
         if a.recovery_s is not None:
-            recovery[a.fault.what].append(a.recovery_s * 1000.0)
+            recovery_ms[a.fault.what].append(a.recovery_s * 1000.0)
     v_kinds: dict[str, int] = defaultdict(int)
     for v in violations:
         v_kinds[v.kind] += 1
-    return {
-        "command": f"python -m bench.chaos_soak --seconds {opts.seconds:g} --drones {opts.drones} "
+    return SoakResult(
+        command=f"python -m bench.chaos_soak --seconds {opts.seconds:g} --drones {opts.drones} "
         f"--seed {opts.seed} --mean-gap {opts.mean_gap_s:g} --name {opts.name}",
-        "seed": opts.seed,
-        "seconds": round(elapsed, 1),
-        "drones": opts.drones,
-        "schedule_log": str(log_path.relative_to(ROOT)) if log_path.is_relative_to(ROOT) else str(log_path),
-        "faults_scheduled": len(schedule),
-        "faults_injected": sum(by_kind.values()),
-        "faults_by_kind": dict(sorted(by_kind.items())),
-        "violations": len(violations),
-        "violations_by_kind": dict(sorted(v_kinds.items())),
-        "violation_details": [v.__dict__ for v in violations],
-        "recovery_s_by_kind": {
-            k: {
-                "n": len(v),
-                **{q: round(x / 1000.0, 2) for q, x in percentiles(v).items() if q in ("p50", "p99", "max")},
-            }
-            for k, v in sorted(recovery.items())
-        },
-        "observed": seen.__dict__,
-        "flown": dict(sorted(flyer.counts.items())),
-        "bounds": {
-            "grace_s": GRACE_S,
-            "idle_limit_s": IDLE_LIMIT_S,
-            "watchdog_s": WATCHDOG_S,
-            "pacing_s": PACING_S,
-            "recover_limit_s": RECOVER_LIMIT_S,
-        },
-    }
+        seed=opts.seed,
+        seconds=round(elapsed, 1),
+        drones=opts.drones,
+        schedule_log=str(log_path.relative_to(ROOT)) if log_path.is_relative_to(ROOT) else str(log_path),
+        faults_scheduled=len(schedule),
+        faults_injected=sum(by_kind.values()),
+        faults_by_kind=dict(sorted(by_kind.items())),
+        violations=len(violations),
+        violations_by_kind=dict(sorted(v_kinds.items())),
+        violation_details=violations,
+        recovery_s_by_kind={k: recovery(v) for k, v in sorted(recovery_ms.items())},
+        observed=seen,
+        flown=dict(sorted(flyer.counts.items())),
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -875,17 +926,17 @@ def main(argv: list[str] | None = None) -> int:
         "faults injected and recovery (s after the fault's end)",
         ["fault", "n", "p50", "p99", "max"],
         [
-            [k, n, *(result["recovery_s_by_kind"].get(k, {}).get(q, "-") for q in ("p50", "p99", "max"))]  # type: ignore[union-attr]
-            for k, n in result["faults_by_kind"].items()  # type: ignore[union-attr]
+            [k, n, *((r.p50, r.p99, r.max) if (r := result.recovery_s_by_kind.get(k)) else ("-",) * 3)]
+            for k, n in result.faults_by_kind.items()
         ],
     )
-    print(f"violations: {result['violations']} {result['violations_by_kind']}")
-    for v in result["violation_details"]:  # type: ignore[union-attr]
-        print(f"  {v['kind']} drone {v['drone']} at {v['t']:.1f}: {v['detail']}")
-    print(f"observed: {result['observed']}; flown: {result['flown']}")
-    opts.out.write_text(json.dumps({**result, "machine": machine()}, indent=2) + "\n")
+    print(f"violations: {result.violations} {result.violations_by_kind}")
+    for v in result.violation_details:
+        print(f"  {v.kind} drone {v.drone} at {v.t:.1f}: {v.detail}")
+    print(f"observed: {asdict(result.observed)}; flown: {result.flown}")
+    opts.out.write_text(json.dumps({**asdict(result), "machine": machine()}, indent=2) + "\n")
     print(f"wrote {opts.out}")
-    return 0 if result["violations"] == 0 else 1
+    return 0 if result.violations == 0 else 1
 
 
 if __name__ == "__main__":

@@ -7,16 +7,29 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypedDict, TypeVar
 
 import numpy as np
+from pydantic import BaseModel
 
 from common import codec
 from tests.support.procstat import ProcSampler, Usage
 
-__all__ = ["ProcSampler", "Profile", "Usage", "decode_all", "percentiles", "profile", "py_spy"]
+__all__ = ["Percentiles", "ProcSampler", "Profile", "Usage", "decode_all", "percentiles", "profile", "py_spy"]
+
+M = TypeVar("M", bound=BaseModel)
 
 
-def percentiles(values_ms: Sequence[float]) -> dict[str, float]:
+class Percentiles(TypedDict):
+    """A distribution's figures in ms, as every result file holds them."""
+
+    p50: float
+    p90: float
+    p99: float
+    max: float
+
+
+def percentiles(values_ms: Sequence[float]) -> Percentiles:
     """p50/p90/p99/max of a list of milliseconds, rounded to µs."""
     if not len(values_ms):
         return {"p50": float("nan"), "p90": float("nan"), "p99": float("nan"), "max": float("nan")}
@@ -29,9 +42,9 @@ def percentiles(values_ms: Sequence[float]) -> dict[str, float]:
     }
 
 
-def decode_all(raw: list[tuple[float, bytes]], model: type) -> list[tuple[float, object]]:
+def decode_all(raw: list[tuple[float, bytes]], model: type[M]) -> list[tuple[float, M]]:
     """Decode (arrival, payload) pairs after the measurement, so callbacks stay cheap while it runs."""
-    out = []
+    out: list[tuple[float, M]] = []
     for t, payload in raw:
         try:
             out.append((t, codec.decode(payload, model)))
@@ -60,7 +73,7 @@ def profile(pids: dict[str, int], seconds: float, out_dir: Path, top: int = 8) -
     if exe is None:
         return []
     out_dir.mkdir(parents=True, exist_ok=True)
-    runs = {}
+    runs: dict[str, tuple[Path, subprocess.Popen[bytes]]] = {}
     for name, pid in pids.items():
         raw = out_dir / f"profile_{name}.txt"
         runs[name] = (

@@ -7,8 +7,9 @@ import json
 import os
 import platform
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 
@@ -20,7 +21,17 @@ def zenoh_version() -> str:
     return importlib.metadata.version("eclipse-zenoh")
 
 
-def machine() -> dict[str, object]:
+class Machine(TypedDict):
+    """Where and when a result was measured, under "machine" in every result file."""
+
+    cores: int | None
+    load_avg_1_5_15: list[float]
+    python: str
+    zenoh: str
+    utc: str
+
+
+def machine() -> Machine:
     load = os.getloadavg()
     return {
         "cores": os.cpu_count(),
@@ -31,7 +42,7 @@ def machine() -> dict[str, object]:
     }
 
 
-def write_result(name: str, data: dict[str, object]) -> Path:
+def write_result(name: str, data: Mapping[str, object]) -> Path:
     """bench/results/<name>.json, with the machine's description under "machine"."""
     RESULTS.mkdir(parents=True, exist_ok=True)
     path = RESULTS / f"{name}.json"

@@ -17,6 +17,9 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import TypeVar
+
+from pydantic import BaseModel, ConfigDict
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -46,9 +49,102 @@ def run_one(name: str, quick: bool) -> tuple[bool, float]:
     return rc == 0, took
 
 
-def load(name: str) -> dict[str, object] | None:
+class Read(BaseModel):
+    """What the report reads of a result file; the rest of the file is passed over."""
+
+    model_config = ConfigDict(extra="ignore")
+
+
+class Spread(Read):
+    p50: float
+    p99: float
+
+
+class CmdLatency(Read):
+    n: int
+    project_ms: Spread
+    raw_ms: Spread
+    djitellopy_ms: Spread | None = None
+    fast_tick_ms: float | None = None
+    project_fast_tick_ms: Spread | None = None
+    zenoh_relay_ms: Spread | None = None
+    added_p50_ms: float
+    added_p99_ms: float
+
+
+class StateLatency(Read):
+    n: int
+    p50_ms: float
+    p99_ms: float
+
+
+class ScaleRow(Read):
+    drones: int
+    frames_sent: int
+    frames_received: int
+    lag_p50_ms: float
+    lag_p99_ms: float
+    cpu: dict[str, float]
+    rss_mb: dict[str, float]
+
+
+class Scale(Read):
+    rows: list[ScaleRow]
+
+
+class Route(Read):
+    path_m: float
+    final_error_m: float
+    mean_error_m: float
+    max_error_m: float
+    max_error_pct_of_path: float | None = None
+    baseline_final_error_m: float
+    flight_state_agreement: float | None = None
+
+
+class TwinAccuracy(Read):
+    routes: dict[str, Route]
+
+
+class IdleCost(Read):
+    seconds: float
+    cpu: dict[str, float]
+    total_cpu_percent: float
+
+
+class RrnMode(Read):
+    repeats: int | None = None
+    mean_deviation_per_command: list[float] = []
+    completed: dict[str, int] = {}
+
+
+class RrnExperiment(Read):
+    open_loop: RrnMode | None = None
+    closed_loop: RrnMode | None = None
+
+
+class Machine(Read):
+    utc: str
+    load_avg_1_5_15: list[float]
+
+
+class LoadRow(Read):
+    load_avg_1m: float | None = None
+
+
+class Written(Read):
+    """When a file was written: its machine record, and the load while measuring where its rows have it."""
+
+    machine: Machine | None = None
+    rows: list[LoadRow] = []
+
+
+R = TypeVar("R", bound=Read)
+
+
+def load(name: str, form: type[R]) -> R | None:
     path = reporting.RESULTS / f"{name}.json"
-    return json.loads(path.read_text()) if path.exists() else None
+    return form.model_validate(json.loads(path.read_text())) if path.exists() else None
 
 
 Row = tuple[str, str, str, str]  # figure, measured, goal, met ("yes", "NO" or "")
@@ -61,115 +157,110 @@ def _met(ok: bool) -> str:
 def summary() -> list[Row]:
     """Every headline figure in the result files, with its goal from issue #9 where it has one."""
     out: list[Row] = []
-    if r := load("cmd_latency"):
-        p, raw = r["project_ms"], r["raw_ms"]
+    if c := load("cmd_latency", CmdLatency):
+        p, raw = c.project_ms, c.raw_ms
         out += [
-            (f"command put -> datagram p50 / p99, {r['n']} rc (ms)", f"{p['p50']} / {p['p99']}", "", ""),
-            ("raw UDP socket p50 / p99 (ms)", f"{raw['p50']} / {raw['p99']}", "", ""),
+            (f"command put -> datagram p50 / p99, {c.n} rc (ms)", f"{p.p50} / {p.p99}", "", ""),
+            ("raw UDP socket p50 / p99 (ms)", f"{raw.p50} / {raw.p99}", "", ""),
         ]
-        if "djitellopy_ms" in r:
-            d = r["djitellopy_ms"]
-            out.append(("djitellopy send_rc_control p50 / p99 (ms)", f"{d['p50']} / {d['p99']}", "", ""))
-        if "project_fast_tick_ms" in r:
-            f = r["project_fast_tick_ms"]
+        if d := c.djitellopy_ms:
+            out.append(("djitellopy send_rc_control p50 / p99 (ms)", f"{d.p50} / {d.p99}", "", ""))
+        if f := c.project_fast_tick_ms:
             out.append(
                 (
-                    f"the same with the driver's tick at {r['fast_tick_ms']} ms (default 10) p50 / p99 (ms)",
-                    f"{f['p50']} / {f['p99']}",
+                    f"the same with the driver's tick at {c.fast_tick_ms} ms (default 10) p50 / p99 (ms)",
+                    f"{f.p50} / {f.p99}",
                     "",
                     "",
                 )
             )
-        if "zenoh_relay_ms" in r:
-            z = r["zenoh_relay_ms"]
-            out.append(("bare Zenoh relay (floor) p50 / p99 (ms)", f"{z['p50']} / {z['p99']}", "", ""))
+        if z := c.zenoh_relay_ms:
+            out.append(("bare Zenoh relay (floor) p50 / p99 (ms)", f"{z.p50} / {z.p99}", "", ""))
         out.append(
             (
                 "command latency added over raw UDP p50 / p99 (ms)",
-                f"{r['added_p50_ms']} / {r['added_p99_ms']}",
+                f"{c.added_p50_ms} / {c.added_p99_ms}",
                 "<= 1 / <= 3",
-                _met(r["added_p50_ms"] <= 1.0 and r["added_p99_ms"] <= 3.0),
+                _met(c.added_p50_ms <= 1.0 and c.added_p99_ms <= 3.0),
             )
         )
-    if r := load("state_latency"):
+    if s := load("state_latency", StateLatency):
         out.append(
             (
-                f"state datagram -> twin pose p50 / p99, {r['n']} frames (ms)",
-                f"{r['p50_ms']} / {r['p99_ms']}",
+                f"state datagram -> twin pose p50 / p99, {s.n} frames (ms)",
+                f"{s.p50_ms} / {s.p99_ms}",
                 "p99 <= 5",
-                _met(r["p99_ms"] <= 5.0),
+                _met(s.p99_ms <= 5.0),
             )
         )
-    if r := load("scale"):
-        for row in r["rows"]:
-            lost = row["frames_sent"] - row["frames_received"]
-            cpu = ", ".join(f"{k} {v:.0f}" for k, v in row["cpu"].items() if k != "bench")
-            rss = ", ".join(f"{k} {v:.0f}" for k, v in row["rss_mb"].items() if k != "bench")
-            goal = "0 lost, p99 <= 50" if row["drones"] == 200 else ""
-            met = _met(lost == 0 and row["lag_p99_ms"] <= 50.0) if goal else ""
+    if sc := load("scale", Scale):
+        for row in sc.rows:
+            lost = row.frames_sent - row.frames_received
+            cpu = ", ".join(f"{k} {v:.0f}" for k, v in row.cpu.items() if k != "bench")
+            rss = ", ".join(f"{k} {v:.0f}" for k, v in row.rss_mb.items() if k != "bench")
+            goal = "0 lost, p99 <= 50" if row.drones == 200 else ""
+            met = _met(lost == 0 and row.lag_p99_ms <= 50.0) if goal else ""
             out.append(
                 (
-                    f"{row['drones']} drones: lost of sent; pose lag p50 / p99 (ms); CPU %; RSS MB",
-                    f"{lost} of {row['frames_sent']}; {row['lag_p50_ms']} / {row['lag_p99_ms']}; {cpu}; {rss}",
+                    f"{row.drones} drones: lost of sent; pose lag p50 / p99 (ms); CPU %; RSS MB",
+                    f"{lost} of {row.frames_sent}; {row.lag_p50_ms} / {row.lag_p99_ms}; {cpu}; {rss}",
                     goal,
                     met,
                 )
             )
-    if r := load("twin_accuracy"):
-        for name, route in r["routes"].items():
-            pct = route.get("max_error_pct_of_path")
+    if t := load("twin_accuracy", TwinAccuracy):
+        for name, route in t.routes.items():
             out.append(
                 (
-                    f"twin {name} ({route['path_m']} m): final / mean / max error (m); thesis estimator final; "
+                    f"twin {name} ({route.path_m} m): final / mean / max error (m); thesis estimator final; "
                     "flight state agreement %",
-                    f"{route['final_error_m']} / {route['mean_error_m']} / {route['max_error_m']} ({pct} % of path); "
-                    f"{route['baseline_final_error_m']}; {route['flight_state_agreement']}",
-                    *_twin_goal(name, route),
+                    f"{route.final_error_m} / {route.mean_error_m} / {route.max_error_m} "
+                    f"({route.max_error_pct_of_path} % of path); "
+                    f"{route.baseline_final_error_m}; {route.flight_state_agreement}",
+                    *_twin_goal(route),
                 )
             )
-    if r := load("idle_cost"):
-        cpu = ", ".join(f"{k} {v}" for k, v in r["cpu"].items())
+    if i := load("idle_cost", IdleCost):
+        cpu = ", ".join(f"{k} {v}" for k, v in i.cpu.items())
         out.append(
             (
-                f"idle CPU %, 1 drone hovering, {r['seconds']:.0f} s",
-                f"total {r['total_cpu_percent']} ({cpu})",
+                f"idle CPU %, 1 drone hovering, {i.seconds:.0f} s",
+                f"total {i.total_cpu_percent} ({cpu})",
                 "",
                 "",
             )
         )
-    if r := load("rrn_experiment"):
-        for mode in ("open_loop", "closed_loop"):
-            m = r.get(mode)
-            if not isinstance(m, dict):
+    if r := load("rrn_experiment", RrnExperiment):
+        for mode, m in (("open_loop", r.open_loop), ("closed_loop", r.closed_loop)):
+            if m is None:
                 continue
-            dev = m.get("mean_deviation_per_command") or []
-            done = m.get("completed", {})
+            dev = m.mean_deviation_per_command
             out.append(
                 (
-                    f"RRN {mode.replace('_', ' ')}, {m.get('repeats')} repeats: final mean deviation (m); "
+                    f"RRN {mode.replace('_', ' ')}, {m.repeats} repeats: final mean deviation (m); "
                     "completed at r = 0.3 / 0.4 / 0.5 m",
-                    f"{dev[-1] if dev else '?'}; {' / '.join(str(done.get(k)) for k in ('0.3', '0.4', '0.5'))}",
-                    *(_rrn_goal(m, dev) if mode == "closed_loop" else ("", "")),
+                    f"{dev[-1] if dev else '?'}; {' / '.join(str(m.completed.get(k)) for k in ('0.3', '0.4', '0.5'))}",
+                    *(_rrn_goal(m) if mode == "closed_loop" else ("", "")),
                 )
             )
     return out
 
 
-def _twin_goal(name: str, route: dict[str, float]) -> tuple[str, str]:
+def _twin_goal(route: Route) -> tuple[str, str]:
     """Issue #4's accuracy goals, for the thesis's routes: final <= 10 cm, error <= 5 % of the path, states >= 95 %."""
-    if route.get("flight_state_agreement") is None:
+    if route.flight_state_agreement is None:
         return "", ""
     ok = (
-        route["final_error_m"] <= 0.10
-        and route["max_error_m"] <= 0.05 * route["path_m"]
-        and route["flight_state_agreement"] >= 95.0
+        route.final_error_m <= 0.10
+        and route.max_error_m <= 0.05 * route.path_m
+        and route.flight_state_agreement >= 95.0
     )
     return "final <= 0.10, max <= 5 % of path, states >= 95 %", _met(ok)
 
 
-def _rrn_goal(m: dict[str, object], dev: list[float]) -> tuple[str, str]:
-    done: dict[str, int] = m.get("completed", {})  # type: ignore[assignment]
-    ok = bool(dev) and dev[-1] <= 0.10 and done.get("0.3") == m.get("repeats")
+def _rrn_goal(m: RrnMode) -> tuple[str, str]:
+    dev = m.mean_deviation_per_command
+    ok = bool(dev) and dev[-1] <= 0.10 and m.completed.get("0.3") == m.repeats
     return "final <= 0.10; all complete at 0.3", _met(ok)
 
 
@@ -177,14 +268,15 @@ def measured_when() -> str:
     """When each result file was written and the machine's 1-minute load average then."""
     parts = []
     for name in SUITE:
-        r = load(name)
-        m = r.get("machine") if r else None
-        loads = [row["load_avg_1m"] for row in r.get("rows", []) if "load_avg_1m" in row] if r else []
-        if isinstance(m, dict) and loads:
-            parts.append(f"{name} {m['utc'][11:16]} UTC load {min(loads)}-{max(loads)} while measuring")
-        elif isinstance(m, dict):
-            parts.append(f"{name} {m['utc'][11:16]} UTC load {m['load_avg_1_5_15'][0]}")
-        elif r is not None:
+        w = load(name, Written)
+        if w is None:
+            continue
+        loads = [row.load_avg_1m for row in w.rows if row.load_avg_1m is not None]
+        if w.machine and loads:
+            parts.append(f"{name} {w.machine.utc[11:16]} UTC load {min(loads)}-{max(loads)} while measuring")
+        elif w.machine:
+            parts.append(f"{name} {w.machine.utc[11:16]} UTC load {w.machine.load_avg_1_5_15[0]}")
+        else:
             parts.append(f"{name} (no machine record)")
     return "; ".join(parts)
 

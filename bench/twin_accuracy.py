@@ -25,6 +25,7 @@ import argparse
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 
@@ -62,6 +63,27 @@ class RouteScore:
     baseline_final_error_m: float
     baseline_mean_error_m: float
     flight_state_agreement: float  # % of scored frames
+
+
+class RouteResult(TypedDict):
+    """One route's figures in bench/results/twin_accuracy.json: means over the seeds, in m unless named."""
+
+    path_m: float
+    final_error_m: float
+    mean_error_m: float
+    max_error_m: float
+    baseline_final_error_m: float
+    flight_state_agreement: float | None  # % of scored frames; None where no state of the table is right
+    baseline_mean_error_m: float
+    final_error_pct_of_path: float
+    max_error_pct_of_path: float
+    improvement_final: float  # the thesis estimator's final error over the twin's
+    worst_final_error_m: float
+
+
+class TwinAccuracy(TypedDict):
+    routes: dict[str, RouteResult]
+    seeds: int
 
 
 def baseline_track(f: routes.Flight) -> np.ndarray:
@@ -109,8 +131,8 @@ def plot(name: str, f: routes.Flight, out: Path) -> None:
     plt.close(fig)
 
 
-def run(seeds: int = 5, plots: bool = True) -> dict[str, object]:
-    scored: dict[str, dict[str, float | None]] = {}
+def run(seeds: int = 5, plots: bool = True) -> TwinAccuracy:
+    scored: dict[str, RouteResult] = {}
     for name, route in {**THESIS_ROUTES, **EXTRA_ROUTES}.items():
         scores = []
         for seed in range(seeds):
@@ -143,8 +165,7 @@ def run(seeds: int = 5, plots: bool = True) -> dict[str, object]:
     return {"routes": scored, "seeds": seeds}
 
 
-def report(result: dict[str, object]) -> None:
-    table: dict[str, dict[str, float]] = result["routes"]  # type: ignore[assignment]
+def report(result: TwinAccuracy) -> None:
     rows = [
         [
             name,
@@ -157,7 +178,7 @@ def report(result: dict[str, object]) -> None:
             f"x{r['improvement_final']}",
             r["flight_state_agreement"],
         ]
-        for name, r in table.items()
+        for name, r in result["routes"].items()
     ]
     reporting.print_table(
         f"Twin accuracy vs sim truth, mean of {result['seeds']} seeds (m)",

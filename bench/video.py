@@ -52,7 +52,34 @@ SIZES = [(160, 120), (320, 240), (960, 720)]
 GOAL_DRIVER_P99_MS = 5.0
 
 
-def cost_per_frame(width: int, height: int, frames: int) -> dict[str, float]:
+class FrameCost(TypedDict):
+    render_ms: float
+    encode_ms: float
+    cpu_pct_per_stream_30fps: float
+
+
+class Fleet(TypedDict):
+    """fleet()'s figures: CPU in % of one core from /proc over the window, frames per second per drone."""
+
+    drones: int
+    size: str
+    sim_cpu_pct: float
+    driver_cpu_pct: float
+    sim_cpu_pct_per_stream: float
+    driver_cpu_pct_per_stream: float
+    fps_per_drone_min: float
+    fps_per_drone_mean: float
+    sim_rss_mb: float | None
+
+
+class DriverShare(TypedDict):
+    """The driver's own datagram in -> published figures (VideoHealth), None before any frame."""
+
+    p50: float | None
+    p99: float | None
+
+
+def cost_per_frame(width: int, height: int, frames: int) -> FrameCost:
     camera = Camera(width, height, Room())
     enc = Encoder(width, height, 30.0, 30)
     render = encode = 0.0
@@ -73,7 +100,7 @@ def cost_per_frame(width: int, height: int, frames: int) -> dict[str, float]:
     }
 
 
-def fleet(n: int, size: str, seconds: float) -> dict[str, object]:
+def fleet(n: int, size: str, seconds: float) -> Fleet:
     bases = private_bases()
     ids = [str(i) for i in range(1, n + 1)]
     counts: dict[str, int] = {i: 0 for i in ids}
@@ -123,10 +150,10 @@ class Latency(TypedDict):
 
     size: str
     frames: int
-    through_driver_and_zenoh_ms: dict[str, float]
-    straight_udp_ms: dict[str, float]
-    driver_plus_router_ms: dict[str, float]
-    driver_own_ms: dict[str, float | None]
+    through_driver_and_zenoh_ms: measurement.Percentiles
+    straight_udp_ms: measurement.Percentiles
+    driver_plus_router_ms: measurement.Percentiles
+    driver_own_ms: DriverShare
     goal_driver_p99_ms: float
     goal_met: bool
     received: int
@@ -216,7 +243,7 @@ def latency(width: int, height: int, count: int) -> Latency:
     }
 
 
-def driver_share(session: zenoh.Session) -> dict[str, float | None]:
+def driver_share(session: zenoh.Session) -> DriverShare:
     """The driver's own measure of datagram in -> access unit published, from its status."""
     for reply in session.get(keys.driver_status("1"), timeout=2.0):
         if reply.ok is not None:

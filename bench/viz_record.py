@@ -18,6 +18,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TypedDict
 
 import msgpack
 
@@ -29,9 +30,45 @@ from common import keys  # noqa: E402
 from common.models import StateFrame  # noqa: E402
 from common.session import msgpack_publisher  # noqa: E402
 from tests.support import free_tcp_port, wait_for_port, wait_until  # noqa: E402
-from tests.viz.foxglove_ws import FoxgloveClient, protobuf_class  # noqa: E402
+from tests.viz.foxglove_ws import FoxgloveClient, Received, protobuf_class  # noqa: E402
 
 HZ = 10.0
+
+
+class Bridge(TypedDict):
+    """bridge()'s figures: latency is the client's receive time minus the pose's stamp."""
+
+    drones: int
+    hz: float
+    seconds: float
+    poses_sent: int
+    poses_received: int
+    dropped: int
+    latency_ms: measurement.Percentiles
+    viz_cpu_percent: float | None
+    viz_rss_mb: float | None
+
+
+class Recorded(TypedDict):
+    """recorder()'s figures: what was put, what the MCAP files kept, and what that cost."""
+
+    drones: int
+    hz_per_key: float
+    keys_per_drone: int
+    seconds: float
+    messages_sent: int
+    messages_recorded: int
+    bytes: int
+    bytes_per_drone_minute: int
+    recorder_cpu_percent: float | None
+    recorder_rss_mb: float | None
+
+
+class VizRecord(TypedDict):
+    """bench/results/viz_record.json."""
+
+    bridge: Bridge
+    recorder: Recorded
 
 
 def _pose(drone: str, n: int, t: float) -> bytes:
@@ -66,7 +103,7 @@ def _paced(seconds: float, put_tick: Callable[[int, float], object]) -> int:
     return n
 
 
-def bridge(drones: int, seconds: float) -> dict[str, object]:
+def bridge(drones: int, seconds: float) -> Bridge:
     ids = [str(i) for i in range(1, drones + 1)]
     port = free_tcp_port()
     with Stack("viz") as stack:
@@ -82,7 +119,7 @@ def bridge(drones: int, seconds: float) -> dict[str, object]:
                 adv = client.wait_for_topics({f"/viz/{i}/pose" for i in ids}, 30.0)
                 client.subscribe(list(adv.values()))
                 client.pump(1.0)
-                received: list = []
+                received: list[Received] = []
                 stop = threading.Event()
 
                 def reader() -> None:
@@ -117,7 +154,7 @@ def bridge(drones: int, seconds: float) -> dict[str, object]:
     }
 
 
-def recorder(drones: int, seconds: float) -> dict[str, object]:
+def recorder(drones: int, seconds: float) -> Recorded:
     from services.recorder.reader import read_recording
 
     ids = [str(i) for i in range(1, drones + 1)]
@@ -190,7 +227,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true", help="10 s each")
     args = parser.parse_args(argv)
     seconds = 10.0 if args.quick else args.seconds
-    result = {"bridge": bridge(50, seconds), "recorder": recorder(200, seconds)}
+    result: VizRecord = {"bridge": bridge(50, seconds), "recorder": recorder(200, seconds)}
     b, r = result["bridge"], result["recorder"]
     reporting.print_table(
         "Viewer bridge and recorder",

@@ -7,7 +7,6 @@ cd "$(dirname "$0")/.."
 ensure_venv dev
 .venv/bin/ruff check --quiet .
 .venv/bin/ruff format --check --quiet .
-# Types ([tool.mypy] in pyproject.toml) over every package but bench, which joins when it is clean
-# (its results dicts are still untyped); then this becomes `mypy`.
-.venv/bin/mypy common tello_twin deploy services
+# Types ([tool.mypy] in pyproject.toml) over every package, the benchmarks included.
+.venv/bin/mypy common tello_twin deploy services bench
 exec .venv/bin/python -m pytest "$@"

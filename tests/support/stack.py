@@ -137,7 +137,7 @@ class Stack:
             self.probe(i)
         proc = self.service("sim", *extra)
         for i in self.ids:
-            wait_until(lambda i=i: self.probe(i).truth.last(), 15.0, what=f"sim truth of drone {i}")
+            wait_until(self.probe(i).truth.last, 15.0, what=f"sim truth of drone {i}")
         return proc
 
     def start_driver(self, *flags: str, config: dict[str, object] | None = None) -> Proc:
@@ -155,11 +155,7 @@ class Stack:
             self.probe(i)
         proc = self.service("driver", *args, ids=ids)
         for i in ids:
-            wait_until(
-                lambda i=i: (s := self.status(i)) is not None and s.link == "up",
-                15.0,
-                what=f"driver link up for drone {i}",
-            )
+            wait_until(self.probe(i).link_up, 15.0, what=f"driver link up for drone {i}")
         return proc
 
     @property
