@@ -6,9 +6,8 @@ import json
 from pathlib import Path
 
 from common import keys
-from common.models import Pose, SimFaults, SimTruth
-from tests.driver.stack import new_stack
-from tests.support import Collector, wait_until
+from common.models import Pose, SimFaults
+from tests.support import Collector, Stack, wait_until
 
 FENCE = {
     "type": "FeatureCollection",
@@ -42,25 +41,10 @@ def test_a_drone_blown_out_of_the_fence_hovers_then_lands_and_moves_into_obstacl
 ) -> None:
     path = tmp_path / "hall.geojson"
     path.write_text(json.dumps(FENCE))
-    stack = new_stack(procs, router, zsession)
-    sim = procs.service(
-        "services.sim",
-        "--id",
-        "1",
-        "--ip",
-        stack.sim_base,
-        "--zenoh",
-        router,
-        "--no-noise",
-        "--map",
-        str(path),
-    )
-    stack.truth["1"] = Collector(zsession, keys.sim_truth("1"), SimTruth)
-    wait_until(lambda: stack.truth["1"].last() is not None, 15.0, what="sim truth")
+    stack = Stack.start(procs, router, session=zsession, tmp=tmp_path)
+    sim = stack.start_sim("--map", str(path))
     assert sim.alive()
-    procs.service(
-        "services.twin", "--id", "1", "--zenoh", router, "--map", str(path), "--record-dir", str(tmp_path)
-    )
+    stack.service("twin", "--map", str(path))
     poses = Collector(zsession, keys.twin_pose("1"), Pose)
     stack.start_driver("--map", str(path))
     wait_until(

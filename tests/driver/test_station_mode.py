@@ -8,8 +8,7 @@ import zenoh
 from common.config import ConfigError
 from deploy.run_all import parse_args
 from services.driver.config import DriverConfig, StationDrone
-from tests.driver.stack import new_stack
-from tests.support import Processes, private_loopback_base, wait_until
+from tests.support import Processes, Stack, private_loopback_base, wait_until
 
 
 def scattered(base: str, *hosts: int) -> list[str]:
@@ -82,17 +81,18 @@ def test_a_station_mode_fleet_of_three_drones_is_flown_by_one_driver(
     procs: Processes, router: str, zsession: zenoh.Session
 ) -> None:
     ids = ["1", "2", "3"]
-    stack = new_stack(procs, router, zsession, ids)
-    stack.drone_ips = scattered(private_loopback_base(), 23, 7, 142)
+    where = scattered(private_loopback_base(), 23, 7, 142)
+    stack = Stack.start(procs, router, ids=ids, session=zsession, drone_ips=where)
     stack.start_sim()
     stack.start_driver()
     for i in ids:
         stack.put("takeoff", i)
     for i in ids:
-        wait_until(lambda i=i: (t := stack.truth[i].last()) and t.flying and t.z > 0.7, 15.0, what=f"{i} up")
+        probe = stack.probe(i)
+        wait_until(lambda: probe.last_truth().flying and probe.last_truth().z > 0.7, 15.0, what=f"{i} up")
     stack.put("forward 50", "2")  # one drone of the fleet moves, the others hover
-    wait_until(lambda: (t := stack.truth["2"].last()) and t.x > 0.45, 15.0, what="drone 2 forward")
-    assert all(abs(stack.truth[i].last().x) < 0.05 for i in ("1", "3"))  # type: ignore[union-attr]
+    wait_until(lambda: stack.probe("2").last_truth().x > 0.45, 15.0, what="drone 2 forward")
+    assert all(abs(stack.probe(i).last_truth().x) < 0.05 for i in ("1", "3"))
     for i in ids:
         stack.put("land", i)
     for i in ids:

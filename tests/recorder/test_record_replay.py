@@ -20,9 +20,7 @@ from common import codec, keys
 from common.models import Event, Pose, VideoFrame
 from common.video import Decoder
 from services.recorder.reader import read_recording
-from tests.driver.stack import new_stack
-from tests.support import BLOCK, Collector, Processes, wait_until
-from tests.twin.test_end_to_end import start_stack
+from tests.support import BLOCK, Collector, Processes, Stack, wait_until
 
 
 def read_back(files: list[Path]) -> dict[str, list[object]]:
@@ -71,14 +69,12 @@ class KeyLog:
             return {k: list(v) for k, v in self.items.items()}
 
 
-def recorder_config(tmp_path: Path) -> str:
-    path = tmp_path / "stack.toml"
-    path.write_text(f'[recorder]\ndir = "{tmp_path / "flights"}"\nflush_s = 0.2\nchunk_kb = 16\n')
-    return str(path)
+# Small chunks flushed often, so that a test's few seconds fill several.
+RECORDER = {"recorder": {"flush_s": 0.2, "chunk_kb": 16}}
 
 
-def recordings(tmp_path: Path) -> list[Path]:
-    return sorted((tmp_path / "flights").glob("fleet-*.mcap"))
+def recordings(stack: Stack) -> list[Path]:
+    return sorted(stack.record_dir.glob("fleet-*.mcap"))
 
 
 def fly(zsession: zenoh.Session, events: Collector[Event], drone: str) -> None:
@@ -91,9 +87,10 @@ def fly(zsession: zenoh.Session, events: Collector[Event], drone: str) -> None:
 def test_a_recorded_flight_has_every_message_in_order_and_replays_into_a_fresh_twin_within_1_mm(
     procs: Processes, router, zsession, tmp_path
 ):
-    start_stack(procs, router, tmp_path, ("1",))
-    recorder = procs.service("services.recorder", "--zenoh", router, "--config", recorder_config(tmp_path))
-    wait_until(lambda: recordings(tmp_path), 20.0, what="the recorder's file")
+    config = {**RECORDER, "sim": {"noise": True}}  # the twin's estimate, sensor noise and all, replays alike
+    stack = Stack.start(procs, router, ("sim", "driver", "twin", "recorder"), config=config, tmp=tmp_path)
+    recorder = stack.running["recorder"]
+    wait_until(lambda: recordings(stack), 20.0, what="the recorder's file")
     poses = Collector(zsession, keys.twin_pose("1"), Pose)
     poses.wait_for(lambda p: not p.stale, 30.0, "a fresh twin pose")
     time.sleep(0.5)  # the recorder's subscription is declared with its file
@@ -103,7 +100,7 @@ def test_a_recorded_flight_has_every_message_in_order_and_replays_into_a_fresh_t
     time.sleep(1.0)
     live = seen.close()
     assert recorder.stop() == 0
-    recorded = read_back(recordings(tmp_path))
+    recorded = read_back(recordings(stack))
 
     for key in (keys.state("1"), keys.cmd("1"), keys.events("1"), keys.twin_pose("1"), keys.sim_truth("1")):
         want = live[key]
@@ -114,13 +111,13 @@ def test_a_recorded_flight_has_every_message_in_order_and_replays_into_a_fresh_t
     assert "forward 50" in recorded[keys.cmd("1")]
 
     # A fresh twin under another id, fed the recorded driver stream, must estimate the same poses.
-    procs.service("services.twin", "--id", "r1", "--zenoh", router, "--record-dir", str(tmp_path / "rec2"))
+    stack.service("twin", ids=["r1"])
     wait_until(lambda: list(zsession.liveliness().get(keys.alive("r1", "twin"), timeout=1.0)), 20.0)
     replayed = Collector(zsession, keys.twin_pose("r1"), Pose)
     replay = procs.service(
         "services.recorder",
         "replay",
-        *map(str, recordings(tmp_path)),
+        *map(str, recordings(stack)),
         "--zenoh",
         router,
         "--only",
@@ -147,8 +144,9 @@ def test_a_recorded_flight_has_every_message_in_order_and_replays_into_a_fresh_t
 def test_a_recorder_killed_with_sigkill_leaves_a_file_readable_up_to_its_last_chunk(
     procs: Processes, router, zsession, tmp_path
 ):
-    recorder = procs.service("services.recorder", "--zenoh", router, "--config", recorder_config(tmp_path))
-    wait_until(lambda: recordings(tmp_path), 20.0, what="the recorder's file")
+    stack = Stack.start(procs, router, ("recorder",), config=RECORDER, tmp=tmp_path)
+    recorder = stack.running["recorder"]
+    wait_until(lambda: recordings(stack), 20.0, what="the recorder's file")
     time.sleep(0.5)
     key = keys.state("9")
     sent_at: list[float] = []
@@ -164,7 +162,7 @@ def test_a_recorder_killed_with_sigkill_leaves_a_file_readable_up_to_its_last_ch
     time.sleep(1.0)  # more than flush_s: everything sent is in finished chunks
     recorder.signal(signal.SIGKILL)
     recorder.popen.wait(10)
-    got = [m["seq"] for m in read_back(recordings(tmp_path))[key]]
+    got = [m["seq"] for m in read_back(recordings(stack))[key]]
     assert got == list(range(len(got))), "the readable part is what was sent, in order"
     assert len(got) == len(sent_at)
 
@@ -173,11 +171,11 @@ def test_a_recorder_killed_with_sigkill_leaves_a_file_readable_up_to_its_last_ch
 def test_a_recorded_camera_stream_reads_back_as_the_same_access_units_and_replays_them(
     procs: Processes, router, zsession, tmp_path
 ):
-    stack = new_stack(procs, router, zsession, ["1"])
+    stack = Stack.start(procs, router, config=RECORDER, session=zsession, tmp=tmp_path)
     stack.start_sim("--camera-size", "160x120")
     stack.start_driver()
-    recorder = procs.service("services.recorder", "--zenoh", router, "--config", recorder_config(tmp_path))
-    wait_until(lambda: recordings(tmp_path), 20.0, what="the recorder's file")
+    recorder = stack.service("recorder")
+    wait_until(lambda: recordings(stack), 20.0, what="the recorder's file")
     time.sleep(0.5)  # the recorder's subscription is declared with its file
     live = Collector(zsession, keys.video("1"), VideoFrame)
     stack.put("streamon")
@@ -189,7 +187,7 @@ def test_a_recorded_camera_stream_reads_back_as_the_same_access_units_and_replay
     assert recorder.stop() == 0
 
     published = live.snapshot()
-    stored = [s for path in recordings(tmp_path) for s in read_recording(path) if s.key == keys.video("1")]
+    stored = [s for path in recordings(stack) for s in read_recording(path) if s.key == keys.video("1")]
     assert {s.form for s in stored} == {"msgpack"}
     recorded = [codec.decode(s.data, VideoFrame) for s in stored]
     assert recorded == published  # every access unit, bit for bit, in order
@@ -199,7 +197,7 @@ def test_a_recorded_camera_stream_reads_back_as_the_same_access_units_and_replay
     replay = procs.service(
         "services.recorder",
         "replay",
-        *map(str, recordings(tmp_path)),
+        *map(str, recordings(stack)),
         *("--zenoh", router, "--only", "video", "--as", "1=r1"),
     )
     assert replay.popen.wait(60) == 0

@@ -18,7 +18,7 @@ import zenoh
 
 from common.models import DriverStatus, Event, SimFaults, SimTruth
 from deploy.wiring import Layout, service_argv
-from tests.support.net import private_loopback_base
+from tests.support.net import free_tcp_port, private_loopback_base
 from tests.support.probe import Probe
 from tests.support.processes import Proc, Processes
 from tests.support.wait import wait_until
@@ -59,6 +59,8 @@ class Stack:
     session: zenoh.Session | None = None  # the test's own session, for the probes
     sim_base: str = field(default_factory=private_loopback_base)
     local_base: str = field(default_factory=private_loopback_base)
+    drone_ips: Sequence[str] = ()  # station mode: one address per drone instead of the sim_base scheme
+    viz_port: int = field(default_factory=free_tcp_port)  # never the Foxglove default a user's viewer has
     running: dict[str, Proc] = field(default_factory=dict)
     driver: Proc | None = None  # the driver started last
     probes: dict[str, Probe] = field(default_factory=dict)
@@ -83,10 +85,13 @@ class Stack:
         config: dict[str, dict[str, object]] | None = None,
         session: zenoh.Session | None = None,
         tmp: Path | None = None,
+        drone_ips: Sequence[str] = (),
     ) -> Stack:
-        """A stack on `endpoint` for drones `ids` with `config`'s sections; `services` started in order."""
+        """A stack on `endpoint` for drones `ids` with `config`'s sections; `services` started in order.
+
+        `drone_ips` puts it in station mode: sim and driver meet at one address per drone."""
         where = tmp or procs.log_dir / f"stack-{len(procs.procs)}"
-        stack = cls(procs, endpoint, where, config or {}, list(ids), session)
+        stack = cls(procs, endpoint, where, config or {}, list(ids), session, drone_ips=drone_ips)
         for name in services:
             stack.service(name)
         return stack
@@ -100,6 +105,8 @@ class Stack:
             ids=list(ids),
             sim_ip=self.sim_base,
             local_ip=self.local_base,
+            drone_ips=self.drone_ips,
+            viz_port=self.viz_port,
             record_dir=self.record_dir,
             log_dir=self.tmp,
             config=str(self.config),

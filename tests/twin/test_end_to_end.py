@@ -10,7 +10,7 @@ import zenoh
 
 from common import keys
 from common.models import Event, FlightState, Pose, SimTruth
-from tests.support import ROOT, Collector, Processes, get_one, private_loopback_base, wait_until
+from tests.support import ROOT, Collector, Processes, Stack, get_one, wait_until
 
 pytestmark = pytest.mark.skipif(
     not (ROOT / "services" / "driver" / "__main__.py").exists()
@@ -19,13 +19,11 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-def start_stack(procs: Processes, router: str, tmp_path, ids: tuple[str, ...]) -> None:
-    sim_base, local_base = private_loopback_base(), private_loopback_base()
-    procs.service("services.sim", "--id", *ids, "--ip", sim_base, "--zenoh", router)
-    procs.service(
-        "services.driver", "--id", *ids, "--drone-ip", sim_base, "--local-ip", local_base, "--zenoh", router
+def start_stack(procs: Processes, router: str, tmp_path, ids: tuple[str, ...]) -> Stack:
+    """Sim (with its sensor noise, which the twin has to cope with), driver and twin, as run_all.sh starts them."""
+    return Stack.start(
+        procs, router, ("sim", "driver", "twin"), ids, config={"sim": {"noise": True}}, tmp=tmp_path
     )
-    procs.service("services.twin", "--id", *ids, "--zenoh", router, "--record-dir", str(tmp_path / "rec"))
 
 
 def fresh_pose(session: zenoh.Session, drone_id: str) -> Pose | None:

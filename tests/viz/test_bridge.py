@@ -9,9 +9,7 @@ import pytest
 from common import keys
 from common.models import Pose, VideoFrame
 from common.video import Decoder
-from tests.driver.stack import new_stack
-from tests.support import Collector, Processes, free_tcp_port, wait_for_port
-from tests.twin.test_end_to_end import start_stack
+from tests.support import Collector, Processes, Stack, wait_for_port
 from tests.viz.foxglove_ws import FoxgloveClient, protobuf_class
 
 IDS = ("1", "2", "3")
@@ -21,9 +19,10 @@ IDS = ("1", "2", "3")
 def test_three_drones_are_advertised_with_foxglove_schemas_and_their_poses_decode_to_the_twins(
     procs: Processes, router, zsession, tmp_path
 ):
-    start_stack(procs, router, tmp_path, IDS)
-    port = free_tcp_port()
-    procs.service("services.viz", "--id", *IDS, "--zenoh", router, "--viz-port", str(port))
+    stack = Stack.start(
+        procs, router, ("sim", "driver", "twin", "viz"), IDS, {"sim": {"noise": True}}, tmp=tmp_path
+    )
+    port = stack.viz_port
     wait_for_port(port, 20.0)
     twin_poses = {i: Collector(zsession, keys.twin_pose(i), Pose) for i in IDS}
     with FoxgloveClient(f"ws://127.0.0.1:{port}") as client:
@@ -57,11 +56,11 @@ def test_three_drones_are_advertised_with_foxglove_schemas_and_their_poses_decod
 def test_a_streaming_drones_access_units_arrive_as_h264_compressed_video_on_its_own_channel(
     procs: Processes, router, zsession
 ):
-    stack = new_stack(procs, router, zsession, ["1", "2"])
+    stack = Stack.start(procs, router, ids=["1", "2"], session=zsession)
     stack.start_sim("--camera-size", "160x120")
     stack.start_driver()
-    port = free_tcp_port()
-    procs.service("services.viz", "--id", "1", "2", "--zenoh", router, "--viz-port", str(port))
+    stack.service("viz")
+    port = stack.viz_port
     wait_for_port(port, 20.0)
     published = Collector(zsession, keys.video("2"), VideoFrame)
     stack.put("streamon", "2")
