@@ -1,9 +1,13 @@
 """A benchmark's private stack: router and services as child processes on private loopback bases.
 
-Benchmarks never touch the defaults of ./deploy/run_all.sh (tcp/127.0.0.1:7447,
-127.0.1.x, 127.0.2.x): the router listens on a free port and every UDP address
-comes from a random private 127.X.Y.Z base, so a running stack is not disturbed.
-Processes go through tests/support's process manager (stopped by pid).
+The one place a benchmark gets its stack from. Benchmarks never touch the
+defaults of ./deploy/run_all.sh (tcp/127.0.0.1:7447, 127.0.1.x, 127.0.2.x):
+the router listens on a free port and every UDP address comes from a random
+private 127.X.Y.Z base, so a running stack is not disturbed. A service of the
+stack is started with `start_service(name)`, on the command line
+deploy/wiring.py gives it (through tests/support's Stack, the tests' copy of
+the same wiring); processes go through tests/support's process manager
+(stopped by pid).
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from pathlib import Path
 import zenoh
 
 from common import keys
+from tests import support
 from tests.support import Processes, free_tcp_port, start_router, wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,13 +41,29 @@ def private_bases() -> Bases:
     return Bases(sim=f"127.{a}.{random.randint(0, 250)}.1", driver=f"127.{b}.{random.randint(0, 250)}.1")
 
 
-class Stack:
-    """Router and services as child processes, every one stopped by pid when the block ends."""
+# The services' own defaults, written out because tests/support's Stack turns the sim's noise off.
+BENCH_SECTIONS: dict[str, dict[str, object]] = {"sim": {"noise": True}}
 
-    def __init__(self, name: str):
+
+class Stack:
+    """Router and services as child processes for drones `ids`, every one stopped by pid when the block ends.
+
+    `config` holds stack TOML sections (as deploy/run_all.sh's --config) over the services' defaults."""
+
+    def __init__(
+        self,
+        name: str,
+        ids: Sequence[str] = ("1",),
+        bases: Bases | None = None,
+        config: dict[str, dict[str, object]] | None = None,
+    ):
         self._tmp = tempfile.TemporaryDirectory(prefix=f"bench-{name}-")
         self.procs = Processes(Path(self._tmp.name))
         self.endpoint = ""
+        self.ids = list(ids)
+        self.bases = bases or private_bases()
+        self.sections = {**BENCH_SECTIONS, **(config or {})}
+        self._wired: support.Stack | None = None
 
     def __enter__(self) -> Stack:
         return self
@@ -59,8 +80,30 @@ class Stack:
         self.endpoint = start_router(self.procs, free_tcp_port())
         return self.endpoint
 
+    @property
+    def wired(self) -> support.Stack:
+        """The stack's wiring on this router and these bases: addresses, ports, directories, the TOML."""
+        if self._wired is None:
+            assert self.endpoint, "start the router first"
+            self._wired = support.Stack(
+                self.procs,
+                self.endpoint,
+                Path(self._tmp.name) / "stack",
+                self.sections,
+                self.ids,
+                sim_base=self.bases.sim,
+                local_base=self.bases.driver,
+            )
+        return self._wired
+
+    def start_service(self, name: str, *extra: str, ids: Sequence[str] | None = None) -> int:
+        """Start service `name` (sim, driver, twin, rrn, viz, recorder) as run_all.sh does, for drones
+        `ids` (the stack's by default), plus `extra` flags (later flags win); returns the pid."""
+        return self.wired.service(name, "--log-level", "WARNING", *extra, ids=ids).popen.pid
+
     def service(self, module: str, *args: str) -> int:
-        """Start `python -m module args... --zenoh <router>`; returns the pid."""
+        """Start `python -m module args... --zenoh <router>` (a module the stack's wiring does not
+        know, or a command line of its own); returns the pid."""
         proc = self.procs.service(module, *args, "--zenoh", self.endpoint, "--log-level", "WARNING")
         return proc.popen.pid
 

@@ -101,16 +101,13 @@ def cost_per_frame(width: int, height: int, frames: int) -> FrameCost:
 
 
 def fleet(n: int, size: str, seconds: float) -> Fleet:
-    bases = private_bases()
     ids = [str(i) for i in range(1, n + 1)]
     counts: dict[str, int] = {i: 0 for i in ids}
     lock = threading.Lock()
-    with Stack("video") as stack:
+    with Stack("video", ids) as stack:
         stack.router()
-        sim = stack.service("services.sim", "--drones", str(n), "--ip", bases.sim, "--camera-size", size)
-        drv = stack.service(
-            "services.driver", "--drones", str(n), "--drone-ip", bases.sim, "--local-ip", bases.driver
-        )
+        sim = stack.start_service("sim", "--camera-size", size)
+        drv = stack.start_service("driver")
         with open_session(stack.endpoint) as session:
             wait_alive(session, ids, "driver")
             time.sleep(2.0)  # links up
@@ -169,9 +166,9 @@ def latency(width: int, height: int, count: int) -> Latency:
     through: list[float] = []
     through_driver: list[float] = []
     direct: list[float] = []
-    with Stack("video-latency") as stack, fakes.bench_drone(drone_ip) as fake:
+    with Stack("video-latency", bases=bases) as stack, fakes.bench_drone(drone_ip) as fake:
         stack.router()
-        stack.service("services.driver", "--drone-ip", bases.sim, "--local-ip", bases.driver)
+        stack.start_service("driver")
         fake.wait_for_command()
         with open_session(stack.endpoint) as session:
             wait_alive(session, ["1"], "driver")

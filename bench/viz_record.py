@@ -29,7 +29,7 @@ from bench.stack import Stack, open_session, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.models import StateFrame  # noqa: E402
 from common.session import msgpack_publisher  # noqa: E402
-from tests.support import free_tcp_port, wait_for_port, wait_until  # noqa: E402
+from tests.support import wait_for_port, wait_until  # noqa: E402
 from tests.viz.foxglove_ws import FoxgloveClient, Received, protobuf_class  # noqa: E402
 
 HZ = 10.0
@@ -105,10 +105,10 @@ def _paced(seconds: float, put_tick: Callable[[int, float], object]) -> int:
 
 def bridge(drones: int, seconds: float) -> Bridge:
     ids = [str(i) for i in range(1, drones + 1)]
-    port = free_tcp_port()
-    with Stack("viz") as stack:
+    with Stack("viz", ids) as stack:
         endpoint = stack.router()
-        stack.service("services.viz", "--drones", str(drones), "--viz-port", str(port))
+        stack.start_service("viz")
+        port = stack.wired.viz_port
         wait_for_port(port, 30.0)
         with open_session(endpoint) as session:
             wait_alive(session, ids, "viz")
@@ -159,10 +159,10 @@ def recorder(drones: int, seconds: float) -> Recorded:
 
     ids = [str(i) for i in range(1, drones + 1)]
     frame = StateFrame.from_datagram("1", 0, 0.0, fakes.state_datagram(0)).model_dump(mode="json")
-    with Stack("record") as stack:
+    with Stack("record", ids) as stack:
         endpoint = stack.router()
-        out = stack.procs.log_dir / "flights"
-        stack.service("services.recorder", "--dir", str(out))
+        stack.start_service("recorder")
+        out = stack.wired.record_dir
         with open_session(endpoint) as session:
             wait_until(lambda: list(out.glob("*.mcap")), 30.0, what="the recorder's file")
             time.sleep(1.0)

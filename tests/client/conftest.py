@@ -43,9 +43,7 @@ def cstack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ClientStack]:
             stack = Stack.start(procs, router, ids=IDS, session=session)
             stack.start_sim("--camera-size", f"{CAMERA[0]}x{CAMERA[1]}")
             stack.start_driver("--grace", str(GRACE_S))
-            procs.service(
-                "services.twin", "--id", *IDS, "--zenoh", router, "--record-dir", str(procs.log_dir)
-            )
+            stack.service("twin")
             conn = Connection(router)
             try:
                 wait_until(

@@ -9,7 +9,6 @@ allowed one has arrived, the denied one would have too.
 from __future__ import annotations
 
 import json
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -20,12 +19,15 @@ import zenoh
 from common import keys
 from common.models import SimTruth, StateFrame
 from deploy.secure_setup import SecureFiles, SiteLinks, ensure, read_credentials
+from deploy.wiring import Layout
 from tests.support import (
     ROOT,
     Collector,
+    Inbox,
     Processes,
     free_tcp_port,
     private_loopback_base,
+    start_wired,
     wait_for_port,
     wait_until,
 )
@@ -62,23 +64,6 @@ def sessions(secure: SecureFiles) -> Iterator[dict[str, zenoh.Session]]:
     finally:
         for session in opened.values():
             session.close()
-
-
-class Inbox:
-    def __init__(self, session: zenoh.Session, key: str):
-        self.payloads: list[bytes] = []
-        self._lock = threading.Lock()
-        self._sub = session.declare_subscriber(key, self._on)
-
-    def _on(self, sample: zenoh.Sample) -> None:
-        with self._lock:
-            self.payloads.append(sample.payload.to_bytes())
-
-    def wait_for(self, payload: bytes, timeout: float = 5.0) -> list[bytes]:
-        wait_until(lambda: payload in self.payloads, timeout, what=f"{payload!r}")
-        time.sleep(0.2)
-        with self._lock:
-            return list(self.payloads)
 
 
 def test_credentials_and_configs_are_private_and_kept_across_runs(tmp_path: Path):
@@ -165,21 +150,9 @@ def test_an_observer_cannot_pose_as_a_controller(sessions: dict[str, zenoh.Sessi
     reason="needs services/sim and services/driver",
 )
 def test_through_the_real_driver_only_the_operator_flies_the_drone(procs: Processes, secure: SecureFiles):
-    sim_ip, local_ip = private_loopback_base(), private_loopback_base()
-    procs.service(
-        "services.sim", "--id", "1", "--ip", sim_ip, "--no-noise", "--zenoh", str(secure.clients["sim"])
-    )
-    procs.service(
-        "services.driver",
-        "--id",
-        "1",
-        "--drone-ip",
-        sim_ip,
-        "--local-ip",
-        local_ip,
-        "--zenoh",
-        str(secure.clients["driver"]),
-    )
+    layout = Layout(ids=["1"], sim_ip=private_loopback_base(), local_ip=private_loopback_base())
+    start_wired(procs, "sim", layout, str(secure.clients["sim"]), "--no-noise")
+    start_wired(procs, "driver", layout, str(secure.clients["driver"]))
     with (
         zenoh.open(config_of(secure, "observer")) as observer,
         zenoh.open(config_of(secure, "operator")) as operator,

@@ -33,12 +33,15 @@ from deploy.secure_setup import (
     pilots_from_config,
     read_credentials,
 )
+from deploy.wiring import Layout
 from tests.support import (
     ROOT,
     Collector,
+    Inbox,
     Processes,
     free_tcp_port,
     private_loopback_base,
+    start_wired,
     wait_for_port,
     wait_until,
 )
@@ -75,25 +78,6 @@ def sessions(secure: SecureFiles) -> Iterator[dict[str, zenoh.Session]]:
     finally:
         for session in opened.values():
             session.close()
-
-
-class Inbox:
-    def __init__(self, session: zenoh.Session, key: str):
-        self.payloads: list[bytes] = []
-        self._lock = threading.Lock()
-        self._sub = session.declare_subscriber(key, self._on)
-
-    def _on(self, sample: zenoh.Sample) -> None:
-        with self._lock:
-            self.payloads.append(sample.payload.to_bytes())
-
-    def wait_for(self, *payloads: bytes, timeout: float = 5.0) -> list[bytes]:
-        """Every payload received, once all of `payloads` have arrived (in any order: puts of
-        different sessions are not ordered) and a little more time for anything else."""
-        wait_until(lambda: all(p in self.payloads for p in payloads), timeout, what=f"{payloads!r}")
-        time.sleep(0.2)
-        with self._lock:
-            return sorted(self.payloads)
 
 
 class Tokens:
@@ -286,21 +270,9 @@ def test_no_one_poses_as_the_driver_or_as_a_controller_of_a_drone_it_may_not_fly
 
 
 def _fly_drone(procs: Processes, secure: SecureFiles, drone: str) -> None:
-    sim_ip, local_ip = private_loopback_base(), private_loopback_base()
-    procs.service(
-        "services.sim", "--id", drone, "--ip", sim_ip, "--no-noise", "--zenoh", str(secure.clients["sim"])
-    )
-    procs.service(
-        "services.driver",
-        "--id",
-        drone,
-        "--drone-ip",
-        sim_ip,
-        "--local-ip",
-        local_ip,
-        "--zenoh",
-        str(secure.clients["driver"]),
-    )
+    layout = Layout(ids=[drone], sim_ip=private_loopback_base(), local_ip=private_loopback_base())
+    start_wired(procs, "sim", layout, str(secure.clients["sim"]), "--no-noise")
+    start_wired(procs, "driver", layout, str(secure.clients["driver"]))
 
 
 @pytest.mark.skipif(not HAVE_SERVICES, reason="needs services/sim and services/driver")

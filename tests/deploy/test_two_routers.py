@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import pytest
 
 from common.models import Pose, SimTruth
+from deploy.wiring import Layout, service_argv
 from tests.support import ROOT, Proc, Processes, free_tcp_port, private_loopback_base, wait_until
 
 pytestmark = [
@@ -122,35 +123,11 @@ def fly_across(topo: Topology) -> None:
         if side.netns:
             subprocess.run(["ip", "-n", side.netns, "addr", "add", f"{addr}/32", "dev", "lo"], check=True)
     topo.router_a()
-    topo.start(
-        topo.a,
-        "sim",
-        "-m",
-        "services.sim",
-        "--id",
-        "1",
-        "--ip",
-        sim_ip,
-        "--no-noise",
-        "--zenoh",
-        topo.a.listen,
-    )
-    topo.start(
-        topo.a,
-        "driver",
-        "-m",
-        "services.driver",
-        "--id",
-        "1",
-        "--drone-ip",
-        sim_ip,
-        "--local-ip",
-        local_ip,
-        "--zenoh",
-        topo.a.listen,
-    )
+    layout = Layout(ids=["1"], sim_ip=sim_ip, local_ip=local_ip)
+    topo.start(topo.a, "sim", *service_argv("sim", layout, topo.a.listen)[1:], "--no-noise")
+    topo.start(topo.a, "driver", *service_argv("driver", layout, topo.a.listen)[1:])
     router_b = topo.router_b()
-    topo.start(topo.b, "twin", "-m", "services.twin", "--id", "1", "--zenoh", topo.b.listen)
+    topo.start(topo.b, "twin", *service_argv("twin", layout, topo.b.listen)[1:])
 
     # The twin on B answers a query made on A once state flows A -> B.
     wait_until(lambda: pose_from_a(topo), 45.0, interval=0.5, what="pose from the twin on B, asked on A")

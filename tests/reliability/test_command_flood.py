@@ -12,7 +12,7 @@ import pytest
 from common import keys
 from common.addressing import drone_address
 from common.models import Event
-from tests.support import BLOCK, FakeDrone, Probe, private_loopback_base, rss_mb, wait_until
+from tests.support import BLOCK, FakeDrone, Probe, Stack, rss_mb, wait_until
 
 PACING_S = 0.1
 QUEUE_MAX = 32
@@ -28,25 +28,11 @@ def command(i: int) -> bytes:
 
 @pytest.mark.timeout(60)
 def test_a_thousand_commands_in_one_second_are_paced_bounded_and_accounted_for(procs, router, zsession):
-    sim_base, local_base = private_loopback_base(), private_loopback_base()
-    drone = FakeDrone(drone_address(sim_base, 1), drone_address(local_base, 1))
+    stack = Stack.start(procs, router)
+    drone = FakeDrone(drone_address(stack.sim_base, 1), drone_address(stack.local_base, 1))
     try:
-        driver = procs.service(
-            "services.driver",
-            "--id",
-            "1",
-            "--drone-ip",
-            sim_base,
-            "--local-ip",
-            local_base,
-            "--zenoh",
-            router,
-            "--pacing",
-            str(PACING_S),
-            "--queue-max",
-            str(QUEUE_MAX),
-            "--land-wait",
-            "0",
+        driver = stack.service(
+            "driver", "--pacing", str(PACING_S), "--queue-max", str(QUEUE_MAX), "--land-wait", "0"
         )
         watch = Probe(zsession)
         wait_until(watch.link_up, 20.0, interval=0.2, what="driver link up")

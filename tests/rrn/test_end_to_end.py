@@ -22,7 +22,8 @@ from common.models import Command, Event, Pose, RrnStatus, SimFaults, SimTruth
 from common.session import put_msg
 from services.rrn.repeat import go_commands, rotation_to
 from services.rrn.route import Pose4
-from tests.support import Collector, Processes, client_config, private_loopback_base, start_router, wait_until
+from tests import support
+from tests.support import Collector, Processes, client_config, start_router, wait_until
 
 pytestmark = pytest.mark.timeout(90)
 
@@ -32,15 +33,10 @@ DRIFT = (0.0, 0.15)  # m/s to the left: about 0.3 m off by the second check of t
 
 
 class Stack:
-    def __init__(self, procs: Processes, routes: Path):
+    def __init__(self, procs: Processes, tmp: Path):
         self.procs = procs
         self.endpoint = start_router(procs)
-        sim_base, local_base = private_loopback_base(), private_loopback_base()
-        z = ("--zenoh", self.endpoint)
-        procs.service("services.sim", "--id", "1", "--ip", sim_base, "--no-noise", *z)
-        procs.service("services.driver", "--id", "1", "--drone-ip", sim_base, "--local-ip", local_base, *z)
-        procs.service("services.twin", "--id", "1", "--record-dir", str(routes.parent / "rec"), *z)
-        procs.service("services.rrn", "--id", "1", "--routes-dir", str(routes), *z)
+        support.Stack.start(procs, self.endpoint, ("sim", "driver", "twin", "rrn"), tmp=tmp)
         self.session = zenoh.open(client_config(self.endpoint))
         s = self.session
         self.status = Collector(s, keys.rrn_status("1"), RrnStatus)
@@ -123,7 +119,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
     base = tmp_path_factory.mktemp("rrn-e2e")
     procs = Processes(base)
     try:
-        st = Stack(procs, base / "routes")
+        st = Stack(procs, base)
         st.fly("takeoff")
         st.control("record")
         st.status.wait_for(lambda s: s.state == "recording", 5, "recording")

@@ -2,8 +2,9 @@
 
 - processes: the process manager (children stopped by pid at teardown) and start_router
 - net, wait: free ports, private loopback addresses, wait_until
-- zenoh_io: client configs, Collector, get_one
-- stack: Stack.start(procs, endpoint, services, ids, config), wired as deploy/wiring.py wires run_all.sh
+- zenoh_io: client configs, Collector (decoded messages), Inbox (raw payloads), get_one
+- stack: Stack.start(procs, endpoint, services, ids, config), wired as deploy/wiring.py wires run_all.sh;
+  start_wired, one service so wired on a Zenoh config of its own
 - probe: Probe, one drone's truth, events, state, status and pose
 - fake_drone: FakeDrone, a UDP socket standing in for a Tello
 - procstat: CPU and memory of a process from /proc
@@ -20,15 +21,16 @@ from tests.support.net import (
 from tests.support.probe import Probe
 from tests.support.processes import ROOT, Proc, Processes, start_router
 from tests.support.procstat import ProcSampler, Usage, cpu_seconds, rss_mb
-from tests.support.stack import Stack, write_config
+from tests.support.stack import Stack, start_wired, write_config
 from tests.support.wait import wait_until
-from tests.support.zenoh_io import BLOCK, Collector, client_config, get_one
+from tests.support.zenoh_io import BLOCK, Collector, Inbox, client_config, get_one
 
 __all__ = [
     "BLOCK",
     "ROOT",
     "Collector",
     "FakeDrone",
+    "Inbox",
     "Probe",
     "Proc",
     "ProcSampler",
@@ -44,6 +46,7 @@ __all__ = [
     "private_loopback_base",
     "rss_mb",
     "start_router",
+    "start_wired",
     "state_text",
     "udp_port_free",
     "wait_for_port",

@@ -47,6 +47,12 @@ def write_config(path: Path, sections: dict[str, dict[str, object]]) -> Path:
     return path
 
 
+def start_wired(procs: Processes, name: str, layout: Layout, zenoh: str, *extra: str) -> Proc:
+    """One service of the stack, started with the command line run_all.sh gives it, plus `extra` flags
+    (later flags win); for a test whose services each open their own Zenoh client config."""
+    return procs.start(name, *service_argv(name, layout, zenoh)[1:], *extra)
+
+
 @dataclass
 class Stack:
     """Router endpoint, stack config and the service processes for drones `ids`, with a probe per drone."""
@@ -114,9 +120,9 @@ class Stack:
 
     def service(self, name: str, *extra: str, ids: Sequence[str] | None = None) -> Proc:
         """Start one service as run_all.sh does, plus `extra` flags (later flags win)."""
-        argv = service_argv(name, self.layout(ids or self.ids), self.endpoint)
         dirs = {"twin": ["--record-dir", str(self.record_dir)], "rrn": ["--routes-dir", str(self.routes_dir)]}
-        proc = self.procs.start(name, *argv[1:], *dirs.get(name, []), *extra)
+        layout = self.layout(ids or self.ids)
+        proc = start_wired(self.procs, name, layout, self.endpoint, *dirs.get(name, []), *extra)
         self.running[name] = proc
         return proc
 

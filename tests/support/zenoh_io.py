@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable
 from typing import Generic, TypeVar
 
@@ -62,6 +63,27 @@ class Collector(Generic[M]):
 
     def close(self) -> None:
         self._sub.undeclare()
+
+
+class Inbox:
+    """Subscribes to a key and keeps every payload as it came, undecoded."""
+
+    def __init__(self, session: zenoh.Session, key: str):
+        self.payloads: list[bytes] = []
+        self._lock = threading.Lock()
+        self._sub = session.declare_subscriber(key, self._on)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        with self._lock:
+            self.payloads.append(sample.payload.to_bytes())
+
+    def wait_for(self, *payloads: bytes, timeout: float = 5.0) -> list[bytes]:
+        """Every payload received, once all of `payloads` have arrived (in any order: puts of
+        different sessions are not ordered) and a little more time for anything else."""
+        wait_until(lambda: all(p in self.payloads for p in payloads), timeout, what=f"{payloads!r}")
+        time.sleep(0.2)
+        with self._lock:
+            return sorted(self.payloads)
 
 
 def get_one(session: zenoh.Session, selector: str, model: type[M], timeout: float = 3.0) -> list[M]:

@@ -12,7 +12,7 @@ import zenoh
 from common import keys
 from common.models import DriverStatus, FlightState, SimFaults, SimTruth
 from common.session import put_msg
-from tests.support import Collector, Processes, get_one, private_loopback_base, wait_until
+from tests.support import Collector, Processes, Stack, get_one, wait_until
 from tests.teleop.harness import PtyTeleop, make_cockpit, run_cockpit, text_of, until
 
 pytestmark = pytest.mark.skipif(
@@ -22,22 +22,7 @@ pytestmark = pytest.mark.skipif(
 
 
 def start_stack(procs: Processes, router: str) -> None:
-    sim_base, local_base = private_loopback_base(), private_loopback_base()
-    procs.service("services.sim", "--id", "1", "--ip", sim_base, "--zenoh", router, "--no-noise")
-    procs.service(
-        "services.driver",
-        "--id",
-        "1",
-        "--drone-ip",
-        sim_base,
-        "--local-ip",
-        local_base,
-        "--zenoh",
-        router,
-        "--grace",
-        "2",
-    )
-    procs.service("services.twin", "--id", "1", "--zenoh", router)
+    Stack.start(procs, router, ("sim", "driver", "twin"), config={"driver": {"grace_s": 2.0}})
 
 
 def driver_up(session: zenoh.Session) -> bool:
