@@ -15,7 +15,7 @@ from common.models import Command, Event, FlightState, Pose, RrnStatus
 from common.session import put_msg
 from services.rrn.route import Pose4
 from tests.rrn.helpers import FakeDrone
-from tests.support import Collector, Processes, get_one, wait_until
+from tests.support import Collector, Processes, Stack, get_one, wait_until
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -91,8 +91,9 @@ def stack(zsession: zenoh.Session):
     s.close()
 
 
-def start_rrn(procs: Processes, router: str, routes: Path):
-    procs.service("services.rrn", "--id", "1", "--zenoh", router, "--routes-dir", str(routes))
+def start_rrn(procs: Processes, router: str, tmp_path: Path, *ids: str) -> Path:
+    """rrn for drones `ids` (drone 1 by default) as run_all.sh starts it; returns its routes directory."""
+    return Stack.start(procs, router, ("rrn",), ids or ("1",), tmp=tmp_path).routes_dir
 
 
 def status_now(session: zenoh.Session, drone_id: str = "1") -> RrnStatus:
@@ -200,12 +201,12 @@ def test_a_corrupted_route_is_refused_with_its_line_and_nothing_is_flown(
     procs: Processes, router: str, zsession: zenoh.Session, stack: FakeStack, tmp_path: Path
 ):
     status = Collector(zsession, keys.rrn_status("1"), RrnStatus)
-    start_rrn(procs, router, tmp_path)
+    routes = start_rrn(procs, router, tmp_path)
     wait_until(
         lambda: list(zsession.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 15, what="rrn presence"
     )
     record_route(zsession, stack, status)
-    path = next((tmp_path / "1").glob("*.csv"))
+    path = next((routes / "1").glob("*.csv"))
     lines = path.read_text().splitlines()
     lines[3] = lines[3].replace("forward 50", "forward 5000")
     path.write_text("\n".join(lines) + "\n")
@@ -220,7 +221,7 @@ def test_a_corrupted_route_is_refused_with_its_line_and_nothing_is_flown(
 
 
 def test_one_process_serves_many_ids(procs: Processes, router: str, zsession: zenoh.Session, tmp_path: Path):
-    procs.service("services.rrn", "--id", "1", "alpha", "--zenoh", router, "--routes-dir", str(tmp_path))
+    start_rrn(procs, router, tmp_path, "1", "alpha")
     for i in ("1", "alpha"):
         wait_until(
             lambda: list(zsession.liveliness().get(keys.alive(i, "rrn"), timeout=1.0)), 15, what=f"rrn {i}"

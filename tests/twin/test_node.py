@@ -16,15 +16,15 @@ from common.models import Event, FlightState, Pose
 from common.session import put_msg
 from services.twin.models import TrajectoryReply, TwinState
 from services.twin.recording import load_trajectory
-from tests.support import Collector, Processes, get_one, wait_until
+from tests.support import Collector, Proc, Processes, Stack, get_one, wait_until
 from tests.twin.frames import frame
 
 AIR = dict(h=80, tof=90, baro=100.8)  # frames of a drone in the air
 
 
-def start_twin(procs: Processes, router: str, tmp_path: Path, *args: str):
-    """The twin for `args` (e.g. `--id 1 2`), recording under tmp_path/rec."""
-    return procs.service("services.twin", *args, "--zenoh", router, "--record-dir", str(tmp_path / "rec"))
+def start_twin(procs: Processes, router: str, tmp_path: Path, *ids: str) -> Proc:
+    """The twin for drones `ids` as run_all.sh starts it, recording under tmp_path/recordings."""
+    return Stack.start(procs, router, ("twin",), ids, tmp=tmp_path).running["twin"]
 
 
 def wait_alive(session: zenoh.Session, drone_id: str, timeout: float = 15.0) -> None:
@@ -51,7 +51,7 @@ def publish(
 
 @pytest.mark.timeout(40)
 def test_pose_is_published_on_every_frame_and_answers_json_or_msgpack(procs, router, zsession, tmp_path):
-    start_twin(procs, router, tmp_path, "--id", "1")
+    start_twin(procs, router, tmp_path, "1")
     wait_alive(zsession, "1")
     poses = Collector(zsession, keys.twin_pose("1"), Pose)
     publish(zsession, "1", 11, vgx=5, **AIR)
@@ -69,7 +69,7 @@ def test_pose_is_published_on_every_frame_and_answers_json_or_msgpack(procs, rou
 
 @pytest.mark.timeout(40)
 def test_wildcard_queries_get_one_reply_per_drone_on_its_own_key(procs, router, zsession, tmp_path):
-    start_twin(procs, router, tmp_path, "--id", "1", "2", "3")
+    start_twin(procs, router, tmp_path, "1", "2", "3")
     wait_alive(zsession, "3")
     for i in ("1", "2", "3"):
         publish(zsession, i, 2, period=0.01)
@@ -85,7 +85,7 @@ def test_wildcard_queries_get_one_reply_per_drone_on_its_own_key(procs, router, 
 def test_no_frames_for_longer_than_the_threshold_is_stale_and_frames_bring_it_back(
     procs, router, zsession, tmp_path
 ):
-    start_twin(procs, router, tmp_path, "--id", "1")
+    start_twin(procs, router, tmp_path, "1")
     wait_alive(zsession, "1")
     events = Collector(zsession, keys.events("1"), Event)
     poses = Collector(zsession, keys.twin_pose("1"), Pose)
@@ -107,7 +107,7 @@ def test_no_frames_for_longer_than_the_threshold_is_stale_and_frames_bring_it_ba
 
 @pytest.mark.timeout(40)
 def test_explicit_recording_is_queryable_and_closed_on_sigterm(procs, router, zsession, tmp_path):
-    twin = start_twin(procs, router, tmp_path, "--id", "1")
+    twin = start_twin(procs, router, tmp_path, "1")
     wait_alive(zsession, "1")
     events = Collector(zsession, keys.events("1"), Event)
     zsession.put(keys.twin_record("1"), b"start")
@@ -124,14 +124,14 @@ def test_explicit_recording_is_queryable_and_closed_on_sigterm(procs, router, zs
     assert bad.err is not None and b"last must be an integer" in bad.err.payload.to_bytes()
     twin.signal(signal.SIGTERM)
     assert twin.popen.wait(10) == 0
-    [file] = (tmp_path / "rec" / "1").glob("*-trajectory.csv")
+    [file] = (tmp_path / "recordings" / "1").glob("*-trajectory.csv")
     assert len(load_trajectory(file)) == 12
     assert file == Path(tail.file)
 
 
 @pytest.mark.timeout(40)
 def test_a_fleet_is_served_by_wildcard_declarations_one_reply_each(procs, router, zsession, tmp_path):
-    start_twin(procs, router, tmp_path, "--drones", "20")
+    start_twin(procs, router, tmp_path, *(str(n) for n in range(1, 21)))
     wait_alive(zsession, "20")
     poses = Collector(zsession, "tello/*/twin/pose", Pose)
     publish(zsession, "7", 3, vgx=5, **AIR)
