@@ -32,11 +32,8 @@ import argparse
 import heapq
 import json
 import logging
-import os
 import random
-import re
 import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -74,11 +71,10 @@ from tests.support import (
     ROOT,
     Proc,
     Processes,
-    free_tcp_port,
-    private_loopback_base,
     wait_for_port,
     wait_until,
 )
+from tests.support.run_all import RunAll, send
 from tests.support.stack import write_config
 
 log = logging.getLogger("chaos_soak")
@@ -93,7 +89,6 @@ RECOVER_S = 25.0  # after a driver outage or link fault: tries x timeout, then a
 RECOVER_LIMIT_S = 45.0  # a fault not recovered this long after its end is a violation
 MAX_RESTARTS = 20  # run_all.sh --max-restarts: the schedule kills a service at most ~5 times a minute
 SERVICES = ("sim", "driver", "twin", "rrn")
-STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")
 SIM_FAULT_VALUES = {
     "drop_replies": SimFaults(drop_replies=0.5),
     "lost_state": SimFaults(state_stream=False),
@@ -144,80 +139,10 @@ def parse_args(argv: list[str] | None = None) -> Options:
 # ---- the supervised stack ---------------------------------------------------
 
 
-class RunAll:
-    """./deploy/run_all.sh --headless on a free port; the pids it reports and whether it gave up."""
-
-    def __init__(self, tmp: Path, drones: int, config: Path):
-        self.port = free_tcp_port()
-        self.endpoint = f"tcp/127.0.0.1:{self.port}"
-        self.out_path = tmp / "run_all.out"
-        out = open(self.out_path, "wb")
-        argv = [
-            "bash",
-            str(ROOT / "deploy" / "run_all.sh"),
-            "--headless",
-            "--no-viz",
-            "--no-record",
-            "--drones",
-            str(drones),
-            "--port",
-            str(self.port),
-            "--log-dir",
-            str(tmp / "logs"),
-            "--sim-ip",
-            private_loopback_base(),
-            "--local-ip",
-            private_loopback_base(),
-            "--config",
-            str(config),
-            "--max-restarts",
-            str(MAX_RESTARTS),
-        ]
-        self.popen = subprocess.Popen(
-            argv,
-            cwd=ROOT,
-            stdin=subprocess.DEVNULL,
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            start_new_session=True,
-        )
-        out.close()
-
-    def output(self) -> str:
-        return self.out_path.read_text(errors="replace")
-
-    def pid(self, name: str) -> int | None:
-        pids = [int(p) for n, p in STARTED.findall(self.output()) if n == name]
-        return pids[-1] if pids else None
-
-    def starts(self, name: str) -> int:
-        return sum(1 for n, _ in STARTED.findall(self.output()) if n == name)
-
-    def gave_up(self) -> list[str]:
-        return [
-            line for line in self.output().splitlines() if "giving up" in line or "refused to start" in line
-        ]
-
-    def stop(self) -> None:
-        """SIGTERM: the supervisor lands the drones (driver) and stops every child by pid."""
-        if self.popen.poll() is None:
-            for pid in [self.pid(n) for n in ("driver", "twin", "rrn", "router", "sim")]:
-                _signal(pid, signal.SIGCONT)  # a stopped child could not stop
-            os.kill(self.popen.pid, signal.SIGTERM)
-            try:
-                self.popen.wait(60)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.popen.pid, signal.SIGKILL)
-                self.popen.wait(5)
-
-
-def _signal(pid: int | None, sig: int) -> None:
-    if pid is None:
-        return
-    try:
-        os.kill(pid, sig)
-    except ProcessLookupError:
-        pass
+def start_run_all(tmp: Path, drones: int, config: Path) -> RunAll:
+    """./deploy/run_all.sh --headless without viewer and recorder, on a free port."""
+    flags = ["--headless", "--no-viz", "--no-record", "--drones", str(drones), "--config", str(config)]
+    return RunAll(tmp, *flags, "--max-restarts", str(MAX_RESTARTS))
 
 
 # ---- what the soak sees -----------------------------------------------------
@@ -498,11 +423,11 @@ class Chaos:
             proc.signal(signal.SIGKILL if fault.kind == "kill" else signal.SIGSTOP)
         elif fault.kind == "kill":
             a.killed_pid = self.run.pid(fault.target)
-            _signal(a.killed_pid, signal.SIGKILL)
+            send(a.killed_pid, signal.SIGKILL)
             a.end = now
         elif fault.kind == "stop":
             a.killed_pid = self.run.pid(fault.target)
-            _signal(a.killed_pid, signal.SIGSTOP)
+            send(a.killed_pid, signal.SIGSTOP)
         elif fault.kind == "sim":
             kind = fault.what.split(":", 1)[1]
             with self.lock:
@@ -530,7 +455,7 @@ class Chaos:
                 self.controllers[drone].signal(signal.SIGCONT)
             self.controller_down[drone] = False
         elif f.kind == "stop":
-            _signal(a.killed_pid, signal.SIGCONT)
+            send(a.killed_pid, signal.SIGCONT)
         elif f.kind == "sim":
             kind = f.what.split(":", 1)[1]
             with self.lock:
@@ -714,11 +639,11 @@ def soak(opts: Options) -> SoakResult:
     with tempfile.TemporaryDirectory(prefix="chaos-soak-") as tmp_name, open(log_path, "w") as log_file:
         tmp = Path(tmp_name)
         procs = Processes(tmp)
-        run = RunAll(tmp, opts.drones, stack_config(tmp, opts.seed))
+        run = start_run_all(tmp, opts.drones, stack_config(tmp, opts.seed))
         try:
             return _soak(opts, ids, schedule, run, procs, tmp, log_file, log_path)
         finally:
-            run.stop()
+            run.stop(timeout=60.0)
             procs.stop_all()
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -18,78 +17,8 @@ import zenoh
 from common.models import SimTruth
 from deploy.run_all import Options, build_specs, parse_args
 from deploy.supervisor import RestartBudget, Spec, Supervisor, port_in_use
-from tests.support import (
-    ROOT,
-    Collector,
-    client_config,
-    free_tcp_port,
-    private_loopback_base,
-    wait_for_port,
-    wait_until,
-)
-
-STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")
-
-
-class RunAll:
-    """One ./deploy/run_all.sh process, its output, and the pids it reports."""
-
-    def __init__(self, tmp: Path, port: int, *flags: str):
-        self.out_path = tmp / f"run_all-{port}-{time.monotonic_ns()}.out"
-        self.log_dir = tmp / "logs"
-        out = open(self.out_path, "wb")
-        self.popen = subprocess.Popen(
-            [
-                "bash",
-                str(ROOT / "deploy" / "run_all.sh"),
-                "--port",
-                str(port),
-                "--log-dir",
-                str(self.log_dir),
-                "--sim-ip",
-                private_loopback_base(),
-                "--local-ip",
-                private_loopback_base(),
-                "--viz-port",
-                str(free_tcp_port()),
-                *flags,
-            ],
-            cwd=ROOT,
-            stdin=subprocess.DEVNULL,
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            start_new_session=True,
-        )
-        out.close()
-
-    def output(self) -> str:
-        return self.out_path.read_text(errors="replace")
-
-    def pids(self, name: str) -> list[int]:
-        return [int(pid) for n, pid in STARTED.findall(self.output()) if n == name]
-
-    def all_pids(self) -> list[int]:
-        return [int(pid) for _, pid in STARTED.findall(self.output())]
-
-    def stop(self) -> None:
-        if self.popen.poll() is None:
-            os.kill(self.popen.pid, signal.SIGTERM)
-            try:
-                self.popen.wait(15)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(5)
-        for pid in self.all_pids():
-            if alive(pid):
-                os.kill(pid, signal.SIGKILL)
-
-
-def alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
+from tests.support import ROOT, Collector, client_config, free_tcp_port, wait_for_port, wait_until
+from tests.support.run_all import RunAll, alive
 
 
 @pytest.fixture
@@ -118,12 +47,12 @@ def test_run_all_restarts_crashes_stops_everything_on_sigint_and_runs_again(
     port = free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     services = background_services()
-    run = RunAll(tmp_path, port, "--headless", "--drones", "2")
+    run = RunAll(tmp_path, "--headless", "--drones", "2", port=port)
     runs.append(run)
     wait_for_port(port, 60.0)
     wait_until(lambda: all(run.pids(s) for s in services), 30.0, what=f"{services} started")
     assert "logs in" in run.output()
-    assert "teleop" not in [n for n, _ in STARTED.findall(run.output())]
+    assert "teleop" not in [n for n, _ in run.started()]
     for name in ["router", *services]:
         assert (run.log_dir / f"{name}.log").exists()
     presence = {f"tello/{i}/alive/{s}" for i in ("1", "2") for s in services}
@@ -153,19 +82,19 @@ def test_run_all_restarts_crashes_stops_everything_on_sigint_and_runs_again(
     # Ctrl-C stops every process it started, and the port is free again.
     os.kill(run.popen.pid, signal.SIGINT)
     assert run.popen.wait(20) == 0
-    pids = run.all_pids()
+    pids = [pid for _, pid in run.started()]
     assert pids and not [p for p in pids if alive(p)]
     assert "all processes stopped" in run.output()
 
     # Right after, a second run (no --headless, no terminal: headless by itself) gets the same port.
-    again = RunAll(tmp_path, port, "--drones", "2")
+    again = RunAll(tmp_path, "--drones", "2", port=port)
     runs.append(again)
     wait_until(lambda: again.pids("router"), 30.0, what="second router")
     wait_for_port(port, 30.0)
     assert "no terminal: running headless" in again.output()
     wait_until(lambda: all(again.pids(s) for s in services), 30.0, what="second run's services")
     # Even when the supervisor is killed outright, its children do not outlive it.
-    children = again.all_pids()
+    children = [pid for _, pid in again.started()]
     os.kill(again.popen.pid, signal.SIGKILL)
     again.popen.wait(5)
     wait_until(lambda: not [p for p in children if alive(p)], 15.0, what="children gone after SIGKILL")
@@ -203,7 +132,7 @@ def test_run_all_refuses_a_busy_port(tmp_path: Path, runs: list[RunAll]):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         s.listen()
-        run = RunAll(tmp_path, s.getsockname()[1], "--headless")
+        run = RunAll(tmp_path, "--headless", port=s.getsockname()[1])
         runs.append(run)
         assert run.popen.wait(60) == 2
     assert "already in use" in run.output()
