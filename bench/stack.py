@@ -20,11 +20,12 @@ from pathlib import Path
 
 import zenoh
 
-from common import keys
 from tests import support
-from tests.support import Processes, free_tcp_port, start_router, wait_until
+from tests.support import Processes, free_tcp_port, start_router, wait_alive
 
 ROOT = Path(__file__).resolve().parents[1]
+
+__all__ = ["ROOT", "Bases", "Stack", "open_session", "private_bases", "wait_alive"]
 
 
 @dataclass(frozen=True)
@@ -120,18 +121,3 @@ def open_session(endpoint: str) -> zenoh.Session:
     from common.session import make_config
 
     return zenoh.open(make_config(endpoint))
-
-
-def wait_alive(session: zenoh.Session, drone_ids: Sequence[str], service: str, timeout: float = 30.0) -> None:
-    """Wait until every drone's `tello/<id>/alive/<service>` liveliness token is up."""
-    wanted = {keys.alive(i, service) for i in drone_ids}
-
-    def all_up() -> bool:
-        seen = {
-            str(r.ok.key_expr)
-            for r in session.liveliness().get(keys.alive(keys.ANY, service), timeout=2.0)
-            if r.ok
-        }
-        return wanted <= seen
-
-    wait_until(all_up, timeout, interval=0.2, what=f"{service} tokens of {len(wanted)} drone(s)")

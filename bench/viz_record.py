@@ -71,25 +71,30 @@ class VizRecord(TypedDict):
     recorder: Recorded
 
 
+def _moving(drone: str, n: int, t: float) -> dict[str, object]:
+    """The fields a twin pose and a sim truth share, of a drone flying forward at 0.1 m/s, tick `n`."""
+    return {
+        "id": drone,
+        "t": t,
+        "x": 0.01 * n,
+        "y": 0.0,
+        "z": 0.8,
+        "yaw": 0.0,
+        "vx": 0.1,
+        "vy": 0.0,
+        "vz": 0.0,
+        "flight_state": "MovingForwards",
+    }
+
+
 def _pose(drone: str, n: int, t: float) -> bytes:
     return msgpack.packb(
-        {
-            "id": drone,
-            "t": t,
-            "x": 0.01 * n,
-            "y": 0.0,
-            "z": 0.8,
-            "yaw": 0.0,
-            "vx": 0.1,
-            "vy": 0.0,
-            "vz": 0.0,
-            "flight_state": "MovingForwards",
-            "stale": False,
-            "uncertainty": 0.01,
-            "battery": 87,
-            "seq": n,
-        }
+        {**_moving(drone, n, t), "stale": False, "uncertainty": 0.01, "battery": 87, "seq": n}
     )
+
+
+def _truth(drone: str, n: int, t: float) -> bytes:
+    return msgpack.packb({**_moving(drone, n, t), "flying": True, "battery": 87.0})
 
 
 def _paced(seconds: float, put_tick: Callable[[int, float], object]) -> int:
@@ -176,24 +181,7 @@ def recorder(drones: int, seconds: float) -> Recorded:
                 for i in ids:
                     pubs[(i, "state")].put(msgpack.packb({**frame, "id": i, "seq": n, "recv_time": t}))
                     pubs[(i, "pose")].put(_pose(i, n, t))
-                    pubs[(i, "truth")].put(
-                        msgpack.packb(
-                            {
-                                "id": i,
-                                "t": t,
-                                "x": 0.01 * n,
-                                "y": 0.0,
-                                "z": 0.8,
-                                "yaw": 0.0,
-                                "vx": 0.1,
-                                "vy": 0.0,
-                                "vz": 0.0,
-                                "flying": True,
-                                "battery": 87.0,
-                                "flight_state": "MovingForwards",
-                            }
-                        )
-                    )
+                    pubs[(i, "truth")].put(_truth(i, n, t))
 
             with measurement.ProcSampler(stack.pids()) as sampler:
                 start = time.monotonic()

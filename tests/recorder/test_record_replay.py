@@ -20,7 +20,7 @@ from common import codec, keys
 from common.models import Event, Pose, VideoFrame
 from common.video import Decoder
 from services.recorder.reader import read_recording
-from tests.support import BLOCK, Collector, Processes, Stack, wait_until
+from tests.support import BLOCK, Collector, Processes, Stack, wait_alive, wait_until
 
 
 def read_back(files: list[Path]) -> dict[str, list[object]]:
@@ -112,7 +112,7 @@ def test_a_recorded_flight_has_every_message_in_order_and_replays_into_a_fresh_t
 
     # A fresh twin under another id, fed the recorded driver stream, must estimate the same poses.
     stack.service("twin", ids=["r1"])
-    wait_until(lambda: list(zsession.liveliness().get(keys.alive("r1", "twin"), timeout=1.0)), 20.0)
+    wait_alive(zsession, ["r1"], "twin", timeout=20.0)
     replayed = Collector(zsession, keys.twin_pose("r1"), Pose)
     replay = procs.service(
         "services.recorder",

@@ -16,11 +16,13 @@ run is `HYPOTHESIS_PROFILE=fuzz ./deploy/run_tests.sh tests/reliability -k fuzz`
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from pathlib import Path
 
 import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
+from pydantic import BaseModel
 
 from common.models import Command, FlightState
 from services.rrn.route import HEADER, MAGIC, Pose4, Route, RouteError, RouteWriter, load_route
@@ -88,20 +90,21 @@ command_rows = st.builds(
 NUMERIC_TRAJECTORY_COLUMNS = [c for c in TRAJECTORY_COLUMNS if c != "flight_state"]
 
 
-def write_trajectory(path: Path, rows: list[TrajectoryRow]) -> Path:
-    log = CsvLog(_fresh(path), TRAJECTORY_COLUMNS)
+def write_rows(path: Path, columns: tuple[str, ...], rows: Sequence[BaseModel]) -> Path:
+    """A fresh CSV file at `path`, written as the twin writes its recordings."""
+    log = CsvLog(_fresh(path), columns)
     for row in rows:
         log.write(row)
     log.close()
     return path
+
+
+def write_trajectory(path: Path, rows: list[TrajectoryRow]) -> Path:
+    return write_rows(path, TRAJECTORY_COLUMNS, rows)
 
 
 def write_command_log(path: Path, rows: list[CommandLogRow]) -> Path:
-    log = CsvLog(_fresh(path), COMMAND_COLUMNS)
-    for row in rows:
-        log.write(row)
-    log.close()
-    return path
+    return write_rows(path, COMMAND_COLUMNS, rows)
 
 
 def replace_cell(path: Path, line_index: int, column: int, value: str) -> None:

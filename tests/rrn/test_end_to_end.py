@@ -23,7 +23,7 @@ from common.session import put_msg
 from services.rrn.repeat import go_commands, rotation_to
 from services.rrn.route import Pose4
 from tests import support
-from tests.support import Collector, Processes, client_config, start_router, wait_until
+from tests.support import Collector, Processes, client_config, start_router, wait_alive, wait_until
 
 pytestmark = pytest.mark.timeout(90)
 
@@ -47,9 +47,7 @@ class Stack:
         # The test is the pilot, and holds a controller token as teleop does, so the driver's deadman
         # does not hover and land the drone whenever rrn's token goes at the end of a repeat.
         self.pilot_token = s.liveliness().declare_token(keys.alive_control("1", "test-pilot"))
-        wait_until(
-            lambda: list(s.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 20, what="rrn presence"
-        )
+        wait_alive(s, ["1"], "rrn", timeout=20.0)
         wait_until(lambda: (p := self.poses.last()) is not None and not p.stale, 20, what="a fresh twin pose")
 
     def fly(self, text: str, timeout: float = 20.0) -> Event:

@@ -15,7 +15,7 @@ from common.models import Command, Event, FlightState, Pose, RrnStatus
 from common.session import put_msg
 from services.rrn.route import Pose4
 from tests.rrn.helpers import FakeDrone
-from tests.support import Collector, Processes, Stack, get_one, wait_until
+from tests.support import Collector, Processes, Stack, get_one, wait_alive, wait_until
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -91,9 +91,12 @@ def stack(zsession: zenoh.Session):
     s.close()
 
 
-def start_rrn(procs: Processes, router: str, tmp_path: Path, *ids: str) -> Path:
-    """rrn for drones `ids` (drone 1 by default) as run_all.sh starts it; returns its routes directory."""
-    return Stack.start(procs, router, ("rrn",), ids or ("1",), tmp=tmp_path).routes_dir
+def start_rrn(procs: Processes, router: str, session: zenoh.Session, tmp_path: Path, *ids: str) -> Path:
+    """rrn for drones `ids` (drone 1 by default) as run_all.sh starts it, waited for until each drone's
+    presence token is up; returns its routes directory."""
+    stack = Stack.start(procs, router, ("rrn",), ids or ("1",), tmp=tmp_path)
+    wait_alive(session, stack.ids, "rrn", timeout=15.0)
+    return stack.routes_dir
 
 
 def status_now(session: zenoh.Session, drone_id: str = "1") -> RrnStatus:
@@ -126,10 +129,7 @@ def test_a_recorded_route_is_listed_and_repeated_with_the_controller_token(
     procs: Processes, router: str, zsession: zenoh.Session, stack: FakeStack, tmp_path: Path
 ):
     status = Collector(zsession, keys.rrn_status("1"), RrnStatus)
-    start_rrn(procs, router, tmp_path)
-    wait_until(
-        lambda: list(zsession.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 15, what="rrn presence"
-    )
+    start_rrn(procs, router, zsession, tmp_path)
     record_route(zsession, stack, status)
 
     replies = list(zsession.get(keys.rrn_routes("1"), timeout=3.0))
@@ -157,10 +157,7 @@ def test_a_repeat_far_from_the_start_is_refused_with_a_reason_and_an_event(
 ):
     status = Collector(zsession, keys.rrn_status("1"), RrnStatus)
     events = Collector(zsession, keys.events("1"), Event)
-    start_rrn(procs, router, tmp_path)
-    wait_until(
-        lambda: list(zsession.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 15, what="rrn presence"
-    )
+    start_rrn(procs, router, zsession, tmp_path)
     record_route(zsession, stack, status)
     stack.pose = pose(2.0, 0, 0, state=FlightState.STANDBY)
     time.sleep(0.3)
@@ -181,10 +178,7 @@ def test_a_pilot_command_during_a_repeat_aborts_it(
     procs: Processes, router: str, zsession: zenoh.Session, stack: FakeStack, tmp_path: Path
 ):
     status = Collector(zsession, keys.rrn_status("1"), RrnStatus)
-    start_rrn(procs, router, tmp_path)
-    wait_until(
-        lambda: list(zsession.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 15, what="rrn presence"
-    )
+    start_rrn(procs, router, zsession, tmp_path)
     record_route(zsession, stack, status)
     stack.pose = pose(0, 0, 0, state=FlightState.STANDBY)
     stack.answer = False  # the takeoff never finishes, so the repeat is surely running
@@ -201,10 +195,7 @@ def test_a_corrupted_route_is_refused_with_its_line_and_nothing_is_flown(
     procs: Processes, router: str, zsession: zenoh.Session, stack: FakeStack, tmp_path: Path
 ):
     status = Collector(zsession, keys.rrn_status("1"), RrnStatus)
-    routes = start_rrn(procs, router, tmp_path)
-    wait_until(
-        lambda: list(zsession.liveliness().get(keys.alive("1", "rrn"), timeout=1.0)), 15, what="rrn presence"
-    )
+    routes = start_rrn(procs, router, zsession, tmp_path)
     record_route(zsession, stack, status)
     path = next((routes / "1").glob("*.csv"))
     lines = path.read_text().splitlines()
@@ -221,11 +212,7 @@ def test_a_corrupted_route_is_refused_with_its_line_and_nothing_is_flown(
 
 
 def test_one_process_serves_many_ids(procs: Processes, router: str, zsession: zenoh.Session, tmp_path: Path):
-    start_rrn(procs, router, tmp_path, "1", "alpha")
-    for i in ("1", "alpha"):
-        wait_until(
-            lambda: list(zsession.liveliness().get(keys.alive(i, "rrn"), timeout=1.0)), 15, what=f"rrn {i}"
-        )
+    start_rrn(procs, router, zsession, tmp_path, "1", "alpha")
     statuses = get_one(zsession, "tello/*/rrn/status", RrnStatus)
     assert sorted(s.id for s in statuses) == ["1", "alpha"] and all(s.state == "idle" for s in statuses)
     zsession.put(keys.rrn_control("alpha"), "record")  # no twin for alpha: refused, and drone 1 is untouched

@@ -18,6 +18,7 @@ from tests.support import (
     free_udp_port,
     private_loopback_base,
     start_router,
+    wait_alive,
     wait_until,
 )
 
@@ -68,11 +69,7 @@ def test_two_drones_fly_independently_and_truth_shows_it(procs, router, zsession
 def test_a_fault_over_zenoh_drops_replies_and_clear_restores_them(procs, router, zsession):
     proc, (one, two) = start_sim(procs, router, "1", "2")
     assert two.ask("command") == "ok"
-    wait_until(
-        lambda: any(r.ok for r in zsession.liveliness().get(keys.alive("1", "sim"), timeout=1.0)),
-        10.0,
-        what="the sim's presence token",
-    )
+    wait_alive(zsession, ["1"], "sim", timeout=10.0)
     zsession.put(keys.sim_faults("1"), json.dumps({"drop_replies": True}))
     wait_until(lambda: one.ask("battery?", timeout=0.3) is None, 5.0, what="replies dropped")
     assert one.ask("battery?", timeout=0.5) is None

@@ -2,7 +2,7 @@
 
 - processes: the process manager (children stopped by pid at teardown) and start_router
 - net, wait: free ports, private loopback addresses, wait_until
-- zenoh_io: client configs, Collector (decoded messages), Inbox (raw payloads), get_one
+- zenoh_io: client configs, Collector (decoded messages), Inbox (raw payloads), get_one, wait_alive
 - stack: Stack.start(procs, endpoint, services, ids, config), wired as deploy/wiring.py wires run_all.sh;
   start_wired, one service so wired on a Zenoh config of its own
 - probe: Probe, one drone's truth, events, state, status and pose
@@ -23,7 +23,7 @@ from tests.support.processes import ROOT, Proc, Processes, start_router
 from tests.support.procstat import ProcSampler, Usage, cpu_seconds, rss_mb
 from tests.support.stack import Stack, start_wired, write_config
 from tests.support.wait import wait_until
-from tests.support.zenoh_io import BLOCK, Collector, Inbox, client_config, get_one
+from tests.support.zenoh_io import BLOCK, Collector, Inbox, client_config, get_one, wait_alive
 
 __all__ = [
     "BLOCK",
@@ -49,6 +49,7 @@ __all__ = [
     "start_wired",
     "state_text",
     "udp_port_free",
+    "wait_alive",
     "wait_for_port",
     "wait_until",
     "write_config",

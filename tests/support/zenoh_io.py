@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Generic, TypeVar
 
 import zenoh
 from pydantic import BaseModel
 
-from common import codec
+from common import codec, keys
 from tests.support.wait import wait_until
 
 M = TypeVar("M", bound=BaseModel)
@@ -93,3 +93,14 @@ def get_one(session: zenoh.Session, selector: str, model: type[M], timeout: floa
         if reply.ok is not None:
             out.append(codec.decode(reply.ok.payload.to_bytes(), model))
     return out
+
+
+def wait_alive(session: zenoh.Session, drone_ids: Sequence[str], service: str, timeout: float = 30.0) -> None:
+    """Wait until every drone's `tello/<id>/alive/<service>` liveliness token is up."""
+    wanted = {keys.alive(i, service) for i in drone_ids}
+
+    def all_up() -> bool:
+        replies = session.liveliness().get(keys.alive(keys.ANY, service), timeout=2.0)
+        return wanted <= {str(r.ok.key_expr) for r in replies if r.ok}
+
+    wait_until(all_up, timeout, interval=0.2, what=f"{service} tokens of {len(wanted)} drone(s)")

@@ -16,7 +16,7 @@ from common.models import Event, FlightState, Pose
 from common.session import put_msg
 from services.twin.models import TrajectoryReply, TwinState
 from services.twin.recording import load_trajectory
-from tests.support import Collector, Proc, Processes, Stack, get_one, wait_until
+from tests.support import Collector, Proc, Processes, Stack, get_one, wait_alive, wait_until
 from tests.twin.frames import frame
 
 AIR = dict(h=80, tof=90, baro=100.8)  # frames of a drone in the air
@@ -25,15 +25,6 @@ AIR = dict(h=80, tof=90, baro=100.8)  # frames of a drone in the air
 def start_twin(procs: Processes, router: str, tmp_path: Path, *ids: str) -> Proc:
     """The twin for drones `ids` as run_all.sh starts it, recording under tmp_path/recordings."""
     return Stack.start(procs, router, ("twin",), ids, tmp=tmp_path).running["twin"]
-
-
-def wait_alive(session: zenoh.Session, drone_id: str, timeout: float = 15.0) -> None:
-    def alive() -> bool:
-        return any(
-            r.ok is not None for r in session.liveliness().get(keys.alive(drone_id, "twin"), timeout=0.5)
-        )
-
-    wait_until(alive, timeout, what=f"twin token of drone {drone_id}")
 
 
 def publish(
@@ -52,7 +43,7 @@ def publish(
 @pytest.mark.timeout(40)
 def test_pose_is_published_on_every_frame_and_answers_json_or_msgpack(procs, router, zsession, tmp_path):
     start_twin(procs, router, tmp_path, "1")
-    wait_alive(zsession, "1")
+    wait_alive(zsession, ["1"], "twin", timeout=15.0)
     poses = Collector(zsession, keys.twin_pose("1"), Pose)
     publish(zsession, "1", 11, vgx=5, **AIR)
     last = poses.wait_for(lambda p: p.seq == 10, 5.0, "pose of frame 10")
@@ -70,7 +61,7 @@ def test_pose_is_published_on_every_frame_and_answers_json_or_msgpack(procs, rou
 @pytest.mark.timeout(40)
 def test_wildcard_queries_get_one_reply_per_drone_on_its_own_key(procs, router, zsession, tmp_path):
     start_twin(procs, router, tmp_path, "1", "2", "3")
-    wait_alive(zsession, "3")
+    wait_alive(zsession, ["3"], "twin", timeout=15.0)
     for i in ("1", "2", "3"):
         publish(zsession, i, 2, period=0.01)
     replies = list(zsession.get("tello/*/twin/pose", timeout=3.0))
@@ -86,7 +77,7 @@ def test_no_frames_for_longer_than_the_threshold_is_stale_and_frames_bring_it_ba
     procs, router, zsession, tmp_path
 ):
     start_twin(procs, router, tmp_path, "1")
-    wait_alive(zsession, "1")
+    wait_alive(zsession, ["1"], "twin", timeout=15.0)
     events = Collector(zsession, keys.events("1"), Event)
     poses = Collector(zsession, keys.twin_pose("1"), Pose)
     publish(zsession, "1", 10, period=0.1)
@@ -108,7 +99,7 @@ def test_no_frames_for_longer_than_the_threshold_is_stale_and_frames_bring_it_ba
 @pytest.mark.timeout(40)
 def test_explicit_recording_is_queryable_and_closed_on_sigterm(procs, router, zsession, tmp_path):
     twin = start_twin(procs, router, tmp_path, "1")
-    wait_alive(zsession, "1")
+    wait_alive(zsession, ["1"], "twin", timeout=15.0)
     events = Collector(zsession, keys.events("1"), Event)
     zsession.put(keys.twin_record("1"), b"start")
     events.wait_for(lambda e: e.type == "recording" and e.action == "start", 3.0, "recording start")
@@ -132,7 +123,7 @@ def test_explicit_recording_is_queryable_and_closed_on_sigterm(procs, router, zs
 @pytest.mark.timeout(40)
 def test_a_fleet_is_served_by_wildcard_declarations_one_reply_each(procs, router, zsession, tmp_path):
     start_twin(procs, router, tmp_path, *(str(n) for n in range(1, 21)))
-    wait_alive(zsession, "20")
+    wait_alive(zsession, ["20"], "twin", timeout=15.0)
     poses = Collector(zsession, "tello/*/twin/pose", Pose)
     publish(zsession, "7", 3, vgx=5, **AIR)
     poses.wait_for(lambda p: p.seq == 2, 5.0, "pose of drone 7")

@@ -43,18 +43,7 @@ def test_rows_are_on_disk_as_soon_as_written_and_load_back_typed(tmp_path: Path)
     # Still open: a crash now must not lose these rows.
     assert path.read_text().splitlines()[0] == ",".join(TRAJECTORY_COLUMNS)
     [row] = load_trajectory(path)
-    assert row == TrajectoryRow(
-        t=T0,
-        x=1.0,
-        y=-0.5,
-        z=0.8,
-        yaw=-90.0,
-        vx=0.5,
-        vy=0.0,
-        vz=0.0,
-        flight_state=FlightState.MOVING_FORWARDS,
-        battery=87,
-    )
+    assert row == ROW  # every field back, with its type
     [cmd] = load_command_log(rec.command_file)
     assert (cmd.event, cmd.cmd, cmd.token, cmd.source, cmd.reply) == (
         "cmd",
