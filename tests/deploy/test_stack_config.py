@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import importlib
 import inspect
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
@@ -14,7 +12,7 @@ import pytest
 from common.config import Section, load_section
 from common.pads import PadLayout
 from deploy.run_all import parse_args
-from tests.support import ROOT
+from tests.support import ROOT, run_module
 
 STACK = ROOT / "deploy" / "tello.toml"
 SERVICES = ("sim", "driver", "twin", "rrn", "teleop")
@@ -68,14 +66,7 @@ def test_a_wrong_service_value_stops_it_at_start_up_naming_the_field(tmp_path: P
         pytest.skip("needs services/twin")
     bad = tmp_path / "bad.toml"
     bad.write_text(STACK.read_text().replace("stale_after_s = 0.5", "stale_after_s = -1"))
-    out = subprocess.run(
-        [sys.executable, "-m", "services.twin", "--config", str(bad), "--zenoh", "tcp/127.0.0.1:1"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=30,
-        stdin=subprocess.DEVNULL,
-    )
+    out = run_module("services.twin", "--config", str(bad), "--zenoh", "tcp/127.0.0.1:1")
     assert out.returncode == 2
     assert "stale_after_s" in out.stderr and len(out.stderr.strip().splitlines()) == 1
 

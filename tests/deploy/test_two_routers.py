@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import os
 import random
-import shutil
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -23,6 +22,7 @@ import pytest
 from common.models import Pose, SimTruth
 from deploy.wiring import Layout, service_argv
 from tests.support import ROOT, Proc, Processes, free_tcp_port, private_loopback_base, wait_until
+from tests.support.netns import inside, ip, made_namespaces
 
 pytestmark = [
     pytest.mark.timeout(120),
@@ -42,8 +42,7 @@ class Side:
     extra_addresses: list[str] = field(default_factory=list)
 
     def argv(self, *args: str) -> list[str]:
-        cmd = [sys.executable, *args]
-        return ["ip", "netns", "exec", self.netns, *cmd] if self.netns else cmd
+        return [*inside(self.netns), sys.executable, *args]
 
 
 @dataclass
@@ -54,20 +53,7 @@ class Topology:
     connect_b_to_a: str  # the endpoint of router A as seen from B
 
     def start(self, side: Side, name: str, *args: str) -> Proc:
-        log_path = self.procs.log_dir / f"{name}-{len(self.procs.procs)}.log"
-        out = open(log_path, "wb")
-        popen = subprocess.Popen(
-            side.argv(*args),
-            cwd=ROOT,
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
-            start_new_session=True,
-        )
-        out.close()
-        proc = Proc(name, popen, log_path)
-        self.procs.procs.append(proc)
-        return proc
+        return self.procs.start(name, *args, prefix=inside(side.netns))
 
     def router_a(self) -> Proc:
         return self.start(
@@ -181,47 +167,32 @@ def test_two_routers_on_loopback_ports(procs: Processes):
     fly_across(Topology(procs, a, b, a.listen))
 
 
-def _ip(*args: str) -> None:
-    subprocess.run(["ip", *args], check=True, capture_output=True)
-
-
 @pytest.fixture
 def namespaces(procs: Processes) -> Iterator[tuple[str, str]]:
     """Two namespaces joined by a veth pair: A has 127.0.0.2, B has 127.0.0.1, each reaching the other."""
-    if shutil.which("ip") is None:
-        pytest.skip("no `ip` command")
     tag = f"{os.getpid() % 10000}{random.randint(0, 999)}"
     ns_a, ns_b, veth_a, veth_b = f"ttA{tag}", f"ttB{tag}", f"tva{tag}", f"tvb{tag}"
-    try:
-        _ip("netns", "add", ns_a)
-    except (subprocess.CalledProcessError, OSError) as exc:
-        pytest.skip(f"`ip netns add` is not permitted here: {getattr(exc, 'stderr', b'')!r}")
-    try:
-        _ip("netns", "add", ns_b)
-        _ip("link", "add", veth_a, "type", "veth", "peer", "name", veth_b)
-        _ip("link", "set", veth_a, "netns", ns_a)
-        _ip("link", "set", veth_b, "netns", ns_b)
+    with made_namespaces(procs, ns_a, ns_b):
+        ip("link", "add", veth_a, "type", "veth", "peer", "name", veth_b)
+        ip("link", "set", veth_a, "netns", ns_a)
+        ip("link", "set", veth_b, "netns", ns_b)
         for ns, veth, mine, other in (
             (ns_a, veth_a, "127.0.0.2", "127.0.0.1"),
             (ns_b, veth_b, "127.0.0.1", "127.0.0.2"),
         ):
-            _ip("-n", ns, "link", "set", "lo", "up")
+            ip("-n", ns, "link", "set", "lo", "up")
             # Only this side's own addresses are local: the other side's 127.x lies across the veth.
             if mine == "127.0.0.1":
-                _ip("-n", ns, "route", "del", "local", "127.0.0.0/8", "dev", "lo", "table", "local")
+                ip("-n", ns, "route", "del", "local", "127.0.0.0/8", "dev", "lo", "table", "local")
             else:
-                _ip("-n", ns, "addr", "del", "127.0.0.1/8", "dev", "lo")
-                _ip("-n", ns, "addr", "add", f"{mine}/32", "dev", "lo")
-            _ip("-n", ns, "link", "set", veth, "up")
-            _ip("-n", ns, "route", "add", f"{other}/32", "dev", veth, "src", mine)
+                ip("-n", ns, "addr", "del", "127.0.0.1/8", "dev", "lo")
+                ip("-n", ns, "addr", "add", f"{mine}/32", "dev", "lo")
+            ip("-n", ns, "link", "set", veth, "up")
+            ip("-n", ns, "route", "add", f"{other}/32", "dev", veth, "src", mine)
             for conf in ("all", veth, "lo"):
-                _ip("netns", "exec", ns, "sysctl", "-q", "-w", f"net.ipv4.conf.{conf}.route_localnet=1")
-                _ip("netns", "exec", ns, "sysctl", "-q", "-w", f"net.ipv4.conf.{conf}.rp_filter=0")
+                ip("netns", "exec", ns, "sysctl", "-q", "-w", f"net.ipv4.conf.{conf}.route_localnet=1")
+                ip("netns", "exec", ns, "sysctl", "-q", "-w", f"net.ipv4.conf.{conf}.rp_filter=0")
         yield ns_a, ns_b
-    finally:
-        procs.stop_all()
-        for ns in (ns_a, ns_b):
-            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
 
 
 def test_two_routers_in_two_network_namespaces(procs: Processes, namespaces: tuple[str, str]):

@@ -6,7 +6,6 @@ import os
 import shutil
 import socket
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -15,7 +14,7 @@ from common.addressing import REAL_TELLO_IP
 from common.config import ConfigError, load_section
 from services.driver.config import DriverConfig
 from services.driver.ifwatch import Bound, charged
-from tests.support import ROOT
+from tests.support import ROOT, run_module
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -68,14 +67,7 @@ def test_interfaces_it_cannot_use_are_refused_by_name(names: list[str], ids: lis
 
 
 def test_the_driver_refuses_a_missing_interface_at_start_in_one_line() -> None:
-    out = subprocess.run(
-        [sys.executable, "-m", "services.driver", "--real", "--id", "1", "2", "--interface", "lo", "nosuch0"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=30,
-        stdin=subprocess.DEVNULL,
-    )
+    out = run_module("services.driver", "--real", "--id", "1", "2", "--interface", "lo", "nosuch0")
     assert out.returncode == 2
     assert out.stderr.strip().splitlines() == [
         "error: --interface: no network interface 'nosuch0' on this machine (see `ip link`)"
@@ -91,14 +83,8 @@ def test_without_cap_net_raw_the_driver_says_what_it_needs() -> None:
     )
     if readable.returncode != 0:
         pytest.skip(f"user nobody cannot read {ROOT} (a checkout under a private directory)")
-    out = subprocess.run(
-        unprivileged + [sys.executable, "-m", "services.driver", "--id", "1", "--interface", "lo"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=30,
-        stdin=subprocess.DEVNULL,
-        env={**os.environ, "HOME": "/tmp"},
+    out = run_module(
+        "services.driver", "--id", "1", "--interface", "lo", prefix=unprivileged, env={"HOME": "/tmp"}
     )
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()

@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import os
 import random
-import shutil
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -23,6 +22,7 @@ import pytest
 
 from common.models import DriverStatus, StateFrame
 from tests.support import ROOT, Proc, Processes, free_tcp_port, wait_until
+from tests.support.netns import inside, ip, made_namespaces
 
 pytestmark = pytest.mark.timeout(150)
 
@@ -38,31 +38,20 @@ class Fleet:
     drones: str
 
 
-def _ip(*args: str) -> None:
-    subprocess.run(["ip", *args], check=True, capture_output=True)
-
-
 def _sysctl(ns: str, key: str, value: str) -> None:
-    _ip("netns", "exec", ns, "sysctl", "-q", "-w", f"{key}={value}")
+    ip("netns", "exec", ns, "sysctl", "-q", "-w", f"{key}={value}")
 
 
 @pytest.fixture
 def fleet(procs: Processes) -> Iterator[Fleet]:
     if os.geteuid() != 0:
         pytest.skip("needs root: makes network namespaces and veth pairs and binds sockets to them")
-    if shutil.which("ip") is None:
-        pytest.skip("no `ip` command")
     tag = f"{os.getpid() % 100000}{random.randint(0, 9999)}"
     drv, drn = f"ttiD{tag}", f"ttiS{tag}"
-    try:
-        _ip("netns", "add", drv)
-    except (subprocess.CalledProcessError, OSError) as exc:
-        pytest.skip(f"`ip netns add` is not permitted here: {getattr(exc, 'stderr', b'')!r}")
-    try:
-        _ip("netns", "add", drn)
+    with made_namespaces(procs, drv, drn):
         for k in (1, 2):
             # Made inside the namespaces: the links never exist on this host, so their names cannot collide.
-            _ip(
+            ip(
                 "link",
                 "add",
                 f"drv{k}",
@@ -77,39 +66,23 @@ def fleet(procs: Processes) -> Iterator[Fleet]:
                 drn,
             )
         for ns, prefix, mine, other in ((drv, "drv", LOCAL_IP, DRONE_IP), (drn, "drn", DRONE_IP, LOCAL_IP)):
-            _ip("-n", ns, "link", "set", "lo", "up")
+            ip("-n", ns, "link", "set", "lo", "up")
             # 127.0.0.1 stays on lo (the router); the rest of 127/8 may lie across a veth.
-            _ip("-n", ns, "route", "del", "local", "127.0.0.0/8", "dev", "lo", "table", "local")
+            ip("-n", ns, "route", "del", "local", "127.0.0.0/8", "dev", "lo", "table", "local")
             for conf in ("all", "default", f"{prefix}1", f"{prefix}2"):
                 _sysctl(ns, f"net.ipv4.conf.{conf}.route_localnet", "1")
                 # Loose or off: the other side's one address is reachable over both veths.
                 _sysctl(ns, f"net.ipv4.conf.{conf}.rp_filter", "0")
             for k in (1, 2):
                 dev = f"{prefix}{k}"
-                _ip("-n", ns, "addr", "add", f"{mine}/32", "dev", dev)
-                _ip("-n", ns, "link", "set", dev, "up")
-                _ip("-n", ns, "route", "add", f"{other}/32", "dev", dev, "metric", str(k))
+                ip("-n", ns, "addr", "add", f"{mine}/32", "dev", dev)
+                ip("-n", ns, "link", "set", dev, "up")
+                ip("-n", ns, "route", "add", f"{other}/32", "dev", dev, "metric", str(k))
         yield Fleet(drv, drn)
-    finally:
-        procs.stop_all()
-        for ns in (drv, drn):
-            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
 
 
 def start_in(procs: Processes, ns: str, name: str, *args: str) -> Proc:
-    log_path = procs.log_dir / f"{name}-{len(procs.procs)}.log"
-    with open(log_path, "wb") as out:
-        popen = subprocess.Popen(
-            ["ip", "netns", "exec", ns, sys.executable, *args],
-            cwd=ROOT,
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
-            start_new_session=True,
-        )
-    proc = Proc(name, popen, log_path)
-    procs.procs.append(proc)
-    return proc
+    return procs.start(name, *args, prefix=inside(ns))
 
 
 class Client:

@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,12 +51,15 @@ class Processes:
     log_dir: Path
     procs: list[Proc] = field(default_factory=list)
 
-    def start(self, name: str, *argv: str, env: dict[str, str] | None = None) -> Proc:
+    def start(
+        self, name: str, *argv: str, env: dict[str, str] | None = None, prefix: Sequence[str] = ()
+    ) -> Proc:
+        """Start `python argv...`, behind `prefix` (e.g. `ip netns exec NS`) if one is given."""
         log_path = self.log_dir / f"{name}-{len(self.procs)}.log"
         out = open(log_path, "wb")
         full_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
         popen = subprocess.Popen(
-            [sys.executable, *argv],
+            [*prefix, sys.executable, *argv],
             cwd=ROOT,
             stdout=out,
             stderr=subprocess.STDOUT,
@@ -83,6 +87,26 @@ class Processes:
             f"----- {p.name} (pid {p.popen.pid}, rc {p.popen.poll()}) -----\n{p.log()[-4000:]}"
             for p in self.procs
         )
+
+
+def run_module(
+    module: str,
+    *args: str,
+    timeout: float = 30.0,
+    prefix: Sequence[str] = (),
+    env: dict[str, str] | None = None,
+) -> subprocess.CompletedProcess[str]:
+    """`python -m module args...` from the checkout, behind `prefix`, run to its end with no input and
+    its output kept as text: for a command line that must be refused, or a one-shot tool."""
+    return subprocess.run(
+        [*prefix, sys.executable, "-m", module, *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        stdin=subprocess.DEVNULL,
+        env=None if env is None else {**os.environ, **env},
+    )
 
 
 def start_router(procs: Processes, port: int | None = None, *extra: str) -> str:
