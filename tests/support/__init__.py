@@ -6,7 +6,9 @@
 - stack: Stack.start(procs, endpoint, services, ids, config), wired as deploy/wiring.py wires run_all.sh;
   start_wired, one service so wired on a Zenoh config of its own
 - probe: Probe, one drone's truth, events, state, status and pose
+- run_all: RunAll, ./deploy/run_all.sh as a child with the pids it reports
 - fake_drone: FakeDrone, a UDP socket standing in for a Tello
+- netns: network namespaces (root only) and commands run inside them
 - procstat: CPU and memory of a process from /proc
 """
 
