@@ -89,23 +89,36 @@ def test_a_wrong_password_fails_at_session_open(secure: SecureFiles):
         zenoh.open(config_of(secure, "operator", password="not-the-password", timeout_ms=1000))
 
 
-def test_only_the_operator_command_reaches_the_driver(sessions: dict[str, zenoh.Session]):
-    inbox = Inbox(sessions["driver"], keys.cmd("1"))
+@pytest.mark.parametrize(
+    "key,reader,refused,allowed",
+    [
+        # Only the operator's command reaches the driver.
+        (keys.cmd("1"), "driver", {"observer": b"emergency", "twin": b"land"}, ("operator", b"takeoff")),
+        # Only the driver may publish state. The reader is the twin: a session's own puts reach its
+        # own subscribers without the router.
+        (
+            keys.state("1"),
+            "twin",
+            {"operator": b"fake-from-operator", "observer": b"fake-from-observer"},
+            ("driver", b"real"),
+        ),
+    ],
+    ids=["only-the-operator-commands", "only-the-driver-publishes-state"],
+)
+def test_only_the_user_with_the_right_puts_on_a_key(
+    sessions: dict[str, zenoh.Session],
+    key: str,
+    reader: str,
+    refused: dict[str, bytes],
+    allowed: tuple[str, bytes],
+):
+    inbox = Inbox(sessions[reader], key)
     time.sleep(0.5)
-    sessions["observer"].put(keys.cmd("1"), b"emergency")
-    sessions["twin"].put(keys.cmd("1"), b"land")
-    sessions["operator"].put(keys.cmd("1"), b"takeoff")
-    assert inbox.wait_for(b"takeoff") == [b"takeoff"]
-
-
-def test_only_the_driver_may_publish_state(sessions: dict[str, zenoh.Session]):
-    # The reader is the twin: a session's own puts reach its own subscribers without the router.
-    inbox = Inbox(sessions["twin"], keys.state("1"))
-    time.sleep(0.5)
-    sessions["operator"].put(keys.state("1"), b"fake-from-operator")
-    sessions["observer"].put(keys.state("1"), b"fake-from-observer")
-    sessions["driver"].put(keys.state("1"), b"real")
-    assert inbox.wait_for(b"real") == [b"real"]
+    for user, payload in refused.items():
+        sessions[user].put(key, payload)
+    user, payload = allowed
+    sessions[user].put(key, payload)
+    assert inbox.wait_for(payload) == [payload]
 
 
 def test_an_observer_reads_poses_but_cannot_answer_pose_queries(sessions: dict[str, zenoh.Session]):

@@ -55,31 +55,16 @@ class Topology:
     def start(self, side: Side, name: str, *args: str) -> Proc:
         return self.procs.start(name, *args, prefix=inside(side.netns))
 
-    def router_a(self) -> Proc:
+    def router(self, side: Side, name: str, config: str, *extra: str) -> Proc:
         return self.start(
-            self.a,
-            "router-a",
-            "-m",
-            "deploy.router",
-            "--config",
-            "deploy/router.json5",
-            "--listen",
-            self.a.listen,
+            side, name, "-m", "deploy.router", "--config", config, "--listen", side.listen, *extra
         )
 
+    def router_a(self) -> Proc:
+        return self.router(self.a, "router-a", "deploy/router.json5")
+
     def router_b(self) -> Proc:
-        return self.start(
-            self.b,
-            "router-b",
-            "-m",
-            "deploy.router",
-            "--config",
-            "deploy/site-router.json5",
-            "--listen",
-            self.b.listen,
-            "--connect",
-            self.connect_b_to_a,
-        )
+        return self.router(self.b, "router-b", "deploy/site-router.json5", "--connect", self.connect_b_to_a)
 
     def cli(self, side: Side, *args: str, timeout: float = 20.0) -> list[dict[str, object]]:
         out = subprocess.run(
