@@ -42,7 +42,7 @@ def zsession(router: str) -> Iterator[zenoh.Session]:
 # A test is end-to-end (marked `e2e`) when it starts processes or a router: through the
 # shared fixtures, or in a module that starts its own (its globals hold a process helper).
 E2E_FIXTURES = {"procs", "cstack"}
-E2E_MODULE_NAMES = {"Processes", "subprocess", "start_router", "PtyTeleop", "RunningSim"}
+E2E_MODULE_NAMES = {"Processes", "subprocess", "start_router", "run_module", "PtyTeleop", "RunningSim"}
 
 
 @pytest.hookimpl(tryfirst=True)
