@@ -21,7 +21,6 @@ from tests.support import (
     Stack,
     fake_drone,
     free_tcp_port,
-    private_loopback_base,
     state_text,
     wait_until,
 )
@@ -93,20 +92,10 @@ def test_burst_is_paced_rc_is_latest_wins_land_jumps_and_spoofs_are_dropped(
 
 @pytest.mark.timeout(30)
 def test_link_runs_without_a_router_and_the_driver_still_stops_cleanly(procs: Processes) -> None:
-    sim_base, local_base = private_loopback_base(), private_loopback_base()
-    drone = fake_drone(local_base, sim_base)
+    stack = Stack.start(procs, f"tcp/127.0.0.1:{free_tcp_port()}")  # no router listens there
+    drone = fake_drone(stack.local_base, stack.sim_base)
     try:
-        driver = procs.service(
-            "services.driver",
-            "--drone-ip",
-            sim_base,
-            "--local-ip",
-            local_base,
-            "--zenoh",
-            f"tcp/127.0.0.1:{free_tcp_port()}",
-            "--keepalive",
-            "0.5",
-        )
+        driver = stack.service("driver", "--keepalive", "0.5")
         wait_until(lambda: drone.texts().count("battery?") >= 2, 10.0, what="keepalives with no router")
         assert drone.texts()[0] == "command"
         driver.signal(signal.SIGTERM)
