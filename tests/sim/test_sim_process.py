@@ -13,30 +13,22 @@ from common.models import SimTruth
 from tests.sim.helpers import UdpClient
 from tests.support import (
     Collector,
+    Proc,
+    Processes,
+    Stack,
     client_config,
     free_tcp_port,
     free_udp_port,
-    private_loopback_base,
     start_router,
     wait_alive,
     wait_until,
 )
 
 
-def start_sim(procs, zenoh_arg: str, *ids: str):  # type: ignore[no-untyped-def]
-    base = private_loopback_base()
-    proc = procs.service(
-        "services.sim",
-        "--id",
-        *ids,
-        "--ip",
-        base,
-        "--state-port",
-        str(free_udp_port()),
-        "--zenoh",
-        zenoh_arg,
-        "--no-noise",
-    )
+def start_sim(procs: Processes, zenoh_arg: str, *ids: str) -> tuple[Proc, list[UdpClient]]:
+    stack = Stack.start(procs, zenoh_arg, ids=ids)
+    base = stack.sim_base
+    proc = stack.service("sim", "--state-port", str(free_udp_port()))
     numbers = addressing.drone_numbers(list(ids))
     clients = [UdpClient((addressing.drone_address(base, numbers[i]), 8889), timeout=0.5) for i in ids]
     wait_until(lambda: clients[0].ask("command") == "ok", 15.0, what="the sim to answer `command`")
