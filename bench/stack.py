@@ -1,9 +1,13 @@
 """A benchmark's private stack: router and services as child processes on private loopback bases.
 
-Benchmarks never touch the defaults of ./deploy/run_all.sh (tcp/127.0.0.1:7447,
-127.0.1.x, 127.0.2.x): the router listens on a free port and every UDP address
-comes from a random private 127.X.Y.Z base, so a running stack is not disturbed.
-Processes go through tests/support's process manager (stopped by pid).
+The one place a benchmark gets its stack from. Benchmarks never touch the
+defaults of ./deploy/run_all.sh (tcp/127.0.0.1:7447, 127.0.1.x, 127.0.2.x):
+the router listens on a free port and every UDP address comes from a random
+private 127.X.Y.Z base, so a running stack is not disturbed. A service of the
+stack is started with `start_service(name)`, on the command line
+deploy/wiring.py gives it (through tests/support's Stack, the tests' copy of
+the same wiring); processes go through tests/support's process manager
+(stopped by pid).
 """
 
 from __future__ import annotations
@@ -16,10 +20,12 @@ from pathlib import Path
 
 import zenoh
 
-from common import keys
-from tests.support import Processes, free_tcp_port, start_router, wait_until
+from tests import support
+from tests.support import Processes, free_tcp_port, start_router, wait_alive
 
 ROOT = Path(__file__).resolve().parents[1]
+
+__all__ = ["ROOT", "Bases", "Stack", "open_session", "private_bases", "wait_alive"]
 
 
 @dataclass(frozen=True)
@@ -36,13 +42,29 @@ def private_bases() -> Bases:
     return Bases(sim=f"127.{a}.{random.randint(0, 250)}.1", driver=f"127.{b}.{random.randint(0, 250)}.1")
 
 
-class Stack:
-    """Router and services as child processes, every one stopped by pid when the block ends."""
+# The services' own defaults, written out because tests/support's Stack turns the sim's noise off.
+BENCH_SECTIONS: dict[str, dict[str, object]] = {"sim": {"noise": True}}
 
-    def __init__(self, name: str):
+
+class Stack:
+    """Router and services as child processes for drones `ids`, every one stopped by pid when the block ends.
+
+    `config` holds stack TOML sections (as deploy/run_all.sh's --config) over the services' defaults."""
+
+    def __init__(
+        self,
+        name: str,
+        ids: Sequence[str] = ("1",),
+        bases: Bases | None = None,
+        config: dict[str, dict[str, object]] | None = None,
+    ):
         self._tmp = tempfile.TemporaryDirectory(prefix=f"bench-{name}-")
         self.procs = Processes(Path(self._tmp.name))
         self.endpoint = ""
+        self.ids = list(ids)
+        self.bases = bases or private_bases()
+        self.sections = {**BENCH_SECTIONS, **(config or {})}
+        self._wired: support.Stack | None = None
 
     def __enter__(self) -> Stack:
         return self
@@ -59,8 +81,30 @@ class Stack:
         self.endpoint = start_router(self.procs, free_tcp_port())
         return self.endpoint
 
+    @property
+    def wired(self) -> support.Stack:
+        """The stack's wiring on this router and these bases: addresses, ports, directories, the TOML."""
+        if self._wired is None:
+            assert self.endpoint, "start the router first"
+            self._wired = support.Stack(
+                self.procs,
+                self.endpoint,
+                Path(self._tmp.name) / "stack",
+                self.sections,
+                self.ids,
+                sim_base=self.bases.sim,
+                local_base=self.bases.driver,
+            )
+        return self._wired
+
+    def start_service(self, name: str, *extra: str, ids: Sequence[str] | None = None) -> int:
+        """Start service `name` (sim, driver, twin, rrn, viz, recorder) as run_all.sh does, for drones
+        `ids` (the stack's by default), plus `extra` flags (later flags win); returns the pid."""
+        return self.wired.service(name, "--log-level", "WARNING", *extra, ids=ids).popen.pid
+
     def service(self, module: str, *args: str) -> int:
-        """Start `python -m module args... --zenoh <router>`; returns the pid."""
+        """Start `python -m module args... --zenoh <router>` (a module the stack's wiring does not
+        know, or a command line of its own); returns the pid."""
         proc = self.procs.service(module, *args, "--zenoh", self.endpoint, "--log-level", "WARNING")
         return proc.popen.pid
 
@@ -77,18 +121,3 @@ def open_session(endpoint: str) -> zenoh.Session:
     from common.session import make_config
 
     return zenoh.open(make_config(endpoint))
-
-
-def wait_alive(session: zenoh.Session, drone_ids: Sequence[str], service: str, timeout: float = 30.0) -> None:
-    """Wait until every drone's `tello/<id>/alive/<service>` liveliness token is up."""
-    wanted = {keys.alive(i, service) for i in drone_ids}
-
-    def all_up() -> bool:
-        seen = {
-            str(r.ok.key_expr)
-            for r in session.liveliness().get(keys.alive(keys.ANY, service), timeout=2.0)
-            if r.ok
-        }
-        return wanted <= seen
-
-    wait_until(all_up, timeout, interval=0.2, what=f"{service} tokens of {len(wanted)} drone(s)")

@@ -18,6 +18,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TypedDict
 
 import msgpack
 
@@ -28,31 +29,72 @@ from bench.stack import Stack, open_session, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.models import StateFrame  # noqa: E402
 from common.session import msgpack_publisher  # noqa: E402
-from tests.support import free_tcp_port, wait_for_port, wait_until  # noqa: E402
-from tests.viz.foxglove_ws import FoxgloveClient, protobuf_class  # noqa: E402
+from tests.support import wait_for_port, wait_until  # noqa: E402
+from tests.viz.foxglove_ws import FoxgloveClient, Received, protobuf_class  # noqa: E402
 
 HZ = 10.0
 
 
+class Bridge(TypedDict):
+    """bridge()'s figures: latency is the client's receive time minus the pose's stamp."""
+
+    drones: int
+    hz: float
+    seconds: float
+    poses_sent: int
+    poses_received: int
+    dropped: int
+    latency_ms: measurement.Percentiles
+    viz_cpu_percent: float | None
+    viz_rss_mb: float | None
+
+
+class Recorded(TypedDict):
+    """recorder()'s figures: what was put, what the MCAP files kept, and what that cost."""
+
+    drones: int
+    hz_per_key: float
+    keys_per_drone: int
+    seconds: float
+    messages_sent: int
+    messages_recorded: int
+    bytes: int
+    bytes_per_drone_minute: int
+    recorder_cpu_percent: float | None
+    recorder_rss_mb: float | None
+
+
+class VizRecord(TypedDict):
+    """bench/results/viz_record.json."""
+
+    bridge: Bridge
+    recorder: Recorded
+
+
+def _moving(drone: str, n: int, t: float) -> dict[str, object]:
+    """The fields a twin pose and a sim truth share, of a drone flying forward at 0.1 m/s, tick `n`."""
+    return {
+        "id": drone,
+        "t": t,
+        "x": 0.01 * n,
+        "y": 0.0,
+        "z": 0.8,
+        "yaw": 0.0,
+        "vx": 0.1,
+        "vy": 0.0,
+        "vz": 0.0,
+        "flight_state": "MovingForwards",
+    }
+
+
 def _pose(drone: str, n: int, t: float) -> bytes:
     return msgpack.packb(
-        {
-            "id": drone,
-            "t": t,
-            "x": 0.01 * n,
-            "y": 0.0,
-            "z": 0.8,
-            "yaw": 0.0,
-            "vx": 0.1,
-            "vy": 0.0,
-            "vz": 0.0,
-            "flight_state": "MovingForwards",
-            "stale": False,
-            "uncertainty": 0.01,
-            "battery": 87,
-            "seq": n,
-        }
+        {**_moving(drone, n, t), "stale": False, "uncertainty": 0.01, "battery": 87, "seq": n}
     )
+
+
+def _truth(drone: str, n: int, t: float) -> bytes:
+    return msgpack.packb({**_moving(drone, n, t), "flying": True, "battery": 87.0})
 
 
 def _paced(seconds: float, put_tick: Callable[[int, float], object]) -> int:
@@ -66,12 +108,12 @@ def _paced(seconds: float, put_tick: Callable[[int, float], object]) -> int:
     return n
 
 
-def bridge(drones: int, seconds: float) -> dict[str, object]:
+def bridge(drones: int, seconds: float) -> Bridge:
     ids = [str(i) for i in range(1, drones + 1)]
-    port = free_tcp_port()
-    with Stack("viz") as stack:
+    with Stack("viz", ids) as stack:
         endpoint = stack.router()
-        stack.service("services.viz", "--drones", str(drones), "--viz-port", str(port))
+        stack.start_service("viz")
+        port = stack.wired.viz_port
         wait_for_port(port, 30.0)
         with open_session(endpoint) as session:
             wait_alive(session, ids, "viz")
@@ -82,7 +124,7 @@ def bridge(drones: int, seconds: float) -> dict[str, object]:
                 adv = client.wait_for_topics({f"/viz/{i}/pose" for i in ids}, 30.0)
                 client.subscribe(list(adv.values()))
                 client.pump(1.0)
-                received: list = []
+                received: list[Received] = []
                 stop = threading.Event()
 
                 def reader() -> None:
@@ -117,15 +159,15 @@ def bridge(drones: int, seconds: float) -> dict[str, object]:
     }
 
 
-def recorder(drones: int, seconds: float) -> dict[str, object]:
+def recorder(drones: int, seconds: float) -> Recorded:
     from services.recorder.reader import read_recording
 
     ids = [str(i) for i in range(1, drones + 1)]
     frame = StateFrame.from_datagram("1", 0, 0.0, fakes.state_datagram(0)).model_dump(mode="json")
-    with Stack("record") as stack:
+    with Stack("record", ids) as stack:
         endpoint = stack.router()
-        out = stack.procs.log_dir / "flights"
-        stack.service("services.recorder", "--dir", str(out))
+        stack.start_service("recorder")
+        out = stack.wired.record_dir
         with open_session(endpoint) as session:
             wait_until(lambda: list(out.glob("*.mcap")), 30.0, what="the recorder's file")
             time.sleep(1.0)
@@ -139,24 +181,7 @@ def recorder(drones: int, seconds: float) -> dict[str, object]:
                 for i in ids:
                     pubs[(i, "state")].put(msgpack.packb({**frame, "id": i, "seq": n, "recv_time": t}))
                     pubs[(i, "pose")].put(_pose(i, n, t))
-                    pubs[(i, "truth")].put(
-                        msgpack.packb(
-                            {
-                                "id": i,
-                                "t": t,
-                                "x": 0.01 * n,
-                                "y": 0.0,
-                                "z": 0.8,
-                                "yaw": 0.0,
-                                "vx": 0.1,
-                                "vy": 0.0,
-                                "vz": 0.0,
-                                "flying": True,
-                                "battery": 87.0,
-                                "flight_state": "MovingForwards",
-                            }
-                        )
-                    )
+                    pubs[(i, "truth")].put(_truth(i, n, t))
 
             with measurement.ProcSampler(stack.pids()) as sampler:
                 start = time.monotonic()
@@ -190,7 +215,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true", help="10 s each")
     args = parser.parse_args(argv)
     seconds = 10.0 if args.quick else args.seconds
-    result = {"bridge": bridge(50, seconds), "recorder": recorder(200, seconds)}
+    result: VizRecord = {"bridge": bridge(50, seconds), "recorder": recorder(200, seconds)}
     b, r = result["bridge"], result["recorder"]
     reporting.print_table(
         "Viewer bridge and recorder",

@@ -9,7 +9,6 @@ allowed one has arrived, the denied one would have too.
 from __future__ import annotations
 
 import json
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -20,12 +19,15 @@ import zenoh
 from common import keys
 from common.models import SimTruth, StateFrame
 from deploy.secure_setup import SecureFiles, SiteLinks, ensure, read_credentials
+from deploy.wiring import Layout
 from tests.support import (
     ROOT,
     Collector,
+    Inbox,
     Processes,
     free_tcp_port,
     private_loopback_base,
+    start_wired,
     wait_for_port,
     wait_until,
 )
@@ -55,30 +57,14 @@ def config_of(
 @pytest.fixture
 def sessions(secure: SecureFiles) -> Iterator[dict[str, zenoh.Session]]:
     opened = {
-        user: zenoh.open(config_of(secure, user)) for user in ("operator", "observer", "driver", "twin")
+        user: zenoh.open(config_of(secure, user))
+        for user in ("operator", "observer", "driver", "twin", "mission")
     }
     try:
         yield opened
     finally:
         for session in opened.values():
             session.close()
-
-
-class Inbox:
-    def __init__(self, session: zenoh.Session, key: str):
-        self.payloads: list[bytes] = []
-        self._lock = threading.Lock()
-        self._sub = session.declare_subscriber(key, self._on)
-
-    def _on(self, sample: zenoh.Sample) -> None:
-        with self._lock:
-            self.payloads.append(sample.payload.to_bytes())
-
-    def wait_for(self, payload: bytes, timeout: float = 5.0) -> list[bytes]:
-        wait_until(lambda: payload in self.payloads, timeout, what=f"{payload!r}")
-        time.sleep(0.2)
-        with self._lock:
-            return list(self.payloads)
 
 
 def test_credentials_and_configs_are_private_and_kept_across_runs(tmp_path: Path):
@@ -104,45 +90,48 @@ def test_a_wrong_password_fails_at_session_open(secure: SecureFiles):
         zenoh.open(config_of(secure, "operator", password="not-the-password", timeout_ms=1000))
 
 
-def test_only_the_operator_command_reaches_the_driver(sessions: dict[str, zenoh.Session]):
-    inbox = Inbox(sessions["driver"], keys.cmd("1"))
+@pytest.mark.parametrize(
+    "key,reader,refused,allowed",
+    [
+        # Only the operator's command reaches the driver.
+        (keys.cmd("1"), "driver", {"observer": b"emergency", "twin": b"land"}, ("operator", b"takeoff")),
+        # Only the driver may publish state. The reader is the twin: a session's own puts reach its
+        # own subscribers without the router.
+        (
+            keys.state("1"),
+            "twin",
+            {"operator": b"fake-from-operator", "observer": b"fake-from-observer"},
+            ("driver", b"real"),
+        ),
+        # The mission service flies every drone.
+        (keys.cmd("2"), "driver", {"observer": b"land"}, ("mission", b"takeoff")),
+        # Only those who may fly every drone start a fleet mission.
+        (keys.mission_control(), "mission", {"observer": b"o-run", "twin": b"t-run"}, ("operator", b"run")),
+        # Only the mission service reports a mission's status.
+        (keys.mission_status(), "observer", {"twin": b"forged"}, ("mission", b"real")),
+    ],
+    ids=[
+        "only-the-operator-commands",
+        "only-the-driver-publishes-state",
+        "the-mission-service-flies",
+        "only-the-operator-starts-a-mission",
+        "only-the-mission-service-reports",
+    ],
+)
+def test_only_the_user_with_the_right_puts_on_a_key(
+    sessions: dict[str, zenoh.Session],
+    key: str,
+    reader: str,
+    refused: dict[str, bytes],
+    allowed: tuple[str, bytes],
+):
+    inbox = Inbox(sessions[reader], key)
     time.sleep(0.5)
-    sessions["observer"].put(keys.cmd("1"), b"emergency")
-    sessions["twin"].put(keys.cmd("1"), b"land")
-    sessions["operator"].put(keys.cmd("1"), b"takeoff")
-    assert inbox.wait_for(b"takeoff") == [b"takeoff"]
-
-
-def test_the_mission_service_flies_and_reports_but_only_the_operator_starts_a_mission(secure: SecureFiles):
-    users = ("operator", "observer", "driver", "mission", "twin")
-    opened = {user: zenoh.open(config_of(secure, user)) for user in users}
-    try:
-        commands = Inbox(opened["driver"], keys.cmd("2"))
-        controls = Inbox(opened["mission"], keys.mission_control())
-        status = Inbox(opened["observer"], keys.mission_status())
-        time.sleep(0.5)
-        opened["mission"].put(keys.cmd("2"), b"takeoff")
-        opened["observer"].put(keys.mission_control(), b"observer-run")
-        opened["twin"].put(keys.mission_control(), b"twin-run")
-        opened["operator"].put(keys.mission_control(), b"operator-run")
-        opened["twin"].put(keys.mission_status(), b"forged")
-        opened["mission"].put(keys.mission_status(), b"real")
-        assert commands.wait_for(b"takeoff") == [b"takeoff"]
-        assert controls.wait_for(b"operator-run") == [b"operator-run"]
-        assert status.wait_for(b"real") == [b"real"]
-    finally:
-        for session in opened.values():
-            session.close()
-
-
-def test_only_the_driver_may_publish_state(sessions: dict[str, zenoh.Session]):
-    # The reader is the twin: a session's own puts reach its own subscribers without the router.
-    inbox = Inbox(sessions["twin"], keys.state("1"))
-    time.sleep(0.5)
-    sessions["operator"].put(keys.state("1"), b"fake-from-operator")
-    sessions["observer"].put(keys.state("1"), b"fake-from-observer")
-    sessions["driver"].put(keys.state("1"), b"real")
-    assert inbox.wait_for(b"real") == [b"real"]
+    for user, payload in refused.items():
+        sessions[user].put(key, payload)
+    user, payload = allowed
+    sessions[user].put(key, payload)
+    assert inbox.wait_for(payload) == [payload]
 
 
 def test_an_observer_reads_poses_but_cannot_answer_pose_queries(sessions: dict[str, zenoh.Session]):
@@ -187,21 +176,9 @@ def test_an_observer_cannot_pose_as_a_controller(sessions: dict[str, zenoh.Sessi
     reason="needs services/sim and services/driver",
 )
 def test_through_the_real_driver_only_the_operator_flies_the_drone(procs: Processes, secure: SecureFiles):
-    sim_ip, local_ip = private_loopback_base(), private_loopback_base()
-    procs.service(
-        "services.sim", "--id", "1", "--ip", sim_ip, "--no-noise", "--zenoh", str(secure.clients["sim"])
-    )
-    procs.service(
-        "services.driver",
-        "--id",
-        "1",
-        "--drone-ip",
-        sim_ip,
-        "--local-ip",
-        local_ip,
-        "--zenoh",
-        str(secure.clients["driver"]),
-    )
+    layout = Layout(ids=["1"], sim_ip=private_loopback_base(), local_ip=private_loopback_base())
+    start_wired(procs, "sim", layout, str(secure.clients["sim"]), "--no-noise")
+    start_wired(procs, "driver", layout, str(secure.clients["driver"]))
     with (
         zenoh.open(config_of(secure, "observer")) as observer,
         zenoh.open(config_of(secure, "operator")) as operator,

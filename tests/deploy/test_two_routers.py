@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import os
 import random
-import shutil
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -21,7 +20,9 @@ from dataclasses import dataclass, field
 import pytest
 
 from common.models import Pose, SimTruth
+from deploy.wiring import Layout, service_argv
 from tests.support import ROOT, Proc, Processes, free_tcp_port, private_loopback_base, wait_until
+from tests.support.netns import inside, ip, made_namespaces
 
 pytestmark = [
     pytest.mark.timeout(120),
@@ -41,8 +42,7 @@ class Side:
     extra_addresses: list[str] = field(default_factory=list)
 
     def argv(self, *args: str) -> list[str]:
-        cmd = [sys.executable, *args]
-        return ["ip", "netns", "exec", self.netns, *cmd] if self.netns else cmd
+        return [*inside(self.netns), sys.executable, *args]
 
 
 @dataclass
@@ -53,46 +53,18 @@ class Topology:
     connect_b_to_a: str  # the endpoint of router A as seen from B
 
     def start(self, side: Side, name: str, *args: str) -> Proc:
-        log_path = self.procs.log_dir / f"{name}-{len(self.procs.procs)}.log"
-        out = open(log_path, "wb")
-        popen = subprocess.Popen(
-            side.argv(*args),
-            cwd=ROOT,
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
-            start_new_session=True,
+        return self.procs.start(name, *args, prefix=inside(side.netns))
+
+    def router(self, side: Side, name: str, config: str, *extra: str) -> Proc:
+        return self.start(
+            side, name, "-m", "deploy.router", "--config", config, "--listen", side.listen, *extra
         )
-        out.close()
-        proc = Proc(name, popen, log_path)
-        self.procs.procs.append(proc)
-        return proc
 
     def router_a(self) -> Proc:
-        return self.start(
-            self.a,
-            "router-a",
-            "-m",
-            "deploy.router",
-            "--config",
-            "deploy/router.json5",
-            "--listen",
-            self.a.listen,
-        )
+        return self.router(self.a, "router-a", "deploy/router.json5")
 
     def router_b(self) -> Proc:
-        return self.start(
-            self.b,
-            "router-b",
-            "-m",
-            "deploy.router",
-            "--config",
-            "deploy/site-router.json5",
-            "--listen",
-            self.b.listen,
-            "--connect",
-            self.connect_b_to_a,
-        )
+        return self.router(self.b, "router-b", "deploy/site-router.json5", "--connect", self.connect_b_to_a)
 
     def cli(self, side: Side, *args: str, timeout: float = 20.0) -> list[dict[str, object]]:
         out = subprocess.run(
@@ -122,35 +94,11 @@ def fly_across(topo: Topology) -> None:
         if side.netns:
             subprocess.run(["ip", "-n", side.netns, "addr", "add", f"{addr}/32", "dev", "lo"], check=True)
     topo.router_a()
-    topo.start(
-        topo.a,
-        "sim",
-        "-m",
-        "services.sim",
-        "--id",
-        "1",
-        "--ip",
-        sim_ip,
-        "--no-noise",
-        "--zenoh",
-        topo.a.listen,
-    )
-    topo.start(
-        topo.a,
-        "driver",
-        "-m",
-        "services.driver",
-        "--id",
-        "1",
-        "--drone-ip",
-        sim_ip,
-        "--local-ip",
-        local_ip,
-        "--zenoh",
-        topo.a.listen,
-    )
+    layout = Layout(ids=["1"], sim_ip=sim_ip, local_ip=local_ip)
+    topo.start(topo.a, "sim", *service_argv("sim", layout, topo.a.listen)[1:], "--no-noise")
+    topo.start(topo.a, "driver", *service_argv("driver", layout, topo.a.listen)[1:])
     router_b = topo.router_b()
-    topo.start(topo.b, "twin", "-m", "services.twin", "--id", "1", "--zenoh", topo.b.listen)
+    topo.start(topo.b, "twin", *service_argv("twin", layout, topo.b.listen)[1:])
 
     # The twin on B answers a query made on A once state flows A -> B.
     wait_until(lambda: pose_from_a(topo), 45.0, interval=0.5, what="pose from the twin on B, asked on A")
@@ -204,47 +152,32 @@ def test_two_routers_on_loopback_ports(procs: Processes):
     fly_across(Topology(procs, a, b, a.listen))
 
 
-def _ip(*args: str) -> None:
-    subprocess.run(["ip", *args], check=True, capture_output=True)
-
-
 @pytest.fixture
 def namespaces(procs: Processes) -> Iterator[tuple[str, str]]:
     """Two namespaces joined by a veth pair: A has 127.0.0.2, B has 127.0.0.1, each reaching the other."""
-    if shutil.which("ip") is None:
-        pytest.skip("no `ip` command")
     tag = f"{os.getpid() % 10000}{random.randint(0, 999)}"
     ns_a, ns_b, veth_a, veth_b = f"ttA{tag}", f"ttB{tag}", f"tva{tag}", f"tvb{tag}"
-    try:
-        _ip("netns", "add", ns_a)
-    except (subprocess.CalledProcessError, OSError) as exc:
-        pytest.skip(f"`ip netns add` is not permitted here: {getattr(exc, 'stderr', b'')!r}")
-    try:
-        _ip("netns", "add", ns_b)
-        _ip("link", "add", veth_a, "type", "veth", "peer", "name", veth_b)
-        _ip("link", "set", veth_a, "netns", ns_a)
-        _ip("link", "set", veth_b, "netns", ns_b)
+    with made_namespaces(procs, ns_a, ns_b):
+        ip("link", "add", veth_a, "type", "veth", "peer", "name", veth_b)
+        ip("link", "set", veth_a, "netns", ns_a)
+        ip("link", "set", veth_b, "netns", ns_b)
         for ns, veth, mine, other in (
             (ns_a, veth_a, "127.0.0.2", "127.0.0.1"),
             (ns_b, veth_b, "127.0.0.1", "127.0.0.2"),
         ):
-            _ip("-n", ns, "link", "set", "lo", "up")
+            ip("-n", ns, "link", "set", "lo", "up")
             # Only this side's own addresses are local: the other side's 127.x lies across the veth.
             if mine == "127.0.0.1":
-                _ip("-n", ns, "route", "del", "local", "127.0.0.0/8", "dev", "lo", "table", "local")
+                ip("-n", ns, "route", "del", "local", "127.0.0.0/8", "dev", "lo", "table", "local")
             else:
-                _ip("-n", ns, "addr", "del", "127.0.0.1/8", "dev", "lo")
-                _ip("-n", ns, "addr", "add", f"{mine}/32", "dev", "lo")
-            _ip("-n", ns, "link", "set", veth, "up")
-            _ip("-n", ns, "route", "add", f"{other}/32", "dev", veth, "src", mine)
+                ip("-n", ns, "addr", "del", "127.0.0.1/8", "dev", "lo")
+                ip("-n", ns, "addr", "add", f"{mine}/32", "dev", "lo")
+            ip("-n", ns, "link", "set", veth, "up")
+            ip("-n", ns, "route", "add", f"{other}/32", "dev", veth, "src", mine)
             for conf in ("all", veth, "lo"):
-                _ip("netns", "exec", ns, "sysctl", "-q", "-w", f"net.ipv4.conf.{conf}.route_localnet=1")
-                _ip("netns", "exec", ns, "sysctl", "-q", "-w", f"net.ipv4.conf.{conf}.rp_filter=0")
+                ip("netns", "exec", ns, "sysctl", "-q", "-w", f"net.ipv4.conf.{conf}.route_localnet=1")
+                ip("netns", "exec", ns, "sysctl", "-q", "-w", f"net.ipv4.conf.{conf}.rp_filter=0")
         yield ns_a, ns_b
-    finally:
-        procs.stop_all()
-        for ns in (ns_a, ns_b):
-            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
 
 
 def test_two_routers_in_two_network_namespaces(procs: Processes, namespaces: tuple[str, str]):
