@@ -305,8 +305,8 @@ def run(runs: int, consecutive: bool) -> dict[str, object]:
     skews = [s for r in results for s in r.skews]
     closest = [r.closest for r in results if r.closest is not None]
     worst = min(closest, key=lambda c: c.distance) if closest else None
-    arrival = measurement.percentiles([s.arrival_ms for s in skews]) if skews else {}
-    sent = measurement.percentiles([s.sent_ms for s in skews]) if skews else {}
+    arrival = measurement.percentiles([s.arrival_ms for s in skews])  # NaN when no step was timed
+    sent = measurement.percentiles([s.sent_ms for s in skews])
     return {
         "mission": str(MISSION.relative_to(ROOT)),
         "map": str(WORLD.relative_to(ROOT)),
@@ -334,7 +334,7 @@ def run(runs: int, consecutive: bool) -> dict[str, object]:
         "skew_arrival_ms": arrival,
         "skew_sent_ms": sent,
         "skew_goal_ms": SKEW_GOAL_MS,
-        "skew_goal_met": bool(skews) and arrival.get("p99", math.inf) <= SKEW_GOAL_MS,
+        "skew_goal_met": bool(skews) and arrival["p99"] <= SKEW_GOAL_MS,
         "separation_m": separation,
         "min_separation_m": worst.distance if worst else None,
         "min_separation_pair": list(worst.pair) if worst else None,
