@@ -156,14 +156,18 @@ class WorldMap:
     def start(self, drone_id: str) -> tuple[float, float] | None:
         return self.starts.get(drone_id)
 
-    def fence_margin(self, p: Sequence[float]) -> float:
-        """Signed distance to the fence's boundary (sides, floor, ceiling): positive inside."""
+    def fence_margin(self, p: Sequence[float], floor: bool = True) -> float:
+        """Signed distance to the fence's boundary (sides, floor, ceiling): positive inside.
+
+        `floor=False` leaves the floor out: a drone taking off from it, or one
+        whose dead-reckoned height has drifted a few mm below it, is not out.
+        """
         x, y, z = p[0], p[1], p[2]
         f = self.fence
         pt = Point(x, y)
         side = f.area.exterior.distance(pt)
         horizontal = side if f.area.contains(pt) else -side
-        return min(horizontal, z - f.floor, f.ceiling - z)
+        return min(horizontal, f.ceiling - z, *((z - f.floor,) if floor else ()))
 
     def obstacle_distance(self, p: Sequence[float]) -> tuple[float, Obstacle] | None:
         """Distance (m, 0 inside) to the nearest obstacle and that obstacle; None without obstacles."""

@@ -155,7 +155,8 @@ class Guard:
                 if seen is not None:
                     seen.outside_since, seen.landing = None, False
                 continue
-            outside = self.worldmap.fence_margin(_xyz(seen.pose))
+            # the floor is where flights start and end; the paths a command plans are kept above it
+            outside = self.worldmap.fence_margin(_xyz(seen.pose), floor=False)
             if outside < 0.0:
                 out += self._outside(drone_id, seen, -outside, now)
                 continue

@@ -100,6 +100,14 @@ def test_a_drone_outside_the_fence_hovers_then_lands() -> None:
     assert guard.tick(2.5, {"1": True}) == []  # one landing, not one per check
 
 
+def test_a_drone_taking_off_below_the_floor_by_its_drift_is_not_outside() -> None:
+    guard = Guard(ROOM)
+    guard.on_pose(pose("1", 0.0, 0.0, z=-0.004), now=0.0)  # the twin's height a few mm under the floor
+    assert guard.tick(0.0, {"1": True}) == []
+    guard.on_pose(pose("1", 0.0, 0.0, z=ROOM.fence.ceiling + 0.1), now=1.0)
+    assert [(c.cmd, n.action) for _, c, n in guard.tick(1.0, {"1": True})] == [("stop", "hover")]
+
+
 def test_two_drones_converging_under_rc_are_stopped() -> None:
     guard = Guard(ROOM)
     guard.on_pose(pose("1", 0.0, 1.0), now=0.0)

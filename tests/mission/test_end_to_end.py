@@ -36,9 +36,7 @@ def map_file(path: Path) -> Path:
         {
             "type": "Feature",
             "id": "hall",
-            # Below the ground: the guard counts a flying drone at z <= floor as outside, and after a
-            # landing the twin's dead-reckoned z can be a few mm below 0 when the next takeoff begins.
-            "properties": {"kind": "fence", "floor": -0.3, "ceiling": 2.5},
+            "properties": {"kind": "fence", "floor": 0.0, "ceiling": 2.5},
             "geometry": {"type": "Polygon", "coordinates": fence},
         }
     ]
