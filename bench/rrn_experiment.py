@@ -115,7 +115,7 @@ L_PADS = PadLayout(
         )
     )
 )
-NO_ABORT = 100.0
+NO_ABORT = 5.0  # m: the widest radius rrn accepts, beyond anything the 2 m x 3 m route can reach
 # The sim's slow drift (Ornstein-Uhlenbeck, 1-sigma m/s per axis): fitted so that the open loop's mean twin
 # deviation at command 14 (dm/s) is Table 7.1's 0.52 m (seed 7, 10 repeats: 0.522 m); nothing else is fitted.
 SLOW_DRIFT_MPS = 0.033

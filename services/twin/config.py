@@ -44,6 +44,10 @@ class TwinConfig(Section):
     # Mission-pad fixes (the layout is the shared [pads] section).
     pad_sigma: float = Field(default=0.03, gt=0.0)  # m, 1-sigma of one fix's horizontal position
     pad_yaw_gain: float = Field(default=0.2, ge=0.0, le=1.0)  # share of a fix's heading error corrected
+    pad_gate: float = Field(default=4.0, gt=0.0)  # sigmas: a fix missing by more widens the position variance
+    # The drift no reading shows (wind, the slow bias of the optical flow), estimated from pad fixes only.
+    drift_sigma: float = Field(default=0.03, ge=0.0)  # m/s, 1-sigma per axis
+    drift_tau_s: float = Field(default=20.0, gt=0.0)  # s, how long a drift lasts (its correlation time)
 
     # Height filter (z, vz, baro bias): measurement and process noise, 1-sigma.
     h_sigma: float = Field(default=0.02, gt=0.0)  # m

@@ -8,10 +8,17 @@ filter over (z, vz, baro bias) that fuses h, tof (when valid), baro and vgz.
 
 A mission-pad fix (a frame whose `mid` names a pad of the layout) is an
 absolute position and heading: the pad's pose in the world plus the
-drone's pose in the pad's frame. It is fused into x, y as a Kalman update
-against the dead-reckoning variance, so drift stops growing while a pad is
-in view, and into the heading as a correction of the drone's yaw (which
-drifts on a real Tello) by a fixed gain.
+drone's pose in the pad's frame. From the first fix on, the horizontal estimate is
+a Kalman filter over position and the drift the readings cannot see (wind,
+a slowly wandering bias: an Ornstein-Uhlenbeck velocity per axis), so a
+run of fixes averages their noise down instead of following the last one,
+and the drift learnt while a pad is in view keeps being corrected after it
+leaves. A fix the filter finds implausible (far beyond its variance) means
+the model was wrong, not the fix: the position variance is widened to the
+miss and the fix is taken almost whole. The heading takes a fixed share of
+each fix's yaw error (the drone's yaw drifts on a real Tello). Without a
+fix nothing observes the drift, so until the first one it is not
+modelled: dead reckoning and its variance are as without pads.
 
 ThesisEstimator is the thesis's horizontal estimate (section 6.2.3,
 equations 6.1-6.6), kept as the baseline the twin is measured against; the
@@ -149,7 +156,12 @@ class PoseEstimator:
         self._unit = _UNIT[cfg.velocity_unit]
         self._x = cfg.x
         self._y = cfg.y
-        self._var_xy = 0.0
+        self._var_xy = 0.0  # per axis, of the position
+        # The unseen drift velocity (m/s, world) and its covariance with the position (the same on both axes).
+        self._drift = (0.0, 0.0)
+        self._drift_sigma = 0.0  # until the first fix: before it nothing can observe the drift
+        self._cov_xd = 0.0
+        self._var_d = 0.0
         self._path_xy = 0.0
         self._distance = 0.0
         self._height = HeightFilter(cfg, cfg.z)
@@ -173,18 +185,39 @@ class PoseEstimator:
         yaw_in_pad = -float(frame.mpry[2]) if frame.mpry is not None else math.nan
         return pad.to_world(PadPose(frame.pad_x / 100.0, frame.pad_y / 100.0, yaw_in_pad))
 
+    def _predict_drift(self, dt: float) -> tuple[float, float]:
+        """Carry the unseen drift over dt (position, then the OU decay); the position change it makes."""
+        if self._drift_sigma <= 0.0 or dt <= 0.0:
+            return 0.0, 0.0
+        a = math.exp(-dt / self._cfg.drift_tau_s)
+        dx, dy = self._drift[0] * dt, self._drift[1] * dt
+        self._var_xy += 2.0 * dt * self._cov_xd + dt * dt * self._var_d
+        self._cov_xd = a * (self._cov_xd + dt * self._var_d)
+        self._var_d = a * a * self._var_d + self._drift_sigma**2 * (1.0 - a * a)
+        self._drift = (a * self._drift[0], a * self._drift[1])
+        return dx, dy
+
     def _fuse(self, fix: PadPose, t: float, yaw_w: float) -> None:
         cfg = self._cfg
-        # Dead reckoning's variance knows the readings' noise, not the wind that carries a hovering
-        # drone off: never trust it more than one fix, nor less than the error the fix shows.
-        miss2 = (fix.x - self._x) ** 2 + (fix.y - self._y) ** 2
-        var = max(self._var_xy + (cfg.velocity_scale_sigma * self._path_xy) ** 2, cfg.pad_sigma**2, miss2)
-        gain = var / (var + cfg.pad_sigma**2)
-        self._x += gain * (fix.x - self._x)
-        self._y += gain * (fix.y - self._y)
-        # The scale error so far is part of what the fix corrected: start its path again.
-        self._var_xy = (1.0 - gain) * var
+        if self._fix_t is None:
+            self._drift_sigma = cfg.drift_sigma
+            self._var_d = cfg.drift_sigma**2
+        r = cfg.pad_sigma**2
+        # The scale error so far is part of what the fix corrects: into the variance, and its path starts again.
+        var = self._var_xy + (cfg.velocity_scale_sigma * self._path_xy) ** 2
         self._path_xy = 0.0
+        ix, iy = fix.x - self._x, fix.y - self._y
+        miss2 = ix * ix + iy * iy
+        if miss2 > cfg.pad_gate**2 * 2.0 * (var + r):
+            var = max(var, miss2)  # the wind (or a fault) carried the drone further than the model allows
+        gain = var / (var + r)
+        gain_d = self._cov_xd / (var + r)
+        self._x += gain * ix
+        self._y += gain * iy
+        self._drift = (self._drift[0] + gain_d * ix, self._drift[1] + gain_d * iy)
+        self._var_d -= gain_d * self._cov_xd
+        self._cov_xd *= 1.0 - gain
+        self._var_xy = (1.0 - gain) * var
         if not math.isnan(fix.yaw):
             self._yaw_offset = wrap_deg(self._yaw_offset + cfg.pad_yaw_gain * wrap_deg(fix.yaw - yaw_w))
         self._fix_t = t
@@ -221,13 +254,17 @@ class PoseEstimator:
             dt = cfg.max_gap_s
         dx = 0.5 * (self._last_vw[0] + vx) * dt
         dy = 0.5 * (self._last_vw[1] + vy) * dt
-        self._x += dx
-        self._y += dy
         step = math.hypot(dx, dy)
         if step > 0.0:
             # Reading noise adds up like a random walk; a scale error grows with the path, in step.
             self._var_xy += (cfg.velocity_sigma * dt) ** 2
             self._path_xy += step
+        if airborne or frame.h > 0:
+            drift_x, drift_y = self._predict_drift(dt)
+            dx += drift_x
+            dy += drift_y
+        self._x += dx
+        self._y += dy
 
         fix = self._pad_fix(frame)
         if fix is not None:

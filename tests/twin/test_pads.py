@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import random
 
 import pytest
 
@@ -65,3 +66,26 @@ def test_the_pose_says_how_old_its_last_fix_is():
     assert pose.fix_age_s == 0.0
     pose, _ = twin.on_frame(frame(0.6, 2, h=80, tof=90))
     assert pose.fix_age_s == pytest.approx(0.5)
+
+
+def test_noisy_fixes_over_a_hovering_drone_are_averaged_not_followed():
+    # Fixes with 2 cm of noise per axis, the drone still over m1: the estimate settles well inside one fix's noise.
+    rng = random.Random(3)
+    est = PoseEstimator(TwinConfig(), LAYOUT)
+    errors = []
+    for k in range(150):
+        x, y = round(rng.gauss(0.0, 2.0)), round(rng.gauss(0.0, 2.0))
+        e = est.update(over_pad(frame(k / 10, k, h=80, tof=90), 1, x, y), True)
+        errors.append(math.hypot(e.x, e.y))
+    rms = math.sqrt(sum(v * v for v in errors[50:]) / len(errors[50:]))
+    assert rms < 0.01  # one fix alone is off by 2.8 cm rms
+
+
+def test_a_fix_far_outside_what_the_filter_expects_is_taken_not_ignored():
+    # Averaged down to mm over m1, the drone is then seen 30 cm off (a gust the readings did not show).
+    est = PoseEstimator(TwinConfig(), LAYOUT)
+    for k in range(100):
+        est.update(over_pad(frame(k / 10, k, h=80, tof=90), 1, 0, 0), True)
+    for k in range(100, 105):
+        e = est.update(over_pad(frame(k / 10, k, h=80, tof=90), 1, 30, 0), True)
+    assert e.x == pytest.approx(0.30, abs=0.02)
