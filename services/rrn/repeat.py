@@ -20,8 +20,12 @@ next command.
   after these corrections.
   `go` cannot move less than 20 cm (the SDK refuses a `go` with x, y, z all
   within -20..20), so what is left (and anything the `go` missed) is held
-  out with the sticks: `rc` velocities proportional to the twin's error,
-  until within `hold_tolerance` or `hold_timeout_s`, then `rc 0 0 0 0`.
+  out with the sticks: `rc` velocities proportional to the twin's error
+  plus its integral (a steady drift that the twin sees, through pad fixes,
+  would otherwise leave the drone short of the pose by drift / gain), until
+  within `hold_tolerance` and then `settle_s` more (the drone is held, not
+  left to drift while the twin's pose settles), or `hold_timeout_s`; then
+  `rc 0 0 0 0` and the check at once.
   `rc` steps are replayed as recorded in both modes.
 """
 
@@ -75,6 +79,7 @@ class Settings(Section):
     hold_tolerance: float = Field(0.05, ge=0.0, le=1.0)  # m: the stick hold ends this close (0: none)
     hold_timeout_s: float = Field(4.0, ge=0.0, le=30.0)
     hold_gain: float = Field(1.2, gt=0.0, le=5.0)  # 1/s: stick velocity per metre of error
+    hold_integral_gain: float = Field(0.6, ge=0.0, le=5.0)  # 1/s^2: stick velocity per metre-second of error
     hold_max_speed: float = Field(0.3, gt=0.0, le=1.0)  # m/s
     rc_full_speed: float = Field(1.0, gt=0.0)  # m/s of a full stick (100), horizontal
     rc_full_climb: float = Field(0.8, gt=0.0)  # m/s of a full stick, vertical
@@ -122,19 +127,27 @@ def rotation_to(current_yaw: float, target_yaw: float) -> Command | None:
     return Command(cmd=sdk.TURNS[1 if delta > 0 else -1], args=(degrees,), source=SOURCE)
 
 
-def hold_sticks(current: Pose4, target: Pose4, s: Settings) -> Command:
-    """`rc` sticks that fly towards `target` at a speed proportional to the distance (capped)."""
-    forward, left, up = (v / 100.0 for v in body_offset_cm(current, target))
-    dist = math.sqrt(forward * forward + left * left + up * up)
-    speed = min(s.hold_gain * dist, s.hold_max_speed)
-    k = speed / dist if dist > 1e-9 else 0.0
+def hold_sticks(
+    current: Pose4, target: Pose4, s: Settings, push: tuple[float, float, float] = (0.0, 0.0, 0.0)
+) -> Command:
+    """`rc` sticks towards `target` at a speed proportional to the distance, plus `push` (world m/s), capped."""
+    dx, dy, dz = target.x - current.x, target.y - current.y, target.z - current.z
+    dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+    k = min(s.hold_gain * dist, s.hold_max_speed) / dist if dist > 1e-9 else 0.0
+    vx, vy, vz = k * dx + push[0], k * dy + push[1], k * dz + push[2]
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if speed > s.hold_max_speed:
+        vx, vy, vz = (v * s.hold_max_speed / speed for v in (vx, vy, vz))
+    yaw = math.radians(current.yaw)
+    forward = math.cos(yaw) * vx + math.sin(yaw) * vy
+    left = -math.sin(yaw) * vx + math.cos(yaw) * vy
 
     def stick(v: float, full: float) -> int:
-        return max(-100, min(100, round(100.0 * v * k / full)))
+        return max(-100, min(100, round(100.0 * v / full)))
 
     return Command(
         cmd="rc",
-        args=(stick(-left, s.rc_full_speed), stick(forward, s.rc_full_speed), stick(up, s.rc_full_climb), 0),
+        args=(stick(-left, s.rc_full_speed), stick(forward, s.rc_full_speed), stick(vz, s.rc_full_climb), 0),
         source=SOURCE,
     )
 
@@ -182,6 +195,8 @@ class Repeater:
     _corrections: int = 0
     _held: bool = False
     _hold_until: float = 0.0
+    _hold_release: float | None = None  # once within tolerance: when the hold lets go
+    _hold_sum: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m s: the integral of the error, world frame
     _last_rc: float = -1e9
     _speed: int = 0
     _serial: int = 0
@@ -265,6 +280,9 @@ class Repeater:
                 self._held = True
                 self._phase = "hold"
                 self._hold_until = now + self.settings.hold_timeout_s
+                self._hold_release = None
+                self._hold_sum = (0.0, 0.0, 0.0)
+                self._last_rc = now
                 return self._hold(now, fix)
         self.deviation = error
         self.deviations[self.step] = error
@@ -278,15 +296,26 @@ class Repeater:
         return self._send_queue(now, "step", self._plan(step, fix))
 
     def _hold(self, now: float, fix: Fix) -> list[Command]:
+        s = self.settings
         target = self.route.steps[self.step].pose
-        if fix.pose.distance(target) <= self.settings.hold_tolerance or now >= self._hold_until:
+        if self._hold_release is None and fix.pose.distance(target) <= s.hold_tolerance:
+            self._hold_release = now + s.settle_s
+        if now >= self._hold_until or (self._hold_release is not None and now >= self._hold_release):
             self._phase = "wait"
-            self._ready_at = now + self.settings.settle_s
+            self._ready_at = now  # held through the settling: check at once
             return self._stamp([Command(cmd="rc", args=(0, 0, 0, 0), source=SOURCE)])
-        if now - self._last_rc < self.settings.rc_period_s:
+        dt = now - self._last_rc
+        if dt < s.rc_period_s:
             return []
         self._last_rc = now
-        return self._stamp([hold_sticks(fix.pose, target, self.settings)])
+        error = (target.x - fix.pose.x, target.y - fix.pose.y, target.z - fix.pose.z)
+        # The integral pushes at most half the stick speed: enough for a drift, not a wind-up.
+        cap = 0.5 * s.hold_max_speed / s.hold_integral_gain if s.hold_integral_gain > 0.0 else 0.0
+        sx, sy, sz = (max(-cap, min(cap, a + e * dt)) for a, e in zip(self._hold_sum, error))
+        self._hold_sum = (sx, sy, sz)
+        ki = s.hold_integral_gain
+        push = (ki * sx, ki * sy, ki * sz)
+        return self._stamp([hold_sticks(fix.pose, target, s, push)])
 
     def _stamp(self, commands: list[Command]) -> list[Command]:
         out = []

@@ -205,3 +205,29 @@ def test_closed_loop_releases_the_sticks_before_the_next_command(route: Route):
     for i, text in enumerate(texts):
         if text.startswith("rc ") and i + 1 < len(texts) and not texts[i + 1].startswith("rc "):
             assert text == "rc 0 0 0 0"
+
+
+def test_the_stick_hold_reaches_the_pose_against_a_steady_drift_the_twin_sees(tmp_path: Path):
+    # Hovering 10 cm off the recorded pose in a 5 cm/s drift: sticks proportional to the error alone
+    # would stall drift / gain (4 cm) away; the hold's integral takes it within tolerance.
+    route = write_route(
+        tmp_path / "hold.csv",
+        [(0.0, "takeoff", Pose4(0.0, 0.0, 0.0, 0.0)), (4.0, "stop", Pose4(0.0, 0.0, 0.8, 0.0))],
+        end=Pose4(0.0, 0.0, 0.8, 0.0),
+    )
+    s = Settings(hold_tolerance=0.02, hold_timeout_s=10.0)
+    rep = Repeater(route, "closed", s, "t")
+    x, y, drift, sticks, now = 0.0, 0.1, 0.05, (0.0, 0.0), 0.0
+    pending = rep.start(now, fix(now, x, y, 0.0))
+    while rep.state == "repeating" and now < 30.0:
+        answered = []
+        for c in pending:
+            if c.cmd == "rc":  # a: right, b: forward (the drone faces world +x)
+                sticks = (int(c.args[1]) / 100 * s.rc_full_speed, -int(c.args[0]) / 100 * s.rc_full_speed)
+            elif c.answered:
+                answered += rep.on_outcome(now, Outcome(c.token, "answered", "ok"))
+        now += 0.05
+        x, y = x + sticks[0] * 0.05, y + (sticks[1] + drift) * 0.05
+        pending = answered + rep.tick(now, fix(now, x, y, 0.8))
+    assert rep.state == "done"
+    assert rep.deviations[1] is not None and rep.deviations[1] < 0.025
