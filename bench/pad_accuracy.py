@@ -11,9 +11,11 @@ once with a twin that knows the layout and fuses each fix, once with
 today's twin without a layout, which gets the same frames and ignores their
 pad fields. Same seed, same flight: the truths of the two runs are checked
 to agree. Every figure is the mean over --seeds runs (seeds 0..N-1);
-`worst_*` is the worst. The final error is after landing, in 3D.
+`worst_*` is the worst, `p90_*` the 90th percentile, `final_errors_m` each
+seed's. The final error is after landing, in 3D. The goal (issue 15): a
+route's mean final error <= 3 cm; the table also counts the seeds within it.
 
-    python bench/pad_accuracy.py [--seeds 5]
+    python bench/pad_accuracy.py [--seeds 20]
 """
 
 from __future__ import annotations
@@ -94,7 +96,7 @@ def fly_pair(route: list[routes.Step], pads: PadLayout, seed: int) -> Pair:
     )
 
 
-def run(seeds: int = 5) -> dict[str, object]:
+def run(seeds: int = 20) -> dict[str, object]:
     scored: dict[str, dict[str, object]] = {}
     for name, (route, points) in ROUTES.items():
         pairs = [fly_pair(route, layout(points), seed) for seed in range(seeds)]
@@ -109,10 +111,14 @@ def run(seeds: int = 5) -> dict[str, object]:
             "mean_error_m": mean("mean_m"),
             "max_error_m": mean("max_m"),
             "worst_final_error_m": round(max(p.final_m for p in pairs), 4),
+            "p90_final_error_m": round(float(np.percentile([p.final_m for p in pairs], 90)), 4),
+            "final_errors_m": [round(p.final_m, 4) for p in pairs],  # per seed, 0..N-1
+            "seeds_within_goal": sum(p.final_m <= GOAL_M for p in pairs),
             "no_pads_final_error_m": mean("base_final_m"),
             "no_pads_mean_error_m": mean("base_mean_m"),
             "no_pads_max_error_m": mean("base_max_m"),
             "no_pads_worst_final_error_m": round(max(p.base_final_m for p in pairs), 4),
+            "no_pads_final_errors_m": [round(p.base_final_m, 4) for p in pairs],
             "fix_frames_pct": round(mean("fix_share"), 1),
             "goal_met": mean("final_m") <= GOAL_M,
         }
@@ -128,7 +134,9 @@ def report(result: dict[str, object]) -> None:
             len(r["pads"]),  # type: ignore[arg-type]
             r["fix_frames_pct"],
             r["final_error_m"],
+            r["p90_final_error_m"],
             r["worst_final_error_m"],
+            f"{r['seeds_within_goal']}/{result['seeds']}",
             r["mean_error_m"],
             r["no_pads_final_error_m"],
             r["no_pads_worst_final_error_m"],
@@ -145,12 +153,14 @@ def report(result: dict[str, object]) -> None:
             "pads",
             "fix %",
             "final",
+            "p90",
             "worst",
+            "<=3cm",
             "mean",
             "no-pad final",
             "worst",
             "mean",
-            "<=3cm",
+            "goal",
         ],
         rows,
     )
@@ -158,7 +168,7 @@ def report(result: dict[str, object]) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=5, help="runs per route (seeds 0..N-1)")
+    parser.add_argument("--seeds", type=int, default=20, help="runs per route (seeds 0..N-1)")
     args = parser.parse_args(argv)
     result = run(args.seeds)
     report(result)

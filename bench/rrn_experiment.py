@@ -36,6 +36,11 @@ detection on (`mon` before the recording and each repeat) over eight
 mission pads laid under the L (L_PADS), whose fixes the twin fuses: rrn's
 closed loop then steers against the fused pose.
 
+Issue 15's goal for the pads run: the closed loop's final mean deviation
+(the sim's truth, eq. 7.1 at command 14, Land) <= 0.03 m with 10/10 repeats
+complete at r = 0.3 m, beside the same runs without pads and open loop
+(`goal` in the results).
+
     python bench/rrn_experiment.py [--repeats 10] [--seed 7] [--quick] [--no-plot]
 
 Writes bench/results/rrn_experiment.json, rrn_experiment.png and the recorded
@@ -54,6 +59,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypedDict
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -115,6 +121,8 @@ L_PADS = PadLayout(
         )
     )
 )
+GOAL_FINAL_M = 0.03  # issue 15: final mean deviation (truth, eq. 7.1 at Land) of the closed loop with pads
+GOAL_RADIUS_M = 0.3  # ... with every repeat complete at this validation radius
 NO_ABORT = 5.0  # m: the widest radius rrn accepts, beyond anything the 2 m x 3 m route can reach
 # The sim's slow drift (Ornstein-Uhlenbeck, 1-sigma m/s per axis): fitted so that the open loop's mean twin
 # deviation at command 14 (dm/s) is Table 7.1's 0.52 m (seed 7, 10 repeats: 0.522 m); nothing else is fitted.
@@ -296,9 +304,14 @@ class ModeResult:
     )  # per run: command, None = completed
     aborts: dict[str, list[str | None]] = field(default_factory=dict)
 
+    def final_deviation(self) -> float | None:
+        """Issue 15's figure: the mean truth deviation (eq. 7.1) at the last command, Land, over the repeats."""
+        return mean_per_command(self.measured, truth=True)[-1]
+
     def summary(self) -> dict[str, object]:
         return {
             "repeats": len(self.measured),
+            "final_deviation_m": self.final_deviation(),
             # Truth, as before (bench/run_all.py's goal reads it); the twin's is what the thesis measured.
             "mean_deviation_per_command": mean_per_command(self.measured, truth=True),
             "mean_twin_deviation_per_command": mean_per_command(self.measured),
@@ -329,6 +342,50 @@ def experiment(
             result.aborts[key] = [run.reason for run in runs if run.state != "done"]
         out[mode] = result
     return rec, out
+
+
+class PadsGoal(TypedDict):
+    goal_final_deviation_m: float
+    goal_radius_m: float
+    repeats: int
+    pads_closed_final_deviation_m: float | None
+    pads_closed_completed: int
+    no_pads_closed_final_deviation_m: float | None
+    no_pads_closed_completed: int
+    open_final_deviation_m: float | None
+    open_completed: int
+    met: bool
+
+
+def pads_goal(no_pads: dict[Mode, ModeResult], pads: dict[Mode, ModeResult], repeats: int) -> PadsGoal:
+    """Issue 15: closed loop with pads, final mean deviation <= 3 cm and every repeat complete at r = 0.3 m,
+    beside the same runs without pads (closed) and open loop (without pads, the thesis's method)."""
+    key = f"{GOAL_RADIUS_M:.1f}"
+    final = pads["closed"].final_deviation()
+    done = pads["closed"].completed[key]
+    return {
+        "goal_final_deviation_m": GOAL_FINAL_M,
+        "goal_radius_m": GOAL_RADIUS_M,
+        "repeats": repeats,
+        "pads_closed_final_deviation_m": final,
+        "pads_closed_completed": done,
+        "no_pads_closed_final_deviation_m": no_pads["closed"].final_deviation(),
+        "no_pads_closed_completed": no_pads["closed"].completed[key],
+        "open_final_deviation_m": no_pads["open"].final_deviation(),
+        "open_completed": no_pads["open"].completed[key],
+        "met": final is not None and final <= GOAL_FINAL_M and done == repeats,
+    }
+
+
+def goal_line(g: PadsGoal) -> str:
+    return (
+        f"goal (closed loop with pads: final mean deviation <= {g['goal_final_deviation_m']} m, "
+        f"{g['repeats']}/{g['repeats']} complete at r = {g['goal_radius_m']} m): "
+        f"pads closed {_fmt(g['pads_closed_final_deviation_m'])} m, {g['pads_closed_completed']}/{g['repeats']}; "
+        f"no pads closed {_fmt(g['no_pads_closed_final_deviation_m'])} m, {g['no_pads_closed_completed']}/{g['repeats']}; "
+        f"open {_fmt(g['open_final_deviation_m'])} m, {g['open_completed']}/{g['repeats']}: "
+        f"{'met' if g['met'] else 'NOT met'}"
+    )
 
 
 def table(results: dict[Mode, ModeResult]) -> str:
@@ -368,7 +425,12 @@ def _fmt(v: float | None) -> str:
 MODE_COLOURS: tuple[tuple[Mode, str], ...] = (("open", "tab:red"), ("closed", "tab:blue"))
 
 
-def plot(results: dict[Mode, ModeResult], path: Path, cm: dict[Mode, ModeResult] | None = None) -> None:
+def plot(
+    results: dict[Mode, ModeResult],
+    path: Path,
+    cm: dict[Mode, ModeResult] | None = None,
+    pads: dict[Mode, ModeResult] | None = None,
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -402,6 +464,18 @@ def plot(results: dict[Mode, ModeResult], path: Path, cm: dict[Mode, ModeResult]
                 ls="--",
                 lw=1.5,
                 label=f"sim, {mode} loop, velocities in cm/s",
+            )
+    if pads is not None:
+        for mode, colour in MODE_COLOURS:
+            means = mean_per_command(pads[mode].measured, truth=True)
+            ax.plot(
+                xs,
+                [m if m is not None else float("nan") for m in means],
+                color=colour,
+                ls=":",
+                marker="^",
+                lw=1.5,
+                label=f"sim, {mode} loop, pads under the L (truth)",
             )
     for radius in RADII:
         ax.axhline(radius, color="grey", ls=":", lw=1)
@@ -464,6 +538,7 @@ def main(argv: list[str] | None = None) -> int:
         "route": "rrn_experiment_route.csv",
     }
     cm: dict[Mode, ModeResult] | None = None
+    padded: dict[Mode, ModeResult] | None = None
     if not args.no_cm:
         # The same experiment with cm/s velocities: the twin then sees drifts under 0.05 m/s that dm/s rounds away.
         with tempfile.TemporaryDirectory() as tmp:
@@ -482,10 +557,13 @@ def main(argv: list[str] | None = None) -> int:
             "open_loop": padded["open"].summary(),
             "closed_loop": padded["closed"].summary(),
         }
+        goal = pads_goal(results, padded, repeats)
+        doc["goal"] = goal
+        print(goal_line(goal))
     doc["wall_seconds"] = round(time.monotonic() - began, 1)
     (args.out / "rrn_experiment.json").write_text(json.dumps(doc, indent=2) + "\n")
     if not args.no_plot:
-        plot(results, args.out / "rrn_experiment.png", cm)
+        plot(results, args.out / "rrn_experiment.png", cm, padded)
     print(f"wrote {args.out / 'rrn_experiment.json'} in {doc['wall_seconds']} s")
     return 0
 
