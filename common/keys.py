@@ -82,6 +82,11 @@ def rrn_status(drone_id: str) -> str:
     return _key(drone_id, "rrn", "status")
 
 
+def rrn_route(drone_id: str) -> str:
+    """The route rrn is repeating or recording, with its validation radius (common.models.RrnRoute)."""
+    return _key(drone_id, "rrn", "route")
+
+
 def rrn_routes(drone_id: str) -> str:
     return _key(drone_id, "rrn", "routes")
 

@@ -373,3 +373,36 @@ class RrnStatus(_OpenMsg):
     steps: int | None = None
     deviation: float | None = None  # m, twin pose vs recorded pose at the current step
     reason: str | None = None
+
+
+class RoutePoint(_OpenMsg):
+    """A pose of a route in the world frame: m, m, m, deg counter-clockwise."""
+
+    x: float
+    y: float
+    z: float
+    yaw: float
+
+
+class RrnRoute(_OpenMsg):
+    """The route rrn is repeating or recording, as that drone flies it, on tello/<id>/rrn/route.
+
+    `points` are the start pose, the pose recorded with each step and the end pose, in the world
+    frame of the drone named by `id` (a route repeated from where another drone stands is moved
+    there first). `target` indexes `points`: the pose the repeat checks next, None while recording
+    or when nothing runs. An idle rrn publishes no points.
+    """
+
+    id: str
+    t: float
+    state: RrnState
+    route: str | None = None
+    points: list[RoutePoint] = Field(default_factory=list)
+    target: int | None = None
+    validation_radius: float = Field(ge=0.0)  # m: a repeat aborts to a hover beyond it from its target
+
+    @model_validator(mode="after")
+    def _target_is_a_point(self) -> RrnRoute:
+        if self.target is not None and not 0 <= self.target < len(self.points):
+            raise ValueError(f"target {self.target} is not one of the {len(self.points)} points")
+        return self

@@ -128,6 +128,9 @@ class Obstacle:
     top: float
 
 
+PAD_SIDE_M = 0.2  # a mission pad's printed square, about the size of the Tello EDU's card
+
+
 @dataclass(frozen=True)
 class Pad:
     id: str

@@ -16,13 +16,14 @@ from dataclasses import dataclass, field
 from pydantic import ValidationError
 
 from common.codec import Rejection
-from common.models import Command, Event, FlightState, Pose, RrnState, RrnStatus
+from common.models import Command, Event, FlightState, Pose, RoutePoint, RrnRoute, RrnState, RrnStatus
 from services.rrn.config import RrnConfig
 from services.rrn.control import Control, ControlError, parse_control
+from services.rrn.frames import moved_to
 from services.rrn.models import RouteInfo
 from services.rrn.recorder import RRN_SOURCE, RouteRecorder
 from services.rrn.repeat import Fix, Mode, Outcome, Repeater, refusal
-from services.rrn.route import Pose4, RouteError, RouteStore, RouteWriter, StartState, load_route
+from services.rrn.route import Pose4, Route, RouteError, RouteStore, RouteWriter, StartState, load_route
 
 log = logging.getLogger(__name__)
 
@@ -68,6 +69,7 @@ class DroneRrn:
         self._mode: Mode | None = None
         self._steps: int | None = None
         self._reason: str | None = None
+        self._recorded: list[Pose4] = []  # the start pose and the pose of each step recorded so far
 
     # ---- inputs -----------------------------------------------------------
 
@@ -111,13 +113,39 @@ class DroneRrn:
             return Effects()
 
     def on_control(self, payload: bytes) -> Effects:
+        """A control message for this drone alone; a fleet repeat (`on ID ...`) goes through FleetRrn."""
+        control = self.parse(payload)
+        return self.control(control) if isinstance(control, Control) else control
+
+    def parse(self, payload: bytes) -> Control | Effects:
+        """The control message, or the Effects of refusing one that means nothing."""
+        try:
+            return parse_control(payload)
+        except ControlError as exc:
+            log.warning("drone %s: rrn/control: %s", self.id, exc)
+            return Effects(events=[self._event("rejected", f"rrn/control: {exc}")])
+
+    def control(self, control: Control) -> Effects:
         with self._lock:
-            try:
-                control = parse_control(payload)
-            except ControlError as exc:
-                log.warning("drone %s: rrn/control: %s", self.id, exc)
-                return Effects(events=[self._event("rejected", f"rrn/control: {exc}")])
             return self._control(control)
+
+    def repeat_from_here(self, route: Route, mode: Mode) -> Effects:
+        """Repeat `route` (any drone's) moved and turned to start where this drone stands now."""
+        with self._lock:
+            if self._recorder is not None:
+                return self._refuse(
+                    "repeat", f"recording {self._route} in progress: stop it first", route.name, mode
+                )
+            if self.repeating:
+                return Effects(events=[self._event("rejected", f"already repeating {self._route}")])
+            if self._fix is None:
+                return self._refuse("repeat", "no pose from the twin yet", route.name, mode)
+            return self._repeat(moved_to(route, self._fix.pose), mode)
+
+    def refused(self, reason: str) -> Effects:
+        """An `rrn` event that refuses a request, leaving whatever this drone does as it is."""
+        log.warning("drone %s: %s", self.id, reason)
+        return Effects(events=[self._event("refused", reason)])
 
     def tick(self) -> Effects:
         with self._lock:
@@ -150,6 +178,30 @@ class DroneRrn:
                 steps=self._steps,
                 deviation=deviation,
                 reason=self._reason,
+            )
+
+    def route_view(self) -> RrnRoute:
+        """The route being repeated (as moved for this drone) or recorded; no points when neither."""
+        with self._lock:
+            rep = self._repeater
+            target: int | None = None
+            if rep is not None and self.repeating:
+                poses = [rep.route.start, *(s.pose for s in rep.route.steps)]
+                if rep.route.end is not None:
+                    poses.append(rep.route.end)
+                target = min(rep.step + 1, len(poses) - 1)  # points[0] is the start, step k is k + 1
+            elif self._recorder is not None:
+                poses = list(self._recorded)
+            else:
+                poses = []
+            return RrnRoute(
+                id=self.id,
+                t=self._clock(),
+                state=self._state,
+                route=self._route if poses else None,
+                points=[RoutePoint(x=p.x, y=p.y, z=p.z, yaw=p.yaw) for p in poses],
+                target=target,
+                validation_radius=self.cfg.validation_radius,
             )
 
     def routes(self) -> list[RouteInfo]:
@@ -205,6 +257,7 @@ class DroneRrn:
         start_state: StartState = "air" if fix.airborne else "ground"
         self._writer = RouteWriter(path, self.id, now, start_state, fix.pose)
         self._recorder = RouteRecorder(self.id, name, self._writer, now, start_state)
+        self._recorded = [fix.pose]
         self._repeater = None
         self._set("recording", route=name, mode=None, steps=None, reason=None)
         log.info("drone %s: recording route %s from the %s", self.id, name, start_state)
@@ -226,7 +279,8 @@ class DroneRrn:
             return
         if command.source is None and event.source is not None:
             command = command.model_copy(update={"source": event.source})
-        self._recorder.on_accepted(event.t, command, self._fix.pose)
+        if self._recorder.on_accepted(event.t, command, self._fix.pose):
+            self._recorded.append(self._fix.pose)
 
     def _stop_recording(self) -> Effects:
         assert self._recorder is not None and self._writer is not None
@@ -258,6 +312,9 @@ class DroneRrn:
             route = self.store.load(name)
         except RouteError as exc:
             return self._refuse("repeat", str(exc), name, mode)
+        return self._repeat(route, mode)
+
+    def _repeat(self, route: Route, mode: Mode) -> Effects:
         now = self._clock()
         reason = refusal(route, self._fix, now, self.cfg)
         if reason is not None:

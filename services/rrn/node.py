@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Callable
 
 import zenoh
 
 from common import codec, keys
-from common.models import Event, Pose
+from common.models import Event, Pose, RrnRoute
 from common.service import BackgroundSession
 from common.session import CONTROLLER_LEASE_MS, guarded, put_bytes, put_msg, reply_msg
 from services.rrn.config import RrnConfig
 from services.rrn.drone import DroneRrn, Effects
+from services.rrn.fleet import FleetRrn
 
 log = logging.getLogger(__name__)
 
@@ -20,10 +22,13 @@ log = logging.getLogger(__name__)
 class DroneNode:
     """One drone's keys, wired to its DroneRrn."""
 
-    def __init__(self, session: zenoh.Session, rrn: DroneRrn):
+    def __init__(self, session: zenoh.Session, rrn: DroneRrn, on_control: Callable[[str, bytes], None]):
         self.session = session
         self.rrn = rrn
+        self._fleet_control = on_control
         i = rrn.id
+        self._route_key = keys.rrn_route(i)
+        self._route_shown: tuple[object, ...] | None = None
         self._cmd_key = keys.cmd(i)
         self._events_key = keys.events(i)
         self._status_key = keys.rrn_status(i)
@@ -57,7 +62,7 @@ class DroneNode:
         self.apply(self.rrn.on_cmd(codec.decode_command(sample.payload.to_bytes())))
 
     def _on_control(self, sample: zenoh.Sample) -> None:
-        self.apply(self.rrn.on_control(sample.payload.to_bytes()))
+        self._fleet_control(self.rrn.id, sample.payload.to_bytes())
 
     def _on_status_query(self, query: zenoh.Query) -> None:
         reply_msg(query, self._status_key, self.rrn.status())
@@ -78,10 +83,16 @@ class DroneNode:
                 put_msg(self.session, self._events_key, event)
             self._follow_controller()
             if out.status_changed:
-                self.publish_status()
+                self.publish_status(route_always=False)
 
-    def publish_status(self) -> None:
+    def publish_status(self, route_always: bool = True) -> None:
+        """The status; the route too when it changed (its points or target), or always if asked."""
         put_msg(self.session, self._status_key, self.rrn.status())
+        route = self.rrn.route_view()
+        shown = _route_signature(route)
+        if route_always or shown != self._route_shown:
+            self._route_shown = shown
+            put_msg(self.session, self._route_key, route)
 
     def _follow_controller(self) -> None:
         """Hold the controller token exactly while repeating, so the driver's deadman covers a dead rrn."""
@@ -101,6 +112,10 @@ class DroneNode:
         self._presence.undeclare()
 
 
+def _route_signature(route: RrnRoute) -> tuple[object, ...]:
+    return (route.state, route.route, len(route.points), route.target)
+
+
 class RrnNode:
     """Every served drone's DroneRrn, wired to Zenoh once the background session opens.
 
@@ -110,6 +125,7 @@ class RrnNode:
     def __init__(self, ids: list[str], cfg: RrnConfig, zenoh_arg: str | None):
         self.cfg = cfg
         self.drones = [DroneRrn(i, cfg) for i in ids]
+        self.fleet = FleetRrn(self.drones)
         self._nodes: list[DroneNode] = []
         self._bg = BackgroundSession(
             zenoh_arg, "rrn", on_open=self._declare, on_close=self._undeclare, lease_ms=CONTROLLER_LEASE_MS
@@ -138,7 +154,13 @@ class RrnNode:
         log.info("rrn stopped")
 
     def _declare(self, session: zenoh.Session) -> None:
-        self._nodes = [DroneNode(session, rrn) for rrn in self.drones]
+        self._nodes = [DroneNode(session, rrn, self._on_control) for rrn in self.drones]
+
+    def _on_control(self, drone_id: str, payload: bytes) -> None:
+        """One control message may start repeats on several drones; each drone's node sends its own."""
+        nodes = {node.rrn.id: node for node in self._nodes}
+        for target, effects in self.fleet.on_control(drone_id, payload).items():
+            nodes[target].apply(effects)
 
     def _undeclare(self, session: zenoh.Session) -> None:
         nodes, self._nodes = self._nodes, []

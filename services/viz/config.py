@@ -18,3 +18,4 @@ class VizConfig(Section):
     # Per client: the SDK drops the oldest message when this fills. 50 drones at 10 Hz make
     # about 2000 messages/s, so 16384 holds several seconds of a client that lags.
     backlog: int = Field(16384, ge=64, le=1_000_000)
+    map: str | None = None  # GeoJSON map (docs/map.md): fence, obstacles and pads drawn in the scene

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import foxglove
 import zenoh
@@ -25,11 +26,14 @@ from pydantic import BaseModel
 
 from common import codec, keys
 from common.config import ConfigError
-from common.models import DriverStatus, Event, Pose, RrnStatus, SimTruth, StateFrame, VideoFrame
+from common.models import DriverStatus, Event, Pose, RrnRoute, RrnStatus, SimTruth, StateFrame, VideoFrame
 from common.service import BackgroundSession
 from common.session import guarded
 from services.viz.config import VizConfig
-from services.viz.scene import FleetScene, JsonMessage, Publication
+from services.viz.scene import SCENE_TOPIC, FleetScene, JsonMessage, Publication
+
+if TYPE_CHECKING:  # shapely loads only in a bridge given a map
+    from common.worldmap import WorldMap
 
 log = logging.getLogger(__name__)
 
@@ -47,9 +51,12 @@ _TYPED: dict[type, Callable[..., Any]] = {
 class VizNode:
     """One Foxglove server for every served drone."""
 
-    def __init__(self, ids: list[str], cfg: VizConfig, zenoh_arg: str | None):
+    def __init__(
+        self, ids: list[str], cfg: VizConfig, zenoh_arg: str | None, worldmap: WorldMap | None = None
+    ):
         self.ids = frozenset(ids)
         self.cfg = cfg
+        self.worldmap = worldmap
         self.scene = FleetScene(trail_points=cfg.trail_points, scene_hz=cfg.scene_hz)
         self._bg = BackgroundSession(zenoh_arg, "viz", on_open=self._declare, on_close=self._undeclare)
         self.context = foxglove.Context()
@@ -71,10 +78,15 @@ class VizNode:
         log.info("viz serving %d drone(s) on ws://%s:%d", len(self.ids), cfg.host, self.server.port)
 
     def run(self, stop: threading.Event) -> None:
-        """Serve until `stop` is set, asking the drivers' status every `status_poll_s`."""
+        """Serve until `stop` is set, asking the drivers' status every `status_poll_s`.
+
+        The map is sent as often: the WebSocket server keeps no message for a client that joins late.
+        """
         self._bg.start()
         try:
+            self.publish_map()
             while not stop.wait(self.cfg.status_poll_s):
+                self.publish_map()
                 session = self._bg.session
                 if session is not None:
                     self.poll_driver_status(session)
@@ -93,6 +105,7 @@ class VizNode:
             self._listen(session, keys.events, Event, self.scene.on_event),
             self._listen(session, keys.sim_truth, SimTruth, self.scene.on_truth),
             self._listen(session, keys.rrn_status, RrnStatus, self.scene.on_rrn_status),
+            self._listen(session, keys.rrn_route, RrnRoute, self.scene.on_route),
             self._listen(session, keys.video, VideoFrame, self.scene.on_video),
         ]
         self._declared += [session.liveliness().declare_token(keys.alive(i, "viz")) for i in sorted(self.ids)]
@@ -125,6 +138,16 @@ class VizNode:
                 status = codec.decode(reply.ok.payload.to_bytes(), DriverStatus)
                 if status.id in self.ids:
                     self.apply(self.scene.on_driver_status, status)
+
+    def publish_map(self) -> None:
+        if self.worldmap is None:
+            return
+        from services.viz.mapscene import map_scene
+
+        now = time.time()
+        pub = Publication(SCENE_TOPIC, map_scene(self.worldmap, now), int(now * 1e9))
+        with self._lock:
+            self._channel(pub).log(_payload(pub), log_time=pub.log_time_ns)
 
     def apply(self, into: Callable[[M], list[Publication]], msg: M) -> None:
         with self._lock:

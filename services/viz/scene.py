@@ -5,12 +5,14 @@ Theory of operation:
   its pydantic JSON schema, so every field is a plottable series and a table row.
 - Topics under `/viz/` carry Foxglove schemas: `/viz/tf` (FrameTransform world -> <id>, one per
   twin pose), `/viz/<id>/pose` (PoseInFrame in world), `/viz/scene` (SceneUpdate: each drone's
-  body, locked to its frame; its trail and the sim's truth in world), `/viz/log` (Log: events) and
+  body, locked to its frame; its trail and the sim's truth in world; the route rrn repeats or
+  records, with its validation radius; the map), `/viz/log` (Log: events) and
   `/viz/<id>/camera` (CompressedVideo, format h264: each access unit of tello/<id>/video as it came,
   Annex-B with SPS and PPS in front of every key frame, which is what Foxglove's decoder wants).
 - Every pose, state frame and access unit is forwarded; only the scene (trail, truth) is throttled to `scene_hz` per
   drone, because a trail is hundreds of points and the body moves with its transform anyway.
-- Time stamps come from the data (pose t, frame recv_time, event t), never from the bridge's clock.
+- Time stamps come from the data (pose t, frame recv_time, event t, route t), never from the bridge's
+  clock; only the map, which has no time of its own, is stamped when it is sent.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ from foxglove.messages import (
     PoseInFrame,
     Quaternion,
     SceneEntity,
+    SceneEntityDeletion,
+    SceneEntityDeletionType,
     SceneUpdate,
     SpherePrimitive,
     TextPrimitive,
@@ -44,7 +48,7 @@ from foxglove.messages import Pose as FxPose
 from pydantic import BaseModel
 
 from common import keys
-from common.models import DriverStatus, Event, Pose, RrnStatus, SimTruth, StateFrame, VideoFrame
+from common.models import DriverStatus, Event, Pose, RrnRoute, RrnStatus, SimTruth, StateFrame, VideoFrame
 
 WORLD = "world"
 TF_TOPIC = "/viz/tf"
@@ -55,6 +59,9 @@ _LIVE = Color(r=0.1, g=0.6, b=1.0, a=1.0)
 _STALE = Color(r=0.6, g=0.6, b=0.6, a=1.0)
 _TRAIL = Color(r=0.1, g=0.6, b=1.0, a=0.8)
 _TRUTH = Color(r=1.0, g=0.5, b=0.0, a=0.6)
+_ROUTE = Color(r=0.9, g=0.1, b=0.9, a=1.0)
+_RADIUS = Color(r=0.9, g=0.1, b=0.9, a=0.2)
+_DOT = Vector3(x=0.04, y=0.04, z=0.04)
 _WARN_EVENTS = frozenset({"rejected", "retried", "stale", "battery", "link"})
 _ERROR_EVENTS = frozenset({"failed", "failsafe"})
 
@@ -65,6 +72,10 @@ def pose_topic(drone_id: str) -> str:
 
 def camera_topic(drone_id: str) -> str:
     return f"/viz/{keys.validate_id(drone_id)}/camera"
+
+
+def route_entity(drone_id: str) -> str:
+    return f"{keys.validate_id(drone_id)}/route"
 
 
 def mirror_topic(key: str) -> str:
@@ -221,6 +232,64 @@ class FleetScene:
             )
             out.append(Publication(SCENE_TOPIC, SceneUpdate(entities=[entity]), ns(truth.t)))
         return out
+
+    def on_route(self, route: RrnRoute) -> list[Publication]:
+        """The route as a line through its poses, a dot on each, and the validation radius as a
+        translucent sphere around the point the repeat checks next; no points deletes the drawing."""
+        t = ns(route.t)
+        stamp = Timestamp.from_epoch_secs(route.t)
+        entity_id = route_entity(route.id)
+        out = [_json(keys.rrn_route(route.id), route, route.t)]
+        if not route.points:
+            deletion = SceneEntityDeletion(
+                timestamp=stamp, type=SceneEntityDeletionType.MatchingId, id=entity_id
+            )
+            return [*out, Publication(SCENE_TOPIC, SceneUpdate(deletions=[deletion]), t)]
+        points = [Point3(x=p.x, y=p.y, z=p.z) for p in route.points]
+        spheres = [
+            SpherePrimitive(pose=FxPose(position=Vector3(x=p.x, y=p.y, z=p.z)), size=_DOT, color=_ROUTE)
+            for p in route.points
+        ]
+        if route.target is not None:
+            c = route.points[route.target]
+            d = 2.0 * route.validation_radius
+            spheres.append(
+                SpherePrimitive(
+                    pose=FxPose(position=Vector3(x=c.x, y=c.y, z=c.z)),
+                    size=Vector3(x=d, y=d, z=d),
+                    color=_RADIUS,
+                )
+            )
+        first = route.points[0]
+        label = f"{route.id} {route.route} {route.state}"
+        if route.target is not None:
+            label += f" -> {route.target}/{len(points) - 1}"
+        entity = SceneEntity(
+            timestamp=stamp,
+            frame_id=WORLD,
+            id=entity_id,
+            lines=[
+                LinePrimitive(
+                    type=LinePrimitiveLineType.LineStrip,
+                    thickness=3.0,
+                    scale_invariant=True,
+                    points=points,
+                    color=_ROUTE,
+                )
+            ],
+            spheres=spheres,
+            texts=[
+                TextPrimitive(
+                    pose=FxPose(position=Vector3(x=first.x, y=first.y, z=first.z + 0.2)),
+                    billboard=True,
+                    font_size=12.0,
+                    scale_invariant=True,
+                    color=_ROUTE,
+                    text=label,
+                )
+            ],
+        )
+        return [*out, Publication(SCENE_TOPIC, SceneUpdate(entities=[entity]), t)]
 
     def on_state(self, frame: StateFrame) -> list[Publication]:
         return [_json(keys.state(frame.id), frame, frame.recv_time)]
