@@ -64,6 +64,7 @@ class Options:
     no_viz: bool = False
     no_record: bool = False
     record_dir: Path = ROOT / "flights"
+    map: str | None = None
 
 
 def parse_args(argv: list[str] | None = None) -> Options:
@@ -149,6 +150,11 @@ def parse_args(argv: list[str] | None = None) -> Options:
     )
     parser.add_argument("--no-viz", action="store_true", help="do not start the Foxglove viewer bridge")
     parser.add_argument(
+        "--map",
+        metavar="FILE",
+        help="GeoJSON map of the flying area for the sim, driver, twin and viewer (docs/map.md)",
+    )
+    parser.add_argument(
         "--no-record",
         action="store_true",
         help="do not start the flight recorder (its MCAP files go to flights/ beside the log dir)",
@@ -217,6 +223,7 @@ def parse_args(argv: list[str] | None = None) -> Options:
         no_viz=args.no_viz,
         no_record=args.no_record,
         record_dir=Path(args.log_dir).resolve().parent / "flights",
+        map=str(Path(args.map).resolve()) if args.map else None,
     )
 
 
@@ -276,6 +283,7 @@ def build_specs(
         record_dir=opts.record_dir,
         log_dir=opts.log_dir,
         config=opts.config,
+        map=opts.map,
     )
     wanted = opts.only or [*SERVICES, "teleop"]
     turned_off = {"sim": opts.real, "viz": opts.no_viz, "recorder": opts.no_record}

@@ -18,6 +18,7 @@ SERVICES = ("sim", "driver", "twin", "rrn", "viz", "recorder")  # start order; t
 DEFAULT_SIM_IP = "127.0.1.1"
 DEFAULT_LOCAL_IP = "127.0.2.1"
 DEFAULT_VIZ_PORT = 8765  # the Foxglove app's default
+MAP_READERS = frozenset({"sim", "driver", "twin", "viz"})  # the services that take --map
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,7 @@ class Layout:
     record_dir: Path = ROOT / "flights"
     log_dir: Path = ROOT / "logs"
     config: str | None = None  # the stack TOML every service reads its own section of
+    map: str | None = None  # the GeoJSON map (docs/map.md) of every service that reads one
 
 
 def drone_flags(ids: Sequence[str]) -> list[str]:
@@ -68,4 +70,14 @@ def service_argv(name: str, layout: Layout, zenoh: str) -> list[str]:
     if name not in per_service:
         raise ValueError(f"unknown service {name!r} (choose from {', '.join(per_service)})")
     config = ["--config", layout.config] if layout.config else []
-    return [sys.executable, "-m", f"services.{name}", *per_service[name], "--zenoh", zenoh, *config]
+    worldmap = ["--map", layout.map] if layout.map and name in MAP_READERS else []
+    return [
+        sys.executable,
+        "-m",
+        f"services.{name}",
+        *per_service[name],
+        "--zenoh",
+        zenoh,
+        *config,
+        *worldmap,
+    ]

@@ -321,3 +321,13 @@ def test_a_crashing_process_is_restarted_within_budget_and_a_refusing_one_is_not
     assert "giving up after 2 restarts" in text
     assert "refuse refused to start (bad flags or config, not restarted): error: bad config field x" in text
     assert (tmp_path / "crash.log").read_text().count("=====") == 3
+
+
+def test_a_map_goes_to_every_service_that_reads_one_and_to_no_other(tmp_path: Path):
+    room = tmp_path / "room.geojson"
+    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "viz", "recorder", "teleop")}
+    _, services, _ = build_specs(opts(headless=True, map=str(room)), zenoh_for, "r")
+    given = {s.name for s in services if "--map" in s.argv and s.argv[s.argv.index("--map") + 1] == str(room)}
+    assert given == {"sim", "driver", "twin", "viz"}
+    _, services, _ = build_specs(opts(headless=True), zenoh_for, "r")
+    assert not any("--map" in s.argv for s in services)

@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import json
+import time
+from pathlib import Path
+from typing import Any
 
 import pytest
 
 from common import keys
-from common.models import Pose, VideoFrame
+from common.models import Pose, RoutePoint, RrnRoute, VideoFrame
+from common.session import put_msg
 from common.video import Decoder
 from tests.driver.stack import new_stack
-from tests.support import Collector, Processes, free_tcp_port, wait_for_port
+from tests.support import Collector, Processes, free_tcp_port, wait_for_port, wait_until
 from tests.twin.test_end_to_end import start_stack
 from tests.viz.foxglove_ws import FoxgloveClient, protobuf_class
 
@@ -87,3 +91,52 @@ def test_a_streaming_drones_access_units_arrive_as_h264_compressed_video_on_its_
     decoder = Decoder()
     pictures = [p for u in units for p in decoder.decode(u)]
     assert pictures and pictures[0].shape == (120, 160, 3)  # a key frame came, and it decodes
+
+
+@pytest.mark.timeout(60)
+def test_the_map_and_a_repeated_route_with_its_radius_are_drawn_in_the_scene(
+    procs: Processes, router, zsession
+):
+    port = free_tcp_port()
+    room = Path(__file__).parent / "room_with_wedge.geojson"
+    procs.service(
+        "services.viz", "--id", "1", "2", "--zenoh", router, "--viz-port", str(port), "--map", str(room)
+    )
+    wait_for_port(port, 20.0)
+    points = [RoutePoint(x=0.0, y=0.0, z=0.8, yaw=0.0), RoutePoint(x=0.5, y=0.0, z=0.8, yaw=0.0)]
+    with FoxgloveClient(f"ws://127.0.0.1:{port}") as client:
+        scene = client.wait_for_topics({"/viz/scene"}, 20.0)["/viz/scene"]  # the map is sent at start
+        client.subscribe([scene])
+        update = protobuf_class(scene)
+        entities: dict[str, Any] = {}
+
+        def drawn(wanted: set[str]) -> bool:
+            put_msg(
+                zsession,
+                keys.rrn_route("2"),
+                RrnRoute(
+                    id="2",
+                    t=time.time(),
+                    state="repeating",
+                    route="lap",
+                    points=points,
+                    target=1,
+                    validation_radius=0.3,
+                ),
+            )
+            for msg in client.pump(0.5):
+                entities.update({e.id: e for e in update.FromString(msg.data).entities})
+            return wanted <= set(entities)
+
+        map_ids = {
+            "map/fence",
+            "map/obstacle/pillar",
+            "map/obstacle/table",
+            "map/obstacle/wedge",
+            "map/pad/pad-1",
+        }
+        wait_until(lambda: drawn(map_ids | {"2/route"}), 20, what="the map and drone 2's route in the scene")
+    assert [p.x for p in entities["2/route"].lines[0].points] == [0.0, 0.5]
+    [radius] = [s for s in entities["2/route"].spheres if s.size.x > 0.1]
+    assert radius.pose.position.x == 0.5 and radius.size.x == pytest.approx(0.6)
+    assert entities["map/obstacle/pillar"].cubes[0].pose.position.x == 2.5
