@@ -19,7 +19,10 @@
    frame's last datagram -> its put returned, over its last 300 frames,
    which are this run's when --frames is 300 or more.
 
-    python bench/video.py [--drones 10] [--size 160x120] [--seconds 8] [--frames 300]
+    python bench/video.py [--drones 10] [--size 160x120] [--seconds 8] [--frames 300] [--map FILE]
+
+With --map (docs/map.md) the camera also draws the map's pads and obstacles, in 1. and in the
+fleet's sim of 2.
 """
 
 from __future__ import annotations
@@ -44,16 +47,17 @@ from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: 
 from common import codec, keys  # noqa: E402
 from common.addressing import drone_address  # noqa: E402
 from common.models import DriverStatus, VideoFrame  # noqa: E402
+from common.worldmap import load_map  # noqa: E402
 from services.driver.video import AccessUnit, Reassembler  # noqa: E402
 from services.sim.camera import Encoder, packetize  # noqa: E402
-from services.sim.scene import Camera, Pose, Room  # noqa: E402
+from services.sim.scene import Camera, Pose, Room, Scenery, scenery_of  # noqa: E402
 
 SIZES = [(160, 120), (320, 240), (960, 720)]
 GOAL_DRIVER_P99_MS = 5.0
 
 
-def cost_per_frame(width: int, height: int, frames: int) -> dict[str, float]:
-    camera = Camera(width, height, Room())
+def cost_per_frame(width: int, height: int, frames: int, scenery: Scenery | None = None) -> dict[str, float]:
+    camera = Camera(width, height, Room(), scenery=scenery or Scenery())
     enc = Encoder(width, height, 30.0, 30)
     render = encode = 0.0
     for i in range(frames):
@@ -73,14 +77,17 @@ def cost_per_frame(width: int, height: int, frames: int) -> dict[str, float]:
     }
 
 
-def fleet(n: int, size: str, seconds: float) -> dict[str, object]:
+def fleet(n: int, size: str, seconds: float, worldmap: str | None = None) -> dict[str, object]:
     bases = private_bases()
     ids = [str(i) for i in range(1, n + 1)]
     counts: dict[str, int] = {i: 0 for i in ids}
     lock = threading.Lock()
     with Stack("video") as stack:
         stack.router()
-        sim = stack.service("services.sim", "--drones", str(n), "--ip", bases.sim, "--camera-size", size)
+        map_flags = ["--map", worldmap] if worldmap else []
+        sim = stack.service(
+            "services.sim", "--drones", str(n), "--ip", bases.sim, "--camera-size", size, *map_flags
+        )
         drv = stack.service(
             "services.driver", "--drones", str(n), "--drone-ip", bases.sim, "--local-ip", bases.driver
         )
@@ -115,6 +122,7 @@ def fleet(n: int, size: str, seconds: float) -> dict[str, object]:
         "fps_per_drone_min": round(min(fps.values()), 1),
         "fps_per_drone_mean": round(sum(fps.values()) / n, 1),
         "sim_rss_mb": usage.rss_mb.get("sim"),
+        "map": worldmap,
     }
 
 
@@ -232,9 +240,11 @@ def main() -> None:
     p.add_argument("--size", default="160x120", help="camera size of the fleet run")
     p.add_argument("--seconds", type=float, default=8.0, help="fleet measuring window")
     p.add_argument("--frames", type=int, default=300, help="frames of each latency path")
+    p.add_argument("--map", help="GeoJSON map whose pads and obstacles the camera draws")
     args = p.parse_args()
 
-    costs = {f"{w}x{h}": cost_per_frame(w, h, 60 if w > 320 else 150) for w, h in SIZES}
+    scenery = scenery_of(load_map(args.map)) if args.map else Scenery()
+    costs = {f"{w}x{h}": cost_per_frame(w, h, 60 if w > 320 else 150, scenery) for w, h in SIZES}
     reporting.print_table(
         "sim camera cost per frame (this process)",
         ["size", "render ms", "encode ms", "% core per stream at 30 fps"],
@@ -263,7 +273,7 @@ def main() -> None:
         ],
     )
     print(f"driver's share p99 <= {GOAL_DRIVER_P99_MS} ms: {'met' if lat['goal_met'] else 'NOT met'}")
-    flt = fleet(args.drones, args.size, args.seconds)
+    flt = fleet(args.drones, args.size, args.seconds, args.map)
     reporting.print_table(
         f"fleet: {flt['drones']} streaming sim drones at {flt['size']}",
         ["sim % core", "per stream", "driver % core", "per stream", "fps/drone min", "mean"],

@@ -17,7 +17,7 @@ from typing import Literal
 
 import numpy as np
 
-from services.sim.scene import Camera, Pose, Room
+from services.sim.scene import Camera, Pose, Room, Scenery
 
 log = logging.getLogger(__name__)
 
@@ -31,6 +31,7 @@ class CameraParams:
     fps: float = 30.0
     gop: int = 30  # frames from one key frame to the next
     room: Room = Room()
+    scenery: Scenery = Scenery()  # the map's pads and obstacles
 
 
 def encoder_name() -> Literal["libx264", "h264"]:
@@ -137,7 +138,7 @@ class Cameras:
     def __init__(self, ids: list[str], params: CameraParams):
         self.params = params
         self.period = 1.0 / params.fps
-        camera = Camera(params.width, params.height, params.room)
+        camera = Camera(params.width, params.height, params.room, scenery=params.scenery)
         self.drones = [DroneCamera(i, params, camera) for i in ids]
         self.next_due = [float("inf")] * len(ids)
 

@@ -7,6 +7,7 @@ usual; truth and faults start when it appears.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import queue
 import threading
@@ -22,8 +23,9 @@ from common.models import SimFaults, SimTruth
 from common.pads import PadLayout
 from common.service import BackgroundSession
 from common.session import msgpack_publisher
-from services.sim.camera import Cameras
+from services.sim.camera import CameraParams, Cameras
 from services.sim.config import SimConfig
+from services.sim.scene import scenery_of
 from services.sim.udp import SimBindError, UdpServer
 from services.sim.world import World
 
@@ -92,6 +94,12 @@ class SimNode:
         self._declared: list[zenoh.Subscriber | zenoh.LivelinessToken] = []
         self._bg = BackgroundSession(zenoh_arg, "sim", on_open=self._declare, on_close=self._undeclare)
 
+    def _camera_params(self) -> CameraParams:
+        params = self.cfg.camera_params()
+        if self.worldmap is None:
+            return params
+        return dataclasses.replace(params, scenery=scenery_of(self.worldmap))
+
     def run(self, stop: threading.Event) -> None:
         """Fly and answer on UDP until `stop` is set; Zenoh joins in whenever a router answers."""
         world = World(self.ids, self.cfg.world_params(self.pads), time.monotonic(), self.worldmap)
@@ -101,7 +109,7 @@ class SimNode:
             self.cfg.physics_hz,
             self.cfg.state_hz,
             edge=self,
-            cameras=Cameras(self.ids, self.cfg.camera_params()),
+            cameras=Cameras(self.ids, self._camera_params()),
             interfaces=self.cfg.interface,
         )
         try:

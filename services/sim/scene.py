@@ -2,27 +2,53 @@
 
 The scene is the flying area: a checkered floor with a 1 m grid, four walls
 of their own colour (so a turn shows at once which way the drone faces) with
-a darker band every metre of height, and a plain ceiling. The camera looks
+a darker band every metre of height, and a plain ceiling; with a map, its
+mission pads lie on the floor (black squares with their number in white, the
+digit's top towards +x) and its obstacles stand on it as brown prisms (a
+lighter top and bottom face). The camera looks
 straight ahead, level (yaw only: the Tello's fixed camera also tilts with
 pitch and roll, which the sim leaves out), with a pinhole model.
 
 Every ray is (1, a, b) in the camera frame (forward, left, up): `a` depends
 only on the column and `b` only on the row, so the wall a column sees and
 the floor distance of a row are vectors, and only the final floor pattern is
-computed per pixel.
+computed per pixel. An obstacle is the same per column: where the column's
+ray enters and leaves its outline (`t_in`, `t_out`, solved against every edge
+at once), then per pixel the height at which the ray meets it there, and a
+depth test against the floor and wall behind it. The span between the first
+two crossings is exact for a convex outline, which every box is.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:  # the camera never needs shapely; only the map's converter sees its types
+    from common.worldmap import WorldMap
 
 CAMERA_HEIGHT_M = 0.05  # above the drone's reference point, so a landed drone still sees the floor
 
 # Palette as (Y, U, V), BT.601 limited range; indices used by the renderer.
-FLOOR_LIGHT, FLOOR_DARK, GRID, CEILING, WALL_X_POS, WALL_Y_POS, WALL_X_NEG, WALL_Y_NEG, BAND = range(9)
+(
+    FLOOR_LIGHT,
+    FLOOR_DARK,
+    GRID,
+    CEILING,
+    WALL_X_POS,
+    WALL_Y_POS,
+    WALL_X_NEG,
+    WALL_Y_NEG,
+    BAND,
+    PAD,
+    PAD_MARK,
+    BLOCK_SIDE,
+    BLOCK_TOP,
+) = range(13)
 PALETTE_RGB = np.array(
     [
         (170, 170, 170),  # floor, light squares
@@ -34,6 +60,10 @@ PALETTE_RGB = np.array(
         (40, 70, 200),  # wall behind (-x): blue
         (220, 200, 40),  # wall to the right (-y): yellow
         (30, 30, 30),  # metre bands on the walls
+        (15, 15, 15),  # mission pad
+        (250, 250, 250),  # the pad's number
+        (140, 90, 50),  # obstacle sides: brown
+        (200, 150, 100),  # obstacle top and bottom
     ],
     dtype=np.float32,
 )
@@ -61,6 +91,60 @@ class Room:
 
 
 @dataclass(frozen=True)
+class Block:
+    """An obstacle: a prism over a closed outline (x, y pairs, last = first), from `bottom` to `top`, m."""
+
+    ring: tuple[tuple[float, float], ...]
+    bottom: float
+    top: float
+
+
+@dataclass(frozen=True)
+class FloorPad:
+    """A mission pad lying on the floor: its centre (m), its number, its side (m)."""
+
+    x: float
+    y: float
+    mid: int
+    side: float
+
+
+@dataclass(frozen=True)
+class Scenery:
+    """What stands in the room besides its floor and walls."""
+
+    blocks: tuple[Block, ...] = ()
+    pads: tuple[FloorPad, ...] = ()
+
+
+def scenery_of(worldmap: WorldMap) -> Scenery:
+    from common.worldmap import PAD_SIDE_M
+
+    return Scenery(
+        blocks=tuple(
+            Block(tuple((float(x), float(y)) for x, y in ob.area.exterior.coords), ob.bottom, ob.top)
+            for ob in worldmap.obstacles
+        ),
+        pads=tuple(FloorPad(p.x, p.y, p.mid, PAD_SIDE_M) for p in worldmap.pads),
+    )
+
+
+# Digits 1..8 on a 3 x 5 grid, top row first: a pad's number, readable from a few metres.
+DIGITS: dict[int, tuple[str, ...]] = {
+    1: (".#.", "##.", ".#.", ".#.", "###"),
+    2: ("##.", "..#", ".#.", "#..", "###"),
+    3: ("##.", "..#", ".#.", "..#", "##."),
+    4: ("#.#", "#.#", "###", "..#", "..#"),
+    5: ("###", "#..", "##.", "..#", "##."),
+    6: (".##", "#..", "###", "#.#", "###"),
+    7: ("###", "..#", ".#.", ".#.", ".#."),
+    8: ("###", "#.#", "###", "#.#", "###"),
+}
+_GLYPHS = {mid: np.array([[c == "#" for c in row] for row in rows]) for mid, rows in DIGITS.items()}
+GLYPH_SPAN = 0.6  # of the pad's side: the digit's square in the middle
+
+
+@dataclass(frozen=True)
 class Pose:
     x: float
     y: float
@@ -71,11 +155,16 @@ class Pose:
 class Camera:
     """A pinhole camera of a fixed size; `render` returns one yuv420p frame as a (h*3/2, w) array."""
 
-    def __init__(self, width: int, height: int, room: Room, hfov_deg: float = 70.0):
+    def __init__(
+        self, width: int, height: int, room: Room, hfov_deg: float = 70.0, scenery: Scenery = Scenery()
+    ):
         if width % 2 or height % 2:
             raise ValueError("frame width and height must be even (YUV 4:2:0)")
-        self.width, self.height, self.room = width, height, room
-        f = (width / 2) / math.tan(math.radians(hfov_deg) / 2)
+        self.width, self.height, self.room, self.scenery = width, height, room, scenery
+        self._edges = [_edges(b.ring) for b in scenery.blocks]
+        self._corners = [np.asarray(b.ring[:-1], dtype=np.float64) for b in scenery.blocks]
+        self._half_view = math.tan(math.radians(hfov_deg) / 2)
+        self.f = f = (width / 2) / self._half_view
         self.a = ((width - 1) / 2 - np.arange(width, dtype=np.float32)) / f  # left of centre > 0
         self.b = ((height - 1) / 2 - np.arange(height, dtype=np.float32)) / f  # above centre > 0
 
@@ -121,11 +210,99 @@ class Camera:
             pattern = np.where(checker == 1, FLOOR_DARK, FLOOR_LIGHT).astype(np.uint8)
             lines = (np.abs(fx - np.round(fx)) < 0.02) | (np.abs(fy - np.round(fy)) < 0.02)
             pattern[lines] = GRID
+            for pad in self.scenery.pads:
+                window = self._pad_window(pad, pose, z, c, s, int(rows[0]))
+                if window is not None:
+                    _draw_pad(pattern[window], fx[window], fy[window], pad)
             sub = idx[rows]
             mask = floor[rows]
             sub[mask] = pattern[mask]
             idx[rows] = sub
+        if self.scenery.blocks:
+            with np.errstate(divide="ignore"):
+                tf_rows = np.where(self.b < 0, z / -self.b, np.inf).astype(np.float32)
+            depth = np.where(floor, tf_rows[:, None], tw[None, :])
+            for block, edges, corners in zip(self.scenery.blocks, self._edges, self._corners):
+                if self._in_view(corners, pose.x, pose.y, c, s):
+                    self._draw_block(idx, depth, block, edges, pose.x, pose.y, z, dx, dy)
         return self._yuv420(idx)
+
+    def _in_view(self, corners: np.ndarray, px: float, py: float, c: float, s: float) -> bool:
+        """False when the outline is wholly behind the camera or wholly beside its view (cheap)."""
+        wx, wy = corners[:, 0] - px, corners[:, 1] - py
+        forward, left = c * wx + s * wy, -s * wx + c * wy
+        if forward.max() <= 0.0:
+            return False
+        if forward.min() <= 1e-3:
+            return True  # it reaches round the camera: let the rays decide
+        slope = left / forward
+        return not (slope.min() > self._half_view or slope.max() < -self._half_view)
+
+    def _draw_block(
+        self,
+        idx: np.ndarray,
+        depth: np.ndarray,
+        block: Block,
+        edges: tuple[np.ndarray, np.ndarray],
+        px: float,
+        py: float,
+        z: float,
+        dx: np.ndarray,
+        dy: np.ndarray,
+    ) -> None:
+        t_in, t_out = _span(edges, px, py, dx, dy)
+        hits = np.nonzero(np.isfinite(t_out))[0]
+        if not hits.size:
+            return
+        # Only the window the block can cover: its columns, and the rows whose rays reach a height
+        # between its bottom and top somewhere between entering and leaving it.
+        c0, c1 = int(hits[0]), int(hits[-1]) + 1
+        near = np.maximum(t_in[hits], 1e-6)
+        far = t_out[hits]
+        lowest = min(float(((block.bottom - z) / near).min()), float(((block.bottom - z) / far).min()))
+        highest = max(float(((block.top - z) / near).max()), float(((block.top - z) / far).max()))
+        mid = (self.height - 1) / 2
+        r0 = max(0, math.floor(mid - highest * self.f) - 1)
+        r1 = min(self.height, math.ceil(mid - lowest * self.f) + 2)
+        if r0 >= r1:
+            return
+        b = self.b[r0:r1, None]
+        t_in, t_out = t_in[None, c0:c1], t_out[None, c0:c1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h_in, h_out = z + b * t_in, z + b * t_out
+            side = (h_in >= block.bottom) & (h_in <= block.top)
+            top = (h_in > block.top) & (h_out <= block.top)
+            under = (h_in < block.bottom) & (h_out >= block.bottom)
+            t_top = np.where(top, (block.top - z) / b, np.inf)
+            t_under = np.where(under, (block.bottom - z) / b, np.inf)
+        t_hit = np.where(side, t_in, np.minimum(t_top, t_under))
+        window_depth = depth[r0:r1, c0:c1]
+        hit = t_hit < window_depth
+        idx[r0:r1, c0:c1][hit] = np.where(side, BLOCK_SIDE, BLOCK_TOP)[hit]
+        window_depth[hit] = t_hit[hit]
+
+    def _pad_window(
+        self, pad: FloorPad, pose: Pose, z: float, c: float, s: float, first_row: int
+    ) -> tuple[slice, slice] | None:
+        """The part of the floor pattern (rows from `first_row` down) the pad can cover; None if unseen."""
+        half = pad.side / 2.0
+        rows: list[float] = []
+        cols: list[float] = []
+        for ox, oy in ((-half, -half), (-half, half), (half, -half), (half, half)):
+            wx, wy = pad.x + ox - pose.x, pad.y + oy - pose.y
+            forward, left = c * wx + s * wy, -s * wx + c * wy
+            if forward < 1e-3:  # a corner behind the camera: take every column of the floor
+                rows, cols = [float(first_row), float(self.height)], [0.0, float(self.width)]
+                break
+            rows.append((self.height - 1) / 2 + self.f * z / forward)
+            cols.append((self.width - 1) / 2 - self.f * left / forward)
+        r0 = max(first_row, math.floor(min(rows)) - 1)
+        r1 = min(self.height, math.ceil(max(rows)) + 2)
+        c0 = max(0, math.floor(min(cols)) - 1)
+        c1 = min(self.width, math.ceil(max(cols)) + 2)
+        if r0 >= r1 or c0 >= c1:
+            return None
+        return slice(r0 - first_row, r1 - first_row), slice(c0, c1)
 
     def _yuv420(self, idx: np.ndarray) -> np.ndarray:
         h, w = self.height, self.width
@@ -135,3 +312,56 @@ class Camera:
         out[h : h + h // 4] = PALETTE_YUV[chroma, 1].reshape(h // 4, w)
         out[h + h // 4 :] = PALETTE_YUV[chroma, 2].reshape(h // 4, w)
         return out
+
+
+def _edges(ring: Sequence[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """An outline's edges as start points and vectors, (n, 2) each."""
+    pts = np.asarray(ring, dtype=np.float64)
+    return pts[:-1], pts[1:] - pts[:-1]
+
+
+def _span(
+    edges: tuple[np.ndarray, np.ndarray], px: float, py: float, dx: np.ndarray, dy: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per column, where its ray from (px, py) enters and leaves the outline (inf: it misses).
+
+    t is in the rays' own unit (per unit forward), as the walls' and floor's distances are.
+    """
+    a, e = edges
+    ax, ay = a[:, 0][None, :] - px, a[:, 1][None, :] - py
+    ex, ey = e[:, 0][None, :], e[:, 1][None, :]
+    rx, ry = dx[:, None].astype(np.float64), dy[:, None].astype(np.float64)
+    denom = rx * ey - ry * ex
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (ax * ey - ay * ex) / denom
+        s = (ax * ry - ay * rx) / denom
+    t = np.where((np.abs(denom) > 1e-12) & (s >= 0.0) & (s < 1.0) & (t > 0.0), t, np.inf)
+    t.sort(axis=1)
+    crossings = np.isfinite(t).sum(axis=1)
+    inside = crossings % 2 == 1  # an odd count: the camera stands over the outline
+    first = t[:, 0]
+    second = t[:, 1] if t.shape[1] > 1 else np.full_like(first, np.inf)
+    return np.where(inside, 0.0, first), np.where(inside, first, second)
+
+
+def _draw_pad(pattern: np.ndarray, fx: np.ndarray, fy: np.ndarray, pad: FloorPad) -> None:
+    """Paint one pad into the floor pattern: a black square, its number in white, top towards +x."""
+    half = pad.side / 2.0
+    on = (np.abs(fx - pad.x) < half) & (np.abs(fy - pad.y) < half)
+    if not on.any():
+        return
+    pattern[on] = PAD
+    glyph = _GLYPHS.get(pad.mid)
+    if glyph is None:
+        return
+    rows_n, cols_n = glyph.shape
+    span = pad.side * GLYPH_SPAN
+    gv = ((pad.x - fx[on]) + span / 2.0) / span  # 0 at the digit's top (+x), 1 at its bottom
+    gu = ((pad.y - fy[on]) + span / 2.0) / span  # 0 at its left (+y), 1 at its right
+    inside = (gv >= 0.0) & (gv < 1.0) & (gu >= 0.0) & (gu < 1.0)
+    r = np.clip((gv * rows_n).astype(np.int32), 0, rows_n - 1)
+    c = np.clip((gu * cols_n).astype(np.int32), 0, cols_n - 1)
+    mark = inside & glyph[r, c]
+    painted = pattern[on]
+    painted[mark] = PAD_MARK
+    pattern[on] = painted
