@@ -14,9 +14,14 @@ only on the column and `b` only on the row, so the wall a column sees and
 the floor distance of a row are vectors, and only the final floor pattern is
 computed per pixel. An obstacle is the same per column: where the column's
 ray enters and leaves its outline (`t_in`, `t_out`, solved against every edge
-at once), then per pixel the height at which the ray meets it there, and a
-depth test against the floor and wall behind it. The span between the first
-two crossings is exact for a convex outline, which every box is.
+at once); its sides are vertical, so in each column it covers one run of
+rows for the side it enters by, with its top face just above that run (seen
+from above) or its bottom face just below (seen from below), bounded by
+where the ray leaves it. No depth buffer is needed: an obstacle stands on or
+above the floor, so the floor never hides it; a wall hides it where the
+wall is nearer in that column; and obstacles are painted far to near. The
+span between the first two crossings is exact for a convex outline, which
+every box is.
 """
 
 from __future__ import annotations
@@ -163,6 +168,7 @@ class Camera:
         self.width, self.height, self.room, self.scenery = width, height, room, scenery
         self._edges = [_edges(b.ring) for b in scenery.blocks]
         self._corners = [np.asarray(b.ring[:-1], dtype=np.float64) for b in scenery.blocks]
+        self._rows = np.arange(height, dtype=np.float32)[:, None]
         self._half_view = math.tan(math.radians(hfov_deg) / 2)
         self.f = f = (width / 2) / self._half_view
         self.a = ((width - 1) / 2 - np.arange(width, dtype=np.float32)) / f  # left of centre > 0
@@ -218,13 +224,10 @@ class Camera:
             mask = floor[rows]
             sub[mask] = pattern[mask]
             idx[rows] = sub
-        if self.scenery.blocks:
-            with np.errstate(divide="ignore"):
-                tf_rows = np.where(self.b < 0, z / -self.b, np.inf).astype(np.float32)
-            depth = np.where(floor, tf_rows[:, None], tw[None, :])
-            for block, edges, corners in zip(self.scenery.blocks, self._edges, self._corners):
-                if self._in_view(corners, pose.x, pose.y, c, s):
-                    self._draw_block(idx, depth, block, edges, pose.x, pose.y, z, dx, dy)
+        seen = [k for k, corners in enumerate(self._corners) if self._in_view(corners, pose.x, pose.y, c, s)]
+        seen.sort(key=lambda k: -float(np.hypot(*(self._corners[k].mean(axis=0) - (pose.x, pose.y)))))
+        for k in seen:  # far to near: a nearer obstacle paints over a farther one
+            self._draw_block(idx, self.scenery.blocks[k], self._edges[k], pose.x, pose.y, z, dx, dy, tw)
         return self._yuv420(idx)
 
     def _in_view(self, corners: np.ndarray, px: float, py: float, c: float, s: float) -> bool:
@@ -241,7 +244,6 @@ class Camera:
     def _draw_block(
         self,
         idx: np.ndarray,
-        depth: np.ndarray,
         block: Block,
         edges: tuple[np.ndarray, np.ndarray],
         px: float,
@@ -249,37 +251,33 @@ class Camera:
         z: float,
         dx: np.ndarray,
         dy: np.ndarray,
+        tw: np.ndarray,
     ) -> None:
         t_in, t_out = _span(edges, px, py, dx, dy)
-        hits = np.nonzero(np.isfinite(t_out))[0]
+        visible = np.isfinite(t_out) & (t_in < tw)  # a nearer wall hides it
+        hits = np.nonzero(visible)[0]
         if not hits.size:
             return
-        # Only the window the block can cover: its columns, and the rows whose rays reach a height
-        # between its bottom and top somewhere between entering and leaving it.
         c0, c1 = int(hits[0]), int(hits[-1]) + 1
-        near = np.maximum(t_in[hits], 1e-6)
-        far = t_out[hits]
-        lowest = min(float(((block.bottom - z) / near).min()), float(((block.bottom - z) / far).min()))
-        highest = max(float(((block.top - z) / near).max()), float(((block.top - z) / far).max()))
-        mid = (self.height - 1) / 2
-        r0 = max(0, math.floor(mid - highest * self.f) - 1)
-        r1 = min(self.height, math.ceil(mid - lowest * self.f) + 2)
-        if r0 >= r1:
-            return
-        b = self.b[r0:r1, None]
-        t_in, t_out = t_in[None, c0:c1], t_out[None, c0:c1]
+        mid, f = (self.height - 1) / 2, self.f
         with np.errstate(divide="ignore", invalid="ignore"):
-            h_in, h_out = z + b * t_in, z + b * t_out
-            side = (h_in >= block.bottom) & (h_in <= block.top)
-            top = (h_in > block.top) & (h_out <= block.top)
-            under = (h_in < block.bottom) & (h_out >= block.bottom)
-            t_top = np.where(top, (block.top - z) / b, np.inf)
-            t_under = np.where(under, (block.bottom - z) / b, np.inf)
-        t_hit = np.where(side, t_in, np.minimum(t_top, t_under))
-        window_depth = depth[r0:r1, c0:c1]
-        hit = t_hit < window_depth
-        idx[r0:r1, c0:c1][hit] = np.where(side, BLOCK_SIDE, BLOCK_TOP)[hit]
-        window_depth[hit] = t_hit[hit]
+            near = np.maximum(t_in[c0:c1], 1e-9)
+            far = np.minimum(t_out[c0:c1], tw[c0:c1])
+            # Rows (as real numbers) where each column's ray meets the side, top and bottom faces.
+            side_a = np.where(visible[c0:c1], mid - f * (block.top - z) / near, np.nan)
+            side_b = mid - f * (block.bottom - z) / near
+            top_a = mid - f * (block.top - z) / far if z > block.top else side_a
+            under_b = mid - f * (block.bottom - z) / far if z < block.bottom else side_b
+            r0 = int(np.clip(np.floor(np.nanmin(top_a)), 0, self.height))
+            r1 = int(np.clip(np.ceil(np.nanmax(under_b)) + 1, 0, self.height))
+            if r0 >= r1:
+                return
+            rows = self._rows[r0:r1]
+            side = (rows >= side_a) & (rows <= side_b)
+            face = ((rows >= top_a) & (rows < side_a)) | ((rows > side_b) & (rows <= under_b))
+        window = idx[r0:r1, c0:c1]
+        window[face] = BLOCK_TOP
+        window[side] = BLOCK_SIDE
 
     def _pad_window(
         self, pad: FloorPad, pose: Pose, z: float, c: float, s: float, first_row: int
