@@ -5,6 +5,7 @@ tello-cli send 1 forward 50 [--no-wait]                     a validated command;
 tello-cli get 'tello/*/twin/pose'                           every reply as a JSON line
 tello-cli fault 1 '{"drop_replies": true}'                  simulator fault injection
 tello-cli rrn 1 record|stop|abort|repeat last [open|closed] record-and-repeat control
+tello-cli rrn 1 repeat last on 2 3                          drone 1's route on 2 and 3, each from where it stands
 tello-cli record 1 start|stop                               explicit trajectory recording
 tello-cli alive ['tello/*/alive/**']                        who is up: liveliness tokens
 tello-cli video 1 --out f.mp4 [--seconds S] [--frames N]    record the camera (no re-encoding)
@@ -82,11 +83,18 @@ def parse_rrn(action: str, rest: list[str]) -> str:
         if rest:
             raise ValueError(f"rrn {action}: takes no arguments")
         return action
+    on: list[str] = []
+    if "on" in rest:
+        rest, on = rest[: rest.index("on")], rest[rest.index("on") + 1 :]
+        if not on:
+            raise ValueError("rrn repeat ... on: name the drones that fly the route")
+        for drone in on:
+            keys.validate_id(drone)
     if not 1 <= len(rest) <= 2:
-        raise ValueError("rrn repeat: give a route name (e.g. last) and optionally open|closed")
+        raise ValueError("rrn repeat: give a route name (e.g. last), optionally open|closed, then on ID ...")
     if len(rest) == 2 and rest[1] not in REPEAT_MODES:
         raise ValueError(f"rrn repeat: mode must be open or closed, not {rest[1]!r}")
-    return " ".join(["repeat", *rest])
+    return " ".join(["repeat", *rest, *(["on", *on] if on else [])])
 
 
 def parse_faults(text: str) -> SimFaults:
@@ -293,10 +301,17 @@ def build_parser() -> argparse.ArgumentParser:
     fault.add_argument("id", help="drone id")
     fault.add_argument("faults", help="e.g. '{\"drop_replies\": true}' or '{\"clear\": true}'")
 
-    rrn = sub.add_parser("rrn", help="record-and-repeat: record | stop | abort | repeat ROUTE [open|closed]")
+    rrn = sub.add_parser(
+        "rrn", help="record-and-repeat: record | stop | abort | repeat ROUTE [open|closed] [on ID ...]"
+    )
     rrn.add_argument("id", help="drone id")
     rrn.add_argument("action", choices=RRN_ACTIONS)
-    rrn.add_argument("rest", nargs="*", metavar="ARG", help="for repeat: route name and mode")
+    rrn.add_argument(
+        "rest",
+        nargs="*",
+        metavar="ARG",
+        help="for repeat: route name and mode, then `on ID ...` to fly the route on those drones at once",
+    )
 
     alive = sub.add_parser("alive", help="list the liveliness tokens (services, controllers) as JSON lines")
     alive.add_argument("key", nargs="?", default=keys.alive_all(), help=f"default '{keys.alive_all()}'")

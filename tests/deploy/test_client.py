@@ -126,13 +126,24 @@ def test_rrn_and_record_put_their_text_on_the_control_keys(router: str, zsession
         ("abort", [], "abort"),
         ("repeat", ["last"], "repeat last"),
         ("repeat", ["r1", "open"], "repeat r1 open"),
+        ("repeat", ["last", "on", "2", "3"], "repeat last on 2 3"),
+        ("repeat", ["r1", "closed", "on", "1", "2"], "repeat r1 closed on 1 2"),
     ],
 )
 def test_rrn_control_text(action: str, rest: list[str], expected: str):
     assert parse_rrn(action, rest) == expected
 
 
-@pytest.mark.parametrize("action,rest", [("repeat", []), ("repeat", ["last", "sideways"]), ("stop", ["x"])])
+@pytest.mark.parametrize(
+    "action,rest",
+    [
+        ("repeat", []),
+        ("repeat", ["last", "sideways"]),
+        ("stop", ["x"]),
+        ("repeat", ["last", "on"]),
+        ("repeat", ["last", "on", "a/b"]),
+    ],
+)
 def test_rrn_control_refuses_bad_arguments(action: str, rest: list[str]):
     with pytest.raises(ValueError):
         parse_rrn(action, rest)
