@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from common.models import FlightState, Pose
+from common.models import Event, FlightState, Pose
 from services.rrn.config import RrnConfig
 from services.rrn.control import Control, ControlError, parse_control
 from services.rrn.drone import DroneRrn
@@ -154,3 +154,19 @@ def test_a_single_drone_control_is_that_drones_own(tmp_path: Path):
     assert set(fleet.on_control("2", b"record")) == {"2"}
     assert fleet.on_control("1", b"jump")["1"].events[0].action == "rejected"
     assert parse_control(b"repeat lap") == Control("repeat", "lap")
+
+
+def test_a_recording_shows_the_poses_recorded_so_far_and_an_idle_drone_none(tmp_path: Path):
+    clock = Clock()
+    rrn = DroneRrn("1", RrnConfig(routes_dir=tmp_path), clock)
+    rrn.on_pose(twin("1", clock.now, 1.0, 2.0, 0.8, 0.0))
+    assert rrn.route_view().points == []
+    rrn.on_control(b"record lap")
+    rrn.on_pose(twin("1", clock.now, 1.5, 2.0, 0.8, 0.0))
+    rrn.on_event(Event(type="accepted", id="1", t=clock.now, cmd="forward 50", source="pilot", token="p1"))
+    rrn.on_event(Event(type="accepted", id="1", t=clock.now, cmd="battery?", source="pilot", token="p2"))
+    view = rrn.route_view()
+    assert (view.state, view.route, view.target) == ("recording", "lap", None)
+    assert [(p.x, p.y) for p in view.points] == [(1.0, 2.0), (1.5, 2.0)]  # a read is not part of the route
+    rrn.on_control(b"stop")
+    assert rrn.route_view().points == []
