@@ -22,7 +22,7 @@
     python bench/video.py [--drones 10] [--size 160x120] [--seconds 8] [--frames 300] [--map FILE]
 
 With --map (docs/map.md) the camera also draws the map's pads and obstacles, in 1. and in the
-fleet's sim of 2.
+fleet's sim of 2., and the figures go to bench/results/video_map.json.
 """
 
 from __future__ import annotations
@@ -288,7 +288,8 @@ def main() -> None:
             ]
         ],
     )
-    path = reporting.write_result("video", {"cost_per_frame": costs, "latency": lat, "fleet": flt})
+    name = "video_map" if args.map else "video"  # the plain run's figures stay the baseline
+    path = reporting.write_result(name, {"cost_per_frame": costs, "latency": lat, "fleet": flt})
     print(f"\nwrote {path}")
 
 
