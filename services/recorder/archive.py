@@ -27,7 +27,17 @@ import msgpack
 from pydantic import BaseModel
 
 from common import codec, keys
-from common.models import Command, DriverStatus, Event, Pose, RrnStatus, SimTruth, StateFrame, VideoFrame
+from common.models import (
+    Command,
+    DriverStatus,
+    Event,
+    Pose,
+    RrnRoute,
+    RrnStatus,
+    SimTruth,
+    StateFrame,
+    VideoFrame,
+)
 
 JSON_FORM = "json"
 MSGPACK_FORM = "msgpack"
@@ -44,6 +54,7 @@ _MODELS: dict[str, type[BaseModel]] = {
     "sim/truth": SimTruth,
     "driver/status": DriverStatus,
     "rrn/status": RrnStatus,
+    "rrn/route": RrnRoute,
     "video": VideoFrame,
 }
 
