@@ -168,6 +168,7 @@ class Camera:
         self.width, self.height, self.room, self.scenery = width, height, room, scenery
         self._edges = [_edges(b.ring) for b in scenery.blocks]
         self._corners = [np.asarray(b.ring[:-1], dtype=np.float64) for b in scenery.blocks]
+        self._centres = [(float(c[:, 0].mean()), float(c[:, 1].mean())) for c in self._corners]
         self._rows = np.arange(height, dtype=np.float32)[:, None]
         self._half_view = math.tan(math.radians(hfov_deg) / 2)
         self.f = f = (width / 2) / self._half_view
@@ -225,7 +226,7 @@ class Camera:
             sub[mask] = pattern[mask]
             idx[rows] = sub
         seen = [k for k, corners in enumerate(self._corners) if self._in_view(corners, pose.x, pose.y, c, s)]
-        seen.sort(key=lambda k: -float(np.hypot(*(self._corners[k].mean(axis=0) - (pose.x, pose.y)))))
+        seen.sort(key=lambda k: -math.hypot(self._centres[k][0] - pose.x, self._centres[k][1] - pose.y))
         for k in seen:  # far to near: a nearer obstacle paints over a farther one
             self._draw_block(idx, self.scenery.blocks[k], self._edges[k], pose.x, pose.y, z, dx, dy, tw)
         return self._yuv420(idx)
