@@ -29,7 +29,8 @@ class SimConfig(Section):
     camera_height: int = Field(default=720, ge=16, le=1440, multiple_of=4)
     camera_fps: float = Field(default=30.0, gt=0.0, le=60.0)
     camera_gop: int = Field(default=30, ge=1, le=600)  # frames between key frames
-    room: tuple[float, float, float] = (8.0, 8.0, 3.0)  # flying area seen by the camera: x, y, height, m
+    # Flying area seen by the camera: x, y, height, m, centred on the origin; a map's fence replaces it.
+    room: tuple[float, float, float] = (8.0, 8.0, 3.0)
     interface: list[str] | None = None  # one per drone: every drone at `ip`, bound to its interface
     seed: int = 0
     mission_pad: bool = False  # a Tello EDU: mission-pad commands, state prefixed with mid/x/y/z/mpry

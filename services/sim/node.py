@@ -25,7 +25,7 @@ from common.service import BackgroundSession
 from common.session import msgpack_publisher
 from services.sim.camera import CameraParams, Cameras
 from services.sim.config import SimConfig
-from services.sim.scene import scenery_of
+from services.sim.scene import room_of, scenery_of
 from services.sim.udp import SimBindError, UdpServer
 from services.sim.world import World
 
@@ -98,7 +98,7 @@ class SimNode:
         params = self.cfg.camera_params()
         if self.worldmap is None:
             return params
-        return dataclasses.replace(params, scenery=scenery_of(self.worldmap))
+        return dataclasses.replace(params, room=room_of(self.worldmap), scenery=scenery_of(self.worldmap))
 
     def run(self, stop: threading.Event) -> None:
         """Fly and answer on UDP until `stop` is set; Zenoh joins in whenever a router answers."""

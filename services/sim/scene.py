@@ -88,11 +88,35 @@ PALETTE_YUV = _rgb_to_yuv(PALETTE_RGB)
 
 @dataclass(frozen=True)
 class Room:
-    """The flying area, world frame (REP-103), centred on the drone's power-on spot; metres."""
+    """The flying area, world frame (REP-103), centred on the drone's power-on spot unless told; metres."""
 
     length: float = 8.0  # along x
     width: float = 8.0  # along y
     height: float = 3.0
+    x: float = 0.0  # its centre
+    y: float = 0.0
+
+    @property
+    def x_max(self) -> float:
+        return self.x + self.length / 2
+
+    @property
+    def x_min(self) -> float:
+        return self.x - self.length / 2
+
+    @property
+    def y_max(self) -> float:
+        return self.y + self.width / 2
+
+    @property
+    def y_min(self) -> float:
+        return self.y - self.width / 2
+
+
+def room_of(worldmap: WorldMap) -> Room:
+    """The walls the camera sees with a map: the fence's bounding box, up to its ceiling."""
+    x0, y0, x1, y1 = worldmap.fence.area.bounds
+    return Room(x1 - x0, y1 - y0, worldmap.fence.ceiling, (x0 + x1) / 2, (y0 + y1) / 2)
 
 
 @dataclass(frozen=True)
@@ -186,11 +210,11 @@ class Camera:
         with np.errstate(divide="ignore"):
             tx = np.where(
                 dx > 0,
-                (room.length / 2 - pose.x) / dx,
-                np.where(dx < 0, (-room.length / 2 - pose.x) / dx, big),
+                (room.x_max - pose.x) / dx,
+                np.where(dx < 0, (room.x_min - pose.x) / dx, big),
             )
             ty = np.where(
-                dy > 0, (room.width / 2 - pose.y) / dy, np.where(dy < 0, (-room.width / 2 - pose.y) / dy, big)
+                dy > 0, (room.y_max - pose.y) / dy, np.where(dy < 0, (room.y_min - pose.y) / dy, big)
             )
         tx, ty = np.maximum(tx, 0.0), np.maximum(ty, 0.0)
         x_wall = tx <= ty

@@ -11,6 +11,7 @@ import pytest
 
 from common.worldmap import load_map
 from services.sim.scene import (
+    BAND,
     BLOCK_SIDE,
     BLOCK_TOP,
     CAMERA_HEIGHT_M,
@@ -19,12 +20,14 @@ from services.sim.scene import (
     PAD,
     PAD_MARK,
     PALETTE_YUV,
+    WALL_X_POS,
     Block,
     Camera,
     FloorPad,
     Pose,
     Room,
     Scenery,
+    room_of,
     scenery_of,
 )
 
@@ -113,3 +116,16 @@ def test_the_map_gives_the_camera_its_pads_and_obstacles():
         (2.8, 0.3),
         (2.2, 0.3),
     }
+
+
+def test_with_a_map_the_walls_are_the_fences():
+    room = room_of(load_map(Path(__file__).resolve().parents[2] / "deploy" / "room.geojson"))
+    assert (room.x_min, room.x_max, room.y_min, room.y_max, room.height) == (-1.0, 5.0, -3.0, 3.0, 2.5)
+    cam = Pose(0.0, 2.3, 1.0, 0.0)  # looking +x along the side of the room with nothing in the way
+    y = Camera(W, H, room, HFOV).render(cam)[:H]
+    assert y[pixel(cam, 5.0, 2.3, 1.3)] == luma(WALL_X_POS)  # the fence's side at x = 5 m
+    assert y[pixel(cam, 4.5, 2.3, 0.0)] not in (luma(WALL_X_POS), luma(BAND))  # floor in front of it
+    assert Camera(W, H, Room(), HFOV).render(cam)[:H][pixel(cam, 4.5, 2.3, 0.0)] in (
+        luma(WALL_X_POS),
+        luma(BAND),
+    )  # the default room's wall stands at x = 4 m
