@@ -2,8 +2,9 @@
 
     python -m services.viz.layout [--drone ID] [-o deploy/foxglove-layout.json]
 
-A 3D panel (every drone in world, their trails and truth), plots of one drone's state series, the
-events log of the fleet and a table of the drone's twin pose and driver status. The committed file
+A 3D panel (every drone in world, their trails and truth, rrn's routes, the map), plots of one
+drone's state series, the events log of the fleet and tables of the drone's twin pose, driver
+status and rrn status. The committed file
 is this module's output for drone 1 (tests/viz/test_layout.py keeps it so).
 """
 
@@ -56,6 +57,10 @@ def layout(drone_id: str = "1") -> fl.Layout:
         title=f"drone {drone_id}: driver status",
         config=fl.RawMessagesConfig(topic_path=mirror_topic(keys.driver_status(drone_id))),
     )
+    rrn = fl.RawMessagesPanel(
+        title=f"drone {drone_id}: rrn status",
+        config=fl.RawMessagesConfig(topic_path=mirror_topic(keys.rrn_status(drone_id))),
+    )
     tree = fl.TransformTreePanel(title=TF_TOPIC)
     return fl.Layout(
         content=fl.SplitContainer(
@@ -80,6 +85,7 @@ def layout(drone_id: str = "1") -> fl.Layout:
                                     tabs=[
                                         fl.TabItem(title="pose", content=pose_table),
                                         fl.TabItem(title="driver", content=driver),
+                                        fl.TabItem(title="rrn", content=rrn),
                                         fl.TabItem(title="frames", content=tree),
                                     ]
                                 )
