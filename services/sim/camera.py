@@ -105,6 +105,15 @@ class DroneCamera:
         self.camera = camera
         self.encoder: Encoder | None = None
         self.frames = 0
+        self._last: tuple[Pose, np.ndarray] | None = (
+            None  # the renderer is pure: a still drone's frame is kept
+        )
+
+    def picture(self, pose: Pose) -> np.ndarray:
+        """The rendered frame for `pose`: the last one again when the drone has not moved."""
+        if self._last is None or self._last[0] != pose:
+            self._last = (pose, self.camera.render(pose))
+        return self._last[1]
 
     @property
     def on(self) -> bool:
@@ -120,6 +129,7 @@ class DroneCamera:
         if self.encoder is not None:
             self.encoder.close()
             self.encoder = None
+            self._last = None
             log.info("drone %s: video off after %d frames", self.drone_id, self.frames)
 
     def frame(self, pose: Pose) -> list[bytes]:
@@ -127,7 +137,7 @@ class DroneCamera:
             return []
         self.frames += 1
         out: list[bytes] = []
-        for au in self.encoder.encode(self.camera.render(pose)):
+        for au in self.encoder.encode(self.picture(pose)):
             out += packetize(au)
         return out
 

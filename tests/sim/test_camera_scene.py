@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from common.worldmap import load_map
+from services.sim.camera import CameraParams, DroneCamera
 from services.sim.scene import (
     BAND,
     BLOCK_SIDE,
@@ -129,3 +130,17 @@ def test_with_a_map_the_walls_are_the_fences():
         luma(WALL_X_POS),
         luma(BAND),
     )  # the default room's wall stands at x = 4 m
+
+
+def test_a_still_drone_is_rendered_once_and_a_moving_one_every_frame():
+    cam = DroneCamera(
+        "1", CameraParams(width=W, height=H), Camera(W, H, Room(), HFOV, Scenery(blocks=(BOX,)))
+    )
+    here = Pose(0.0, 0.0, 0.3, 0.0)
+    first = cam.picture(here)
+    assert cam.picture(Pose(0.0, 0.0, 0.3, 0.0)) is first  # the same pose: the same frame, not rendered again
+    turned = cam.picture(Pose(0.0, 0.0, 0.3, 5.0))
+    assert turned is not first and not np.array_equal(turned, first)
+    assert np.array_equal(
+        turned, Camera(W, H, Room(), HFOV, Scenery(blocks=(BOX,))).render(Pose(0.0, 0.0, 0.3, 5.0))
+    )
