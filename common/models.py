@@ -391,3 +391,36 @@ class MissionStatus(_OpenMsg):
     step_name: str | None = None  # `takeoff`, `step 2`, `formation triangle`, `land`
     started: float | None = None  # Unix time, s, the takeoff was sent
     reason: str | None = None  # why it stopped (aborted) or did not start (refused)
+
+
+class RoutePoint(_OpenMsg):
+    """A pose of a route in the world frame: m, m, m, deg counter-clockwise."""
+
+    x: float
+    y: float
+    z: float
+    yaw: float
+
+
+class RrnRoute(_OpenMsg):
+    """The route rrn is repeating or recording, as that drone flies it, on tello/<id>/rrn/route.
+
+    `points` are the start pose, the pose recorded with each step and the end pose, in the world
+    frame of the drone named by `id` (a route repeated from where another drone stands is moved
+    there first). `target` indexes `points`: the pose the repeat checks next, None while recording
+    or when nothing runs. An idle rrn publishes no points.
+    """
+
+    id: str
+    t: float
+    state: RrnState
+    route: str | None = None
+    points: list[RoutePoint] = Field(default_factory=list)
+    target: int | None = None
+    validation_radius: float = Field(ge=0.0)  # m: a repeat aborts to a hover beyond it from its target
+
+    @model_validator(mode="after")
+    def _target_is_a_point(self) -> RrnRoute:
+        if self.target is not None and not 0 <= self.target < len(self.points):
+            raise ValueError(f"target {self.target} is not one of the {len(self.points)} points")
+        return self

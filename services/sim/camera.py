@@ -17,7 +17,7 @@ from typing import Literal
 
 import numpy as np
 
-from services.sim.scene import Camera, Pose, Room
+from services.sim.scene import Camera, Pose, Room, Scenery
 
 log = logging.getLogger(__name__)
 
@@ -31,6 +31,7 @@ class CameraParams:
     fps: float = 30.0
     gop: int = 30  # frames from one key frame to the next
     room: Room = Room()
+    scenery: Scenery = Scenery()  # the map's pads and obstacles
 
 
 def encoder_name() -> Literal["libx264", "h264"]:
@@ -104,6 +105,15 @@ class DroneCamera:
         self.camera = camera
         self.encoder: Encoder | None = None
         self.frames = 0
+        self._last: tuple[Pose, np.ndarray] | None = (
+            None  # the renderer is pure: a still drone's frame is kept
+        )
+
+    def picture(self, pose: Pose) -> np.ndarray:
+        """The rendered frame for `pose`: the last one again when the drone has not moved."""
+        if self._last is None or self._last[0] != pose:
+            self._last = (pose, self.camera.render(pose))
+        return self._last[1]
 
     @property
     def on(self) -> bool:
@@ -119,6 +129,7 @@ class DroneCamera:
         if self.encoder is not None:
             self.encoder.close()
             self.encoder = None
+            self._last = None
             log.info("drone %s: video off after %d frames", self.drone_id, self.frames)
 
     def frame(self, pose: Pose) -> list[bytes]:
@@ -126,7 +137,7 @@ class DroneCamera:
             return []
         self.frames += 1
         out: list[bytes] = []
-        for au in self.encoder.encode(self.camera.render(pose)):
+        for au in self.encoder.encode(self.picture(pose)):
             out += packetize(au)
         return out
 
@@ -137,7 +148,7 @@ class Cameras:
     def __init__(self, ids: list[str], params: CameraParams):
         self.params = params
         self.period = 1.0 / params.fps
-        camera = Camera(params.width, params.height, params.room)
+        camera = Camera(params.width, params.height, params.room, scenery=params.scenery)
         self.drones = [DroneCamera(i, params, camera) for i in ids]
         self.next_due = [float("inf")] * len(ids)
 
