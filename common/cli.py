@@ -7,6 +7,7 @@ import logging
 import signal
 import sys
 import threading
+from collections import Counter
 from collections.abc import Callable
 from typing import NoReturn
 
@@ -18,10 +19,16 @@ LOG_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
 
 
 def base_parser(prog: str, description: str) -> argparse.ArgumentParser:
-    """A parser with the flags every service takes: --id/--drones, --zenoh, --config, --log-level."""
+    """A parser with the flags every service takes: --id/--ids/--drones, --zenoh, --config, --log-level."""
     parser = argparse.ArgumentParser(prog=prog, description=description)
     ids = parser.add_mutually_exclusive_group()
     ids.add_argument("--id", nargs="+", metavar="ID", dest="ids", help="drone id(s) to serve (default: 1)")
+    ids.add_argument(
+        "--ids",
+        metavar="RANGES",
+        dest="id_ranges",
+        help="numeric ids as ranges and lists, e.g. 1-500 or 1-3,7,10-12 (one slice of a large fleet)",
+    )
     ids.add_argument("--drones", type=int, metavar="N", help="serve drones 1..N (simulated fleet)")
     parser.add_argument(
         "--zenoh",
@@ -40,12 +47,45 @@ def base_parser(prog: str, description: str) -> argparse.ArgumentParser:
     return parser
 
 
+MAX_RANGE_IDS = 100_000  # a typo such as 1-5000000 is an error, not a process that binds millions of sockets
+
+
+def parse_id_ranges(text: str) -> list[str]:
+    """ "1-3,7,10-12" -> ["1", "2", "3", "7", "10", "11", "12"]; ValueError saying what is wrong.
+
+    Numbers only (the fleet's ids are numbers 1..N); each id once, in the order given.
+    """
+    ids: list[str] = []
+    for part in text.split(","):
+        part = part.strip()
+        low, dash, high = part.partition("-")
+        if not part or not low.isdigit() or (dash and not high.isdigit()):
+            raise ValueError(f"--ids {text!r}: {part!r} is not a number N or a range N-M of numbers from 1")
+        first, last = int(low), int(high) if dash else int(low)
+        if first < 1:
+            raise ValueError(f"--ids {text!r}: {part!r}: ids start at 1")
+        if first > last:
+            raise ValueError(f"--ids {text!r}: range {part!r} runs backwards ({first} > {last})")
+        if len(ids) + last - first + 1 > MAX_RANGE_IDS:
+            raise ValueError(f"--ids {text!r}: more than {MAX_RANGE_IDS} ids")
+        ids.extend(str(n) for n in range(first, last + 1))
+    twice = sorted((i for i, k in Counter(ids).items() if k > 1), key=int)
+    if twice:
+        raise ValueError(f"--ids {text!r}: {', '.join(twice[:5])} given twice: each id may appear once")
+    return ids
+
+
 def drone_ids(args: argparse.Namespace) -> list[str]:
-    """The ids from --id or --drones, validated; exits with a one-line message on a bad id."""
+    """The ids from --id, --ids or --drones, validated; exits with a one-line message on a bad id."""
     if getattr(args, "drones", None) is not None:
         if args.drones < 1:
             fail("--drones must be at least 1")
         return [str(n) for n in range(1, args.drones + 1)]
+    if getattr(args, "id_ranges", None) is not None:
+        try:
+            return parse_id_ranges(args.id_ranges)
+        except ValueError as exc:
+            fail(str(exc))
     ids = args.ids or ["1"]
     try:
         for i in ids:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import Enum
 from typing import TypeVar
 
 import msgpack
@@ -31,7 +32,22 @@ class DecodeError(ValueError):
 
 
 def to_msgpack(msg: BaseModel) -> bytes:
-    return msgpack.packb(msg.model_dump(mode="json"), use_bin_type=True)
+    """The msgpack of `msg.model_dump(mode="json")`, byte for byte, without building that dict.
+
+    A model's `__dict__` holds its fields in declaration order, already validated: msgpack
+    packs it as it stands (str enums as their value, tuples as arrays), nested models and other
+    enums through `_plain`. This is the streams' hot path (every state frame, pose and truth);
+    bytes fields, which JSON mode would turn into text, are for to_msgpack_binary.
+    """
+    return msgpack.packb(msg.__dict__, default=_plain, use_bin_type=True)
+
+
+def _plain(obj: object) -> object:
+    if isinstance(obj, BaseModel):
+        return obj.__dict__
+    if isinstance(obj, Enum):
+        return obj.value
+    raise TypeError(f"cannot encode {type(obj).__name__} as msgpack")
 
 
 def to_msgpack_binary(msg: BaseModel) -> bytes:

@@ -79,7 +79,7 @@ class ServiceSpec(Generic[C]):
 
 # The shared flags of common.cli.base_parser: they choose ids, files and logging, never a config field
 # (the driver's config has a `drones` list of its own, which `--drones N` must not fill).
-SHARED_FLAGS = frozenset({"ids", "drones", "zenoh", "config", "log_level"})
+SHARED_FLAGS = frozenset({"ids", "id_ranges", "drones", "zenoh", "config", "log_level"})
 
 
 def flag_overrides(args: argparse.Namespace, model: type[Section]) -> dict[str, object]:

@@ -130,11 +130,6 @@ class Physics:
         c, s = np.cos(np.radians(self.yaw[i])), np.sin(np.radians(self.yaw[i]))
         return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
 
-    def world_to_body(self, v: np.ndarray) -> np.ndarray:
-        """Rotate world vectors (n, 3) into each drone's body frame (forward, left, up)."""
-        c, s = np.cos(np.radians(self.yaw)), np.sin(np.radians(self.yaw))
-        return np.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], v[:, 2]], axis=1)
-
     # ---- the step --------------------------------------------------------
 
     def step(self, dt: float) -> None:
@@ -261,3 +256,9 @@ class Physics:
         if p.jitter > 0.0:
             move = move + self.rng.standard_normal((self.n, 2)) * p.jitter * dt
         self.offset += move * air[:, None]
+
+
+def to_body(v: np.ndarray, yaw_deg: np.ndarray) -> np.ndarray:
+    """Rotate world vectors (n, 3) into the body frames (forward, left, up) of headings `yaw_deg` (n,)."""
+    c, s = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
+    return np.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], v[:, 2]], axis=1)

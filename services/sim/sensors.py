@@ -18,7 +18,7 @@ import numpy as np
 
 from common import sdk
 from common.angles import wrap_deg
-from services.sim.physics import GRAVITY, Physics
+from services.sim.physics import GRAVITY, Physics, to_body
 from services.sim.power import Power
 
 VelocityUnit = Literal["dm/s", "cm/s"]
@@ -51,27 +51,32 @@ class Sensors:
     def sample(
         self, physics: Physics, power: Power, indices: Sequence[int] | None = None
     ) -> list[dict[str, float]]:
-        """The state values now of the drones at `indices` (default all), in SDK units, before formatting."""
+        """The state values now of the drones at `indices` (default all), in SDK units, before formatting.
+
+        Only those drones' rows are computed: the UDP edge asks for one slot of the fleet at a time.
+        """
         p = self.p
-        n = physics.n
+        rows = np.arange(physics.n) if indices is None else np.asarray(indices, dtype=np.intp)
+        n = len(rows)
         noise = p.noise
         rng = self.rng
 
         def jitter(sigma: float, shape: tuple[int, ...] = (n,)) -> np.ndarray:
             return rng.standard_normal(shape) * sigma if noise and sigma > 0 else np.zeros(shape)
 
-        pos = physics.position()
-        vel = physics.true_velocity() + jitter(p.vel_noise_mps, (n, 3))
+        pos = physics.position()[rows]
+        vel = physics.true_velocity()[rows] + jitter(p.vel_noise_mps, (n, 3))
+        yaw = physics.yaw[rows]
         if p.velocity_frame == "body":
-            v = physics.world_to_body(vel)
+            v = to_body(vel, yaw)
         else:
             v = vel
         scale = 10.0 if p.velocity_unit == "dm/s" else 100.0
         # SDK axes are forward, right, down: flip y and z of the REP-103 vectors.
         vgx, vgy, vgz = v[:, 0] * scale, -v[:, 1] * scale, -v[:, 2] * scale
 
-        acc_body = physics.world_to_body(physics.acc)
-        airborne = physics.flying()
+        acc_body = to_body(physics.acc[rows], yaw)
+        airborne = physics.flying()[rows]
         # A multicopter tilts to accelerate: nose down (pitch < 0) to speed up forwards,
         # right side down (roll > 0) to speed up to the right.
         pitch = -np.degrees(np.arctan2(acc_body[:, 0], GRAVITY)) + jitter(p.att_noise_deg)
@@ -87,11 +92,11 @@ class Sensors:
         tof = z * 100.0 + TOF_GROUND_CM + jitter(p.tof_noise_cm)
         tof = np.where(tof > TOF_MAX_CM, TOF_OUT_OF_RANGE, np.maximum(tof, 0.0))
         baro = p.baro_base_m + z + jitter(p.baro_noise_m)
-        yaw_cw = wrap_deg(-physics.yaw)  # the SDK's yaw: clockwise positive
-        templ = np.floor(power.temperature)
+        yaw_cw = wrap_deg(-yaw)  # the SDK's yaw: clockwise positive
+        templ = np.floor(power.temperature[rows])
         temph = templ + 2.0
-        bat = np.round(power.battery)
-        tim = np.floor(power.motor_time)
+        bat = np.round(power.battery[rows])
+        tim = np.floor(power.motor_time[rows])
 
         columns = {
             "pitch": np.round(pitch),
@@ -111,11 +116,9 @@ class Sensors:
             "agy": np.round(agy),
             "agz": np.round(agz),
         }
-        # One tolist() per column is far cheaper than indexing numpy scalars per drone.
-        lists = {k: c.tolist() for k, c in columns.items()}
-        return [
-            {k: lists[k][i] for k in sdk.STATE_FIELDS} for i in (range(n) if indices is None else indices)
-        ]
+        # One tolist() of the stacked columns is far cheaper than indexing numpy scalars per drone.
+        table = np.stack([columns[k] for k in sdk.STATE_FIELDS], axis=1).tolist()
+        return [dict(zip(sdk.STATE_FIELDS, row)) for row in table]
 
     def datagram(self, values: dict[str, float]) -> bytes:
         return sdk.format_state_text(values, mission_pad=self.p.mission_pad)

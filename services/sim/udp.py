@@ -144,8 +144,8 @@ class UdpServer:
         slot_period = self.state_period / self.state_slots
         while not stop.is_set():
             due = min(next_physics, next_state, self._out[0].due if self._out else next_state)
-            if self.cameras is not None:
-                due = min(due, self.cameras.next_time())
+            next_frame = self.cameras.next_time() if self.cameras is not None else float("inf")
+            due = min(due, next_frame)
             timeout = max(0.0, due - self.clock())
             ready = self.selector.select(timeout)
             self._apply_faults()  # first: a fault put before a datagram arrived applies to it
@@ -155,7 +155,6 @@ class UdpServer:
             if now >= next_physics:
                 for drone, reply in self.world.step(now):
                     self._queue_reply(drone.i, reply, now)
-                self._switch_cameras(now)
                 next_physics += self.physics_period
                 if next_physics < now:
                     next_physics = now + self.physics_period
@@ -165,7 +164,7 @@ class UdpServer:
                 next_state += slot_period
                 if next_state < now:
                     next_state = now + slot_period
-            if self.cameras is not None:
+            if now >= next_frame:
                 self._video_tick(now)
             self._flush(self.clock())
 
@@ -206,6 +205,7 @@ class UdpServer:
             replies = [SimReply("error", addr, 0.0)]
         for reply in replies:
             self._queue_reply(index, reply, now)
+        self._switch_camera(index, now)
 
     def _apply_faults(self) -> None:
         if self.edge is None:
@@ -236,11 +236,12 @@ class UdpServer:
             self._flush(now)
             self.edge.publish_truths(indices, self.world.truths(self.wall(), indices))
 
-    def _switch_cameras(self, now: float) -> None:
+    def _switch_camera(self, index: int, now: float) -> None:
+        """A drone's camera follows its `streamon`/`streamoff`, which only a datagram can change."""
         if self.cameras is None:
             return
-        for drone in self.world.drones:
-            self.cameras.set_on(drone.i, drone.video_on and drone.video_addr is not None, now)
+        drone = self.world.drones[index]
+        self.cameras.set_on(index, drone.video_on and drone.video_addr is not None, now)
 
     def _video_tick(self, now: float) -> None:
         """Render, encode and queue the next frame of every camera that is due (rendered even when

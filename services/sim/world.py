@@ -98,7 +98,12 @@ class World:
             self._collide(before, dt, now)
         self.power.step(dt, self.physics.mode != OFF)
         out: list[tuple[SimDrone, SimReply]] = []
-        for drone in self.drones:
+        # A drone with its motors off, no task and no pad detection has nothing to update: a
+        # fleet parked on the ground costs one array test per step, not a call per drone.
+        motors_off = (self.physics.mode == OFF).tolist()
+        for drone, off in zip(self.drones, motors_off):
+            if off and drone.task is None and not drone.pad_detection:
+                continue
             for reply in drone.update(now):
                 out.append((drone, reply))
         return out

@@ -56,3 +56,74 @@ def test_decoding_garbage_as_a_model_raises_decode_error():
         codec.decode(b"\xc1", Pose)
     with pytest.raises(codec.DecodeError, match=r"\bx: Field required"):  # names the missing field
         codec.decode(b'{"id": "1"}', Pose)
+
+
+def _stream_messages():
+    from common.models import (
+        Collision,
+        DriverStatus,
+        Event,
+        ReceivedCommand,
+        SimTruth,
+        StateFrame,
+        VideoHealth,
+    )
+
+    frame = StateFrame.from_datagram(
+        "7",
+        12,
+        1700000000.25,
+        b"mid:3;x:10;y:-20;z:80;mpry:1,2,-3;pitch:1;roll:-2;yaw:-45;vgx:3;vgy:0;vgz:-1;templ:60;temph:62;"
+        b"tof:90;h:80;bat:87;baro:100.82;time:12;agx:1.00;agy:-2.00;agz:-999.00;\r\n",
+    )
+    pose = Pose(
+        id="7", t=1.5, x=0.5, y=-0.5, z=0.8, yaw=-90, vx=0, vy=0, vz=0, flight_state="Hovering", stale=False
+    )
+    truth = SimTruth(
+        id="7",
+        t=2.0,
+        x=1,
+        y=2,
+        z=0.8,
+        yaw=3,
+        vx=0,
+        vy=0,
+        vz=0,
+        flying=True,
+        battery=93.25,
+        flight_state="MovingLeft",
+        collision=Collision(t=1.0, what="wall", speed=0.4, crashed=False),
+        received=(
+            ReceivedCommand(seq=1, t=1.0, text="command"),
+            ReceivedCommand(seq=2, t=1.1, text="takeoff"),
+        ),
+    )
+    status = DriverStatus(
+        id="7",
+        t=3.0,
+        link="up",
+        state_age=0.1,
+        queue=0,
+        battery=80,
+        flying=False,
+        last_cmd=None,
+        last_reply=None,
+        controllers=("teleop",),
+        video=VideoHealth(fps=30, kbps=900.5, frames=3, key_frames=1, gaps=0, dropped=0, age=None),
+    )
+    event = Event(type="answered", id="7", t=4.0, cmd="forward 50", reply="ok", token=3, rtt_ms=12.5)
+    return [
+        frame,
+        pose,
+        pose.model_copy(update={"stale": True}),
+        truth,
+        status,
+        event,
+        Command(cmd="cw", args=[90]),
+    ]
+
+
+@pytest.mark.parametrize("msg", _stream_messages(), ids=lambda m: type(m).__name__)
+def test_the_fast_msgpack_encoding_is_byte_for_byte_the_model_dump_one(msg):
+    assert codec.to_msgpack(msg) == msgpack.packb(msg.model_dump(mode="json"), use_bin_type=True)
+    assert codec.decode(codec.to_msgpack(msg), type(msg)) == msg
