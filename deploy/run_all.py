@@ -25,7 +25,9 @@ from deploy.wiring import (
     DEFAULT_VIZ_PORT,
     ROOT,
     SERVICES,
+    SLICED,
     Layout,
+    processes,
     service_argv,
 )
 
@@ -64,13 +66,15 @@ class Options:
     no_viz: bool = False
     no_record: bool = False
     record_dir: Path = ROOT / "flights"
+    procs: int = 1  # processes of each of sim, driver and twin, each serving a slice of the ids
 
 
 def parse_args(argv: list[str] | None = None) -> Options:
     parser = argparse.ArgumentParser(
         prog="run_all.sh",
         description="Start the tello-twin stack: tello-router, then sim, driver, twin and rrn "
-        "(whichever exist, one process each serving every drone), then teleop in the foreground. "
+        "(whichever exist, one process each serving every drone, or --procs N of sim, driver and twin), "
+        "then teleop in the foreground. "
         "Crashed processes are restarted (bounded); Ctrl-C or SIGTERM stops everything.",
     )
     parser.add_argument(
@@ -79,6 +83,14 @@ def parse_args(argv: list[str] | None = None) -> Options:
         default=None,
         metavar="N",
         help="number of drones, ids 1..N (default 1, or [stack] drones in --config)",
+    )
+    parser.add_argument(
+        "--procs",
+        type=int,
+        default=1,
+        metavar="N",
+        help=f"run each of {', '.join(SLICED)} as N processes, each serving a slice of the ids "
+        "(logs/<service>.<k>.log), so that a large fleet uses every core (default 1)",
     )
     parser.add_argument(
         "--headless",
@@ -194,6 +206,10 @@ def parse_args(argv: list[str] | None = None) -> Options:
         drones = _pick(args.drones, stack, "drones", 1, int)
     if drones < 1:
         _fail("--drones must be at least 1")
+    if args.procs < 1:
+        _fail("--procs must be at least 1")
+    if args.procs > drones:
+        _fail(f"--procs {args.procs} with {drones} drone(s): each process needs at least one drone")
     only = [s.strip() for s in args.only.split(",") if s.strip()] if args.only else None
     for name in only or []:
         if name not in (*SERVICES, "teleop"):
@@ -217,6 +233,7 @@ def parse_args(argv: list[str] | None = None) -> Options:
         no_viz=args.no_viz,
         no_record=args.no_record,
         record_dir=Path(args.log_dir).resolve().parent / "flights",
+        procs=args.procs,
     )
 
 
@@ -276,17 +293,19 @@ def build_specs(
         record_dir=opts.record_dir,
         log_dir=opts.log_dir,
         config=opts.config,
+        procs=opts.procs,
     )
     wanted = opts.only or [*SERVICES, "teleop"]
     turned_off = {"sim": opts.real, "viz": opts.no_viz, "recorder": opts.no_record}
     services = [
         Spec(
-            name,
-            service_argv(name, layout, zenoh_for[name]),
+            process,
+            argv,
             stop_grace_s=DRIVER_STOP_GRACE_S if name == "driver" else STOP_GRACE_S,
         )
         for name in SERVICES
         if name in wanted and not turned_off.get(name, False)
+        for process, argv in processes(name, layout, zenoh_for[name])
     ]
     teleop = None
     if not opts.headless and "teleop" in wanted:
@@ -340,8 +359,10 @@ def main(argv: list[str] | None = None) -> int:
 
     sup = Supervisor(opts.log_dir, opts.max_restarts, opts.restart_window)
     router, services, teleop = build_specs(opts, zenoh_for, router_config)
+    per = f", {opts.procs} processes each of {', '.join(SLICED)}" if opts.procs > 1 else ""
     sup.say(
-        f"{opts.drones} drone(s), router {endpoint}{' (secure)' if opts.secure else ''}, logs in {opts.log_dir}"
+        f"{opts.drones} drone(s){per}, router {endpoint}{' (secure)' if opts.secure else ''}, "
+        f"logs in {opts.log_dir}"
     )
     code = 0
     try:

@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SERVICES = ("sim", "driver", "twin", "rrn", "viz", "recorder")  # start order; teleop comes last
+# The per-frame services: with `procs` > 1 each runs as that many processes, each serving one slice
+# of the ids, so that a large fleet uses every core (one Python process runs on one at a time).
+SLICED = ("sim", "driver", "twin")
 DEFAULT_SIM_IP = "127.0.1.1"
 DEFAULT_LOCAL_IP = "127.0.2.1"
 DEFAULT_VIZ_PORT = 8765  # the Foxglove app's default
@@ -34,12 +37,35 @@ class Layout:
     record_dir: Path = ROOT / "flights"
     log_dir: Path = ROOT / "logs"
     config: str | None = None  # the stack TOML every service reads its own section of
+    procs: int = 1  # processes of each SLICED service, each serving a contiguous slice of the ids
+
+    def sliced(self, k: int) -> Layout:
+        """The layout of the k-th of `procs` processes (0-based): its ids, and their addresses or
+        interfaces where those are listed per drone."""
+        lo, hi = slice_bounds(len(self.ids), self.procs, k)
+        return replace(
+            self,
+            ids=list(self.ids[lo:hi]),
+            drone_ips=list(self.drone_ips[lo:hi]),
+            interfaces=list(self.interfaces[lo:hi]),
+            procs=1,
+        )
+
+
+def slice_bounds(n: int, procs: int, k: int) -> tuple[int, int]:
+    """Indices [lo, hi) of the k-th of `procs` near-equal contiguous slices of n items."""
+    return n * k // procs, n * (k + 1) // procs
 
 
 def drone_flags(ids: Sequence[str]) -> list[str]:
-    """`--drones N` for ids 1..N (what run_all.sh passes), `--id ...` for any other set."""
+    """`--drones N` for ids 1..N (what run_all.sh passes), `--ids A-B` for another run of numbers
+    (one process's slice), `--id ...` for any other set."""
     if list(ids) == [str(n) for n in range(1, len(ids) + 1)]:
         return ["--drones", str(len(ids))]
+    if len(ids) > 1 and all(i.isdigit() and not i.startswith("0") for i in ids):
+        first = int(ids[0])
+        if list(ids) == [str(n) for n in range(first, first + len(ids))]:
+            return ["--ids", f"{first}-{first + len(ids) - 1}"]
     return ["--id", *ids]
 
 
@@ -48,6 +74,18 @@ def _driver_addresses(layout: Layout) -> list[str]:
     if layout.drone_ips:
         return ["--drone-ip", *layout.drone_ips]
     return [] if layout.real else ["--drone-ip", layout.sim_ip]
+
+
+def processes(name: str, layout: Layout, zenoh: str) -> list[tuple[str, list[str]]]:
+    """(process name, command line) of each process of one service: `name` itself, or for a SLICED
+    service with `procs` > 1 `name.1` .. `name.N`, each serving its slice of the ids."""
+    if name not in SLICED or layout.procs <= 1:
+        return [(name, service_argv(name, layout, zenoh))]
+    return [
+        (f"{name}.{k + 1}", service_argv(name, layout.sliced(k), zenoh))
+        for k in range(layout.procs)
+        if layout.sliced(k).ids
+    ]
 
 
 def service_argv(name: str, layout: Layout, zenoh: str) -> list[str]:
