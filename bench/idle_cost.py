@@ -2,14 +2,17 @@
 
 The drone takes off and hovers; this process holds a controller token (as
 teleop would) so the driver's deadman does not land it, and sends nothing
-else while the window runs.
+else while the window runs. With --baseline REF (default main) the same
+window runs on REF's code right after (bench/baseline.py), for a ratio
+measured under the same load; the load average is recorded with each.
 
-    python bench/idle_cost.py [--seconds 30] [--quick]
+    python bench/idle_cost.py [--seconds 30] [--quick] [--baseline main]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -17,37 +20,36 @@ from pathlib import Path
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench import measurement, reporting  # noqa: E402
+from bench import baseline, measurement, reporting  # noqa: E402
 from bench.stack import ROOT, Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.models import SimTruth  # noqa: E402
 from tests.support import Collector  # noqa: E402
 
-ROOT = ROOT
+GOAL_TOTAL_PERCENT = 3.0
+GOAL_DRIVER_PERCENT = 1.0
 
 
-def run(seconds: float = 30.0) -> dict[str, object]:
+def run(seconds: float = 30.0, tree: Path | None = None) -> dict[str, object]:
+    """One window of the hovering stack, running `tree`'s code (None: this tree)."""
     bases = private_bases()
+    env = baseline.code_env(tree)
+    code_root = tree or ROOT
     with Stack("idle") as stack:
         endpoint = stack.router()
-        stack.service(
-            "services.sim", "--id", "1", "--ip", bases.sim, "--port", "8889", "--state-port", "8890"
+
+        def service(name: str, *args: str) -> None:
+            common = ("--zenoh", endpoint, "--log-level", "WARNING")
+            stack.procs.start(name, "-m", f"services.{name}", *args, *common, env=env)
+
+        service("sim", "--id", "1", "--ip", bases.sim, "--port", "8889", "--state-port", "8890")
+        service(
+            "driver", "--id", "1", "--drone-ip", bases.sim, "--local-ip", bases.driver, "--state-port", "8890"
         )
-        stack.service(
-            "services.driver",
-            "--id",
-            "1",
-            "--drone-ip",
-            bases.sim,
-            "--local-ip",
-            bases.driver,
-            "--state-port",
-            "8890",
-        )
-        stack.service("services.twin", "--id", "1", "--record-dir", str(stack.procs.log_dir / "rec"))
-        with_rrn = (ROOT / "services" / "rrn" / "__main__.py").exists()
+        service("twin", "--id", "1", "--record-dir", str(stack.procs.log_dir / "rec"))
+        with_rrn = (code_root / "services" / "rrn" / "__main__.py").exists()
         if with_rrn:
-            stack.service("services.rrn", "--id", "1", "--routes-dir", str(stack.procs.log_dir / "routes"))
+            service("rrn", "--id", "1", "--routes-dir", str(stack.procs.log_dir / "routes"))
         with open_session(endpoint) as session:
             token = session.liveliness().declare_token(keys.alive_control("1", "bench"))
             truth = Collector(session, keys.sim_truth("1"), SimTruth)
@@ -70,27 +72,62 @@ def run(seconds: float = 30.0) -> dict[str, object]:
         "total_cpu_percent": round(sum(usage.cpu_percent.values()), 1),
         "total_rss_mb": round(sum(usage.rss_mb.values()), 1),
         "rrn": with_rrn,
+        "load_avg_1m": round(os.getloadavg()[0], 2),
     }
 
 
 def report(result: dict[str, object]) -> None:
-    cpu: dict[str, float] = result["cpu"]  # type: ignore[assignment]
-    rss: dict[str, float] = result["rss_mb"]  # type: ignore[assignment]
-    rows = [[name, cpu[name], rss.get(name, float("nan"))] for name in cpu]
-    rows.append(["total", result["total_cpu_percent"], result["total_rss_mb"]])
+    runs: dict[str, dict[str, object]] = {"this tree": result}
+    base = result.get("baseline")
+    if isinstance(base, dict):
+        runs[str(result["baseline_code"])] = base
+    cpus = {code: _floats(r["cpu"]) for code, r in runs.items()}
+    rsss = {code: _floats(r["rss_mb"]) for code, r in runs.items()}
+    names = list(dict.fromkeys(n for cpu in cpus.values() for n in cpu))
+    rows: list[list[object]] = [
+        [
+            name,
+            *(
+                c
+                for code in runs
+                for c in (cpus[code].get(name, float("nan")), rsss[code].get(name, float("nan")))
+            ),
+        ]
+        for name in names
+    ]
+    rows.append(["total", *(c for r in runs.values() for c in (r["total_cpu_percent"], r["total_rss_mb"]))])
+    rows.append(["load 1m", *(c for r in runs.values() for c in (r["load_avg_1m"], ""))])
     reporting.print_table(
         f"Idle cost, 1 drone hovering, {result['seconds']} s (CPU % of one core)",
-        ["process", "cpu %", "rss MB"],
+        ["process", *(h for code in runs for h in (f"cpu % {code}", f"rss MB {code}"))],
         rows,
+    )
+    total, driver = float(str(result["total_cpu_percent"])), cpus["this tree"].get("driver", float("nan"))
+    print(
+        f"  stack {total} % of a core (goal <= {GOAL_TOTAL_PERCENT:g}: {'met' if total <= GOAL_TOTAL_PERCENT else 'NOT met'}); "
+        f"driver {driver} % (goal <= {GOAL_DRIVER_PERCENT:g}: {'met' if driver <= GOAL_DRIVER_PERCENT else 'NOT met'})"
     )
 
 
+def _floats(value: object) -> dict[str, float]:
+    assert isinstance(value, dict)
+    return {str(k): float(v) for k, v in value.items()}
+
+
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--quick", action="store_true", help="10 s")
+    parser.add_argument(
+        "--baseline", metavar="REF", default="main", help="measure REF's code too (default main; 'none': not)"
+    )
     args = parser.parse_args(argv)
-    result = run(10.0 if args.quick else args.seconds)
+    seconds = 10.0 if args.quick else args.seconds
+    result = run(seconds)
+    if args.baseline != "none":
+        with baseline.checkout(args.baseline) as tree:
+            result["baseline"] = run(seconds, tree)
+        result["baseline_code"] = f"{args.baseline} {baseline.revision(args.baseline)}"
     report(result)
     print(f"wrote {reporting.write_result('idle_cost', result)}")
 

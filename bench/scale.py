@@ -1,22 +1,29 @@
-"""Scale: N simulated drones at 10 Hz through one sim, one driver and one twin process; loss, pose lag, CPU, RSS.
+"""Scale: N simulated drones at 10 Hz through sim, driver and twin (one or several processes each).
 
-For each N a fresh stack (router, `tello-sim --drones N`, `tello-driver
---drones N`, `tello-twin --drones N`) runs on private addresses. Over a
-measuring window this process counts, per drone, the frames the sim sent
-(its truth messages, published right after each datagram with t = send
-time), the StateFrames the driver published and the Poses the twin
-published. Frames are counted per drone between two anchors inside the
-window: frames the driver received within 20 ms of a send (sim truth t),
-so surely that send's. The driver numbers every frame it receives
-(StateFrame.seq, carried by the Pose) and loopback UDP keeps order, so
-between anchors seq n + j is send k + j: a seq gap is a loss after the
-driver, fewer seqs than sends a loss before it. A pose's lag is its
-arrival here minus its send's t. The sim reads t once per state tick,
-right after sending that tick's datagrams, so at large N the lag is
-understated by the time the sim takes to send them all (a few ms).
-Callbacks only store bytes; decoding waits until the window is over.
+For each N a fresh stack (router; `tello-sim`, `tello-driver` and
+`tello-twin`, each as --procs processes serving a slice of the ids with
+`--ids A-B`) runs on private addresses. Over a measuring window this
+process counts, per drone, the frames the sim sent (its truth messages,
+published right after each datagram with t = send time) and the Poses the
+twin published (and, with --state-tap, the driver's StateFrames). Frames are
+counted per drone between two anchors inside the window: frames the driver
+received within 20 ms of a send (sim truth t), so surely that send's. The
+driver numbers every frame it receives (StateFrame.seq, carried by the
+Pose) and loopback UDP keeps order, so between anchors seq n + j is send
+k + j: fewer poses than sends is a lost frame. A pose's lag is its arrival
+here minus its send's t. Callbacks only store bytes; decoding waits until
+the window is over.
 
-    python bench/scale.py [--drones 1 10 50 100 200] [--seconds 20] [--quick]
+CPU per drone-frame is the CPU time of sim, driver, twin and router over the
+window divided by the frames sent in it; memory per drone is their resident
+memory divided by N. With --baseline REF (default main) the same
+measurement runs on REF's code (bench/baseline.py) in the same session,
+for the N given by --baseline-drones, with one process per service as
+REF has, and the table shows both and their ratio. The bench's own taps
+load the router as well (every truth and pose goes to this process too),
+equally in both.
+
+    python bench/scale.py [--drones 200 500 1000] [--procs 2] [--seconds 10] [--baseline main]
 """
 
 from __future__ import annotations
@@ -24,73 +31,112 @@ from __future__ import annotations
 import argparse
 import bisect
 import os
+import signal
 import sys
 import threading
 import time
 from collections import defaultdict
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
 import zenoh  # noqa: E402
 
-from bench import measurement, reporting  # noqa: E402
+from bench import baseline, measurement, reporting  # noqa: E402
 from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.models import Pose, SimTruth, StateFrame  # noqa: E402
+from deploy.wiring import slice_bounds  # noqa: E402
 
-GOAL_LAG_P99_MS = 50.0
+GOAL_LAG_P99_MS = 100.0
+GOAL_US_PER_FRAME = 150.0
 ANCHOR_S = 0.02  # a frame received this close to a send is surely that send's (frames are 100 ms apart)
-SATURATED_CPU = 90.0  # % of one core: a single Python process cannot do much more (GIL)
+STATE_HZ = 10.0
+STACK = ("router", "sim", "driver", "twin")
 
 
 class Tap:
-    """(arrival, key, payload) of every sample, kept only while `on` is set."""
+    """(arrival, payload) of every sample, kept only while `on` is set."""
 
     def __init__(self) -> None:
-        self.items: list[tuple[float, str, bytes]] = []
+        self.items: list[tuple[float, bytes]] = []
         self.on = False
         self._lock = threading.Lock()
 
     def __call__(self, sample: zenoh.Sample) -> None:
         if not self.on:
             return
-        now = time.time()
-        item = (now, str(sample.key_expr), sample.payload.to_bytes())
+        item = (time.time(), sample.payload.to_bytes())
         with self._lock:
             self.items.append(item)
 
 
-def _by_drone(items: list[tuple[float, str, bytes]], model: type) -> dict[str, list[tuple[float, object]]]:
-    out: dict[str, list[tuple[float, object]]] = defaultdict(list)
-    for arrival, msg in measurement.decode_all([(t, p) for t, _, p in items], model):
-        out[msg.id].append((arrival, msg))  # type: ignore[attr-defined]
-    return out
+@dataclass
+class Row:
+    """One stack at one fleet size: what was sent, what arrived and how late, and what it cost."""
+
+    drones: int
+    procs: int
+    code: str  # "this tree" or the baseline ref
+    seconds: float
+    frames_sent: int
+    frames_received: int
+    lag_p50_ms: float
+    lag_p99_ms: float
+    lag_max_ms: float
+    cpu: dict[str, float]  # % of one core per service (its processes summed), and "bench"
+    rss_mb: dict[str, float]  # peak resident MB per service (its processes summed)
+    us_per_drone_frame: float  # CPU of sim + driver + twin + router per frame sent
+    kb_per_drone: float  # resident memory of sim + driver + twin + router per drone
+    load_avg_1m: float
+    frames_at_driver: int = 0
+    state_frames_received: int = 0
+    state_lag_p99_ms: float = float("nan")
+
+    @property
+    def lost(self) -> int:
+        return self.frames_sent - self.frames_received
 
 
-def measure(n: int, seconds: float, profile: bool = False, state_tap: bool = True) -> dict[str, object]:
+@dataclass
+class Frames:
+    """The decoded taps of one window: per drone, send times and the frames and poses by seq."""
+
+    sends: dict[str, list[float]] = field(default_factory=dict)
+    frames: dict[str, dict[int, tuple[float, float]]] = field(default_factory=dict)  # seq -> (recv, here)
+    poses: dict[str, dict[int, tuple[float, float]]] = field(default_factory=dict)
+
+
+def measure(
+    n: int,
+    seconds: float,
+    procs: int,
+    tree: Path | None = None,
+    code: str = "this tree",
+    state_tap: bool = False,
+    profiles: list[measurement.Profile] | None = None,
+) -> Row:
+    """One fresh stack of `n` drones, `procs` processes per service, running `tree`'s code (None: this
+    tree); with `profiles`, py-spy samples sim, driver and twin over the window into it."""
     bases = private_bases()
-    ids = [str(i) for i in range(1, n + 1)]
+    env = baseline.code_env(tree)
     with Stack(f"scale{n}") as stack:
         endpoint = stack.router()
-        stack.service(
-            "services.sim", "--drones", str(n), "--ip", bases.sim, "--port", "8889", "--state-port", "8890"
-        )
-        stack.service(
-            "services.driver",
-            "--drones",
-            str(n),
-            "--drone-ip",
-            bases.sim,
-            "--local-ip",
-            bases.driver,
-            "--state-port",
-            "8890",
-        )
-        stack.service("services.twin", "--drones", str(n), "--record-dir", str(stack.procs.log_dir / "rec"))
+        for k in range(procs):
+            lo, hi = slice_bounds(n, procs, k)
+            ids = ["--ids", f"{lo + 1}-{hi}"] if procs > 1 else ["--drones", str(n)]
+            common = ["--zenoh", endpoint, "--log-level", "WARNING"]
+            argv = {
+                "sim": [*ids, "--ip", bases.sim, "--port", "8889", "--state-port", "8890"],
+                "driver": [*ids, "--drone-ip", bases.sim, "--local-ip", bases.driver, "--state-port", "8890"],
+                "twin": [*ids, "--record-dir", str(stack.procs.log_dir / "rec")],
+            }
+            for name, args in argv.items():
+                stack.procs.start(f"{name}.{k + 1}", "-m", f"services.{name}", *args, *common, env=env)
+        all_ids = [str(i) for i in range(1, n + 1)]
         with open_session(endpoint) as session:
             truths, frames, poses = Tap(), Tap(), Tap()
             subs = [
@@ -99,19 +145,18 @@ def measure(n: int, seconds: float, profile: bool = False, state_tap: bool = Tru
             ]
             if state_tap:
                 subs.append(session.declare_subscriber(keys.state(keys.ANY), frames))
-            wait_alive(session, ids, "driver", timeout=60.0)
-            wait_alive(session, ids, "twin", timeout=60.0)
+            wait_alive(session, all_ids, "driver", timeout=90.0)
+            wait_alive(session, all_ids, "twin", timeout=90.0)
             time.sleep(2.0)  # links up and the first frames through before counting
             pids = {**stack.pids(), "bench": os.getpid()}
-            profiles: list[measurement.Profile] = []
             with measurement.ProcSampler(pids) as sampler:
                 for tap in (truths, frames, poses):
                     tap.on = True
                 t_start = time.time()
-                if profile:
+                if profiles is not None:
                     # The router's work is all in Rust threads, which py-spy (Python frames) does not see.
-                    targets = {k: v for k, v in pids.items() if k in ("sim", "driver", "twin")}
-                    profiles = measurement.profile(targets, seconds, reporting.RESULTS / f"scale{n}")
+                    targets = {k: v for k, v in pids.items() if k.split(".")[0] in ("sim", "driver", "twin")}
+                    profiles += measurement.profile(targets, seconds, reporting.RESULTS / f"scale{n}")
                 time.sleep(max(0.0, t_start + seconds - time.time()))
                 t_end = time.time()
                 time.sleep(0.5)  # the frames sent just before t_end are still on their way
@@ -121,12 +166,28 @@ def measure(n: int, seconds: float, profile: bool = False, state_tap: bool = Tru
             stack.check_alive()
             for sub in subs:
                 sub.undeclare()
-    row = _row(n, truths, frames, poses, t_start, t_end, usage)
-    if profiles:
-        row["profile"] = {
-            p.process: {"samples": p.samples, "self": p.self_top, "project": p.total_top} for p in profiles
-        }
-    return row
+    return _row(n, procs, code, _decode(truths, frames, poses), t_start, t_end, usage)
+
+
+def _decode(truths: Tap, frames: Tap, poses: Tap) -> Frames:
+    out = Frames()
+    sends: dict[str, list[float]] = defaultdict(list)
+    for _, truth in measurement.decode_all(truths.items, SimTruth):
+        assert isinstance(truth, SimTruth)
+        sends[truth.id].append(truth.t)
+    out.sends = {d: sorted(t) for d, t in sends.items()}
+    by_seq: dict[str, dict[int, tuple[float, float]]] = defaultdict(dict)
+    for arrival, frame in measurement.decode_all(frames.items, StateFrame):
+        assert isinstance(frame, StateFrame)
+        by_seq[frame.id][frame.seq] = (frame.recv_time, arrival)
+    out.frames = dict(by_seq)
+    pose_seq: dict[str, dict[int, tuple[float, float]]] = defaultdict(dict)
+    for arrival, pose in measurement.decode_all(poses.items, Pose):
+        assert isinstance(pose, Pose)
+        if pose.seq is not None:
+            pose_seq[pose.id][pose.seq] = (pose.t, arrival)
+    out.poses = dict(pose_seq)
+    return out
 
 
 @dataclass
@@ -135,7 +196,6 @@ class DroneCount:
     at_driver: int = 0  # of them, received by the driver (its seq numbers the frames it received)
     frames: int = 0  # StateFrames that reached this process
     poses: int = 0  # Poses that reached this process
-    lag_p50_ms: float = float("nan")
 
 
 def _count(
@@ -165,7 +225,6 @@ def _count(
         return DroneCount(sent=sum(1 for t in sends if window[0] <= t < window[1]))
     (lo, k_lo), (hi, k_hi) = anchors[0], anchors[-1]
     count = DroneCount(sent=k_hi - k_lo + 1, at_driver=hi - lo + 1)
-    mine: list[float] = []
     a = 0
     for seq in range(lo, hi + 1):
         while a + 1 < len(anchors) and anchors[a + 1][0] <= seq:
@@ -176,54 +235,58 @@ def _count(
             state_lags.append((frames[seq][1] - sends[k]) * 1000.0)
         if seq in poses:
             count.poses += 1
-            mine.append((poses[seq][1] - sends[k]) * 1000.0)
-    lags += mine
-    count.lag_p50_ms = measurement.percentiles(mine)["p50"]
+            lags.append((poses[seq][1] - sends[k]) * 1000.0)
     return count
 
 
+def _by_service(values: dict[str, float]) -> dict[str, float]:
+    """`sim.1` + `sim.2` -> `sim`: a service's processes summed."""
+    out: dict[str, float] = defaultdict(float)
+    for name, v in values.items():
+        out[name.split(".")[0]] += v
+    return {k: round(v, 1) for k, v in out.items()}
+
+
 def _row(
-    n: int, truths: Tap, frames: Tap, poses: Tap, t_start: float, t_end: float, usage: measurement.Usage
-) -> dict[str, object]:
-    sends = {d: sorted(m.t for _, m in items) for d, items in _by_drone(truths.items, SimTruth).items()}  # type: ignore[attr-defined]
-    frame_seqs = {
-        d: {m.seq: (m.recv_time, a) for a, m in items}  # type: ignore[attr-defined]
-        for d, items in _by_drone(frames.items, StateFrame).items()
-    }
-    pose_seqs = {
-        d: {m.seq: (m.t, a) for a, m in items if m.seq is not None}  # type: ignore[attr-defined]
-        for d, items in _by_drone(poses.items, Pose).items()
-    }
+    n: int, procs: int, code: str, got: Frames, t_start: float, t_end: float, usage: measurement.Usage
+) -> Row:
     lags: list[float] = []
     state_lags: list[float] = []
     counts = [
         _count(
-            sends.get(d, []), (t_start, t_end), frame_seqs.get(d, {}), pose_seqs.get(d, {}), lags, state_lags
+            got.sends.get(d, []),
+            (t_start, t_end),
+            got.frames.get(d, {}),
+            got.poses.get(d, {}),
+            lags,
+            state_lags,
         )
         for d in (str(i) for i in range(1, n + 1))
     ]
     lag = measurement.percentiles(lags)
-    state_lag = measurement.percentiles(state_lags)
-    tenth = max(1, n // 10)
-    return {
-        "drones": n,
-        "frames_sent": sum(c.sent for c in counts),
-        "frames_received": sum(c.poses for c in counts),
-        "lag_p50_ms": lag["p50"],
-        "lag_p99_ms": lag["p99"],
-        "cpu": usage.cpu_percent,
-        "rss_mb": usage.rss_mb,
-        "frames_at_driver": sum(c.at_driver for c in counts),
-        "state_frames_received": sum(c.frames for c in counts),
-        "state_lag_p50_ms": state_lag["p50"],
-        "state_lag_p99_ms": state_lag["p99"],
-        "lag_max_ms": lag["max"],
-        # The sim sends every drone's datagram in one burst per tick; the services take them in turn.
-        "lag_p50_first_tenth_ms": round(float(np.nanmedian([c.lag_p50_ms for c in counts[:tenth]])), 3),
-        "lag_p50_last_tenth_ms": round(float(np.nanmedian([c.lag_p50_ms for c in counts[-tenth:]])), 3),
-        "seconds": round(t_end - t_start, 2),
-        "load_avg_1m": round(os.getloadavg()[0], 2),
-    }
+    cpu, rss = _by_service(usage.cpu_percent), _by_service(usage.rss_mb)
+    window = t_end - t_start
+    sent_in_window = sum(1 for d in got.sends.values() for t in d if t_start <= t < t_end)
+    stack_cores = sum(cpu.get(k, 0.0) for k in STACK) / 100.0
+    return Row(
+        drones=n,
+        procs=procs,
+        code=code,
+        seconds=round(window, 2),
+        frames_sent=sum(c.sent for c in counts),
+        frames_received=sum(c.poses for c in counts),
+        lag_p50_ms=lag["p50"],
+        lag_p99_ms=lag["p99"],
+        lag_max_ms=lag["max"],
+        cpu=cpu,
+        rss_mb=rss,
+        us_per_drone_frame=round(stack_cores * window * 1e6 / max(sent_in_window, 1), 1),
+        kb_per_drone=round(sum(rss.get(k, 0.0) for k in STACK) * 1024.0 / n, 1),
+        load_avg_1m=round(os.getloadavg()[0], 2),
+        frames_at_driver=sum(c.at_driver for c in counts),
+        state_frames_received=sum(c.frames for c in counts),
+        state_lag_p99_ms=measurement.percentiles(state_lags)["p99"],
+    )
 
 
 def _nearest(sends: list[float], t: float) -> int | None:
@@ -233,177 +296,196 @@ def _nearest(sends: list[float], t: float) -> int | None:
     return best if best is not None and abs(sends[best] - t) < ANCHOR_S else None
 
 
-def verdict(rows: list[dict[str, object]]) -> str:
-    """Where the goal (0 lost frames, pose lag p99 <= 50 ms) first fails, and what the figures say about why."""
-    for row in rows:
-        sent, at_driver, got = (int(row[k]) for k in ("frames_sent", "frames_at_driver", "frames_received"))  # type: ignore[call-overload]
-        if sent - got <= 0 and float(row["lag_p99_ms"]) <= GOAL_LAG_P99_MS:  # type: ignore[arg-type]
-            continue
-        cpu: dict[str, float] = row["cpu"]  # type: ignore[assignment]
-        busy = [
-            f"{name} {pct:.0f} %" for name, pct in cpu.items() if pct >= SATURATED_CPU and name != "bench"
-        ]
-        stack_cpu = sum(v for k, v in cpu.items() if k != "bench")
-        why = [
-            f"{sent - got} of {sent} frames lost ({sent - at_driver} before the driver, {at_driver - got} after it)"
-            if sent > got
-            else "0 lost",
-            f"pose lag p99 {row['lag_p99_ms']} ms (StateFrame p99 {row['state_lag_p99_ms']} ms)",
-        ]
-        if busy:
-            why.append(f"saturated: {', '.join(busy)} of one core")
-        else:
-            why.append(f"no process saturated (stack {stack_cpu:.0f} % of one core in all)")
-        why.append(
-            f"median lag grows from {row['lag_p50_first_tenth_ms']} ms (first tenth of the drones) to "
-            f"{row['lag_p50_last_tenth_ms']} ms (last tenth): the sim sends all {row['drones']} datagrams in "
-            "one burst per tick and driver and twin take them one by one on one thread each"
+def verdict(rows: Sequence[Row]) -> list[str]:
+    """Each goal of issue 20 that scale.py measures, with its figure: met or not."""
+    ours = [r for r in rows if r.code == "this tree"]
+    out = []
+    for r in ours:
+        ok = r.lost <= 0 and r.lag_p99_ms <= GOAL_LAG_P99_MS
+        out.append(
+            f"{r.drones} drones, {r.procs} process(es) each: {r.lost} of {r.frames_sent} frames lost, pose lag "
+            f"p99 {r.lag_p99_ms} ms (goal 0 lost, <= {GOAL_LAG_P99_MS:.0f} ms: {'met' if ok else 'NOT met'}); "
+            f"{r.us_per_drone_frame} us CPU per drone-frame (goal <= {GOAL_US_PER_FRAME:.0f}: "
+            f"{'met' if r.us_per_drone_frame <= GOAL_US_PER_FRAME else 'NOT met'}); {r.kb_per_drone} kB per drone; "
+            f"load average {r.load_avg_1m} on {reporting.machine()['cores']} cores"
         )
-        load = row.get("load_avg_1m")
-        if load is not None:
-            why.append(f"load average {load} on {reporting.machine()['cores']} cores while measuring")
-        return f"breaks at {row['drones']} drones: " + "; ".join(why)
-    return f"meets the goal up to {rows[-1]['drones']} drones (0 lost, lag p99 <= {GOAL_LAG_P99_MS:.0f} ms)"
+    for b in (r for r in rows if r.code != "this tree"):
+        mine = next((r for r in ours if r.drones == b.drones), None)
+        if mine is not None:
+            out.append(
+                f"{b.drones} drones against {b.code} ({b.procs} process each): CPU per drone-frame "
+                f"{mine.us_per_drone_frame} vs {b.us_per_drone_frame} us "
+                f"({b.us_per_drone_frame / max(mine.us_per_drone_frame, 1e-9):.2f}x cheaper), memory per drone "
+                f"{mine.kb_per_drone} vs {b.kb_per_drone} kB, pose lag p99 {mine.lag_p99_ms} vs {b.lag_p99_ms} ms, "
+                f"lost {mine.lost} vs {b.lost}"
+            )
+    return out
 
 
-def run(
-    counts: list[int], seconds: float, profile: bool = False, state_tap: bool = True
-) -> dict[str, object]:
-    rows = []
-    for n in counts:
-        rows.append(measure(n, seconds, state_tap=state_tap))
-        report_row(rows[-1])
-    result: dict[str, object] = {"rows": rows, "verdict": verdict(rows), "seconds": seconds}
-    plot(rows)
-    broken = [
-        r
-        for r in rows
-        if int(r["frames_sent"]) > int(r["frames_received"])  # type: ignore[call-overload]
-        or float(r["lag_p99_ms"]) > GOAL_LAG_P99_MS
-    ]  # type: ignore[arg-type]
-    if profile and broken:
-        n = int(broken[0]["drones"])  # type: ignore[call-overload]
-        print(
-            f"  profiling {n} drones with py-spy (a separate run, so the figures above are unprofiled)",
-            flush=True,
-        )
-        result["profile"] = {"drones": n, **measure(n, seconds, profile=True).get("profile", {})}  # type: ignore[dict-item]
-    return result
-
-
-def plot(rows: list[dict[str, object]]) -> None:
-    """bench/results/scale.png: pose lag and CPU per process against the number of drones."""
+def plot(rows: Sequence[Row]) -> Path | None:
+    """bench/results/scale.png: pose lag p99, CPU per drone-frame and memory per drone against N."""
     try:
         import matplotlib
     except ImportError:
-        return
+        return None
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    n = [int(r["drones"]) for r in rows]  # type: ignore[call-overload]
-    fig, (lag_ax, cpu_ax) = plt.subplots(1, 2, figsize=(10, 4))
-    for key, label in (
-        ("lag_p50_ms", "pose lag p50"),
-        ("lag_p99_ms", "pose lag p99"),
-        ("state_lag_p99_ms", "StateFrame lag p99"),
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    for code in dict.fromkeys(r.code for r in rows):
+        mine = sorted((r for r in rows if r.code == code), key=lambda r: r.drones)
+        n = [r.drones for r in mine]
+        label = f"{code} ({mine[0].procs} proc/service)"
+        marker = "o" if code == "this tree" else "s"
+        axes[0].plot(n, [r.lag_p99_ms for r in mine], marker=marker, label=label)
+        axes[1].plot(n, [r.us_per_drone_frame for r in mine], marker=marker, label=label)
+        axes[2].plot(n, [r.kb_per_drone for r in mine], marker=marker, label=label)
+    axes[0].axhline(GOAL_LAG_P99_MS, color="grey", ls=":", label="goal")
+    axes[1].axhline(GOAL_US_PER_FRAME, color="grey", ls=":", label="goal")
+    for ax, ylabel in zip(
+        axes, ("pose lag p99, ms", "CPU per drone-frame, us (sim+driver+twin+router)", "kB per drone")
     ):
-        lag_ax.plot(n, [r[key] for r in rows], marker="o", label=label)
-    lag_ax.axhline(GOAL_LAG_P99_MS, color="grey", ls=":", label="goal p99")
-    lag_ax.set_xlabel("drones (10 Hz each)")
-    lag_ax.set_ylabel("ms")
-    lag_ax.legend(fontsize=8)
-    lag_ax.grid(True, alpha=0.3)
-    for name in ("router", "sim", "driver", "twin"):
-        cpu_ax.plot(n, [r["cpu"].get(name, float("nan")) for r in rows], marker="o", label=name)  # type: ignore[attr-defined]
-    cpu_ax.set_xlabel("drones (10 Hz each)")
-    cpu_ax.set_ylabel("CPU % of one core")
-    cpu_ax.legend(fontsize=8)
-    cpu_ax.grid(True, alpha=0.3)
-    fig.suptitle("Scale: one sim, one driver, one twin")
+        ax.set_xlabel("drones (10 Hz each)")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Scale: drones at 10 Hz on a 2-core machine")
     fig.tight_layout()
     reporting.RESULTS.mkdir(parents=True, exist_ok=True)
-    fig.savefig(reporting.RESULTS / "scale.png", dpi=100)
+    out = reporting.RESULTS / "scale.png"
+    fig.savefig(out, dpi=100)
     plt.close(fig)
+    return out
 
 
-def report_row(row: dict[str, object]) -> None:
-    cpu: dict[str, float] = row["cpu"]  # type: ignore[assignment]
-    rss: dict[str, float] = row["rss_mb"]  # type: ignore[assignment]
+def report(rows: Sequence[Row], lines: Sequence[str]) -> None:
+    table = [
+        [
+            r.code,
+            r.drones,
+            r.procs,
+            r.frames_sent,
+            r.lost,
+            r.lag_p50_ms,
+            r.lag_p99_ms,
+            r.us_per_drone_frame,
+            r.kb_per_drone,
+            *(r.cpu.get(k, float("nan")) for k in STACK),
+            r.cpu.get("bench", float("nan")),
+            r.load_avg_1m,
+        ]
+        for r in rows
+    ]
+    reporting.print_table(
+        "Scale: drones at 10 Hz (CPU % of one core per service, its processes summed)",
+        [
+            "code",
+            "drones",
+            "procs",
+            "sent",
+            "lost",
+            "lag p50",
+            "lag p99",
+            "us/frame",
+            "kB/drone",
+            *(f"cpu% {k}" for k in STACK),
+            "cpu% bench",
+            "load 1m",
+        ],
+        table,
+    )
+    for line in lines:
+        print(f"  {line}")
+
+
+def run(
+    counts: Sequence[int],
+    seconds: float,
+    procs: int,
+    baseline_ref: str | None,
+    baseline_counts: Sequence[int],
+    state_tap: bool,
+) -> list[Row]:
+    rows: list[Row] = []
+    for n in counts:
+        rows.append(measure(n, seconds, min(procs, n), state_tap=state_tap))
+        _progress(rows[-1])
+    if baseline_ref is not None:
+        with baseline.checkout(baseline_ref) as tree:
+            code = f"{baseline_ref} {baseline.revision(baseline_ref)}"
+            for n in baseline_counts:
+                rows.append(measure(n, seconds, 1, tree, code, state_tap))
+                _progress(rows[-1])
+    return rows
+
+
+def _progress(r: Row) -> None:
     print(
-        f"  {row['drones']:>3} drones: sent {row['frames_sent']}, received {row['frames_received']}, "
-        f"lag p50 {row['lag_p50_ms']} p99 {row['lag_p99_ms']} ms, cpu {cpu}, rss {rss}",
+        f"  {r.code}, {r.drones} drones x {r.procs}: lost {r.lost} of {r.frames_sent}, lag p99 {r.lag_p99_ms} ms, "
+        f"{r.us_per_drone_frame} us/frame, cpu {r.cpu}",
         flush=True,
     )
 
 
-def report(result: dict[str, object]) -> None:
-    rows: list[dict[str, object]] = result["rows"]  # type: ignore[assignment]
-    names = ["router", "sim", "driver", "twin"]
-    table = []
-    for r in rows:
-        cpu: dict[str, float] = r["cpu"]  # type: ignore[assignment]
-        rss: dict[str, float] = r["rss_mb"]  # type: ignore[assignment]
-        lost = int(r["frames_sent"]) - int(r["frames_received"])  # type: ignore[arg-type]
-        table.append(
-            [
-                r["drones"],
-                r["frames_sent"],
-                r["frames_received"],
-                lost,
-                r["lag_p50_ms"],
-                r["lag_p99_ms"],
-                *(cpu.get(k, float("nan")) for k in names),
-                *(rss.get(k, float("nan")) for k in names),
-            ]
-        )
-    reporting.print_table(
-        f"Scale: drones at 10 Hz, {result['seconds']} s windows",
-        [
-            "drones",
-            "sent",
-            "received",
-            "lost",
-            "lag p50",
-            "lag p99",
-            *(f"cpu% {k}" for k in names),
-            *(f"MB {k}" for k in names),
-        ],
-        table,
-    )
-    print(result["verdict"])
-    prof = result.get("profile")
-    if isinstance(prof, dict):
-        for name, p in prof.items():
-            if name == "drones":
-                continue
-            print(f"\n  py-spy, {prof['drones']} drones, {name} ({p['samples']} busy samples): most time in")
-            for func, pct in p["self"][:6]:
-                print(f"    {pct:5.1f} %  {func}")
-            print("   project code on the stack:")
-            for func, pct in p["project"][:6]:
-                print(f"    {pct:5.1f} %  {func}")
+def _on_alarm(signum: int, frame: object) -> None:
+    raise TimeoutError("bench/scale.py ran out of its --timeout")
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--drones", type=int, nargs="+", default=[1, 10, 50, 100, 200])
-    parser.add_argument("--seconds", type=float, default=20.0, help="measuring window per N (default 20 s)")
-    parser.add_argument("--quick", action="store_true", help="8 s windows")
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    parser.add_argument("--drones", type=int, nargs="+", default=[200, 500, 1000])
     parser.add_argument(
-        "--profile",
-        action="store_true",
-        help="if the goal fails, profile the first failing N with py-spy (dev extra) in an extra run",
+        "--procs", type=int, default=2, help="processes per service (default 2, one per core)"
+    )
+    parser.add_argument("--seconds", type=float, default=10.0, help="measuring window per N (default 10 s)")
+    parser.add_argument("--quick", action="store_true", help="5 s windows, fleets up to 500 drones")
+    parser.add_argument(
+        "--baseline", metavar="REF", default="main", help="measure REF's code too (default main; 'none': not)"
     )
     parser.add_argument(
-        "--no-state-tap",
-        action="store_true",
-        help="do not subscribe to tello/*/state (less load here; no before/after-driver split)",
+        "--baseline-drones",
+        type=int,
+        nargs="+",
+        default=[200],
+        metavar="N",
+        help="fleet sizes for the baseline",
+    )
+    parser.add_argument(
+        "--state-tap", action="store_true", help="also tap tello/*/state (split before/after driver)"
+    )
+    parser.add_argument(
+        "--profile", action="store_true", help="profile the largest N with py-spy (dev extra) in an extra run"
+    )
+    parser.add_argument(
+        "--timeout", type=float, default=20.0, metavar="MIN", help="give up after MIN minutes"
     )
     args = parser.parse_args(argv)
-    if args.profile and measurement.py_spy() is None:
-        parser.error("--profile needs py-spy (pip install -e .[dev])")
-    result = run(args.drones, 8.0 if args.quick else args.seconds, args.profile, not args.no_state_tap)
-    report(result)
+    signal.signal(signal.SIGALRM, _on_alarm)
+    signal.alarm(int(args.timeout * 60))
+    ref = None if args.baseline == "none" else args.baseline
+    seconds = 5.0 if args.quick else args.seconds
+    counts = ([n for n in args.drones if n <= 500] or args.drones[:1]) if args.quick else args.drones
+    rows = run(counts, seconds, args.procs, ref, args.baseline_drones, args.state_tap)
+    profiles: list[measurement.Profile] = []
+    if args.profile and measurement.py_spy() is not None:
+        n = max(counts)
+        print(f"  profiling {n} drones with py-spy (an extra run, so the figures above are unprofiled)")
+        measure(n, seconds, min(args.procs, n), profiles=profiles)
+    signal.alarm(0)
+    lines = verdict(rows)
+    plot(rows)
+    report(rows, lines)
+    for prof in profiles:
+        print(f"\n  py-spy, {prof.process} ({prof.samples} busy samples): most time in")
+        for func, pct in prof.self_top[:6]:
+            print(f"    {pct:5.1f} %  {func}")
+    result: dict[str, object] = {
+        "rows": [asdict(r) for r in rows],
+        "verdict": lines,
+        "profile": {
+            p.process: {"samples": p.samples, "self": p.self_top, "project": p.total_top} for p in profiles
+        },
+    }
     print(f"wrote {reporting.write_result('scale', result)}")
 
 
