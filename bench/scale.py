@@ -50,6 +50,7 @@ from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: 
 from common import keys  # noqa: E402
 from common.models import Pose, SimTruth, StateFrame  # noqa: E402
 from deploy.wiring import slice_bounds  # noqa: E402
+from tests.support import wait_until  # noqa: E402
 
 GOAL_LAG_P99_MS = 100.0
 GOAL_US_PER_FRAME = 150.0
@@ -59,15 +60,17 @@ STACK = ("router", "sim", "driver", "twin")
 
 
 class Tap:
-    """(arrival, payload) of every sample, kept only while `on` is set."""
+    """(arrival, payload) of every sample, kept only while `on` is set; before that, the drones heard."""
 
     def __init__(self) -> None:
         self.items: list[tuple[float, bytes]] = []
         self.on = False
+        self.heard: set[str] = set()
         self._lock = threading.Lock()
 
     def __call__(self, sample: zenoh.Sample) -> None:
         if not self.on:
+            self.heard.add(keys.parse(str(sample.key_expr)).drone_id)
             return
         item = (time.time(), sample.payload.to_bytes())
         with self._lock:
@@ -147,7 +150,10 @@ def measure(
                 subs.append(session.declare_subscriber(keys.state(keys.ANY), frames))
             wait_alive(session, all_ids, "driver", timeout=90.0)
             wait_alive(session, all_ids, "twin", timeout=90.0)
-            time.sleep(2.0)  # links up and the first frames through before counting
+            # Every drone's link up and its poses through (a driver says `command` to one drone after
+            # another) before counting.
+            wait_until(lambda: len(poses.heard) == n, 120.0, interval=0.5, what=f"poses of all {n} drones")
+            time.sleep(2.0)
             pids = {**stack.pids(), "bench": os.getpid()}
             with measurement.ProcSampler(pids) as sampler:
                 for tap in (truths, frames, poses):

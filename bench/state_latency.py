@@ -6,13 +6,16 @@ StateFrame names the datagram behind it; the twin's Pose carries the
 StateFrame's seq. Send and arrival times are read in this process
 (time.time()), so no clock sync is involved; the driver's own receive time
 (StateFrame.recv_time) splits the path into UDP + driver and Zenoh + twin.
+With --baseline REF (default main) the same run follows on REF's code
+(bench/baseline.py), under the same load; the load average is recorded.
 
-    python bench/state_latency.py [--seconds 60] [--quick]
+    python bench/state_latency.py [--seconds 60] [--quick] [--baseline main]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import threading
 import time
@@ -23,7 +26,7 @@ if __package__ in (None, ""):
 
 import zenoh  # noqa: E402
 
-from bench import fakes, measurement, reporting  # noqa: E402
+from bench import baseline, fakes, measurement, reporting  # noqa: E402
 from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.models import Pose, StateFrame  # noqa: E402
@@ -47,22 +50,20 @@ class Arrivals:
             return list(self.items)
 
 
-def run(seconds: float = 60.0) -> dict[str, object]:
+GOAL_P99_MS = 2.0
+
+
+def run(seconds: float = 60.0, tree: Path | None = None, name: str = "state_latency") -> dict[str, object]:
+    """One run against driver and twin of `tree`'s code (None: this tree); the CDF plot is `name`.png."""
     bases = private_bases()
+    env = baseline.code_env(tree)
     with fakes.bench_drone(bases.sim) as drone, Stack("state_latency") as stack:
         endpoint = stack.router()
-        stack.service(
-            "services.driver",
-            "--id",
-            "1",
-            "--drone-ip",
-            bases.sim,
-            "--local-ip",
-            bases.driver,
-            "--state-port",
-            "8890",
-        )
-        stack.service("services.twin", "--id", "1", "--record-dir", str(stack.procs.log_dir / "rec"))
+        common = ("--zenoh", endpoint, "--log-level", "WARNING")
+        driver = ("--id", "1", "--drone-ip", bases.sim, "--local-ip", bases.driver, "--state-port", "8890")
+        stack.procs.start("driver", "-m", "services.driver", *driver, *common, env=env)
+        twin = ("--id", "1", "--record-dir", str(stack.procs.log_dir / "rec"))
+        stack.procs.start("twin", "-m", "services.twin", *twin, *common, env=env)
         with open_session(endpoint) as session:
             frames, poses = Arrivals(), Arrivals()
             subs = [
@@ -98,7 +99,7 @@ def run(seconds: float = 60.0) -> dict[str, object]:
         to_driver.append((recv_time - t0) * 1000.0)
     pose_ms, frame_ms, driver_ms = (measurement.percentiles(v) for v in (to_pose, to_frame, to_driver))
     reporting.plot_cdf(
-        "state_latency",
+        name,
         {
             "-> driver receive": to_driver,
             "-> StateFrame on Zenoh": to_frame,
@@ -114,31 +115,54 @@ def run(seconds: float = 60.0) -> dict[str, object]:
         "pose_ms": pose_ms,
         "state_frame_ms": frame_ms,
         "driver_receive_ms": driver_ms,
+        "load_avg_1m": round(os.getloadavg()[0], 2),
     }
 
 
 def report(result: dict[str, object]) -> None:
+    runs: dict[str, dict[str, object]] = {"this tree": result}
+    base = result.get("baseline")
+    if isinstance(base, dict):
+        runs[str(result["baseline_code"])] = base
     rows = [
-        [label, *(result[key][q] for q in ("p50", "p90", "p99", "max"))]  # type: ignore[index]
+        [f"{label}, {code}", *(_ms(r[key])[q] for q in ("p50", "p90", "p99", "max")), r["load_avg_1m"]]
         for label, key in (
             ("datagram -> driver receive", "driver_receive_ms"),
             ("datagram -> StateFrame on Zenoh", "state_frame_ms"),
             ("datagram -> twin Pose on Zenoh", "pose_ms"),
         )
+        for code, r in runs.items()
     ]
     reporting.print_table(
         f"State-to-pose latency, {result['n']} of {result['sent']} frames (ms)",
-        ["stage", "p50", "p90", "p99", "max"],
+        ["stage", "p50", "p90", "p99", "max", "load 1m"],
         rows,
+    )
+    p99 = _ms(result["pose_ms"])["p99"]
+    print(
+        f"  datagram -> pose p99 {p99} ms (goal <= {GOAL_P99_MS:g}: {'met' if p99 <= GOAL_P99_MS else 'NOT met'})"
     )
 
 
+def _ms(value: object) -> dict[str, float]:
+    assert isinstance(value, dict)
+    return {str(k): float(v) for k, v in value.items()}
+
+
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="measuring time at 10 Hz (default 60 s)")
     parser.add_argument("--quick", action="store_true", help="15 s")
+    parser.add_argument(
+        "--baseline", metavar="REF", default="main", help="measure REF's code too (default main; 'none': not)"
+    )
     args = parser.parse_args(argv)
-    result = run(15.0 if args.quick else args.seconds)
+    seconds = 15.0 if args.quick else args.seconds
+    result = run(seconds)
+    if args.baseline != "none":
+        with baseline.checkout(args.baseline) as tree:
+            result["baseline"] = run(seconds, tree, "state_latency_baseline")
+        result["baseline_code"] = f"{args.baseline} {baseline.revision(args.baseline)}"
     report(result)
     print(f"wrote {reporting.write_result('state_latency', result)}")
 
