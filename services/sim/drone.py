@@ -16,8 +16,10 @@ from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
+from pydantic import Field
 
-from common import paths, sdk
+from common import addressing, paths, sdk
+from common.config import Section
 from common.models import FlightState, ReceivedCommand, SimFaults
 from common.pads import PadPose
 from services.sim.pads import PadDetector, PadFix
@@ -38,20 +40,21 @@ AP_REPLY = "OK,drone will reboot in 3s"  # a Tello EDU's answer to `ap`
 HEARD_MAX = 256  # received commands kept for the next truth; no truth is taken while Zenoh is down
 
 
-@dataclass(frozen=True)
-class DroneParams:
-    takeoff_height: float = 0.8  # m
+class DroneParams(Section):
+    """One drone's SDK behaviour and safety rules; a part of the `[sim]` section (services.sim.config)."""
+
+    takeoff_height: float = Field(default=0.8, gt=0.2, le=3.0)  # m
     climb_speed: float = 0.6  # m/s during take-off
     land_speed: float = 0.5  # m/s during landing
     default_speed_cms: int = 100
-    rc_speed: float = 1.0  # m/s at full stick, forward/back and left/right
+    rc_speed: float = Field(default=1.0, gt=0.0)  # m/s at full stick, forward/back and left/right
     rc_vertical: float = 0.8  # m/s at full stick, up/down
-    rc_yaw_rate: float = 100.0  # deg/s at full stick
-    watchdog_s: float = 15.0
-    land_battery_pct: float = 1.0  # the drone lands by itself below this
+    rc_yaw_rate: float = Field(default=100.0, gt=0.0)  # deg/s at full stick
+    watchdog_s: float = Field(default=15.0, gt=0.0)
+    land_battery_pct: float = Field(default=1.0, ge=0.0, le=100.0)  # the drone lands by itself below this
     flip_s: float = 1.0
-    state_port: int = 8890
-    video_port: int = 11111
+    state_port: int = Field(default=addressing.TELLO_STATE_PORT, ge=1, le=65535)  # where state goes
+    video_port: int = Field(default=addressing.TELLO_VIDEO_PORT, ge=1, le=65535)  # where streamon sends
     sdk_version: str = "20"
     wifi_snr: int = 90
 

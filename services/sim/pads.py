@@ -2,7 +2,7 @@
 
 The downward camera sees a pad lying on the floor when the drone flies
 within a height band over it and the pad's centre is inside the camera's
-cone (`fov_deg`, full angle). Each fix carries a few cm of noise and is
+cone (`pad_fov_deg`, full angle). Each fix carries a few cm of noise and is
 now and then missed, as with the real detector. The forward camera sees
 only pads standing upright, which the floor layout has none of, so
 `mdirection 1` finds nothing. Detection runs at the SDK's rate: 20 Hz with
@@ -15,18 +15,22 @@ import math
 import random
 from dataclasses import dataclass
 
+from pydantic import Field
+
 from common import sdk
+from common.config import Section
 from common.pads import Pad, PadLayout, PadPose
 
 
-@dataclass(frozen=True)
-class PadParams:
-    min_height: float = 0.3  # m over the pad: the detection band
-    max_height: float = 1.2
-    fov_deg: float = 60.0  # full angle of the downward camera's cone
-    noise_cm: float = 2.0  # 1-sigma of each horizontal coordinate, and of the height
-    noise_deg: float = 1.0  # 1-sigma of the yaw over the pad
-    miss: float = 0.05  # probability that one detection finds nothing
+class PadParams(Section):
+    """Pad detection (the layout is the shared `[pads]` section); a part of the `[sim]` section."""
+
+    pad_min_height: float = Field(default=0.3, ge=0.0, le=5.0)  # m over the pad: the detection band
+    pad_max_height: float = Field(default=1.2, gt=0.0, le=5.0)
+    pad_fov_deg: float = Field(default=60.0, gt=0.0, lt=180.0)  # full angle of the downward camera's cone
+    pad_noise_cm: float = Field(default=2.0, ge=0.0, le=50.0)  # 1-sigma of each coordinate of a fix
+    pad_noise_deg: float = 1.0  # 1-sigma of the yaw over the pad
+    pad_miss: float = Field(default=0.05, ge=0.0, le=1.0)  # probability that one detection finds nothing
 
 
 @dataclass(frozen=True)
@@ -62,9 +66,9 @@ class PadDetector:
     def visible_pads(self, x: float, y: float, z: float, yaw: float, direction: int) -> list[PadFix]:
         """Every pad the cameras see from the true pose (m, deg CCW), nearest first, without noise."""
         p = self.p
-        if direction not in DOWNWARD or not p.min_height <= z <= p.max_height:
+        if direction not in DOWNWARD or not p.pad_min_height <= z <= p.pad_max_height:
             return []
-        reach = z * math.tan(math.radians(p.fov_deg / 2.0))
+        reach = z * math.tan(math.radians(p.pad_fov_deg / 2.0))
         out = []
         for pad in self.layout.layout:
             pose = pad.to_pad(x, y, yaw)
@@ -77,7 +81,7 @@ class PadDetector:
         if now < self.next_run:
             return self.visible
         self.next_run = now + 1.0 / rate_hz(direction)
-        if self.noise and self.rng.random() < self.p.miss:
+        if self.noise and self.rng.random() < self.p.pad_miss:
             self.visible = []
         else:
             self.visible = [self._noisy(f) for f in self.visible_pads(x, y, z, yaw, direction)]
@@ -90,7 +94,7 @@ class PadDetector:
     def _noisy(self, fix: PadFix) -> PadFix:
         if not self.noise:
             return fix
-        g, cm, deg = self.rng.gauss, self.p.noise_cm / 100.0, self.p.noise_deg
+        g, cm, deg = self.rng.gauss, self.p.pad_noise_cm / 100.0, self.p.pad_noise_deg
         pose = PadPose(fix.pose.x + g(0.0, cm), fix.pose.y + g(0.0, cm), fix.pose.yaw + g(0.0, deg))
         return PadFix(fix.pad, pose, fix.z + g(0.0, cm))
 

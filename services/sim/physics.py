@@ -20,11 +20,11 @@ clockwise positive, degrees, kept unwrapped inside and wrapped on output).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+from pydantic import Field
 
 from common.angles import wrap_deg
+from common.config import Section
 
 GRAVITY = 9.81
 
@@ -33,18 +33,20 @@ POSITION = 1
 VELOCITY = 2
 
 
-@dataclass(frozen=True)
-class PhysicsParams:
-    accel: float = 2.0  # m/s^2, horizontal and vertical acceleration limit
-    yaw_rate: float = 90.0  # deg/s, rotation rate of cw/ccw
+class PhysicsParams(Section):
+    """The motion model's constants; a part of the `[sim]` section (services.sim.config)."""
+
+    accel: float = Field(default=2.0, gt=0.0)  # m/s^2, horizontal and vertical acceleration limit
+    yaw_rate: float = Field(default=90.0, gt=0.0)  # deg/s, rotation rate of cw/ccw
     yaw_accel: float = 360.0  # deg/s^2
     min_height: float = 0.2  # m, lowest height a flying drone descends to (except when landing)
     fall_drag: float = 0.5  # 1/s, horizontal slow-down of a falling drone
-    jitter: float = 0.0  # m/s, 1-sigma of the random velocity wobble while flying
-    slow_drift: float = 0.0  # m/s, 1-sigma of the slowly wandering drift while flying
+    jitter_mps: float = Field(default=0.01, ge=0.0, le=1.0)  # 1-sigma of the hover wobble while flying
+    slow_drift_mps: float = Field(default=0.003, ge=0.0, le=1.0)  # 1-sigma of the wandering drift
     slow_drift_tau: float = 20.0  # s, correlation time of the slow drift
     arrive_tol: float = 0.002  # m
     arrive_yaw_tol: float = 0.2  # deg
+    noise: bool = True  # False: no wobble and no drift (with no sensor noise: deterministic)
 
 
 class Physics:
@@ -247,14 +249,16 @@ class Physics:
     def _step_disturbance(self, dt: float) -> None:
         p = self.p
         air = self._airborne()
-        if p.slow_drift > 0.0:
-            # Ornstein-Uhlenbeck: wanders slowly around zero with std p.slow_drift.
+        slow_drift = p.slow_drift_mps if p.noise else 0.0
+        jitter = p.jitter_mps if p.noise else 0.0
+        if slow_drift > 0.0:
+            # Ornstein-Uhlenbeck: wanders slowly around zero with std slow_drift.
             a = dt / p.slow_drift_tau
-            kick = self.rng.standard_normal((self.n, 2)) * p.slow_drift * np.sqrt(2.0 * a)
+            kick = self.rng.standard_normal((self.n, 2)) * slow_drift * np.sqrt(2.0 * a)
             self.drift_vel += -a * self.drift_vel + kick
         move = self._disturbance() * dt
-        if p.jitter > 0.0:
-            move = move + self.rng.standard_normal((self.n, 2)) * p.jitter * dt
+        if jitter > 0.0:
+            move = move + self.rng.standard_normal((self.n, 2)) * jitter * dt
         self.offset += move * air[:, None]
 
 

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+from pydantic import Field
+
+from common.config import Section
 
 
-@dataclass(frozen=True)
-class PowerParams:
-    battery_start: float = 100.0  # %
-    flight_minutes: float = 12.0  # a full battery lasts this long with the motors on
+class PowerParams(Section):
+    """Battery and temperature constants; a part of the `[sim]` section (services.sim.config)."""
+
+    battery_start: float = Field(default=100.0, ge=0.0, le=100.0)  # %
+    flight_minutes: float = Field(default=12.0, gt=0.0)  # a full battery lasts this long with the motors on
     idle_drain_per_min: float = 0.1  # % per minute with the motors off (Wi-Fi, IMU)
     temp_start: float = 50.0  # deg C at power-on
     temp_motors: float = 88.0  # deg C the boards settle at with the motors on

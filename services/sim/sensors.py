@@ -11,13 +11,13 @@ range), baro in metres, agx..agz in 0.001 g with agz ~ -1000 when still.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
 from common import sdk
 from common.angles import wrap_deg
+from common.config import Section
 from services.sim.physics import GRAVITY, Physics, to_body
 from services.sim.power import Power
 
@@ -29,8 +29,9 @@ TOF_MAX_CM = 800.0  # beyond this the time-of-flight sensor reports out of range
 TOF_OUT_OF_RANGE = 6553.0
 
 
-@dataclass(frozen=True)
-class SensorParams:
+class SensorParams(Section):
+    """The state datagram's conventions and noise; a part of the `[sim]` section (services.sim.config)."""
+
     velocity_unit: VelocityUnit = "dm/s"
     velocity_frame: VelocityFrame = "body"
     mission_pad: bool = False

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+from pydantic import Field
 
 from common.models import Collision, SimTruth
 from common.pads import PadLayout
@@ -31,18 +32,22 @@ if TYPE_CHECKING:  # shapely loads only in a process given a map
 MAX_STEP_S = 0.1  # a longer gap (a stalled process) is simulated as this much time
 
 
+class WorldSection(PhysicsParams, PowerParams, SensorParams, DroneParams, PadParams):
+    """Every constant of the simulated world: the cores' own sections in one, which `[sim]` extends
+    (services.sim.config.SimConfig); each core reads its fields from it, nothing copies them."""
+
+    seed: int = 0
+    drift: tuple[float, float] = (0.0, 0.0)  # wind, world frame m/s (x, y)
+    drone_radius_m: float = Field(default=0.1, gt=0.0, le=1.0)  # the body that collides with the map
+    crash_speed_mps: float = Field(default=0.8, gt=0.0)  # a faster hit cuts the motors
+
+
 @dataclass(frozen=True)
 class WorldParams:
-    physics: PhysicsParams = PhysicsParams()
-    power: PowerParams = PowerParams()
-    sensors: SensorParams = SensorParams()
-    drone: DroneParams = DroneParams()
-    seed: int = 0
-    wind: tuple[float, float] = (0.0, 0.0)
+    """The world's constants and the pad layout on its floor (the shared `[pads]` section)."""
+
+    sim: WorldSection = field(default_factory=WorldSection)
     pads: PadLayout = field(default_factory=PadLayout)
-    pad: PadParams = PadParams()
-    drone_radius: float = 0.1  # m, the body that collides with the map
-    crash_speed: float = 0.8  # m/s: a faster hit ends the flight
 
 
 class World:
@@ -50,32 +55,33 @@ class World:
         n = len(ids)
         self.params = params
         self.map = worldmap
-        rng = np.random.default_rng(params.seed)
-        self.physics = Physics(n, params.physics, rng)
-        self.physics.wind[:] = params.wind
+        sim = params.sim
+        rng = np.random.default_rng(sim.seed)
+        self.physics = Physics(n, sim, rng)
+        self.physics.wind[:] = sim.drift
         if worldmap is not None:
             for i, drone_id in enumerate(ids):
                 start = worldmap.start(drone_id)
                 if start is not None:
                     self.physics.offset[i] = start  # the drone's odometry starts at zero where it stands
-        self.power = Power(n, params.power)
-        self.sensors = Sensors(params.sensors, rng)
+        self.power = Power(n, sim)
+        self.sensors = Sensors(sim, rng)
         self.drones = [
             SimDrone(
                 drone_id,
                 i,
                 self.physics,
                 self.power,
-                params.drone,
-                random.Random(f"{params.seed}/{drone_id}"),
+                sim,
+                random.Random(f"{sim.seed}/{drone_id}"),
                 now,
                 PadDetector(
                     params.pads,
-                    params.pad,
-                    random.Random(f"{params.seed}/{drone_id}/pads"),
-                    noise=params.sensors.noise,
+                    sim,
+                    random.Random(f"{sim.seed}/{drone_id}/pads"),
+                    noise=sim.noise,
                 ),
-                edu=params.sensors.mission_pad,
+                edu=sim.mission_pad,
             )
             for i, drone_id in enumerate(ids)
         ]
@@ -116,7 +122,12 @@ class World:
         speeds = np.linalg.norm(moved, axis=1) / dt
         airborne = (ph.mode != OFF) & (ph.odo[:, 2] > 0.0)
         for hit in hits(
-            self.map, ph.position(), speeds, airborne, self.params.drone_radius, self.params.crash_speed
+            self.map,
+            ph.position(),
+            speeds,
+            airborne,
+            self.params.sim.drone_radius_m,
+            self.params.sim.crash_speed_mps,
         ):
             i = hit.index
             ph.odo[i], ph.offset[i] = odo[i], offset[i]
@@ -126,7 +137,7 @@ class World:
     def states(self, indices: Sequence[int] | None = None) -> list[dict[str, float]]:
         """State datagram values of the drones at `indices` (default all), in that order."""
         values = self.sensors.sample(self.physics, self.power, indices)
-        if self.params.sensors.mission_pad:
+        if self.params.sim.mission_pad:
             for i, v in zip(range(len(self.drones)) if indices is None else indices, values):
                 d = self.drones[i]
                 v.update(state_fields(d.pad_fix, d.pad_detection, v["pitch"], v["roll"]))
