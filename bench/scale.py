@@ -444,7 +444,7 @@ def main(argv: list[str] | None = None) -> None:
         "--procs", type=int, default=2, help="processes per service (default 2, one per core)"
     )
     parser.add_argument("--seconds", type=float, default=10.0, help="measuring window per N (default 10 s)")
-    parser.add_argument("--quick", action="store_true", help="5 s windows, fleets up to 500 drones")
+    parser.add_argument("--quick", action="store_true", help="5 s windows, the smallest fleet only")
     parser.add_argument(
         "--baseline", metavar="REF", default="main", help="measure REF's code too (default main; 'none': not)"
     )
@@ -470,7 +470,7 @@ def main(argv: list[str] | None = None) -> None:
     signal.alarm(int(args.timeout * 60))
     ref = None if args.baseline == "none" else args.baseline
     seconds = 5.0 if args.quick else args.seconds
-    counts = ([n for n in args.drones if n <= 500] or args.drones[:1]) if args.quick else args.drones
+    counts = [min(args.drones)] if args.quick else args.drones
     rows = run(counts, seconds, args.procs, ref, args.baseline_drones, args.state_tap)
     profiles: list[measurement.Profile] = []
     if args.profile and measurement.py_spy() is not None:
