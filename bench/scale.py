@@ -23,7 +23,7 @@ REF has, and the table shows both and their ratio. The bench's own taps
 load the router as well (every truth and pose goes to this process too),
 equally in both.
 
-    python bench/scale.py [--drones 200 500 1000] [--procs 2] [--seconds 10] [--baseline main]
+    python bench/scale.py [--drones 200 500 1000] [--procs 1 2] [--seconds 10] [--baseline main]
 """
 
 from __future__ import annotations
@@ -316,10 +316,10 @@ def verdict(rows: Sequence[Row]) -> list[str]:
             f"load average {r.load_avg_1m} on {reporting.machine()['cores']} cores"
         )
     for b in (r for r in rows if r.code != "this tree"):
-        mine = next((r for r in ours if r.drones == b.drones), None)
-        if mine is not None:
+        for mine in (r for r in ours if r.drones == b.drones):
             out.append(
-                f"{b.drones} drones against {b.code} ({b.procs} process each): CPU per drone-frame "
+                f"{b.drones} drones, this tree with {mine.procs} process(es) each against {b.code} with "
+                f"{b.procs}: CPU per drone-frame "
                 f"{mine.us_per_drone_frame} vs {b.us_per_drone_frame} us "
                 f"({b.us_per_drone_frame / max(mine.us_per_drone_frame, 1e-9):.2f}x cheaper), memory per drone "
                 f"{mine.kb_per_drone} vs {b.kb_per_drone} kB, pose lag p99 {mine.lag_p99_ms} vs {b.lag_p99_ms} ms, "
@@ -338,10 +338,10 @@ def plot(rows: Sequence[Row]) -> Path | None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
-    for code in dict.fromkeys(r.code for r in rows):
-        mine = sorted((r for r in rows if r.code == code), key=lambda r: r.drones)
+    for code, procs in dict.fromkeys((r.code, r.procs) for r in rows):
+        mine = sorted((r for r in rows if (r.code, r.procs) == (code, procs)), key=lambda r: r.drones)
         n = [r.drones for r in mine]
-        label = f"{code} ({mine[0].procs} proc/service)"
+        label = f"{code} ({procs} proc/service)"
         marker = "o" if code == "this tree" else "s"
         axes[0].plot(n, [r.lag_p99_ms for r in mine], marker=marker, label=label)
         axes[1].plot(n, [r.us_per_drone_frame for r in mine], marker=marker, label=label)
@@ -407,15 +407,16 @@ def report(rows: Sequence[Row], lines: Sequence[str]) -> None:
 def run(
     counts: Sequence[int],
     seconds: float,
-    procs: int,
+    procs: Sequence[int],
     baseline_ref: str | None,
     baseline_counts: Sequence[int],
     state_tap: bool,
 ) -> list[Row]:
     rows: list[Row] = []
-    for n in counts:
-        rows.append(measure(n, seconds, min(procs, n), state_tap=state_tap))
-        _progress(rows[-1])
+    for k in procs:
+        for n in counts:
+            rows.append(measure(n, seconds, min(k, n), state_tap=state_tap))
+            _progress(rows[-1])
     if baseline_ref is not None:
         with baseline.checkout(baseline_ref) as tree:
             code = f"{baseline_ref} {baseline.revision(baseline_ref)}"
@@ -441,7 +442,11 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--drones", type=int, nargs="+", default=[200, 500, 1000])
     parser.add_argument(
-        "--procs", type=int, default=2, help="processes per service (default 2, one per core)"
+        "--procs",
+        type=int,
+        nargs="+",
+        default=[2],
+        help="processes per service, each value a series (default 2, one per core)",
     )
     parser.add_argument("--seconds", type=float, default=10.0, help="measuring window per N (default 10 s)")
     parser.add_argument("--quick", action="store_true", help="5 s windows, the smallest fleet only")
@@ -476,7 +481,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.profile and measurement.py_spy() is not None:
         n = max(counts)
         print(f"  profiling {n} drones with py-spy (an extra run, so the figures above are unprofiled)")
-        measure(n, seconds, min(args.procs, n), profiles=profiles)
+        measure(n, seconds, min(max(args.procs), n), profiles=profiles)
     signal.alarm(0)
     lines = verdict(rows)
     plot(rows)

@@ -132,6 +132,14 @@ def drone_id_of(key: str) -> str:
     return parse(key).drone_id
 
 
+def served_id(key: str) -> str:
+    """The id chunk of a `tello/<id>/...` key without validating it ("" for another key): for the
+    hot path that looks a sample up among the ids a service serves, where an id that is not valid is
+    not found either."""
+    root, _, rest = key.partition("/")
+    return rest.partition("/")[0] if root == ROOT else ""
+
+
 def fleet() -> str:
     """Every key of every drone (the flight recorder's subscription)."""
     return f"{ROOT}/**"

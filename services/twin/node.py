@@ -128,7 +128,7 @@ class TwinNode:
         assert self._session is not None
 
         def on_sample(sample: zenoh.Sample) -> None:
-            twin = self.twins.get(keys.parse(str(sample.key_expr)).drone_id)
+            twin = self.twins.get(keys.served_id(str(sample.key_expr)))
             if twin is not None:
                 handler(twin, sample.payload.to_bytes())
 

@@ -22,3 +22,10 @@ def test_drone_id_of_a_concrete_key():
     assert keys.drone_id_of("tello/42/twin/pose") == "42"
     with pytest.raises(ValueError):
         keys.drone_id_of("other/1/state")
+
+
+def test_served_id_names_the_id_chunk_of_a_drone_key_and_nothing_for_another_key():
+    assert keys.served_id(keys.state("17")) == "17"
+    assert keys.served_id(keys.twin_pose("a.b")) == "a.b"
+    assert keys.served_id("other/17/state") == ""
+    assert keys.served_id("tello") == ""
