@@ -120,10 +120,16 @@ class BackgroundSession:
         on_open: Callable[[zenoh.Session], None] | None = None,
         lease_ms: int | None = None,
         on_close: Callable[[zenoh.Session], None] | None = None,
+        drop_wait_us: int | None = None,
     ):
         # Built here, not on the worker: a bad --zenoh is the caller's one-line error.
         self._conf = make_config(zenoh_arg, lease_ms)
         self._conf.insert_json5("connect/timeout_ms", str(ATTEMPT_MS))
+        if drop_wait_us is not None:
+            # How long a DROP put waits for room in a full queue before it drops (Zenoh's default 1 ms).
+            self._conf.insert_json5(
+                "transport/link/tx/queue/congestion_control/drop/wait_before_drop", str(drop_wait_us)
+            )
         self._name = name
         self._on_open = on_open
         self._on_close = on_close

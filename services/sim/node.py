@@ -29,6 +29,8 @@ from services.sim.world import World
 
 log = logging.getLogger(__name__)
 
+TRUTH_DROP_WAIT_US = 0
+
 
 def decode_faults(payload: bytes) -> SimFaults:
     """A fault injection from JSON, msgpack, or the bare word `clear`."""
@@ -90,7 +92,11 @@ class SimNode:
         self._faults: queue.SimpleQueue[tuple[int, SimFaults]] = queue.SimpleQueue()
         self._publishers: list[zenoh.Publisher] = []
         self._declared: list[zenoh.Subscriber | zenoh.LivelinessToken] = []
-        self._bg = BackgroundSession(zenoh_arg, "sim", on_open=self._declare, on_close=self._undeclare)
+        # A truth put into a full queue is dropped at once: Zenoh's default wait (1 ms per put) stalls
+        # the UDP loop of a large fleet for longer than a state period, and then every drone's state.
+        self._bg = BackgroundSession(
+            zenoh_arg, "sim", on_open=self._declare, on_close=self._undeclare, drop_wait_us=TRUTH_DROP_WAIT_US
+        )
 
     def run(self, stop: threading.Event) -> None:
         """Fly and answer on UDP until `stop` is set; Zenoh joins in whenever a router answers."""
