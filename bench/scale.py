@@ -348,6 +348,7 @@ def plot(rows: Sequence[Row]) -> Path | None:
         axes[2].plot(n, [r.kb_per_drone for r in mine], marker=marker, label=label)
     axes[0].axhline(GOAL_LAG_P99_MS, color="grey", ls=":", label="goal")
     axes[1].axhline(GOAL_US_PER_FRAME, color="grey", ls=":", label="goal")
+    axes[1].set_yscale("log")  # an overloaded stack that sends few frames costs orders of magnitude more each
     for ax, ylabel in zip(
         axes, ("pose lag p99, ms", "CPU per drone-frame, us (sim+driver+twin+router)", "kB per drone")
     ):
