@@ -46,6 +46,14 @@ def mission_command(session: zenoh.Session, action: str, mission: Mission | None
         put_bytes(session, keys.mission_control(), b"abort", zenoh.Encoding(codec.TEXT))
         return 0
     assert mission is not None
+    if before.state == "running":
+        # the service would refuse it too (and only log that): one mission flies the fleet at a time
+        print(
+            f"error: mission {before.name} is running ({before.step_name}); "
+            "`tello-cli mission abort` it first",
+            file=sys.stderr,
+        )
+        return 1
     statuses: queue.Queue[MissionStatus] = queue.Queue()
     sub = session.declare_subscriber(
         keys.mission_status(), lambda s: statuses.put(codec.decode(s.payload.to_bytes(), MissionStatus))

@@ -240,6 +240,8 @@ def test_tello_cli_aborts_a_running_mission_and_the_fleet_hovers(
     assert cli(["--zenoh", fleet.endpoint, "mission", "run", str(path)]) == 0
     running = MissionStatus.model_validate_json(capsys.readouterr().out.splitlines()[-1])
     fleet.status.wait_for(lambda s: s.run == running.run and s.step == 1, 40.0, "step 1 (the hover)")
+    assert cli(["--zenoh", fleet.endpoint, "mission", "run", str(path)]) == 1  # one mission at a time
+    assert "mission long is running (step 1); `tello-cli mission abort` it first" in capsys.readouterr().err
     assert cli(["--zenoh", fleet.endpoint, "mission", "abort"]) == 0
     aborted = fleet.status.wait_for(lambda s: s.run == running.run and s.state == "aborted", 10.0, "aborted")
     assert aborted.reason == "aborted by a client at step 1"
