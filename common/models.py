@@ -117,55 +117,11 @@ class StateFrame(_OpenMsg):
 
     @classmethod
     def from_datagram(cls, drone_id: str, seq: int, recv_time: float, data: bytes) -> StateFrame:
-        """Parse one SDK state datagram; raises sdk.StateParseError if it is not one.
-
-        A value outside the plausible bounds (sdk.STATE_BOUNDS) is clamped to
-        them and named in `out_of_range`, so that a consumer never integrates
-        a glitch unwarned.
-        """
-        values = sdk.parse_state_text(data)
-        out_of_range: list[str] = []
-        fields: dict[str, float] = {}
-        for name in sdk.STATE_FIELDS:
-            lo, hi = sdk.STATE_BOUNDS[name]
-            v = values[name]
-            if not lo <= v <= hi:
-                out_of_range.append(name)
-                v = min(max(v, lo), hi)
-            fields[name] = v
-        ints = {name: int(round(fields[name])) for name in sdk.STATE_INT_FIELDS}
-        floats = {name: fields[name] for name in sdk.STATE_FLOAT_FIELDS}
-        mid = values.get("mid")
-        pad = (
-            mid is not None
-            and mid in (-2, -1, *range(1, 9))
-            and all(f in values for f in sdk.MISSION_PAD_FIELDS)
-        )
-        mpry: tuple[int, int, int] | None = None
-        if pad and all(f in values for f in sdk.MPRY_FIELDS):
-            p, r, y = (_cm(values[f]) for f in sdk.MPRY_FIELDS)
-            mpry = (p, r, y)
-        # The numeric fields are named by sdk's tables, so they go through validation by name
-        # (pydantic's constructor does the same) rather than as keyword arguments mypy cannot match.
+        """Parse one SDK state datagram (sdk.state_fields: out-of-range values clamped and named in
+        `out_of_range`); raises sdk.StateParseError if it is not one."""
         return cls.model_validate(
-            {
-                "id": drone_id,
-                "seq": seq,
-                "recv_time": recv_time,
-                **ints,
-                **floats,
-                "mid": int(mid) if pad and mid is not None else None,
-                "pad_x": _cm(values["x"]) if pad else None,
-                "pad_y": _cm(values["y"]) if pad else None,
-                "pad_z": _cm(values["z"]) if pad else None,
-                "mpry": mpry,
-                "out_of_range": tuple(out_of_range),
-            }
+            {"id": drone_id, "seq": seq, "recv_time": recv_time, **sdk.state_fields(data)}
         )
-
-
-def _cm(v: float) -> int:
-    return int(round(min(max(v, -10000.0), 10000.0)))
 
 
 class FlightState(str, Enum):

@@ -356,6 +356,9 @@ MPRY_FIELDS = ("mpry_pitch", "mpry_roll", "mpry_yaw")  # the three numbers of `m
 PAD_OFF = {"mid": -2, "x": -200, "y": -200, "z": -200}
 PAD_NONE = {"mid": -1, "x": -100, "y": -100, "z": -100}
 STATE_FIELDS = STATE_INT_FIELDS + STATE_FLOAT_FIELDS
+# The fields' order in the datagram, and in common.models.StateFrame.
+STATE_ORDER = (*STATE_INT_FIELDS[:-1], "baro", "time", "agx", "agy", "agz")
+STATE_FIELDS_SET = frozenset(STATE_FIELDS)
 MAX_STATE_DATAGRAM = 1024
 
 # Plausible bounds of each field: a value outside is reported, not published as truth.
@@ -383,6 +386,14 @@ class StateParseError(ValueError):
     """A datagram that is not a Tello state line."""
 
 
+_KNOWN_STATE_KEYS = frozenset(STATE_FIELDS + MISSION_PAD_FIELDS)
+# (name, low, high, integer?) of each state field, in STATE_ORDER.
+_STATE_CLAMPS = tuple((f, *STATE_BOUNDS[f], f in STATE_INT_FIELDS) for f in STATE_ORDER)
+_PAD_IDS = frozenset((-2, -1, *range(1, 9)))
+
+StateValue = int | float | tuple[int, int, int] | tuple[str, ...] | None
+
+
 def parse_state_text(data: bytes) -> dict[str, float]:
     """Parse `key:value;` pairs of a state datagram into numbers; unknown keys are ignored.
 
@@ -396,24 +407,25 @@ def parse_state_text(data: bytes) -> dict[str, float]:
     except UnicodeDecodeError as exc:
         raise StateParseError("state datagram is not ASCII text") from exc
     values: dict[str, float] = {}
+    known, isfinite = _KNOWN_STATE_KEYS, math.isfinite
     for pair in text.split(";"):
         if not pair:
             continue
         key, sep, raw = pair.partition(":")
         if not sep:
             raise StateParseError(f"malformed pair {pair[:20]!r}")
-        if key == "mpry":
-            _parse_mpry(raw, values)
-        elif key in STATE_FIELDS or key in MISSION_PAD_FIELDS:
+        if key in known:
             try:
                 number = float(raw)
             except ValueError as exc:
                 raise StateParseError(f"{key}: not a number: {raw[:20]!r}") from exc
-            if not math.isfinite(number):
+            if not isfinite(number):
                 raise StateParseError(f"{key}: not a finite number")
             values[key] = number
-    missing = [f for f in STATE_FIELDS if f not in values]
-    if missing:
+        elif key == "mpry":
+            _parse_mpry(raw, values)
+    if len(values.keys() & STATE_FIELDS_SET) != len(STATE_FIELDS):
+        missing = [f for f in STATE_FIELDS if f not in values]
         raise StateParseError(f"missing field(s): {', '.join(missing)}")
     return values
 
@@ -430,6 +442,43 @@ def _parse_mpry(raw: str, values: dict[str, float]) -> None:
         if not math.isfinite(v):
             raise StateParseError("mpry: not a finite number")
         values[name] = v
+
+
+def _cm(v: float) -> int:
+    return int(round(min(max(v, -10000.0), 10000.0)))
+
+
+def state_fields(data: bytes) -> dict[str, StateValue]:
+    """The values of a StateFrame (common.models) from one state datagram, in its fields' order.
+
+    A value outside the plausible bounds (STATE_BOUNDS) is clamped to them and
+    named in `out_of_range`, so that a consumer never integrates a glitch
+    unwarned. Integer fields are rounded; the mission-pad fields are None
+    unless the drone sent a valid pad prefix. Raises StateParseError.
+    """
+    values = parse_state_text(data)
+    out: dict[str, StateValue] = {}
+    out_of_range: list[str] = []
+    for name, lo, hi, integer in _STATE_CLAMPS:
+        v = values[name]
+        if not lo <= v <= hi:
+            out_of_range.append(name)
+            v = float(min(max(v, lo), hi))
+        out[name] = int(round(v)) if integer else v
+    mid = values.get("mid")
+    if mid is not None and mid in _PAD_IDS and "x" in values and "y" in values and "z" in values:
+        out["mid"] = int(mid)
+        out["pad_x"] = _cm(values["x"])
+        out["pad_y"] = _cm(values["y"])
+        out["pad_z"] = _cm(values["z"])
+        p, r, y = (values.get(f) for f in MPRY_FIELDS)
+        out["mpry"] = None if p is None or r is None or y is None else (_cm(p), _cm(r), _cm(y))
+    else:
+        out["mid"] = out["pad_x"] = out["pad_y"] = out["pad_z"] = out["mpry"] = None
+    if len(out_of_range) > 1:  # named in STATE_FIELDS' order, as ever
+        out_of_range.sort(key=STATE_FIELDS.index)
+    out["out_of_range"] = tuple(out_of_range)
+    return out
 
 
 def format_state_text(values: dict[str, float], mission_pad: bool = False) -> bytes:

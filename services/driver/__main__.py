@@ -11,7 +11,7 @@ from services.driver.config import DriverConfig
 from services.driver.guard import Guard
 from services.driver.ifwatch import WatchError
 from services.driver.link import LinkError
-from services.driver.node import Driver
+from services.driver.node import DriverNode
 
 
 def _flags(p: argparse.ArgumentParser) -> None:
@@ -116,7 +116,7 @@ def serve(ctx: ServiceContext[DriverConfig]) -> None:
     worldmap = load_optional_map(ctx.config.map)
     guard = None if worldmap is None else Guard(worldmap, ctx.config.guard.params())
     try:
-        driver = Driver(ctx.config, ctx.ids, ctx.zenoh_arg, guard)
+        driver = DriverNode(ctx.config, ctx.ids, ctx.zenoh_arg, guard)
     except (LinkError, WatchError) as exc:
         fail(str(exc))
     driver.run(ctx.stop)

@@ -1,0 +1,383 @@
+"""The driver's I/O thread: every drone's UDP sockets, one selector, one timer for all the safety cores.
+
+The thread waits on all sockets with `selectors`, ticks every drone's safety
+core every `tick_s` while any core has work in hand (or something just
+arrived), and while all are settled (a hovering drone: only the keepalive
+and idle timers, seconds long, run then) at most every SETTLED_TICK_S, with
+the state datagrams that wake it anyway (or after IDLE_TICK_S without one).
+What a core decides is executed here: `Send` goes out on the drone's socket
+at once; events, state frames and video frames go to the Zenoh edge's one
+`apply` (services/driver/node.py). The edge hands in what Zenoh delivered
+(`post`: commands, controller tokens, poses) and wakes this thread through a
+socket pair, so that a command does not wait for the next tick; the status
+queryable reads a snapshot under `lock`. The drones' links (and their
+safety) run from the first moment, router or not.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import selectors
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Protocol, cast
+
+import msgpack
+
+from common import keys, sdk
+from common.models import DriverStatus, Event, VideoFrame
+from services.driver.config import DriverConfig
+from services.driver.guard import Guard, guard_tick, guarded_submit
+from services.driver.ifwatch import Bound, WrongInterfaceWatch
+from services.driver.link import DroneLink
+from services.driver.safety import Action, DroneSafety, Send
+from services.driver.video_link import VideoLink
+
+log = logging.getLogger(__name__)
+
+# Settled cores are ticked with the state datagrams, and this long after the last tick when none
+# comes (a little over the drone's 10 Hz state period, so that the datagrams, not the timer, wake the
+# thread): their timers (keepalive, idle limit) are seconds long, and each wake-up of the I/O thread
+# costs more than the tick itself (most of an idle driver's CPU).
+IDLE_TICK_S = 0.15
+# ... but not with every datagram: a fleet's datagrams wake the thread hundreds of times a second,
+# and ticking every core on each wake-up made the driver's cost grow with the square of the fleet.
+SETTLED_TICK_S = 0.05
+
+# codec.to_msgpack's encoding; one Packer saves building one per frame (the I/O thread's alone).
+_packer = msgpack.Packer(use_bin_type=True)
+
+
+@dataclass
+class Drone:
+    """Everything the I/O thread keeps for one drone."""
+
+    id: str
+    link: DroneLink
+    safety: DroneSafety
+    video: VideoLink
+    seq: int = 0
+    controllers: set[str] = field(default_factory=set)
+    bad_states: int = 0
+
+
+@dataclass(frozen=True)
+class Inbound:
+    """Something a Zenoh callback received, handled later on the I/O thread."""
+
+    kind: str  # "cmd", "control" or "pose"
+    key: str
+    payload: bytes = b""
+    present: bool = True
+
+
+@dataclass(slots=True)
+class Effects:
+    """What one step of the I/O thread has for Zenoh, for one drone."""
+
+    events: list[Event] = field(default_factory=list)
+    state: bytes | None = None  # a StateFrame, msgpack (common.codec's encoding)
+    video: list[VideoFrame] = field(default_factory=list)
+
+
+class Edge(Protocol):
+    """Where the I/O thread's effects meet Zenoh (services/driver/node.py)."""
+
+    def apply(self, drone: Drone, out: Effects) -> None: ...
+
+    def router_up(self) -> bool | None:
+        """Whether the session sees a router (None: no session yet, or it cannot tell)."""
+        ...
+
+
+class IoLoop:
+    def __init__(self, cfg: DriverConfig, ids: list[str], guard: Guard | None = None):
+        self.cfg = cfg
+        self.guard = guard
+        self.lock = threading.Lock()
+        self.inbox: queue.SimpleQueue[Inbound] = queue.SimpleQueue()
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._wake_w.setblocking(False)
+        self._had_router = False
+        self._router_up = True
+        self.drones: dict[str, Drone] = {}
+        self.watch: WrongInterfaceWatch | None = None
+        try:
+            for drone_id, addr in cfg.addresses(ids).items():
+                link = DroneLink(drone_id, addr)
+                try:
+                    video = VideoLink(drone_id, addr, cfg.video_port)
+                except Exception:
+                    link.close()
+                    raise
+                self.drones[drone_id] = Drone(drone_id, link, DroneSafety(cfg, drone_id), video)
+                log.info(
+                    "drone %s: %s -> %s:%d, state on %s:%d%s",
+                    drone_id,
+                    addr.local_ip,
+                    addr.drone_ip,
+                    addr.drone_port,
+                    addr.local_ip,
+                    addr.state_port,
+                    f", bound to {addr.interface} (command port {link.cmd_port})" if addr.interface else "",
+                )
+            bound = _bound_sockets(self.drones.values())
+            if bound:
+                self.watch = WrongInterfaceWatch(bound)
+        except Exception:
+            self.close()
+            raise
+        self._safeties = {i: d.safety for i, d in self.drones.items()}
+
+    def post(self, item: Inbound, wake: bool = True) -> None:
+        """From a Zenoh callback: handle `item` on the I/O thread (at once with `wake`)."""
+        self.inbox.put(item)
+        if wake:
+            try:
+                self._wake_w.send(b"\0")
+            except (BlockingIOError, OSError):
+                pass  # the pair is full (the I/O thread is awake anyway) or closed (stopping)
+
+    def run(self, edge: Edge, stop: threading.Event) -> None:
+        """Serve every drone until `stop` is set and every flying drone has landed (or the wait is over)."""
+        sel = selectors.DefaultSelector()
+        for drone in self.drones.values():
+            sel.register(drone.link.cmd_sock, selectors.EVENT_READ, (drone, True))
+            sel.register(drone.link.state_sock, selectors.EVENT_READ, (drone, False))
+            sel.register(drone.video.sock, selectors.EVENT_READ, drone.video)
+        sel.register(self._wake_r, selectors.EVENT_READ, None)
+        if self.watch is not None:
+            sel.register(self.watch.sock, selectors.EVENT_READ, self.watch)
+        tick_s = self.cfg.tick_s
+        next_tick = next_router = last_tick = time.monotonic()
+        stopping = settled = False
+        try:
+            while True:
+                prompt = False  # a reply, a command or a controller change: the core acts on it at once
+                heard: list[Drone] = []  # drones whose state datagrams came in
+                for key, _ in sel.select(max(0.0, next_tick - time.monotonic())):
+                    data = key.data
+                    if data is None:
+                        self._drain_wakeups()
+                        prompt = True
+                    elif isinstance(data, VideoLink):
+                        self._video(edge, data)
+                    elif isinstance(data, WrongInterfaceWatch):
+                        data.drain()
+                    else:
+                        drone, is_cmd = data
+                        if is_cmd:
+                            prompt = True
+                            for reply in drone.link.replies():
+                                self._step(
+                                    edge, drone, lambda: drone.safety.on_reply(reply, time.monotonic())
+                                )
+                        else:
+                            heard.append(drone)
+                            for datagram in drone.link.states():
+                                self._state(edge, drone, datagram)
+                self._drain_inbox(edge)
+                now = time.monotonic()
+                if now >= next_tick or (heard and settled and now - last_tick >= SETTLED_TICK_S):
+                    last_tick = now
+                    with self.lock:
+                        due = [(d, d.safety.tick(now)) for d in self.drones.values()]
+                    for drone, actions in due:
+                        if actions:
+                            self._execute(edge, drone, actions)
+                    if self.guard is not None:
+                        with self.lock:
+                            held = guard_tick(self.guard, self._safeties, now)
+                        for drone_id, actions in held.items():
+                            self._execute(edge, self.drones[drone_id], actions)
+                    settled = not stopping and self._settled(self.drones.values())
+                    next_tick = now + (IDLE_TICK_S if settled else tick_s)
+                elif prompt or (heard and not self._settled(heard)):
+                    settled = False
+                    next_tick = min(next_tick, now + tick_s)
+                if now >= next_router:
+                    next_router = now + self.cfg.router_check_s
+                    if self._check_router(edge, now):
+                        next_tick = min(next_tick, now + tick_s)
+                if stop.is_set() and not stopping:
+                    stopping = True
+                    log.info(
+                        "stopping: landing every flying drone first (at most %g s)", self.cfg.land_wait_s
+                    )
+                    for drone in self.drones.values():
+                        self._step(edge, drone, lambda: drone.safety.begin_stop(now))
+                    next_tick = min(next_tick, now + tick_s)
+                if stopping and all(d.safety.stop_done(now) for d in self.drones.values()):
+                    break
+        finally:
+            sel.close()
+
+    def _settled(self, drones: Iterable[Drone]) -> bool:
+        """True when no core has anything to send, await or time out soon (a drone hovering, or down)."""
+        with self.lock:
+            return all(
+                s.link == "up"
+                and not s.queue
+                and s.rc is None
+                and s.urgent is None
+                and s.inflight is None
+                and fs.failsafe is None
+                and fs.deadman_since is None
+                and fs.idle_since is None
+                for s, fs in ((d.safety.sched, d.safety.fs) for d in drones)
+            )
+
+    def _step(self, edge: Edge, drone: Drone, step: Callable[[], list[Action]]) -> None:
+        # `step` runs here, under the lock, before the caller's loop moves on.
+        with self.lock:
+            actions = step()
+        if actions:
+            self._execute(edge, drone, actions)
+
+    def _execute(self, edge: Edge, drone: Drone, actions: list[Action]) -> None:
+        """Datagrams first (a command's latency is its datagram's), then the events in their order."""
+        events: list[Event] = []
+        for action in actions:
+            if isinstance(action, Send):
+                drone.link.send(action.text)
+            else:
+                events.append(action)
+        if events:
+            edge.apply(drone, Effects(events=events))
+
+    def _state(self, edge: Edge, drone: Drone, data: bytes) -> None:
+        now = time.monotonic()
+        try:
+            fields = sdk.state_fields(data)
+        except sdk.StateParseError as exc:
+            drone.bad_states += 1
+            if drone.bad_states == 1 or drone.bad_states % 100 == 0:
+                log.warning("drone %s: bad state datagram (%d so far): %s", drone.id, drone.bad_states, exc)
+            return
+        payload = frame_payload(drone.id, drone.seq, time.time(), fields)
+        drone.seq += 1
+        with self.lock:
+            actions = drone.safety.on_state(cast(int, fields["bat"]), cast(int, fields["h"]), now)
+        if actions:
+            self._execute(edge, drone, actions)
+        edge.apply(drone, Effects(state=payload))
+
+    def _video(self, edge: Edge, video: VideoLink) -> None:
+        drone = self.drones[video.drone_id]
+        with self.lock:
+            units = video.receive(time.time(), time.monotonic())
+        if units:
+            frames = [
+                VideoFrame(id=drone.id, seq=video.next_seq(), recv_time=au.t, key=au.key, data=au.data)
+                for au in units
+            ]
+            edge.apply(drone, Effects(video=frames))
+
+    def _drain_wakeups(self) -> None:
+        try:
+            while self._wake_r.recv(4096):
+                pass
+        except (BlockingIOError, OSError):
+            pass
+
+    def _drain_inbox(self, edge: Edge) -> None:
+        while True:
+            try:
+                item = self.inbox.get_nowait()
+            except queue.Empty:
+                return
+            if item.kind == "pose":
+                if self.guard is not None:  # every drone's pose, served here or not: separation
+                    self.guard.on_pose_payload(item.payload, time.monotonic())
+                continue
+            try:
+                drone_id = keys.drone_id_of(item.key)
+            except (ValueError, keys.InvalidDroneId):
+                continue
+            drone = self.drones.get(drone_id)
+            if drone is None:
+                continue  # another driver's drone
+            now = time.monotonic()
+            if item.kind == "cmd":
+                self._step(
+                    edge, drone, lambda: guarded_submit(self.guard, drone.safety, drone.id, item.payload, now)
+                )
+            else:
+                name = item.key.rsplit("/", 1)[-1]
+                if item.present:
+                    drone.controllers.add(name)
+                else:
+                    drone.controllers.discard(name)
+                names = frozenset(drone.controllers)
+                self._step(edge, drone, lambda: drone.safety.set_controllers(names, now))
+
+    def _check_router(self, edge: Edge, now: float) -> bool:
+        """True when the router came or went (every core was told)."""
+        up = edge.router_up()
+        if up is None:
+            return False
+        if up:
+            self._had_router = True
+        if not self._had_router or up == self._router_up:
+            return False  # a peer-mode session without a router has none to lose
+        self._router_up = up
+        if up:
+            log.info("router back: waiting for the controllers' tokens")
+        else:
+            log.warning(
+                "router lost: every controller counts as lost (hover, land after %g s)", self.cfg.grace_s
+            )
+        for drone in self.drones.values():
+            self._step(edge, drone, lambda: drone.safety.set_router(up, now))
+        return True
+
+    def status(self, drone: Drone) -> DriverStatus:
+        """tello/<id>/driver/status: the core's view and the sockets' counts (safe from any thread)."""
+        with self.lock:
+            now = time.monotonic()
+            core = drone.safety.status(now)
+            video = drone.video.status(now)
+        return core.model_copy(
+            update={
+                "foreign_datagrams": drone.link.foreign,
+                "interface": drone.link.addr.interface,
+                "wrong_interface": 0 if self.watch is None else self.watch.counts[drone.id],
+                "video": video,
+            }
+        )
+
+    def close(self) -> None:
+        for drone in self.drones.values():
+            drone.link.close()
+            drone.video.close()
+        if self.watch is not None:
+            self.watch.close()
+        self._wake_r.close()
+        self._wake_w.close()
+
+
+def frame_payload(drone_id: str, seq: int, recv_time: float, fields: dict[str, sdk.StateValue]) -> bytes:
+    """tello/<id>/state's payload: byte for byte codec.to_msgpack of the StateFrame, without building it.
+
+    sdk.state_fields gives exactly the frame's values in its fields' order, so
+    the model's validation and dump (most of a frame's cost) add nothing here.
+    """
+    return _packer.pack({"id": drone_id, "seq": seq, "recv_time": recv_time, **fields})
+
+
+def _bound_sockets(drones: Iterable[Drone]) -> list[Bound]:
+    """The sockets of the drones bound to an interface, as the wrong-interface watch matches them."""
+    out: list[Bound] = []
+    for d in drones:
+        addr = d.link.addr
+        if addr.interface is None:
+            continue
+        ifindex = socket.if_nametoindex(addr.interface)
+        out.append(Bound(d.id, ifindex, addr.local_ip, d.link.cmd_port))
+        out.append(Bound(d.id, ifindex, addr.local_ip, addr.state_port))
+    return out
