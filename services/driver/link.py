@@ -64,9 +64,9 @@ class DroneLink:
                 )
 
     def replies(self) -> list[str]:
-        """Pending replies from the drone's command port."""
+        """The next reply from the drone's command port (one per call; the I/O thread calls on readiness)."""
         out: list[str] = []
-        for data, source in _drain(self.cmd_sock):
+        for data, source in _receive(self.cmd_sock):
             if source != self.target:
                 self._foreign(source, "reply")
                 continue
@@ -74,9 +74,9 @@ class DroneLink:
         return out
 
     def states(self) -> list[bytes]:
-        """Pending state datagrams sent by the drone's address (from any of its ports)."""
+        """The next state datagram sent by the drone's address (from any of its ports; one per call)."""
         out: list[bytes] = []
-        for data, source in _drain(self.state_sock):
+        for data, source in _receive(self.state_sock):
             if source[0] != self.addr.drone_ip:
                 self._foreign(source, "state")
                 continue
@@ -139,13 +139,11 @@ def bind_udp(
     return sock
 
 
-def _drain(sock: socket.socket) -> list[tuple[bytes, tuple[str, int]]]:
-    out: list[tuple[bytes, tuple[str, int]]] = []
-    while True:
-        try:
-            data, source = sock.recvfrom(MAX_DATAGRAM)
-        except (BlockingIOError, InterruptedError):
-            return out
-        except OSError:  # e.g. an ICMP error reported on the socket: nothing to read
-            return out
-        out.append((data, source))
+def _receive(sock: socket.socket) -> list[tuple[bytes, tuple[str, int]]]:
+    """At most one datagram: the selector is level-triggered, so another one pending wakes it again at
+    once, and the read that would find the socket empty (an exception, a few us) is never paid."""
+    try:
+        data, source = sock.recvfrom(MAX_DATAGRAM)
+    except OSError:  # nothing to read, or e.g. an ICMP error reported on the socket
+        return []
+    return [(data, source)]

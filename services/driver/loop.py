@@ -1,23 +1,25 @@
-"""The driver's I/O thread: every drone's UDP sockets, one selector, one timer for all the safety cores.
+"""The driver's I/O: every drone's UDP sockets on one thread with one selector, one timer for all cores.
 
 The thread waits on all sockets with `selectors`, ticks every drone's safety
 core every `tick_s` while any core has work in hand (or something just
 arrived), and while all are settled (a hovering drone: only the keepalive
 and idle timers, seconds long, run then) at most every SETTLED_TICK_S, with
 the state datagrams that wake it anyway (or after IDLE_TICK_S without one).
-What a core decides is executed here: `Send` goes out on the drone's socket
-at once; events, state frames and video frames go to the Zenoh edge's one
-`apply` (services/driver/node.py). The edge hands in what Zenoh delivered
-(`post`: commands, controller tokens, poses) and wakes this thread through a
-socket pair, so that a command does not wait for the next tick; the status
-queryable reads a snapshot under `lock`. The drones' links (and their
-safety) run from the first moment, router or not.
+What Zenoh delivers (`command`, `controller`, `pose`, called by the edge's
+callbacks on Zenoh's threads) goes into the core at once, under `lock`, and a
+command's datagram leaves from that thread: no hand-over to the I/O thread
+on a command's path. The I/O thread is then woken through a socket pair, so
+that it ticks the busy core soon. What a core decides is executed under the
+lock, so datagrams leave in the order the cores decided them: `Send` on the
+drone's socket, everything else through the Zenoh edge's one `apply`
+(services/driver/node.py). The status queryable reads a snapshot under the
+lock. The drones' links (and their safety) run from the first moment,
+router or not.
 """
 
 from __future__ import annotations
 
 import logging
-import queue
 import selectors
 import socket
 import threading
@@ -65,16 +67,6 @@ class Drone:
     bad_states: int = 0
 
 
-@dataclass(frozen=True)
-class Inbound:
-    """Something a Zenoh callback received, handled later on the I/O thread."""
-
-    kind: str  # "cmd", "control" or "pose"
-    key: str
-    payload: bytes = b""
-    present: bool = True
-
-
 @dataclass(slots=True)
 class Effects:
     """What one step of the I/O thread has for Zenoh, for one drone."""
@@ -95,11 +87,11 @@ class Edge(Protocol):
 
 
 class IoLoop:
-    def __init__(self, cfg: DriverConfig, ids: list[str], guard: Guard | None = None):
+    def __init__(self, cfg: DriverConfig, ids: list[str], edge: Edge, guard: Guard | None = None):
         self.cfg = cfg
+        self.edge = edge
         self.guard = guard
         self.lock = threading.Lock()
-        self.inbox: queue.SimpleQueue[Inbound] = queue.SimpleQueue()
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
@@ -134,16 +126,52 @@ class IoLoop:
             raise
         self._safeties = {i: d.safety for i, d in self.drones.items()}
 
-    def post(self, item: Inbound, wake: bool = True) -> None:
-        """From a Zenoh callback: handle `item` on the I/O thread (at once with `wake`)."""
-        self.inbox.put(item)
-        if wake:
-            try:
-                self._wake_w.send(b"\0")
-            except (BlockingIOError, OSError):
-                pass  # the pair is full (the I/O thread is awake anyway) or closed (stopping)
+    # ---- from Zenoh (any thread) -------------------------------------------
 
-    def run(self, edge: Edge, stop: threading.Event) -> None:
+    def command(self, key: str, payload: bytes) -> None:
+        """A payload on tello/<id>/cmd: admitted (or refused) and, when its slot is free, sent at once."""
+        drone = self._drone_of(key)
+        if drone is not None:
+            now = time.monotonic()
+            self._step(drone, lambda: guarded_submit(self.guard, drone.safety, drone.id, payload, now))
+            self._wake()
+
+    def controller(self, key: str, present: bool) -> None:
+        """A controller token (tello/<id>/alive/control/<name>) came or went."""
+        drone = self._drone_of(key)
+        if drone is not None:
+            name = key.rsplit("/", 1)[-1]
+            now = time.monotonic()
+            with self.lock:
+                if present:
+                    drone.controllers.add(name)
+                else:
+                    drone.controllers.discard(name)
+                names = frozenset(drone.controllers)
+            self._step(drone, lambda: drone.safety.set_controllers(names, now))
+            self._wake()
+
+    def pose(self, payload: bytes) -> None:
+        """A twin pose, of any drone (served here or not): the guard's separation needs them all."""
+        if self.guard is not None:
+            with self.lock:
+                self.guard.on_pose_payload(payload, time.monotonic())
+
+    def _drone_of(self, key: str) -> Drone | None:
+        try:
+            return self.drones.get(keys.drone_id_of(key))  # None: another driver's drone
+        except (ValueError, keys.InvalidDroneId):
+            return None
+
+    def _wake(self) -> None:
+        try:
+            self._wake_w.send(b"\0")
+        except (BlockingIOError, OSError):
+            pass  # the pair is full (the I/O thread is awake anyway) or closed (stopping)
+
+    # ---- the I/O thread ----------------------------------------------------
+
+    def run(self, stop: threading.Event) -> None:
         """Serve every drone until `stop` is set and every flying drone has landed (or the wait is over)."""
         sel = selectors.DefaultSelector()
         for drone in self.drones.values():
@@ -166,7 +194,7 @@ class IoLoop:
                         self._drain_wakeups()
                         prompt = True
                     elif isinstance(data, VideoLink):
-                        self._video(edge, data)
+                        self._video(data)
                     elif isinstance(data, WrongInterfaceWatch):
                         data.drain()
                     else:
@@ -174,27 +202,21 @@ class IoLoop:
                         if is_cmd:
                             prompt = True
                             for reply in drone.link.replies():
-                                self._step(
-                                    edge, drone, lambda: drone.safety.on_reply(reply, time.monotonic())
-                                )
+                                self._step(drone, lambda: drone.safety.on_reply(reply, time.monotonic()))
                         else:
                             heard.append(drone)
                             for datagram in drone.link.states():
-                                self._state(edge, drone, datagram)
-                self._drain_inbox(edge)
+                                self._state(drone, datagram)
                 now = time.monotonic()
                 if now >= next_tick or (heard and settled and now - last_tick >= SETTLED_TICK_S):
                     last_tick = now
                     with self.lock:
-                        due = [(d, d.safety.tick(now)) for d in self.drones.values()]
-                    for drone, actions in due:
-                        if actions:
-                            self._execute(edge, drone, actions)
-                    if self.guard is not None:
-                        with self.lock:
-                            held = guard_tick(self.guard, self._safeties, now)
-                        for drone_id, actions in held.items():
-                            self._execute(edge, self.drones[drone_id], actions)
+                        for drone in self.drones.values():
+                            if actions := drone.safety.tick(now):
+                                self._execute(drone, actions)
+                        if self.guard is not None:
+                            for drone_id, actions in guard_tick(self.guard, self._safeties, now).items():
+                                self._execute(self.drones[drone_id], actions)
                     settled = not stopping and self._settled(self.drones.values())
                     next_tick = now + (IDLE_TICK_S if settled else tick_s)
                 elif prompt or (heard and not self._settled(heard)):
@@ -202,7 +224,7 @@ class IoLoop:
                     next_tick = min(next_tick, now + tick_s)
                 if now >= next_router:
                     next_router = now + self.cfg.router_check_s
-                    if self._check_router(edge, now):
+                    if self._check_router(now):
                         next_tick = min(next_tick, now + tick_s)
                 if stop.is_set() and not stopping:
                     stopping = True
@@ -210,7 +232,7 @@ class IoLoop:
                         "stopping: landing every flying drone first (at most %g s)", self.cfg.land_wait_s
                     )
                     for drone in self.drones.values():
-                        self._step(edge, drone, lambda: drone.safety.begin_stop(now))
+                        self._step(drone, lambda: drone.safety.begin_stop(now))
                     next_tick = min(next_tick, now + tick_s)
                 if stopping and all(d.safety.stop_done(now) for d in self.drones.values()):
                     break
@@ -232,15 +254,14 @@ class IoLoop:
                 for s, fs in ((d.safety.sched, d.safety.fs) for d in drones)
             )
 
-    def _step(self, edge: Edge, drone: Drone, step: Callable[[], list[Action]]) -> None:
-        # `step` runs here, under the lock, before the caller's loop moves on.
+    def _step(self, drone: Drone, step: Callable[[], list[Action]]) -> None:
+        # `step` runs here, under the lock, before the caller moves on.
         with self.lock:
-            actions = step()
-        if actions:
-            self._execute(edge, drone, actions)
+            if actions := step():
+                self._execute(drone, actions)
 
-    def _execute(self, edge: Edge, drone: Drone, actions: list[Action]) -> None:
-        """Datagrams first (a command's latency is its datagram's), then the events in their order."""
+    def _execute(self, drone: Drone, actions: list[Action]) -> None:
+        """Under the lock: datagrams first (a command's latency is its datagram's), then the events."""
         events: list[Event] = []
         for action in actions:
             if isinstance(action, Send):
@@ -248,9 +269,9 @@ class IoLoop:
             else:
                 events.append(action)
         if events:
-            edge.apply(drone, Effects(events=events))
+            self.edge.apply(drone, Effects(events=events))
 
-    def _state(self, edge: Edge, drone: Drone, data: bytes) -> None:
+    def _state(self, drone: Drone, data: bytes) -> None:
         now = time.monotonic()
         try:
             fields = sdk.state_fields(data)
@@ -262,12 +283,11 @@ class IoLoop:
         payload = frame_payload(drone.id, drone.seq, time.time(), fields)
         drone.seq += 1
         with self.lock:
-            actions = drone.safety.on_state(cast(int, fields["bat"]), cast(int, fields["h"]), now)
-        if actions:
-            self._execute(edge, drone, actions)
-        edge.apply(drone, Effects(state=payload))
+            if actions := drone.safety.on_state(cast(int, fields["bat"]), cast(int, fields["h"]), now):
+                self._execute(drone, actions)
+        self.edge.apply(drone, Effects(state=payload))
 
-    def _video(self, edge: Edge, video: VideoLink) -> None:
+    def _video(self, video: VideoLink) -> None:
         drone = self.drones[video.drone_id]
         with self.lock:
             units = video.receive(time.time(), time.monotonic())
@@ -276,7 +296,7 @@ class IoLoop:
                 VideoFrame(id=drone.id, seq=video.next_seq(), recv_time=au.t, key=au.key, data=au.data)
                 for au in units
             ]
-            edge.apply(drone, Effects(video=frames))
+            self.edge.apply(drone, Effects(video=frames))
 
     def _drain_wakeups(self) -> None:
         try:
@@ -285,40 +305,9 @@ class IoLoop:
         except (BlockingIOError, OSError):
             pass
 
-    def _drain_inbox(self, edge: Edge) -> None:
-        while True:
-            try:
-                item = self.inbox.get_nowait()
-            except queue.Empty:
-                return
-            if item.kind == "pose":
-                if self.guard is not None:  # every drone's pose, served here or not: separation
-                    self.guard.on_pose_payload(item.payload, time.monotonic())
-                continue
-            try:
-                drone_id = keys.drone_id_of(item.key)
-            except (ValueError, keys.InvalidDroneId):
-                continue
-            drone = self.drones.get(drone_id)
-            if drone is None:
-                continue  # another driver's drone
-            now = time.monotonic()
-            if item.kind == "cmd":
-                self._step(
-                    edge, drone, lambda: guarded_submit(self.guard, drone.safety, drone.id, item.payload, now)
-                )
-            else:
-                name = item.key.rsplit("/", 1)[-1]
-                if item.present:
-                    drone.controllers.add(name)
-                else:
-                    drone.controllers.discard(name)
-                names = frozenset(drone.controllers)
-                self._step(edge, drone, lambda: drone.safety.set_controllers(names, now))
-
-    def _check_router(self, edge: Edge, now: float) -> bool:
+    def _check_router(self, now: float) -> bool:
         """True when the router came or went (every core was told)."""
-        up = edge.router_up()
+        up = self.edge.router_up()
         if up is None:
             return False
         if up:
@@ -333,7 +322,7 @@ class IoLoop:
                 "router lost: every controller counts as lost (hover, land after %g s)", self.cfg.grace_s
             )
         for drone in self.drones.values():
-            self._step(edge, drone, lambda: drone.safety.set_router(up, now))
+            self._step(drone, lambda: drone.safety.set_router(up, now))
         return True
 
     def status(self, drone: Drone) -> DriverStatus:

@@ -1,8 +1,8 @@
 """The Zenoh edge of the driver: subscriptions, publications, the status queryable and the tokens.
 
-Each callback is one line into the I/O thread (services/driver/loop.py),
-which owns the drones' sockets and safety cores; what they decide meets
-Zenoh in one place, `apply`. The session is a `BackgroundSession`
+Each callback is one line into the drones' safety cores, which
+services/driver/loop.py keeps with their sockets and its I/O thread; what
+they decide meets Zenoh in one place, `apply`. The session is a `BackgroundSession`
 (common.service): opened on its own thread and retried with the shared
 back-off until a router answers, while the drones' links (and their safety)
 run from the first moment, router or not.
@@ -23,7 +23,7 @@ from common.service import BackgroundSession
 from common.session import MSGPACK_ENCODING, msgpack_publisher, reply_msg
 from services.driver.config import DriverConfig
 from services.driver.guard import Guard
-from services.driver.loop import Drone, Effects, Inbound, IoLoop
+from services.driver.loop import Drone, Effects, IoLoop
 from services.driver.outbox import Outbox
 
 log = logging.getLogger(__name__)
@@ -45,7 +45,7 @@ class DriverNode:
     """Every served drone's I/O and safety (IoLoop), wired to Zenoh once the background session opens."""
 
     def __init__(self, cfg: DriverConfig, ids: list[str], zenoh_arg: str | None, guard: Guard | None = None):
-        self.loop = IoLoop(cfg, ids, guard)
+        self.loop = IoLoop(cfg, ids, self, guard)
         self.guard = guard
         self.outbox = Outbox()
         self.zenoh = BackgroundSession(zenoh_arg, "driver", on_open=self._declare)
@@ -55,7 +55,7 @@ class DriverNode:
     def run(self, stop: threading.Event) -> None:
         self.zenoh.start()
         try:
-            self.loop.run(self, stop)
+            self.loop.run(stop)
         finally:
             self._pubs = {}
             self.outbox.close()  # drains what is queued into the still open session
@@ -67,13 +67,13 @@ class DriverNode:
     # ---- from Zenoh --------------------------------------------------------
 
     def _on_cmd(self, sample: zenoh.Sample) -> None:
-        self.loop.post(Inbound("cmd", str(sample.key_expr), sample.payload.to_bytes()))
+        self.loop.command(str(sample.key_expr), sample.payload.to_bytes())
 
     def _on_control(self, sample: zenoh.Sample) -> None:
-        self.loop.post(Inbound("control", str(sample.key_expr), present=sample.kind == zenoh.SampleKind.PUT))
+        self.loop.controller(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
 
     def _on_pose(self, sample: zenoh.Sample) -> None:
-        self.loop.post(Inbound("pose", str(sample.key_expr), sample.payload.to_bytes()), wake=False)
+        self.loop.pose(sample.payload.to_bytes())
 
     def _on_status_query(self, query: zenoh.Query) -> None:
         asked = zenoh.KeyExpr(str(query.key_expr))
