@@ -48,7 +48,8 @@ log = logging.getLogger(__name__)
 IDLE_TICK_S = 0.15
 # ... but not with every datagram: a fleet's datagrams wake the thread hundreds of times a second,
 # and ticking every core on each wake-up made the driver's cost grow with the square of the fleet.
-SETTLED_TICK_S = 0.05
+# A little under the state period, so that one drone's datagrams still tick its core each time.
+SETTLED_TICK_S = 0.08
 
 # codec.to_msgpack's encoding; one Packer saves building one per frame (the I/O thread's alone).
 _packer = msgpack.Packer(use_bin_type=True)
