@@ -57,7 +57,7 @@ _packer = msgpack.Packer(use_bin_type=True)
 
 @dataclass
 class Drone:
-    """Everything the I/O thread keeps for one drone."""
+    """Everything the driver keeps for one drone (what the core reads or changes: under IoLoop.lock)."""
 
     id: str
     link: DroneLink
@@ -70,7 +70,7 @@ class Drone:
 
 @dataclass(slots=True)
 class Effects:
-    """What one step of the I/O thread has for Zenoh, for one drone."""
+    """What one step has for Zenoh, for one drone."""
 
     events: list[Event] = field(default_factory=list)
     state: bytes | None = None  # a StateFrame, msgpack (common.codec's encoding)
@@ -78,7 +78,8 @@ class Effects:
 
 
 class Edge(Protocol):
-    """Where the I/O thread's effects meet Zenoh (services/driver/node.py)."""
+    """Where the effects meet Zenoh (services/driver/node.py); `apply` is called under IoLoop.lock for
+    events (so they keep the cores' order), outside it for state and video frames."""
 
     def apply(self, drone: Drone, out: Effects) -> None: ...
 
@@ -143,13 +144,13 @@ class IoLoop:
         if drone is not None:
             name = key.rsplit("/", 1)[-1]
             now = time.monotonic()
-            with self.lock:
+            with self.lock:  # one critical section: two callbacks never apply each other's sets late
                 if present:
                     drone.controllers.add(name)
                 else:
                     drone.controllers.discard(name)
-                names = frozenset(drone.controllers)
-            self._step(drone, lambda: drone.safety.set_controllers(names, now))
+                if actions := drone.safety.set_controllers(frozenset(drone.controllers), now):
+                    self._execute(drone, actions)
             self._wake()
 
     def pose(self, payload: bytes) -> None:
