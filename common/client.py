@@ -3,6 +3,7 @@
 tello-cli watch 'tello/*/state' [--count N] [--duration S]   samples as JSON lines
 tello-cli send 1 forward 50 [--no-wait]                     a validated command; waits for its outcome
 tello-cli get 'tello/*/twin/pose'                           every reply as a JSON line
+tello-cli status 1 [2 ...] [--follow] [--every S]            readable: twin, fence/obstacle, pad, guard
 tello-cli fault 1 '{"drop_replies": true}'                  simulator fault injection
 tello-cli rrn 1 record|stop|abort|repeat last [open|closed] record-and-repeat control
 tello-cli record 1 start|stop                               explicit trajectory recording
@@ -26,9 +27,9 @@ import msgpack
 import zenoh
 from pydantic import ValidationError
 
-from common import codec, keys
+from common import codec, keys, readout
 from common.cli import fail, run_main, setup_logging, stop_event
-from common.models import Command, Event, SimFaults, VideoFrame
+from common.models import Command, Event, Pose, SimFaults, StateFrame, VideoFrame
 from common.outcome import Outcome, OutcomeTracker
 from common.session import DEFAULT_ENDPOINT, make_config, put_bytes
 from common.video import Decoder, Mp4Writer, write_png
@@ -133,6 +134,75 @@ class Client:
                 yield line
         finally:
             sub.undeclare()
+
+    def status(
+        self, drone_ids: list[str], follow: bool, every: float, duration: float | None, timeout: float
+    ) -> Iterator[str]:
+        """Readable lines (common.readout): one status line per drone once its state frame and twin pose
+        are in (or `timeout` s); with `follow`, again every `every` s, and each guard decision as it comes."""
+        frames: dict[str, StateFrame] = {}
+        poses: dict[str, Pose] = {}
+        guard_lines: queue.Queue[str] = queue.Queue()
+
+        def on_state(sample: zenoh.Sample) -> None:
+            try:
+                frame = codec.decode(sample.payload.to_bytes(), StateFrame)
+            except codec.DecodeError:
+                return
+            frames[frame.id] = frame
+
+        def on_pose(sample: zenoh.Sample) -> None:
+            try:
+                pose = codec.decode(sample.payload.to_bytes(), Pose)
+            except codec.DecodeError:
+                return
+            poses[pose.id] = pose
+
+        def on_event(sample: zenoh.Sample) -> None:
+            try:
+                event = codec.decode(sample.payload.to_bytes(), Event)
+            except codec.DecodeError:
+                return
+            if (line := readout.guard(event)) is not None:
+                guard_lines.put(f"drone {event.id}   |   guard {line}")
+
+        subs = [
+            self.session.declare_subscriber(key(i), callback)
+            for i in drone_ids
+            for key, callback in ((keys.state, on_state), (keys.twin_pose, on_pose), (keys.events, on_event))
+        ]
+        stop = stop_event()
+        start = time.monotonic()
+        try:
+            for i in drone_ids:
+                for reply in self.session.get(keys.twin_pose(i), timeout=timeout):
+                    if reply.ok is not None:
+                        on_pose(reply.ok)
+            due = start + timeout
+            while not stop.is_set() and time.monotonic() < due:
+                if all(i in frames and i in poses for i in drone_ids):
+                    break
+                time.sleep(0.05)
+            yield from (readout.status(i, frames.get(i), poses.get(i)) for i in drone_ids)
+            if not follow:
+                return
+            end = start + duration if duration is not None else None
+            next_status = time.monotonic() + every
+            while not stop.is_set() and (end is None or time.monotonic() < end):
+                wait = next_status - time.monotonic()
+                if end is not None:
+                    wait = min(wait, end - time.monotonic())
+                try:
+                    yield guard_lines.get(timeout=max(0.0, min(0.1, wait)))
+                    continue
+                except queue.Empty:
+                    pass
+                if time.monotonic() >= next_status:
+                    next_status += every
+                    yield from (readout.status(i, frames.get(i), poses.get(i)) for i in drone_ids)
+        finally:
+            for sub in subs:
+                sub.undeclare()
 
     def video(
         self,
@@ -276,6 +346,21 @@ def build_parser() -> argparse.ArgumentParser:
     get.add_argument("selector", help="e.g. 'tello/*/twin/pose' or 'tello/1/driver/status'")
     get.add_argument("--timeout", type=float, default=3.0, metavar="S", help="query timeout (default 3 s)")
 
+    status = sub.add_parser(
+        "status", help="readable status: twin position, fence and obstacle distances, pad fields, guard"
+    )
+    status.add_argument("ids", nargs="+", metavar="ID", help="drone id(s)")
+    status.add_argument("--follow", action="store_true", help="keep printing, with the guard's decisions")
+    status.add_argument("--every", type=float, default=1.0, metavar="S", help="status interval (default 1 s)")
+    status.add_argument("--duration", type=float, metavar="S", help="with --follow: stop after S seconds")
+    status.add_argument(
+        "--timeout",
+        type=float,
+        default=2.0,
+        metavar="S",
+        help="wait for the first frame and pose (default 2 s)",
+    )
+
     send = sub.add_parser("send", help="send an SDK command to a drone (validated, source 'cli')")
     send.add_argument("id", help="drone id")
     send.add_argument("words", nargs="+", metavar="WORD", help="SDK command, e.g. forward 50")
@@ -326,6 +411,10 @@ def run(argv: list[str] | None = None) -> int:
     try:
         if args.command in ("send", "fault", "rrn", "record", "video"):
             drone = _drone(args.id)
+        if args.command == "status":
+            drones = [_drone(i) for i in args.ids]
+            if args.every <= 0 or args.timeout < 0:
+                raise ValueError("status: --every must be positive and --timeout not negative")
         if args.command == "send":
             token = args.token or f"cli-{uuid.uuid4().hex[:12]}"
             command = Command.from_text(" ".join(args.words), source=SOURCE, token=token)
@@ -355,6 +444,9 @@ def run(argv: list[str] | None = None) -> int:
         client = Client(session)
         if args.command == "watch":
             for line in client.watch(args.key, args.count, args.duration):
+                print(line, flush=True)
+        elif args.command == "status":
+            for line in client.status(drones, args.follow, args.every, args.duration, args.timeout):
                 print(line, flush=True)
         elif args.command == "get":
             replies = 0

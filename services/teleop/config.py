@@ -30,6 +30,10 @@ class TeleopConfig(PilotSettings):
     status_poll_s: float = Field(0.7, gt=0.0, le=10.0)
     twin_timeout_s: float = Field(2.0, gt=0.0, le=60.0)  # no pose for this long: "no twin"
     driver_timeout_s: float = Field(3.0, gt=0.0, le=60.0)  # no driver status for this long: "no driver"
+    # Fence and obstacle distances in the twin panel turn yellow below this (m), red outside the fence or
+    # within the guard's default margin (0.3 m, services/driver/guard.py), where it refuses every move.
+    clearance_warn_m: float = Field(0.8, ge=0.0, le=10.0)
+    clearance_alarm_m: float = Field(0.3, ge=0.0, le=10.0)
     trail_points: int = Field(2000, ge=10, le=100000)
     keys: dict[str, list[str]] = Field(default_factory=dict)  # action name -> keys replacing its defaults
 
@@ -47,4 +51,6 @@ class TeleopConfig(PilotSettings):
             raise ValueError("battery_critical must not exceed battery_warn")
         if self.temp_warm > self.temp_hot:
             raise ValueError("temp_warm must not exceed temp_hot")
+        if self.clearance_alarm_m > self.clearance_warn_m:
+            raise ValueError("clearance_alarm_m must not exceed clearance_warn_m")
         return self

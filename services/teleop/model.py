@@ -11,6 +11,7 @@ from collections import OrderedDict, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from common import readout
 from common.models import DriverStatus, Event, Pose, RrnStatus, StateFrame
 
 MAX_TRACKED_COMMANDS = 256
@@ -44,7 +45,8 @@ class Snapshot:
     trail: tuple[tuple[float, float], ...]
     last_command: CommandRecord | None
     sticks: CommandRecord | None
-    rejected: tuple[str, ...]
+    rejected: tuple[str, ...]  # the driver's own refusals (grammar, state, fail-safe), newest last
+    guard: tuple[str, ...]  # the guard's refusals and interventions, newest last (common.readout.guard)
     alarms: tuple[str, ...]
     link_event: str | None  # last link state reported in the events stream
 
@@ -68,6 +70,7 @@ class _Drone:
     last_token: str | None = None
     rc_token: str | None = None
     rejected: deque[str] = field(default_factory=lambda: deque(maxlen=4))
+    guard: deque[str] = field(default_factory=lambda: deque(maxlen=4))
     alarms: deque[str] = field(default_factory=lambda: deque(maxlen=4))
 
 
@@ -139,9 +142,11 @@ class Fleet:
             d = self._drones.get(event.id)
             if d is None:
                 return
-            if event.type == "rejected":
+            if (guard := readout.guard(event)) is not None:
+                d.guard.append(guard)  # the guard's refusals too: the pilot sees them on the guard's line
+            elif event.type == "rejected":
                 d.rejected.append(f"{event.cmd or '?'}: {event.reason or 'no reason given'}")
-            elif event.type in ("failsafe", "battery", "stale", "fresh", "controller", "link"):
+            if event.type in ("failsafe", "battery", "stale", "fresh", "controller", "link"):
                 d.alarms.append(_alarm_text(event))
             if event.type == "link" and event.state:
                 d.link_event = event.state
@@ -177,6 +182,7 @@ class Fleet:
                 last_command=d.commands.get(d.last_token) if d.last_token else None,
                 sticks=d.commands.get(d.rc_token) if d.rc_token else None,
                 rejected=tuple(d.rejected),
+                guard=tuple(d.guard),
                 alarms=tuple(d.alarms),
                 link_event=d.link_event,
             )

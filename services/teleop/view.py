@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 from rich.markup import escape
 
-from common.models import StateFrame, VideoHealth
+from common import readout
+from common.models import Pose, StateFrame, VideoHealth
 from services.teleop.config import TeleopConfig
 from services.teleop.keymap import Action, Keymap, key_label
 from services.teleop.model import Snapshot
@@ -93,19 +94,23 @@ def _accel(v: float) -> str:
     return f"{v:+g}"
 
 
-def _signed(v: int | None) -> str:
-    return "?" if v is None else f"{v:+d}"
-
-
 def mission_pad(st: StateFrame) -> str:
-    """An EDU's pad fields: which pad it sees and where it is over it (the pad's frame, cm; mpry in deg, cw+)."""
-    if st.mid == -2:
-        return "mid -2: pad detection off (mon turns it on)"
-    if st.mid == -1:
-        return "mid -1: no pad in view"
-    where = f"x {_signed(st.pad_x)}   y {_signed(st.pad_y)}   z {_signed(st.pad_z)} cm"
-    mpry = f"   mpry {st.mpry[0]:+d}° {st.mpry[1]:+d}° {st.mpry[2]:+d}°" if st.mpry is not None else ""
-    return f"[b]over pad m{st.mid}[/]   {where}{mpry}"
+    """An EDU's pad fields (common.readout.pad), the pad seen in bold."""
+    text = readout.pad(st) or ""
+    if st.mid is not None and st.mid > 0:
+        head, _, rest = text.partition("   ")
+        return f"[b]{escape(head)}[/]   {escape(rest)}"
+    return escape(text)
+
+
+def surroundings(p: Pose, cfg: TeleopConfig) -> str | None:
+    """The twin's fence and obstacle distances (common.readout), coloured by the nearest; None without a map."""
+    text = readout.surroundings(p)
+    near = readout.clearance(p)
+    if text is None or near is None:
+        return None
+    colour = "red" if near < cfg.clearance_alarm_m else "yellow" if near < cfg.clearance_warn_m else "green"
+    return f"[{colour}]{escape(text)}[/]"
 
 
 def drone(s: Snapshot, cfg: TeleopConfig) -> str:
@@ -147,14 +152,15 @@ def twin(s: Snapshot, cfg: TeleopConfig) -> str:
     else:
         fresh = "[red]STALE[/]" if p.stale else "[green]fresh[/]"
         head = f"[b cyan]{p.flight_state.value}[/]   {fresh} {age:.1f} s ago"
-    return "\n".join(
-        (
-            head,
-            f"x {p.x:+.2f} m   y {p.y:+.2f} m   z {p.z:+.2f} m",
-            f"yaw {p.yaw:+.1f}° (ccw+)   ±{p.uncertainty:.2f} m",
-            f"vx {p.vx:+.2f}   vy {p.vy:+.2f}   vz {p.vz:+.2f} m/s",
-        )
-    )
+    lines = [
+        head,
+        f"x {p.x:+.2f} m   y {p.y:+.2f} m   z {p.z:+.2f} m",
+        f"yaw {p.yaw:+.1f}° (ccw+)   ±{p.uncertainty:.2f} m",
+        f"vx {p.vx:+.2f}   vy {p.vy:+.2f}   vz {p.vz:+.2f} m/s",
+    ]
+    if (where := surroundings(p, cfg)) is not None:
+        lines.append(where)
+    return "\n".join(lines)
 
 
 def link(s: Snapshot, cfg: TeleopConfig) -> str:
@@ -208,6 +214,8 @@ def commands(s: Snapshot) -> str:
     lines.append(f"sticks  {escape(sticks)}")
     if s.rejected:
         lines.append(f"[red]rejected[/] {escape(s.rejected[-1])}")
+    if s.guard:
+        lines.append(f"[magenta]guard[/]   {escape(s.guard[-1])}")
     if s.alarms:
         lines.append(f"[yellow]alarm[/]   {escape(s.alarms[-1])}")
     return "\n".join(lines)

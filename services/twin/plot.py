@@ -1,8 +1,13 @@
-"""tello-plot: a PNG of a twin trajectory, top-down and height over time, optionally against truth and a route.
+"""tello-plot: a PNG of twin trajectories, top-down and height over time, optionally on the map, against truth and a route.
 
-    tello-plot recordings/1/1-20261213-101500-trajectory.csv [--truth truth.csv] [--route routes/r.csv] [-o out.png]
+    tello-plot recordings/1/1-20261213-101500-trajectory.csv [more.csv ...] [--map deploy/room.geojson]
+               [--truth truth.csv] [--route routes/r.csv] [-o out.png]
 
-The trajectory is a twin recording (validated by its loader). The truth and
+Each trajectory is a twin recording (validated by its loader); several (one
+per drone of a fleet) are drawn together. With `--map` (docs/map.md, the file
+the sim, twin and guard read) the top-down panel draws the fence, the
+obstacles (labelled with their heights) and the mission pads under the
+tracks, and the height panel the fence's floor and ceiling. The truth and
 route files are any CSV with `x` and `y` columns (`z` and `t` used when
 present; lines starting with `#` are skipped), such as a sim-truth log or an
 RRN route file; a route's `cmd` column labels its waypoints. Needs the
@@ -18,9 +23,21 @@ import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from common.cli import fail, run_main
+from common.config import ConfigError
+from common.mapfile import load_optional_map
 from services.twin.recording import RecordingFileError, TrajectoryRow, load_trajectory
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from shapely.geometry import Polygon
+
+    from common.worldmap import WorldMap
+
+MAP_GID = "map"  # every artist of the map carries a gid `map:<kind>:<id>`, so that a test can find them
 
 
 @dataclass
@@ -73,7 +90,73 @@ def closest_approach(rows: list[TrajectoryRow], route: Track) -> list[float]:
     return out
 
 
-def plot(trajectory: Path, out: Path, truth: Path | None = None, route: Path | None = None) -> Path:
+def _page(x: float, y: float) -> tuple[float, float]:
+    """World (x forward, y left) to the top-down page: x up, y to the left."""
+    return (-y, x)
+
+
+def _outline(area: Polygon) -> list[list[tuple[float, float]]]:
+    rings = [area.exterior, *area.interiors]
+    return [[_page(x, y) for x, y in ring.coords] for ring in rings]
+
+
+def draw_map(top: Axes, side: Axes, worldmap: WorldMap) -> None:
+    """The map under the tracks: fence, obstacles and pads top-down; floor and ceiling in the height panel."""
+    from matplotlib.patches import Polygon as Patch
+
+    fence = worldmap.fence
+    for k, ring in enumerate(_outline(fence.area)):
+        top.add_patch(
+            Patch(
+                ring,
+                closed=True,
+                fill=False,
+                edgecolor="k",
+                lw=2.0 if fence.walls else 1.2,
+                ls="-" if fence.walls else "--",
+                label="fence (walls)" if fence.walls and k == 0 else "fence" if k == 0 else None,
+                gid=f"{MAP_GID}:fence:{worldmap.name}",
+            )
+        )
+    for k, ob in enumerate(worldmap.obstacles):
+        top.add_patch(
+            Patch(
+                _outline(ob.area)[0],
+                closed=True,
+                facecolor="tab:red",
+                edgecolor="darkred",
+                alpha=0.35,
+                label="obstacle" if k == 0 else None,
+                gid=f"{MAP_GID}:obstacle:{ob.id}",
+            )
+        )
+        cx, cy = _page(ob.area.centroid.x, ob.area.centroid.y)
+        top.annotate(f"{ob.id}\n{ob.bottom:g}-{ob.top:g} m", (cx, cy), fontsize=7, ha="center", va="center")
+    for k, pad in enumerate(worldmap.pads):
+        px, py = _page(pad.x, pad.y)
+        top.plot(
+            [px],
+            [py],
+            "s",
+            color="tab:green",
+            ms=8,
+            label="pad" if k == 0 else None,
+            gid=f"{MAP_GID}:pad:{pad.id}",
+        )
+        top.annotate(f"m{pad.mid}", (px, py), fontsize=7, xytext=(4, 4), textcoords="offset points")
+    side.axhline(
+        fence.ceiling, color="k", lw=1, ls="--", label="ceiling", gid=f"{MAP_GID}:ceiling:{worldmap.name}"
+    )
+    side.axhline(fence.floor, color="k", lw=1, ls=":", label="floor", gid=f"{MAP_GID}:floor:{worldmap.name}")
+
+
+def draw(
+    trajectories: list[Path],
+    truth: Path | None = None,
+    route: Path | None = None,
+    worldmap: WorldMap | None = None,
+) -> Figure:
+    """The figure: the tracks top-down and their heights over time (and the route's deviations)."""
     try:
         import matplotlib
     except ImportError:
@@ -81,18 +164,27 @@ def plot(trajectory: Path, out: Path, truth: Path | None = None, route: Path | N
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = load_trajectory(trajectory)
-    if not rows:
-        raise ValueError(f"{trajectory}: no points to plot")
-    t0 = rows[0].t
+    tracks: list[tuple[Path, list[TrajectoryRow]]] = []
+    for trajectory in trajectories:
+        rows = load_trajectory(trajectory)
+        if not rows:
+            raise ValueError(f"{trajectory}: no points to plot")
+        tracks.append((trajectory, rows))
+    t0 = min(rows[0].t for _, rows in tracks)
     rt = read_xy_csv(route) if route is not None else None
     if rt is None:
         fig, (top, side) = plt.subplots(1, 2, figsize=(11, 5), gridspec_kw={"width_ratios": [1, 1.3]})
     else:
         fig, (top, side, dev) = plt.subplots(1, 3, figsize=(15, 5), gridspec_kw={"width_ratios": [1, 1.3, 1]})
-    # Top-down as seen from above: x (forward) up the page, y (left) to the left.
-    top.plot([-r.y for r in rows], [r.x for r in rows], "b-", lw=1.5, label="twin")
-    side.plot([r.t - t0 for r in rows], [r.z for r in rows], "b-", lw=1.5, label="twin")
+    if worldmap is not None:
+        draw_map(top, side, worldmap)
+    several = len(tracks) > 1
+    for trajectory, rows in tracks:
+        label = f"twin {trajectory.stem}" if several else "twin"
+        (line,) = top.plot([-r.y for r in rows], [r.x for r in rows], "-", lw=1.5, label=label)
+        side.plot(
+            [r.t - t0 for r in rows], [r.z for r in rows], "-", lw=1.5, color=line.get_color(), label=label
+        )
     if truth is not None:
         tr = read_xy_csv(truth)
         top.plot([-v for v in tr.y], tr.x, "k-", lw=1, alpha=0.7, label="truth")
@@ -103,7 +195,7 @@ def plot(trajectory: Path, out: Path, truth: Path | None = None, route: Path | N
         for x, y, label in zip(rt.x, rt.y, rt.labels):
             if label:
                 top.annotate(label, (-y, x), fontsize=7, xytext=(3, 3), textcoords="offset points")
-        misses = closest_approach(rows, rt)
+        misses = closest_approach(tracks[0][1], rt)
         dev.bar(range(len(misses)), misses, color="tab:orange")
         dev.set_xticks(
             range(len(misses)),
@@ -118,15 +210,29 @@ def plot(trajectory: Path, out: Path, truth: Path | None = None, route: Path | N
     top.set_xlabel("-y (m, right)")
     top.set_ylabel("x (m, forward)")
     top.set_aspect("equal", adjustable="datalim")
-    top.set_title("top-down")
+    top.autoscale_view()
+    top.set_title("top-down" + (f" on map {worldmap.name}" if worldmap is not None else ""))
     side.set_xlabel("t (s since the first point)")
     side.set_ylabel("z (m)")
     side.set_title("height")
     for ax in (top, side):
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)
-    fig.suptitle(trajectory.name, fontsize=9)
+    fig.suptitle(", ".join(t.name for t in trajectories), fontsize=9)
     fig.tight_layout()
+    return fig
+
+
+def plot(
+    trajectories: list[Path],
+    out: Path,
+    truth: Path | None = None,
+    route: Path | None = None,
+    worldmap: WorldMap | None = None,
+) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig = draw(trajectories, truth, route, worldmap)
     fig.savefig(out, dpi=100)
     plt.close(fig)
     return out
@@ -134,15 +240,17 @@ def plot(trajectory: Path, out: Path, truth: Path | None = None, route: Path | N
 
 def _main() -> int:
     parser = argparse.ArgumentParser(prog="tello-plot", description=__doc__.splitlines()[0])
-    parser.add_argument("trajectory", type=Path, help="twin trajectory CSV")
+    parser.add_argument("trajectory", type=Path, nargs="+", help="twin trajectory CSV (one per drone)")
     parser.add_argument("--truth", type=Path, help="CSV with the true path (x, y[, z, t])")
     parser.add_argument("--route", type=Path, help="RRN route CSV (or any CSV with x, y)")
+    parser.add_argument("--map", help="GeoJSON map (docs/map.md) to draw under the tracks")
     parser.add_argument("-o", "--out", type=Path, help="PNG to write (default: next to the trajectory)")
     args = parser.parse_args()
-    out = args.out or args.trajectory.with_suffix(".png")
+    out = args.out or args.trajectory[0].with_suffix(".png")
     try:
-        plot(args.trajectory, out, args.truth, args.route)
-    except (RecordingFileError, ValueError) as exc:
+        worldmap = load_optional_map(args.map)
+        plot(args.trajectory, out, args.truth, args.route, worldmap)
+    except (RecordingFileError, ValueError, ConfigError) as exc:
         fail(str(exc))
     print(f"wrote {out}")
     return 0

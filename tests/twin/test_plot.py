@@ -3,6 +3,7 @@ import sys
 from pathlib import Path
 
 from common.models import FlightState
+from common.worldmap import load_map
 from services.twin.plot import Track, closest_approach
 from services.twin.recording import Recorder, TrajectoryRow
 from tests.support import ROOT
@@ -84,3 +85,47 @@ def test_closest_approach_per_route_point():
         x=[0.0, 1.0, 2.0], y=[0.0, 0.3, 0.0], z=[0.8, float("nan"), 0.4], t=[0.0] * 3, labels=[""] * 3
     )
     assert [round(d, 3) for d in closest_approach(rows, route)] == [0.0, 0.3, 0.4]
+
+
+def test_plot_with_a_map_draws_fence_obstacles_and_pads_under_several_tracks(tmp_path: Path):
+    from services.twin.plot import MAP_GID, draw
+
+    first = trajectory(tmp_path / "a")
+    second = trajectory(tmp_path / "b")
+    worldmap = load_map(ROOT / "deploy" / "room.geojson")
+    fig = draw([first, second], worldmap=worldmap)
+    top, side = fig.axes
+    gids = {
+        a.get_gid()
+        for ax in (top, side)
+        for a in ax.get_children()
+        if (a.get_gid() or "").startswith(MAP_GID)
+    }
+    assert gids == {
+        "map:fence:room",
+        "map:obstacle:pillar",
+        "map:obstacle:table",
+        "map:pad:pad-1",
+        "map:ceiling:room",
+        "map:floor:room",
+    }
+    pillar = next(p for p in top.patches if p.get_gid() == "map:obstacle:pillar")
+    # top-down: x forward up the page, y left to the left; the pillar is a 0.6 m box at (2.5, 0)
+    corners = {(round(float(x), 2), round(float(y), 2)) for x, y in pillar.get_xy()}
+    assert corners == {(-0.3, 2.2), (0.3, 2.2), (0.3, 2.8), (-0.3, 2.8)}
+    assert sum(1 for line in top.get_lines() if (line.get_label() or "").startswith("twin ")) == 2
+    assert top.get_title() == "top-down on map room"
+
+
+def test_plot_command_with_a_map_writes_the_png_and_a_bad_map_is_one_line(tmp_path: Path):
+    traj = trajectory(tmp_path)
+    out = tmp_path / "map.png"
+    done = run_plot(str(traj), "--map", str(ROOT / "deploy" / "room.geojson"), "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = tmp_path / "bad.geojson"
+    bad.write_text('{"type": "FeatureCollection", "features": []}')
+    done = run_plot(str(traj), "--map", str(bad), "-o", str(tmp_path / "bad.png"))
+    assert done.returncode == 2
+    assert "needs exactly one feature of kind 'fence'" in done.stderr and done.stderr.count("\n") == 1
+    assert not (tmp_path / "bad.png").exists()
