@@ -9,6 +9,7 @@ service reads its own section of. Every process goes through the test's
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -137,7 +138,8 @@ class Stack:
             self.probe(i)
         proc = self.service("sim", *extra)
         for i in self.ids:
-            wait_until(lambda i=i: self.probe(i).truth.last(), 15.0, what=f"sim truth of drone {i}")
+            truth = self.probe(i).truth
+            wait_until(truth.last, 15.0, what=f"sim truth of drone {i}")
         return proc
 
     def start_driver(self, *flags: str, config: dict[str, object] | None = None) -> Proc:
@@ -155,11 +157,7 @@ class Stack:
             self.probe(i)
         proc = self.service("driver", *args, ids=ids)
         for i in ids:
-            wait_until(
-                lambda i=i: (s := self.status(i)) is not None and s.link == "up",
-                15.0,
-                what=f"driver link up for drone {i}",
-            )
+            wait_until(functools.partial(self._link_up, i), 15.0, what=f"driver link up for drone {i}")
         return proc
 
     @property
@@ -175,6 +173,10 @@ class Stack:
 
     def fault(self, faults: SimFaults, drone: str = "1") -> None:
         self.probe(drone).fault(faults)
+
+    def _link_up(self, drone: str) -> bool:
+        status = self.status(drone)
+        return status is not None and status.link == "up"
 
     def status(self, drone: str = "1") -> DriverStatus | None:
         return self.probe(drone).status()
