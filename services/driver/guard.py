@@ -12,8 +12,9 @@ and executes what comes back through the drone's safety core. Rules:
   `lookahead_s`, or closer than `separation_m` to a drone it converges on,
   is answered with a hover (`rc 0 0 0 0`, a `guard` event);
 - on every check (`check_s`): a flying drone under `rc` is held the same
-  way, and a drone found outside the fence hovers (`stop`), then lands
-  after `outside_hover_s` (PX4's geofence action);
+  way, and a drone found outside the fence (its sides or ceiling; below the
+  floor is the ground) hovers (`stop`), then lands after `outside_hover_s`
+  (PX4's geofence action);
 - without a fresh twin pose (none, stale, or older than `pose_max_age_s`)
   a command that moves the drone follows `stale_policy`: `refuse` it, or
   `warn` (pass it, with a `guard` event). Never a silent pass.
@@ -155,7 +156,10 @@ class Guard:
                 if seen is not None:
                     seen.outside_since, seen.landing = None, False
                 continue
-            outside = self.worldmap.fence_margin(_xyz(seen.pose))
+            x, y, z = _xyz(seen.pose)
+            # Not the floor: a twin a few mm under it is a drone on the ground, taking off or landing,
+            # and a `stop` then would abort the takeoff or the landing (bench/guard.py saw both).
+            outside = self.worldmap.fence_margin((x, y, max(z, self.worldmap.fence.floor)))
             if outside < 0.0:
                 out += self._outside(drone_id, seen, -outside, now)
                 continue

@@ -100,6 +100,19 @@ def test_a_drone_outside_the_fence_hovers_then_lands() -> None:
     assert guard.tick(2.5, {"1": True}) == []  # one landing, not one per check
 
 
+def test_a_drone_taking_off_or_landing_a_little_under_the_floor_is_not_outside_the_fence() -> None:
+    # The twin's height of a drone on the ground is noisy around 0 (the room's floor): once the
+    # driver counts it as flying (a takeoff sent), a `stop` for "outside the fence" aborted the takeoff.
+    guard = Guard(ROOM)
+    on_the_ground = pose("1", 0.0, 0.0, z=-0.004)
+    guard.on_pose(on_the_ground.model_copy(update={"flight_state": FlightState.STANDBY}), now=0.0)
+    assert guard.tick(0.0, {"1": True}) == []
+    guard.on_pose(on_the_ground.model_copy(update={"flight_state": FlightState.LANDING}), now=1.0)
+    assert guard.tick(1.0, {"1": True}) == []
+    guard.on_pose(pose("1", 0.0, 0.0, z=2.6), now=2.0)  # the ceiling (2.5 m) still counts
+    assert [(c.cmd, n.action) for _, c, n in guard.tick(2.0, {"1": True})] == [("stop", "hover")]
+
+
 def test_two_drones_converging_under_rc_are_stopped() -> None:
     guard = Guard(ROOM)
     guard.on_pose(pose("1", 0.0, 1.0), now=0.0)
