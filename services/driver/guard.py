@@ -12,12 +12,14 @@ and executes what comes back through the drone's safety core. Rules:
   `lookahead_s`, or closer than `separation_m` to a drone it converges on,
   is answered with a hover (`rc 0 0 0 0`, a `guard` event);
 - on every check (`check_s`): a flying drone under `rc` is held the same
-  way, and a drone found outside the fence (its sides or ceiling; below the
+  way (and, under `stale_policy` `refuse`, when its pose has gone stale), and a drone found outside the fence (its sides or ceiling; below the
   floor is the ground) hovers (`stop`), then lands after `outside_hover_s`
   (PX4's geofence action);
 - without a fresh twin pose (none, stale, or older than `pose_max_age_s`)
-  a command that moves the drone follows `stale_policy`: `refuse` it, or
-  `warn` (pass it, with a `guard` event). Never a silent pass.
+  a command that moves the drone follows `stale_policy`: `refuse` it (an
+  `rc` is answered with a hover instead, since a refused one would leave
+  the last stick in force), or `warn` (pass it, with a `guard` event).
+  Never a silent pass.
 
 Commands that do not move the drone (`land`, `stop`, `emergency`, reads,
 `speed`, turns) always pass: the guard never stands between a pilot and
@@ -128,6 +130,14 @@ class Guard:
         text = command.sdk_text()
         if seen is None:
             why = f"no fresh twin pose of drone {drone_id}"
+            if self.params.stale_policy == "refuse" and name == "rc":
+                # Refused, an rc would leave the drone's last stick in force, flown blind (bench/guard.py
+                # saw drones fly on into each other that way): hold it instead.
+                self._rc(drone_id, None)
+                event = self._event(
+                    drone_id, cmd=text, action="hover", reason=f"rc: {why} (stale_policy refuse)"
+                )
+                return Verdict(HOVER, events=(event,))
             if self.params.stale_policy == "refuse":
                 return Verdict(None, f"guard: {why} (stale_policy refuse)")
             event = self._event(drone_id, cmd=text, reason=f"{why}: passed unchecked (stale_policy warn)")
@@ -152,6 +162,16 @@ class Guard:
         out: list[tuple[str, Command, Event]] = []
         for drone_id, airborne in flying.items():
             seen = self._fresh(drone_id, now)
+            blind = self.seen.get(drone_id) if seen is None else None
+            if airborne and blind is not None and blind.rc is not None:
+                # its pose went stale under a non-zero stick: flown blind, so held as a stale rc is
+                blind.rc = None
+                reason = (
+                    f"rc: no fresh twin pose of drone {drone_id} (stale_policy {self.params.stale_policy})"
+                )
+                if self.params.stale_policy == "refuse":
+                    out.append((drone_id, HOVER, self._event(drone_id, action="hover", reason=reason)))
+                continue
             if seen is None or not airborne:
                 if seen is not None:
                     seen.outside_since, seen.landing = None, False

@@ -67,6 +67,30 @@ def test_without_a_fresh_pose_the_policy_refuses_or_warns() -> None:
     )
 
 
+def test_rc_without_a_fresh_pose_is_answered_with_a_hover_not_left_to_the_last_stick() -> None:
+    guard = Guard(ROOM)
+    guard.on_pose(pose("1", 0.0, 0.0), now=0.0)
+    assert guard.check("1", cmd("rc 0 50 0 0"), 0.1).command == cmd("rc 0 50 0 0")
+    verdict = guard.check("1", cmd("rc 0 60 0 0"), 0.9)  # the pose is older than pose_max_age_s
+    assert verdict.command is not None and verdict.command.sdk_text() == "rc 0 0 0 0"
+    assert [(e.type, e.action) for e in verdict.events] == [("guard", "hover")]
+    assert "no fresh twin pose" in (verdict.events[0].reason or "")
+
+
+def test_a_drone_under_rc_whose_pose_goes_stale_is_held_once_by_the_periodic_check() -> None:
+    guard = Guard(ROOM)
+    guard.on_pose(pose("1", 0.0, 0.0), now=0.0)
+    assert guard.check("1", cmd("rc 0 50 0 0"), 0.1).command == cmd("rc 0 50 0 0")
+    assert guard.tick(0.2, {"1": True}) == []  # fresh and clear: it flies on
+    held = guard.tick(1.0, {"1": True})  # no pose since 0.0: older than pose_max_age_s
+    assert [(i, c.sdk_text(), n.action) for i, c, n in held] == [("1", "rc 0 0 0 0", "hover")]
+    assert guard.tick(2.0, {"1": True}) == []  # once, not on every check
+    warn = Guard(ROOM, GuardParams(stale_policy="warn"))
+    warn.on_pose(pose("1", 0.0, 0.0), now=0.0)
+    warn.check("1", cmd("rc 0 50 0 0"), 0.1)
+    assert warn.tick(1.0, {"1": True}) == []  # "warn" lets it fly on, as it passes stale commands
+
+
 def test_rc_toward_the_fence_is_answered_with_a_hover() -> None:
     guard = Guard(ROOM)
     guard.on_pose(pose("1", 0.0, 2.3), now=0.0)  # 0.7 m from the wall at y = 3
