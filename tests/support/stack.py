@@ -9,7 +9,6 @@ service reads its own section of. Every process goes through the test's
 
 from __future__ import annotations
 
-import functools
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -19,7 +18,7 @@ import zenoh
 
 from common.models import DriverStatus, Event, SimFaults, SimTruth
 from deploy.wiring import Layout, service_argv
-from tests.support.net import private_loopback_base
+from tests.support.net import free_tcp_port, private_loopback_base
 from tests.support.probe import Probe
 from tests.support.processes import Proc, Processes
 from tests.support.wait import wait_until
@@ -48,6 +47,12 @@ def write_config(path: Path, sections: dict[str, dict[str, object]]) -> Path:
     return path
 
 
+def start_wired(procs: Processes, name: str, layout: Layout, zenoh: str, *extra: str) -> Proc:
+    """One service of the stack, started with the command line run_all.sh gives it, plus `extra` flags
+    (later flags win); for a test whose services each open their own Zenoh client config."""
+    return procs.start(name, *service_argv(name, layout, zenoh)[1:], *extra)
+
+
 @dataclass
 class Stack:
     """Router endpoint, stack config and the service processes for drones `ids`, with a probe per drone."""
@@ -60,6 +65,8 @@ class Stack:
     session: zenoh.Session | None = None  # the test's own session, for the probes
     sim_base: str = field(default_factory=private_loopback_base)
     local_base: str = field(default_factory=private_loopback_base)
+    drone_ips: Sequence[str] = ()  # station mode: one address per drone instead of the sim_base scheme
+    viz_port: int = field(default_factory=free_tcp_port)  # never the Foxglove default a user's viewer has
     running: dict[str, Proc] = field(default_factory=dict)
     driver: Proc | None = None  # the driver started last
     probes: dict[str, Probe] = field(default_factory=dict)
@@ -84,10 +91,13 @@ class Stack:
         config: dict[str, dict[str, object]] | None = None,
         session: zenoh.Session | None = None,
         tmp: Path | None = None,
+        drone_ips: Sequence[str] = (),
     ) -> Stack:
-        """A stack on `endpoint` for drones `ids` with `config`'s sections; `services` started in order."""
+        """A stack on `endpoint` for drones `ids` with `config`'s sections; `services` started in order.
+
+        `drone_ips` puts it in station mode: sim and driver meet at one address per drone."""
         where = tmp or procs.log_dir / f"stack-{len(procs.procs)}"
-        stack = cls(procs, endpoint, where, config or {}, list(ids), session)
+        stack = cls(procs, endpoint, where, config or {}, list(ids), session, drone_ips=drone_ips)
         for name in services:
             stack.service(name)
         return stack
@@ -101,6 +111,8 @@ class Stack:
             ids=list(ids),
             sim_ip=self.sim_base,
             local_ip=self.local_base,
+            drone_ips=self.drone_ips,
+            viz_port=self.viz_port,
             record_dir=self.record_dir,
             log_dir=self.tmp,
             config=str(self.config),
@@ -108,9 +120,9 @@ class Stack:
 
     def service(self, name: str, *extra: str, ids: Sequence[str] | None = None) -> Proc:
         """Start one service as run_all.sh does, plus `extra` flags (later flags win)."""
-        argv = service_argv(name, self.layout(ids or self.ids), self.endpoint)
         dirs = {"twin": ["--record-dir", str(self.record_dir)], "rrn": ["--routes-dir", str(self.routes_dir)]}
-        proc = self.procs.start(name, *argv[1:], *dirs.get(name, []), *extra)
+        layout = self.layout(ids or self.ids)
+        proc = start_wired(self.procs, name, layout, self.endpoint, *dirs.get(name, []), *extra)
         self.running[name] = proc
         return proc
 
@@ -138,8 +150,7 @@ class Stack:
             self.probe(i)
         proc = self.service("sim", *extra)
         for i in self.ids:
-            truth = self.probe(i).truth
-            wait_until(truth.last, 15.0, what=f"sim truth of drone {i}")
+            wait_until(self.probe(i).truth.last, 15.0, what=f"sim truth of drone {i}")
         return proc
 
     def start_driver(self, *flags: str, config: dict[str, object] | None = None) -> Proc:
@@ -157,7 +168,7 @@ class Stack:
             self.probe(i)
         proc = self.service("driver", *args, ids=ids)
         for i in ids:
-            wait_until(functools.partial(self._link_up, i), 15.0, what=f"driver link up for drone {i}")
+            wait_until(self.probe(i).link_up, 15.0, what=f"driver link up for drone {i}")
         return proc
 
     @property
@@ -173,10 +184,6 @@ class Stack:
 
     def fault(self, faults: SimFaults, drone: str = "1") -> None:
         self.probe(drone).fault(faults)
-
-    def _link_up(self, drone: str) -> bool:
-        status = self.status(drone)
-        return status is not None and status.link == "up"
 
     def status(self, drone: str = "1") -> DriverStatus | None:
         return self.probe(drone).status()

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Sequence
 from typing import Generic, TypeVar
 
 import zenoh
 from pydantic import BaseModel
 
-from common import codec
+from common import codec, keys
 from tests.support.wait import wait_until
 
 M = TypeVar("M", bound=BaseModel)
@@ -64,6 +65,27 @@ class Collector(Generic[M]):
         self._sub.undeclare()
 
 
+class Inbox:
+    """Subscribes to a key and keeps every payload as it came, undecoded."""
+
+    def __init__(self, session: zenoh.Session, key: str):
+        self.payloads: list[bytes] = []
+        self._lock = threading.Lock()
+        self._sub = session.declare_subscriber(key, self._on)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        with self._lock:
+            self.payloads.append(sample.payload.to_bytes())
+
+    def wait_for(self, *payloads: bytes, timeout: float = 5.0) -> list[bytes]:
+        """Every payload received, once all of `payloads` have arrived (in any order: puts of
+        different sessions are not ordered) and a little more time for anything else."""
+        wait_until(lambda: all(p in self.payloads for p in payloads), timeout, what=f"{payloads!r}")
+        time.sleep(0.2)
+        with self._lock:
+            return sorted(self.payloads)
+
+
 def get_one(session: zenoh.Session, selector: str, model: type[M], timeout: float = 3.0) -> list[M]:
     """z_get `selector` and decode every OK reply into `model`."""
     out: list[M] = []
@@ -71,3 +93,14 @@ def get_one(session: zenoh.Session, selector: str, model: type[M], timeout: floa
         if reply.ok is not None:
             out.append(codec.decode(reply.ok.payload.to_bytes(), model))
     return out
+
+
+def wait_alive(session: zenoh.Session, drone_ids: Sequence[str], service: str, timeout: float = 30.0) -> None:
+    """Wait until every drone's `tello/<id>/alive/<service>` liveliness token is up."""
+    wanted = {keys.alive(i, service) for i in drone_ids}
+
+    def all_up() -> bool:
+        replies = session.liveliness().get(keys.alive(keys.ANY, service), timeout=2.0)
+        return wanted <= {str(r.ok.key_expr) for r in replies if r.ok}
+
+    wait_until(all_up, timeout, interval=0.2, what=f"{service} tokens of {len(wanted)} drone(s)")
