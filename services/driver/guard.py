@@ -176,10 +176,8 @@ class Guard:
                 if seen is not None:
                     seen.outside_since, seen.landing = None, False
                 continue
-            x, y, z = _xyz(seen.pose)
-            # Not the floor: a twin a few mm under it is a drone on the ground, taking off or landing,
-            # and a `stop` then would abort the takeoff or the landing (bench/guard.py saw both).
-            outside = self.worldmap.fence_margin((x, y, max(z, self.worldmap.fence.floor)))
+            # the floor is where flights start and end; the paths a command plans are kept above it
+            outside = self.worldmap.fence_margin(_xyz(seen.pose), floor=False)
             if outside < 0.0:
                 out += self._outside(drone_id, seen, -outside, now)
                 continue
