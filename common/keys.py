@@ -83,6 +83,11 @@ def rrn_status(drone_id: str) -> str:
     return _key(drone_id, "rrn", "status")
 
 
+def rrn_route(drone_id: str) -> str:
+    """The route rrn is repeating or recording, with its validation radius (common.models.RrnRoute)."""
+    return _key(drone_id, "rrn", "route")
+
+
 def rrn_routes(drone_id: str) -> str:
     return _key(drone_id, "rrn", "routes")
 
@@ -141,6 +146,14 @@ def parse(key: str) -> ParsedKey:
 def drone_id_of(key: str) -> str:
     """The id chunk of a concrete `tello/<id>/...` key."""
     return parse(key).drone_id
+
+
+def served_id(key: str) -> str:
+    """The id chunk of a `tello/<id>/...` key without validating it ("" for another key): for the
+    hot path that looks a sample up among the ids a service serves, where an id that is not valid is
+    not found either."""
+    root, _, rest = key.partition("/")
+    return rest.partition("/")[0] if root == ROOT else ""
 
 
 def fleet() -> str:

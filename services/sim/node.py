@@ -7,6 +7,7 @@ usual; truth and faults start when it appears.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import queue
 import threading
@@ -22,12 +23,15 @@ from common.models import SimFaults, SimTruth
 from common.pads import PadLayout
 from common.service import BackgroundSession
 from common.session import msgpack_publisher
-from services.sim.camera import Cameras
+from services.sim.camera import CameraParams, Cameras
 from services.sim.config import SimConfig
+from services.sim.scene import room_of, scenery_of
 from services.sim.udp import SimBindError, UdpServer
 from services.sim.world import World
 
 log = logging.getLogger(__name__)
+
+TRUTH_DROP_WAIT_US = 0
 
 
 def decode_faults(payload: bytes) -> SimFaults:
@@ -90,7 +94,17 @@ class SimNode:
         self._faults: queue.SimpleQueue[tuple[int, SimFaults]] = queue.SimpleQueue()
         self._publishers: list[zenoh.Publisher] = []
         self._declared: list[zenoh.Subscriber | zenoh.LivelinessToken] = []
-        self._bg = BackgroundSession(zenoh_arg, "sim", on_open=self._declare, on_close=self._undeclare)
+        # A truth put into a full queue is dropped at once: Zenoh's default wait (1 ms per put) stalls
+        # the UDP loop of a large fleet for longer than a state period, and then every drone's state.
+        self._bg = BackgroundSession(
+            zenoh_arg, "sim", on_open=self._declare, on_close=self._undeclare, drop_wait_us=TRUTH_DROP_WAIT_US
+        )
+
+    def _camera_params(self) -> CameraParams:
+        params = self.cfg.camera_params()
+        if self.worldmap is None:
+            return params
+        return dataclasses.replace(params, room=room_of(self.worldmap), scenery=scenery_of(self.worldmap))
 
     def run(self, stop: threading.Event) -> None:
         """Fly and answer on UDP until `stop` is set; Zenoh joins in whenever a router answers."""
@@ -101,7 +115,7 @@ class SimNode:
             self.cfg.physics_hz,
             self.cfg.state_hz,
             edge=self,
-            cameras=Cameras(self.ids, self.cfg.camera_params()),
+            cameras=Cameras(self.ids, self._camera_params()),
             interfaces=self.cfg.interface,
         )
         try:

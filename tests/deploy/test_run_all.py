@@ -17,6 +17,7 @@ import zenoh
 from common.models import SimTruth
 from deploy.run_all import Options, build_specs, parse_args
 from deploy.supervisor import RestartBudget, Spec, Supervisor, port_in_use
+from deploy.wiring import SERVICES
 from tests.support import ROOT, Collector, client_config, free_tcp_port, wait_for_port, wait_until
 from tests.support.run_all import RunAll, alive
 
@@ -164,10 +165,7 @@ def opts(**changes: object) -> Options:
 
 
 def test_every_service_serves_all_drones_with_the_stack_config():
-    zenoh_for = {
-        n: "tcp/127.0.0.1:7500"
-        for n in ("sim", "driver", "twin", "rrn", "mission", "viz", "recorder", "teleop")
-    }
+    zenoh_for = {n: "tcp/127.0.0.1:7500" for n in (*SERVICES, "teleop")}
     router, services, teleop = build_specs(opts(), zenoh_for, "deploy/router.json5")
     assert router.argv[-2:] == ["--listen", "tcp/127.0.0.1:7500"]
     for spec in services:
@@ -182,7 +180,7 @@ def test_every_service_serves_all_drones_with_the_stack_config():
 
 
 def test_real_mode_has_no_simulator_and_a_real_driver():
-    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "mission", "viz", "recorder", "teleop")}
+    zenoh_for = {n: "e" for n in (*SERVICES, "teleop")}
     _, services, _ = build_specs(opts(real=True, headless=True), zenoh_for, "r")
     assert "sim" not in [s.name for s in services]
     for spec in services:
@@ -191,7 +189,7 @@ def test_real_mode_has_no_simulator_and_a_real_driver():
 
 
 def test_real_fleet_gives_the_driver_one_interface_per_drone():
-    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "mission", "viz", "recorder", "teleop")}
+    zenoh_for = {n: "e" for n in (*SERVICES, "teleop")}
     o = parse_args(["--real", "--headless", "--interface", "wlan1", "wlan2", "wlan3"])
     assert o.drones == 3
     _, services, _ = build_specs(o, zenoh_for, "r")
@@ -217,7 +215,7 @@ def test_run_all_refuses_interfaces_it_cannot_use(
 
 
 def test_the_viewer_and_the_recorder_start_unless_turned_off():
-    zenoh_for = {n: "e" for n in ("sim", "driver", "twin", "rrn", "mission", "viz", "recorder", "teleop")}
+    zenoh_for = {n: "e" for n in (*SERVICES, "teleop")}
     _, services, _ = build_specs(opts(headless=True, viz_port=9000), zenoh_for, "r")
     by_name = {s.name: s.argv for s in services}
     assert by_name["viz"][by_name["viz"].index("--viz-port") + 1] == "9000"
@@ -251,3 +249,13 @@ def test_a_crashing_process_is_restarted_within_budget_and_a_refusing_one_is_not
     assert "giving up after 2 restarts" in text
     assert "refuse refused to start (bad flags or config, not restarted): error: bad config field x" in text
     assert (tmp_path / "crash.log").read_text().count("=====") == 3
+
+
+def test_a_map_goes_to_every_service_that_reads_one_and_to_no_other(tmp_path: Path):
+    room = tmp_path / "room.geojson"
+    zenoh_for = {n: "e" for n in (*SERVICES, "teleop")}
+    _, services, _ = build_specs(opts(headless=True, map=str(room)), zenoh_for, "r")
+    given = {s.name for s in services if "--map" in s.argv and s.argv[s.argv.index("--map") + 1] == str(room)}
+    assert given == {"sim", "driver", "twin", "viz"}
+    _, services, _ = build_specs(opts(headless=True), zenoh_for, "r")
+    assert not any("--map" in s.argv for s in services)
