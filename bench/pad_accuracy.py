@@ -10,12 +10,13 @@ sim's default pad noise and misses). Each seed flies every route twice:
 once with a twin that knows the layout and fuses each fix, once with
 today's twin without a layout, which gets the same frames and ignores their
 pad fields. Same seed, same flight: the truths of the two runs are checked
-to agree. Every figure is the mean over --seeds runs (seeds 0..N-1);
+to agree. Every figure is the mean over --seeds runs (seeds B..B+N-1, B the
+--seed-base, 0 unless given: a second set shows a change was not tuned to the first);
 `worst_*` is the worst, `p90_*` the 90th percentile, `final_errors_m` each
 seed's. The final error is after landing, in 3D. The goal (issue 15): a
 route's mean final error <= 3 cm; the table also counts the seeds within it.
 
-    python bench/pad_accuracy.py [--seeds 20]
+    python bench/pad_accuracy.py [--seeds 20] [--seed-base 0]
 """
 
 from __future__ import annotations
@@ -96,10 +97,10 @@ def fly_pair(route: list[routes.Step], pads: PadLayout, seed: int) -> Pair:
     )
 
 
-def run(seeds: int = 20) -> dict[str, object]:
+def run(seeds: int = 20, seed_base: int = 0) -> dict[str, object]:
     scored: dict[str, dict[str, object]] = {}
     for name, (route, points) in ROUTES.items():
-        pairs = [fly_pair(route, layout(points), seed) for seed in range(seeds)]
+        pairs = [fly_pair(route, layout(points), seed) for seed in range(seed_base, seed_base + seeds)]
 
         def mean(attr: str) -> float:
             return round(float(np.mean([getattr(p, attr) for p in pairs])), 4)
@@ -112,7 +113,7 @@ def run(seeds: int = 20) -> dict[str, object]:
             "max_error_m": mean("max_m"),
             "worst_final_error_m": round(max(p.final_m for p in pairs), 4),
             "p90_final_error_m": round(float(np.percentile([p.final_m for p in pairs], 90)), 4),
-            "final_errors_m": [round(p.final_m, 4) for p in pairs],  # per seed, 0..N-1
+            "final_errors_m": [round(p.final_m, 4) for p in pairs],  # per seed, in seed order
             "seeds_within_goal": sum(p.final_m <= GOAL_M for p in pairs),
             "no_pads_final_error_m": mean("base_final_m"),
             "no_pads_mean_error_m": mean("base_mean_m"),
@@ -122,7 +123,7 @@ def run(seeds: int = 20) -> dict[str, object]:
             "fix_frames_pct": round(mean("fix_share"), 1),
             "goal_met": mean("final_m") <= GOAL_M,
         }
-    return {"routes": scored, "seeds": seeds, "goal_final_error_m": GOAL_M}
+    return {"routes": scored, "seeds": seeds, "seed_base": seed_base, "goal_final_error_m": GOAL_M}
 
 
 def report(result: dict[str, object]) -> None:
@@ -146,7 +147,8 @@ def report(result: dict[str, object]) -> None:
         for name, r in table.items()
     ]
     reporting.print_table(
-        f"Twin error vs sim truth with pads and without, mean of {result['seeds']} seeds (m)",
+        f"Twin error vs sim truth with pads and without, mean of {result['seeds']} seeds from"
+        f" {result['seed_base']} (m)",
         [
             "route",
             "path",
@@ -168,11 +170,13 @@ def report(result: dict[str, object]) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=20, help="runs per route (seeds 0..N-1)")
+    parser.add_argument("--seeds", type=int, default=20, help="runs per route (seeds B..B+N-1)")
+    parser.add_argument("--seed-base", type=int, default=0, help="B, the first seed")
+    parser.add_argument("--out", default="pad_accuracy", help="results name: bench/results/<out>.json")
     args = parser.parse_args(argv)
-    result = run(args.seeds)
+    result = run(args.seeds, args.seed_base)
     report(result)
-    print(f"wrote {reporting.write_result('pad_accuracy', result)}")
+    print(f"wrote {reporting.write_result(args.out, result)}")
 
 
 if __name__ == "__main__":

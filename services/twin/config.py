@@ -45,9 +45,11 @@ class TwinConfig(Section):
     pad_sigma: float = Field(default=0.03, gt=0.0)  # m, 1-sigma of one fix's horizontal position
     pad_yaw_gain: float = Field(default=0.2, ge=0.0, le=1.0)  # share of a fix's heading error corrected
     pad_gate: float = Field(default=4.0, gt=0.0)  # sigmas: a fix missing by more widens the position variance
-    # The drift no reading shows (wind, the slow bias of the optical flow), estimated from pad fixes only.
-    drift_sigma: float = Field(default=0.03, ge=0.0)  # m/s, 1-sigma per axis
-    drift_tau_s: float = Field(default=20.0, gt=0.0)  # s, how long a drift lasts (its correlation time)
+    # What no reading shows, estimated from pad fixes only, per axis: a bias of the readings that holds over
+    # the flight (the optical flow over this floor, a steady wind), and a slowly wandering drift.
+    bias_sigma: float = Field(default=0.03, ge=0.0)  # m/s, 1-sigma of the bias
+    drift_sigma: float = Field(default=0.003, ge=0.0)  # m/s, 1-sigma of the wandering drift (the sim's)
+    drift_tau_s: float = Field(default=20.0, gt=0.0)  # s, how long the wandering drift lasts
 
     # Height filter (z, vz, baro bias): measurement and process noise, 1-sigma.
     h_sigma: float = Field(default=0.02, gt=0.0)  # m

@@ -157,11 +157,13 @@ class PoseEstimator:
         self._x = cfg.x
         self._y = cfg.y
         self._var_xy = 0.0  # per axis, of the position
-        # The unseen drift velocity (m/s, world) and its covariance with the position (the same on both axes).
+        # What the readings do not show (m/s, world, per axis): a bias that holds over the flight and a
+        # wandering drift. Their covariances with the position and each other are the same on both axes.
+        self._bias = (0.0, 0.0)
         self._drift = (0.0, 0.0)
-        self._drift_sigma = 0.0  # until the first fix: before it nothing can observe the drift
-        self._cov_xd = 0.0
-        self._var_d = 0.0
+        self._modelled = False  # until the first fix: before it nothing can observe bias or drift
+        self._cov_xb = self._cov_xd = self._cov_bd = 0.0
+        self._var_b = self._var_d = 0.0
         self._path_xy = 0.0
         self._distance = 0.0
         self._height = HeightFilter(cfg, cfg.z)
@@ -186,21 +188,33 @@ class PoseEstimator:
         return pad.to_world(PadPose(frame.pad_x / 100.0, frame.pad_y / 100.0, yaw_in_pad))
 
     def _predict_drift(self, dt: float) -> tuple[float, float]:
-        """Carry the unseen drift over dt (position, then the OU decay); the position change it makes."""
-        if self._drift_sigma <= 0.0 or dt <= 0.0:
+        """Carry bias and drift over dt (position, then the drift's OU decay); the position change they make.
+
+        Per axis the state is (position, bias, drift) with F = [[1, dt, dt], [0, 1, 0], [0, 0, a]]: the
+        bias holds, the drift's prediction decays towards zero with its correlation time while its
+        variance grows back to drift_sigma^2.
+        """
+        if not self._modelled or dt <= 0.0:
             return 0.0, 0.0
         a = math.exp(-dt / self._cfg.drift_tau_s)
-        dx, dy = self._drift[0] * dt, self._drift[1] * dt
-        self._var_xy += 2.0 * dt * self._cov_xd + dt * dt * self._var_d
-        self._cov_xd = a * (self._cov_xd + dt * self._var_d)
-        self._var_d = a * a * self._var_d + self._drift_sigma**2 * (1.0 - a * a)
+        dx = (self._bias[0] + self._drift[0]) * dt
+        dy = (self._bias[1] + self._drift[1]) * dt
+        pxb, pxd, pbb, pbd, pdd = self._cov_xb, self._cov_xd, self._var_b, self._cov_bd, self._var_d
+        row_b = pxb + dt * (pbb + pbd)  # (F P) row 0, columns b and d
+        row_d = pxd + dt * (pbd + pdd)
+        self._var_xy += dt * (pxb + pxd) + dt * (row_b + row_d)
+        self._cov_xb = row_b
+        self._cov_xd = a * row_d
+        self._cov_bd = a * pbd
+        self._var_d = a * a * pdd + self._cfg.drift_sigma**2 * (1.0 - a * a)
         self._drift = (a * self._drift[0], a * self._drift[1])
         return dx, dy
 
     def _fuse(self, fix: PadPose, t: float, yaw_w: float) -> None:
         cfg = self._cfg
-        if self._fix_t is None:
-            self._drift_sigma = cfg.drift_sigma
+        if not self._modelled:
+            self._modelled = True
+            self._var_b = cfg.bias_sigma**2
             self._var_d = cfg.drift_sigma**2
         r = cfg.pad_sigma**2
         # The scale error so far is part of what the fix corrects: into the variance, and its path starts again.
@@ -210,13 +224,18 @@ class PoseEstimator:
         miss2 = ix * ix + iy * iy
         if miss2 > cfg.pad_gate**2 * 2.0 * (var + r):
             var = max(var, miss2)  # the wind (or a fault) carried the drone further than the model allows
-        gain = var / (var + r)
-        gain_d = self._cov_xd / (var + r)
+        s = var + r
+        gain, gain_b, gain_d = var / s, self._cov_xb / s, self._cov_xd / s
         self._x += gain * ix
         self._y += gain * iy
+        self._bias = (self._bias[0] + gain_b * ix, self._bias[1] + gain_b * iy)
         self._drift = (self._drift[0] + gain_d * ix, self._drift[1] + gain_d * iy)
-        self._var_d -= gain_d * self._cov_xd
-        self._cov_xd *= 1.0 - gain
+        pxb, pxd = self._cov_xb, self._cov_xd
+        self._var_b -= gain_b * pxb
+        self._cov_bd -= gain_b * pxd
+        self._var_d -= gain_d * pxd
+        self._cov_xb = (1.0 - gain) * pxb
+        self._cov_xd = (1.0 - gain) * pxd
         self._var_xy = (1.0 - gain) * var
         if not math.isnan(fix.yaw):
             self._yaw_offset = wrap_deg(self._yaw_offset + cfg.pad_yaw_gain * wrap_deg(fix.yaw - yaw_w))

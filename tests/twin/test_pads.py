@@ -89,3 +89,18 @@ def test_a_fix_far_outside_what_the_filter_expects_is_taken_not_ignored():
     for k in range(100, 105):
         e = est.update(over_pad(frame(k / 10, k, h=80, tof=90), 1, 30, 0), True)
     assert e.x == pytest.approx(0.30, abs=0.02)
+
+
+def test_a_short_burst_of_off_fixes_is_not_read_as_a_velocity_once_the_pad_is_out_of_view():
+    # Hovering still over m1 (the readings say so, and the drone is there): 10 s of fixes at the pad's centre,
+    # then eight in a row 3 cm off (one view of the pad off for a moment), then the descent below the
+    # detection band, no fixes. Nothing moved the drone; the estimate must not start moving either.
+    est = PoseEstimator(TwinConfig(), LAYOUT)
+    for k in range(100):
+        est.update(over_pad(frame(k / 10, k, h=80, tof=90), 1, 0, 0), True)
+    for k in range(100, 108):
+        last_fix = est.update(over_pad(frame(k / 10, k, h=80, tof=90), 1, 3, 0), True)
+    for k in range(108, 128):
+        e = est.update(over_pad(frame(k / 10, k, h=20, tof=30), -1, -100, -100), True)
+    assert abs(e.x - last_fix.x) < 0.005  # no velocity made up from the burst and carried on for 2 s
+    assert abs(e.x) < 0.015  # and the burst was weighed against the 10 s of fixes before it
