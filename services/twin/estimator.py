@@ -9,11 +9,18 @@ filter over (z, vz, baro bias) that fuses h, tof (when valid), baro and vgz.
 A mission-pad fix (a frame whose `mid` names a pad of the layout) is an
 absolute position and heading: the pad's pose in the world plus the
 drone's pose in the pad's frame. From the first fix on, the horizontal estimate is
-a Kalman filter over position and the drift the readings cannot see (wind,
-a slowly wandering bias: an Ornstein-Uhlenbeck velocity per axis), so a
+a Kalman filter over position and two velocities the readings cannot see,
+per axis: a bias that holds over the flight (the optical flow over this
+floor, a steady wind: large, but it does not change) and a slowly
+wandering drift (an Ornstein-Uhlenbeck velocity, small, as the sim's). A
 run of fixes averages their noise down instead of following the last one,
-and the drift learnt while a pad is in view keeps being corrected after it
-leaves. A fix the filter finds implausible (far beyond its variance) means
+and what is learnt while a pad is in view keeps being corrected after it
+leaves. Only the wander may change quickly, and it is small, so a short
+burst of fixes off the same way (the noise of the sim's fixes is
+independent per detection, but a 1.7-sigma run of three happens) is not
+read as a velocity that then carries the estimate through a fix-less
+stretch; the wander's share of what is learnt decays with its correlation
+time. A fix the filter finds implausible (far beyond its variance) means
 the model was wrong, not the fix: the position variance is widened to the
 miss and the fix is taken almost whole. The heading takes a fixed share of
 each fix's yaw error (the drone's yaw drifts on a real Tello). Without a
