@@ -134,8 +134,7 @@ class IoLoop:
         """A payload on tello/<id>/cmd: admitted (or refused) and, when its slot is free, sent at once."""
         drone = self._drone_of(key)
         if drone is not None:
-            now = time.monotonic()
-            self._step(drone, lambda: guarded_submit(self.guard, drone.safety, drone.id, payload, now))
+            self._step(drone, lambda now: guarded_submit(self.guard, drone.safety, drone.id, payload, now))
             self._wake()
 
     def controller(self, key: str, present: bool) -> None:
@@ -143,8 +142,8 @@ class IoLoop:
         drone = self._drone_of(key)
         if drone is not None:
             name = key.rsplit("/", 1)[-1]
-            now = time.monotonic()
             with self.lock:  # one critical section: two callbacks never apply each other's sets late
+                now = time.monotonic()
                 if present:
                     drone.controllers.add(name)
                 else:
@@ -204,7 +203,7 @@ class IoLoop:
                         if is_cmd:
                             prompt = True
                             for reply in drone.link.replies():
-                                self._step(drone, lambda: drone.safety.on_reply(reply, time.monotonic()))
+                                self._step(drone, lambda now: drone.safety.on_reply(reply, now))
                         else:
                             heard.append(drone)
                             for datagram in drone.link.states():
@@ -213,11 +212,12 @@ class IoLoop:
                 if now >= next_tick or (heard and settled and now - last_tick >= SETTLED_TICK_S):
                     last_tick = now
                     with self.lock:
+                        at = time.monotonic()  # after the lock: a core's `now` is when its datagrams leave
                         for drone in self.drones.values():
-                            if actions := drone.safety.tick(now):
+                            if actions := drone.safety.tick(at):
                                 self._execute(drone, actions)
                         if self.guard is not None:
-                            for drone_id, actions in guard_tick(self.guard, self._safeties, now).items():
+                            for drone_id, actions in guard_tick(self.guard, self._safeties, at).items():
                                 self._execute(self.drones[drone_id], actions)
                     settled = not stopping and self._settled(self.drones.values())
                     next_tick = now + (IDLE_TICK_S if settled else tick_s)
@@ -234,7 +234,7 @@ class IoLoop:
                         "stopping: landing every flying drone first (at most %g s)", self.cfg.land_wait_s
                     )
                     for drone in self.drones.values():
-                        self._step(drone, lambda: drone.safety.begin_stop(now))
+                        self._step(drone, drone.safety.begin_stop)
                     next_tick = min(next_tick, now + tick_s)
                 if stopping and all(d.safety.stop_done(now) for d in self.drones.values()):
                     break
@@ -256,10 +256,15 @@ class IoLoop:
                 for s, fs in ((d.safety.sched, d.safety.fs) for d in drones)
             )
 
-    def _step(self, drone: Drone, step: Callable[[], list[Action]]) -> None:
-        # `step` runs here, under the lock, before the caller moves on.
+    def _step(self, drone: Drone, step: Callable[[float], list[Action]]) -> None:
+        """`step(now)` runs here, under the lock, before the caller moves on.
+
+        The clock is read after the lock is taken: a time read before waiting
+        for it would be older than the datagrams the core sends, and the
+        pacing, measured from that time, would let the next one out early.
+        """
         with self.lock:
-            if actions := step():
+            if actions := step(time.monotonic()):
                 self._execute(drone, actions)
 
     def _execute(self, drone: Drone, actions: list[Action]) -> None:
@@ -274,7 +279,6 @@ class IoLoop:
             self.edge.apply(drone, Effects(events=events))
 
     def _state(self, drone: Drone, data: bytes) -> None:
-        now = time.monotonic()
         try:
             fields = sdk.state_fields(data)
         except sdk.StateParseError as exc:
@@ -284,9 +288,9 @@ class IoLoop:
             return
         payload = frame_payload(drone.id, drone.seq, time.time(), fields)
         drone.seq += 1
-        with self.lock:
-            if actions := drone.safety.on_state(cast(int, fields["bat"]), cast(int, fields["h"]), now):
-                self._execute(drone, actions)
+        self._step(
+            drone, lambda at: drone.safety.on_state(cast(int, fields["bat"]), cast(int, fields["h"]), at)
+        )
         self.edge.apply(drone, Effects(state=payload))
 
     def _video(self, video: VideoLink) -> None:
@@ -324,7 +328,7 @@ class IoLoop:
                 "router lost: every controller counts as lost (hover, land after %g s)", self.cfg.grace_s
             )
         for drone in self.drones.values():
-            self._step(drone, lambda: drone.safety.set_router(up, now))
+            self._step(drone, lambda at: drone.safety.set_router(up, at))
         return True
 
     def status(self, drone: Drone) -> DriverStatus:
