@@ -20,6 +20,8 @@ clockwise positive, degrees, kept unwrapped inside and wrapped on output).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydantic import Field
 
@@ -141,7 +143,7 @@ class Physics:
             return
         if self._all_hover_still():
             # Nothing moves but what the drones do not know about: the rest of the step is a no-op.
-            self.acc = np.zeros((self.n, 3))
+            self.acc.fill(0.0)
             self.arrived[:] = False
             self.turned[:] = False
             self._step_disturbance(dt)
@@ -232,10 +234,10 @@ class Physics:
 
     def _all_hover_still(self) -> bool:
         """Every drone holds a zero stick command at rest above its floor, its yaw still."""
+        # Cheapest test first: a fleet that is not hovering fails it after one array test.
         return bool(
             (self.mode == VELOCITY).all()
-            and not self.cmd_body.any()
-            and not self.vel.any()
+            and not (self.vel.any() or self.cmd_body.any())
             and not (self.turning.any() or self.yaw_cmd.any() or self.yaw_rate_now.any())
             and (self.odo[:, 2] >= self.floor).all()
         )
@@ -248,18 +250,35 @@ class Physics:
 
     def _step_disturbance(self, dt: float) -> None:
         p = self.p
-        air = self._airborne()
         slow_drift = p.slow_drift_mps if p.noise else 0.0
         jitter = p.jitter_mps if p.noise else 0.0
+        # One draw for both kicks: the generator fills them in order, so the values are those of two draws.
+        draws = (slow_drift > 0.0) + (jitter > 0.0)
+        normals = self.rng.standard_normal((draws, self.n, 2)) if draws else None
         if slow_drift > 0.0:
+            assert normals is not None
             # Ornstein-Uhlenbeck: wanders slowly around zero with std slow_drift.
             a = dt / p.slow_drift_tau
-            kick = self.rng.standard_normal((self.n, 2)) * slow_drift * np.sqrt(2.0 * a)
-            self.drift_vel += -a * self.drift_vel + kick
-        move = self._disturbance() * dt
+            kick = normals[0]
+            kick *= slow_drift
+            kick *= math.sqrt(2.0 * a)
+            kick -= a * self.drift_vel
+            self.drift_vel += kick
+        air = self._airborne()
+        if not air.any():
+            return  # the offset moves only in the air; the drift above wanders on regardless
+        move = self._disturbance()
+        move *= dt
         if jitter > 0.0:
-            move = move + self.rng.standard_normal((self.n, 2)) * jitter * dt
-        self.offset += move * air[:, None]
+            assert normals is not None
+            wobble = normals[-1]
+            wobble *= jitter
+            wobble *= dt
+            move += wobble
+        if air.all():
+            self.offset += move
+        else:
+            self.offset += move * air[:, None]
 
 
 def to_body(v: np.ndarray, yaw_deg: np.ndarray) -> np.ndarray:

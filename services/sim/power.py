@@ -31,10 +31,19 @@ class Power:
         if dt <= 0.0:
             return
         p = self.p
-        drain = np.where(motors_on, 100.0 / (p.flight_minutes * 60.0), p.idle_drain_per_min / 60.0)
+        # A fleet whose motors are all on (or all off) takes scalars: numpy's per-call overhead, not
+        # the arithmetic, is what this costs with a few drones.
+        if motors_on.all():
+            drain: float | np.ndarray = 100.0 / (p.flight_minutes * 60.0)
+            settle: float | np.ndarray = p.temp_motors
+            self.motor_time += dt
+        elif not motors_on.any():
+            drain, settle = p.idle_drain_per_min / 60.0, p.temp_idle
+        else:
+            drain = np.where(motors_on, 100.0 / (p.flight_minutes * 60.0), p.idle_drain_per_min / 60.0)
+            settle = np.where(motors_on, p.temp_motors, p.temp_idle)
+            self.motor_time += np.where(motors_on, dt, 0.0)
         self.battery = np.maximum(0.0, self.battery - drain * dt)
-        self.motor_time += np.where(motors_on, dt, 0.0)
-        settle = np.where(motors_on, p.temp_motors, p.temp_idle)
         self.temperature += (settle - self.temperature) * min(1.0, dt / p.temp_tau_s)
 
     def set_battery(self, i: int, level: float) -> None:

@@ -59,14 +59,23 @@ class Sensors:
         p = self.p
         rows = np.arange(physics.n) if indices is None else np.asarray(indices, dtype=np.intp)
         n = len(rows)
-        noise = p.noise
-        rng = self.rng
-
-        def jitter(sigma: float, shape: tuple[int, ...] = (n,)) -> np.ndarray:
-            return rng.standard_normal(shape) * sigma if noise and sigma > 0 else np.zeros(shape)
+        g = p.acc_noise_g * 1000.0
+        vel_n, pitch_n, roll_n, agx_n, agy_n, agz_n, tof_n, baro_n = self._noise(
+            n,
+            (
+                (p.vel_noise_mps, 3),
+                (p.att_noise_deg, 1),
+                (p.att_noise_deg, 1),
+                (g, 1),
+                (g, 1),
+                (g, 1),
+                (p.tof_noise_cm, 1),
+                (p.baro_noise_m, 1),
+            ),
+        )
 
         pos = physics.position()[rows]
-        vel = physics.true_velocity()[rows] + jitter(p.vel_noise_mps, (n, 3))
+        vel = physics.true_velocity()[rows] + vel_n
         yaw = physics.yaw[rows]
         if p.velocity_frame == "body":
             v = to_body(vel, yaw)
@@ -80,19 +89,19 @@ class Sensors:
         airborne = physics.flying()[rows]
         # A multicopter tilts to accelerate: nose down (pitch < 0) to speed up forwards,
         # right side down (roll > 0) to speed up to the right.
-        pitch = -np.degrees(np.arctan2(acc_body[:, 0], GRAVITY)) + jitter(p.att_noise_deg)
-        roll = np.degrees(np.arctan2(-acc_body[:, 1], GRAVITY)) + jitter(p.att_noise_deg)
+        pitch = -np.degrees(np.arctan2(acc_body[:, 0], GRAVITY)) + pitch_n
+        roll = np.degrees(np.arctan2(-acc_body[:, 1], GRAVITY)) + roll_n
         pitch = np.where(airborne, pitch, 0.0)
         roll = np.where(airborne, roll, 0.0)
-        agx = acc_body[:, 0] / GRAVITY * 1000.0 + jitter(p.acc_noise_g * 1000.0)
-        agy = -acc_body[:, 1] / GRAVITY * 1000.0 + jitter(p.acc_noise_g * 1000.0)
-        agz = -(1000.0 + acc_body[:, 2] / GRAVITY * 1000.0) + jitter(p.acc_noise_g * 1000.0)
+        agx = acc_body[:, 0] / GRAVITY * 1000.0 + agx_n
+        agy = -acc_body[:, 1] / GRAVITY * 1000.0 + agy_n
+        agz = -(1000.0 + acc_body[:, 2] / GRAVITY * 1000.0) + agz_n
 
         z = np.maximum(pos[:, 2], 0.0)
         h = np.round(z * 100.0)
-        tof = z * 100.0 + TOF_GROUND_CM + jitter(p.tof_noise_cm)
+        tof = z * 100.0 + TOF_GROUND_CM + tof_n
         tof = np.where(tof > TOF_MAX_CM, TOF_OUT_OF_RANGE, np.maximum(tof, 0.0))
-        baro = p.baro_base_m + z + jitter(p.baro_noise_m)
+        baro = p.baro_base_m + z + baro_n
         yaw_cw = wrap_deg(-yaw)  # the SDK's yaw: clockwise positive
         templ = np.floor(power.temperature[rows])
         temph = templ + 2.0
@@ -120,6 +129,26 @@ class Sensors:
         # One tolist() of the stacked columns is far cheaper than indexing numpy scalars per drone.
         table = np.stack([columns[k] for k in sdk.STATE_FIELDS], axis=1).tolist()
         return [dict(zip(sdk.STATE_FIELDS, row)) for row in table]
+
+    def _noise(self, n: int, sigmas: Sequence[tuple[float, int]]) -> list[np.ndarray]:
+        """Gaussian noise of `n` drones for each (sigma, width) in order, zeros where sigma is 0.
+
+        One draw for all: the generator fills it in order, so each block holds what a draw of its
+        own would (numpy's per-call overhead, not the sampling, is what a draw costs for a few drones).
+        """
+        live = self.p.noise
+        total = sum(n * width for sigma, width in sigmas if live and sigma > 0)
+        flat = self.rng.standard_normal(total) if total else np.zeros(0)
+        out: list[np.ndarray] = []
+        at = 0
+        for sigma, width in sigmas:
+            shape = (n, width) if width > 1 else (n,)
+            if not (live and sigma > 0):
+                out.append(np.zeros(shape))
+                continue
+            out.append(flat[at : at + n * width].reshape(shape) * sigma)
+            at += n * width
+        return out
 
     def datagram(self, values: dict[str, float]) -> bytes:
         return sdk.format_state_text(values, mission_pad=self.p.mission_pad)

@@ -93,6 +93,8 @@ class UdpServer:
         self.selector = selectors.DefaultSelector()
         self._out: list[_Outgoing] = []
         self._seq = 0
+        self._next_physics = 0.0
+        self._max_late_steps = 1
 
     def open(self) -> None:
         for index, addr in enumerate(self.addresses):
@@ -138,26 +140,32 @@ class UdpServer:
 
     def run(self, stop: threading.Event) -> None:
         now = self.clock()
-        next_physics = now
+        self._next_physics = now
         next_state = now
         slot = 0
         slot_period = self.state_period / self.state_slots
+        # A fleet without tasks does not wake for its physics steps: they run late, each at its own
+        # time, before anything reads the world (a datagram, a state tick, a frame, a fault), so they
+        # come out as they would have on time, at a fraction of the wake-ups.
+        self._max_late_steps = int(slot_period / self.physics_period) + 1
         while not stop.is_set():
-            due = min(next_physics, next_state, self._out[0].due if self._out else next_state)
+            due = min(next_state, self._out[0].due if self._out else next_state)
+            if self.world.busy:
+                due = min(due, self._next_physics)
             next_frame = self.cameras.next_time() if self.cameras is not None else float("inf")
             due = min(due, next_frame)
             timeout = max(0.0, due - self.clock())
             ready = self.selector.select(timeout)
+            self._catch_up(self.clock())
             self._apply_faults()  # first: a fault put before a datagram arrived applies to it
             for key, _ in ready:
                 self._receive(key.fileobj, key.data)  # type: ignore[arg-type]
             now = self.clock()
-            if now >= next_physics:
-                for drone, reply in self.world.step(now):
-                    self._queue_reply(drone.i, reply, now)
-                next_physics += self.physics_period
-                if next_physics < now:
-                    next_physics = now + self.physics_period
+            if now >= self._next_physics:
+                self._physics_at(now)
+                self._next_physics += self.physics_period
+                if self._next_physics < now:
+                    self._next_physics = now + self.physics_period
             if now >= next_state:
                 self._state_tick(now, slot)
                 slot = (slot + 1) % self.state_slots
@@ -167,6 +175,20 @@ class UdpServer:
             if now >= next_frame:
                 self._video_tick(now)
             self._flush(self.clock())
+
+    def _catch_up(self, now: float) -> None:
+        """The physics steps that ran late, each at its own time, up to the one due last (which runs
+        at `now`, after the datagrams). A loop behind by more than it ever defers (a stalled process)
+        leaves the rest of the gap to that one step, which World.step caps."""
+        late = 0
+        while self._next_physics + self.physics_period <= now and late < self._max_late_steps:
+            self._physics_at(self._next_physics)
+            self._next_physics += self.physics_period
+            late += 1
+
+    def _physics_at(self, t: float) -> None:
+        for drone, reply in self.world.step(t):
+            self._queue_reply(drone.i, reply, t)
 
     # ---- inbound -------------------------------------------------------
 
@@ -211,7 +233,7 @@ class UdpServer:
         if self.edge is None:
             return
         for index, faults in self.edge.pending_faults():
-            self.world.drones[index].apply_faults(faults)
+            self.world.apply_faults(index, faults)
 
     # ---- outbound ------------------------------------------------------
 

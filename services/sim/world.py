@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pydantic import Field
 
-from common.models import Collision, SimTruth
+from common.models import Collision, SimFaults, SimTruth
 from common.pads import PadLayout
 from services.sim.collide import hits
 from services.sim.drone import Addr, DroneParams, SimDrone, SimReply
@@ -86,11 +86,20 @@ class World:
             for i, drone_id in enumerate(ids)
         ]
         self.last_step = now
+        # Some drone has a task (whose end answers its requester) or may have one since the last
+        # step: its steps must run on time. Without, a step's outcome shows only in what is read
+        # from the world later, so the UDP loop may run it late, at its own time (services.sim.udp).
+        self.busy = False
 
     def handle(
         self, index: int, text: str, addr: Addr, now: float, arrived: float | None = None
     ) -> list[SimReply]:
+        self.busy = True  # the command may have started a task; the next step tells
         return self.drones[index].handle(text, addr, now, arrived)
+
+    def apply_faults(self, index: int, faults: SimFaults) -> None:
+        self.busy = True  # an emptied battery lands the drone at the next step
+        self.drones[index].apply_faults(faults)
 
     def step(self, now: float) -> list[tuple[SimDrone, SimReply]]:
         """Advance to `now`; returns the replies of moves that finished."""
@@ -98,20 +107,23 @@ class World:
         self.last_step = now
         if dt <= 0.0:
             return []
-        before = (self.physics.odo.copy(), self.physics.offset.copy())
-        self.physics.step(dt)
-        if self.map is not None:
+        if self.map is None:
+            self.physics.step(dt)
+        else:
+            before = (self.physics.odo.copy(), self.physics.offset.copy())
+            self.physics.step(dt)
             self._collide(before, dt, now)
-        self.power.step(dt, self.physics.mode != OFF)
+        powered = self.physics.mode != OFF
+        self.power.step(dt, powered)
         out: list[tuple[SimDrone, SimReply]] = []
         # A drone with its motors off, no task and no pad detection has nothing to update: a
         # fleet parked on the ground costs one array test per step, not a call per drone.
-        motors_off = (self.physics.mode == OFF).tolist()
-        for drone, off in zip(self.drones, motors_off):
-            if off and drone.task is None and not drone.pad_detection:
+        for drone, on in zip(self.drones, powered.tolist()):
+            if not on and drone.task is None and not drone.pad_detection:
                 continue
             for reply in drone.update(now):
                 out.append((drone, reply))
+        self.busy = any(drone.task is not None for drone in self.drones)
         return out
 
     def _collide(self, before: tuple[np.ndarray, np.ndarray], dt: float, now: float) -> None:
