@@ -10,6 +10,7 @@ an empty battery) and the injected faults. No sockets here: `handle` and
 from __future__ import annotations
 
 import logging
+import math
 import random
 from collections import deque
 from dataclasses import dataclass, field
@@ -171,9 +172,11 @@ class SimDrone:
             return FlightState.LANDING
         if ph.mode[i] == OFF:
             return FlightState.SINKING if ph.odo[i, 2] > 0.0 else FlightState.STANDBY
-        c, s = np.cos(np.radians(ph.yaw[i])), np.sin(np.radians(ph.yaw[i]))
-        v = ph.vel[i]
-        forward, left, up = c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]
+        # Plain floats: numpy's scalar arithmetic costs more than this whole rotation (once per truth).
+        yaw = math.radians(float(ph.yaw[i]))
+        c, s = math.cos(yaw), math.sin(yaw)
+        vx, vy, up = ph.vel[i].tolist()
+        forward, left = c * vx + s * vy, -s * vx + c * vy
         rate = float(ph.yaw_rate_now[i])
         # Compare m/s with deg/s on the scale of typical commands (1 m/s ~ 100 deg/s).
         candidates = [

@@ -27,6 +27,7 @@ VelocityFrame = Literal["body", "world"]
 TOF_GROUND_CM = 10.0
 TOF_MAX_CM = 800.0  # beyond this the time-of-flight sensor reports out of range
 TOF_OUT_OF_RANGE = 6553.0
+BARO_COLUMN = sdk.STATE_FIELDS.index("baro")
 
 
 class SensorParams(Section):
@@ -98,37 +99,38 @@ class Sensors:
         agz = -(1000.0 + acc_body[:, 2] / GRAVITY * 1000.0) + agz_n
 
         z = np.maximum(pos[:, 2], 0.0)
-        h = np.round(z * 100.0)
+        h = z * 100.0
         tof = z * 100.0 + TOF_GROUND_CM + tof_n
         tof = np.where(tof > TOF_MAX_CM, TOF_OUT_OF_RANGE, np.maximum(tof, 0.0))
         baro = p.baro_base_m + z + baro_n
         yaw_cw = wrap_deg(-yaw)  # the SDK's yaw: clockwise positive
         templ = np.floor(power.temperature[rows])
         temph = templ + 2.0
-        bat = np.round(power.battery[rows])
         tim = np.floor(power.motor_time[rows])
 
         columns = {
-            "pitch": np.round(pitch),
-            "roll": np.round(roll),
-            "yaw": np.round(yaw_cw),
-            "vgx": np.round(vgx),
-            "vgy": np.round(vgy),
-            "vgz": np.round(vgz),
+            "pitch": pitch,
+            "roll": roll,
+            "yaw": yaw_cw,
+            "vgx": vgx,
+            "vgy": vgy,
+            "vgz": vgz,
             "templ": templ,
             "temph": temph,
-            "tof": np.round(tof),
+            "tof": tof,
             "h": h,
-            "bat": bat,
-            "baro": np.round(baro, 2),
+            "bat": power.battery[rows],
+            "baro": baro * 100.0,
             "time": tim,
-            "agx": np.round(agx),
-            "agy": np.round(agy),
-            "agz": np.round(agz),
+            "agx": agx,
+            "agy": agy,
+            "agz": agz,
         }
-        # One tolist() of the stacked columns is far cheaper than indexing numpy scalars per drone.
-        table = np.stack([columns[k] for k in sdk.STATE_FIELDS], axis=1).tolist()
-        return [dict(zip(sdk.STATE_FIELDS, row)) for row in table]
+        # One round of the stacked columns (baro to cm, which is numpy's round to 2 decimals) and one
+        # tolist() are far cheaper than a call per column and indexing numpy scalars per drone.
+        table = np.round(np.stack([columns[k] for k in sdk.STATE_FIELDS], axis=1))
+        table[:, BARO_COLUMN] /= 100.0
+        return [dict(zip(sdk.STATE_FIELDS, row)) for row in table.tolist()]
 
     def _noise(self, n: int, sigmas: Sequence[tuple[float, int]]) -> list[np.ndarray]:
         """Gaussian noise of `n` drones for each (sigma, width) in order, zeros where sigma is 0.

@@ -171,8 +171,9 @@ class World:
         vel = self.physics.true_velocity().tolist()
         yaw = self.physics.yaw_wrapped().tolist()
         bat = self.power.battery.tolist()
+        # Built from the sim's own typed values: validation is for what comes in from outside.
         return [
-            SimTruth(
+            SimTruth.model_construct(
                 id=d.id,
                 t=t,
                 x=pos[i][0],

@@ -177,3 +177,30 @@ def test_truth_reports_each_commands_kernel_arrival_time_in_order(sim):
         assert heard[2].t - heard[1].t >= 0.15
     finally:
         client.close()
+
+
+@pytest.mark.timeout(20)
+def test_a_hovering_fleet_keeps_its_physics_step_while_the_loop_sleeps_between_state_ticks(sim, monkeypatch):
+    # With no task in the fleet the loop wakes only for state ticks; the steps it slept through must
+    # still run, each at its own time, or drift, battery and the watchdog would run at another rate.
+    client = UdpClient(sim.addresses[0])
+    try:
+        assert client.ask("command") == "ok"
+        assert client.ask("takeoff") == "ok"
+        wait_until(lambda: not sim.world.busy and sim.edge.last("1").z > 0.7, 5.0, what="drone 1 hovering")
+        times: list[float] = []
+        step = sim.world.step
+
+        def recording_step(now: float) -> list:
+            times.append(now)
+            return step(now)
+
+        monkeypatch.setattr(sim.world, "step", recording_step)
+        time.sleep(1.0)
+    finally:
+        client.close()
+    gaps = sorted(b - a for a, b in zip(times, times[1:]))
+    period = 1.0 / 50.0
+    assert len(times) > 40  # about 50 steps in the second, none merged into a longer one
+    assert gaps[len(gaps) // 2] == pytest.approx(period, rel=0.2)
+    assert sim.edge.last("1").flying and not sim.world.busy
