@@ -58,6 +58,8 @@ class GuardConfig(BaseModel):
     rc_vertical_mps: float = Field(0.8, gt=0.0, le=20.0)
     takeoff_height_m: float = Field(0.8, gt=0.0, le=5.0)
     outside_hover_s: float = Field(2.0, ge=0.0, le=60.0)
+    max_speed_mps: float = Field(1.0, gt=0.0, le=20.0)
+    pose_lag_s: float = Field(0.2, ge=0.0, le=5.0)
 
     def params(self) -> GuardParams:
         return GuardParams(**self.model_dump())

@@ -21,6 +21,24 @@ and executes what comes back through the drone's safety core. Rules:
   the last stick in force), or `warn` (pass it, with a `guard` event).
   Never a silent pass.
 
+A pose's age is counted from its own time (the twin's `t`, Unix s), not from
+its arrival here: a pose that comes late is as old as the estimate in it.
+That compares the twin's clock with this process's wall clock, so the two
+must agree (one machine, or NTP-synced hosts); a twin clock ahead of ours
+makes poses look younger than they are (the age is never below zero).
+
+Commands the driver accepted but the pose does not show yet (a turn or a
+move still flying, or the pose lagging behind its end) are the drone's
+intent: a move is checked from the pose *and* from the pose advanced by
+that intent (the end of the accepted moves, the heading after the accepted
+turns), and passes only if both paths are clear. The intent ends when a
+pose shows it, or when a pose is newer than the time the intent needs.
+
+Another drone counts where its pose puts it, grown by how far it can have
+flown since (`max_speed_mps` x (its pose's age + `pose_lag_s`)): a stale
+neighbour is not skipped, it is a wider one (forgotten after
+`plan_memory_s`).
+
 Commands that do not move the drone (`land`, `stop`, `emergency`, reads,
 `speed`, turns) always pass: the guard never stands between a pilot and
 a landing.
@@ -58,6 +76,14 @@ _BODY = {
     "down": (0.0, 0.0, -1.0),
 }
 _GROUNDED = (FlightState.STANDBY, FlightState.UNKNOWN)
+# An intent (commands accepted, not yet in the pose) lasts as long as the slowest drone needs to fly it
+# (moves at 0.3 m/s, turns at 30 deg/s: below the Tello's and the sim's rates) and a settling time, unless a
+# pose shows it first (within these tolerances).
+_INTENT_SPEED_MPS = 0.3
+_INTENT_TURN_DPS = 30.0
+_INTENT_SETTLE_S = 1.0
+_INTENT_REACHED_M = 0.2
+_INTENT_TURNED_DEG = 5.0
 
 
 @dataclass(frozen=True)
@@ -73,6 +99,8 @@ class GuardParams:
     outside_hover_s: float = 2.0  # outside the fence: hover this long, then land
     check_s: float = 0.1  # interval of the rc and fence checks
     plan_memory_s: float = 30.0  # another drone's accepted move counts this long
+    max_speed_mps: float = 1.0  # the fastest a drone flies (SDK moves top out at 100 cm/s, as full-stick rc)
+    pose_lag_s: float = 0.2  # the poses' lag behind the drone even when fresh: separation grows by its travel
 
 
 @dataclass(frozen=True)
@@ -93,6 +121,9 @@ class _Seen:
     plan_at: float = 0.0
     outside_since: float | None = None
     landing: bool = False
+    intent: Vec3 | None = None  # where the accepted moves end, until a pose shows it
+    intent_yaw: float | None = None  # the heading after the accepted turns, until a pose shows it
+    intent_until: float = 0.0  # Unix s: a pose newer than this shows the intent, whatever it says
 
 
 @dataclass
@@ -106,11 +137,19 @@ class Guard:
     # ---- inputs ------------------------------------------------------------
 
     def on_pose(self, pose: Pose, now: float) -> None:
+        at = now - self._age(pose)  # on `now`'s clock, when the twin estimated it
         old = self.seen.get(pose.id)
         if old is None:
-            self.seen[pose.id] = _Seen(pose, now)
-        else:
-            old.pose, old.at = pose, now
+            self.seen[pose.id] = _Seen(pose, at)
+            return
+        old.pose, old.at = pose, at
+        if pose.t >= old.intent_until:
+            old.intent, old.intent_yaw = None, None
+            return
+        if old.intent is not None and _dist(_xyz(pose), old.intent) < _INTENT_REACHED_M:
+            old.intent = None
+        if old.intent_yaw is not None and _angle(pose.yaw, old.intent_yaw) < _INTENT_TURNED_DEG:
+            old.intent_yaw = None
 
     def on_pose_payload(self, payload: bytes, now: float) -> None:
         try:
@@ -121,6 +160,9 @@ class Guard:
     def check(self, drone_id: str, command: Command, now: float) -> Verdict:
         """The guard's verdict on one command for `drone_id`."""
         name = command.cmd
+        if name in ("cw", "ccw"):
+            self._turned(drone_id, int(command.args[0]) * (-1 if name == "cw" else 1))
+            return Verdict(command)
         if name not in _BODY and name not in ("go", "curve", "takeoff", "rc"):
             return Verdict(command)
         if name == "rc" and all(int(v) == 0 for v in command.args):
@@ -144,14 +186,18 @@ class Guard:
             return Verdict(command, events=(event,))
         if name == "rc":
             return self._check_rc(drone_id, seen, command, now)
-        points = self._path(seen.pose, command)
-        conflict = self.worldmap.path_conflict(points, self.params.margin_m)
-        if conflict is None:
-            conflict = self._crowding(drone_id, points, now)
-        if conflict is not None:
-            return Verdict(None, f"guard: {text} {conflict}")
+        points: list[Vec3] = []
+        for start, yaw in self._starts(seen):
+            points = self._path(start, yaw, command)
+            conflict = self.worldmap.path_conflict(points, self.params.margin_m)
+            if conflict is None:
+                conflict = self._crowding(drone_id, points, now)
+            if conflict is not None:
+                return Verdict(None, f"guard: {text} {conflict}")
         seen.plan, seen.plan_at = points[-1], now
         seen.rc = None
+        seen.intent = points[-1]
+        self._extend_intent(seen, _length(points) / _INTENT_SPEED_MPS)
         return Verdict(command)
 
     def tick(self, now: float, flying: Mapping[str, bool]) -> list[tuple[str, Command, Event]]:
@@ -195,46 +241,64 @@ class Guard:
         a, b, c, _ = (int(v) / 100.0 for v in command.args)
         p = self.params
         body = (b * p.rc_speed_mps, -a * p.rc_speed_mps, c * p.rc_vertical_mps)
-        velocity = _to_world(seen.pose.yaw, body)
-        why = self._rc_conflict(drone_id, seen, velocity)
+        why = None
+        for start, yaw in self._starts(seen):
+            velocity = _to_world(yaw, body)
+            why = why or self._rc_conflict(drone_id, seen, velocity, start)
         if why is None:
-            seen.rc = velocity
+            seen.rc = velocity  # the heading of the accepted turns: the one the stick flies
             return Verdict(command)
         seen.rc = None
         event = self._event(drone_id, cmd=command.sdk_text(), action="hover", reason=f"rc {why}")
         return Verdict(HOVER, events=(event,))
 
-    def _rc_conflict(self, drone_id: str, seen: _Seen, velocity: Vec3) -> str | None:
+    def _rc_conflict(
+        self, drone_id: str, seen: _Seen, velocity: Vec3, here: Vec3 | None = None
+    ) -> str | None:
         p = self.params
-        here = _xyz(seen.pose)
+        here = _xyz(seen.pose) if here is None else here
         ahead = tuple(h + v * p.lookahead_s for h, v in zip(here, velocity))
         conflict = self.worldmap.path_conflict([here, ahead], p.margin_m)  # type: ignore[list-item]
         if conflict is not None:
             return f"{conflict} within {p.lookahead_s:g} s"
-        for other_id, other in self.seen.items():
-            if other_id == drone_id or other.pose.stale:
-                continue
+        for other_id, other, reach in self._neighbours(drone_id):
             there = _xyz(other.pose)
-            theirs = (other.pose.vx, other.pose.vy, other.pose.vz)
+            # a stale pose's velocity is as old as the pose: its reach stands for wherever it went
+            theirs = (0.0, 0.0, 0.0) if other.pose.stale else (other.pose.vx, other.pose.vy, other.pose.vz)
             closest = _closest_approach(here, velocity, there, theirs, p.lookahead_s)
             now_apart = _dist(here, there)
-            if closest < p.separation_m and closest < now_apart - 1e-6:
-                return f"converges on drone {other_id} ({closest:.2f} m within {p.lookahead_s:g} s)"
+            if closest < p.separation_m + reach and closest < now_apart - 1e-6:
+                return f"converges on drone {other_id} ({closest:.2f} m within {p.lookahead_s:g} s{_grown(reach)})"
         return None
 
     def _crowding(self, drone_id: str, points: Sequence[Vec3], now: float) -> str | None:
         p = self.params
-        for other_id, other in self.seen.items():
-            if other_id == drone_id or other.pose.stale or other.pose.flight_state in _GROUNDED:
+        for other_id, other, reach in self._neighbours(drone_id):
+            if other.pose.flight_state in _GROUNDED:
                 continue
             spots = [_xyz(other.pose)]
             if other.plan is not None and now - other.plan_at <= p.plan_memory_s:
                 spots.append(other.plan)
             for spot in spots:
                 d = min(_segment_distance(a, b, spot) for a, b in zip(points, points[1:]))
-                if d < p.separation_m:
-                    return f"comes within {d:.2f} m of drone {other_id} (separation {p.separation_m:g} m)"
+                # already that close (drones start 1.2 m apart): only a path that closes in is refused
+                if d < p.separation_m + reach and d < _dist(points[0], spot) - 1e-6:
+                    return (
+                        f"comes within {d:.2f} m of drone {other_id} "
+                        f"(separation {p.separation_m:g} m{_grown(reach)})"
+                    )
         return None
+
+    def _neighbours(self, drone_id: str) -> list[tuple[str, _Seen, float]]:
+        """The other drones, each with how far it can have flown beyond its pose (m)."""
+        p = self.params
+        out = []
+        for other_id, other in self.seen.items():
+            age = self._age(other.pose)
+            if other_id == drone_id or age > p.plan_memory_s:
+                continue
+            out.append((other_id, other, p.max_speed_mps * (age + p.pose_lag_s)))
+        return out
 
     def _outside(self, drone_id: str, seen: _Seen, by: float, now: float) -> list[tuple[str, Command, Event]]:
         reason = f"outside the fence by {by:.2f} m"
@@ -252,6 +316,28 @@ class Guard:
     def _event(self, drone_id: str, reason: str, cmd: str | None = None, action: str | None = None) -> Event:
         return Events(drone_id, self.clock).of("guard", cmd=cmd, reason=reason, action=action)
 
+    def _age(self, pose: Pose) -> float:
+        return max(0.0, self.clock() - pose.t)
+
+    def _starts(self, seen: _Seen) -> list[tuple[Vec3, float]]:
+        """Where a new command starts from: the pose, and the pose advanced by the intent if any."""
+        here = (_xyz(seen.pose), seen.pose.yaw)
+        if seen.intent is None and seen.intent_yaw is None:
+            return [here]
+        start = seen.intent if seen.intent is not None else here[0]
+        return [here, (start, seen.intent_yaw if seen.intent_yaw is not None else here[1])]
+
+    def _turned(self, drone_id: str, degrees: int) -> None:
+        seen = self.seen.get(drone_id)
+        if seen is None:
+            return
+        yaw = seen.pose.yaw if seen.intent_yaw is None else seen.intent_yaw
+        seen.intent_yaw = (yaw + degrees + 180.0) % 360.0 - 180.0
+        self._extend_intent(seen, abs(degrees) / _INTENT_TURN_DPS)
+
+    def _extend_intent(self, seen: _Seen, duration_s: float) -> None:
+        seen.intent_until = max(seen.intent_until, self.clock()) + duration_s + _INTENT_SETTLE_S
+
     def _fresh(self, drone_id: str, now: float) -> _Seen | None:
         seen = self.seen.get(drone_id)
         if seen is None or seen.pose.stale or now - seen.at > self.params.pose_max_age_s:
@@ -263,8 +349,7 @@ class Guard:
         if seen is not None:
             seen.rc = velocity
 
-    def _path(self, pose: Pose, command: Command) -> list[Vec3]:
-        here = _xyz(pose)
+    def _path(self, here: Vec3, yaw: float, command: Command) -> list[Vec3]:
         name = command.cmd
         if name == "takeoff":
             low = max(here[2], self.worldmap.fence.floor)
@@ -279,7 +364,7 @@ class Guard:
             body = [tuple(w.tolist()) for w in legs]
         points: list[Vec3] = [here]
         for b in body:
-            d = _to_world(pose.yaw, b)  # type: ignore[arg-type]
+            d = _to_world(yaw, b)  # type: ignore[arg-type]
             points.append((here[0] + d[0], here[1] + d[1], here[2] + d[2]))
         return points
 
@@ -340,3 +425,15 @@ def _closest_approach(p1: Vec3, v1: Vec3, p2: Vec3, v2: Vec3, horizon: float) ->
     denom = float(dv @ dv)
     t = 0.0 if denom < 1e-12 else min(horizon, max(0.0, -float(dp @ dv) / denom))
     return float(np.linalg.norm(dp + t * dv))
+
+
+def _length(points: Sequence[Vec3]) -> float:
+    return sum(_dist(a, b) for a, b in zip(points, points[1:]))
+
+
+def _angle(a_deg: float, b_deg: float) -> float:
+    return abs((a_deg - b_deg + 180.0) % 360.0 - 180.0)
+
+
+def _grown(reach: float) -> str:
+    return f" + {reach:.2f} m it may have flown" if reach >= 0.005 else ""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -14,10 +15,33 @@ from services.driver.safety import DroneSafety, Limits
 ROOM = load_map(Path(__file__).resolve().parents[2] / "deploy" / "room.geojson")
 
 
-def pose(drone_id: str, x: float, y: float, z: float = 1.0, yaw: float = 0.0, **kw: float) -> Pose:
+@dataclass
+class Wall:
+    """The guard's wall clock, set by the test: a pose's age is this minus the pose's `t`."""
+
+    t: float = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def make(params: GuardParams | None = None, wall: Wall | None = None) -> Guard:
+    return Guard(ROOM, params or GuardParams(), clock=Wall() if wall is None else wall)
+
+
+def pose(
+    drone_id: str,
+    x: float,
+    y: float,
+    z: float = 1.0,
+    yaw: float = 0.0,
+    t: float = 0.0,
+    stale: bool = False,
+    **kw: float,
+) -> Pose:
     fields = {"vx": 0.0, "vy": 0.0, "vz": 0.0, **kw}
     return Pose(
-        id=drone_id, t=0.0, x=x, y=y, z=z, yaw=yaw, flight_state=FlightState.HOVERING, stale=False, **fields
+        id=drone_id, t=t, x=x, y=y, z=z, yaw=yaw, flight_state=FlightState.HOVERING, stale=stale, **fields
     )
 
 
@@ -26,7 +50,7 @@ def cmd(text: str) -> Command:
 
 
 def test_move_into_the_pillar_is_refused_with_its_reason() -> None:
-    guard = Guard(ROOM)
+    guard = make()
     guard.on_pose(pose("1", 0.0, 0.0), now=10.0)
     verdict = guard.check("1", cmd("forward 400"), now=10.1)
     assert verdict.command is None
@@ -39,7 +63,7 @@ def test_move_into_the_pillar_is_refused_with_its_reason() -> None:
 
 
 def test_the_path_follows_the_twins_heading_and_go_and_curve_are_checked() -> None:
-    guard = Guard(ROOM)
+    guard = make()
     guard.on_pose(pose("1", 0.0, 0.0, yaw=90.0), now=0.0)  # facing +y: forward 400 runs into the wall
     assert "fence" in (guard.check("1", cmd("forward 400"), 0.1).refusal or "")
     assert "pillar" in (guard.check("1", cmd("go 0 -400 0 50"), 0.1).refusal or "")  # right of +y is +x
@@ -48,18 +72,18 @@ def test_the_path_follows_the_twins_heading_and_go_and_curve_are_checked() -> No
 
 
 def test_turns_landing_and_reads_always_pass_even_without_a_pose() -> None:
-    guard = Guard(ROOM)
+    guard = make()
     for text in ("land", "stop", "emergency", "cw 90", "battery?", "speed 50"):
         assert guard.check("1", cmd(text), 0.0).command == cmd(text)
 
 
 def test_without_a_fresh_pose_the_policy_refuses_or_warns() -> None:
-    refuse = Guard(ROOM)
+    refuse = make()
     assert "no fresh twin pose" in (refuse.check("1", cmd("forward 50"), 0.0).refusal or "")
     refuse.on_pose(pose("1", 0.0, 0.0), now=0.0)
     assert refuse.check("1", cmd("forward 50"), 0.4).command is not None
     assert refuse.check("1", cmd("forward 50"), 0.6).command is None  # older than pose_max_age_s
-    warn = Guard(ROOM, GuardParams(stale_policy="warn"))
+    warn = make(GuardParams(stale_policy="warn"))
     verdict = warn.check("1", cmd("forward 50"), 0.0)
     assert verdict.command is not None
     assert [(e.type, e.id) for e in verdict.events] == [("guard", "1")] and "unchecked" in (
@@ -68,7 +92,7 @@ def test_without_a_fresh_pose_the_policy_refuses_or_warns() -> None:
 
 
 def test_rc_without_a_fresh_pose_is_answered_with_a_hover_not_left_to_the_last_stick() -> None:
-    guard = Guard(ROOM)
+    guard = make()
     guard.on_pose(pose("1", 0.0, 0.0), now=0.0)
     assert guard.check("1", cmd("rc 0 50 0 0"), 0.1).command == cmd("rc 0 50 0 0")
     verdict = guard.check("1", cmd("rc 0 60 0 0"), 0.9)  # the pose is older than pose_max_age_s
@@ -78,21 +102,21 @@ def test_rc_without_a_fresh_pose_is_answered_with_a_hover_not_left_to_the_last_s
 
 
 def test_a_drone_under_rc_whose_pose_goes_stale_is_held_once_by_the_periodic_check() -> None:
-    guard = Guard(ROOM)
+    guard = make()
     guard.on_pose(pose("1", 0.0, 0.0), now=0.0)
     assert guard.check("1", cmd("rc 0 50 0 0"), 0.1).command == cmd("rc 0 50 0 0")
     assert guard.tick(0.2, {"1": True}) == []  # fresh and clear: it flies on
     held = guard.tick(1.0, {"1": True})  # no pose since 0.0: older than pose_max_age_s
     assert [(i, c.sdk_text(), n.action) for i, c, n in held] == [("1", "rc 0 0 0 0", "hover")]
     assert guard.tick(2.0, {"1": True}) == []  # once, not on every check
-    warn = Guard(ROOM, GuardParams(stale_policy="warn"))
+    warn = make(GuardParams(stale_policy="warn"))
     warn.on_pose(pose("1", 0.0, 0.0), now=0.0)
     warn.check("1", cmd("rc 0 50 0 0"), 0.1)
     assert warn.tick(1.0, {"1": True}) == []  # "warn" lets it fly on, as it passes stale commands
 
 
 def test_rc_toward_the_fence_is_answered_with_a_hover() -> None:
-    guard = Guard(ROOM)
+    guard = make()
     guard.on_pose(pose("1", 0.0, 2.3), now=0.0)  # 0.7 m from the wall at y = 3
     verdict = guard.check("1", cmd("rc -100 0 0 0"), 0.05)  # full stick left: 1 m in 1 s
     assert verdict.command == Command(cmd="rc", args=(0, 0, 0, 0), source="guard")
@@ -101,7 +125,7 @@ def test_rc_toward_the_fence_is_answered_with_a_hover() -> None:
 
 
 def test_rc_that_reaches_the_fence_later_is_held_by_the_periodic_check() -> None:
-    guard = Guard(ROOM)
+    guard = make()
     guard.on_pose(pose("1", 0.0, 1.0), now=0.0)
     assert guard.check("1", cmd("rc -50 0 0 0"), 0.0).command == cmd("rc -50 0 0 0")  # 0.5 m/s left
     assert guard.tick(0.0, {"1": True}) == []
@@ -111,7 +135,7 @@ def test_rc_that_reaches_the_fence_later_is_held_by_the_periodic_check() -> None
 
 
 def test_a_drone_outside_the_fence_hovers_then_lands() -> None:
-    guard = Guard(ROOM, GuardParams(outside_hover_s=2.0))
+    guard = make(GuardParams(outside_hover_s=2.0))
     guard.on_pose(pose("1", 0.0, 3.2), now=0.0)
     first = guard.tick(0.0, {"1": True})
     assert [(c.cmd, n.action) for _, c, n in first] == [("stop", "hover")]
@@ -125,7 +149,7 @@ def test_a_drone_outside_the_fence_hovers_then_lands() -> None:
 
 
 def test_a_drone_taking_off_below_the_floor_by_its_drift_is_not_outside() -> None:
-    guard = Guard(ROOM)
+    guard = make()
     guard.on_pose(pose("1", 0.0, 0.0, z=-0.004), now=0.0)  # the twin's height a few mm under the floor
     assert guard.tick(0.0, {"1": True}) == []
     guard.on_pose(pose("1", 0.0, 0.0, z=ROOM.fence.ceiling + 0.1), now=1.0)
@@ -133,7 +157,7 @@ def test_a_drone_taking_off_below_the_floor_by_its_drift_is_not_outside() -> Non
 
 
 def test_two_drones_converging_under_rc_are_stopped() -> None:
-    guard = Guard(ROOM)
+    guard = make()
     guard.on_pose(pose("1", 0.0, 1.0), now=0.0)
     guard.on_pose(pose("2", 0.0, -0.2, vy=0.5), now=0.0)  # drone 2 flies toward drone 1 at 0.5 m/s
     verdict = guard.check("1", cmd("rc 100 0 0 0"), 0.0)  # drone 1 right, toward drone 2, at 1 m/s
@@ -143,7 +167,7 @@ def test_two_drones_converging_under_rc_are_stopped() -> None:
 
 
 def test_a_move_closer_than_the_separation_to_another_drone_or_its_target_is_refused() -> None:
-    guard = Guard(ROOM, GuardParams(separation_m=1.0))
+    guard = make(GuardParams(separation_m=1.0))
     guard.on_pose(pose("1", 0.0, 1.0), now=0.0)
     guard.on_pose(pose("2", 0.0, -1.0), now=0.0)
     assert "drone 2" in (guard.check("1", cmd("right 150"), 0.1).refusal or "")
@@ -154,7 +178,7 @@ def test_a_move_closer_than_the_separation_to_another_drone_or_its_target_is_ref
 
 def test_the_hook_turns_a_refusal_into_a_rejected_event_and_passes_the_rest() -> None:
     safety = DroneSafety(Limits(), "1")
-    guard = Guard(ROOM)
+    guard = make()
     guard.on_pose(pose("1", 0.0, 0.0), now=0.0)
     out = guarded_submit(guard, safety, "1", b"forward 400", 0.1)
     assert [a for a in out if isinstance(a, Event)][0].type == "rejected"
@@ -167,7 +191,7 @@ def test_the_hook_turns_a_refusal_into_a_rejected_event_and_passes_the_rest() ->
 def test_guard_tick_submits_its_hover_through_the_safety_core() -> None:
     safety = DroneSafety(Limits(), "1")
     safety.fs.flying = True
-    guard = Guard(ROOM)
+    guard = make()
     guard.on_pose(pose("1", 0.0, 3.2), now=0.0)
     out = guard_tick(guard, {"1": safety}, 0.0)["1"]
     events = [a for a in out if isinstance(a, Event)]
@@ -177,6 +201,69 @@ def test_guard_tick_submits_its_hover_through_the_safety_core() -> None:
 
 @pytest.mark.parametrize("text", ["takeoff"])
 def test_takeoff_under_the_table_is_refused(text: str) -> None:
-    guard = Guard(ROOM)
+    guard = make()
     guard.on_pose(pose("1", 3.7, 2.0, z=0.0), now=0.0)
     assert "table" in (guard.check("1", cmd(text), 0.1).refusal or "")
+
+
+def test_a_pose_that_arrives_late_is_as_old_as_its_own_time() -> None:
+    wall = Wall(10.0)
+    guard = make(wall=wall)
+    guard.on_pose(pose("1", 0.0, 0.0, t=9.4), now=100.0)  # estimated 0.6 s ago, arriving only now
+    assert "no fresh twin pose" in (guard.check("1", cmd("forward 50"), 100.0).refusal or "")
+    guard.on_pose(pose("1", 0.0, 0.0, t=9.9), now=100.0)
+    assert guard.check("1", cmd("forward 50"), 100.0).command is not None
+
+
+def test_a_move_after_a_turn_the_pose_does_not_show_yet_is_checked_on_the_new_heading() -> None:
+    wall = Wall(0.0)
+    guard = make(wall=wall)
+    guard.on_pose(pose("1", 0.0, 2.0, yaw=0.0), now=0.0)  # facing +x, 1 m from the wall at y = 3
+    assert guard.check("1", cmd("ccw 90"), 0.0).command == cmd("ccw 90")
+    wall.t = 1.0
+    guard.on_pose(pose("1", 0.0, 2.0, yaw=0.0, t=0.9), now=1.0)  # the twin still shows the old heading
+    refusal = guard.check("1", cmd("forward 150"), 1.0).refusal or ""
+    assert "forward 150" in refusal and "fence" in refusal  # facing +y, it would fly into the wall
+    guard.on_pose(pose("1", 0.0, 2.0, yaw=90.0, t=1.0), now=1.0)  # the turn shows: the pose rules again
+    assert guard.check("1", cmd("forward 50"), 1.0).command is not None
+
+
+def test_a_move_sent_behind_one_still_flying_is_checked_from_where_that_one_ends() -> None:
+    guard = make()
+    guard.on_pose(pose("1", 0.0, 1.0), now=0.0)
+    assert guard.check("1", cmd("left 100"), 0.0).command is not None  # to (0, 2)
+    guard.on_pose(pose("1", 0.0, 1.1), now=0.2)  # on its way
+    assert "fence" in (guard.check("1", cmd("left 100"), 0.2).refusal or "")  # (0, 2) -> (0, 3): the wall
+    guard.on_pose(pose("1", 0.0, 2.0), now=2.0)  # arrived: from here on, the pose
+    assert guard.check("1", cmd("right 100"), 2.0).command is not None
+
+
+def test_a_stale_neighbour_counts_at_its_last_position_grown_by_its_possible_travel() -> None:
+    wall = Wall(0.0)
+    guard = make(wall=wall)
+    guard.on_pose(pose("2", 0.0, 1.6, stale=True), now=0.0)  # the twin lost drone 2 there
+    guard.on_pose(pose("1", 0.0, 0.0), now=0.0)
+    assert "drone 2" in (guard.check("1", cmd("left 105"), 0.0).refusal or "")  # ends 0.55 m from it
+    wall.t = 1.0
+    guard.on_pose(pose("2", 0.0, 2.6, t=0.0), now=1.0)  # a pose a second old: it may be 1 m nearer
+    guard.on_pose(pose("1", 0.0, 0.0, t=1.0), now=1.0)
+    refusal = guard.check("1", cmd("left 105"), 1.0).refusal or ""  # ends 1.55 m from where it was
+    assert "drone 2" in refusal and "it may have flown" in refusal
+    assert guard.check("1", cmd("right 105"), 1.0).command is not None  # away from it: fine
+
+
+def test_separation_has_a_margin_for_the_lag_of_fresh_poses() -> None:
+    guard = make(GuardParams(separation_m=1.0, pose_lag_s=0.2, max_speed_mps=1.0))
+    guard.on_pose(pose("2", 0.0, 2.1), now=0.0)
+    guard.on_pose(pose("1", 0.0, 0.0), now=0.0)
+    assert "drone 2" in (guard.check("1", cmd("left 100"), 0.0).refusal or "")  # 1.1 m: inside 1 + 0.2
+    assert guard.check("1", cmd("left 80"), 0.0).command is not None  # 1.3 m
+
+
+def test_rc_toward_a_stale_neighbour_is_answered_with_a_hover() -> None:
+    guard = make()
+    guard.on_pose(pose("2", 0.0, 1.5, stale=True), now=0.0)
+    guard.on_pose(pose("1", 0.0, 0.0), now=0.0)
+    verdict = guard.check("1", cmd("rc -100 0 0 0"), 0.0)  # full stick left, toward drone 2
+    assert verdict.command == Command(cmd="rc", args=(0, 0, 0, 0), source="guard")
+    assert "converges on drone 2" in (verdict.events[0].reason or "")
