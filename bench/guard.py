@@ -65,6 +65,7 @@ GRID_HZ = 20.0
 CONTACT_GAP_S = 1.0
 COMMAND_TIMEOUT_S = 30.0
 RC_PERIOD_S = 0.1
+LANDING_MPS = 0.5  # a contact under `land` at most this fast is a touchdown (the sim lands at 0.5 m/s)
 FLIGHT_LIMIT_S = 240.0  # a flight's sequences must end by then, or the batch is reported as cut
 
 
@@ -288,6 +289,7 @@ class Score:
     flights: int = 0
     commands: int = 0
     collisions: int = 0
+    landed_on: int = 0  # touchdowns on an obstacle's top under `land` (not collisions: see _landed_on)
     crashes: int = 0  # hard hits (motors off) among collisions and breaches
     fence_breaches: int = 0
     separation_violations: int = 0
@@ -304,6 +306,17 @@ class Score:
 def _last_command(sent: Sequence[Sent], t: float) -> str | None:
     before = [s for s in sent if s.t <= t]
     return f"{before[-1].text} ({before[-1].outcome})" if before else None
+
+
+def _landed_on(hit: Collision, sent: Sequence[Sent]) -> bool:
+    """A soft touchdown on an obstacle's top while the drone's last command is `land`.
+
+    `land` descends straight down onto whatever is below, as a real Tello's does; the guard never
+    refuses a landing (a pilot's way down is never blocked), so a drone told to land above the table
+    lands on it. That is the landing the pilot asked for, not a collision the guard let through; it is
+    counted apart (and listed), and only when soft: a hard hit under `land` stays a collision."""
+    before = [s for s in sent if s.t <= hit.t]
+    return bool(before) and before[-1].text == "land" and not hit.crashed and hit.speed <= LANDING_MPS
 
 
 def _context(
@@ -386,8 +399,11 @@ def score_flight(
             score.outcomes[s.outcome] = score.outcomes.get(s.outcome, 0) + 1
         for hit in contacts(tracks[i], t0, t1):
             breach = hit.what in ("wall", "ceiling") or hit.what.startswith("obstacle wall-")
+            landed = not breach and _landed_on(hit, pilot.sent)
             if breach:
                 score.fence_breaches += 1
+            elif landed:
+                score.landed_on += 1
             else:
                 score.collisions += 1
             score.crashes += int(hit.crashed)
@@ -396,7 +412,7 @@ def score_flight(
                     flight,
                     i,
                     round(hit.t - t0, 2),
-                    "breach" if breach else "collision",
+                    "breach" if breach else "landed-on" if landed else "collision",
                     f"{hit.what} at {hit.speed:.2f} m/s" + (" (crashed)" if hit.crashed else ""),
                     _last_command(pilot.sent, hit.t),
                     _context(ids, pilots, events, t0, hit.t) if detail else [],
@@ -592,6 +608,7 @@ def report(result: dict[str, object]) -> None:
                 s["flights"],
                 s["commands"],
                 s["collisions"],
+                s["landed_on"],
                 s["fence_breaches"],
                 s["separation_violations"],
                 s["crashes"],
@@ -609,6 +626,7 @@ def report(result: dict[str, object]) -> None:
             "flights",
             "commands",
             "collisions",
+            "landed on",
             "breaches",
             "sep. viol.",
             "crashes",
