@@ -89,3 +89,12 @@ def test_separation_is_measured_only_while_both_fly_between_truths():
     assert abs(float(np.nanmin(dist)) - 0.5375) < 0.03
     crossed = grid[flying & (dist < guard.SEPARATION_M)]
     assert abs(float(crossed[0]) - 8 / 3) < 0.1  # 2 - 0.375 t < 1 from t = 2.67 s
+
+
+def test_a_soft_touchdown_on_an_obstacle_under_land_is_counted_apart_and_anything_else_is_a_collision():
+    sent = [guard.Sent(1.0, "forward 100", "done"), guard.Sent(5.0, "land", "timeout")]
+    soft = Collision(t=6.0, what="obstacle table-0", speed=0.5, crashed=False)
+    assert guard._landed_on(soft, sent)
+    assert not guard._landed_on(soft.model_copy(update={"t": 4.0}), sent)  # flying forward into it
+    assert not guard._landed_on(soft.model_copy(update={"crashed": True}), sent)
+    assert not guard._landed_on(soft.model_copy(update={"speed": 0.9}), sent)
