@@ -54,6 +54,10 @@ class Edge(Protocol):
     def pending_faults(self) -> list[tuple[int, SimFaults]]: ...
 
 
+# A datagram as read: drone index, bytes, sender, receive time (sim clock), kernel arrival stamp.
+_Inbound = tuple[int, bytes, Addr, float, float | None]
+
+
 @dataclass(order=True)
 class _Outgoing:
     due: float
@@ -156,10 +160,15 @@ class UdpServer:
             due = min(due, next_frame)
             timeout = max(0.0, due - self.clock())
             ready = self.selector.select(timeout)
+            inbound = [d for key, _ in ready for d in self._read(key.fileobj, key.data)]  # type: ignore[arg-type]
+            faults = self.edge.pending_faults() if self.edge is not None else []
+            if inbound and not faults and not self.world.busy:
+                inbound = self._answer_reads_first(inbound)
             self._catch_up(self.clock())
-            self._apply_faults()  # first: a fault put before a datagram arrived applies to it
-            for key, _ in ready:
-                self._receive(key.fileobj, key.data)  # type: ignore[arg-type]
+            for index, fault in faults:  # first: a fault put before a datagram arrived applies to it
+                self.world.apply_faults(index, fault)
+            for datagram in inbound:
+                self._datagram(*datagram)
             now = self.clock()
             if now >= self._next_physics:
                 self._physics_at(now)
@@ -192,16 +201,38 @@ class UdpServer:
 
     # ---- inbound -------------------------------------------------------
 
-    def _receive(self, sock: socket.socket, index: int) -> None:
+    def _read(self, sock: socket.socket, index: int) -> list[_Inbound]:
+        out: list[_Inbound] = []
         for _ in range(MAX_READS_PER_WAKE):
             try:
                 data, ancillary, _, addr = sock.recvmsg(RECV_BUFFER, ANCILLARY_SIZE)
             except BlockingIOError:
-                return
+                break
             except OSError as exc:
                 log.debug("drone %s: recv: %s", self.world.drones[index].id, exc)
-                return
-            self._datagram(index, data, addr, self.clock(), _arrival(ancillary))
+                break
+            out.append((index, data, addr, self.clock(), _arrival(ancillary)))
+        return out
+
+    def _answer_reads_first(self, inbound: list[_Inbound]) -> list[_Inbound]:
+        """Answer the reads (`battery?` ...) before the late physics steps run, and send the answers.
+
+        Steps run late only while no drone has a task, so what a read tells
+        is at most one state slot old, while waiting for the catch-up would
+        add its steps to every read's round trip. A drone's datagrams after
+        its first other command wait, so that its commands keep their order.
+        """
+        rest: list[_Inbound] = []
+        held: set[int] = set()
+        for datagram in inbound:
+            index, data = datagram[0], datagram[1]
+            if index not in held and data.strip().endswith(b"?"):
+                self._datagram(*datagram)
+            else:
+                held.add(index)
+                rest.append(datagram)
+        self._flush(self.clock())
+        return rest
 
     def _datagram(
         self, index: int, data: bytes, addr: Addr, now: float, arrived: float | None = None
@@ -228,12 +259,6 @@ class UdpServer:
         for reply in replies:
             self._queue_reply(index, reply, now)
         self._switch_camera(index, now)
-
-    def _apply_faults(self) -> None:
-        if self.edge is None:
-            return
-        for index, faults in self.edge.pending_faults():
-            self.world.apply_faults(index, faults)
 
     # ---- outbound ------------------------------------------------------
 

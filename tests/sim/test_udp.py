@@ -204,3 +204,46 @@ def test_a_hovering_fleet_keeps_its_physics_step_while_the_loop_sleeps_between_s
     assert len(times) > 40  # about 50 steps in the second, none merged into a longer one
     assert gaps[len(gaps) // 2] == pytest.approx(period, rel=0.2)
     assert sim.edge.last("1").flying and not sim.world.busy
+
+
+@pytest.mark.timeout(20)
+def test_a_read_to_a_hovering_drone_is_answered_before_the_late_physics_steps_run(state_sock, monkeypatch):
+    # The steps a sleeping loop owes run when it wakes; a read must not wait for them: they would add
+    # their cost to every `battery?` round trip. One drone: the loop sleeps a whole 100 ms state slot.
+    sim = RunningSim(["1"], private_loopback_base(), 8889, state_sock.getsockname()[1])
+    client = UdpClient(sim.addresses[0])
+    try:
+        assert client.ask("command") == "ok"
+        assert client.ask("takeoff") == "ok"
+        wait_until(lambda: not sim.world.busy and sim.edge.last("1").z > 0.7, 5.0, what="drone 1 hovering")
+        order: list[str] = []
+        select, step, handle = sim.server.selector.select, sim.world.step, sim.world.handle
+
+        def recording_select(timeout: float | None = None) -> list:
+            ready = select(timeout)
+            order.append("wake")
+            return ready
+
+        def recording_step(now: float) -> list:
+            order.append("step")
+            return step(now)
+
+        def recording_handle(index: int, text: str, *args: object) -> list:
+            order.append(text)
+            return handle(index, text, *args)
+
+        monkeypatch.setattr(sim.server.selector, "select", recording_select)
+        monkeypatch.setattr(sim.world, "step", recording_step)
+        monkeypatch.setattr(sim.world, "handle", recording_handle)
+        for _ in range(5):
+            time.sleep(0.07)  # the loop sleeps between state ticks and owes its steps
+            assert client.ask("battery?").isdigit()
+    finally:
+        client.close()
+        sim.close()
+    reads = [k for k, e in enumerate(order) if e == "battery?"]
+    assert len(reads) == 5
+    for k in reads:
+        woke = max(j for j in range(k) if order[j] == "wake")
+        assert "step" not in order[woke + 1 : k]  # answered first, the owed steps after it
+    assert order.count("step") > 5  # the steps were owed, and ran
