@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -100,6 +101,9 @@ def test_a_failsafe_landing_refuses_commands_and_says_why(cstack: ClientStack) -
 def test_lost_link_is_link_lost(cstack: ClientStack) -> None:
     d = drone(cstack, "3")
     cstack.stack.fault(SimFaults(drop_replies=1.0), drone="3")
+    # The fault and the command go out on two sessions, which nothing orders; the fault has no answer
+    # to wait for, so give it time to reach the sim before the read it must drop (CI saw it arrive late).
+    time.sleep(0.5)
     try:
         with pytest.raises(LinkLost, match="no answer after 3 tries"):
             d.battery()
