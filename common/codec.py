@@ -31,6 +31,16 @@ class DecodeError(ValueError):
     """A payload that is not a valid message of the expected model."""
 
 
+def control_text(payload: bytes, max_bytes: int) -> str:
+    """A control key's payload as stripped text (a word or a JSON object), or DecodeError saying why not."""
+    if len(payload) > max_bytes:
+        raise DecodeError(f"control payload too large ({len(payload)} bytes)")
+    try:
+        return payload.decode("utf-8").strip()
+    except UnicodeDecodeError:
+        raise DecodeError("control payload is not UTF-8 text or JSON") from None
+
+
 def to_msgpack(msg: BaseModel) -> bytes:
     """The msgpack of `msg.model_dump(mode="json")`, byte for byte, without building that dict.
 

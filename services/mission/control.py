@@ -10,6 +10,7 @@ import json
 from dataclasses import dataclass
 from typing import Literal
 
+from common import codec
 from common.missionfile import Mission, MissionError, parse_mission
 
 MAX_CONTROL_BYTES = 256 * 1024
@@ -26,12 +27,10 @@ class Control:
 
 
 def parse_control(payload: bytes) -> Control:
-    if len(payload) > MAX_CONTROL_BYTES:
-        raise ControlError(f"control payload too large ({len(payload)} bytes)")
     try:
-        text = payload.decode("utf-8").strip()
-    except UnicodeDecodeError:
-        raise ControlError("control payload is not UTF-8 text or JSON") from None
+        text = codec.control_text(payload, MAX_CONTROL_BYTES)
+    except codec.DecodeError as exc:
+        raise ControlError(str(exc)) from None
     if text.lower() == "abort":
         return Control("abort")
     if not text.startswith("{"):

@@ -14,6 +14,7 @@ import json
 from dataclasses import dataclass
 from typing import Literal
 
+from common import codec
 from common.keys import InvalidDroneId, validate_id
 from services.rrn.repeat import Mode
 
@@ -36,12 +37,10 @@ class Control:
 
 
 def parse_control(payload: bytes) -> Control:
-    if len(payload) > MAX_CONTROL_BYTES:
-        raise ControlError(f"control payload too large ({len(payload)} bytes)")
     try:
-        text = payload.decode("utf-8").strip()
-    except UnicodeDecodeError:
-        raise ControlError("control payload is not UTF-8 text or JSON") from None
+        text = codec.control_text(payload, MAX_CONTROL_BYTES)
+    except codec.DecodeError as exc:
+        raise ControlError(str(exc)) from None
     if text.startswith("{"):
         return _from_json(text)
     words = text.split()
