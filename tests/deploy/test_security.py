@@ -8,7 +8,6 @@ allowed one has arrived, the denied one would have too.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -31,33 +30,20 @@ from tests.support import (
     wait_for_port,
     wait_until,
 )
+from tests.support.secure import secure_config, start_secured_router
 
 pytestmark = pytest.mark.timeout(60)
 
 
 @pytest.fixture
 def secure(procs: Processes, tmp_path: Path) -> SecureFiles:
-    port = free_tcp_port()
-    files = ensure(tmp_path / "secure", port)
-    procs.service("deploy.router", "--config", str(files.router))
-    wait_for_port(port, 15.0)
-    return files
-
-
-def config_of(
-    files: SecureFiles, user: str, password: str | None = None, timeout_ms: int = 3000
-) -> zenoh.Config:
-    conf = zenoh.Config.from_file(str(files.clients[user]))
-    conf.insert_json5("connect/timeout_ms", str(timeout_ms))
-    if password is not None:
-        conf.insert_json5("transport/auth/usrpwd/password", json.dumps(password))
-    return conf
+    return start_secured_router(procs, tmp_path / "secure")
 
 
 @pytest.fixture
 def sessions(secure: SecureFiles) -> Iterator[dict[str, zenoh.Session]]:
     opened = {
-        user: zenoh.open(config_of(secure, user))
+        user: zenoh.open(secure_config(secure, user))
         for user in ("operator", "observer", "driver", "twin", "mission")
     }
     try:
@@ -79,7 +65,7 @@ def test_credentials_and_configs_are_private_and_kept_across_runs(tmp_path: Path
 
 
 def test_a_client_without_credentials_cannot_open_a_session(secure: SecureFiles):
-    conf = config_of(secure, "observer", timeout_ms=1000)
+    conf = secure_config(secure, "observer", timeout_ms=1000)
     conf.insert_json5("transport/auth/usrpwd", "{}")
     with pytest.raises(zenoh.ZError):
         zenoh.open(conf)
@@ -87,7 +73,7 @@ def test_a_client_without_credentials_cannot_open_a_session(secure: SecureFiles)
 
 def test_a_wrong_password_fails_at_session_open(secure: SecureFiles):
     with pytest.raises(zenoh.ZError):
-        zenoh.open(config_of(secure, "operator", password="not-the-password", timeout_ms=1000))
+        zenoh.open(secure_config(secure, "operator", password="not-the-password", timeout_ms=1000))
 
 
 @pytest.mark.parametrize(
@@ -180,8 +166,8 @@ def test_through_the_real_driver_only_the_operator_flies_the_drone(procs: Proces
     start_wired(procs, "sim", layout, str(secure.clients["sim"]), "--no-noise")
     start_wired(procs, "driver", layout, str(secure.clients["driver"]))
     with (
-        zenoh.open(config_of(secure, "observer")) as observer,
-        zenoh.open(config_of(secure, "operator")) as operator,
+        zenoh.open(secure_config(secure, "observer")) as observer,
+        zenoh.open(secure_config(secure, "operator")) as operator,
     ):
         truth = Collector(observer, keys.sim_truth("1"), SimTruth)
         state = Collector(observer, keys.state("1"), StateFrame)
@@ -217,7 +203,7 @@ def test_two_secured_site_routers_relay_only_what_their_clients_may_send(procs: 
     wait_for_port(pa, 15.0)
     wait_for_port(pb, 15.0)
     opened = [
-        zenoh.open(config_of(files, user))
+        zenoh.open(secure_config(files, user))
         for files, user in ((a, "driver"), (a, "observer"), (b, "operator"), (b, "observer"), (b, "twin"))
     ]
     driver_a, observer_a, operator_b, observer_b, twin_b = opened

@@ -39,12 +39,11 @@ from tests.support import (
     Collector,
     Inbox,
     Processes,
-    free_tcp_port,
     private_loopback_base,
     start_wired,
-    wait_for_port,
     wait_until,
 )
+from tests.support.secure import secure_config, start_secured_router
 
 pytestmark = pytest.mark.timeout(90)
 PILOTS = (Pilot("alice", ("1", "2", "3")), Pilot("bob", ("4",)))
@@ -53,19 +52,7 @@ HAVE_SERVICES = all((ROOT / "services" / s / "__main__.py").is_file() for s in (
 
 @pytest.fixture
 def secure(procs: Processes, tmp_path: Path) -> SecureFiles:
-    port = free_tcp_port()
-    files = ensure(tmp_path / "secure", port, pilots=PILOTS)
-    procs.service("deploy.router", "--config", str(files.router))
-    wait_for_port(port, 15.0)
-    return files
-
-
-def config_of(files: SecureFiles, user: str, timeout_ms: int = 3000, **tls: str) -> zenoh.Config:
-    conf = zenoh.Config.from_file(str(files.clients[user]))
-    conf.insert_json5("connect/timeout_ms", str(timeout_ms))
-    for name, value in tls.items():
-        conf.insert_json5(f"transport/link/tls/{name}", json.dumps(value))
-    return conf
+    return start_secured_router(procs, tmp_path / "secure", PILOTS)
 
 
 @pytest.fixture
@@ -73,7 +60,7 @@ def sessions(secure: SecureFiles) -> Iterator[dict[str, zenoh.Session]]:
     opened: dict[str, zenoh.Session] = {}
     try:
         for user in ("operator", "observer", "driver", "twin", "alice", "bob"):
-            opened[user] = zenoh.open(config_of(secure, user))
+            opened[user] = zenoh.open(secure_config(secure, user))
         yield opened
     finally:
         for session in opened.values():
@@ -181,7 +168,7 @@ def test_a_certificate_from_another_authority_cannot_connect(secure: SecureFiles
     ca = secure_certs.ensure_ca(other)
     forged = secure_certs.ensure_user_cert(other, ca, "operator", ("127.0.0.1",))
     # The right password and a certificate named "operator", but signed by another CA.
-    conf = config_of(
+    conf = secure_config(
         secure,
         "operator",
         timeout_ms=1500,
@@ -197,8 +184,10 @@ def test_a_certificate_from_another_authority_cannot_connect(secure: SecureFiles
     with pytest.raises(zenoh.ZError):
         zenoh.open(no_cert)
     with pytest.raises(zenoh.ZError):
-        zenoh.open(config_of(secure, "operator", timeout_ms=1500, root_ca_certificate=str(ca.certificate)))
-    with zenoh.open(config_of(secure, "operator")):
+        zenoh.open(
+            secure_config(secure, "operator", timeout_ms=1500, root_ca_certificate=str(ca.certificate))
+        )
+    with zenoh.open(secure_config(secure, "operator")):
         pass  # the generated config itself connects
 
 
@@ -206,7 +195,7 @@ def test_a_password_with_another_users_certificate_gets_no_rights(
     secure: SecureFiles, sessions: dict[str, zenoh.Session]
 ):
     observer_tls = secure.clients["observer"].parent / "tls"
-    conf = config_of(
+    conf = secure_config(
         secure,
         "operator",
         connect_certificate=str(observer_tls / "observer.pem"),
@@ -279,9 +268,9 @@ def _fly_drone(procs: Processes, secure: SecureFiles, drone: str) -> None:
 def test_alice_cannot_fly_drone_4_and_bob_can(procs: Processes, secure: SecureFiles):
     _fly_drone(procs, secure, "4")
     with (
-        zenoh.open(config_of(secure, "observer")) as observer,
-        zenoh.open(config_of(secure, "alice")) as alice,
-        zenoh.open(config_of(secure, "bob")) as bob,
+        zenoh.open(secure_config(secure, "observer")) as observer,
+        zenoh.open(secure_config(secure, "alice")) as alice,
+        zenoh.open(secure_config(secure, "bob")) as bob,
     ):
         truth = Collector(observer, keys.sim_truth("4"), SimTruth)
         Collector(observer, keys.state("4"), StateFrame).wait_for(
@@ -306,8 +295,8 @@ def test_a_capture_of_a_secured_flight_holds_no_password_and_no_command_text(
     try:
         _fly_drone(procs, secure, "1")
         with (
-            zenoh.open(config_of(secure, "observer")) as observer,
-            zenoh.open(config_of(secure, "alice")) as alice,
+            zenoh.open(secure_config(secure, "observer")) as observer,
+            zenoh.open(secure_config(secure, "alice")) as alice,
         ):
             truth = Collector(observer, keys.sim_truth("1"), SimTruth)
             Collector(observer, keys.state("1"), StateFrame).wait_for(lambda f: True, 30.0, what="state")
