@@ -64,7 +64,7 @@ from bench.reporting import RESULTS, machine, print_table
 from common import codec, keys
 from common.linefile import LineFileError, complete_lines
 from common.models import DriverStatus, Pose, RrnStatus, SimFaults, SimTruth
-from common.session import CONTROLLER_LEASE_MS, make_config
+from common.session import CONTROLLER_LEASE_MS, decoded, make_config
 from services.twin.recording import RecordingFileError, load_trajectory
 from tests.support import (
     BLOCK,
@@ -160,16 +160,12 @@ class Recorder:
         self.repeats: dict[str, list[Interval]] = {i: [] for i in ids}
         self.poses: dict[str, list[float]] = {i: [] for i in ids}
         self.subs = [
-            session.declare_subscriber(keys.twin_pose(keys.ANY), self._on_pose),
-            session.declare_subscriber(keys.sim_truth(keys.ANY), self._on_truth),
-            session.declare_subscriber(keys.rrn_status(keys.ANY), self._on_rrn),
+            session.declare_subscriber(keys.twin_pose(keys.ANY), decoded(Pose, self._on_pose)),
+            session.declare_subscriber(keys.sim_truth(keys.ANY), decoded(SimTruth, self._on_truth)),
+            session.declare_subscriber(keys.rrn_status(keys.ANY), decoded(RrnStatus, self._on_rrn)),
         ]
 
-    def _on_truth(self, sample: zenoh.Sample) -> None:
-        try:
-            truth = codec.decode(sample.payload.to_bytes(), SimTruth)
-        except codec.DecodeError:
-            return
+    def _on_truth(self, truth: SimTruth) -> None:
         if truth.id not in self.drones:
             return
         with self.lock:
@@ -178,20 +174,12 @@ class Recorder:
             rec.received.extend(truth.received)
             self.last[truth.id] = truth
 
-    def _on_pose(self, sample: zenoh.Sample) -> None:
-        try:
-            pose = codec.decode(sample.payload.to_bytes(), Pose)
-        except codec.DecodeError:
-            return
+    def _on_pose(self, pose: Pose) -> None:
         if pose.id in self.poses and not pose.stale:
             with self.lock:
                 self.poses[pose.id].append(pose.t)
 
-    def _on_rrn(self, sample: zenoh.Sample) -> None:
-        try:
-            status = codec.decode(sample.payload.to_bytes(), RrnStatus)
-        except codec.DecodeError:
-            return
+    def _on_rrn(self, status: RrnStatus) -> None:
         if status.id not in self.drones:
             return
         with self.lock:

@@ -43,15 +43,15 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-import zenoh
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench import reporting  # noqa: E402
 from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: E402
-from common import codec, keys, readout  # noqa: E402
+from common import keys, readout  # noqa: E402
 from common.models import Collision, Command, Event, Pose, SimTruth  # noqa: E402
+from common.session import decoded  # noqa: E402
 from tello_twin.connection import Connection, DroneLink  # noqa: E402
 
 SOURCE = "bench-guard"
@@ -244,27 +244,15 @@ class Recorder:
     poses: set[str] = field(default_factory=set)
     lock: threading.Lock = field(default_factory=threading.Lock)
 
-    def on_truth(self, sample: zenoh.Sample) -> None:
-        try:
-            truth = codec.decode(sample.payload.to_bytes(), SimTruth)
-        except codec.DecodeError:
-            return
+    def on_truth(self, truth: SimTruth) -> None:
         with self.lock:
             self.truths.setdefault(truth.id, []).append(truth)
 
-    def on_event(self, sample: zenoh.Sample) -> None:
-        try:
-            event = codec.decode(sample.payload.to_bytes(), Event)
-        except codec.DecodeError:
-            return
+    def on_event(self, event: Event) -> None:
         with self.lock:
             self.events.setdefault(event.id, []).append(event)
 
-    def on_pose(self, sample: zenoh.Sample) -> None:
-        try:
-            pose = codec.decode(sample.payload.to_bytes(), Pose)
-        except codec.DecodeError:
-            return
+    def on_pose(self, pose: Pose) -> None:
         if not pose.stale:
             with self.lock:
                 self.poses.add(pose.id)
@@ -493,9 +481,9 @@ def run_batch(
         rec = Recorder()
         with open_session(endpoint) as session:
             subs = [
-                session.declare_subscriber(keys.sim_truth(keys.ANY), rec.on_truth),
-                session.declare_subscriber(keys.events(keys.ANY), rec.on_event),
-                session.declare_subscriber(keys.twin_pose(keys.ANY), rec.on_pose),
+                session.declare_subscriber(keys.sim_truth(keys.ANY), decoded(SimTruth, rec.on_truth)),
+                session.declare_subscriber(keys.events(keys.ANY), decoded(Event, rec.on_event)),
+                session.declare_subscriber(keys.twin_pose(keys.ANY), decoded(Pose, rec.on_pose)),
             ]
             try:
                 wait_alive(session, every, "driver", timeout=60.0)

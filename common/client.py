@@ -36,7 +36,7 @@ from common.missioncli import mission_command
 from common.missionfile import load_mission
 from common.models import Command, Event, Pose, SimFaults, StateFrame, VideoFrame
 from common.outcome import Outcome, OutcomeTracker
-from common.session import DEFAULT_ENDPOINT, make_config, put_bytes
+from common.session import DEFAULT_ENDPOINT, decoded, make_config, put_bytes
 from common.video import Decoder, Mp4Writer, write_png
 
 SOURCE = "cli"
@@ -156,32 +156,26 @@ class Client:
         poses: dict[str, Pose] = {}
         guard_lines: queue.Queue[str] = queue.Queue()
 
-        def on_state(sample: zenoh.Sample) -> None:
-            try:
-                frame = codec.decode(sample.payload.to_bytes(), StateFrame)
-            except codec.DecodeError:
-                return
+        def on_state(frame: StateFrame) -> None:
             frames[frame.id] = frame
 
-        def on_pose(sample: zenoh.Sample) -> None:
-            try:
-                pose = codec.decode(sample.payload.to_bytes(), Pose)
-            except codec.DecodeError:
-                return
+        def on_pose(pose: Pose) -> None:
             poses[pose.id] = pose
 
-        def on_event(sample: zenoh.Sample) -> None:
-            try:
-                event = codec.decode(sample.payload.to_bytes(), Event)
-            except codec.DecodeError:
-                return
+        def on_event(event: Event) -> None:
             if (line := readout.guard(event)) is not None:
                 guard_lines.put(f"drone {event.id}   |   guard {line}")
 
+        take_pose = decoded(Pose, on_pose)  # the subscriber's samples and the query's replies alike
+        callbacks = (
+            (keys.state, decoded(StateFrame, on_state)),
+            (keys.twin_pose, take_pose),
+            (keys.events, decoded(Event, on_event)),
+        )
         subs = [
             self.session.declare_subscriber(key(i), callback)
             for i in drone_ids
-            for key, callback in ((keys.state, on_state), (keys.twin_pose, on_pose), (keys.events, on_event))
+            for key, callback in callbacks
         ]
         stop = stop_event()
         start = time.monotonic()
@@ -189,7 +183,7 @@ class Client:
             for i in drone_ids:
                 for reply in self.session.get(keys.twin_pose(i), timeout=timeout):
                     if reply.ok is not None:
-                        on_pose(reply.ok)
+                        take_pose(reply.ok)
             due = start + timeout
             while not stop.is_set() and time.monotonic() < due:
                 if all(i in frames and i in poses for i in drone_ids):
@@ -297,14 +291,8 @@ class Client:
         """Put the command and wait for the driver's outcome of its token (None after `timeout` s)."""
         events: queue.Queue[Event] = queue.Queue()
 
-        def on_event(sample: zenoh.Sample) -> None:
-            try:
-                events.put(codec.decode(sample.payload.to_bytes(), Event))
-            except codec.DecodeError:
-                pass
-
         tracker = OutcomeTracker()
-        sub = self.session.declare_subscriber(keys.events(drone_id), on_event)
+        sub = self.session.declare_subscriber(keys.events(drone_id), decoded(Event, events.put))
         try:
             self.send(drone_id, command)
             deadline = time.monotonic() + timeout

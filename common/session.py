@@ -20,6 +20,7 @@ from pydantic import BaseModel
 from common import codec
 
 T = TypeVar("T")
+M = TypeVar("M", bound=BaseModel)
 
 log = logging.getLogger(__name__)
 
@@ -136,3 +137,17 @@ def guarded(name: str, fn: Callable[[T], None]) -> Callable[[T], None]:
             log.exception("%s: callback failed", name)
 
     return wrapper
+
+
+def decoded(model: type[M], handle: Callable[[M], None]) -> Callable[[zenoh.Sample], None]:
+    """A subscriber callback that hands each sample's payload, decoded as `model`, to `handle`; a payload
+    that does not decode (another version's, another type's) is dropped, as every reader drops it."""
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), model)
+        except codec.DecodeError:
+            return
+        handle(msg)
+
+    return on_sample
