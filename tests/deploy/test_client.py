@@ -11,9 +11,9 @@ import zenoh
 
 from common import codec, keys
 from common.client import decode_payload, parse_rrn, run
-from common.models import Command, FlightState, Pose, SimFaults
+from common.models import Command, FlightState, SimFaults
 from common.session import put_msg
-from tests.support import Processes, wait_until
+from tests.support import Processes, messages, wait_until
 
 
 class Inbox:
@@ -65,20 +65,7 @@ def test_send_out_of_range_fails_in_one_line_and_sends_nothing(router: str, zses
 def test_get_prints_one_json_line_per_reply(router: str, zsession: zenoh.Session, capsys):
     def answer(drone: str):
         def on_query(query: zenoh.Query) -> None:
-            pose = Pose(
-                id=drone,
-                t=1.0,
-                x=0.5,
-                y=0.0,
-                z=0.8,
-                yaw=0.0,
-                vx=0.0,
-                vy=0.0,
-                vz=0.0,
-                flight_state=FlightState.HOVERING,
-                stale=False,
-            )
-            payload, enc = codec.encode(pose)
+            payload, enc = codec.encode(messages.pose(drone, 1.0, x=0.5))
             query.reply(keys.twin_pose(drone), payload, encoding=zenoh.Encoding(enc))
 
         return on_query
@@ -163,19 +150,7 @@ def test_watch_prints_msgpack_and_json_samples_with_their_keys_and_ends_after_co
     watcher = procs.start(
         "watch", "-m", "common.client", "--zenoh", router, "watch", "tello/*/twin/pose", "--count", "2"
     )
-    pose = Pose(
-        id="1",
-        t=1.0,
-        x=0.1,
-        y=0.2,
-        z=0.3,
-        yaw=4.0,
-        vx=0.0,
-        vy=0.0,
-        vz=0.0,
-        flight_state=FlightState.STANDBY,
-        stale=False,
-    )
+    pose = messages.pose("1", 1.0, x=0.1, y=0.2, z=0.3, yaw=4.0, state=FlightState.STANDBY)
     # The watcher subscribes some time after it starts: publish until it has seen two samples.
     deadline = time.monotonic() + 30
     while watcher.alive() and time.monotonic() < deadline:

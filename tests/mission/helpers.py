@@ -9,6 +9,7 @@ from common.models import Command, Event, FlightState, Pose
 from services.mission.config import MissionConfig
 from services.mission.control import Control
 from services.mission.fleet import Effects, FleetMission
+from tests.support import messages
 
 
 @dataclass
@@ -29,7 +30,7 @@ def pose(
     state: FlightState = FlightState.STANDBY,
     stale: bool = False,
 ) -> Pose:
-    return Pose(id=drone, t=t, x=x, y=y, z=z, yaw=yaw, vx=0, vy=0, vz=0, flight_state=state, stale=stale)
+    return messages.pose(drone, t, x=x, y=y, z=z, yaw=yaw, state=state, stale=stale)
 
 
 @dataclass

@@ -14,6 +14,7 @@ from services.rrn.fleet import FleetRrn
 from services.rrn.frames import moved_to
 from services.rrn.route import Pose4
 from tests.rrn.helpers import L_END, L_ROUTE, write_route
+from tests.support import messages
 
 AIR_ROUTE = [
     (0.0, "forward 50", Pose4(0.0, 0.0, 0.8, 0.0)),
@@ -31,19 +32,7 @@ class Clock:
 
 
 def twin(drone_id: str, t: float, x: float, y: float, z: float, yaw: float) -> Pose:
-    return Pose(
-        id=drone_id,
-        t=t,
-        x=x,
-        y=y,
-        z=z,
-        yaw=yaw,
-        vx=0.0,
-        vy=0.0,
-        vz=0.0,
-        flight_state=FlightState.HOVERING,
-        stale=False,
-    )
+    return messages.pose(drone_id, t, x=x, y=y, z=z, yaw=yaw)
 
 
 def test_a_moved_route_starts_at_the_new_pose_and_keeps_its_shape_turned_with_it(tmp_path: Path):

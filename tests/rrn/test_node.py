@@ -15,15 +15,13 @@ from common.models import Command, Event, FlightState, Pose, RrnStatus
 from common.session import put_msg
 from services.rrn.route import Pose4
 from tests.rrn.helpers import FakeDrone
-from tests.support import Collector, Processes, Stack, get_one, wait_alive, wait_until
+from tests.support import Collector, Processes, Stack, get_one, messages, wait_alive, wait_until
 
 pytestmark = pytest.mark.timeout(60)
 
 
 def pose(x: float, y: float, z: float, yaw: float = 0.0, state: FlightState = FlightState.HOVERING) -> Pose:
-    return Pose(
-        id="1", t=time.time(), x=x, y=y, z=z, yaw=yaw, vx=0, vy=0, vz=0, flight_state=state, stale=False
-    )
+    return messages.pose("1", x=x, y=y, z=z, yaw=yaw, state=state)
 
 
 class FakeStack:

@@ -7,10 +7,11 @@ from pathlib import Path
 import pytest
 
 from common.codec import Rejection
-from common.models import Command, FlightState, Pose
+from common.models import Command, FlightState
 from services.rrn.config import RrnConfig
 from services.rrn.drone import DroneRrn
 from tests.rrn.helpers import write_route
+from tests.support import messages
 
 
 @pytest.fixture
@@ -18,21 +19,7 @@ def repeating(tmp_path: Path) -> DroneRrn:
     now = [1000.0]
     rrn = DroneRrn("1", RrnConfig(routes_dir=tmp_path), clock=lambda: now[0])
     write_route(rrn.store.path_of("l"))
-    rrn.on_pose(
-        Pose(
-            id="1",
-            t=now[0],
-            x=0,
-            y=0,
-            z=0,
-            yaw=0,
-            vx=0,
-            vy=0,
-            vz=0,
-            flight_state=FlightState.STANDBY,
-            stale=False,
-        )
-    )
+    rrn.on_pose(messages.pose("1", now[0], z=0.0, state=FlightState.STANDBY))
     out = rrn.on_control(b"repeat l open")
     assert [c.sdk_text() for c in out.commands] == ["takeoff"] and rrn.repeating
     return rrn

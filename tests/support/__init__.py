@@ -8,6 +8,7 @@
 - probe: Probe, one drone's truth, events, state, status and pose
 - run_all: RunAll, ./deploy/run_all.sh as a child with the pids it reports
 - fake_drone: FakeDrone, a UDP socket standing in for a Tello
+- messages: pose, state_frame, driver_status, hand-made messages naming only the fields a case is about
 - netns: network namespaces (root only) and commands run inside them
 - procstat: CPU and memory of a process from /proc
 """

@@ -24,7 +24,7 @@ from services.teleop.config import TeleopConfig
 from services.teleop.keymap import build_keymap
 from services.teleop.model import Fleet
 from services.teleop.node import TeleopNode
-from tests.support import ROOT, Proc, Processes
+from tests.support import ROOT, Proc, Processes, messages
 
 SIZE = (120, 36)
 ANSI = re.compile(r"\x1b\[[0-9;?<>=]*[ -/]*[@-~]|\x1b[@-_]")
@@ -45,26 +45,9 @@ class Cockpit:
 def state_frame(
     drone_id: str, bat: int = 80, templ: int = 60, temph: int = 62, h: int = 80, tof: int = 90
 ) -> StateFrame:
-    return StateFrame(
-        id=drone_id,
-        seq=1,
-        recv_time=time.time(),
-        pitch=0,
-        roll=0,
-        yaw=0,
-        vgx=0,
-        vgy=0,
-        vgz=0,
-        templ=templ,
-        temph=temph,
-        tof=tof,
-        h=h,
-        bat=bat,
-        baro=180.0,
-        time=12,
-        agx=0.0,
-        agy=0.0,
-        agz=-1000.0,
+    """A hovering drone's frame, received now, 12 s into its flight."""
+    return messages.state_frame(
+        drone_id, time.time(), 1, h=h, tof=tof, baro=180.0, bat=bat, templ=templ, temph=temph, motor_s=12
     )
 
 
@@ -75,20 +58,7 @@ def pose(
     state: FlightState = FlightState.HOVERING,
     battery: int = 80,
 ) -> Pose:
-    return Pose(
-        id=drone_id,
-        t=time.time(),
-        x=x,
-        y=y,
-        z=0.8,
-        yaw=0.0,
-        vx=0.0,
-        vy=0.0,
-        vz=0.0,
-        flight_state=state,
-        stale=False,
-        battery=battery,
-    )
+    return messages.pose(drone_id, x=x, y=y, state=state, battery=battery)
 
 
 def make_cockpit(endpoint: str, ids: list[str], log_dir: Path, **cfg: object) -> Cockpit:

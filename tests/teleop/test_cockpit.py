@@ -17,7 +17,7 @@ from common.session import put_msg
 from services.teleop import view
 from services.teleop.config import TeleopConfig
 from services.teleop.model import Fleet
-from tests.support import Collector, free_tcp_port
+from tests.support import Collector, free_tcp_port, messages
 from tests.teleop.harness import make_cockpit, pose, run_cockpit, state_frame, text_of, until
 
 # Every field a distinct value, so that no line can pass by showing another field's value.
@@ -60,20 +60,7 @@ def known_frame(**changes: object) -> StateFrame:
 
 
 def known_pose() -> Pose:
-    return Pose(
-        id="1",
-        t=time.time(),
-        x=1.25,
-        y=-0.5,
-        z=0.83,
-        yaw=12.0,
-        vx=0.3,
-        vy=-0.1,
-        vz=0.05,
-        flight_state=FlightState.HOVERING,
-        stale=False,
-        uncertainty=0.12,
-    )
+    return messages.pose("1", x=1.25, y=-0.5, z=0.83, yaw=12.0, vx=0.3, vy=-0.1, vz=0.05, uncertainty=0.12)
 
 
 def colour_after(content: Content, label: str) -> str:
@@ -174,18 +161,7 @@ def test_cockpit_shows_pose_flight_state_link_and_command_outcome(
             )
 
     sub = zsession.declare_subscriber(keys.cmd("1"), answer_commands)
-    status = DriverStatus(
-        id="1",
-        t=time.time(),
-        link="up",
-        state_age=0.1,
-        queue=0,
-        battery=80,
-        flying=True,
-        last_cmd="takeoff",
-        last_reply="ok",
-        controllers=("teleop",),
-    )
+    status = messages.driver_status("1")
     queryable = zsession.declare_queryable(
         keys.driver_status("1"), lambda q: q.reply(keys.driver_status("1"), status.model_dump_json().encode())
     )
@@ -223,20 +199,7 @@ def test_screenshot_of_the_cockpit_in_a_known_state(tmp_path):
     for i in range(11):
         fleet.on_pose(pose("1", x=i / 10, y=i / 20, state=FlightState.MOVING_FORWARDS, battery=9))
     fleet.on_state(state_frame("1", bat=9, templ=72, temph=90))
-    fleet.on_status(
-        DriverStatus(
-            id="1",
-            t=time.time(),
-            link="up",
-            state_age=0.1,
-            queue=0,
-            battery=9,
-            flying=True,
-            last_cmd="takeoff",
-            last_reply="ok",
-            controllers=("teleop",),
-        )
-    )
+    fleet.on_status(messages.driver_status("1", battery=9))
     fleet.on_sent("1", "tok-1", "takeoff")
     fleet.on_event(Event(type="answered", id="1", t=time.time(), reply="ok", token="tok-1", rtt_ms=812.0))
     fleet.on_event(
@@ -388,18 +351,7 @@ def test_the_link_panel_shows_the_current_drones_camera_health_from_the_driver_s
     cfg = TeleopConfig()
 
     def status(drone: str, video: VideoHealth | None) -> DriverStatus:
-        return DriverStatus(
-            id=drone,
-            t=50.0,
-            link="up",
-            state_age=0.1,
-            queue=0,
-            battery=80,
-            flying=False,
-            last_cmd=None,
-            last_reply=None,
-            video=video,
-        )
+        return messages.driver_status(drone, 50.0, flying=False, video=video)
 
     def health(fps: float, gaps: int, age: float | None) -> VideoHealth:
         return VideoHealth(fps=fps, kbps=420.0, frames=300, key_frames=10, gaps=gaps, dropped=0, age=age)

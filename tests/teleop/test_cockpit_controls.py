@@ -10,23 +10,12 @@ import zenoh
 from common import keys
 from common.models import Command, DriverStatus, Event
 from common.session import put_msg
-from tests.support import Collector, free_tcp_port
+from tests.support import Collector, free_tcp_port, messages
 from tests.teleop.harness import make_cockpit, run_cockpit, text_of, until
 
 
 def flying_status(drone_id: str) -> DriverStatus:
-    return DriverStatus(
-        id=drone_id,
-        t=time.time(),
-        link="up",
-        state_age=0.1,
-        queue=0,
-        battery=70,
-        flying=True,
-        last_cmd="takeoff",
-        last_reply="ok",
-        controllers=("teleop",),
-    )
+    return messages.driver_status(drone_id, battery=70)
 
 
 @pytest.mark.timeout(30)

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import time
 
-from common.models import Event, FlightState, Pose
+from common.models import Event
 from services.teleop.config import TeleopConfig
 from services.teleop.model import Fleet
 from services.teleop.view import battery, temperature
+from tests.support import messages
 from tests.teleop.harness import pose, state_frame
 
 
@@ -39,21 +40,7 @@ def test_motor_temperatures_are_coloured_by_level():
 def test_the_trail_keeps_the_flight_so_far_and_skips_jitter():
     fleet = Fleet(["1"], trail_limit=5)
     for x in (0.0, 0.001, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6):
-        fleet.on_pose(
-            Pose(
-                id="1",
-                t=time.time(),
-                x=x,
-                y=0.0,
-                z=0.8,
-                yaw=0.0,
-                vx=0.0,
-                vy=0.0,
-                vz=0.0,
-                flight_state=FlightState.HOVERING,
-                stale=False,
-            )
-        )
+        fleet.on_pose(messages.pose("1", x=x))
     assert [p[0] for p in fleet.snapshot("1").trail] == [0.2, 0.3, 0.4, 0.5, 0.6]
 
 

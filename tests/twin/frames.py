@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from common.models import StateFrame
+from tests.support import messages
 
 T0 = 1_800_000_000.0
 
@@ -26,26 +27,20 @@ def frame(
     drone_id: str = "1",
 ) -> StateFrame:
     """A frame received at T0 + t, with the SDK's units (vg* dm/s body, vgz down, ag* 0.001 g, yaw CW deg)."""
-    return StateFrame(
-        id=drone_id,
-        seq=seq,
-        recv_time=T0 + t,
-        pitch=0,
-        roll=0,
+    return messages.state_frame(
+        drone_id,
+        T0 + t,
+        seq,
         yaw=yaw,
         vgx=vgx,
         vgy=vgy,
         vgz=vgz,
-        templ=60,
-        temph=62,
-        tof=tof,
-        h=h,
-        bat=bat,
-        baro=baro,
-        time=0,
         agx=agx,
         agy=agy,
-        agz=-1000.0,
+        h=h,
+        tof=tof,
+        baro=baro,
+        bat=bat,
     )
 
 

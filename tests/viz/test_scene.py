@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from foxglove.messages import CompressedVideo, FrameTransform, Log, LogLevel, PoseInFrame, SceneUpdate
 
-from common.models import Event, FlightState, Pose, RoutePoint, RrnRoute, VideoFrame
+from common.models import Event, Pose, RoutePoint, RrnRoute, VideoFrame
 from common.worldmap import PAD_SIDE_M, load_map
 from services.viz.mapscene import map_scene
 from services.viz.scene import (
@@ -20,25 +20,14 @@ from services.viz.scene import (
     camera_topic,
     pose_topic,
 )
+from tests.support import messages
 from tests.viz.foxglove_ws import decoded
 
 ROOM = Path(__file__).parent / "room_with_wedge.geojson"
 
 
 def pose(t: float, x: float = 1.0, yaw: float = 90.0) -> Pose:
-    return Pose(
-        id="7",
-        t=t,
-        x=x,
-        y=2.0,
-        z=0.8,
-        yaw=yaw,
-        vx=0.1,
-        vy=0.0,
-        vz=0.0,
-        flight_state=FlightState.HOVERING,
-        stale=False,
-    )
+    return messages.pose("7", t, x=x, y=2.0, yaw=yaw, vx=0.1)
 
 
 def by_topic(pubs):
