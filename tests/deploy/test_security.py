@@ -16,21 +16,21 @@ import pytest
 import zenoh
 
 from common import keys
-from common.models import SimTruth, StateFrame
 from deploy.secure_setup import SecureFiles, SiteLinks, ensure, read_credentials
-from deploy.wiring import Layout
 from tests.support import (
     ROOT,
-    Collector,
     Inbox,
     Processes,
     free_tcp_port,
-    private_loopback_base,
-    start_wired,
     wait_for_port,
     wait_until,
 )
-from tests.support.secure import secure_config, start_secured_router
+from tests.support.secure import (
+    assert_only_the_pilot_flies,
+    secure_config,
+    start_secured_drone,
+    start_secured_router,
+)
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -162,24 +162,8 @@ def test_an_observer_cannot_pose_as_a_controller(sessions: dict[str, zenoh.Sessi
     reason="needs services/sim and services/driver",
 )
 def test_through_the_real_driver_only_the_operator_flies_the_drone(procs: Processes, secure: SecureFiles):
-    layout = Layout(ids=["1"], sim_ip=private_loopback_base(), local_ip=private_loopback_base())
-    start_wired(procs, "sim", layout, str(secure.clients["sim"]), "--no-noise")
-    start_wired(procs, "driver", layout, str(secure.clients["driver"]))
-    with (
-        zenoh.open(secure_config(secure, "observer")) as observer,
-        zenoh.open(secure_config(secure, "operator")) as operator,
-    ):
-        truth = Collector(observer, keys.sim_truth("1"), SimTruth)
-        state = Collector(observer, keys.state("1"), StateFrame)
-        state.wait_for(lambda f: True, 30.0, what="state published by the driver")
-        for _ in range(10):
-            observer.put(keys.cmd("1"), b"takeoff")
-            time.sleep(0.2)
-        time.sleep(1.5)  # a takeoff that got through would have lifted the drone by now
-        assert not any(t.flying or t.z > 0.1 for t in truth.snapshot())
-        operator.put(keys.cmd("1"), b"takeoff")
-        truth.wait_for(lambda t: t.flying and t.z > 0.5, 20.0, what="the operator's takeoff")
-        operator.put(keys.cmd("1"), b"land")
+    start_secured_drone(procs, secure, "1")
+    assert_only_the_pilot_flies(secure, "1", refused="observer", pilot="operator")
 
 
 def test_two_secured_site_routers_relay_only_what_their_clients_may_send(procs: Processes, tmp_path: Path):

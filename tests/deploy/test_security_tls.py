@@ -33,17 +33,19 @@ from deploy.secure_setup import (
     pilots_from_config,
     read_credentials,
 )
-from deploy.wiring import Layout
 from tests.support import (
     ROOT,
     Collector,
     Inbox,
     Processes,
-    private_loopback_base,
-    start_wired,
     wait_until,
 )
-from tests.support.secure import secure_config, start_secured_router
+from tests.support.secure import (
+    assert_only_the_pilot_flies,
+    secure_config,
+    start_secured_drone,
+    start_secured_router,
+)
 
 pytestmark = pytest.mark.timeout(90)
 PILOTS = (Pilot("alice", ("1", "2", "3")), Pilot("bob", ("4",)))
@@ -258,32 +260,10 @@ def test_no_one_poses_as_the_driver_or_as_a_controller_of_a_drone_it_may_not_fly
         token.undeclare()
 
 
-def _fly_drone(procs: Processes, secure: SecureFiles, drone: str) -> None:
-    layout = Layout(ids=[drone], sim_ip=private_loopback_base(), local_ip=private_loopback_base())
-    start_wired(procs, "sim", layout, str(secure.clients["sim"]), "--no-noise")
-    start_wired(procs, "driver", layout, str(secure.clients["driver"]))
-
-
 @pytest.mark.skipif(not HAVE_SERVICES, reason="needs services/sim and services/driver")
 def test_alice_cannot_fly_drone_4_and_bob_can(procs: Processes, secure: SecureFiles):
-    _fly_drone(procs, secure, "4")
-    with (
-        zenoh.open(secure_config(secure, "observer")) as observer,
-        zenoh.open(secure_config(secure, "alice")) as alice,
-        zenoh.open(secure_config(secure, "bob")) as bob,
-    ):
-        truth = Collector(observer, keys.sim_truth("4"), SimTruth)
-        Collector(observer, keys.state("4"), StateFrame).wait_for(
-            lambda f: True, 30.0, what="state of drone 4"
-        )
-        for _ in range(10):
-            alice.put(keys.cmd("4"), b"takeoff")
-            time.sleep(0.2)
-        time.sleep(1.5)  # a takeoff that got through would have lifted the drone by now
-        assert not any(t.flying or t.z > 0.1 for t in truth.snapshot())
-        bob.put(keys.cmd("4"), b"takeoff")
-        truth.wait_for(lambda t: t.flying and t.z > 0.5, 20.0, what="bob's takeoff")
-        bob.put(keys.cmd("4"), b"land")
+    start_secured_drone(procs, secure, "4")
+    assert_only_the_pilot_flies(secure, "4", refused="alice", pilot="bob")
 
 
 @pytest.mark.skipif(not HAVE_SERVICES, reason="needs services/sim and services/driver")
@@ -293,7 +273,7 @@ def test_a_capture_of_a_secured_flight_holds_no_password_and_no_command_text(
     port = int(secure.endpoint.rsplit(":", 1)[1])
     capture = LoopbackCapture()
     try:
-        _fly_drone(procs, secure, "1")
+        start_secured_drone(procs, secure, "1")
         with (
             zenoh.open(secure_config(secure, "observer")) as observer,
             zenoh.open(secure_config(secure, "alice")) as alice,
