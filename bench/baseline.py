@@ -10,10 +10,11 @@ of that ref; the interpreter and its packages stay this .venv's.
 
 from __future__ import annotations
 
+import argparse
 import subprocess
 import tarfile
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -45,3 +46,29 @@ def revision(ref: str = "HEAD") -> str:
         ["git", "-C", str(ROOT), "rev-parse", "--short", ref], capture_output=True, text=True, timeout=30
     )
     return out.stdout.strip() or ref
+
+
+def add_flag(parser: argparse.ArgumentParser) -> None:
+    """The cost benches' --baseline REF flag."""
+    parser.add_argument(
+        "--baseline", metavar="REF", default="main", help="measure REF's code too (default main; 'none': not)"
+    )
+
+
+def measure_too(result: dict[str, object], ref: str, run: Callable[[Path], dict[str, object]]) -> None:
+    """Unless `ref` is 'none': `run` once more on `ref`'s code, into result["baseline"], and which code
+    that was into result["baseline_code"]."""
+    if ref == "none":
+        return
+    with checkout(ref) as tree:
+        result["baseline"] = run(tree)
+    result["baseline_code"] = f"{ref} {revision(ref)}"
+
+
+def runs(result: dict[str, object]) -> dict[str, dict[str, object]]:
+    """A result's runs to report side by side: "this tree", then the baseline's where it was measured."""
+    out: dict[str, dict[str, object]] = {"this tree": result}
+    base = result.get("baseline")
+    if isinstance(base, dict):
+        out[str(result["baseline_code"])] = base
+    return out

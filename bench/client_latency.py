@@ -16,17 +16,16 @@ arrival on its socket to the return of move_forward().
 from __future__ import annotations
 
 import argparse
-import logging
-import socket
 import sys
 import time
-import types
+from collections.abc import Callable
 from pathlib import Path
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench import measurement, reporting  # noqa: E402
+from bench.djitellopy_shim import local_tello  # noqa: E402
 from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common.addressing import drone_address, nth_address  # noqa: E402
 from tello_twin import Connection, Drone  # noqa: E402
@@ -35,17 +34,23 @@ PACING_MS = 20.0
 MOVE_CM = 20
 
 
+def _timed_reads(read: Callable[[], object], n: int) -> list[float]:
+    """ms of each of `n` calls to `read`, spaced at twice the driver's pacing interval."""
+    reads = []
+    for _ in range(n):
+        time.sleep(2 * PACING_MS / 1000.0)
+        t0 = time.perf_counter()
+        read()
+        reads.append((time.perf_counter() - t0) * 1000.0)
+    return reads
+
+
 def measure_project(endpoint: str, n: int, moves: int) -> tuple[list[float], list[float]]:
     conn = Connection(endpoint)
     try:
         with Drone("1", connection=conn) as d:
             d.battery()
-            reads = []
-            for _ in range(n):
-                time.sleep(2 * PACING_MS / 1000.0)
-                t0 = time.perf_counter()
-                d.battery()
-                reads.append((time.perf_counter() - t0) * 1000.0)
+            reads = _timed_reads(d.battery, n)
             d.takeoff()
             returns = []
             for k in range(moves):
@@ -58,31 +63,10 @@ def measure_project(endpoint: str, n: int, moves: int) -> tuple[list[float], lis
 
 
 def measure_djitellopy(drone_ip: str, local_ip: str, n: int, moves: int) -> tuple[list[float], list[float]]:
-    import djitellopy.tello as dt
-
     received: list[tuple[float, bytes]] = []
-
-    class _Socket(socket.socket):
-        def bind(self, address: tuple[str, int]) -> None:  # type: ignore[override]
-            super().bind((local_ip, address[1]) if address[0] in ("", "0.0.0.0") else address)
-
-        def recvfrom(self, size: int, *flags: int) -> tuple[bytes, object]:
-            data, addr = super().recvfrom(size, *flags)
-            received.append((time.time(), data))
-            return data, addr
-
-    shim = types.SimpleNamespace(**{k: getattr(socket, k) for k in dir(socket) if not k.startswith("__")})
-    shim.socket = _Socket
-    dt.socket = shim  # this module only
-    dt.Tello.LOGGER.setLevel(logging.WARNING)
-    tello = dt.Tello(host=drone_ip)
+    tello = local_tello(drone_ip, local_ip, received)
     tello.connect()
-    reads = []
-    for _ in range(n):
-        time.sleep(2 * PACING_MS / 1000.0)
-        t0 = time.perf_counter()
-        tello.query_battery()
-        reads.append((time.perf_counter() - t0) * 1000.0)
+    reads = _timed_reads(tello.query_battery, n)
     tello.takeoff()
     returns = []
     for k in range(moves):
@@ -96,20 +80,10 @@ def measure_djitellopy(drone_ip: str, local_ip: str, n: int, moves: int) -> tupl
 
 def run(n: int = 300, moves: int = 20) -> dict[str, object]:
     bases = private_bases()
-    with Stack("client_latency") as stack:
+    with Stack("client_latency", ["1", "2"], bases) as stack:
         endpoint = stack.router()
-        stack.service("services.sim", "--id", "1", "2", "--ip", bases.sim, "--no-noise")
-        stack.service(
-            "services.driver",
-            "--id",
-            "1",
-            "--drone-ip",
-            bases.sim,
-            "--local-ip",
-            bases.driver,
-            "--pacing",
-            str(PACING_MS / 1000.0),
-        )
+        stack.start_service("sim", "--no-noise")
+        stack.start_service("driver", "--pacing", str(PACING_MS / 1000.0), ids=["1"])
         with open_session(endpoint) as session:
             wait_alive(session, ["1"], "driver")
         time.sleep(1.0)

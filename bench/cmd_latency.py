@@ -20,9 +20,7 @@ from __future__ import annotations
 import argparse
 import socket
 import sys
-import tempfile
 import time
-import types
 from collections.abc import Callable
 from pathlib import Path
 
@@ -32,6 +30,7 @@ if __package__ in (None, ""):
 import zenoh  # noqa: E402
 
 from bench import fakes, measurement, reporting  # noqa: E402
+from bench.djitellopy_shim import local_tello  # noqa: E402
 from bench.stack import ROOT, Bases, Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.addressing import nth_address  # noqa: E402
@@ -71,27 +70,10 @@ def measure_project(
     start_k: int,
     tick_ms: float | None = None,
 ) -> tuple[list[float], int]:
-    with Stack("cmd_latency") as stack, tempfile.TemporaryDirectory() as tmp:
+    config = {"driver": {"tick_s": tick_ms / 1000.0}} if tick_ms is not None else None
+    with Stack("cmd_latency", bases=bases, config=config) as stack:
         endpoint = stack.router()
-        extra: list[str] = []
-        if tick_ms is not None:
-            config = Path(tmp) / "driver.toml"
-            config.write_text(f"[driver]\ntick_s = {tick_ms / 1000.0}\n")
-            extra = ["--config", str(config)]
-        stack.service(
-            "services.driver",
-            "--id",
-            "1",
-            "--drone-ip",
-            bases.sim,
-            "--local-ip",
-            bases.driver,
-            "--state-port",
-            "8890",
-            "--pacing",
-            str(pacing_ms / 1000.0),
-            *extra,
-        )
+        stack.start_service("driver", "--pacing", str(pacing_ms / 1000.0))
         with open_session(endpoint) as session:
             token = session.liveliness().declare_token(keys.alive_control("1", "bench"))
             drone.wait_for_command()
@@ -169,19 +151,7 @@ def measure_djitellopy(
     drone: fakes.FakeDrone, local_ip: str, n: int, interval: float, start_k: int
 ) -> tuple[list[float], int]:
     """djitellopy's send_rc_control, its wildcard binds redirected to a private address (never 0.0.0.0:8889)."""
-    import logging
-
-    import djitellopy.tello as dt
-
-    class _Socket(socket.socket):
-        def bind(self, address: tuple[str, int]) -> None:  # type: ignore[override]
-            super().bind((local_ip, address[1]) if address[0] in ("", "0.0.0.0") else address)
-
-    shim = types.SimpleNamespace(**{k: getattr(socket, k) for k in dir(socket) if not k.startswith("__")})
-    shim.socket = _Socket
-    dt.socket = shim  # this module only
-    dt.Tello.LOGGER.setLevel(logging.WARNING)
-    tello = dt.Tello(host=drone.ip)
+    tello = local_tello(drone.ip, local_ip)
 
     def send(text: str) -> None:
         a, b, c, d = (int(v) for v in text.split()[1:])

@@ -21,7 +21,7 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench import baseline, measurement, reporting  # noqa: E402
-from bench.stack import ROOT, Stack, open_session, private_bases, wait_alive  # noqa: E402
+from bench.stack import ROOT, Stack, open_session, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.models import SimTruth  # noqa: E402
 from tests.support import Collector  # noqa: E402
@@ -32,24 +32,13 @@ GOAL_DRIVER_PERCENT = 1.0
 
 def run(seconds: float = 30.0, tree: Path | None = None) -> dict[str, object]:
     """One window of the hovering stack, running `tree`'s code (None: this tree)."""
-    bases = private_bases()
     env = baseline.code_env(tree)
     code_root = tree or ROOT
     with Stack("idle") as stack:
         endpoint = stack.router()
-
-        def service(name: str, *args: str) -> None:
-            common = ("--zenoh", endpoint, "--log-level", "WARNING")
-            stack.procs.start(name, "-m", f"services.{name}", *args, *common, env=env)
-
-        service("sim", "--id", "1", "--ip", bases.sim, "--port", "8889", "--state-port", "8890")
-        service(
-            "driver", "--id", "1", "--drone-ip", bases.sim, "--local-ip", bases.driver, "--state-port", "8890"
-        )
-        service("twin", "--id", "1", "--record-dir", str(stack.procs.log_dir / "rec"))
         with_rrn = (code_root / "services" / "rrn" / "__main__.py").exists()
-        if with_rrn:
-            service("rrn", "--id", "1", "--routes-dir", str(stack.procs.log_dir / "routes"))
+        for name in ("sim", "driver", "twin", *(["rrn"] if with_rrn else [])):
+            stack.start_service(name, env=env)
         with open_session(endpoint) as session:
             token = session.liveliness().declare_token(keys.alive_control("1", "bench"))
             truth = Collector(session, keys.sim_truth("1"), SimTruth)
@@ -77,12 +66,9 @@ def run(seconds: float = 30.0, tree: Path | None = None) -> dict[str, object]:
 
 
 def report(result: dict[str, object]) -> None:
-    runs: dict[str, dict[str, object]] = {"this tree": result}
-    base = result.get("baseline")
-    if isinstance(base, dict):
-        runs[str(result["baseline_code"])] = base
-    cpus = {code: _floats(r["cpu"]) for code, r in runs.items()}
-    rsss = {code: _floats(r["rss_mb"]) for code, r in runs.items()}
+    runs = baseline.runs(result)
+    cpus = {code: reporting.figures(r["cpu"]) for code, r in runs.items()}
+    rsss = {code: reporting.figures(r["rss_mb"]) for code, r in runs.items()}
     names = list(dict.fromkeys(n for cpu in cpus.values() for n in cpu))
     rows: list[list[object]] = [
         [
@@ -109,25 +95,15 @@ def report(result: dict[str, object]) -> None:
     )
 
 
-def _floats(value: object) -> dict[str, float]:
-    assert isinstance(value, dict)
-    return {str(k): float(v) for k, v in value.items()}
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--quick", action="store_true", help="10 s")
-    parser.add_argument(
-        "--baseline", metavar="REF", default="main", help="measure REF's code too (default main; 'none': not)"
-    )
+    baseline.add_flag(parser)
     args = parser.parse_args(argv)
     seconds = 10.0 if args.quick else args.seconds
     result = run(seconds)
-    if args.baseline != "none":
-        with baseline.checkout(args.baseline) as tree:
-            result["baseline"] = run(seconds, tree)
-        result["baseline_code"] = f"{args.baseline} {baseline.revision(args.baseline)}"
+    baseline.measure_too(result, args.baseline, lambda tree: run(seconds, tree))
     report(result)
     print(f"wrote {reporting.write_result('idle_cost', result)}")
 

@@ -50,6 +50,12 @@ def write_result(name: str, data: Mapping[str, object]) -> Path:
     return path
 
 
+def figures(value: object) -> dict[str, float]:
+    """A result's mapping of names to figures (percentiles, % per process), read back for a report."""
+    assert isinstance(value, dict)
+    return {str(k): float(v) for k, v in value.items()}
+
+
 def print_table(title: str, headers: Sequence[str], rows: Sequence[Sequence[object]], left: int = 1) -> None:
     """A plain-text table; the first `left` columns are aligned left, the others right."""
     cells = [[_fmt(c) for c in r] for r in rows]

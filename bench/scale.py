@@ -46,10 +46,9 @@ if __package__ in (None, ""):
 import zenoh  # noqa: E402
 
 from bench import baseline, measurement, reporting  # noqa: E402
-from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: E402
+from bench.stack import Stack, open_session, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.models import Pose, SimTruth, StateFrame  # noqa: E402
-from deploy.wiring import slice_bounds  # noqa: E402
 from tests.support import wait_until  # noqa: E402
 
 GOAL_LAG_P99_MS = 100.0
@@ -124,22 +123,12 @@ def measure(
 ) -> Row:
     """One fresh stack of `n` drones, `procs` processes per service, running `tree`'s code (None: this
     tree); with `profiles`, py-spy samples sim, driver and twin over the window into it."""
-    bases = private_bases()
     env = baseline.code_env(tree)
-    with Stack(f"scale{n}") as stack:
+    all_ids = [str(i) for i in range(1, n + 1)]
+    with Stack(f"scale{n}", all_ids) as stack:
         endpoint = stack.router()
-        for k in range(procs):
-            lo, hi = slice_bounds(n, procs, k)
-            ids = ["--ids", f"{lo + 1}-{hi}"] if procs > 1 else ["--drones", str(n)]
-            common = ["--zenoh", endpoint, "--log-level", "WARNING"]
-            argv = {
-                "sim": [*ids, "--ip", bases.sim, "--port", "8889", "--state-port", "8890"],
-                "driver": [*ids, "--drone-ip", bases.sim, "--local-ip", bases.driver, "--state-port", "8890"],
-                "twin": [*ids, "--record-dir", str(stack.procs.log_dir / "rec")],
-            }
-            for name, args in argv.items():
-                stack.procs.start(f"{name}.{k + 1}", "-m", f"services.{name}", *args, *common, env=env)
-        all_ids = [str(i) for i in range(1, n + 1)]
+        for name in ("sim", "driver", "twin"):
+            stack.start_sliced(name, procs, env)
         with open_session(endpoint) as session:
             truths, frames, poses = Tap(), Tap(), Tap()
             subs = [
@@ -451,9 +440,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--seconds", type=float, default=10.0, help="measuring window per N (default 10 s)")
     parser.add_argument("--quick", action="store_true", help="5 s windows, the smallest fleet only")
-    parser.add_argument(
-        "--baseline", metavar="REF", default="main", help="measure REF's code too (default main; 'none': not)"
-    )
+    baseline.add_flag(parser)
     parser.add_argument(
         "--baseline-drones",
         type=int,

@@ -15,11 +15,12 @@ from __future__ import annotations
 import random
 import tempfile
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import zenoh
 
+from deploy.wiring import processes
 from tests import support
 from tests.support import Processes, free_tcp_port, start_router, wait_alive
 
@@ -97,10 +98,20 @@ class Stack:
             )
         return self._wired
 
-    def start_service(self, name: str, *extra: str, ids: Sequence[str] | None = None) -> int:
+    def start_service(
+        self, name: str, *extra: str, ids: Sequence[str] | None = None, env: dict[str, str] | None = None
+    ) -> int:
         """Start service `name` (sim, driver, twin, rrn, viz, recorder) as run_all.sh does, for drones
-        `ids` (the stack's by default), plus `extra` flags (later flags win); returns the pid."""
-        return self.wired.service(name, "--log-level", "WARNING", *extra, ids=ids).popen.pid
+        `ids` (the stack's by default), plus `extra` flags (later flags win), in `env` (e.g. a baseline's
+        code, bench/baseline.py); returns the pid."""
+        return self.wired.service(name, "--log-level", "WARNING", *extra, ids=ids, env=env).popen.pid
+
+    def start_sliced(self, name: str, procs: int, env: dict[str, str] | None = None) -> None:
+        """Start service `name` as run_all.sh --procs does: `procs` processes (name.1 .. name.N), each
+        serving its slice of the stack's drones; one process, named `name`, for procs 1."""
+        layout = replace(self.wired.layout(self.ids), procs=procs)
+        for proc_name, argv in processes(name, layout, self.endpoint):
+            self.procs.start(proc_name, *argv[1:], *self.wired.dirs(name), "--log-level", "WARNING", env=env)
 
     def service(self, module: str, *args: str) -> int:
         """Start `python -m module args... --zenoh <router>` (a module the stack's wiring does not

@@ -57,13 +57,10 @@ def run(seconds: float = 60.0, tree: Path | None = None, name: str = "state_late
     """One run against driver and twin of `tree`'s code (None: this tree); the CDF plot is `name`.png."""
     bases = private_bases()
     env = baseline.code_env(tree)
-    with fakes.bench_drone(bases.sim) as drone, Stack("state_latency") as stack:
+    with fakes.bench_drone(bases.sim) as drone, Stack("state_latency", bases=bases) as stack:
         endpoint = stack.router()
-        common = ("--zenoh", endpoint, "--log-level", "WARNING")
-        driver = ("--id", "1", "--drone-ip", bases.sim, "--local-ip", bases.driver, "--state-port", "8890")
-        stack.procs.start("driver", "-m", "services.driver", *driver, *common, env=env)
-        twin = ("--id", "1", "--record-dir", str(stack.procs.log_dir / "rec"))
-        stack.procs.start("twin", "-m", "services.twin", *twin, *common, env=env)
+        stack.start_service("driver", env=env)
+        stack.start_service("twin", env=env)
         with open_session(endpoint) as session:
             frames, poses = Arrivals(), Arrivals()
             subs = [
@@ -120,12 +117,13 @@ def run(seconds: float = 60.0, tree: Path | None = None, name: str = "state_late
 
 
 def report(result: dict[str, object]) -> None:
-    runs: dict[str, dict[str, object]] = {"this tree": result}
-    base = result.get("baseline")
-    if isinstance(base, dict):
-        runs[str(result["baseline_code"])] = base
+    runs = baseline.runs(result)
     rows = [
-        [f"{label}, {code}", *(_ms(r[key])[q] for q in ("p50", "p90", "p99", "max")), r["load_avg_1m"]]
+        [
+            f"{label}, {code}",
+            *(reporting.figures(r[key])[q] for q in ("p50", "p90", "p99", "max")),
+            r["load_avg_1m"],
+        ]
         for label, key in (
             ("datagram -> driver receive", "driver_receive_ms"),
             ("datagram -> StateFrame on Zenoh", "state_frame_ms"),
@@ -138,31 +136,21 @@ def report(result: dict[str, object]) -> None:
         ["stage", "p50", "p90", "p99", "max", "load 1m"],
         rows,
     )
-    p99 = _ms(result["pose_ms"])["p99"]
+    p99 = reporting.figures(result["pose_ms"])["p99"]
     print(
         f"  datagram -> pose p99 {p99} ms (goal <= {GOAL_P99_MS:g}: {'met' if p99 <= GOAL_P99_MS else 'NOT met'})"
     )
-
-
-def _ms(value: object) -> dict[str, float]:
-    assert isinstance(value, dict)
-    return {str(k): float(v) for k, v in value.items()}
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="measuring time at 10 Hz (default 60 s)")
     parser.add_argument("--quick", action="store_true", help="15 s")
-    parser.add_argument(
-        "--baseline", metavar="REF", default="main", help="measure REF's code too (default main; 'none': not)"
-    )
+    baseline.add_flag(parser)
     args = parser.parse_args(argv)
     seconds = 15.0 if args.quick else args.seconds
     result = run(seconds)
-    if args.baseline != "none":
-        with baseline.checkout(args.baseline) as tree:
-            result["baseline"] = run(seconds, tree, "state_latency_baseline")
-        result["baseline_code"] = f"{args.baseline} {baseline.revision(args.baseline)}"
+    baseline.measure_too(result, args.baseline, lambda tree: run(seconds, tree, "state_latency_baseline"))
     report(result)
     print(f"wrote {reporting.write_result('state_latency', result)}")
 

@@ -47,10 +47,13 @@ def write_config(path: Path, sections: dict[str, dict[str, object]]) -> Path:
     return path
 
 
-def start_wired(procs: Processes, name: str, layout: Layout, zenoh: str, *extra: str) -> Proc:
+def start_wired(
+    procs: Processes, name: str, layout: Layout, zenoh: str, *extra: str, env: dict[str, str] | None = None
+) -> Proc:
     """One service of the stack, started with the command line run_all.sh gives it, plus `extra` flags
-    (later flags win); for a test whose services each open their own Zenoh client config."""
-    return procs.start(name, *service_argv(name, layout, zenoh)[1:], *extra)
+    (later flags win) and `env` over the environment; for a test whose services each open their own
+    Zenoh client config."""
+    return procs.start(name, *service_argv(name, layout, zenoh)[1:], *extra, env=env)
 
 
 @dataclass
@@ -118,13 +121,22 @@ class Stack:
             config=str(self.config),
         )
 
-    def service(self, name: str, *extra: str, ids: Sequence[str] | None = None) -> Proc:
-        """Start one service as run_all.sh does, plus `extra` flags (later flags win)."""
-        dirs = {"twin": ["--record-dir", str(self.record_dir)], "rrn": ["--routes-dir", str(self.routes_dir)]}
+    def service(
+        self, name: str, *extra: str, ids: Sequence[str] | None = None, env: dict[str, str] | None = None
+    ) -> Proc:
+        """Start one service as run_all.sh does, plus `extra` flags (later flags win) and `env`."""
         layout = self.layout(ids or self.ids)
-        proc = start_wired(self.procs, name, layout, self.endpoint, *dirs.get(name, []), *extra)
+        proc = start_wired(self.procs, name, layout, self.endpoint, *self.dirs(name), *extra, env=env)
         self.running[name] = proc
         return proc
+
+    def dirs(self, name: str) -> list[str]:
+        """The stack's own directories for a service that writes files: the twin's recordings, rrn's routes."""
+        flags = {
+            "twin": ["--record-dir", str(self.record_dir)],
+            "rrn": ["--routes-dir", str(self.routes_dir)],
+        }
+        return flags.get(name, [])
 
     def controller(self, name: str = "pilot", rc: str | None = None) -> Proc:
         """A stand-in pilot holding a controller token (tests/reliability/controller.py)."""
