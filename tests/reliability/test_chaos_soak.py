@@ -9,14 +9,12 @@ service and the controllers, cuts links, drops replies and floods bad commands.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from bench.chaos_schedule import make_schedule
-from tests.support import ROOT
+from tests.support import run_module
 
 SECONDS = 120
 SEED = 13  # its two minutes hold every kind of fault: bench/chaos_schedule.py's kinds on all targets
@@ -25,12 +23,9 @@ SEED = 13  # its two minutes hold every kind of fault: bench/chaos_schedule.py's
 @pytest.mark.timeout(600)
 def test_two_minutes_of_combined_faults_break_no_invariant_and_every_service_comes_back(tmp_path: Path):
     out = tmp_path / "chaos.json"
-    run = subprocess.run(
-        [sys.executable, "-m", "bench.chaos_soak", "--seconds", str(SECONDS), "--seed", str(SEED)]
-        + ["--drones", "3", "--out", str(out)],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
+    run = run_module(
+        "bench.chaos_soak",
+        *("--seconds", str(SECONDS), "--seed", str(SEED), "--drones", "3", "--out", str(out)),
         timeout=540,
     )
     assert out.exists(), run.stdout[-4000:] + run.stderr[-4000:]

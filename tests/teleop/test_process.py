@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import signal
-import subprocess
-import sys
 
 import pytest
 import zenoh
 
 from common import keys
 from common.models import Command
-from tests.support import ROOT, Collector, wait_until
+from tests.support import Collector, run_module, wait_until
 from tests.teleop.harness import PtyTeleop
 
 
@@ -55,14 +53,7 @@ def test_ctrl_c_on_the_ground_quits_cleanly(procs, router: str, zsession: zenoh.
 
 
 def test_without_a_terminal_it_says_so_in_one_line(tmp_path):
-    res = subprocess.run(
-        [sys.executable, "-m", "services.teleop", "--log-dir", str(tmp_path)],
-        cwd=ROOT,
-        stdin=subprocess.DEVNULL,
-        capture_output=True,
-        text=True,
-        timeout=30,
-    )
+    res = run_module("services.teleop", "--log-dir", str(tmp_path))
     assert res.returncode == 2
     assert res.stderr.strip().splitlines() == [
         "error: tello-teleop needs a terminal (run it in a terminal, ssh -t or tmux)"
@@ -72,14 +63,7 @@ def test_without_a_terminal_it_says_so_in_one_line(tmp_path):
 def test_a_bad_keymap_in_the_config_is_a_one_line_error(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[teleop.keys]\nland = ["t"]\n')
-    res = subprocess.run(
-        [sys.executable, "-m", "services.teleop", "--config", str(cfg)],
-        cwd=ROOT,
-        stdin=subprocess.DEVNULL,
-        capture_output=True,
-        text=True,
-        timeout=30,
-    )
+    res = run_module("services.teleop", "--config", str(cfg))
     assert res.returncode == 2
     assert res.stderr.strip() == "error: config [teleop] keys: 't' is bound to both takeoff and land"
 

@@ -1,12 +1,11 @@
 import subprocess
-import sys
 from pathlib import Path
 
 from common.models import FlightState
 from common.worldmap import load_map
 from services.twin.plot import Track, closest_approach
 from services.twin.recording import Recorder, TrajectoryRow
-from tests.support import ROOT
+from tests.support import ROOT, run_module
 from tests.twin.frames import T0
 
 
@@ -33,13 +32,7 @@ def trajectory(tmp_path: Path) -> Path:
 
 
 def run_plot(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "services.twin.plot", *args],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    return run_module("services.twin.plot", *args, timeout=60)
 
 
 def test_plot_writes_a_png_with_truth_and_route(tmp_path: Path):

@@ -1,5 +1,3 @@
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -18,7 +16,7 @@ from services.twin.recording import (
     load_trajectory,
 )
 from services.twin.twin import DroneTwin
-from tests.support import ROOT
+from tests.support import run_module
 from tests.twin.frames import T0, Clock, frame
 
 ROW = TrajectoryRow(
@@ -209,20 +207,6 @@ def test_a_recording_that_cannot_be_written_does_not_stop_the_twin(tmp_path: Pat
 def test_the_twin_refuses_a_record_dir_it_cannot_create(tmp_path: Path):
     blocker = tmp_path / "file"
     blocker.write_text("")
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "services.twin",
-            "--record-dir",
-            str(blocker / "rec"),
-            "--zenoh",
-            "tcp/127.0.0.1:9",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=30,
-    )
+    done = run_module("services.twin", "--record-dir", str(blocker / "rec"), "--zenoh", "tcp/127.0.0.1:9")
     assert done.returncode == 2
     assert done.stderr.startswith(f"error: record_dir {blocker / 'rec'}: cannot create it")
