@@ -70,7 +70,9 @@ def measure_project(
     start_k: int,
     tick_ms: float | None = None,
 ) -> tuple[list[float], int]:
-    config = {"driver": {"tick_s": tick_ms / 1000.0}} if tick_ms is not None else None
+    config: dict[str, dict[str, object]] | None = None
+    if tick_ms is not None:
+        config = {"driver": {"tick_s": tick_ms / 1000.0}}
     with Stack("cmd_latency", bases=bases, config=config) as stack:
         endpoint = stack.router()
         stack.start_service("driver", "--pacing", str(pacing_ms / 1000.0))
