@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from common.missionfile import Mission
-from common.models import Command, Event, FlightState, Pose
+from common.models import Command, Event, FlightState
 from services.mission.config import MissionConfig
 from services.mission.control import Control
 from services.mission.fleet import Effects, FleetMission
@@ -18,19 +18,6 @@ class Clock:
 
     def __call__(self) -> float:
         return self.now
-
-
-def pose(
-    drone: str,
-    t: float,
-    x: float = 0.0,
-    y: float = 0.0,
-    z: float = 0.0,
-    yaw: float = 0.0,
-    state: FlightState = FlightState.STANDBY,
-    stale: bool = False,
-) -> Pose:
-    return messages.pose(drone, t, x=x, y=y, z=z, yaw=yaw, state=state, stale=stale)
 
 
 @dataclass
@@ -51,7 +38,7 @@ class Rig:
     def poses(self, state: FlightState = FlightState.STANDBY) -> None:
         for i in self.ids:
             x, y, z, yaw = self.where[i]
-            self.core.on_pose(pose(i, self.clock.now, x, y, z, yaw, state))
+            self.core.on_pose(messages.pose(i, self.clock.now, x=x, y=y, z=z, yaw=yaw, state=state))
 
     def run(self, mission: Mission) -> Effects:
         return self.core.on_control(Control("run", mission))

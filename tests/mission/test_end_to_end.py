@@ -21,7 +21,15 @@ from common.client import run as cli
 from common.missionfile import load_mission, run_payload
 from common.models import Event, MissionStatus, SimFaults
 from common.session import put_bytes
-from tests.support import Collector, Processes, Stack, client_config, start_router, wait_until
+from tests.support import (
+    Collector,
+    Processes,
+    Stack,
+    client_config,
+    start_router,
+    stopped_at_the_end,
+    wait_until,
+)
 
 pytestmark = pytest.mark.timeout(150)
 
@@ -109,18 +117,12 @@ class Fleet:
 @pytest.fixture(scope="module")
 def fleet(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Fleet]:
     base = tmp_path_factory.mktemp("mission-e2e")
-    procs = Processes(base)
-    f: Fleet | None = None
-    try:
+    with stopped_at_the_end(base) as procs:
         f = Fleet(procs, base)
-        yield f
-    except BaseException:
-        print(procs.dump_logs())
-        raise
-    finally:
-        if f is not None:
+        try:
+            yield f
+        finally:
             f.close()
-        procs.stop_all()
 
 
 def stop_sent(fleet: Fleet, drone: str, after: float) -> Event:

@@ -7,7 +7,8 @@ import pytest
 from common.missionfile import Mission
 from common.models import FlightState
 from services.mission.control import Control
-from tests.mission.helpers import Rig, by_drone, pose, texts
+from tests.mission.helpers import Rig, by_drone, texts
+from tests.support import messages
 
 SEQUENCE = Mission.model_validate(
     {"name": "seq", "drones": {"1": ["forward 50", "hover 2"], "2": ["back 50", "cw 90"], "3": ["left 30"]}}
@@ -116,8 +117,8 @@ def test_no_outcome_in_time_and_a_stale_twin_stop_the_mission():
     for _ in range(2):
         rig.clock.now += 1.4
         for i in ("1", "3"):
-            rig.core.on_pose(pose(i, rig.clock.now, z=0.8, state=FlightState.HOVERING))
-        rig.core.on_pose(pose("2", rig.clock.now, z=0.8, state=FlightState.HOVERING, stale=True))
+            rig.core.on_pose(messages.pose(i, rig.clock.now))
+        rig.core.on_pose(messages.pose("2", rig.clock.now, stale=True))
         assert rig.core.tick().commands == []
     rig.clock.now = fresh_until + 3.1
     out = rig.core.tick()
@@ -150,12 +151,12 @@ def test_a_mission_is_refused_unless_every_drone_is_served_fresh_and_on_the_grou
     assert rig.core.status().reason == "drone 1: no fresh twin pose for 5.0 s (is the twin running?)"
 
     rig = Rig(["1", "2", "3"])
-    rig.core.on_pose(pose("3", rig.clock.now, y=3.0, stale=True))
+    rig.core.on_pose(messages.pose("3", rig.clock.now, y=3.0, z=0.0, state=FlightState.STANDBY, stale=True))
     rig.run(SEQUENCE)
     assert rig.core.status().reason == "drone 3: the twin's pose is stale: no state from the drone"
 
     rig = Rig(["1", "2", "3"])
-    rig.core.on_pose(pose("2", rig.clock.now, y=2.0, z=1.0, state=FlightState.HOVERING))
+    rig.core.on_pose(messages.pose("2", rig.clock.now, y=2.0, z=1.0))
     assert rig.run(SEQUENCE).commands == []
     assert rig.core.status().reason == "drone 2 is not on the ground: every drone takes off together"
 

@@ -23,7 +23,15 @@ from common.session import put_msg
 from services.rrn.repeat import go_commands, rotation_to
 from services.rrn.route import Pose4
 from tests import support
-from tests.support import Collector, Processes, client_config, start_router, wait_alive, wait_until
+from tests.support import (
+    Collector,
+    Processes,
+    client_config,
+    start_router,
+    stopped_at_the_end,
+    wait_alive,
+    wait_until,
+)
 
 pytestmark = pytest.mark.timeout(90)
 
@@ -115,8 +123,7 @@ class Stack:
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
     base = tmp_path_factory.mktemp("rrn-e2e")
-    procs = Processes(base)
-    try:
+    with stopped_at_the_end(base) as procs:
         st = Stack(procs, base)
         st.fly("takeoff")
         st.control("record")
@@ -128,11 +135,6 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
         st.status.wait_for(lambda s: s.state == "idle" and s.steps == 3, 5, "route recorded")
         yield st
         st.close()
-    except BaseException:
-        print(procs.dump_logs())
-        raise
-    finally:
-        procs.stop_all()
 
 
 def test_open_loop_without_drift_completes_with_every_step_within_the_radius(stack: Stack):

@@ -1,6 +1,7 @@
 """Test support, one copy of each helper: processes, ports, Zenoh probes, the Stack, a fake drone, /proc.
 
-- processes: the process manager (children stopped by pid at teardown), start_router, run_module
+- processes: the process manager (children stopped by pid at teardown), stopped_at_the_end (a module
+  fixture's), start_router, run_module
 - net, wait: free ports, private loopback addresses, wait_until
 - zenoh_io: client configs, Collector (decoded messages), Inbox (raw payloads), get_one, wait_alive
 - stack: Stack.start(procs, endpoint, services, ids, config), wired as deploy/wiring.py wires run_all.sh;
@@ -22,7 +23,7 @@ from tests.support.net import (
     wait_for_port,
 )
 from tests.support.probe import Probe
-from tests.support.processes import ROOT, Proc, Processes, run_module, start_router
+from tests.support.processes import ROOT, Proc, Processes, run_module, start_router, stopped_at_the_end
 from tests.support.procstat import ProcSampler, Usage, cpu_seconds, rss_mb
 from tests.support.stack import Stack, start_wired, write_config
 from tests.support.wait import wait_until
@@ -51,6 +52,7 @@ __all__ = [
     "run_module",
     "start_router",
     "start_wired",
+    "stopped_at_the_end",
     "state_text",
     "udp_port_free",
     "wait_alive",

@@ -1,6 +1,7 @@
 """Messages for tests that feed a core or a view by hand: a twin Pose, a StateFrame, a DriverStatus.
 
 Each is a hovering, linked drone unless told otherwise; a test names only the fields its case is about.
+State frames are timed on T0, the start of the pure tests' hand-cranked clocks.
 """
 
 from __future__ import annotations
@@ -8,6 +9,8 @@ from __future__ import annotations
 import time
 
 from common.models import DriverStatus, FlightState, Pose, StateFrame, VideoHealth
+
+T0 = 1_800_000_000.0  # a Unix time, in 2027
 
 
 def pose(
@@ -45,8 +48,7 @@ def pose(
 
 
 def state_frame(
-    drone_id: str,
-    recv_time: float,
+    t: float,
     seq: int = 0,
     *,
     yaw: int = 0,
@@ -59,16 +61,17 @@ def state_frame(
     tof: int = 10,
     baro: float = 100.0,
     bat: int = 90,
+    drone_id: str = "1",
     templ: int = 60,
     temph: int = 62,
     motor_s: int = 0,
 ) -> StateFrame:
-    """A frame the driver received at `recv_time`, in the SDK's units (vg* dm/s body, vgz down,
-    ag* 0.001 g, yaw CW deg, h and tof cm, `motor_s` the `time` field); level, on the ground, still."""
+    """A frame received at T0 + t, with the SDK's units (vg* dm/s body, vgz down, ag* 0.001 g, yaw CW deg,
+    h and tof cm, `motor_s` the `time` field); level, on the ground, still unless told otherwise."""
     return StateFrame(
         id=drone_id,
         seq=seq,
-        recv_time=recv_time,
+        recv_time=T0 + t,
         pitch=0,
         roll=0,
         yaw=yaw,

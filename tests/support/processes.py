@@ -6,7 +6,8 @@ import os
 import signal
 import subprocess
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -87,6 +88,20 @@ class Processes:
             f"----- {p.name} (pid {p.popen.pid}, rc {p.popen.poll()}) -----\n{p.log()[-4000:]}"
             for p in self.procs
         )
+
+
+@contextmanager
+def stopped_at_the_end(log_dir: Path) -> Iterator[Processes]:
+    """A process manager for a module-scoped fixture (the per-test one is conftest's `procs`): its
+    children stopped by pid when the block ends, their logs printed when the set-up fails."""
+    procs = Processes(log_dir)
+    try:
+        yield procs
+    except BaseException:
+        print(procs.dump_logs())
+        raise
+    finally:
+        procs.stop_all()
 
 
 def run_module(

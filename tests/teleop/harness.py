@@ -46,8 +46,9 @@ def state_frame(
     drone_id: str, bat: int = 80, templ: int = 60, temph: int = 62, h: int = 80, tof: int = 90
 ) -> StateFrame:
     """A hovering drone's frame, received now, 12 s into its flight."""
+    now = time.time() - messages.T0
     return messages.state_frame(
-        drone_id, time.time(), 1, h=h, tof=tof, baro=180.0, bat=bat, templ=templ, temph=temph, motor_s=12
+        now, 1, h=h, tof=tof, baro=180.0, bat=bat, drone_id=drone_id, templ=templ, temph=temph, motor_s=12
     )
 
 
