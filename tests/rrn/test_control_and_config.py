@@ -33,6 +33,11 @@ def test_control_messages_in_text_and_json(payload: bytes, expected: Control):
         (b'{"action": "repeat", "speed": 3}', "unknown field"),
         (b"", "empty"),
         (b"\xff\xfe", "UTF-8"),
+        # a fleet repeat's drone list
+        (b"repeat lap on", "at least one"),
+        (b"repeat lap on 2/3", "invalid drone id"),
+        (b"repeat lap on *", "name the drones"),
+        (b'{"action": "abort", "on": ["2"]}', "only with repeat"),
     ],
 )
 def test_bad_control_messages_say_what_is_wrong(payload: bytes, needle: str):

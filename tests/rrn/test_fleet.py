@@ -8,7 +8,7 @@ import pytest
 
 from common.models import Event, FlightState, Pose
 from services.rrn.config import RrnConfig
-from services.rrn.control import Control, ControlError, parse_control
+from services.rrn.control import Control, parse_control
 from services.rrn.drone import DroneRrn
 from services.rrn.fleet import FleetRrn
 from services.rrn.frames import moved_to
@@ -61,20 +61,6 @@ def test_repeat_on_names_the_drones(payload: bytes, on: tuple[str, ...]):
     control = parse_control(payload)
     assert control.action == "repeat" and control.on == on
     assert control.route in ("lap", "last")
-
-
-@pytest.mark.parametrize(
-    "payload, needle",
-    [
-        (b"repeat lap on", "at least one"),
-        (b"repeat lap on 2/3", "invalid drone id"),
-        (b"repeat lap on *", "name the drones"),
-        (b'{"action": "abort", "on": ["2"]}', "only with repeat"),
-    ],
-)
-def test_a_bad_drone_list_is_refused_with_the_reason(payload: bytes, needle: str):
-    with pytest.raises(ControlError, match=needle):
-        parse_control(payload)
 
 
 def fleet_of(tmp_path: Path, ids: list[str]) -> tuple[FleetRrn, Clock]:

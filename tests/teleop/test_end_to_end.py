@@ -21,8 +21,10 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-def start_stack(procs: Processes, router: str) -> None:
+def start_stack(procs: Processes, router: str, session: zenoh.Session) -> None:
+    """Sim, driver (2 s grace) and twin, waited for until the driver's link is up."""
     Stack.start(procs, router, ("sim", "driver", "twin"), config={"driver": {"grace_s": 2.0}})
+    wait_until(lambda: driver_up(session), 20.0, interval=0.2, what="driver link up")
 
 
 def driver_up(session: zenoh.Session) -> bool:
@@ -35,8 +37,7 @@ def test_takeoff_then_held_w_flies_the_sim_forward_and_the_cockpit_follows(
     procs, router: str, zsession: zenoh.Session, tmp_path
 ):
     truth = Collector(zsession, keys.sim_truth("1"), SimTruth)
-    start_stack(procs, router)
-    wait_until(lambda: driver_up(zsession), 20.0, interval=0.2, what="driver link up")
+    start_stack(procs, router, zsession)
     cockpit = make_cockpit(router, ["1"], tmp_path)
     seen_states: set[str] = set()
     xs_shown: list[str] = []
@@ -68,8 +69,7 @@ def test_takeoff_then_held_w_flies_the_sim_forward_and_the_cockpit_follows(
 def test_battery_fault_at_9_percent_turns_the_cockpit_warning_red(
     procs, router: str, zsession: zenoh.Session, tmp_path
 ):
-    start_stack(procs, router)
-    wait_until(lambda: driver_up(zsession), 20.0, interval=0.2, what="driver link up")
+    start_stack(procs, router, zsession)
     cockpit = make_cockpit(router, ["1"], tmp_path)
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
@@ -89,8 +89,7 @@ def test_killing_the_station_while_flying_hovers_then_lands_the_drone(
     procs, router: str, zsession: zenoh.Session, tmp_path
 ):
     truth = Collector(zsession, keys.sim_truth("1"), SimTruth)
-    start_stack(procs, router)
-    wait_until(lambda: driver_up(zsession), 20.0, interval=0.2, what="driver link up")
+    start_stack(procs, router, zsession)
     tp = PtyTeleop(procs, "--id", "1", "--zenoh", router, "--log-dir", str(tmp_path))
     wait_until(lambda: "link up" in tp.output(), 15.0, what="cockpit: driver link up")
     tp.type("t")

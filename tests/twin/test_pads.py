@@ -10,7 +10,7 @@ import pytest
 from common.models import StateFrame
 from common.pads import Pad, PadLayout
 from services.twin.config import TwinConfig
-from services.twin.estimator import PoseEstimator
+from services.twin.estimator import Estimate, PoseEstimator
 from services.twin.twin import DroneTwin
 from tests.twin.frames import T0, frame
 
@@ -19,6 +19,14 @@ LAYOUT = PadLayout(layout=(Pad(id="m1", x=0.0, y=0.0, yaw=0.0), Pad(id="m3", x=2
 
 def over_pad(f: StateFrame, mid: int, x: int, y: int, yaw_cw: int = 0) -> StateFrame:
     return f.model_copy(update={"mid": mid, "pad_x": x, "pad_y": y, "pad_z": f.h, "mpry": (0, 0, yaw_cw)})
+
+
+def fixes_over_m1(est: PoseEstimator, ks: range, x_cm: int, y_cm: int = 0) -> Estimate:
+    """Frame k of `ks` hovering at 80 cm over m1, each with its fix (x_cm, y_cm) off the pad's centre; the
+    last estimate."""
+    for k in ks:
+        e = est.update(over_pad(frame(k / 10, k, h=80, tof=90), 1, x_cm, y_cm), True)
+    return e
 
 
 def test_a_pad_fix_pulls_a_drifted_twin_back_and_drift_stops_growing_while_in_view():
@@ -74,8 +82,7 @@ def test_noisy_fixes_over_a_hovering_drone_are_averaged_not_followed():
     est = PoseEstimator(TwinConfig(), LAYOUT)
     errors = []
     for k in range(150):
-        x, y = round(rng.gauss(0.0, 2.0)), round(rng.gauss(0.0, 2.0))
-        e = est.update(over_pad(frame(k / 10, k, h=80, tof=90), 1, x, y), True)
+        e = fixes_over_m1(est, range(k, k + 1), round(rng.gauss(0.0, 2.0)), round(rng.gauss(0.0, 2.0)))
         errors.append(math.hypot(e.x, e.y))
     rms = math.sqrt(sum(v * v for v in errors[50:]) / len(errors[50:]))
     assert rms < 0.01  # one fix alone is off by 2.8 cm rms
@@ -84,10 +91,8 @@ def test_noisy_fixes_over_a_hovering_drone_are_averaged_not_followed():
 def test_a_fix_far_outside_what_the_filter_expects_is_taken_not_ignored():
     # Averaged down to mm over m1, the drone is then seen 30 cm off (a gust the readings did not show).
     est = PoseEstimator(TwinConfig(), LAYOUT)
-    for k in range(100):
-        est.update(over_pad(frame(k / 10, k, h=80, tof=90), 1, 0, 0), True)
-    for k in range(100, 105):
-        e = est.update(over_pad(frame(k / 10, k, h=80, tof=90), 1, 30, 0), True)
+    fixes_over_m1(est, range(100), 0)
+    e = fixes_over_m1(est, range(100, 105), 30)
     assert e.x == pytest.approx(0.30, abs=0.02)
 
 
@@ -96,10 +101,8 @@ def test_a_short_burst_of_off_fixes_is_not_read_as_a_velocity_once_the_pad_is_ou
     # then eight in a row 3 cm off (one view of the pad off for a moment), then the descent below the
     # detection band, no fixes. Nothing moved the drone; the estimate must not start moving either.
     est = PoseEstimator(TwinConfig(), LAYOUT)
-    for k in range(100):
-        est.update(over_pad(frame(k / 10, k, h=80, tof=90), 1, 0, 0), True)
-    for k in range(100, 108):
-        last_fix = est.update(over_pad(frame(k / 10, k, h=80, tof=90), 1, 3, 0), True)
+    fixes_over_m1(est, range(100), 0)
+    last_fix = fixes_over_m1(est, range(100, 108), 3)
     for k in range(108, 128):
         e = est.update(over_pad(frame(k / 10, k, h=20, tof=30), -1, -100, -100), True)
     assert abs(e.x - last_fix.x) < 0.005  # no velocity made up from the burst and carried on for 2 s
