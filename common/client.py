@@ -23,7 +23,8 @@ import queue
 import sys
 import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from typing import TypeVar
 
 import msgpack
 import zenoh
@@ -38,6 +39,8 @@ from common.models import Command, Event, Pose, SimFaults, StateFrame, VideoFram
 from common.outcome import Outcome, OutcomeTracker
 from common.session import DEFAULT_ENDPOINT, decoded, make_config, put_bytes
 from common.video import Decoder, Mp4Writer, write_png
+
+T = TypeVar("T")
 
 SOURCE = "cli"
 CONNECT_TIMEOUT_MS = 5000
@@ -115,6 +118,20 @@ def _drone(drone_id: str) -> str:
     return keys.validate_id(drone_id)
 
 
+def until_done(items: queue.Queue[T], duration: float | None, done: Callable[[], bool]) -> Iterator[T]:
+    """What is put on `items`, as it comes, until Ctrl-C, `duration` s (None: no limit) or `done()`."""
+    stop = stop_event()
+    deadline = time.monotonic() + duration if duration is not None else None
+    while not stop.is_set() and not done():
+        timeout = 0.1 if deadline is None else min(0.1, deadline - time.monotonic())
+        if timeout <= 0:
+            return
+        try:
+            yield items.get(timeout=timeout)
+        except queue.Empty:
+            continue
+
+
 class Client:
     """One session and the operations of the command line."""
 
@@ -129,19 +146,10 @@ class Client:
             value = decode_payload(sample.payload.to_bytes(), str(sample.encoding))
             samples.put(json_line(str(sample.key_expr), value))
 
-        stop = stop_event()
-        deadline = time.monotonic() + duration if duration is not None else None
         seen = 0
         sub = self.session.declare_subscriber(key, on_sample)
         try:
-            while not stop.is_set() and (count is None or seen < count):
-                timeout = 0.1 if deadline is None else min(0.1, deadline - time.monotonic())
-                if timeout <= 0:
-                    break
-                try:
-                    line = samples.get(timeout=timeout)
-                except queue.Empty:
-                    continue
+            for line in until_done(samples, duration, lambda: count is not None and seen >= count):
                 seen += 1
                 yield line
         finally:
@@ -224,20 +232,13 @@ class Client:
         decoder = Decoder() if snapshot else None
         last = None
         taken = decoded = 0
-        stop = stop_event()
-        deadline = time.monotonic() + seconds if seconds is not None else None
         sub = self.session.declare_subscriber(
             keys.video(drone_id), lambda s: samples.put(s.payload.to_bytes())
         )
         try:
-            while not stop.is_set() and (frames is None or taken < frames):
-                timeout = 0.1 if deadline is None else min(0.1, deadline - time.monotonic())
-                if timeout <= 0:
-                    break
+            for payload in until_done(samples, seconds, lambda: frames is not None and taken >= frames):
                 try:
-                    frame = codec.decode(samples.get(timeout=timeout), VideoFrame)
-                except queue.Empty:
-                    continue
+                    frame = codec.decode(payload, VideoFrame)
                 except codec.DecodeError:
                     continue
                 if writer is not None:
