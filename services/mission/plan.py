@@ -8,15 +8,13 @@ in a step hovers through it.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
+from common import goto
 from common.missionfile import Mission, Position, hover_seconds
 from common.models import Command
 
 SOURCE = "mission"
-GO_MIN_CM = 20  # the SDK refuses a `go` with every axis within 20 cm
-GO_MAX_CM = 500
 
 
 @dataclass(frozen=True)
@@ -76,18 +74,4 @@ def go_legs(x: float, y: float, z: float, yaw_deg: float, target: Position, spee
 
     None when every axis is within the SDK's 20 cm; offsets over 500 cm are split into equal legs.
     """
-    dx, dy, dz = target[0] - x, target[1] - y, target[2] - z
-    yaw = math.radians(yaw_deg)
-    body = (
-        100.0 * (math.cos(yaw) * dx + math.sin(yaw) * dy),
-        100.0 * (-math.sin(yaw) * dx + math.cos(yaw) * dy),
-        100.0 * dz,
-    )
-    if all(abs(round(v)) <= GO_MIN_CM for v in body):
-        return []
-    legs = math.ceil(max(abs(v) for v in body) / GO_MAX_CM)
-    out: list[Command] = []
-    for k in range(legs):
-        leg = [round(v * (k + 1) / legs) - round(v * k / legs) for v in body]
-        out.append(Command(cmd="go", args=(*leg, speed), source=SOURCE))
-    return out
+    return goto.go_legs(goto.body_cm(target[0] - x, target[1] - y, target[2] - z, yaw_deg), speed, SOURCE)

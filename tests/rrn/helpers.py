@@ -6,6 +6,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from common import sdk
+from common.angles import wrap_deg
 from common.models import Command
 from services.rrn.repeat import Fix
 from services.rrn.route import Pose4, Route, RouteWriter, StartState, load_route
@@ -59,34 +61,23 @@ class FakeDrone:
     def fly(self, c: Command) -> None:
         self.flown.append(c.sdk_text())
         p = self.pose
-        yaw = math.radians(p.yaw)
-        body = {
-            "forward": (1, 0, 0),
-            "back": (-1, 0, 0),
-            "left": (0, 1, 0),
-            "right": (0, -1, 0),
-            "up": (0, 0, 1),
-            "down": (0, 0, -1),
-        }
         x, y, z, heading = p.x, p.y, p.z, p.yaw
+        spec = sdk.COMMANDS[c.cmd]
         if c.cmd == "takeoff":
             z = 0.8
-        elif c.cmd in body:
-            fwd, left, up = (v * int(c.args[0]) / 100 for v in body[c.cmd])
+        elif spec.direction is not None or c.cmd == "go":
+            if spec.direction is not None:
+                fwd, left, up = (v * int(c.args[0]) / 100 for v in spec.direction)
+            else:
+                fwd, left, up = (int(a) / 100 for a in c.args[:3])
+            yaw = math.radians(p.yaw)
             x, y, z = (
                 x + fwd * math.cos(yaw) - left * math.sin(yaw),
                 y + fwd * math.sin(yaw) + left * math.cos(yaw),
                 z + up,
             )
-        elif c.cmd == "go":
-            fwd, left, up = (int(a) / 100 for a in c.args[:3])
-            x, y, z = (
-                x + fwd * math.cos(yaw) - left * math.sin(yaw),
-                y + fwd * math.sin(yaw) + left * math.cos(yaw),
-                z + up,
-            )
-        elif c.cmd in ("cw", "ccw"):
-            heading = (heading + (-1 if c.cmd == "cw" else 1) * int(c.args[0]) + 180) % 360 - 180
+        elif spec.turn:
+            heading = wrap_deg(heading + spec.turn * int(c.args[0]))
         if c.cmd not in ("stop", "speed", "rc") and z > 0.2:
             x, y = x + self.push[0], y + self.push[1]
         self.pose = Pose4(x, y, z, heading)
