@@ -57,6 +57,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TypedDict
@@ -425,6 +426,11 @@ def _fmt(v: float | None) -> str:
 MODE_COLOURS: tuple[tuple[Mode, str], ...] = (("open", "tab:red"), ("closed", "tab:blue"))
 
 
+def _gaps(values: Sequence[float | None]) -> list[float]:
+    """`values` with each missing one as NaN, which a plot leaves as a gap."""
+    return [v if v is not None else float("nan") for v in values]
+
+
 def plot(
     results: dict[Mode, ModeResult],
     path: Path,
@@ -442,13 +448,11 @@ def plot(
     for mode, colour in MODE_COLOURS:
         runs = results[mode].measured
         for r in runs:
-            ax.plot(
-                xs, [d if d is not None else float("nan") for d in r.deviations], color=colour, alpha=0.15
-            )
+            ax.plot(xs, _gaps(r.deviations), color=colour, alpha=0.15)
         means = mean_per_command(runs)
         ax.plot(
             xs,
-            [m if m is not None else float("nan") for m in means],
+            _gaps(means),
             color=colour,
             marker="o",
             lw=2,
@@ -459,7 +463,7 @@ def plot(
             means = mean_per_command(cm[mode].measured)
             ax.plot(
                 xs,
-                [m if m is not None else float("nan") for m in means],
+                _gaps(means),
                 color=colour,
                 ls="--",
                 lw=1.5,
@@ -470,7 +474,7 @@ def plot(
             means = mean_per_command(pads[mode].measured, truth=True)
             ax.plot(
                 xs,
-                [m if m is not None else float("nan") for m in means],
+                _gaps(means),
                 color=colour,
                 ls=":",
                 marker="^",
