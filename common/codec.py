@@ -98,7 +98,11 @@ def decode_obj(payload: bytes) -> object:
 
 def decode(payload: bytes, model: type[M]) -> M:
     """Decode a msgpack or JSON payload into `model`; DecodeError on anything else."""
-    obj = decode_obj(payload)
+    return validated(decode_obj(payload), model)
+
+
+def validated(obj: object, model: type[M]) -> M:
+    """Plain data (from decode_obj) as `model`; DecodeError if it is not one."""
     try:
         return model.model_validate(obj)
     except ValidationError as exc:

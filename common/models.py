@@ -26,14 +26,19 @@ class _OpenMsg(BaseModel):
     model_config = ConfigDict(extra="ignore")
 
 
+MAX_CMD_CHARS = 16
+MAX_SOURCE_CHARS = 64
+MAX_TOKEN_CHARS = 64
+
+
 class Command(_Msg):
     """One SDK command, validated against the SDK ranges (common.sdk)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    cmd: str = Field(max_length=16)
+    cmd: str = Field(max_length=MAX_CMD_CHARS)
     args: tuple[int | str, ...] = ()
-    source: str | None = Field(default=None, max_length=64)
+    source: str | None = Field(default=None, max_length=MAX_SOURCE_CHARS)
     token: str | int | None = None
 
     @field_validator("args", mode="before")
@@ -46,7 +51,7 @@ class Command(_Msg):
     @field_validator("token")
     @classmethod
     def _short_token(cls, v: str | int | None) -> str | int | None:
-        if isinstance(v, str) and len(v) > 64:
+        if isinstance(v, str) and len(v) > MAX_TOKEN_CHARS:
             raise ValueError("token longer than 64 characters")
         if isinstance(v, bool):
             raise ValueError("token must be a string or an integer")
@@ -60,6 +65,34 @@ class Command(_Msg):
             raise ValueError(str(exc)) from None
         object.__setattr__(self, "args", checked)
         return self
+
+    @classmethod
+    def build(cls, cmd: str, args: tuple[int | str, ...], source: str, token: str) -> Command:
+        """`Command(cmd=cmd, args=args, source=source, token=token)`, cheaper for a client's own commands.
+
+        When every value is of its exact type and within its field's bounds, the
+        model's one check that can still fail is the SDK's (sdk.check_args):
+        run alone, it makes the command without pydantic's pass (a third of
+        an API call's own time). Anything else, a bad argument included, takes
+        the full validation, so it coerces and raises exactly as the model does.
+        """
+        if (
+            type(cmd) is str
+            and len(cmd) <= MAX_CMD_CHARS
+            and type(args) is tuple
+            and all(type(a) is int or type(a) is str for a in args)
+            and type(source) is str
+            and len(source) <= MAX_SOURCE_CHARS
+            and type(token) is str
+            and len(token) <= MAX_TOKEN_CHARS
+        ):
+            try:
+                checked = sdk.check_args(cmd, args)
+            except sdk.CommandError:
+                pass
+            else:
+                return cls.model_construct(cmd=cmd, args=checked, source=source, token=token)
+        return cls(cmd=cmd, args=args, source=source, token=token)
 
     @property
     def spec(self) -> sdk.CommandSpec:

@@ -13,6 +13,9 @@ token. Rules (the driver's README, "Events"):
 - a rejection or failure because the link is lost is `link_lost`.
 
 Pure: the caller feeds events in the order they arrived, one tracker per drone.
+A caller that waits on few of the events it sees may ask `passes` first, from
+an event's type and command text alone, and decode only the events that can
+end one of its calls or open a fail-safe window.
 """
 
 from __future__ import annotations
@@ -42,9 +45,13 @@ class Outcome:
         return self.kind == "done"
 
 
-def _unanswered(cmd_text: str | None) -> bool:
+# The events that can end a tokened command (`sent` only for a command the drone never answers).
+_ENDINGS = frozenset({"answered", "sent", "rejected", "failed"})
+
+
+def _unanswered(cmd_text: object) -> bool:
     """Whether the command in this SDK text is one the drone never answers (rc)."""
-    if not cmd_text:
+    if not cmd_text or not isinstance(cmd_text, str):
         return False
     spec = sdk.COMMANDS.get(cmd_text.split()[0])
     return spec is not None and spec.reply is sdk.Reply.NONE
@@ -55,6 +62,21 @@ class OutcomeTracker:
 
     def __init__(self) -> None:
         self._failsafe: str | None = None  # the fail-safe whose discards are still arriving
+
+    def passes(self, kind: object, cmd: object, waited: bool) -> bool:
+        """Whether an event, seen by its type and command text only, ends nothing the caller waits on.
+
+        `waited`: its token is one a call waits on. If it passes, it has been
+        taken as feed() would take it, and the caller need not decode it; if not
+        (a possible end of a waited call, or a fail-safe), feed() it.
+        """
+        if kind == "failsafe":
+            return False
+        if waited and kind in _ENDINGS and (kind != "sent" or _unanswered(cmd)):
+            return False
+        if kind in ("sent", "accepted"):
+            self._failsafe = None
+        return True
 
     def feed(self, event: Event) -> Outcome | None:
         """The outcome this event ends, or None (a step, an alarm, an untokened event)."""

@@ -46,6 +46,20 @@ class Method:
             + [inspect.Parameter(p, inspect.Parameter.POSITIONAL_OR_KEYWORD) for p in self.params]
         )
 
+    def arguments(
+        self, obj: object, args: tuple[int | str, ...], kwargs: dict[str, int | str]
+    ) -> tuple[int | str, ...]:
+        """The command's arguments from a call of the method, in the SDK's order; TypeError as Python's own.
+
+        A call that passes every argument by position (`d.forward(50)`, the
+        usual one) needs no binding; any other goes through the signature,
+        which raises the messages of a Python function.
+        """
+        if not kwargs and len(args) == len(self.params):
+            return args
+        bound = self.signature().bind(obj, *args, **kwargs)
+        return tuple(bound.arguments[p] for p in self.params)
+
     def doc(self) -> str:
         if self.spec.reply is sdk.Reply.VALUE:
             typ = READ_TYPES.get(self.spec.name, str)

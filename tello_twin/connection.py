@@ -7,31 +7,39 @@ and closed at exit. It opens with the controllers' short lease
 controller tokens within it and the driver's deadman takes over.
 
 Per drone, a `DroneLink` keeps one subscriber to the drone's events, feeds
-them to an OutcomeTracker and completes the future of the token each outcome
-ends; it watches the driver's liveliness token, so that a call to a drone no
-driver serves fails at once, and so that calls waiting when the driver goes
-fail instead of waiting out their timeout.
+them to an OutcomeTracker and resolves the waiter (tello_twin.waiters) of the
+token each outcome ends. Of the several events a call causes (accepted, sent,
+answered) it decodes only those that can end a waited call or open a
+fail-safe window (OutcomeTracker.passes): the decoding runs on Zenoh's
+thread, where it delays the event that wakes the caller. It watches the
+driver's liveliness token, so that a call to a drone no driver serves fails
+at once, and so that calls waiting when the driver goes fail instead of
+waiting out their timeout. Commands leave through one declared publisher.
 """
 
 from __future__ import annotations
 
+import asyncio
 import itertools
 import logging
 import os
 import threading
 import time
 import uuid
-from concurrent.futures import Future, InvalidStateError
+from typing import TypeVar
 
 import zenoh
 
 from common import codec, keys
 from common.models import Command, Event, StateFrame
-from common.outcome import Outcome, OutcomeTracker
-from common.session import CONTROLLER_LEASE_MS, DEFAULT_ENDPOINT, make_config, put_bytes
+from common.outcome import OutcomeTracker
+from common.session import CONTROLLER_LEASE_MS, DEFAULT_ENDPOINT, make_config, msgpack_publisher
 from tello_twin.errors import NoDriver
+from tello_twin.waiters import AsyncWaiter, ThreadWaiter, Waiter
 
 log = logging.getLogger(__name__)
+
+W = TypeVar("W", bound=Waiter)
 
 ENV_ZENOH = "TELLO_TWIN_ZENOH"  # the default --zenoh value of scripts that do not pass one
 CONNECT_TIMEOUT_S = 5.0
@@ -43,16 +51,6 @@ class RouterUnreachable(ConnectionError):
     """No Zenoh router answered: start the stack (./deploy/run_all.sh) or check --zenoh."""
 
 
-def _set_done(fut: Future[Outcome], outcome: Outcome | None = None, exc: BaseException | None = None) -> None:
-    try:
-        if exc is not None:
-            fut.set_exception(exc)
-        else:
-            fut.set_result(outcome)  # type: ignore[arg-type]
-    except InvalidStateError:
-        pass  # the caller gave up (timeout, cancellation) just before
-
-
 class DroneLink:
     """One drone as seen through one session: pending calls by token, the driver's presence, the latest state."""
 
@@ -62,13 +60,15 @@ class DroneLink:
         self._prefix = token_prefix
         self._counter = itertools.count(1)
         self._lock = threading.Lock()
-        self._pending: dict[str | int, tuple[Future[Outcome], str]] = {}
+        self._pending: dict[str | int, tuple[Waiter, Command]] = {}
         self._tracker = OutcomeTracker()
         self._driver_up = False
         self._state: StateFrame | None = None
         self._state_sub: zenoh.Subscriber | None = None
         self._state_seen = threading.Condition(self._lock)
         self._driver_seen = threading.Condition(self._lock)
+        # Declared once: a put through it skips the key's parsing and routing lookup of session.put.
+        self._commands = msgpack_publisher(session, keys.cmd(drone_id))
         self._decls: list[zenoh.Subscriber[None]] = [
             session.declare_subscriber(keys.events(drone_id), self._on_event),
             session.liveliness().declare_subscriber(
@@ -81,23 +81,30 @@ class DroneLink:
     def new_token(self) -> str:
         return f"{self._prefix}{next(self._counter)}"
 
-    def submit(self, command: Command) -> Future[Outcome]:
-        """Put `command` (which carries a fresh token) on tello/<id>/cmd; the future completes with its outcome."""
+    def submit(self, command: Command) -> ThreadWaiter:
+        """Put `command` (which carries a fresh token) on tello/<id>/cmd; the waiter's `result(timeout)` is its outcome."""
+        return self._submit(command, ThreadWaiter())
+
+    def submit_async(self, command: Command) -> AsyncWaiter:
+        """As submit, from a coroutine of the running loop: `await waiter.result(timeout)`."""
+        return self._submit(command, AsyncWaiter(asyncio.get_running_loop()))
+
+    def _submit(self, command: Command, waiter: W) -> W:
         assert command.token is not None
-        text = command.sdk_text()
         if not self.driver_present():
             raise NoDriver(
-                self.id, text, f"no driver serves drone {self.id} (no {keys.alive(self.id, 'driver')})"
+                self.id,
+                command.sdk_text(),
+                f"no driver serves drone {self.id} (no {keys.alive(self.id, 'driver')})",
             )
-        fut: Future[Outcome] = Future()
         with self._lock:
-            self._pending[command.token] = (fut, text)
+            self._pending[command.token] = (waiter, command)
         self.put(command)
-        return fut
+        return waiter
 
     def put(self, command: Command) -> None:
         """Put without waiting: BLOCK congestion control, so that a burst is delayed, never dropped."""
-        put_bytes(self.session, keys.cmd(self.id), codec.command_payload(command))
+        self._commands.put(codec.command_payload(command))
 
     def forget(self, token: str | int) -> None:
         with self._lock:
@@ -105,14 +112,24 @@ class DroneLink:
 
     def _on_event(self, sample: zenoh.Sample) -> None:
         try:
-            event = codec.decode(sample.payload.to_bytes(), Event)
+            raw = codec.decode_obj(sample.payload.to_bytes())
         except codec.DecodeError:
             return
+        if not isinstance(raw, dict):
+            return
+        token = raw.get("token")
         with self._lock:
+            waited = isinstance(token, (str, int)) and token in self._pending
+            if self._tracker.passes(raw.get("type"), raw.get("cmd"), waited):
+                return
+            try:
+                event = codec.validated(raw, Event)
+            except codec.DecodeError:
+                return
             outcome = self._tracker.feed(event)
             waiting = self._pending.pop(outcome.token, None) if outcome is not None else None
-        if waiting is not None:
-            _set_done(waiting[0], outcome)
+        if outcome is not None and waiting is not None:
+            waiting[0].resolve(outcome)
 
     # ---- the driver's presence ----------------------------------------------
 
@@ -124,8 +141,8 @@ class DroneLink:
             gone = [] if up else list(self._pending.values())
             if not up:
                 self._pending.clear()
-        for fut, text in gone:
-            _set_done(fut, exc=NoDriver(self.id, text, f"the driver of drone {self.id} went away"))
+        for waiter, command in gone:
+            waiter.fail(NoDriver(self.id, command.sdk_text(), f"the driver of drone {self.id} went away"))
 
     def driver_present(self) -> bool:
         """Whether the driver's token is alive; waits up to DRIVER_CHECK_S for the subscriber's history.
@@ -134,6 +151,8 @@ class DroneLink:
         back empty (seen with zenoh 1.x), so the subscriber comes first and a
         query is asked only when it has not shown the driver in time.
         """
+        if self._driver_up:
+            return True  # every call asks: the lock and the condition only when it is not known up
         with self._lock:
             if self._driver_seen.wait_for(lambda: self._driver_up, DRIVER_CHECK_S):
                 return True
@@ -167,6 +186,7 @@ class DroneLink:
         for decl in self._decls:
             decl.undeclare()
         self._decls.clear()
+        self._commands.undeclare()
 
 
 class Connection:

@@ -18,7 +18,6 @@ import asyncio
 import logging
 import math
 from collections.abc import Callable, Coroutine
-from concurrent.futures import TimeoutError as FutureTimeout
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import zenoh
@@ -95,12 +94,17 @@ class _DroneBase:
 
     def _command(self, name: str, args: tuple[int | str, ...]) -> Command:
         try:
-            return Command(cmd=name, args=args, source=SOURCE, token=self.link.new_token())
+            return Command.build(name, args, SOURCE, self.link.new_token())
         except ValidationError as exc:
             raise CommandRejected(self.id, sdk.to_text(name, args), codec.validation_reason(exc)) from None
 
     def _timeout(self, command: Command) -> float:
         return self.timeout if self.timeout is not None else default_timeout(command.cmd, command.args)
+
+    def _timed_out(self, command: Command) -> CommandTimeout:
+        """Forget the call (a late outcome finds no waiter) and say how long it waited."""
+        self.link.forget(command.token)  # type: ignore[arg-type]
+        return CommandTimeout(self.id, command.sdk_text(), f"no outcome within {self._timeout(command):g} s")
 
     def _end(self, command: Command, outcome: Outcome) -> Event:
         if not outcome.ok:
@@ -196,14 +200,11 @@ class Drone(_DroneBase):
     def call(self, name: str, *args: int | str) -> Event:
         """Run one SDK command and return the event that ended it (answered, or sent for rc)."""
         command = self._command(name, args)
-        fut = self.link.submit(command)
+        waiter = self.link.submit(command)
         try:
-            outcome = fut.result(self._timeout(command))
-        except FutureTimeout:
-            self.link.forget(command.token)  # type: ignore[arg-type]
-            raise CommandTimeout(
-                self.id, command.sdk_text(), f"no outcome within {self._timeout(command):g} s"
-            ) from None
+            outcome = waiter.result(self._timeout(command))
+        except TimeoutError:
+            raise self._timed_out(command) from None
         return self._end(command, outcome)
 
     def send(self, text: str) -> int | float | str | None:
@@ -253,14 +254,14 @@ class AsyncDrone(_DroneBase):
 
     async def call(self, name: str, *args: int | str) -> Event:
         command = self._command(name, args)
-        fut = self.link.submit(command)
+        waiter = self.link.submit_async(command)
         try:
-            outcome = await asyncio.wait_for(asyncio.wrap_future(fut), self._timeout(command))
+            outcome = await waiter.result(self._timeout(command))
         except TimeoutError:
+            raise self._timed_out(command) from None
+        except asyncio.CancelledError:
             self.link.forget(command.token)  # type: ignore[arg-type]
-            raise CommandTimeout(
-                self.id, command.sdk_text(), f"no outcome within {self._timeout(command):g} s"
-            ) from None
+            raise
         return self._end(command, outcome)
 
     async def pose(self) -> Pose:
@@ -284,24 +285,16 @@ class AsyncDrone(_DroneBase):
 
 
 def _sync_method(m: commands.Method) -> Callable[..., Reply]:
-    sig = m.signature()
-
     def method(self: Drone, *args: int | str, **kwargs: int | str) -> Reply:
-        bound = sig.bind(self, *args, **kwargs)
-        command_args = tuple(bound.arguments[p] for p in m.params)
-        event = self.call(m.spec.name, *command_args)
+        event = self.call(m.spec.name, *m.arguments(self, args, kwargs))
         return self._typed(m.spec, event)
 
     return method
 
 
 def _async_method(m: commands.Method) -> Callable[..., Coroutine[Any, Any, Reply]]:
-    sig = m.signature()
-
     async def method(self: AsyncDrone, *args: int | str, **kwargs: int | str) -> Reply:
-        bound = sig.bind(self, *args, **kwargs)
-        command_args = tuple(bound.arguments[p] for p in m.params)
-        event = await self.call(m.spec.name, *command_args)
+        event = await self.call(m.spec.name, *m.arguments(self, args, kwargs))
         return self._typed(m.spec, event)
 
     return method
