@@ -101,6 +101,14 @@ def decode(payload: bytes, model: type[M]) -> M:
     return validated(decode_obj(payload), model)
 
 
+def decode_or_none(payload: bytes, model: type[M]) -> M | None:
+    """As decode, None for a payload that is not a `model`: what a subscriber that drops garbage wants."""
+    try:
+        return decode(payload, model)
+    except DecodeError:
+        return None
+
+
 def validated(obj: object, model: type[M]) -> M:
     """Plain data (from decode_obj) as `model`; DecodeError if it is not one."""
     try:

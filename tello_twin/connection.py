@@ -172,9 +172,8 @@ class DroneLink:
             return self._state
 
     def _on_state(self, sample: zenoh.Sample) -> None:
-        try:
-            frame = codec.decode(sample.payload.to_bytes(), StateFrame)
-        except codec.DecodeError:
+        frame = codec.decode_or_none(sample.payload.to_bytes(), StateFrame)
+        if frame is None:
             return
         with self._lock:
             self._state = frame

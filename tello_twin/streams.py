@@ -151,11 +151,9 @@ class Stream(Buffered[M]):
         self._sub = session.declare_subscriber(key, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
-        try:
-            msg = codec.decode(sample.payload.to_bytes(), self.model)
-        except codec.DecodeError:
-            return
-        self._push(msg)
+        msg = codec.decode_or_none(sample.payload.to_bytes(), self.model)
+        if msg is not None:
+            self._push(msg)
 
     def _stop_feeding(self) -> None:
         self._sub.undeclare()
