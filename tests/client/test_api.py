@@ -20,6 +20,7 @@ from tello_twin import (
     AsyncDrone,
     CommandFailed,
     CommandRejected,
+    CommandTimeout,
     Drone,
     FailsafeInProgress,
     Fleet,
@@ -112,6 +113,31 @@ def test_lost_link_is_link_lost(cstack: ClientStack) -> None:
     finally:
         cstack.stack.fault(SimFaults(clear=True), drone="3")
     wait_until(lambda: d.status().link == "up", 10.0, what="drone 3's link back")
+
+
+@pytest.mark.timeout(60)
+def test_a_call_without_an_outcome_in_time_times_out_and_its_late_answer_reaches_no_one(
+    cstack: ClientStack,
+) -> None:
+    hasty = Drone("3", connection=cstack.conn, timeout=0.2)
+    cstack.stack.fault(SimFaults(reply_delay_s=0.6), drone="3")  # answered late, within the driver's 1 s
+    time.sleep(0.5)  # as above: the fault reaches the sim before the reads it must delay
+    try:
+        with hasty.events() as events:
+            with pytest.raises(CommandTimeout, match=r"battery\?: no outcome within 0\.2 s"):
+                hasty.battery()
+            late = next(e for e in events if e.type == "answered")
+
+            async def read() -> object:
+                return await AsyncDrone("3", connection=cstack.conn, timeout=0.2).battery()
+
+            with pytest.raises(CommandTimeout, match=r"no outcome within 0\.2 s"):
+                asyncio.run(read())
+            next(e for e in events if e.type == "answered")  # the async read's late answer
+    finally:
+        cstack.stack.fault(SimFaults(clear=True), drone="3")
+    answer = drone(cstack, "3").call("battery?")
+    assert answer.token != late.token and int(answer.reply or "") >= 0
 
 
 @pytest.mark.timeout(60)
