@@ -52,7 +52,7 @@ class Command(_Msg):
     @classmethod
     def _short_token(cls, v: str | int | None) -> str | int | None:
         if isinstance(v, str) and len(v) > MAX_TOKEN_CHARS:
-            raise ValueError("token longer than 64 characters")
+            raise ValueError(f"token longer than {MAX_TOKEN_CHARS} characters")
         if isinstance(v, bool):
             raise ValueError("token must be a string or an integer")
         return v
@@ -72,9 +72,10 @@ class Command(_Msg):
 
         When every value is of its exact type and within its field's bounds, the
         model's one check that can still fail is the SDK's (sdk.check_args):
-        run alone, it makes the command without pydantic's pass (a third of
-        an API call's own time). Anything else, a bad argument included, takes
-        the full validation, so it coerces and raises exactly as the model does.
+        run alone, it makes the command without pydantic's pass (on a cold CPU,
+        as after a script's sleep, about 35 us instead of 75). Anything else, a
+        bad argument included, takes the full validation, so it coerces and
+        raises exactly as the model does.
         """
         if (
             type(cmd) is str
