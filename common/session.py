@@ -144,10 +144,7 @@ def decoded(model: type[M], handle: Callable[[M], None]) -> Callable[[zenoh.Samp
     that does not decode (another version's, another type's) is dropped, as every reader drops it."""
 
     def on_sample(sample: zenoh.Sample) -> None:
-        try:
-            msg = codec.decode(sample.payload.to_bytes(), model)
-        except codec.DecodeError:
-            return
-        handle(msg)
+        if (msg := codec.decode_or_none(sample.payload.to_bytes(), model)) is not None:
+            handle(msg)
 
     return on_sample
