@@ -15,6 +15,7 @@ import random
 from collections import deque
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import NamedTuple
 
 import numpy as np
 from pydantic import Field
@@ -60,8 +61,7 @@ class DroneParams(Section):
     wifi_snr: int = 90
 
 
-@dataclass(frozen=True)
-class SimReply:
+class SimReply(NamedTuple):  # a tuple: every reply makes one, and a frozen dataclass costs several times more
     text: str
     addr: Addr
     delay: float  # s from now
@@ -144,7 +144,8 @@ class SimDrone:
         self.task: Task | None = None
         self.collision: CollisionRecord | None = None  # the last one since takeoff
         self.received = 0  # command datagrams taken in since start (the link not cut)
-        self._heard: deque[ReceivedCommand] = deque(maxlen=HEARD_MAX)  # since the last take_heard()
+        # Since the last take_heard(): (seq, arrival, text), made models only when a truth takes them.
+        self._heard: deque[tuple[int, float, str]] = deque(maxlen=HEARD_MAX)
 
     # ---- state ---------------------------------------------------------
 
@@ -161,7 +162,7 @@ class SimDrone:
 
     @property
     def battery(self) -> float:
-        return float(self.power.battery[self.i])
+        return self.power.battery.item(self.i)
 
     def flight_state(self) -> FlightState:
         ph = self.physics
@@ -190,7 +191,7 @@ class SimDrone:
 
     def take_heard(self) -> tuple[ReceivedCommand, ...]:
         """The command datagrams received since the previous call (each truth carries its own)."""
-        heard = tuple(self._heard)
+        heard = tuple(ReceivedCommand(seq=seq, t=t, text=text) for seq, t, text in self._heard)
         self._heard.clear()
         return heard
 
@@ -230,11 +231,7 @@ class SimDrone:
         words = text.split()
         if not words:
             return []
-        self.last_cmd = now
-        self.received += 1
-        self._heard.append(
-            ReceivedCommand(seq=self.received, t=now if arrived is None else arrived, text=text.strip()[:64])
-        )
+        self.hear(text, now, arrived)
         name = words[0].lower()
         try:
             args = sdk.check_args(name, sdk.parse_args_text(name, words[1:]))
@@ -252,6 +249,21 @@ class SimDrone:
         if spec.moves:
             return self._motion(name, args, addr, now)
         return self._other(name, args, addr)
+
+    def read(self, name: str, addr: Addr) -> list[SimReply]:
+        """`handle`'s answer to a read (`battery?`: a command that sdk.COMMANDS answers with a value, no
+        arguments) of a drone without a task, the short way, without recording the datagram: the
+        caller sends the answer, then records it (`hear`), so that nothing waits before it leaves."""
+        assert self.task is None, self.task
+        if self.faults.link_cut:
+            return []
+        return self._reply(self._read(name), addr)
+
+    def hear(self, text: str, now: float, arrived: float | None = None) -> None:
+        """Record a command datagram: the watchdog's clock, and the truth's list of what came in."""
+        self.last_cmd = now
+        self.received += 1
+        self._heard.append((self.received, now if arrived is None else arrived, text.strip()[:64]))
 
     def _rc(self, args: tuple[int | str, ...]) -> None:
         if self.task is not None or not self.flying:

@@ -146,11 +146,11 @@ class SimNode:
 
     def pending_faults(self) -> list[tuple[int, SimFaults]]:
         out: list[tuple[int, SimFaults]] = []
-        while True:
-            try:
-                out.append(self._faults.get_nowait())
-            except queue.Empty:
-                return out
+        # The loop asks on every wake: an empty() test is cheaper than the Empty a get raises, and
+        # the loop is the one reader, so what empty() denies a get finds.
+        while not self._faults.empty():
+            out.append(self._faults.get_nowait())
+        return out
 
     # ---- the session's declarations -------------------------------------
 

@@ -22,6 +22,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from common import sdk
 from common.models import SimFaults, SimTruth
 from services.sim.camera import Cameras
 from services.sim.drone import Addr, SimReply
@@ -38,6 +39,8 @@ STATE_SLOTS = 10
 SO_TIMESTAMPNS = 35
 TIMESPEC = struct.Struct("@qq")
 ANCILLARY_SIZE = socket.CMSG_SPACE(TIMESPEC.size)
+# The SDK's reads (`battery?` ...) by the bytes a client sends: the commands the SDK table answers with a value.
+READS = {name.encode(): name for name, spec in sdk.COMMANDS.items() if spec.reply is sdk.Reply.VALUE}
 
 
 class SimBindError(RuntimeError):
@@ -215,7 +218,7 @@ class UdpServer:
         return out
 
     def _answer_reads_first(self, inbound: list[_Inbound]) -> list[_Inbound]:
-        """Answer the reads (`battery?` ...) before the late physics steps run, and send the answers.
+        """Answer the reads (`battery?` ...) before the late physics steps run; each answer leaves at once.
 
         Steps run late only while no drone has a task, so what a read tells
         is at most one state slot old, while waiting for the catch-up would
@@ -224,14 +227,23 @@ class UdpServer:
         """
         rest: list[_Inbound] = []
         held: set[int] = set()
+        world = self.world
         for datagram in inbound:
-            index, data = datagram[0], datagram[1]
-            if index not in held and data.strip().endswith(b"?"):
-                self._datagram(*datagram)
-            else:
+            index, data, addr, now, arrived = datagram
+            name = READS.get(data.strip()) if index not in held else None
+            if name is None:
                 held.add(index)
                 rest.append(datagram)
-        self._flush(self.clock())
+                continue
+            if world.drones[index].faults.link_cut:
+                continue  # not taken in, as _datagram drops it
+            for reply in world.read(index, name, addr):
+                if reply.delay > 0.0:
+                    self._queue_reply(index, reply, now)
+                else:
+                    self._flush(now)  # what came due before the read leaves before its answer
+                    self._send(index, reply.text.encode(), addr)
+            world.hear(index, name, now, arrived)
         return rest
 
     def _datagram(
@@ -307,13 +319,14 @@ class UdpServer:
     def _flush(self, now: float) -> None:
         while self._out and self._out[0].due <= now:
             item = heapq.heappop(self._out)
-            drone = self.world.drones[item.index]
-            if drone.faults.link_cut:
-                continue
-            try:
-                self.socks[item.index].sendto(item.data, item.addr)
-            except OSError as exc:
-                log.debug("drone %s: send to %s:%d failed: %s", drone.id, *item.addr, exc)
+            if not self.world.drones[item.index].faults.link_cut:
+                self._send(item.index, item.data, item.addr)
+
+    def _send(self, index: int, data: bytes, addr: Addr) -> None:
+        try:
+            self.socks[index].sendto(data, addr)
+        except OSError as exc:
+            log.debug("drone %s: send to %s:%d failed: %s", self.world.drones[index].id, *addr, exc)
 
 
 def _arrival(ancillary: list[tuple[int, int, bytes]]) -> float | None:

@@ -97,6 +97,14 @@ class World:
         self.busy = True  # the command may have started a task; the next step tells
         return self.drones[index].handle(text, addr, now, arrived)
 
+    def read(self, index: int, name: str, addr: Addr) -> list[SimReply]:
+        """The answer to a read of a drone without a task (SimDrone.read), which cannot start one;
+        `hear` records the datagram once the answer is sent."""
+        return self.drones[index].read(name, addr)
+
+    def hear(self, index: int, text: str, now: float, arrived: float | None = None) -> None:
+        self.drones[index].hear(text, now, arrived)
+
     def apply_faults(self, index: int, faults: SimFaults) -> None:
         self.busy = True  # an emptied battery lands the drone at the next step
         self.drones[index].apply_faults(faults)

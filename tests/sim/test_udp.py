@@ -180,6 +180,31 @@ def test_truth_reports_each_commands_kernel_arrival_time_in_order(sim):
 
 
 @pytest.mark.timeout(20)
+def test_a_read_answered_first_is_recorded_in_truth_and_a_cut_link_answers_none(sim):
+    client = UdpClient(sim.addresses[0])
+    try:
+        assert client.ask("command") == "ok"
+        assert client.ask("battery?") == "100"
+        assert client.ask("sn?") == "0TQSIM00000001"
+
+        def received() -> list:
+            return [(r.seq, r.text) for t in sim.edge.snapshot() if t.id == "1" for r in t.received]
+
+        wait_until(lambda: len(received()) >= 3, 3.0, what="3 commands in truth")
+        assert received() == [(1, "command"), (2, "battery?"), (3, "sn?")]
+        sim.edge.inject(0, SimFaults(link_cut=True))
+        wait_until(lambda: sim.world.drones[0].faults.link_cut, 2.0)
+        assert client.ask("battery?", timeout=0.5) is None
+        sim.edge.inject(0, SimFaults(link_cut=False))
+        wait_until(lambda: not sim.world.drones[0].faults.link_cut, 2.0)
+        assert client.ask("battery?") == "100"
+        wait_until(lambda: len(received()) >= 4, 3.0, what="the read after the cut in truth")
+        assert received()[3] == (4, "battery?")  # the read sent into the cut link was never taken in
+    finally:
+        client.close()
+
+
+@pytest.mark.timeout(20)
 def test_a_hovering_fleet_keeps_its_physics_step_while_the_loop_sleeps_between_state_ticks(sim, monkeypatch):
     # With no task in the fleet the loop wakes only for state ticks; the steps it slept through must
     # still run, each at its own time, or drift, battery and the watchdog would run at another rate.
@@ -217,7 +242,7 @@ def test_a_read_to_a_hovering_drone_is_answered_before_the_late_physics_steps_ru
         assert client.ask("takeoff") == "ok"
         wait_until(lambda: not sim.world.busy and sim.edge.last("1").z > 0.7, 5.0, what="drone 1 hovering")
         order: list[str] = []
-        select, step, handle = sim.server.selector.select, sim.world.step, sim.world.handle
+        select, step, read = sim.server.selector.select, sim.world.step, sim.world.read
 
         def recording_select(timeout: float | None = None) -> list:
             ready = select(timeout)
@@ -228,13 +253,13 @@ def test_a_read_to_a_hovering_drone_is_answered_before_the_late_physics_steps_ru
             order.append("step")
             return step(now)
 
-        def recording_handle(index: int, text: str, *args: object) -> list:
-            order.append(text)
-            return handle(index, text, *args)
+        def recording_read(index: int, name: str, *args: object) -> list:
+            order.append(name)
+            return read(index, name, *args)  # type: ignore[arg-type]
 
         monkeypatch.setattr(sim.server.selector, "select", recording_select)
         monkeypatch.setattr(sim.world, "step", recording_step)
-        monkeypatch.setattr(sim.world, "handle", recording_handle)
+        monkeypatch.setattr(sim.world, "read", recording_read)
         for _ in range(5):
             time.sleep(0.07)  # the loop sleeps between state ticks and owes its steps
             assert client.ask("battery?").isdigit()
