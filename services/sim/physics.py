@@ -21,6 +21,7 @@ clockwise positive, degrees, kept unwrapped inside and wrapped on output).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from pydantic import Field
@@ -76,10 +77,24 @@ class Physics:
         self.drift_vel = np.zeros((n, 2))  # m/s, current slow drift
         self.arrived = np.zeros(n, dtype=bool)  # POSITION target reached in the last step
         self.turned = np.zeros(n, dtype=bool)  # yaw target reached in the last step
+        # What a hovering fleet's steps would otherwise ask numpy again at every step, kept until
+        # a command or a step that is not a hover step changes the arrays: hovers_still(), None
+        # until asked; which drones are in the air then; acc, arrived and turned zeroed since.
+        self._still: bool | None = None
+        self._air = np.zeros(n, dtype=bool)
+        self._air_all = self._air_any = False
+        self._quiet = False
+
+    def changed(self) -> None:
+        """The arrays changed (a command, a step, a collision's stop written from outside):
+        what hovers_still() and the hover steps keep must be looked at again."""
+        self._still = None
+        self._quiet = False
 
     # ---- commands (one drone) ------------------------------------------
 
     def go_to(self, i: int, target: np.ndarray, speed: float, floor: float | None = None) -> None:
+        self.changed()
         self.mode[i] = POSITION
         self.floor[i] = self.p.min_height if floor is None else floor
         self.target[i] = target
@@ -92,11 +107,13 @@ class Physics:
         self.go_to(i, self.odo[i] + self.body_to_world(i, np.asarray(delta_body, dtype=float)), speed)
 
     def turn(self, i: int, degrees_ccw: float) -> None:
+        self.changed()
         self.turning[i] = True
         self.yaw_target[i] = self.yaw[i] + degrees_ccw
         self.turned[i] = False
 
     def fly_velocity(self, i: int, forward: float, left: float, up: float, yaw_rate_ccw: float) -> None:
+        self.changed()
         self.mode[i] = VELOCITY
         self.floor[i] = self.p.min_height
         self.cmd_body[i] = (forward, left, up)
@@ -107,6 +124,7 @@ class Physics:
         self.fly_velocity(i, 0.0, 0.0, 0.0, 0.0)
 
     def motors_off(self, i: int) -> None:
+        self.changed()
         self.mode[i] = OFF
         self.turning[i] = False
         self.yaw_cmd[i] = 0.0
@@ -141,11 +159,9 @@ class Physics:
         # with a few drones, numpy's per-call overhead, not the arithmetic, is what a step costs.
         if dt <= 0.0:
             return
-        if self._all_hover_still():
+        if self.hovers_still():
             # Nothing moves but what the drones do not know about: the rest of the step is a no-op.
-            self.acc.fill(0.0)
-            self.arrived[:] = False
-            self.turned[:] = False
+            self._quieten()
             self._step_disturbance(dt)
             return
         p = self.p
@@ -211,6 +227,51 @@ class Physics:
         self.vel = new_vel
         self._step_yaw(dt, powered)
         self._step_disturbance(dt)
+        self.changed()
+
+    def step_hovering(self, dts: Sequence[float]) -> None:
+        """`step(dt)` for each of `dts` in turn, in one pass, of a fleet that `hovers_still()`.
+
+        Only what the drones do not know about moves: the slow drift and the
+        offset it, the wind and the jitter carry. The normals are drawn in one
+        call, so they are those of one draw per step. In plain floats: this runs
+        for small fleets only (a large one's loop wakes for each step), where
+        numpy's per-call cost is the whole cost of a step.
+        """
+        if not self.hovers_still():  # also what keeps who is in the air
+            raise ValueError("step_hovering: the fleet does not hover still")
+        p = self.p
+        self._quieten()
+        slow_drift = p.slow_drift_mps if p.noise else 0.0
+        jitter = p.jitter_mps if p.noise else 0.0
+        draws = (slow_drift > 0.0) + (jitter > 0.0)
+        per_step = draws * self.n * 2
+        normals = self.rng.standard_normal(len(dts) * per_step).tolist() if draws else []
+        drift = self.drift_vel.ravel().tolist()
+        wind = self.wind.ravel().tolist()
+        move = [0.0] * (self.n * 2)
+        for k, dt in enumerate(dts):
+            at = k * per_step
+            if slow_drift > 0.0:
+                a = dt / p.slow_drift_tau
+                gain = slow_drift * math.sqrt(2.0 * a)
+                drift = [d + (normals[at + j] * gain - a * d) for j, d in enumerate(drift)]
+                at += self.n * 2
+            wobble = normals[at : at + self.n * 2] if jitter > 0.0 else [0.0] * (self.n * 2)
+            move = [m + (w + d) * dt + jitter * dt * n for m, w, d, n in zip(move, wind, drift, wobble)]
+        self.drift_vel[:] = np.reshape(drift, (self.n, 2))
+        if self._air_all:
+            self.offset += np.reshape(move, (self.n, 2))
+        elif self._air_any:
+            self.offset += np.reshape(move, (self.n, 2)) * self._air[:, None]
+
+    def _quieten(self) -> None:
+        """A hover step's acceleration and events: none (written once, until the next change)."""
+        if not self._quiet:
+            self.acc.fill(0.0)
+            self.arrived[:] = False
+            self.turned[:] = False
+            self._quiet = True
 
     def _step_yaw(self, dt: float, powered: np.ndarray) -> None:
         self.turned[:] = False
@@ -232,15 +293,24 @@ class Physics:
         self.yaw_cmd[done] = 0.0
         self.yaw_rate_now = rate
 
-    def _all_hover_still(self) -> bool:
-        """Every drone holds a zero stick command at rest above its floor, its yaw still."""
-        # Cheapest test first: a fleet that is not hovering fails it after one array test.
-        return bool(
-            (self.mode == VELOCITY).all()
-            and not (self.vel.any() or self.cmd_body.any())
-            and not (self.turning.any() or self.yaw_cmd.any() or self.yaw_rate_now.any())
-            and (self.odo[:, 2] >= self.floor).all()
-        )
+    def hovers_still(self) -> bool:
+        """Every drone holds a zero stick command at rest above its floor, its yaw still.
+
+        Kept from one ask to the next until a command or a step that is not a hover step changes
+        the arrays it reads (a hover step leaves them as they are): a hovering fleet asks at every step.
+        """
+        if self._still is None:
+            # Cheapest test first: a fleet that is not hovering fails it after one array test.
+            self._still = bool(
+                (self.mode == VELOCITY).all()
+                and not (self.vel.any() or self.cmd_body.any())
+                and not (self.turning.any() or self.yaw_cmd.any() or self.yaw_rate_now.any())
+                and (self.odo[:, 2] >= self.floor).all()
+            )
+            if self._still:  # a hover step moves no drone's height: who is in the air stays so
+                self._air = self._airborne()
+                self._air_all, self._air_any = bool(self._air.all()), bool(self._air.any())
+        return self._still
 
     def _airborne(self) -> np.ndarray:
         return (self.mode != OFF) & (self.odo[:, 2] > 0.0)
@@ -280,8 +350,3 @@ class Physics:
         else:
             self.offset += move * air[:, None]
 
-
-def to_body(v: np.ndarray, yaw_deg: np.ndarray) -> np.ndarray:
-    """Rotate world vectors (n, 3) into the body frames (forward, left, up) of headings `yaw_deg` (n,)."""
-    c, s = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
-    return np.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], v[:, 2]], axis=1)

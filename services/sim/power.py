@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
 import numpy as np
 from pydantic import Field
 
@@ -45,6 +48,20 @@ class Power:
             self.motor_time += np.where(motors_on, dt, 0.0)
         self.battery = np.maximum(0.0, self.battery - drain * dt)
         self.temperature += (settle - self.temperature) * min(1.0, dt / p.temp_tau_s)
+
+    def step_on(self, dts: Sequence[float]) -> None:
+        """`step(dt, motors all on)` for each of `dts` in turn, in closed form: the battery drains
+        linearly (floored at 0), the temperature closes on its settling value by a product."""
+        p = self.p
+        total = sum(dts)
+        self.motor_time += total
+        self.battery = np.maximum(0.0, self.battery - 100.0 / (p.flight_minutes * 60.0) * total)
+        kept = math.prod(1.0 - min(1.0, dt / p.temp_tau_s) for dt in dts)
+        self.temperature = p.temp_motors + (self.temperature - p.temp_motors) * kept
+
+    def lasts(self, seconds: float, level: float) -> bool:
+        """Every battery stays at or above `level` for `seconds` with the motors on."""
+        return float(self.battery.min()) - 100.0 / (self.p.flight_minutes * 60.0) * seconds >= level
 
     def set_battery(self, i: int, level: float) -> None:
         self.battery[i] = level

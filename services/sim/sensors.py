@@ -10,6 +10,7 @@ range), baro in metres, agx..agz in 0.001 g with agz ~ -1000 when still.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Literal
 
@@ -18,7 +19,7 @@ import numpy as np
 from common import sdk
 from common.angles import wrap_deg
 from common.config import Section
-from services.sim.physics import GRAVITY, Physics, to_body
+from services.sim.physics import GRAVITY, OFF, Physics
 from services.sim.power import Power
 
 VelocityUnit = Literal["dm/s", "cm/s"]
@@ -27,7 +28,6 @@ VelocityFrame = Literal["body", "world"]
 TOF_GROUND_CM = 10.0
 TOF_MAX_CM = 800.0  # beyond this the time-of-flight sensor reports out of range
 TOF_OUT_OF_RANGE = 6553.0
-BARO_COLUMN = sdk.STATE_FIELDS.index("baro")
 
 
 class SensorParams(Section):
@@ -56,101 +56,95 @@ class Sensors:
         """The state values now of the drones at `indices` (default all), in SDK units, before formatting.
 
         Only those drones' rows are computed: the UDP edge asks for one slot of the fleet at a time.
+        Their rows come out of numpy in one tolist() per array and the arithmetic runs on plain
+        floats: a slot holds a few drones, where numpy's cost per call, not the arithmetic, is
+        what a sample costs (and a wake that has been asleep pays it several times over).
         """
         p = self.p
         rows = np.arange(physics.n) if indices is None else np.asarray(indices, dtype=np.intp)
         n = len(rows)
-        g = p.acc_noise_g * 1000.0
-        vel_n, pitch_n, roll_n, agx_n, agy_n, agz_n, tof_n, baro_n = self._noise(
-            n,
-            (
-                (p.vel_noise_mps, 3),
-                (p.att_noise_deg, 1),
-                (p.att_noise_deg, 1),
-                (g, 1),
-                (g, 1),
-                (g, 1),
-                (p.tof_noise_cm, 1),
-                (p.baro_noise_m, 1),
-            ),
-        )
-
-        pos = physics.position()[rows]
-        vel = physics.true_velocity()[rows] + vel_n
-        yaw = physics.yaw[rows]
-        if p.velocity_frame == "body":
-            v = to_body(vel, yaw)
-        else:
-            v = vel
+        vel_n, scalar_n = self._noise(n)
+        odo = physics.odo[rows].tolist()
+        own_vel = physics.vel[rows].tolist()
+        dist = (physics.wind[rows] + physics.drift_vel[rows]).tolist()
+        acc = physics.acc[rows].tolist()
+        modes = physics.mode[rows].tolist()
+        yaws = physics.yaw[rows].tolist()
+        temps = power.temperature[rows].tolist()
+        motor = power.motor_time[rows].tolist()
+        bats = power.battery[rows].tolist()
+        body = p.velocity_frame == "body"
         scale = 10.0 if p.velocity_unit == "dm/s" else 100.0
-        # SDK axes are forward, right, down: flip y and z of the REP-103 vectors.
-        vgx, vgy, vgz = v[:, 0] * scale, -v[:, 1] * scale, -v[:, 2] * scale
+        out: list[dict[str, float]] = []
+        for k in range(n):
+            z_odo = odo[k][2]
+            on = modes[k] != OFF
+            airborne, flying = on and z_odo > 0.0, on or z_odo > 0.0
+            vx, vy, vz = own_vel[k]
+            if airborne:  # the true velocity: what the drone does not know about moves it too
+                vx, vy = vx + dist[k][0], vy + dist[k][1]
+            vx, vy, vz = vx + vel_n[3 * k], vy + vel_n[3 * k + 1], vz + vel_n[3 * k + 2]
+            yaw = yaws[k]
+            c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+            if body:
+                vx, vy = c * vx + s * vy, -s * vx + c * vy
+            ax, ay, az = acc[k]
+            ax, ay = c * ax + s * ay, -s * ax + c * ay  # body frame
+            pitch_n, roll_n, agx_n, agy_n, agz_n, tof_n, baro_n = scalar_n[k]
+            # A multicopter tilts to accelerate: nose down (pitch < 0) to speed up forwards,
+            # right side down (roll > 0) to speed up to the right.
+            pitch = -math.degrees(math.atan2(ax, GRAVITY)) + pitch_n if flying else 0.0
+            roll = math.degrees(math.atan2(-ay, GRAVITY)) + roll_n if flying else 0.0
+            z = max(z_odo, 0.0)
+            tof = z * 100.0 + TOF_GROUND_CM + tof_n
+            templ = math.floor(temps[k])
+            # Whole numbers (round() halves to even, as numpy's round does), baro to cm; SDK axes are
+            # forward, right, down: y and z of the REP-103 vectors flipped. In sdk.STATE_FIELDS' order.
+            out.append(
+                {
+                    "pitch": float(round(pitch)),
+                    "roll": float(round(roll)),
+                    "yaw": float(round(wrap_deg(-yaw))),  # the SDK's yaw: clockwise positive
+                    "vgx": float(round(vx * scale)),
+                    "vgy": float(round(-vy * scale)),
+                    "vgz": float(round(-vz * scale)),
+                    "templ": float(templ),
+                    "temph": float(templ + 2),
+                    "tof": TOF_OUT_OF_RANGE if tof > TOF_MAX_CM else float(round(max(tof, 0.0))),
+                    "h": float(round(z * 100.0)),
+                    "bat": float(round(bats[k])),
+                    "time": float(math.floor(motor[k])),
+                    "baro": round((p.baro_base_m + z + baro_n) * 100.0) / 100.0,
+                    "agx": float(round(ax / GRAVITY * 1000.0 + agx_n)),
+                    "agy": float(round(-ay / GRAVITY * 1000.0 + agy_n)),
+                    "agz": float(round(-(1000.0 + az / GRAVITY * 1000.0) + agz_n)),
+                }
+            )
+        return out
 
-        acc_body = to_body(physics.acc[rows], yaw)
-        airborne = physics.flying()[rows]
-        # A multicopter tilts to accelerate: nose down (pitch < 0) to speed up forwards,
-        # right side down (roll > 0) to speed up to the right.
-        pitch = -np.degrees(np.arctan2(acc_body[:, 0], GRAVITY)) + pitch_n
-        roll = np.degrees(np.arctan2(-acc_body[:, 1], GRAVITY)) + roll_n
-        pitch = np.where(airborne, pitch, 0.0)
-        roll = np.where(airborne, roll, 0.0)
-        agx = acc_body[:, 0] / GRAVITY * 1000.0 + agx_n
-        agy = -acc_body[:, 1] / GRAVITY * 1000.0 + agy_n
-        agz = -(1000.0 + acc_body[:, 2] / GRAVITY * 1000.0) + agz_n
-
-        z = np.maximum(pos[:, 2], 0.0)
-        h = z * 100.0
-        tof = z * 100.0 + TOF_GROUND_CM + tof_n
-        tof = np.where(tof > TOF_MAX_CM, TOF_OUT_OF_RANGE, np.maximum(tof, 0.0))
-        baro = p.baro_base_m + z + baro_n
-        yaw_cw = wrap_deg(-yaw)  # the SDK's yaw: clockwise positive
-        templ = np.floor(power.temperature[rows])
-        temph = templ + 2.0
-        tim = np.floor(power.motor_time[rows])
-
-        columns = {
-            "pitch": pitch,
-            "roll": roll,
-            "yaw": yaw_cw,
-            "vgx": vgx,
-            "vgy": vgy,
-            "vgz": vgz,
-            "templ": templ,
-            "temph": temph,
-            "tof": tof,
-            "h": h,
-            "bat": power.battery[rows],
-            "baro": baro * 100.0,
-            "time": tim,
-            "agx": agx,
-            "agy": agy,
-            "agz": agz,
-        }
-        # One round of the stacked columns (baro to cm, which is numpy's round to 2 decimals) and one
-        # tolist() are far cheaper than a call per column and indexing numpy scalars per drone.
-        table = np.round(np.stack([columns[k] for k in sdk.STATE_FIELDS], axis=1))
-        table[:, BARO_COLUMN] /= 100.0
-        return [dict(zip(sdk.STATE_FIELDS, row)) for row in table.tolist()]
-
-    def _noise(self, n: int, sigmas: Sequence[tuple[float, int]]) -> list[np.ndarray]:
-        """Gaussian noise of `n` drones for each (sigma, width) in order, zeros where sigma is 0.
+    def _noise(self, n: int) -> tuple[list[float], list[tuple[float, ...]]]:
+        """Gaussian noise of `n` drones: velocity (3 a drone, flat) and each drone's seven scalar
+        channels (pitch, roll, agx, agy, agz, tof, baro), zeros where a sigma is 0.
 
         One draw for all: the generator fills it in order, so each block holds what a draw of its
         own would (numpy's per-call overhead, not the sampling, is what a draw costs for a few drones).
         """
-        live = self.p.noise
-        total = sum(n * width for sigma, width in sigmas if live and sigma > 0)
-        flat = self.rng.standard_normal(total) if total else np.zeros(0)
-        out: list[np.ndarray] = []
-        at = 0
-        for sigma, width in sigmas:
-            shape = (n, width) if width > 1 else (n,)
-            if not (live and sigma > 0):
-                out.append(np.zeros(shape))
-                continue
-            out.append(flat[at : at + n * width].reshape(shape) * sigma)
-            at += n * width
-        return out
+        p = self.p
+        g = p.acc_noise_g * 1000.0
+        sigmas = (p.att_noise_deg, p.att_noise_deg, g, g, g, p.tof_noise_cm, p.baro_noise_m)
+        live = p.noise
+        widths = [3 * n if live and p.vel_noise_mps > 0 else 0] + [
+            n if live and sg > 0 else 0 for sg in sigmas
+        ]
+        total = sum(widths)
+        flat = self.rng.standard_normal(total).tolist() if total else []
+        at = widths[0]
+        vel = [v * p.vel_noise_mps for v in flat[:at]] if at else [0.0] * (3 * n)
+        scalars: list[list[float]] = []
+        for sigma, width in zip(sigmas, widths[1:]):
+            scalars.append([v * sigma for v in flat[at : at + width]] if width else [0.0] * n)
+            at += width
+        return vel, list(zip(*scalars))
 
     def datagram(self, values: dict[str, float]) -> bytes:
         return sdk.format_state_text(values, mission_pad=self.p.mission_pad)

@@ -167,7 +167,9 @@ class UdpServer:
             faults = self.edge.pending_faults() if self.edge is not None else []
             if inbound and not faults and not self.world.busy:
                 inbound = self._answer_reads_first(inbound)
-            self._catch_up(self.clock())
+            # With no task and nothing to handle, the step due now joins the late ones: it has nothing
+            # to follow, and nothing waits for what it does.
+            self._catch_up(self.clock(), with_due=not (inbound or faults or self.world.busy))
             for index, fault in faults:  # first: a fault put before a datagram arrived applies to it
                 self.world.apply_faults(index, fault)
             for datagram in inbound:
@@ -188,15 +190,18 @@ class UdpServer:
                 self._video_tick(now)
             self._flush(self.clock())
 
-    def _catch_up(self, now: float) -> None:
-        """The physics steps that ran late, each at its own time, up to the one due last (which runs
-        at `now`, after the datagrams). A loop behind by more than it ever defers (a stalled process)
-        leaves the rest of the gap to that one step, which World.step caps."""
-        late = 0
-        while self._next_physics + self.physics_period <= now and late < self._max_late_steps:
-            self._physics_at(self._next_physics)
+    def _catch_up(self, now: float, with_due: bool = False) -> None:
+        """The physics steps that ran late, each at its own time, in one World.step_many, up to the
+        one due last, which runs at `now` after the datagrams (or, `with_due`, joins them at its own
+        time). A loop behind by more than it ever defers (a stalled process) leaves the rest of the
+        gap to the step at `now`, which World.step caps."""
+        times: list[float] = []
+        last = now if with_due else now - self.physics_period
+        while self._next_physics <= last and len(times) < self._max_late_steps:
+            times.append(self._next_physics)
             self._next_physics += self.physics_period
-            late += 1
+        for drone, reply in self.world.step_many(times):
+            self._queue_reply(drone.i, reply, times[-1])
 
     def _physics_at(self, t: float) -> None:
         for drone, reply in self.world.step(t):

@@ -134,6 +134,29 @@ class World:
         self.busy = any(drone.task is not None for drone in self.drones)
         return out
 
+    def step_many(self, times: Sequence[float]) -> list[tuple[SimDrone, SimReply]]:
+        """`step` at each of `times` in turn (ascending); returns the replies of moves that finished.
+
+        A fleet that hovers still, with no task, no map to hit, no pad detection and no safety rule
+        due before the last time, runs them in one pass: nothing in it changes but drift, battery
+        and temperature, which take the steps in closed form, and no drone's update would act.
+        """
+        last = times[-1] if times else self.last_step
+        if len(times) < 2 or self.busy or self.map is not None or not self.physics.hovers_still():
+            return [out for now in times for out in self.step(now)]
+        p = self.params.sim
+        if any(
+            d.pad_detection or last - d.last_cmd > p.watchdog_s for d in self.drones
+        ) or not self.power.lasts(last - self.last_step, p.land_battery_pct):
+            return [out for now in times for out in self.step(now)]
+        gaps = (min(b - a, MAX_STEP_S) for a, b in zip([self.last_step, *times], times))
+        dts = [dt for dt in gaps if dt > 0.0]
+        self.last_step = last
+        if dts:
+            self.physics.step_hovering(dts)
+            self.power.step_on(dts)
+        return []
+
     def _collide(self, before: tuple[np.ndarray, np.ndarray], dt: float, now: float) -> None:
         assert self.map is not None
         ph = self.physics
@@ -152,6 +175,7 @@ class World:
             i = hit.index
             ph.odo[i], ph.offset[i] = odo[i], offset[i]
             ph.vel[i] = 0.0
+            ph.changed()
             self.drones[i].collided(hit.what, hit.speed, hit.crashed, now)
 
     def states(self, indices: Sequence[int] | None = None) -> list[dict[str, float]]:

@@ -214,13 +214,18 @@ def test_a_hovering_fleet_keeps_its_physics_step_while_the_loop_sleeps_between_s
         assert client.ask("takeoff") == "ok"
         wait_until(lambda: not sim.world.busy and sim.edge.last("1").z > 0.7, 5.0, what="drone 1 hovering")
         times: list[float] = []
-        step = sim.world.step
+        step, step_many = sim.world.step, sim.world.step_many
 
         def recording_step(now: float) -> list:
             times.append(now)
             return step(now)
 
+        def recording_step_many(at: list[float]) -> list:
+            times.extend(at)
+            return step_many(at)
+
         monkeypatch.setattr(sim.world, "step", recording_step)
+        monkeypatch.setattr(sim.world, "step_many", recording_step_many)
         time.sleep(1.0)
     finally:
         client.close()
@@ -242,7 +247,12 @@ def test_a_read_to_a_hovering_drone_is_answered_before_the_late_physics_steps_ru
         assert client.ask("takeoff") == "ok"
         wait_until(lambda: not sim.world.busy and sim.edge.last("1").z > 0.7, 5.0, what="drone 1 hovering")
         order: list[str] = []
-        select, step, read = sim.server.selector.select, sim.world.step, sim.world.read
+        select, step, step_many, read = (
+            sim.server.selector.select,
+            sim.world.step,
+            sim.world.step_many,
+            sim.world.read,
+        )
 
         def recording_select(timeout: float | None = None) -> list:
             ready = select(timeout)
@@ -253,12 +263,17 @@ def test_a_read_to_a_hovering_drone_is_answered_before_the_late_physics_steps_ru
             order.append("step")
             return step(now)
 
+        def recording_step_many(at: list[float]) -> list:
+            order.extend("step" for _ in at)
+            return step_many(at)
+
         def recording_read(index: int, name: str, *args: object) -> list:
             order.append(name)
             return read(index, name, *args)  # type: ignore[arg-type]
 
         monkeypatch.setattr(sim.server.selector, "select", recording_select)
         monkeypatch.setattr(sim.world, "step", recording_step)
+        monkeypatch.setattr(sim.world, "step_many", recording_step_many)
         monkeypatch.setattr(sim.world, "read", recording_read)
         for _ in range(5):
             time.sleep(0.07)  # the loop sleeps between state ticks and owes its steps
