@@ -165,26 +165,36 @@ class SimDrone:
         return self.power.battery.item(self.i)
 
     def flight_state(self) -> FlightState:
-        ph = self.physics
-        i = self.i
+        ph, i = self.physics, self.i
+        x, y, z = ph.vel[i].tolist()
+        return self.flight_state_of(
+            bool(ph.mode[i] != OFF),
+            float(ph.odo[i, 2]),
+            float(ph.yaw[i]),
+            (x, y, z),
+            float(ph.yaw_rate_now[i]),
+        )
+
+    def flight_state_of(
+        self, motors_on: bool, z: float, yaw: float, vel: tuple[float, float, float], yaw_rate: float
+    ) -> FlightState:
+        """The flight state from the drone's row of the physics (World.truths reads a slot's rows at once)."""
         if self.task is not None and self.task.kind is TaskKind.TAKEOFF:
             return FlightState.TAKING_OFF
         if self.task is not None and self.task.kind is TaskKind.LAND:
             return FlightState.LANDING
-        if ph.mode[i] == OFF:
-            return FlightState.SINKING if ph.odo[i, 2] > 0.0 else FlightState.STANDBY
+        if not motors_on:
+            return FlightState.SINKING if z > 0.0 else FlightState.STANDBY
         # Plain floats: numpy's scalar arithmetic costs more than this whole rotation (once per truth).
-        yaw = math.radians(float(ph.yaw[i]))
-        c, s = math.cos(yaw), math.sin(yaw)
-        vx, vy, up = ph.vel[i].tolist()
+        c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+        vx, vy, up = vel
         forward, left = c * vx + s * vy, -s * vx + c * vy
-        rate = float(ph.yaw_rate_now[i])
         # Compare m/s with deg/s on the scale of typical commands (1 m/s ~ 100 deg/s).
         candidates = [
             (abs(forward), FlightState.MOVING_FORWARDS if forward > 0 else FlightState.MOVING_BACKWARDS),
             (abs(left), FlightState.MOVING_LEFT if left > 0 else FlightState.MOVING_RIGHT),
             (abs(up), FlightState.RISING if up > 0 else FlightState.SINKING),
-            (abs(rate) / 100.0, FlightState.ROTATING_CCW if rate > 0 else FlightState.ROTATING_CW),
+            (abs(yaw_rate) / 100.0, FlightState.ROTATING_CCW if yaw_rate > 0 else FlightState.ROTATING_CW),
         ]
         size, state = max(candidates, key=lambda c: c[0])
         return state if size > 0.05 else FlightState.HOVERING

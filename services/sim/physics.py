@@ -349,4 +349,3 @@ class Physics:
             self.offset += move
         else:
             self.offset += move * air[:, None]
-

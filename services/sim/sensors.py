@@ -115,9 +115,9 @@ class Sensors:
                     "bat": float(round(bats[k])),
                     "time": float(math.floor(motor[k])),
                     "baro": round((p.baro_base_m + z + baro_n) * 100.0) / 100.0,
-                    "agx": float(round(ax / GRAVITY * 1000.0 + agx_n)),
-                    "agy": float(round(-ay / GRAVITY * 1000.0 + agy_n)),
-                    "agz": float(round(-(1000.0 + az / GRAVITY * 1000.0) + agz_n)),
+                    "agx": _rint(ax / GRAVITY * 1000.0 + agx_n),
+                    "agy": _rint(-ay / GRAVITY * 1000.0 + agy_n),
+                    "agz": _rint(-(1000.0 + az / GRAVITY * 1000.0) + agz_n),
                 }
             )
         return out
@@ -148,3 +148,9 @@ class Sensors:
 
     def datagram(self, values: dict[str, float]) -> bytes:
         return sdk.format_state_text(values, mission_pad=self.p.mission_pad)
+
+
+def _rint(x: float) -> float:
+    """`x` rounded to a whole number as numpy's round does, keeping the sign of a zero: the datagram
+    writes these fields with decimals, where a small negative value reads -0.00, as the drone's do."""
+    return math.copysign(float(round(x)), x)

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pydantic import Field
 
+from common.angles import wrap_deg
 from common.models import Collision, SimFaults, SimTruth
 from common.pads import PadLayout
 from services.sim.collide import hits
@@ -199,36 +200,51 @@ class World:
         """Truth of the drones at `indices` (default all); each carries the commands received since
         that drone's previous truth, so a caller that drops a truth loses those (their `seq` shows it)."""
         t = time.time() if t is None else t
-        pos = self.physics.position().tolist()
-        vel = self.physics.true_velocity().tolist()
-        yaw = self.physics.yaw_wrapped().tolist()
-        bat = self.power.battery.tolist()
-        # Built from the sim's own typed values: validation is for what comes in from outside.
-        return [
-            SimTruth.model_construct(
-                id=d.id,
-                t=t,
-                x=pos[i][0],
-                y=pos[i][1],
-                z=pos[i][2],
-                yaw=yaw[i],
-                vx=vel[i][0],
-                vy=vel[i][1],
-                vz=vel[i][2],
-                flying=d.flying,
-                battery=bat[i],
-                flight_state=d.flight_state(),
-                collision=None
-                if d.collision is None
-                else Collision(
-                    t=t - (self.last_step - d.collision.at),
-                    what=d.collision.what,
-                    speed=round(d.collision.speed, 3),
-                    crashed=d.collision.crashed,
-                ),
-                received=d.take_heard(),
+        ph = self.physics
+        rows = np.arange(ph.n) if indices is None else np.asarray(indices, dtype=np.intp)
+        # One tolist() per array and plain floats after it, as Sensors.sample: numpy's cost per
+        # call, not the arithmetic, is what a slot's few truths cost.
+        odo = ph.odo[rows].tolist()
+        offset = ph.offset[rows].tolist()
+        vel = ph.vel[rows].tolist()
+        dist = (ph.wind[rows] + ph.drift_vel[rows]).tolist()
+        modes = ph.mode[rows].tolist()
+        yaws = ph.yaw[rows].tolist()
+        rates = ph.yaw_rate_now[rows].tolist()
+        bats = self.power.battery[rows].tolist()
+        out: list[SimTruth] = []
+        for k, i in enumerate(rows.tolist()):
+            d = self.drones[i]
+            x, y, z = odo[k]
+            vx, vy, vz = vel[k]
+            on = modes[k] != OFF
+            # What the drone does not know about moves it too, in the air (Physics.true_velocity).
+            air = 1.0 if on and z > 0.0 else 0.0
+            collision = d.collision
+            # Built from the sim's own typed values: validation is for what comes in from outside.
+            out.append(
+                SimTruth.model_construct(
+                    id=d.id,
+                    t=t,
+                    x=x + offset[k][0],
+                    y=y + offset[k][1],
+                    z=z,
+                    yaw=wrap_deg(yaws[k]),
+                    vx=vx + dist[k][0] * air,
+                    vy=vy + dist[k][1] * air,
+                    vz=vz,
+                    flying=on and (z > 0.0 or d.task is not None),  # SimDrone.flying
+                    battery=bats[k],
+                    flight_state=d.flight_state_of(on, z, yaws[k], (vx, vy, vz), rates[k]),
+                    collision=None
+                    if collision is None
+                    else Collision(
+                        t=t - (self.last_step - collision.at),
+                        what=collision.what,
+                        speed=round(collision.speed, 3),
+                        crashed=collision.crashed,
+                    ),
+                    received=d.take_heard(),
+                )
             )
-            for i, d in (
-                (i, self.drones[i]) for i in (range(len(self.drones)) if indices is None else indices)
-            )
-        ]
+        return out
