@@ -77,8 +77,8 @@ class Physics:
         self.drift_vel = np.zeros((n, 2))  # m/s, current slow drift
         self.arrived = np.zeros(n, dtype=bool)  # POSITION target reached in the last step
         self.turned = np.zeros(n, dtype=bool)  # yaw target reached in the last step
-        # What a hovering fleet's steps would otherwise ask numpy again at every step, kept until
-        # a command or a step that is not a hover step changes the arrays: hovers_still(), None
+        # What a resting fleet's steps would otherwise ask numpy again at every step, kept until
+        # a command or a step not at rest changes the arrays: at_rest(), None
         # until asked; which drones are in the air then; acc, arrived and turned zeroed since.
         self._still: bool | None = None
         self._air = np.zeros(n, dtype=bool)
@@ -87,7 +87,7 @@ class Physics:
 
     def changed(self) -> None:
         """The arrays changed (a command, a step, a collision's stop written from outside):
-        what hovers_still() and the hover steps keep must be looked at again."""
+        what at_rest() and the steps at rest keep must be looked at again."""
         self._still = None
         self._quiet = False
 
@@ -159,10 +159,10 @@ class Physics:
         # with a few drones, numpy's per-call overhead, not the arithmetic, is what a step costs.
         if dt <= 0.0:
             return
-        if self.hovers_still():
+        if self.at_rest():
             # Nothing moves but what the drones do not know about: the rest of the step is a no-op.
             self._quieten()
-            self._step_disturbance(dt)
+            self._step_disturbance(dt, at_rest=True)
             return
         p = self.p
         old_vel = self.vel.copy()
@@ -229,8 +229,8 @@ class Physics:
         self._step_disturbance(dt)
         self.changed()
 
-    def step_hovering(self, dts: Sequence[float]) -> None:
-        """`step(dt)` for each of `dts` in turn, in one pass, of a fleet that `hovers_still()`.
+    def step_at_rest(self, dts: Sequence[float]) -> None:
+        """`step(dt)` for each of `dts` in turn, in one pass, of a fleet that `at_rest()`.
 
         Only what the drones do not know about moves: the slow drift and the
         offset it, the wind and the jitter carry. The normals are drawn in one
@@ -238,8 +238,8 @@ class Physics:
         for small fleets only (a large one's loop wakes for each step), where
         numpy's per-call cost is the whole cost of a step.
         """
-        if not self.hovers_still():  # also what keeps who is in the air
-            raise ValueError("step_hovering: the fleet does not hover still")
+        if not self.at_rest():  # also what keeps who is in the air
+            raise ValueError("step_at_rest: the fleet is not at rest")
         p = self.p
         self._quieten()
         slow_drift = p.slow_drift_mps if p.noise else 0.0
@@ -266,7 +266,7 @@ class Physics:
             self.offset += np.reshape(move, (self.n, 2)) * self._air[:, None]
 
     def _quieten(self) -> None:
-        """A hover step's acceleration and events: none (written once, until the next change)."""
+        """A step at rest's acceleration and events: none (written once, until the next change)."""
         if not self._quiet:
             self.acc.fill(0.0)
             self.arrived[:] = False
@@ -293,21 +293,23 @@ class Physics:
         self.yaw_cmd[done] = 0.0
         self.yaw_rate_now = rate
 
-    def hovers_still(self) -> bool:
-        """Every drone holds a zero stick command at rest above its floor, its yaw still.
+    def at_rest(self) -> bool:
+        """Every drone is at rest, its yaw still: hovering (a zero stick command, above its floor)
+        or parked (motors off on the ground). A step then moves only what the drones do not know
+        about, which the full step would compute the same (a parked drone stays where it is).
 
-        Kept from one ask to the next until a command or a step that is not a hover step changes
-        the arrays it reads (a hover step leaves them as they are): a hovering fleet asks at every step.
+        Kept from one ask to the next until a command or a step not at rest changes the arrays it
+        reads (a step at rest leaves them as they are): a resting fleet asks at every step.
         """
         if self._still is None:
-            # Cheapest test first: a fleet that is not hovering fails it after one array test.
+            hovering = self.mode == VELOCITY
+            z = self.odo[:, 2]
             self._still = bool(
-                (self.mode == VELOCITY).all()
-                and not (self.vel.any() or self.cmd_body.any())
-                and not (self.turning.any() or self.yaw_cmd.any() or self.yaw_rate_now.any())
-                and (self.odo[:, 2] >= self.floor).all()
+                not (self.vel.any() or self.turning.any() or self.yaw_cmd.any() or self.yaw_rate_now.any())
+                and ((hovering & (z >= self.floor)) | ((self.mode == OFF) & (z == 0.0))).all()
+                and not self.cmd_body[hovering].any()
             )
-            if self._still:  # a hover step moves no drone's height: who is in the air stays so
+            if self._still:  # a step at rest moves no drone's height: who is in the air stays so
                 self._air = self._airborne()
                 self._air_all, self._air_any = bool(self._air.all()), bool(self._air.any())
         return self._still
@@ -318,7 +320,7 @@ class Physics:
     def _disturbance(self) -> np.ndarray:
         return self.wind + self.drift_vel
 
-    def _step_disturbance(self, dt: float) -> None:
+    def _step_disturbance(self, dt: float, at_rest: bool = False) -> None:
         p = self.p
         slow_drift = p.slow_drift_mps if p.noise else 0.0
         jitter = p.jitter_mps if p.noise else 0.0
@@ -334,8 +336,13 @@ class Physics:
             kick *= math.sqrt(2.0 * a)
             kick -= a * self.drift_vel
             self.drift_vel += kick
-        air = self._airborne()
-        if not air.any():
+        if at_rest:  # who is in the air is what at_rest() found
+            air, some, every = self._air, self._air_any, self._air_all
+        else:
+            air = self._airborne()
+            some = bool(air.any())
+            every = some and bool(air.all())
+        if not some:
             return  # the offset moves only in the air; the drift above wanders on regardless
         move = self._disturbance()
         move *= dt
@@ -345,7 +352,7 @@ class Physics:
             wobble *= jitter
             wobble *= dt
             move += wobble
-        if air.all():
+        if every:
             self.offset += move
         else:
             self.offset += move * air[:, None]

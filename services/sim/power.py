@@ -49,18 +49,30 @@ class Power:
         self.battery = np.maximum(0.0, self.battery - drain * dt)
         self.temperature += (settle - self.temperature) * min(1.0, dt / p.temp_tau_s)
 
-    def step_on(self, dts: Sequence[float]) -> None:
-        """`step(dt, motors all on)` for each of `dts` in turn, in closed form: the battery drains
-        linearly (floored at 0), the temperature closes on its settling value by a product."""
+    def step_many(self, dts: Sequence[float], motors_on: np.ndarray) -> None:
+        """`step(dt, motors_on)` for each of `dts` in turn, the motors as they are, in closed form:
+        the battery drains linearly (floored at 0), the temperature closes on its settling value
+        by a product of the steps' factors."""
         p = self.p
         total = sum(dts)
-        self.motor_time += total
-        self.battery = np.maximum(0.0, self.battery - 100.0 / (p.flight_minutes * 60.0) * total)
+        on = 100.0 / (p.flight_minutes * 60.0)
+        off = p.idle_drain_per_min / 60.0
+        if motors_on.all():
+            drain: float | np.ndarray = on
+            settle: float | np.ndarray = p.temp_motors
+            self.motor_time += total
+        elif not motors_on.any():
+            drain, settle = off, p.temp_idle
+        else:
+            drain = np.where(motors_on, on, off)
+            settle = np.where(motors_on, p.temp_motors, p.temp_idle)
+            self.motor_time += np.where(motors_on, total, 0.0)
+        self.battery = np.maximum(0.0, self.battery - drain * total)
         kept = math.prod(1.0 - min(1.0, dt / p.temp_tau_s) for dt in dts)
-        self.temperature = p.temp_motors + (self.temperature - p.temp_motors) * kept
+        self.temperature = settle + (self.temperature - settle) * kept
 
     def lasts(self, seconds: float, level: float) -> bool:
-        """Every battery stays at or above `level` for `seconds` with the motors on."""
+        """Every battery stays at or above `level` for `seconds`, even with its motors on."""
         return float(self.battery.min()) - 100.0 / (self.p.flight_minutes * 60.0) * seconds >= level
 
     def set_battery(self, i: int, level: float) -> None:

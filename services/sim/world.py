@@ -138,24 +138,27 @@ class World:
     def step_many(self, times: Sequence[float]) -> list[tuple[SimDrone, SimReply]]:
         """`step` at each of `times` in turn (ascending); returns the replies of moves that finished.
 
-        A fleet that hovers still, with no task, no map to hit, no pad detection and no safety rule
-        due before the last time, runs them in one pass: nothing in it changes but drift, battery
-        and temperature, which take the steps in closed form, and no drone's update would act.
+        A fleet at rest (hovering still or parked), with no task, no map to hit, no pad detection
+        and no safety rule due before the last time, runs them in one pass: nothing in it changes
+        but drift, battery and temperature, which take the steps in closed form, and no drone's
+        update would act.
         """
         last = times[-1] if times else self.last_step
-        if len(times) < 2 or self.busy or self.map is not None or not self.physics.hovers_still():
+        if len(times) < 2 or self.busy or self.map is not None or not self.physics.at_rest():
             return [out for now in times for out in self.step(now)]
         p = self.params.sim
+        powered = self.physics.mode != OFF
         if any(
-            d.pad_detection or last - d.last_cmd > p.watchdog_s for d in self.drones
+            d.pad_detection or (on and last - d.last_cmd > p.watchdog_s)
+            for d, on in zip(self.drones, powered.tolist())
         ) or not self.power.lasts(last - self.last_step, p.land_battery_pct):
             return [out for now in times for out in self.step(now)]
         gaps = (min(b - a, MAX_STEP_S) for a, b in zip([self.last_step, *times], times))
         dts = [dt for dt in gaps if dt > 0.0]
         self.last_step = last
         if dts:
-            self.physics.step_hovering(dts)
-            self.power.step_on(dts)
+            self.physics.step_at_rest(dts)
+            self.power.step_many(dts, powered)
         return []
 
     def _collide(self, before: tuple[np.ndarray, np.ndarray], dt: float, now: float) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from common.models import FlightState
 from services.sim.world import World
 from tests.sim.helpers import CLIENT, DT, Clocked
 
@@ -11,12 +12,14 @@ TICK = [DT * k for k in range(1, 6)]  # one state tick's worth of physics steps
 
 
 def hovering(**config: object) -> Clocked:
-    sim = Clocked(["1", "2", "3"], noise=True, drift=(0.05, -0.02), **config)
-    for i in range(3):
+    """Three drones hovering, two parked on the ground."""
+    sim = Clocked(["1", "2", "3", "4", "5"], noise=True, drift=(0.05, -0.02), **config)
+    for i in range(5):
         sim.send("command", i)
+    for i in range(3):
         sim.send("takeoff", i)
     sim.run(6.0)
-    assert not sim.world.busy and sim.world.physics.hovers_still()
+    assert not sim.world.busy and sim.world.physics.at_rest()
     return sim
 
 
@@ -70,3 +73,15 @@ def test_a_read_answers_without_starting_anything():
     level = str(round(sim.world.drones[0].battery))
     assert [r.text for r in sim.world.read(0, "battery?", CLIENT)] == [level]
     assert not sim.world.busy
+
+
+def test_a_parked_fleets_step_at_rest_keeps_it_where_it_is():
+    sim = Clocked(["1", "2"], noise=True, drift=(0.05, -0.02))
+    sim.send("command", 0)
+    assert sim.world.physics.at_rest()  # nothing flies: a step moves nothing but the drift
+    before = sim.world.physics.position().copy()
+    sim.run(2.0)
+    assert sim.world.physics.position().tolist() == before.tolist()
+    assert sim.truth().flight_state is FlightState.STANDBY
+    sim.until_reply("takeoff")
+    assert sim.truth().z > 0.7
