@@ -19,8 +19,7 @@ import struct
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 from common import sdk
 from common.models import SimFaults, SimTruth
@@ -61,13 +60,12 @@ class Edge(Protocol):
 _Inbound = tuple[int, bytes, Addr, float, float | None]
 
 
-@dataclass(order=True)
-class _Outgoing:
+class _Outgoing(NamedTuple):  # ordered as a tuple, in C: by due time, then by seq (unique)
     due: float
     seq: int
-    index: int = field(compare=False)
-    data: bytes = field(compare=False)
-    addr: Addr = field(compare=False)
+    index: int
+    data: bytes
+    addr: Addr
 
 
 class UdpServer:
@@ -289,15 +287,17 @@ class UdpServer:
     def _state_tick(self, now: float, slot: int) -> None:
         indices = range(slot, len(self.world.drones), self.state_slots)
         states = self.world.states(indices)
+        self._flush(now)  # what came due first leaves first
         for i, values in zip(indices, states):
             drone = self.world.drones[i]
             f = drone.faults
             if drone.state_addr is None or not f.state_stream or f.link_cut:
                 continue
-            self._push(drone.i, self.world.datagram(values), drone.state_addr, now + f.latency_s)
+            if f.latency_s > 0.0:
+                self._push(i, self.world.datagram(values), drone.state_addr, now + f.latency_s)
+            else:  # due now: it leaves now, not through the queue, and before its truth
+                self._send(i, self.world.datagram(values), drone.state_addr)
         if self.edge is not None and self.edge.ready():
-            # Sent now when there is no latency: flush first, so truth follows its datagram.
-            self._flush(now)
             self.edge.publish_truths(indices, self.world.truths(self.wall(), indices))
 
     def _switch_camera(self, index: int, now: float) -> None:

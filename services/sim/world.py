@@ -91,6 +91,7 @@ class World:
         # step: its steps must run on time. Without, a step's outcome shows only in what is read
         # from the world later, so the UDP loop may run it late, at its own time (services.sim.udp).
         self.busy = False
+        self._detecting = False  # some drone detects pads (`mon`), as of the last full step
 
     def handle(
         self, index: int, text: str, addr: Addr, now: float, arrived: float | None = None
@@ -124,15 +125,19 @@ class World:
             self._collide(before, dt, now)
         powered = self.physics.mode != OFF
         self.power.step(dt, powered)
+        # A drone with its motors off, no task and no pad detection has nothing to update. A fleet
+        # all so (no task: none since the last step either, as a command makes the world busy)
+        # costs one array test per step, not a test per drone.
+        if not (self.busy or self._detecting or powered.any()):
+            return []
         out: list[tuple[SimDrone, SimReply]] = []
-        # A drone with its motors off, no task and no pad detection has nothing to update: a
-        # fleet parked on the ground costs one array test per step, not a call per drone.
         for drone, on in zip(self.drones, powered.tolist()):
             if not on and drone.task is None and not drone.pad_detection:
                 continue
             for reply in drone.update(now):
                 out.append((drone, reply))
         self.busy = any(drone.task is not None for drone in self.drones)
+        self._detecting = any(drone.pad_detection for drone in self.drones)
         return out
 
     def step_many(self, times: Sequence[float]) -> list[tuple[SimDrone, SimReply]]:
