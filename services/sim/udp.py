@@ -63,7 +63,7 @@ _Inbound = tuple[int, bytes, Addr, float, float | None]
 class _Outgoing(NamedTuple):  # ordered as a tuple, in C: by due time, then by seq (unique)
     due: float
     seq: int
-    index: int
+    drone: int  # its index
     data: bytes
     addr: Addr
 
@@ -324,8 +324,8 @@ class UdpServer:
     def _flush(self, now: float) -> None:
         while self._out and self._out[0].due <= now:
             item = heapq.heappop(self._out)
-            if not self.world.drones[item.index].faults.link_cut:
-                self._send(item.index, item.data, item.addr)
+            if not self.world.drones[item.drone].faults.link_cut:
+                self._send(item.drone, item.data, item.addr)
 
     def _send(self, index: int, data: bytes, addr: Addr) -> None:
         try:
