@@ -229,9 +229,9 @@ class World:
             # What the drone does not know about moves it too, in the air (Physics.true_velocity).
             air = 1.0 if on and z > 0.0 else 0.0
             collision = d.collision
-            # Built from the sim's own typed values: validation is for what comes in from outside.
+            # Validated: pydantic-core's construction costs half of model_construct's Python.
             out.append(
-                SimTruth.model_construct(
+                SimTruth(
                     id=d.id,
                     t=t,
                     x=x + offset[k][0],
