@@ -15,6 +15,7 @@ import random
 from collections import deque
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import NamedTuple
 
 import numpy as np
 from pydantic import Field
@@ -60,8 +61,7 @@ class DroneParams(Section):
     wifi_snr: int = 90
 
 
-@dataclass(frozen=True)
-class SimReply:
+class SimReply(NamedTuple):  # a tuple: every reply makes one, and a frozen dataclass costs several times more
     text: str
     addr: Addr
     delay: float  # s from now
@@ -144,7 +144,8 @@ class SimDrone:
         self.task: Task | None = None
         self.collision: CollisionRecord | None = None  # the last one since takeoff
         self.received = 0  # command datagrams taken in since start (the link not cut)
-        self._heard: deque[ReceivedCommand] = deque(maxlen=HEARD_MAX)  # since the last take_heard()
+        # Since the last take_heard(): (seq, arrival, text), made models only when a truth takes them.
+        self._heard: deque[tuple[int, float, str]] = deque(maxlen=HEARD_MAX)
 
     # ---- state ---------------------------------------------------------
 
@@ -161,36 +162,46 @@ class SimDrone:
 
     @property
     def battery(self) -> float:
-        return float(self.power.battery[self.i])
+        return self.power.battery.item(self.i)
 
     def flight_state(self) -> FlightState:
-        ph = self.physics
-        i = self.i
+        ph, i = self.physics, self.i
+        x, y, z = ph.vel[i].tolist()
+        return self.flight_state_of(
+            bool(ph.mode[i] != OFF),
+            float(ph.odo[i, 2]),
+            float(ph.yaw[i]),
+            (x, y, z),
+            float(ph.yaw_rate_now[i]),
+        )
+
+    def flight_state_of(
+        self, motors_on: bool, z: float, yaw: float, vel: tuple[float, float, float], yaw_rate: float
+    ) -> FlightState:
+        """The flight state from the drone's row of the physics (World.truths reads a slot's rows at once)."""
         if self.task is not None and self.task.kind is TaskKind.TAKEOFF:
             return FlightState.TAKING_OFF
         if self.task is not None and self.task.kind is TaskKind.LAND:
             return FlightState.LANDING
-        if ph.mode[i] == OFF:
-            return FlightState.SINKING if ph.odo[i, 2] > 0.0 else FlightState.STANDBY
+        if not motors_on:
+            return FlightState.SINKING if z > 0.0 else FlightState.STANDBY
         # Plain floats: numpy's scalar arithmetic costs more than this whole rotation (once per truth).
-        yaw = math.radians(float(ph.yaw[i]))
-        c, s = math.cos(yaw), math.sin(yaw)
-        vx, vy, up = ph.vel[i].tolist()
+        c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+        vx, vy, up = vel
         forward, left = c * vx + s * vy, -s * vx + c * vy
-        rate = float(ph.yaw_rate_now[i])
         # Compare m/s with deg/s on the scale of typical commands (1 m/s ~ 100 deg/s).
         candidates = [
             (abs(forward), FlightState.MOVING_FORWARDS if forward > 0 else FlightState.MOVING_BACKWARDS),
             (abs(left), FlightState.MOVING_LEFT if left > 0 else FlightState.MOVING_RIGHT),
             (abs(up), FlightState.RISING if up > 0 else FlightState.SINKING),
-            (abs(rate) / 100.0, FlightState.ROTATING_CCW if rate > 0 else FlightState.ROTATING_CW),
+            (abs(yaw_rate) / 100.0, FlightState.ROTATING_CCW if yaw_rate > 0 else FlightState.ROTATING_CW),
         ]
         size, state = max(candidates, key=lambda c: c[0])
         return state if size > 0.05 else FlightState.HOVERING
 
     def take_heard(self) -> tuple[ReceivedCommand, ...]:
         """The command datagrams received since the previous call (each truth carries its own)."""
-        heard = tuple(self._heard)
+        heard = tuple(ReceivedCommand(seq=seq, t=t, text=text) for seq, t, text in self._heard)
         self._heard.clear()
         return heard
 
@@ -230,11 +241,7 @@ class SimDrone:
         words = text.split()
         if not words:
             return []
-        self.last_cmd = now
-        self.received += 1
-        self._heard.append(
-            ReceivedCommand(seq=self.received, t=now if arrived is None else arrived, text=text.strip()[:64])
-        )
+        self.hear(text, now, arrived)
         name = words[0].lower()
         try:
             args = sdk.check_args(name, sdk.parse_args_text(name, words[1:]))
@@ -252,6 +259,21 @@ class SimDrone:
         if spec.moves:
             return self._motion(name, args, addr, now)
         return self._other(name, args, addr)
+
+    def read(self, name: str, addr: Addr) -> list[SimReply]:
+        """`handle`'s answer to a read (`battery?`: a command that sdk.COMMANDS answers with a value, no
+        arguments) of a drone without a task, the short way, without recording the datagram: the
+        caller sends the answer, then records it (`hear`), so that nothing waits before it leaves."""
+        assert self.task is None, self.task
+        if self.faults.link_cut:
+            return []
+        return self._reply(self._read(name), addr)
+
+    def hear(self, text: str, now: float, arrived: float | None = None) -> None:
+        """Record a command datagram: the watchdog's clock, and the truth's list of what came in."""
+        self.last_cmd = now
+        self.received += 1
+        self._heard.append((self.received, now if arrived is None else arrived, text.strip()[:64]))
 
     def _rc(self, args: tuple[int | str, ...]) -> None:
         if self.task is not None or not self.flying:

@@ -19,9 +19,9 @@ import struct
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
+from common import sdk
 from common.models import SimFaults, SimTruth
 from services.sim.camera import Cameras
 from services.sim.drone import Addr, SimReply
@@ -38,6 +38,8 @@ STATE_SLOTS = 10
 SO_TIMESTAMPNS = 35
 TIMESPEC = struct.Struct("@qq")
 ANCILLARY_SIZE = socket.CMSG_SPACE(TIMESPEC.size)
+# The SDK's reads (`battery?` ...) by the bytes a client sends: the commands the SDK table answers with a value.
+READS = {name.encode(): name for name, spec in sdk.COMMANDS.items() if spec.reply is sdk.Reply.VALUE}
 
 
 class SimBindError(RuntimeError):
@@ -58,13 +60,12 @@ class Edge(Protocol):
 _Inbound = tuple[int, bytes, Addr, float, float | None]
 
 
-@dataclass(order=True)
-class _Outgoing:
+class _Outgoing(NamedTuple):  # ordered as a tuple, in C: by due time, then by seq (unique)
     due: float
     seq: int
-    index: int = field(compare=False)
-    data: bytes = field(compare=False)
-    addr: Addr = field(compare=False)
+    drone: int  # its index
+    data: bytes
+    addr: Addr
 
 
 class UdpServer:
@@ -164,7 +165,9 @@ class UdpServer:
             faults = self.edge.pending_faults() if self.edge is not None else []
             if inbound and not faults and not self.world.busy:
                 inbound = self._answer_reads_first(inbound)
-            self._catch_up(self.clock())
+            # With no task and nothing to handle, the step due now joins the late ones: it has nothing
+            # to follow, and nothing waits for what it does.
+            self._catch_up(self.clock(), with_due=not (inbound or faults or self.world.busy))
             for index, fault in faults:  # first: a fault put before a datagram arrived applies to it
                 self.world.apply_faults(index, fault)
             for datagram in inbound:
@@ -185,15 +188,18 @@ class UdpServer:
                 self._video_tick(now)
             self._flush(self.clock())
 
-    def _catch_up(self, now: float) -> None:
-        """The physics steps that ran late, each at its own time, up to the one due last (which runs
-        at `now`, after the datagrams). A loop behind by more than it ever defers (a stalled process)
-        leaves the rest of the gap to that one step, which World.step caps."""
-        late = 0
-        while self._next_physics + self.physics_period <= now and late < self._max_late_steps:
-            self._physics_at(self._next_physics)
+    def _catch_up(self, now: float, with_due: bool = False) -> None:
+        """The physics steps that ran late, each at its own time, in one World.step_many, up to the
+        one due last, which runs at `now` after the datagrams (or, `with_due`, joins them at its own
+        time). A loop behind by more than it ever defers (a stalled process) leaves the rest of the
+        gap to the step at `now`, which World.step caps."""
+        times: list[float] = []
+        last = now if with_due else now - self.physics_period
+        while self._next_physics <= last and len(times) < self._max_late_steps:
+            times.append(self._next_physics)
             self._next_physics += self.physics_period
-            late += 1
+        for drone, reply in self.world.step_many(times):
+            self._queue_reply(drone.i, reply, times[-1])
 
     def _physics_at(self, t: float) -> None:
         for drone, reply in self.world.step(t):
@@ -215,7 +221,7 @@ class UdpServer:
         return out
 
     def _answer_reads_first(self, inbound: list[_Inbound]) -> list[_Inbound]:
-        """Answer the reads (`battery?` ...) before the late physics steps run, and send the answers.
+        """Answer the reads (`battery?` ...) before the late physics steps run; each answer leaves at once.
 
         Steps run late only while no drone has a task, so what a read tells
         is at most one state slot old, while waiting for the catch-up would
@@ -224,14 +230,23 @@ class UdpServer:
         """
         rest: list[_Inbound] = []
         held: set[int] = set()
+        world = self.world
         for datagram in inbound:
-            index, data = datagram[0], datagram[1]
-            if index not in held and data.strip().endswith(b"?"):
-                self._datagram(*datagram)
-            else:
+            index, data, addr, now, arrived = datagram
+            name = READS.get(data.strip()) if index not in held else None
+            if name is None:
                 held.add(index)
                 rest.append(datagram)
-        self._flush(self.clock())
+                continue
+            if world.drones[index].faults.link_cut:
+                continue  # not taken in, as _datagram drops it
+            for reply in world.read(index, name, addr):
+                if reply.delay > 0.0:
+                    self._queue_reply(index, reply, now)
+                else:
+                    self._flush(now)  # what came due before the read leaves before its answer
+                    self._send(index, reply.text.encode(), addr)
+            world.hear(index, name, now, arrived)
         return rest
 
     def _datagram(
@@ -272,15 +287,17 @@ class UdpServer:
     def _state_tick(self, now: float, slot: int) -> None:
         indices = range(slot, len(self.world.drones), self.state_slots)
         states = self.world.states(indices)
+        self._flush(now)  # what came due first leaves first
         for i, values in zip(indices, states):
             drone = self.world.drones[i]
             f = drone.faults
             if drone.state_addr is None or not f.state_stream or f.link_cut:
                 continue
-            self._push(drone.i, self.world.datagram(values), drone.state_addr, now + f.latency_s)
+            if f.latency_s > 0.0:
+                self._push(i, self.world.datagram(values), drone.state_addr, now + f.latency_s)
+            else:  # due now: it leaves now, not through the queue, and before its truth
+                self._send(i, self.world.datagram(values), drone.state_addr)
         if self.edge is not None and self.edge.ready():
-            # Sent now when there is no latency: flush first, so truth follows its datagram.
-            self._flush(now)
             self.edge.publish_truths(indices, self.world.truths(self.wall(), indices))
 
     def _switch_camera(self, index: int, now: float) -> None:
@@ -307,13 +324,14 @@ class UdpServer:
     def _flush(self, now: float) -> None:
         while self._out and self._out[0].due <= now:
             item = heapq.heappop(self._out)
-            drone = self.world.drones[item.index]
-            if drone.faults.link_cut:
-                continue
-            try:
-                self.socks[item.index].sendto(item.data, item.addr)
-            except OSError as exc:
-                log.debug("drone %s: send to %s:%d failed: %s", drone.id, *item.addr, exc)
+            if not self.world.drones[item.drone].faults.link_cut:
+                self._send(item.drone, item.data, item.addr)
+
+    def _send(self, index: int, data: bytes, addr: Addr) -> None:
+        try:
+            self.socks[index].sendto(data, addr)
+        except OSError as exc:
+            log.debug("drone %s: send to %s:%d failed: %s", self.world.drones[index].id, *addr, exc)
 
 
 def _arrival(ancillary: list[tuple[int, int, bytes]]) -> float | None:

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pydantic import Field
 
+from common.angles import wrap_deg
 from common.models import Collision, SimFaults, SimTruth
 from common.pads import PadLayout
 from services.sim.collide import hits
@@ -90,12 +91,21 @@ class World:
         # step: its steps must run on time. Without, a step's outcome shows only in what is read
         # from the world later, so the UDP loop may run it late, at its own time (services.sim.udp).
         self.busy = False
+        self._detecting = False  # some drone detects pads (`mon`), as of the last full step
 
     def handle(
         self, index: int, text: str, addr: Addr, now: float, arrived: float | None = None
     ) -> list[SimReply]:
         self.busy = True  # the command may have started a task; the next step tells
         return self.drones[index].handle(text, addr, now, arrived)
+
+    def read(self, index: int, name: str, addr: Addr) -> list[SimReply]:
+        """The answer to a read of a drone without a task (SimDrone.read), which cannot start one;
+        `hear` records the datagram once the answer is sent."""
+        return self.drones[index].read(name, addr)
+
+    def hear(self, index: int, text: str, now: float, arrived: float | None = None) -> None:
+        self.drones[index].hear(text, now, arrived)
 
     def apply_faults(self, index: int, faults: SimFaults) -> None:
         self.busy = True  # an emptied battery lands the drone at the next step
@@ -115,16 +125,46 @@ class World:
             self._collide(before, dt, now)
         powered = self.physics.mode != OFF
         self.power.step(dt, powered)
+        # A drone with its motors off, no task and no pad detection has nothing to update. A fleet
+        # all so (no task: none since the last step either, as a command makes the world busy)
+        # costs one array test per step, not a test per drone.
+        if not (self.busy or self._detecting or powered.any()):
+            return []
         out: list[tuple[SimDrone, SimReply]] = []
-        # A drone with its motors off, no task and no pad detection has nothing to update: a
-        # fleet parked on the ground costs one array test per step, not a call per drone.
         for drone, on in zip(self.drones, powered.tolist()):
             if not on and drone.task is None and not drone.pad_detection:
                 continue
             for reply in drone.update(now):
                 out.append((drone, reply))
         self.busy = any(drone.task is not None for drone in self.drones)
+        self._detecting = any(drone.pad_detection for drone in self.drones)
         return out
+
+    def step_many(self, times: Sequence[float]) -> list[tuple[SimDrone, SimReply]]:
+        """`step` at each of `times` in turn (ascending); returns the replies of moves that finished.
+
+        A fleet at rest (hovering still or parked), with no task, no map to hit, no pad detection
+        and no safety rule due before the last time, runs them in one pass: nothing in it changes
+        but drift, battery and temperature, which take the steps in closed form, and no drone's
+        update would act.
+        """
+        last = times[-1] if times else self.last_step
+        if len(times) < 2 or self.busy or self.map is not None or not self.physics.at_rest():
+            return [out for now in times for out in self.step(now)]
+        p = self.params.sim
+        powered = self.physics.mode != OFF
+        if any(
+            d.pad_detection or (on and last - d.last_cmd > p.watchdog_s)
+            for d, on in zip(self.drones, powered.tolist())
+        ) or not self.power.lasts(last - self.last_step, p.land_battery_pct):
+            return [out for now in times for out in self.step(now)]
+        gaps = (min(b - a, MAX_STEP_S) for a, b in zip([self.last_step, *times], times))
+        dts = [dt for dt in gaps if dt > 0.0]
+        self.last_step = last
+        if dts:
+            self.physics.step_at_rest(dts)
+            self.power.step_many(dts, powered)
+        return []
 
     def _collide(self, before: tuple[np.ndarray, np.ndarray], dt: float, now: float) -> None:
         assert self.map is not None
@@ -144,6 +184,7 @@ class World:
             i = hit.index
             ph.odo[i], ph.offset[i] = odo[i], offset[i]
             ph.vel[i] = 0.0
+            ph.changed()
             self.drones[i].collided(hit.what, hit.speed, hit.crashed, now)
 
     def states(self, indices: Sequence[int] | None = None) -> list[dict[str, float]]:
@@ -167,36 +208,51 @@ class World:
         """Truth of the drones at `indices` (default all); each carries the commands received since
         that drone's previous truth, so a caller that drops a truth loses those (their `seq` shows it)."""
         t = time.time() if t is None else t
-        pos = self.physics.position().tolist()
-        vel = self.physics.true_velocity().tolist()
-        yaw = self.physics.yaw_wrapped().tolist()
-        bat = self.power.battery.tolist()
-        # Built from the sim's own typed values: validation is for what comes in from outside.
-        return [
-            SimTruth.model_construct(
-                id=d.id,
-                t=t,
-                x=pos[i][0],
-                y=pos[i][1],
-                z=pos[i][2],
-                yaw=yaw[i],
-                vx=vel[i][0],
-                vy=vel[i][1],
-                vz=vel[i][2],
-                flying=d.flying,
-                battery=bat[i],
-                flight_state=d.flight_state(),
-                collision=None
-                if d.collision is None
-                else Collision(
-                    t=t - (self.last_step - d.collision.at),
-                    what=d.collision.what,
-                    speed=round(d.collision.speed, 3),
-                    crashed=d.collision.crashed,
-                ),
-                received=d.take_heard(),
+        ph = self.physics
+        rows = np.arange(ph.n) if indices is None else np.asarray(indices, dtype=np.intp)
+        # One tolist() per array and plain floats after it, as Sensors.sample: numpy's cost per
+        # call, not the arithmetic, is what a slot's few truths cost.
+        odo = ph.odo[rows].tolist()
+        offset = ph.offset[rows].tolist()
+        vel = ph.vel[rows].tolist()
+        dist = (ph.wind[rows] + ph.drift_vel[rows]).tolist()
+        modes = ph.mode[rows].tolist()
+        yaws = ph.yaw[rows].tolist()
+        rates = ph.yaw_rate_now[rows].tolist()
+        bats = self.power.battery[rows].tolist()
+        out: list[SimTruth] = []
+        for k, i in enumerate(rows.tolist()):
+            d = self.drones[i]
+            x, y, z = odo[k]
+            vx, vy, vz = vel[k]
+            on = modes[k] != OFF
+            # What the drone does not know about moves it too, in the air (Physics.true_velocity).
+            air = 1.0 if on and z > 0.0 else 0.0
+            collision = d.collision
+            # Validated: pydantic-core's construction costs half of model_construct's Python.
+            out.append(
+                SimTruth(
+                    id=d.id,
+                    t=t,
+                    x=x + offset[k][0],
+                    y=y + offset[k][1],
+                    z=z,
+                    yaw=wrap_deg(yaws[k]),
+                    vx=vx + dist[k][0] * air,
+                    vy=vy + dist[k][1] * air,
+                    vz=vz,
+                    flying=on and (z > 0.0 or d.task is not None),  # SimDrone.flying
+                    battery=bats[k],
+                    flight_state=d.flight_state_of(on, z, yaws[k], (vx, vy, vz), rates[k]),
+                    collision=None
+                    if collision is None
+                    else Collision(
+                        t=t - (self.last_step - collision.at),
+                        what=collision.what,
+                        speed=round(collision.speed, 3),
+                        crashed=collision.crashed,
+                    ),
+                    received=d.take_heard(),
+                )
             )
-            for i, d in (
-                (i, self.drones[i]) for i in (range(len(self.drones)) if indices is None else indices)
-            )
-        ]
+        return out
