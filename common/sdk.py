@@ -487,15 +487,25 @@ def format_state_text(values: dict[str, float], mission_pad: bool = False) -> by
     With `mission_pad` (a Tello EDU) the pad prefix comes first, from the values' mission-pad
     fields; without them it says detection is off.
     """
-    parts: list[str] = []
-    if mission_pad:
-        for f in MISSION_PAD_FIELDS:
-            parts.append(f"{f}:{int(round(values.get(f, PAD_OFF[f])))}")
-        parts.append("mpry:" + ",".join(str(int(round(values.get(f, 0)))) for f in MPRY_FIELDS))
-    for f in STATE_INT_FIELDS[:-1]:
-        parts.append(f"{f}:{int(round(values[f]))}")
-    parts.append(f"baro:{values['baro']:.2f}")
-    parts.append(f"time:{int(values['time'])}")
-    for f in ("agx", "agy", "agz"):
-        parts.append(f"{f}:{values[f]:.2f}")
-    return (";".join(parts) + ";\r\n").encode("ascii")
+    rounded = [round(values[f]) for f in STATE_INT_FIELDS[:-1]]
+    text = _STATE_TEXT % (
+        *rounded,
+        values["baro"],
+        values["time"],
+        values["agx"],
+        values["agy"],
+        values["agz"],
+    )
+    if not mission_pad:
+        return text.encode("ascii")
+    pad = "".join(f"{f}:{int(round(values.get(f, PAD_OFF[f])))};" for f in MISSION_PAD_FIELDS)
+    mpry = ",".join(str(int(round(values.get(f, 0)))) for f in MPRY_FIELDS)
+    return f"{pad}mpry:{mpry};{text}".encode("ascii")
+
+
+# One format for a state datagram's fields: a simulated fleet formats thousands a second, and
+# sixteen f-strings joined cost about three times this. `%d` of round(): integers as the drone
+# rounds them; of `time`: truncated, as int() does.
+_STATE_TEXT = (
+    "".join(f"{f}:%d;" for f in STATE_INT_FIELDS[:-1]) + "baro:%.2f;time:%d;agx:%.2f;agy:%.2f;agz:%.2f;\r\n"
+)

@@ -121,3 +121,13 @@ def test_format_then_parse_round_trips_with_integer_quantization():
     values["vgx"] = 4.6
     again = sdk.parse_state_text(sdk.format_state_text(values, mission_pad=True))
     assert again["vgx"] == 5 and again["baro"] == pytest.approx(182.36)
+
+
+def test_a_formatted_state_datagram_is_the_drones_line_to_the_byte():
+    values = sdk.parse_state_text(REAL_STATE)
+    assert sdk.format_state_text(values) == REAL_STATE
+    values |= {"yaw": -12.5, "vgx": 2.5, "time": 7.9, "agx": -0.001, "mid": 3, "x": 41.6, "mpry_yaw": -7.2}
+    text = sdk.format_state_text(values, mission_pad=True).decode()
+    # rounded half to even as the drone's integers, time truncated, a tiny negative kept as -0.00
+    assert text.startswith("mid:3;x:42;y:-200;z:-200;mpry:0,0,-7;pitch:")
+    assert ";yaw:-12;vgx:2;" in text and ";time:7;agx:-0.00;" in text and text.endswith(";\r\n")
