@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 from pydantic import ValidationError
 
+from common import codec
 from common.codec import Rejection
 from common.models import Command, Event, FlightState, Pose, RoutePoint, RrnRoute, RrnState, RrnStatus
 from services.rrn.config import RrnConfig
@@ -59,6 +60,8 @@ class DroneRrn:
         self._clock = clock
         self._lock = threading.RLock()
         self._fix: Fix | None = None
+        self._pose_payload: bytes | None = None  # the twin's latest pose, as it came
+        self._decoded_payload: bytes | None = None  # the payload _fix was decoded from
         self._recorder: RouteRecorder | None = None
         self._writer: RouteWriter | None = None
         self._repeater: Repeater | None = None
@@ -75,7 +78,20 @@ class DroneRrn:
 
     def on_pose(self, pose: Pose) -> None:
         with self._lock:
+            self._pose_payload = self._decoded_payload = None
             self._fix = fix_of(pose)
+
+    def on_pose_payload(self, payload: bytes) -> None:
+        """The twin's pose as it came (10 Hz): decoded at once while recording or repeating, else kept.
+
+        An idle rrn needs no pose until a record or repeat starts, which decodes the latest one; one
+        attribute store is all the stream costs it meanwhile. A payload that does not decode is
+        logged and the fix stays the last one decoded.
+        """
+        self._pose_payload = payload  # one reference store, atomic: no lock on the idle path
+        if self._recorder is not None or self.repeating:
+            with self._lock:
+                self._current_fix()
 
     def on_cmd(self, decoded: Command | Rejection) -> Effects:
         """A sample on tello/<id>/cmd: a pilot's flight command ends a repeat (the pilot always wins).
@@ -138,9 +154,10 @@ class DroneRrn:
                 )
             if self.repeating:
                 return Effects(events=[self._event("rejected", f"already repeating {self._route}")])
-            if self._fix is None:
+            fix = self._current_fix()
+            if fix is None:
                 return self._refuse("repeat", "no pose from the twin yet", route.name, mode)
-            return self._repeat(moved_to(route, self._fix.pose), mode)
+            return self._repeat(moved_to(route, fix.pose), mode)
 
     def refused(self, reason: str) -> Effects:
         """An `rrn` event that refuses a request, leaving whatever this drone does as it is."""
@@ -152,7 +169,7 @@ class DroneRrn:
             if not self.repeating:
                 return Effects()
             assert self._repeater is not None
-            return self._follow_repeat(self._repeater.tick(self._clock(), self._fix))
+            return self._follow_repeat(self._repeater.tick(self._clock(), self._current_fix()))
 
     # ---- answers ------------------------------------------------------------
 
@@ -225,6 +242,17 @@ class DroneRrn:
 
     # ---- internals ------------------------------------------------------------
 
+    def _current_fix(self) -> Fix | None:
+        """The fix of the latest pose (under the lock): decodes a payload that came since the last call."""
+        payload = self._pose_payload
+        if payload is not None and payload is not self._decoded_payload:
+            self._decoded_payload = payload
+            try:
+                self._fix = fix_of(codec.decode(payload, Pose))
+            except codec.DecodeError as exc:
+                log.warning("drone %s: twin pose not decoded, the last one stays: %s", self.id, exc)
+        return self._fix
+
     def _control(self, control: Control) -> Effects:
         if control.action == "record":
             return self._start_recording(control.route)
@@ -244,7 +272,7 @@ class DroneRrn:
         if self.repeating:
             return Effects(events=[self._event("rejected", f"cannot record while repeating {self._route}")])
         now = self._clock()
-        fix = self._fix
+        fix = self._current_fix()
         if fix is None or fix.stale or now - fix.t > self.cfg.pose_max_age_s:
             return self._refuse("record", "the twin's pose is not fresh: is the twin running?")
         try:
@@ -266,7 +294,8 @@ class DroneRrn:
         )
 
     def _record(self, event: Event) -> None:
-        assert self._recorder is not None and self._fix is not None
+        fix = self._current_fix()
+        assert self._recorder is not None and fix is not None
         command = self._tokens.get(event.token) if event.token is not None else None
         if event.cmd:
             try:
@@ -279,14 +308,15 @@ class DroneRrn:
             return
         if command.source is None and event.source is not None:
             command = command.model_copy(update={"source": event.source})
-        if self._recorder.on_accepted(event.t, command, self._fix.pose):
-            self._recorded.append(self._fix.pose)
+        if self._recorder.on_accepted(event.t, command, fix.pose):
+            self._recorded.append(fix.pose)
 
     def _stop_recording(self) -> Effects:
         assert self._recorder is not None and self._writer is not None
         rec, writer = self._recorder, self._writer
         self._recorder = self._writer = None
-        end = self._fix.pose if self._fix is not None else Pose4(0.0, 0.0, 0.0, 0.0)
+        fix = self._current_fix()
+        end = fix.pose if fix is not None else Pose4(0.0, 0.0, 0.0, 0.0)
         if rec.commands == 0:
             writer.close()
             writer.path.unlink(missing_ok=True)
@@ -316,13 +346,14 @@ class DroneRrn:
 
     def _repeat(self, route: Route, mode: Mode) -> Effects:
         now = self._clock()
-        reason = refusal(route, self._fix, now, self.cfg)
+        fix = self._current_fix()
+        reason = refusal(route, fix, now, self.cfg)
         if reason is not None:
             return self._refuse("repeat", reason, route.name, mode)
         self._runs += 1
         self._repeater = Repeater(route, mode, self.cfg, f"rrn-{self.id}-{self._runs}")
         self._set("repeating", route=route.name, mode=mode, steps=len(route.steps), reason=None)
-        out = self._follow_repeat(self._repeater.start(now, self._fix))
+        out = self._follow_repeat(self._repeater.start(now, fix))
         out.events.insert(
             0, self._event("started", f"repeat {route.name} ({mode} loop, {len(route.steps)} steps)")
         )

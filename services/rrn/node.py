@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
 
 import zenoh
 
 from common import codec, keys
-from common.models import Event, Pose, RrnRoute
+from common.models import Event, RrnRoute
 from common.service import BackgroundSession
 from common.session import CONTROLLER_LEASE_MS, guarded, put_bytes, put_msg, reply_msg
 from services.rrn.config import RrnConfig
@@ -22,10 +23,17 @@ log = logging.getLogger(__name__)
 class DroneNode:
     """One drone's keys, wired to its DroneRrn."""
 
-    def __init__(self, session: zenoh.Session, rrn: DroneRrn, on_control: Callable[[str, bytes], None]):
+    def __init__(
+        self,
+        session: zenoh.Session,
+        rrn: DroneRrn,
+        on_control: Callable[[str, bytes], None],
+        on_repeating: Callable[[], None],
+    ):
         self.session = session
         self.rrn = rrn
         self._fleet_control = on_control
+        self._on_repeating = on_repeating
         i = rrn.id
         self._route_key = keys.rrn_route(i)
         self._route_shown: tuple[object, ...] | None = None
@@ -48,7 +56,7 @@ class DroneNode:
         self.publish_status()
 
     def _on_pose(self, sample: zenoh.Sample) -> None:
-        self.rrn.on_pose(codec.decode(sample.payload.to_bytes(), Pose))
+        self.rrn.on_pose_payload(sample.payload.to_bytes())
 
     def _on_event(self, sample: zenoh.Sample) -> None:
         try:
@@ -98,6 +106,7 @@ class DroneNode:
         """Hold the controller token exactly while repeating, so the driver's deadman covers a dead rrn."""
         if self.rrn.repeating and self._controller is None:
             self._controller = self.session.liveliness().declare_token(keys.alive_control(self.rrn.id, "rrn"))
+            self._on_repeating()
         elif not self.rrn.repeating and self._controller is not None:
             self._controller.undeclare()
             self._controller = None
@@ -127,25 +136,45 @@ class RrnNode:
         self.drones = [DroneRrn(i, cfg) for i in ids]
         self.fleet = FleetRrn(self.drones)
         self._nodes: list[DroneNode] = []
+        self._wake = threading.Event()  # set by a repeat that starts, and at stop
         self._bg = BackgroundSession(
             zenoh_arg, "rrn", on_open=self._declare, on_close=self._undeclare, lease_ms=CONTROLLER_LEASE_MS
         )
 
     def run(self, stop: threading.Event) -> None:
-        """Serve every id until `stop` is set; the repeats' clock ticks every `tick_s`."""
+        """Serve every id until `stop` is set, re-publishing the status every `status_period_s`.
+
+        The repeats' clock ticks every `tick_s` only while a drone repeats: nothing else needs a
+        tick, so an idle rrn wakes once a status period. A repeat that starts wakes the loop.
+        """
         self._bg.start()
+        threading.Thread(target=self._wake_at, args=(stop,), name="rrn-stop", daemon=True).start()
         log.info("rrn serving %s, routes in %s", ", ".join(d.id for d in self.drones), self.cfg.routes_dir)
         try:
-            ticks_per_status = max(1, round(self.cfg.status_period_s / self.cfg.tick_s))
-            n = 0
-            while not stop.wait(self.cfg.tick_s):
-                n += 1
+            period = self.cfg.status_period_s
+            next_status = time.monotonic() + period
+            while True:
+                wait = next_status - time.monotonic()
+                if any(node.rrn.repeating for node in self._nodes):
+                    wait = min(wait, self.cfg.tick_s)
+                self._wake.wait(max(0.0, wait))
+                if stop.is_set():
+                    break
+                self._wake.clear()  # before the repeats are looked at, so that one started now is seen
                 for node in self._nodes:
-                    node.tick()
-                    if n % ticks_per_status == 0:
+                    if node.rrn.repeating:
+                        node.tick()
+                now = time.monotonic()
+                if now >= next_status:
+                    next_status = max(next_status + period, now)
+                    for node in self._nodes:
                         node.publish_status()
         finally:
             self.close()
+
+    def _wake_at(self, stop: threading.Event) -> None:
+        stop.wait()
+        self._wake.set()
 
     def close(self) -> None:
         self._bg.close()
@@ -154,7 +183,7 @@ class RrnNode:
         log.info("rrn stopped")
 
     def _declare(self, session: zenoh.Session) -> None:
-        self._nodes = [DroneNode(session, rrn, self._on_control) for rrn in self.drones]
+        self._nodes = [DroneNode(session, rrn, self._on_control, self._wake.set) for rrn in self.drones]
 
     def _on_control(self, drone_id: str, payload: bytes) -> None:
         """One control message may start repeats on several drones; each drone's node sends its own."""
