@@ -10,16 +10,15 @@ Command-driven changes (takeoff, land) take effect at once: they are not noise.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from enum import Enum
+from typing import NamedTuple
 
 from common.models import FlightState
 from services.twin.config import TwinConfig
 
 
-@dataclass(frozen=True)
-class Motion:
-    """What the classifier needs from one estimate."""
+class Motion(NamedTuple):
+    """What the classifier needs from one estimate (a NamedTuple: built every frame, it must be cheap)."""
 
     t: float  # s
     v_forward: float  # m/s, body frame

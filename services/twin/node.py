@@ -132,12 +132,17 @@ class TwinNode:
             if twin is not None:
                 handler(twin, sample.payload.to_bytes())
 
+        def on_sample_of(twin: DroneTwin) -> Callable[[zenoh.Sample], None]:
+            return lambda sample: handler(twin, sample.payload.to_bytes())  # the key is this twin's own
+
         name = key_of(keys.ANY)
         if len(self.twins) > PER_ID_LIMIT:
             self._declared.append(self._session.declare_subscriber(name, guarded(name, on_sample)))
             return
-        for i in self.twins:
-            self._declared.append(self._session.declare_subscriber(key_of(i), guarded(name, on_sample)))
+        for i, twin in self.twins.items():
+            self._declared.append(
+                self._session.declare_subscriber(key_of(i), guarded(name, on_sample_of(twin)))
+            )
 
     def _answer(
         self, key_of: Callable[[str], str], handler: Callable[[zenoh.Query, DroneTwin], None]

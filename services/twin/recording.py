@@ -87,6 +87,27 @@ _FORMATS: dict[str, str] = {
 }
 
 
+# The trajectory row's line at once: every cell is a number or an enum value, so nothing needs the
+# csv module's quoting, and one format per row instead of ten cells costs a fraction on the twin's
+# per-frame path. The bytes are those of the generic path (_cell through csv.writer).
+_TRAJECTORY_LINE = ",".join(_FORMATS.get(c, "{}") for c in TRAJECTORY_COLUMNS) + "\n"
+
+
+def trajectory_line(row: TrajectoryRow) -> str:
+    return _TRAJECTORY_LINE.format(
+        row.t,
+        row.x,
+        row.y,
+        row.z,
+        row.yaw,
+        row.vx,
+        row.vy,
+        row.vz,
+        row.flight_state.value,
+        "" if row.battery is None else row.battery,
+    )
+
+
 def _cell(name: str, value: object) -> str:
     if value is None:
         return ""
@@ -110,7 +131,10 @@ class CsvLog:
         self._file.flush()
 
     def write(self, row: BaseModel) -> None:
-        self._writer.writerow([_cell(c, getattr(row, c)) for c in self._columns])
+        if isinstance(row, TrajectoryRow) and self._columns == TRAJECTORY_COLUMNS:
+            self._file.write(trajectory_line(row))
+        else:
+            self._writer.writerow([_cell(c, getattr(row, c)) for c in self._columns])
         self._file.flush()
 
     def close(self) -> None:

@@ -93,15 +93,15 @@ class DroneTwin:
                     height=est.height,
                 )
             )
-            self._pose = self._pose_of(est, state, frame)
+            pose = self._pose = self._pose_of(est, state, frame)
             # The frame that ends a flight belongs to it, and so does the one that starts it.
             rec = self._recorder
             recording = rec is not None and rec.active
             if rec is not None and recording:
-                rec.point(_row(est, state, frame))
+                rec.point(_row(pose))
             events += self._follow_phase(airborne)
             if not recording and rec is not None and rec.active:
-                rec.point(_row(est, state, frame))
+                rec.point(_row(pose))
             return self._pose, events
 
     def on_command(self, command: Command | Rejection) -> list[Event]:
@@ -312,19 +312,9 @@ class DroneTwin:
         )
 
 
-def _row(est: Estimate, state: FlightState, frame: StateFrame) -> TrajectoryRow:
-    return TrajectoryRow(
-        t=est.t,
-        x=est.x,
-        y=est.y,
-        z=est.z,
-        yaw=est.yaw,
-        vx=est.vx,
-        vy=est.vy,
-        vz=est.vz,
-        flight_state=state,
-        battery=frame.bat,
-    )
+def _row(pose: Pose) -> TrajectoryRow:
+    """The trajectory row of a frame's pose: its time, kinematics, flight state and battery."""
+    return TrajectoryRow.model_validate(pose, from_attributes=True)
 
 
 def _answered_speed(event: Event) -> float | None:
