@@ -53,6 +53,14 @@ class FlightStateClassifier:
         self._last_t: float | None = None
         self._candidate: FlightState | None = None
         self._count = 0
+        # Per axis of _smooth: the (positive, negative) states and the enter and exit thresholds.
+        self._axes = tuple(
+            zip(
+                _MOVES,
+                (cfg.move_enter, cfg.move_enter, cfg.climb_enter, cfg.turn_enter),
+                (cfg.move_exit, cfg.move_exit, cfg.climb_exit, cfg.turn_exit),
+            )
+        )
 
     @property
     def airborne(self) -> bool:
@@ -119,8 +127,13 @@ class FlightStateClassifier:
         self._last_t = m.t
         tau = self._cfg.smoothing_s
         alpha = 1.0 if tau <= 0.0 else min(1.0, dt / tau)
-        for i, v in enumerate((m.v_forward, m.v_left, m.vz, m.yaw_rate)):
-            self._smooth[i] += alpha * (v - self._smooth[i])
+        f, left, up, turn = self._smooth
+        self._smooth = [
+            f + alpha * (m.v_forward - f),
+            left + alpha * (m.v_left - left),
+            up + alpha * (m.vz - up),
+            turn + alpha * (m.yaw_rate - turn),
+        ]
 
     def _motion_state(self) -> FlightState:
         """The dominant motion, each axis relative to its enter threshold.
@@ -128,12 +141,9 @@ class FlightStateClassifier:
         The current motion holds while above its exit threshold, unless another
         axis clearly dominates (half as far again past its own threshold).
         """
-        cfg = self._cfg
-        enter = (cfg.move_enter, cfg.move_enter, cfg.climb_enter, cfg.turn_enter)
-        leave = (cfg.move_exit, cfg.move_exit, cfg.climb_exit, cfg.turn_exit)
         best, best_ratio = FlightState.HOVERING, 1.0
         current_ratio: float | None = None
-        for (pos, neg), value, e, x in zip(_MOVES, self._smooth, enter, leave):
+        for ((pos, neg), e, x), value in zip(self._axes, self._smooth):
             state = pos if value > 0 else neg
             ratio = abs(value) / e
             if state is self.state and abs(value) >= x:
