@@ -23,7 +23,8 @@ import queue
 import sys
 import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from typing import TypeVar
 
 import msgpack
 import zenoh
@@ -36,8 +37,10 @@ from common.missioncli import mission_command
 from common.missionfile import load_mission
 from common.models import Command, Event, Pose, SimFaults, StateFrame, VideoFrame
 from common.outcome import Outcome, OutcomeTracker
-from common.session import DEFAULT_ENDPOINT, make_config, put_bytes
+from common.session import DEFAULT_ENDPOINT, decoded, make_config, put_bytes
 from common.video import Decoder, Mp4Writer, write_png
+
+T = TypeVar("T")
 
 SOURCE = "cli"
 CONNECT_TIMEOUT_MS = 5000
@@ -115,6 +118,20 @@ def _drone(drone_id: str) -> str:
     return keys.validate_id(drone_id)
 
 
+def until_done(items: queue.Queue[T], duration: float | None, done: Callable[[], bool]) -> Iterator[T]:
+    """What is put on `items`, as it comes, until Ctrl-C, `duration` s (None: no limit) or `done()`."""
+    stop = stop_event()
+    deadline = time.monotonic() + duration if duration is not None else None
+    while not stop.is_set() and not done():
+        timeout = 0.1 if deadline is None else min(0.1, deadline - time.monotonic())
+        if timeout <= 0:
+            return
+        try:
+            yield items.get(timeout=timeout)
+        except queue.Empty:
+            continue
+
+
 class Client:
     """One session and the operations of the command line."""
 
@@ -129,19 +146,10 @@ class Client:
             value = decode_payload(sample.payload.to_bytes(), str(sample.encoding))
             samples.put(json_line(str(sample.key_expr), value))
 
-        stop = stop_event()
-        deadline = time.monotonic() + duration if duration is not None else None
         seen = 0
         sub = self.session.declare_subscriber(key, on_sample)
         try:
-            while not stop.is_set() and (count is None or seen < count):
-                timeout = 0.1 if deadline is None else min(0.1, deadline - time.monotonic())
-                if timeout <= 0:
-                    break
-                try:
-                    line = samples.get(timeout=timeout)
-                except queue.Empty:
-                    continue
+            for line in until_done(samples, duration, lambda: count is not None and seen >= count):
                 seen += 1
                 yield line
         finally:
@@ -156,32 +164,26 @@ class Client:
         poses: dict[str, Pose] = {}
         guard_lines: queue.Queue[str] = queue.Queue()
 
-        def on_state(sample: zenoh.Sample) -> None:
-            try:
-                frame = codec.decode(sample.payload.to_bytes(), StateFrame)
-            except codec.DecodeError:
-                return
+        def on_state(frame: StateFrame) -> None:
             frames[frame.id] = frame
 
-        def on_pose(sample: zenoh.Sample) -> None:
-            try:
-                pose = codec.decode(sample.payload.to_bytes(), Pose)
-            except codec.DecodeError:
-                return
+        def on_pose(pose: Pose) -> None:
             poses[pose.id] = pose
 
-        def on_event(sample: zenoh.Sample) -> None:
-            try:
-                event = codec.decode(sample.payload.to_bytes(), Event)
-            except codec.DecodeError:
-                return
+        def on_event(event: Event) -> None:
             if (line := readout.guard(event)) is not None:
                 guard_lines.put(f"drone {event.id}   |   guard {line}")
 
+        take_pose = decoded(Pose, on_pose)  # the subscriber's samples and the query's replies alike
+        callbacks = (
+            (keys.state, decoded(StateFrame, on_state)),
+            (keys.twin_pose, take_pose),
+            (keys.events, decoded(Event, on_event)),
+        )
         subs = [
             self.session.declare_subscriber(key(i), callback)
             for i in drone_ids
-            for key, callback in ((keys.state, on_state), (keys.twin_pose, on_pose), (keys.events, on_event))
+            for key, callback in callbacks
         ]
         stop = stop_event()
         start = time.monotonic()
@@ -189,7 +191,7 @@ class Client:
             for i in drone_ids:
                 for reply in self.session.get(keys.twin_pose(i), timeout=timeout):
                     if reply.ok is not None:
-                        on_pose(reply.ok)
+                        take_pose(reply.ok)
             due = start + timeout
             while not stop.is_set() and time.monotonic() < due:
                 if all(i in frames and i in poses for i in drone_ids):
@@ -230,20 +232,13 @@ class Client:
         decoder = Decoder() if snapshot else None
         last = None
         taken = decoded = 0
-        stop = stop_event()
-        deadline = time.monotonic() + seconds if seconds is not None else None
         sub = self.session.declare_subscriber(
             keys.video(drone_id), lambda s: samples.put(s.payload.to_bytes())
         )
         try:
-            while not stop.is_set() and (frames is None or taken < frames):
-                timeout = 0.1 if deadline is None else min(0.1, deadline - time.monotonic())
-                if timeout <= 0:
-                    break
+            for payload in until_done(samples, seconds, lambda: frames is not None and taken >= frames):
                 try:
-                    frame = codec.decode(samples.get(timeout=timeout), VideoFrame)
-                except queue.Empty:
-                    continue
+                    frame = codec.decode(payload, VideoFrame)
                 except codec.DecodeError:
                     continue
                 if writer is not None:
@@ -297,14 +292,8 @@ class Client:
         """Put the command and wait for the driver's outcome of its token (None after `timeout` s)."""
         events: queue.Queue[Event] = queue.Queue()
 
-        def on_event(sample: zenoh.Sample) -> None:
-            try:
-                events.put(codec.decode(sample.payload.to_bytes(), Event))
-            except codec.DecodeError:
-                pass
-
         tracker = OutcomeTracker()
-        sub = self.session.declare_subscriber(keys.events(drone_id), on_event)
+        sub = self.session.declare_subscriber(keys.events(drone_id), decoded(Event, events.put))
         try:
             self.send(drone_id, command)
             deadline = time.monotonic() + timeout

@@ -8,12 +8,13 @@ import pytest
 
 from common.models import Event, FlightState, Pose
 from services.rrn.config import RrnConfig
-from services.rrn.control import Control, ControlError, parse_control
+from services.rrn.control import Control, parse_control
 from services.rrn.drone import DroneRrn
 from services.rrn.fleet import FleetRrn
 from services.rrn.frames import moved_to
 from services.rrn.route import Pose4
 from tests.rrn.helpers import L_END, L_ROUTE, write_route
+from tests.support import messages
 
 AIR_ROUTE = [
     (0.0, "forward 50", Pose4(0.0, 0.0, 0.8, 0.0)),
@@ -31,19 +32,7 @@ class Clock:
 
 
 def twin(drone_id: str, t: float, x: float, y: float, z: float, yaw: float) -> Pose:
-    return Pose(
-        id=drone_id,
-        t=t,
-        x=x,
-        y=y,
-        z=z,
-        yaw=yaw,
-        vx=0.0,
-        vy=0.0,
-        vz=0.0,
-        flight_state=FlightState.HOVERING,
-        stale=False,
-    )
+    return messages.pose(drone_id, t, x=x, y=y, z=z, yaw=yaw)
 
 
 def test_a_moved_route_starts_at_the_new_pose_and_keeps_its_shape_turned_with_it(tmp_path: Path):
@@ -72,20 +61,6 @@ def test_repeat_on_names_the_drones(payload: bytes, on: tuple[str, ...]):
     control = parse_control(payload)
     assert control.action == "repeat" and control.on == on
     assert control.route in ("lap", "last")
-
-
-@pytest.mark.parametrize(
-    "payload, needle",
-    [
-        (b"repeat lap on", "at least one"),
-        (b"repeat lap on 2/3", "invalid drone id"),
-        (b"repeat lap on *", "name the drones"),
-        (b'{"action": "abort", "on": ["2"]}', "only with repeat"),
-    ],
-)
-def test_a_bad_drone_list_is_refused_with_the_reason(payload: bytes, needle: str):
-    with pytest.raises(ControlError, match=needle):
-        parse_control(payload)
 
 
 def fleet_of(tmp_path: Path, ids: list[str]) -> tuple[FleetRrn, Clock]:

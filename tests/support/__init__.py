@@ -1,6 +1,7 @@
 """Test support, one copy of each helper: processes, ports, Zenoh probes, the Stack, a fake drone, /proc.
 
-- processes: the process manager (children stopped by pid at teardown), start_router, run_module
+- processes: the process manager (children stopped by pid at teardown), stopped_at_the_end (a module
+  fixture's), start_router, run_module
 - net, wait: free ports, private loopback addresses, wait_until
 - zenoh_io: client configs, Collector (decoded messages), Inbox (raw payloads), get_one, wait_alive
 - stack: Stack.start(procs, endpoint, services, ids, config), wired as deploy/wiring.py wires run_all.sh;
@@ -8,6 +9,7 @@
 - probe: Probe, one drone's truth, events, state, status and pose
 - run_all: RunAll, ./deploy/run_all.sh as a child with the pids it reports
 - fake_drone: FakeDrone, a UDP socket standing in for a Tello
+- messages: pose, state_frame, driver_status, hand-made messages naming only the fields a case is about
 - netns: network namespaces (root only) and commands run inside them
 - procstat: CPU and memory of a process from /proc
 """
@@ -21,7 +23,7 @@ from tests.support.net import (
     wait_for_port,
 )
 from tests.support.probe import Probe
-from tests.support.processes import ROOT, Proc, Processes, run_module, start_router
+from tests.support.processes import ROOT, Proc, Processes, run_module, start_router, stopped_at_the_end
 from tests.support.procstat import ProcSampler, Usage, cpu_seconds, rss_mb
 from tests.support.stack import Stack, start_wired, write_config
 from tests.support.wait import wait_until
@@ -50,6 +52,7 @@ __all__ = [
     "run_module",
     "start_router",
     "start_wired",
+    "stopped_at_the_end",
     "state_text",
     "udp_port_free",
     "wait_alive",
