@@ -38,7 +38,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from common import sdk
+from common import goto, sdk
 from common.angles import wrap_deg
 from common.config import Section
 from common.models import Command
@@ -51,8 +51,6 @@ OutcomeKind = Literal["answered", "failed", "rejected"]
 RepeatState = Literal["repeating", "aborted", "done"]
 
 TRANSLATIONS = sdk.STRAIGHT_MOVES | {"go", "curve"}
-GO_MIN_CM = 20  # the SDK refuses a go with x, y and z all within -20..20 cm
-GO_MAX_CM = 500
 SOURCE = "rrn"
 
 
@@ -94,28 +92,16 @@ class Outcome:
 
 
 def body_offset_cm(current: Pose4, target: Pose4) -> tuple[int, int, int]:
-    """The world-frame offset to `target`, in the drone's body frame (x forward, y left, z up), cm."""
-    dx, dy, dz = target.x - current.x, target.y - current.y, target.z - current.z
-    yaw = math.radians(current.yaw)
-    forward = math.cos(yaw) * dx + math.sin(yaw) * dy
-    left = -math.sin(yaw) * dx + math.cos(yaw) * dy
-    return round(forward * 100), round(left * 100), round(dz * 100)
+    """The world-frame offset to `target`, in the drone's body frame (x forward, y left, z up), whole cm."""
+    forward, left, up = goto.body_cm(
+        target.x - current.x, target.y - current.y, target.z - current.z, current.yaw
+    )
+    return round(forward), round(left), round(up)
 
 
 def go_commands(current: Pose4, target: Pose4, speed: int) -> list[Command]:
-    """`go` commands that fly from `current` to `target`: none if the offset is under the SDK's 20 cm.
-
-    Offsets over 500 cm on an axis are split into equal legs the SDK accepts.
-    """
-    offset = body_offset_cm(current, target)
-    if all(abs(v) <= GO_MIN_CM for v in offset):
-        return []
-    legs = math.ceil(max(abs(v) for v in offset) / GO_MAX_CM)
-    out: list[Command] = []
-    for k in range(legs):
-        leg = [round(v * (k + 1) / legs) - round(v * k / legs) for v in offset]
-        out.append(Command(cmd="go", args=(*leg, speed), source=SOURCE))
-    return out
+    """`go` commands that fly from `current` to `target` (common.goto's legs of the whole-cm offset)."""
+    return goto.go_legs(body_offset_cm(current, target), speed, SOURCE)
 
 
 def rotation_to(current_yaw: float, target_yaw: float) -> Command | None:

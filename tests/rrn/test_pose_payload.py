@@ -5,27 +5,15 @@ from __future__ import annotations
 from pathlib import Path
 
 from common import codec
-from common.models import Event, FlightState, Pose
+from common.models import Event, FlightState
 from services.rrn.config import RrnConfig
 from services.rrn.drone import DroneRrn
 from tests.rrn.helpers import write_route
+from tests.support import messages
 
 
-def pose_payload(t: float, x: float, y: float = 0.0) -> bytes:
-    pose = Pose(
-        id="1",
-        t=t,
-        x=x,
-        y=y,
-        z=0.0,
-        yaw=0.0,
-        vx=0.0,
-        vy=0.0,
-        vz=0.0,
-        flight_state=FlightState.STANDBY,
-        stale=False,
-    )
-    return codec.to_msgpack(pose)
+def pose_payload(t: float, x: float) -> bytes:
+    return codec.to_msgpack(messages.pose("1", t, x=x, z=0.0, state=FlightState.STANDBY))
 
 
 def drone(tmp_path: Path) -> tuple[DroneRrn, list[float]]:
