@@ -173,6 +173,7 @@ class RrnNode:
             self.close()
 
     def _wake_at(self, stop: threading.Event) -> None:
+        """The loop waits on _wake (a repeat starting sets it), so a stop must set it too."""
         stop.wait()
         self._wake.set()
 
