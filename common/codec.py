@@ -8,7 +8,7 @@ because every input from the network is untrusted.
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from enum import Enum
 from typing import TypeVar
@@ -39,6 +39,21 @@ def control_text(payload: bytes, max_bytes: int) -> str:
         return payload.decode("utf-8").strip()
     except UnicodeDecodeError:
         raise DecodeError("control payload is not UTF-8 text or JSON") from None
+
+
+def control_object(text: str, fields: Collection[str]) -> dict[str, object]:
+    """A JSON control (text from control_text) as its object, or DecodeError: not JSON, not an
+    object, or a field not among `fields` (a typo must not pass for a default)."""
+    try:
+        obj = json.loads(text)
+    except ValueError:
+        raise DecodeError("malformed JSON") from None
+    if not isinstance(obj, dict):
+        raise DecodeError("JSON control must be an object")
+    unknown = set(obj) - set(fields)
+    if unknown:
+        raise DecodeError(f"unknown field(s): {', '.join(sorted(unknown))}")
+    return obj
 
 
 def to_msgpack(msg: BaseModel) -> bytes:

@@ -6,7 +6,6 @@ JSON: {"action": "run", "mission": {...}} (the mission file's content, common.mi
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from typing import Literal
 
@@ -36,14 +35,9 @@ def parse_control(payload: bytes) -> Control:
     if not text.startswith("{"):
         raise ControlError(f"unknown control {text[:20]!r}: expected abort or a JSON object")
     try:
-        obj = json.loads(text)
-    except ValueError:
-        raise ControlError("malformed JSON") from None
-    if not isinstance(obj, dict):
-        raise ControlError("JSON control must be an object")
-    unknown = set(obj) - {"action", "mission"}
-    if unknown:
-        raise ControlError(f"unknown field(s): {', '.join(sorted(unknown))}")
+        obj = codec.control_object(text, ("action", "mission"))
+    except codec.DecodeError as exc:
+        raise ControlError(str(exc)) from None
     action = obj.get("action")
     if action == "abort":
         return Control("abort")

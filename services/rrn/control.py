@@ -10,7 +10,6 @@ from where it stands.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from typing import Literal
 
@@ -70,14 +69,9 @@ def parse_control(payload: bytes) -> Control:
 
 def _from_json(text: str) -> Control:
     try:
-        obj = json.loads(text)
-    except ValueError:
-        raise ControlError("malformed JSON") from None
-    if not isinstance(obj, dict):
-        raise ControlError("JSON control must be an object")
-    unknown = set(obj) - {"action", "route", "mode", "on"}
-    if unknown:
-        raise ControlError(f"unknown field(s): {', '.join(sorted(unknown))}")
+        obj = codec.control_object(text, ("action", "route", "mode", "on"))
+    except codec.DecodeError as exc:
+        raise ControlError(str(exc)) from None
     action = obj.get("action")
     if action not in ACTIONS:
         raise ControlError(f"action must be one of {', '.join(ACTIONS)}, got {action!r}")
