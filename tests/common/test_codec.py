@@ -179,3 +179,17 @@ def test_a_built_command_coerces_as_the_model_does():
     assert Command.build("forward", (50.0,), "api", "t") == Command(
         cmd="forward", args=(50,), source="api", token="t"
     )
+
+
+@pytest.mark.parametrize(
+    ("text", "why"),
+    [
+        ("{action: run}", "malformed JSON"),
+        ('["run"]', "must be an object"),
+        ('{"action": "run", "speed": 3}', r"unknown field\(s\): speed"),
+    ],
+)
+def test_a_json_control_that_is_not_an_object_of_known_fields_is_refused_with_the_reason(text, why):
+    with pytest.raises(codec.DecodeError, match=why):
+        codec.control_object(text, ("action", "mission"))
+    assert codec.control_object('{"action": "abort"}', ("action", "mission")) == {"action": "abort"}
