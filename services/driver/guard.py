@@ -373,9 +373,9 @@ def guarded_submit(
     guard: Guard | None, safety: DroneSafety, drone_id: str, payload: bytes, now: float
 ) -> list[Action]:
     """The driver's hook where a command from tello/<id>/cmd is accepted: the guard's verdict first."""
-    decoded = codec.decode_command(payload)
+    decoded = codec.decode_command(payload)  # once: the command's most costly step before its datagram
     if guard is None or isinstance(decoded, codec.Rejection):
-        return safety.submit_payload(payload, now)
+        return safety.submit_decoded(decoded, now)
     verdict = guard.check(drone_id, decoded, now)
     out: list[Action] = list(verdict.events)
     if verdict.command is None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from common import sdk
 from common.models import Command, Event, EventType
@@ -23,14 +23,15 @@ class Job:
     last_sent: float = 0.0
     deadline: float = math.inf
     resend: bool = False
+    # The datagram's text, built once: its events and its sends read it several times per command.
+    text: str = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.text = self.command.sdk_text()
 
     @property
     def name(self) -> str:
         return self.command.cmd
-
-    @property
-    def text(self) -> str:
-        return self.command.sdk_text()
 
     @property
     def answered(self) -> bool:

@@ -159,10 +159,7 @@ class IoLoop:
                 self.guard.on_pose_payload(payload, time.monotonic())
 
     def _drone_of(self, key: str) -> Drone | None:
-        try:
-            return self.drones.get(keys.drone_id_of(key))  # None: another driver's drone
-        except (ValueError, keys.InvalidDroneId):
-            return None
+        return self.drones.get(keys.served_id(key))  # None: another driver's drone (or no valid id)
 
     def _wake(self) -> None:
         try:

@@ -98,7 +98,10 @@ class DroneSafety:
 
     def submit_payload(self, payload: bytes, now: float) -> list[Action]:
         """A raw payload from tello/<id>/cmd: msgpack map, JSON object or SDK text."""
-        decoded = codec.decode_command(payload)
+        return self.submit_decoded(codec.decode_command(payload), now)
+
+    def submit_decoded(self, decoded: Command | codec.Rejection, now: float) -> list[Action]:
+        """A payload as codec.decode_command read it: the command submitted, or its rejection."""
         if isinstance(decoded, codec.Rejection):
             return self.reject(decoded.reason, token=decoded.token, source=decoded.source)
         return self.submit(decoded, now)
