@@ -19,6 +19,7 @@ router or not.
 
 from __future__ import annotations
 
+import functools
 import logging
 import selectors
 import socket
@@ -53,6 +54,7 @@ SETTLED_TICK_S = 0.08
 
 # codec.to_msgpack's encoding; one Packer saves building one per frame (the I/O thread's alone).
 _packer = msgpack.Packer(use_bin_type=True)
+_RECV_TIME_KEY = _packer.pack("recv_time")
 
 
 @dataclass
@@ -285,9 +287,11 @@ class IoLoop:
             return
         payload = frame_payload(drone.id, drone.seq, time.time(), fields)
         drone.seq += 1
-        self._step(
-            drone, lambda at: drone.safety.on_state(cast(int, fields["bat"]), cast(int, fields["h"]), at)
-        )
+        with self.lock:  # as _step does, without a closure per frame
+            if actions := drone.safety.on_state(
+                cast(int, fields["bat"]), cast(int, fields["h"]), time.monotonic()
+            ):
+                self._execute(drone, actions)
         self.edge.apply(drone, Effects(state=payload))
 
     def _video(self, video: VideoLink) -> None:
@@ -358,8 +362,28 @@ def frame_payload(drone_id: str, seq: int, recv_time: float, fields: dict[str, s
 
     sdk.state_fields gives exactly the frame's values in its fields' order, so
     the model's validation and dump (most of a frame's cost) add nothing here.
+    The map is joined from its parts, as msgpack lays a map out (a header with
+    the count, then key and value after key and value): the drone's constant
+    first pair, the two per frame, and the fields packed as one map whose own
+    header is cut off, which saves merging them into a new dict every frame.
     """
-    return _packer.pack({"id": drone_id, "seq": seq, "recv_time": recv_time, **fields})
+    packed = _packer.pack(fields)
+    return b"".join(
+        (
+            _packer.pack_map_header(3 + len(fields)),
+            _id_pair(drone_id),
+            _packer.pack(seq),
+            _RECV_TIME_KEY,
+            _packer.pack(recv_time),
+            packed[len(_packer.pack_map_header(len(fields))) :],
+        )
+    )
+
+
+@functools.cache
+def _id_pair(drone_id: str) -> bytes:
+    """The packed `"id": <id>` pair and the `"seq"` key after it, the same in every frame of a drone."""
+    return _packer.pack("id") + _packer.pack(drone_id) + _packer.pack("seq")
 
 
 def _bound_sockets(drones: Iterable[Drone]) -> list[Bound]:
