@@ -34,8 +34,21 @@ class Harness:
             self.now = round(self.now + TICK, 6)
             self.take(self.safety.tick(self.now))
 
-    def cmd(self, text: str, token: str | int | None = None) -> list[Action]:
-        return self.take(self.safety.submit(Command.from_text(text, token=token), self.now))
+    @classmethod
+    def flying(cls, limits: Limits | None = None, pilot: str | None = None) -> Harness:
+        """A drone up and flying (`fly`), with `pilot`'s controller token from the start if given."""
+        h = cls(limits or Limits())
+        if pilot is not None:
+            h.controllers(pilot)
+        h.fly()
+        return h
+
+    def cmd(self, text: str, token: str | int | None = None, wait: float = 0.0) -> list[Action]:
+        """Submit `text`, then advance `wait` s; the submission's own actions."""
+        actions = self.take(self.safety.submit(Command.from_text(text, token=token), self.now))
+        if wait:
+            self.advance(wait)
+        return actions
 
     def payload(self, data: bytes) -> list[Action]:
         return self.take(self.safety.submit_payload(data, self.now))

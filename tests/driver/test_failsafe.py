@@ -7,10 +7,8 @@ from tests.driver.harness import Harness
 
 
 def test_error_answer_to_a_flight_command_lands() -> None:
-    h = Harness()
-    h.fly()
-    h.cmd("forward 50")
-    h.advance(0.2)
+    h = Harness.flying()
+    h.cmd("forward 50", wait=0.2)
     h.reply("error")
     h.advance(0.2)
     assert h.last_sent() == "land"
@@ -22,8 +20,7 @@ def test_error_answer_to_a_flight_command_lands() -> None:
 def test_error_answer_on_the_ground_does_not_land() -> None:
     h = Harness()
     h.connect()
-    h.cmd("forward 50")
-    h.advance(0.2)
+    h.cmd("forward 50", wait=0.2)
     h.reply("error Not flying")
     h.advance(0.5)
     assert "land" not in h.texts()
@@ -31,10 +28,8 @@ def test_error_answer_on_the_ground_does_not_land() -> None:
 
 
 def test_error_answer_to_land_lands_again() -> None:
-    h = Harness(Limits(land_repeat_s=1.0))
-    h.fly()
-    h.cmd("forward 50")
-    h.advance(0.2)
+    h = Harness.flying(Limits(land_repeat_s=1.0))
+    h.cmd("forward 50", wait=0.2)
     h.reply("error")
     h.advance(0.2)
     h.reply("error")  # to the land
@@ -43,8 +38,7 @@ def test_error_answer_to_land_lands_again() -> None:
 
 
 def test_battery_warns_once_per_level_and_lands_when_critical() -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     for _ in range(5):
         h.state(h=80, bat=9)
     h.state(h=80, bat=10)
@@ -59,9 +53,7 @@ def test_battery_warns_once_per_level_and_lands_when_critical() -> None:
 
 
 def test_deadman_hovers_at_once_then_lands_after_grace() -> None:
-    h = Harness(Limits(grace_s=5.0))
-    h.controllers("teleop")
-    h.fly()
+    h = Harness.flying(Limits(grace_s=5.0), pilot="teleop")
     h.answer_until_quiet(1.0)
     h.controllers()
     assert h.of("failsafe")[-1].action == "hover"
@@ -76,12 +68,9 @@ def test_deadman_hovers_at_once_then_lands_after_grace() -> None:
 
 
 def test_a_pilot_who_lands_and_leaves_is_not_overridden_by_the_deadman() -> None:
-    h = Harness(Limits(grace_s=5.0))
-    h.controllers("teleop")
-    h.fly()
+    h = Harness.flying(Limits(grace_s=5.0), pilot="teleop")
     h.answer_until_quiet(1.0)
-    h.cmd("land")
-    h.advance(0.11)
+    h.cmd("land", wait=0.11)
     assert h.last_sent() == "land"
     h.controllers()
     h.advance(0.5)
@@ -90,9 +79,7 @@ def test_a_pilot_who_lands_and_leaves_is_not_overridden_by_the_deadman() -> None
 
 
 def test_controller_return_within_grace_cancels_landing() -> None:
-    h = Harness(Limits(grace_s=5.0))
-    h.controllers("teleop")
-    h.fly()
+    h = Harness.flying(Limits(grace_s=5.0), pilot="teleop")
     h.controllers()
     h.answer_until_quiet(3.0)
     h.controllers("teleop")
@@ -102,8 +89,7 @@ def test_controller_return_within_grace_cancels_landing() -> None:
 
 
 def test_router_loss_counts_as_controller_loss() -> None:
-    h = Harness(Limits(grace_s=5.0))
-    h.fly()
+    h = Harness.flying(Limits(grace_s=5.0))
     h.take(h.safety.set_router(False, h.now))
     assert (h.of("failsafe")[-1].action, h.of("failsafe")[-1].reason) == ("hover", "router lost")
     h.answer_until_quiet(6.0)
@@ -111,9 +97,7 @@ def test_router_loss_counts_as_controller_loss() -> None:
 
 
 def test_router_restart_within_grace_does_not_land() -> None:
-    h = Harness(Limits(grace_s=5.0))
-    h.controllers("teleop")
-    h.fly()
+    h = Harness.flying(Limits(grace_s=5.0), pilot="teleop")
     h.controllers()  # tokens vanish within ms of the router's death
     h.take(h.safety.set_router(False, h.now))
     h.answer_until_quiet(2.0)
@@ -126,8 +110,7 @@ def test_router_restart_within_grace_does_not_land() -> None:
 
 
 def test_idle_policy_hovers_then_lands() -> None:
-    h = Harness(Limits(idle_limit_s=10.0, grace_s=2.0))
-    h.fly()
+    h = Harness.flying(Limits(idle_limit_s=10.0, grace_s=2.0))
     h.answer_until_quiet(9.8)
     assert "stop" not in h.texts()
     h.answer_until_quiet(0.5)
@@ -139,8 +122,7 @@ def test_idle_policy_hovers_then_lands() -> None:
 
 
 def test_a_command_during_the_idle_hover_cancels_the_landing() -> None:
-    h = Harness(Limits(idle_limit_s=10.0, grace_s=2.0))
-    h.fly()
+    h = Harness.flying(Limits(idle_limit_s=10.0, grace_s=2.0))
     h.answer_until_quiet(10.5)
     h.cmd("up 30")
     h.answer_until_quiet(3.0)
@@ -148,17 +130,13 @@ def test_a_command_during_the_idle_hover_cancels_the_landing() -> None:
 
 
 def test_idle_policy_does_not_apply_with_a_controller() -> None:
-    h = Harness(Limits(idle_limit_s=10.0, grace_s=2.0))
-    h.controllers("rrn")
-    h.fly()
+    h = Harness.flying(Limits(idle_limit_s=10.0, grace_s=2.0), pilot="rrn")
     h.answer_until_quiet(20.0)
     assert "stop" not in h.texts() and "land" not in h.texts()
 
 
 def test_keepalive_keeps_the_drone_watchdog_away() -> None:
-    h = Harness(Limits(keepalive_s=5.0))
-    h.controllers("teleop")
-    h.fly()
+    h = Harness.flying(Limits(keepalive_s=5.0), pilot="teleop")
     h.answer_until_quiet(30.0)
     times = [t for t, _ in h.sent]
     gaps = [b - a for a, b in zip(times, times[1:])]
@@ -168,8 +146,7 @@ def test_keepalive_keeps_the_drone_watchdog_away() -> None:
 
 
 def test_clean_stop_lands_first() -> None:
-    h = Harness(Limits(land_wait_s=10.0))
-    h.fly()
+    h = Harness.flying(Limits(land_wait_s=10.0))
     h.take(h.safety.begin_stop(h.now))
     h.advance(0.2)
     assert h.last_sent() == "land"
@@ -179,8 +156,7 @@ def test_clean_stop_lands_first() -> None:
 
 
 def test_clean_stop_wait_is_bounded() -> None:
-    h = Harness(Limits(land_wait_s=3.0))
-    h.fly()
+    h = Harness.flying(Limits(land_wait_s=3.0))
     h.take(h.safety.begin_stop(h.now))
     h.advance(2.9)
     assert not h.safety.stop_done(h.now)
@@ -189,16 +165,13 @@ def test_clean_stop_wait_is_bounded() -> None:
 
 
 def test_drone_landed_by_itself_is_seen_in_the_state() -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     h.state(h=0)
     assert not h.safety.fs.flying
 
 
 def test_router_loss_after_the_tokens_vanished_is_named_as_the_cause() -> None:
-    h = Harness(Limits(grace_s=5.0))
-    h.controllers("teleop")
-    h.fly()
+    h = Harness.flying(Limits(grace_s=5.0), pilot="teleop")
     h.controllers()
     h.take(h.safety.set_router(False, h.now))
     h.answer_until_quiet(5.5)
@@ -213,10 +186,8 @@ def test_no_takeoff_on_a_critical_battery() -> None:
 
 
 def test_takeoff_refused_in_the_air_does_not_land() -> None:
-    h = Harness()
-    h.fly()
-    h.cmd("takeoff")
-    h.advance(0.2)
+    h = Harness.flying()
+    h.cmd("takeoff", wait=0.2)
     h.reply("error already flying")
     h.advance(0.5)
     assert h.safety.fs.flying
@@ -224,10 +195,8 @@ def test_takeoff_refused_in_the_air_does_not_land() -> None:
 
 
 def test_error_answer_to_a_users_land_lands_again() -> None:
-    h = Harness(Limits(land_repeat_s=1.0))
-    h.fly()
-    h.cmd("land")
-    h.advance(0.2)
+    h = Harness.flying(Limits(land_repeat_s=1.0))
+    h.cmd("land", wait=0.2)
     h.reply("error")
     assert h.of("failsafe")[-1].reason == "error answer to land"
     h.advance(1.2)
@@ -238,7 +207,6 @@ def test_a_nonsense_battery_answer_is_ignored() -> None:
     h = Harness()
     h.connect()
     h.state(bat=50)
-    h.cmd("battery?")
-    h.advance(0.2)
+    h.cmd("battery?", wait=0.2)
     h.reply("inf")
     assert h.safety.fs.battery == 50

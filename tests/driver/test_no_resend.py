@@ -51,12 +51,10 @@ REPEATED = [
 def test_a_move_whose_answer_is_lost_is_sent_once_and_an_answered_probe_goes_on_with_the_queue(
     text: str, timeout: float
 ) -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     t0 = h.now
     h.cmd(text, token="m")
-    h.cmd("speed 50", token="next")
-    h.advance(timeout + 0.05)
+    h.cmd("speed 50", token="next", wait=timeout + 0.05)
     assert h.texts(since=t0 - 1e-6) == [text, "battery?"]
     h.reply("80")  # the probe's answer: the link is up
     failed = h.of("failed")[-1]
@@ -78,8 +76,7 @@ def test_a_takeoff_whose_answer_is_lost_is_not_sent_again(text: str, timeout: fl
     h = Harness()
     h.connect()
     t0 = h.now  # `command` went out at t0
-    h.cmd(text)
-    h.advance(timeout + 0.15)
+    h.cmd(text, wait=timeout + 0.15)
     assert h.texts(since=t0) == [text, "battery?"]
     h.reply("80")
     assert h.of("failed")[-1].cmd == text
@@ -91,22 +88,18 @@ def test_a_takeoff_whose_answer_is_lost_is_not_sent_again(text: str, timeout: fl
 
 @pytest.mark.parametrize(("text", "timeout"), REPEATED)
 def test_a_command_harmless_to_repeat_is_sent_tries_times(text: str, timeout: float) -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     t0 = h.now
-    h.cmd(text)
-    h.advance(3 * timeout + 0.2)
+    h.cmd(text, wait=3 * timeout + 0.2)
     assert h.texts(since=t0 - 1e-6)[:3] == [text] * 3
     assert [n.attempt for n in h.of("retried")] == [2, 3]
     assert h.safety.sched.link == "lost"
 
 
 def test_move_and_probes_unanswered_lose_the_link_and_land() -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     t0 = h.now
-    h.cmd("forward 50", token="m")
-    h.advance(6.05 + 3 * 1.0)
+    h.cmd("forward 50", token="m", wait=6.05 + 3 * 1.0)
     assert h.texts(since=t0 - 1e-6)[:4] == ["forward 50", "battery?", "battery?", "battery?"]
     failed = {n.cmd: n.reason for n in h.of("failed")}
     assert failed == {
@@ -121,13 +114,10 @@ def test_move_and_probes_unanswered_lose_the_link_and_land() -> None:
 
 
 def test_a_land_while_probing_reports_the_move_and_lands() -> None:
-    h = Harness()
-    h.fly()
-    h.cmd("forward 50", token="m")
-    h.advance(6.15)
+    h = Harness.flying()
+    h.cmd("forward 50", token="m", wait=6.15)
     assert h.last_sent() == "battery?"
-    h.cmd("land")
-    h.advance(0.1)
+    h.cmd("land", wait=0.1)
     assert h.last_sent() == "land"
     failed = {n.cmd: n.reason for n in h.of("failed")}
     assert (
@@ -139,10 +129,8 @@ def test_a_land_while_probing_reports_the_move_and_lands() -> None:
 
 
 def test_the_late_ok_of_the_move_is_not_the_probes_answer() -> None:
-    h = Harness()
-    h.fly()
-    h.cmd("forward 50")
-    h.advance(6.05)
+    h = Harness.flying()
+    h.cmd("forward 50", wait=6.05)
     h.reply("ok")  # the move's answer, after its timeout: a read is answered with a value
     assert not h.of("failed")
     h.reply("80")
@@ -150,9 +138,7 @@ def test_the_late_ok_of_the_move_is_not_the_probes_answer() -> None:
 
 
 def test_the_probe_is_a_read_when_the_keepalive_is_an_rc() -> None:
-    h = Harness(Limits(keepalive_cmd="rc 0 0 0 0"))
-    h.fly()
+    h = Harness.flying(Limits(keepalive_cmd="rc 0 0 0 0"))
     t0 = h.now
-    h.cmd("cw 90")
-    h.advance(8.05)
+    h.cmd("cw 90", wait=8.05)
     assert h.texts(since=t0 - 1e-6) == ["cw 90", "battery?"]

@@ -18,8 +18,7 @@ def test_command_is_resent_until_answered_then_link_up() -> None:
 
 def test_commands_wait_for_the_link() -> None:
     h = Harness()
-    h.cmd("takeoff")
-    h.advance(0.5)
+    h.cmd("takeoff", wait=0.5)
     assert h.texts() == ["command"]
     h.reply("ok")
     h.advance(0.2)
@@ -39,12 +38,10 @@ def test_pacing_gaps_between_datagrams() -> None:
 
 
 def test_one_answered_command_in_flight() -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     t0 = h.now
     h.cmd("forward 50")
-    h.cmd("cw 90")
-    h.advance(2.0)
+    h.cmd("cw 90", wait=2.0)
     assert h.texts(since=t0 - 1e-6) == ["forward 50"]
     h.reply("ok")
     h.advance(0.2)
@@ -52,14 +49,12 @@ def test_one_answered_command_in_flight() -> None:
 
 
 def test_land_jumps_the_queue() -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     for d in (50, 60, 70):
         h.cmd(f"forward {d}")
     h.advance(0.2)
     assert h.last_sent() == "forward 50"
-    h.cmd("land", token="L")
-    h.advance(0.2)
+    h.cmd("land", token="L", wait=0.2)
     assert h.last_sent() == "land"
     failed = {n.cmd: n.reason for n in h.of("failed")}
     assert failed == {
@@ -72,21 +67,16 @@ def test_land_jumps_the_queue() -> None:
 
 
 def test_stop_supersedes_a_long_move() -> None:
-    h = Harness()
-    h.fly()
-    h.cmd("forward 500")
-    h.advance(0.5)
-    h.cmd("stop")
-    h.advance(0.2)
+    h = Harness.flying()
+    h.cmd("forward 500", wait=0.5)
+    h.cmd("stop", wait=0.2)
     assert h.last_sent() == "stop"
     assert h.of("failed")[-1].reason == "superseded by stop"
 
 
 def test_emergency_is_sent_at_once() -> None:
-    h = Harness()
-    h.fly()
-    h.cmd("forward 50")
-    h.advance(0.11)
+    h = Harness.flying()
+    h.cmd("forward 50", wait=0.11)
     assert h.last_sent() == "forward 50"
     actions = h.cmd("emergency")  # within the pacing interval of the move
     assert Send("emergency") in actions
@@ -94,8 +84,7 @@ def test_emergency_is_sent_at_once() -> None:
 
 
 def test_rc_is_latest_wins() -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     h.advance(0.2)
     for k in range(50):
         h.cmd(f"rc 0 {k} 0 0")
@@ -106,19 +95,15 @@ def test_rc_is_latest_wins() -> None:
 
 
 def test_rc_never_waits_behind_a_long_move() -> None:
-    h = Harness()
-    h.fly()
-    h.cmd("forward 500")
-    h.advance(0.2)
-    h.cmd("rc 10 0 0 0")
-    h.advance(0.2)
+    h = Harness.flying()
+    h.cmd("forward 500", wait=0.2)
+    h.cmd("rc 10 0 0 0", wait=0.2)
     assert h.last_sent() == "rc 10 0 0 0"
     assert h.safety.sched.inflight is not None and h.safety.sched.inflight.name == "forward"
 
 
 def test_queue_bound_rejects_with_a_reason() -> None:
-    h = Harness(Limits(queue_max=3))
-    h.fly()
+    h = Harness.flying(Limits(queue_max=3))
     results = [h.cmd(f"forward {20 + k}") for k in range(5)]
     h.advance(0.2)
     assert h.last_sent() == "forward 20"
@@ -131,11 +116,9 @@ def test_queue_bound_rejects_with_a_reason() -> None:
 
 
 def test_three_tries_then_link_lost_and_land() -> None:
-    h = Harness(Limits(timeout_short_s=1.0))
-    h.fly()
+    h = Harness.flying(Limits(timeout_short_s=1.0))
     t0 = h.now
-    h.cmd("battery?", token=7)
-    h.advance(3.5)
+    h.cmd("battery?", token=7, wait=3.5)
     assert h.texts(since=t0 - 1e-6).count("battery?") == 3
     assert [n.attempt for n in h.of("retried")] == [2, 3]
     assert h.of("failed")[-1].reason == "no answer after 3 tries"
@@ -159,8 +142,7 @@ def test_three_tries_then_link_lost_and_land() -> None:
 
 
 def test_timeout_depends_on_the_kind_of_command() -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     t0 = h.now
     h.cmd("forward 500")
     h.advance(14.9)  # 5 s base + 500 cm at 50 cm/s: the answer is awaited for 15 s
@@ -171,12 +153,10 @@ def test_timeout_depends_on_the_kind_of_command() -> None:
 
 
 def test_late_answer_of_a_superseded_read_is_not_the_land_answer() -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     h.advance(5.5)
     assert h.last_sent() == "battery?"  # keepalive in flight
-    h.cmd("land")
-    h.advance(0.2)
+    h.cmd("land", wait=0.2)
     assert h.last_sent() == "land"
     h.reply("80")  # the read's answer arrives late
     assert h.safety.fs.flying
@@ -185,11 +165,9 @@ def test_late_answer_of_a_superseded_read_is_not_the_land_answer() -> None:
 
 
 def test_a_continuous_rc_stream_does_not_starve_queued_commands() -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     h.cmd("cw 90")
     for k in range(20):  # teleop streams sticks at 20 Hz
-        h.cmd(f"rc 0 {k % 2 * 10} 0 0")
-        h.advance(0.05)
+        h.cmd(f"rc 0 {k % 2 * 10} 0 0", wait=0.05)
     assert "cw 90" in h.texts()
     assert sum(t.startswith("rc") for t in h.texts()) >= 4

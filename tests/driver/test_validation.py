@@ -82,8 +82,7 @@ def test_the_table_is_large_enough() -> None:
 
 @pytest.mark.parametrize("why,payload", INVALID, ids=[w for w, _ in INVALID])
 def test_invalid_command_is_rejected_with_a_reason(why: str, payload: bytes) -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     h.advance(0.3)
     sent_before = len(h.sent)
     actions = h.payload(payload)
@@ -128,8 +127,7 @@ def test_network_commands_pass_when_the_driver_allows_them(text: str) -> None:
     ],
 )
 def test_new_sdk_commands_are_passed_to_the_drone(text: str) -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     h.advance(0.3)
     assert h.cmd(text)[0].type == "accepted"
     h.advance(0.2)
@@ -149,11 +147,9 @@ def test_a_restart_of_the_drone_is_refused_while_it_flies(text: str) -> None:
 
 
 def test_a_pad_not_seen_fails_the_command_and_the_drone_keeps_hovering() -> None:
-    h = Harness()
-    h.fly()
+    h = Harness.flying()
     h.advance(0.3)
-    h.cmd("go 0 0 100 50 m3", token="pad")
-    h.advance(0.2)
+    h.cmd("go 0 0 100 50 m3", token="pad", wait=0.2)
     h.reply("Error. Not valid marker")
     assert h.of("failed")[-1].token == "pad"
     assert h.safety.fs.flying and not h.of("failsafe")
