@@ -91,16 +91,9 @@ class DriverConfig(Limits):
     def _one_or_list(cls, v: object) -> object:
         return [v] if isinstance(v, str) else v
 
-    @field_validator("drone_ip")
+    @field_validator("drone_ip", "local_ip")
     @classmethod
     def _ipv4s(cls, v: list[str] | None) -> list[str] | None:
-        for ip in v or []:
-            ipaddress.IPv4Address(ip)
-        return v
-
-    @field_validator("local_ip")
-    @classmethod
-    def _ipv4_list(cls, v: list[str] | None) -> list[str] | None:
         for ip in v or []:
             ipaddress.IPv4Address(ip)
         return v
