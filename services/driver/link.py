@@ -54,14 +54,15 @@ class DroneLink:
             self.cmd_sock.sendto(text.encode("ascii"), self.target)
         except OSError as exc:
             self.send_errors += 1
-            if self.send_errors == 1 or self.send_errors % 100 == 0:
-                log.warning(
-                    "drone %s: cannot send to %s:%d: %s (%d errors)",
-                    self.drone_id,
-                    *self.target,
-                    exc.strerror,
-                    self.send_errors,
-                )
+            warn_rarely(
+                log,
+                self.send_errors,
+                "drone %s: cannot send to %s:%d: %s (%d errors)",
+                self.drone_id,
+                *self.target,
+                exc.strerror,
+                self.send_errors,
+            )
 
     def replies(self) -> list[str]:
         """The next reply from the drone's command port (one per call; the I/O thread calls on readiness)."""
@@ -85,19 +86,32 @@ class DroneLink:
 
     def _foreign(self, source: tuple[str, int], what: str) -> None:
         self.foreign += 1
-        if self.foreign == 1 or self.foreign % 100 == 0:
-            log.warning(
-                "drone %s: dropped %s datagram from %s:%d, not the drone (%d so far)",
-                self.drone_id,
-                what,
-                source[0],
-                source[1],
-                self.foreign,
-            )
+        warn_foreign(log, self.drone_id, what, source, self.foreign)
 
     def close(self) -> None:
         self.cmd_sock.close()
         self.state_sock.close()
+
+
+def warn_rarely(logger: logging.Logger, count: int, message: str, *args: object) -> None:
+    """The `count`th time of a problem that repeats: logged the first time, then every 100th."""
+    if count == 1 or count % 100 == 0:
+        logger.warning(message, *args)
+
+
+def warn_foreign(
+    logger: logging.Logger, drone_id: str, what: str, source: tuple[str, int], count: int
+) -> None:
+    """A datagram from anyone but the drone, dropped (the `count`th of the socket)."""
+    warn_rarely(
+        logger,
+        count,
+        "drone %s: dropped %s datagram from %s:%d, not the drone (%d so far)",
+        drone_id,
+        what,
+        *source,
+        count,
+    )
 
 
 def bind_udp(

@@ -36,7 +36,7 @@ from common.models import DriverStatus, Event, VideoFrame
 from services.driver.config import DriverConfig
 from services.driver.guard import Guard, guard_tick, guarded_submit
 from services.driver.ifwatch import Bound, WrongInterfaceWatch
-from services.driver.link import DroneLink
+from services.driver.link import DroneLink, warn_rarely
 from services.driver.safety import Action, DroneSafety, Send
 from services.driver.video_link import VideoLink
 
@@ -282,8 +282,14 @@ class IoLoop:
             fields = sdk.state_fields(data)
         except sdk.StateParseError as exc:
             drone.bad_states += 1
-            if drone.bad_states == 1 or drone.bad_states % 100 == 0:
-                log.warning("drone %s: bad state datagram (%d so far): %s", drone.id, drone.bad_states, exc)
+            warn_rarely(
+                log,
+                drone.bad_states,
+                "drone %s: bad state datagram (%d so far): %s",
+                drone.id,
+                drone.bad_states,
+                exc,
+            )
             return
         payload = frame_payload(drone.id, drone.seq, time.time(), fields)
         drone.seq += 1

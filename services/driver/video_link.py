@@ -16,7 +16,7 @@ import struct
 
 from common.models import VideoHealth
 from services.driver.config import DroneAddress
-from services.driver.link import bind_udp
+from services.driver.link import bind_udp, warn_foreign
 from services.driver.video import AccessUnit, Reassembler, StreamHealth
 
 log = logging.getLogger(__name__)
@@ -67,13 +67,7 @@ class VideoLink:
                 break
             if source[0] != self.drone_ip:
                 self.foreign += 1
-                if self.foreign == 1 or self.foreign % 100 == 0:
-                    log.warning(
-                        "drone %s: dropped video datagram from %s:%d, not the drone (%d so far)",
-                        self.drone_id,
-                        *source,
-                        self.foreign,
-                    )
+                warn_foreign(log, self.drone_id, "video", source, self.foreign)
                 continue
             if not self.heard:
                 self.heard = True
