@@ -1,10 +1,11 @@
 """The driver's I/O: every drone's UDP sockets on one thread with one selector, one timer for all cores.
 
-The thread waits on all sockets with `selectors`, ticks every drone's safety
-core every `tick_s` while any core has work in hand (or something just
-arrived), and while all are settled (a hovering drone: only the keepalive
-and idle timers, seconds long, run then) at most every SETTLED_TICK_S, with
-the state datagrams that wake it anyway (or after IDLE_TICK_S without one).
+The thread waits on all sockets with `selectors`, ticks each drone's safety
+core every `tick_s` while that core has work in hand (or something for it
+just arrived), and every core, the settled ones too (a hovering drone: only
+the keepalive and idle timers, seconds long, run then), at most every
+SETTLED_TICK_S, with the state datagrams that wake it anyway (or after
+IDLE_TICK_S without one).
 What Zenoh delivers (`command`, `controller`, `pose`, called by the edge's
 callbacks on Zenoh's threads) goes into the core at once, under `lock`, and a
 command's datagram leaves from that thread: no hand-over to the I/O thread
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
 import selectors
 import socket
 import threading
@@ -57,7 +59,7 @@ _packer = msgpack.Packer(use_bin_type=True)
 _RECV_TIME_KEY = _packer.pack("recv_time")
 
 
-@dataclass
+@dataclass(eq=False)  # one object per drone, kept in sets by identity
 class Drone:
     """Everything the driver keeps for one drone (what the core reads or changes: under IoLoop.lock)."""
 
@@ -100,6 +102,7 @@ class IoLoop:
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
         self._had_router = False
+        self._prompted: set[str] = set()  # drones a Zenoh callback gave work, for the I/O thread's next pass
         self._router_up = True
         self.drones: dict[str, Drone] = {}
         self.watch: WrongInterfaceWatch | None = None
@@ -136,7 +139,10 @@ class IoLoop:
         """A payload on tello/<id>/cmd: admitted (or refused) and, when its slot is free, sent at once."""
         drone = self._drone_of(key)
         if drone is not None:
-            self._step(drone, lambda now: guarded_submit(self.guard, drone.safety, drone.id, payload, now))
+            with self.lock:  # as _step, and the drone marked for the I/O thread in the same section
+                if actions := guarded_submit(self.guard, drone.safety, drone.id, payload, time.monotonic()):
+                    self._execute(drone, actions)
+                self._prompted.add(drone.id)
             self._wake()
 
     def controller(self, key: str, present: bool) -> None:
@@ -152,6 +158,7 @@ class IoLoop:
                     drone.controllers.discard(name)
                 if actions := drone.safety.set_controllers(frozenset(drone.controllers), now):
                     self._execute(drone, actions)
+                self._prompted.add(drone.id)
             self._wake()
 
     def pose(self, payload: bytes) -> None:
@@ -182,17 +189,22 @@ class IoLoop:
         if self.watch is not None:
             sel.register(self.watch.sock, selectors.EVENT_READ, self.watch)
         tick_s = self.cfg.tick_s
-        next_tick = next_router = last_tick = time.monotonic()
-        stopping = settled = False
+        next_full = next_busy = next_router = last_full = time.monotonic()
+        # The cores with work in hand (a command queued or in flight, a fail-safe, a link not up), ticked
+        # every tick_s; the settled rest only on the full ticks. One busy drone of a fleet (a keepalive in
+        # flight: hundreds a minute in a large fleet) used to have every core ticked every tick_s.
+        busy: set[Drone] = set(self.drones.values())
+        stopping = False
         try:
             while True:
-                prompt = False  # a reply, a command or a controller change: the core acts on it at once
                 heard: list[Drone] = []  # drones whose state datagrams came in
-                for key, _ in sel.select(max(0.0, next_tick - time.monotonic())):
+                prompted: list[Drone] = []  # a reply, a command or a controller change: busy at once
+                wake_at = min(next_full, next_busy)
+                for key, _ in sel.select(max(0.0, wake_at - time.monotonic())):
                     data = key.data
                     if data is None:
                         self._drain_wakeups()
-                        prompt = True
+                        prompted += self._take_prompted()
                     elif isinstance(data, VideoLink):
                         self._video(data)
                     elif isinstance(data, WrongInterfaceWatch):
@@ -200,7 +212,7 @@ class IoLoop:
                     else:
                         drone, is_cmd = data
                         if is_cmd:
-                            prompt = True
+                            prompted.append(drone)
                             for reply in drone.link.replies():
                                 self._step(drone, lambda now: drone.safety.on_reply(reply, now))
                         else:
@@ -208,25 +220,35 @@ class IoLoop:
                             for datagram in drone.link.states():
                                 self._state(drone, datagram)
                 now = time.monotonic()
-                if now >= next_tick or (heard and settled and now - last_tick >= SETTLED_TICK_S):
-                    last_tick = now
+                prompted += self._unsettled(d for d in heard if d not in busy)
+                if prompted:
+                    busy.update(prompted)
+                    next_busy = min(next_busy, now + tick_s)
+                full = now >= next_full or (bool(heard) and now - last_full >= SETTLED_TICK_S)
+                if full or (busy and now >= next_busy):
+                    ticked = list(self.drones.values()) if full else list(busy)
                     with self.lock:
                         at = time.monotonic()  # after the lock: a core's `now` is when its datagrams leave
-                        for drone in self.drones.values():
+                        for drone in ticked:
                             if actions := drone.safety.tick(at):
                                 self._execute(drone, actions)
                         if self.guard is not None:
                             for drone_id, actions in guard_tick(self.guard, self._safeties, at).items():
                                 self._execute(self.drones[drone_id], actions)
-                    settled = not stopping and self._settled(self.drones.values())
-                    next_tick = now + (IDLE_TICK_S if settled else tick_s)
-                elif prompt or (heard and not self._settled(heard)):
-                    settled = False
-                    next_tick = min(next_tick, now + tick_s)
+                                busy.add(self.drones[drone_id])
+                        if stopping:
+                            busy = set(self.drones.values())
+                        else:
+                            busy.difference_update(ticked)
+                            busy.update(d for d in ticked if not _settled(d))
+                    if full:
+                        last_full, next_full = now, now + IDLE_TICK_S
+                    next_busy = now + tick_s if busy else math.inf
                 if now >= next_router:
                     next_router = now + self.cfg.router_check_s
                     if self._check_router(now):
-                        next_tick = min(next_tick, now + tick_s)
+                        busy = set(self.drones.values())
+                        next_busy = min(next_busy, now + tick_s)
                 if stop.is_set() and not stopping:
                     stopping = True
                     log.info(
@@ -234,26 +256,23 @@ class IoLoop:
                     )
                     for drone in self.drones.values():
                         self._step(drone, drone.safety.begin_stop)
-                    next_tick = min(next_tick, now + tick_s)
+                    busy = set(self.drones.values())
+                    next_busy = min(next_busy, now + tick_s)
                 if stopping and all(d.safety.stop_done(now) for d in self.drones.values()):
                     break
         finally:
             sel.close()
 
-    def _settled(self, drones: Iterable[Drone]) -> bool:
-        """True when no core has anything to send, await or time out soon (a drone hovering, or down)."""
+    def _unsettled(self, drones: Iterable[Drone]) -> list[Drone]:
+        """Those of `drones` whose core has something to send, await or time out soon."""
         with self.lock:
-            return all(
-                s.link == "up"
-                and not s.queue
-                and s.rc is None
-                and s.urgent is None
-                and s.inflight is None
-                and fs.failsafe is None
-                and fs.deadman_since is None
-                and fs.idle_since is None
-                for s, fs in ((d.safety.sched, d.safety.fs) for d in drones)
-            )
+            return [d for d in drones if not _settled(d)]
+
+    def _take_prompted(self) -> list[Drone]:
+        """The drones that a command or a controller change gave work since the last call."""
+        with self.lock:
+            ids, self._prompted = self._prompted, set()
+        return [self.drones[i] for i in ids]
 
     def _step(self, drone: Drone, step: Callable[[float], list[Action]]) -> None:
         """`step(now)` runs here, under the lock, before the caller moves on.
@@ -390,6 +409,22 @@ def frame_payload(drone_id: str, seq: int, recv_time: float, fields: dict[str, s
 def _id_pair(drone_id: str) -> bytes:
     """The packed `"id": <id>` pair and the `"seq"` key after it, the same in every frame of a drone."""
     return _packer.pack("id") + _packer.pack(drone_id) + _packer.pack("seq")
+
+
+def _settled(drone: Drone) -> bool:
+    """No command to send, await or time out soon, no fail-safe or timer running: only the keepalive and
+    idle timers, seconds long (a drone hovering, or down). Under IoLoop.lock."""
+    s, fs = drone.safety.sched, drone.safety.fs
+    return (
+        s.link == "up"
+        and not s.queue
+        and s.rc is None
+        and s.urgent is None
+        and s.inflight is None
+        and fs.failsafe is None
+        and fs.deadman_since is None
+        and fs.idle_since is None
+    )
 
 
 def _bound_sockets(drones: Iterable[Drone]) -> list[Bound]:
