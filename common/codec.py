@@ -161,7 +161,7 @@ def decode_command(payload: bytes) -> Command | Rejection:
             obj = json.loads(payload)
         except (ValueError, UnicodeDecodeError):
             return Rejection("malformed JSON")
-    elif _looks_like_text(payload):
+    elif payload[0] < 0x80 and _looks_like_text(payload):  # a msgpack map's first byte is >= 0x80
         try:
             return Command.from_text(payload.decode("ascii"))
         except ValidationError as exc:
