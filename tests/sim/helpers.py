@@ -134,6 +134,12 @@ class UdpClient:
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(timeout)
 
+    def __enter__(self) -> UdpClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def send(self, data: bytes | str) -> None:
         self.sock.sendto(data.encode() if isinstance(data, str) else data, self.drone)
 

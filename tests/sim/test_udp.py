@@ -34,8 +34,7 @@ def sim(state_sock):
 
 @pytest.mark.timeout(20)
 def test_replies_and_state_come_from_the_drones_own_address(sim, state_sock):
-    client = UdpClient(sim.addresses[0])
-    try:
+    with UdpClient(sim.addresses[0]) as client:
         assert client.ask("command") == "ok"
         data, src = state_sock.recvfrom(2048)
         assert src == sim.addresses[0]
@@ -48,19 +47,14 @@ def test_replies_and_state_come_from_the_drones_own_address(sim, state_sock):
         while heights[-1] != 80 and len(heights) < 100:
             heights.append(sdk.parse_state_text(state_sock.recvfrom(2048)[0])["h"])
         assert heights[0] < 40 and heights[-1] == 80 and heights == sorted(heights)  # the climb, in order
-    finally:
-        client.close()
 
 
 @pytest.mark.timeout(20)
 def test_state_runs_at_about_10_hz(sim, state_sock):
-    client = UdpClient(sim.addresses[1])
-    try:
+    with UdpClient(sim.addresses[1]) as client:
         assert client.ask("command") == "ok"
         sources = [state_sock.recvfrom(2048)[1] for _ in range(11)]
         assert set(sources) == {sim.addresses[1]}
-    finally:
-        client.close()
     truths = [t for t in sim.edge.truths if t.id == "2"]
     span = truths[-1].t - truths[-6].t
     assert 0.35 < span < 0.75
@@ -68,8 +62,7 @@ def test_state_runs_at_about_10_hz(sim, state_sock):
 
 @pytest.mark.timeout(20)
 def test_garbage_gets_error_or_is_ignored_and_the_sim_keeps_answering(sim):
-    client = UdpClient(sim.addresses[0])
-    try:
+    with UdpClient(sim.addresses[0]) as client:
         assert client.ask(b"\xff\xfe\x00garbage") == "error"
         assert client.ask(b"bat\x00tery?") == "error"
         assert client.ask(b"", timeout=0.3) is None
@@ -79,14 +72,11 @@ def test_garbage_gets_error_or_is_ignored_and_the_sim_keeps_answering(sim):
         assert client.ask("flip " + "z" * 500) == "error"
         client.sock.settimeout(5.0)
         assert client.ask("battery?") == "100"
-    finally:
-        client.close()
 
 
 @pytest.mark.timeout(20)
 def test_injected_faults_change_what_a_client_sees(sim, state_sock):
-    client = UdpClient(sim.addresses[0])
-    try:
+    with UdpClient(sim.addresses[0]) as client:
         assert client.ask("command") == "ok"
         sim.edge.inject(0, SimFaults(drop_replies=True))
         wait_until(lambda: sim.world.drones[0].faults.drop_replies == 1.0, 2.0)
@@ -103,8 +93,6 @@ def test_injected_faults_change_what_a_client_sees(sim, state_sock):
         sim.edge.inject(0, SimFaults(state_stream=True))
         state_sock.settimeout(3.0)
         assert state_sock.recvfrom(2048)[1] == sim.addresses[0]
-    finally:
-        client.close()
 
 
 def test_a_taken_address_is_a_clear_error():
@@ -118,16 +106,13 @@ def test_a_taken_address_is_a_clear_error():
 
 @pytest.mark.timeout(20)
 def test_latency_delays_replies_and_state(sim, state_sock):
-    client = UdpClient(sim.addresses[0])
-    try:
+    with UdpClient(sim.addresses[0]) as client:
         assert client.ask("command") == "ok"
         sim.edge.inject(0, SimFaults(latency_s=0.6))
         wait_until(lambda: sim.world.drones[0].faults.latency_s == 0.6, 2.0)
         sent = time.monotonic()
         assert client.ask("battery?") == "100"
         assert time.monotonic() - sent >= 0.55
-    finally:
-        client.close()
 
 
 @pytest.mark.timeout(20)
@@ -137,30 +122,29 @@ def test_a_fleets_state_datagrams_are_spread_over_the_period_not_sent_in_one_bur
     fleet = RunningSim(
         [str(n) for n in range(1, 11)], private_loopback_base(), 8889, state_sock.getsockname()[1]
     )
-    client = UdpClient(fleet.addresses[0])
     try:
-        for address in fleet.addresses:
-            client.drone = address
-            assert client.ask("command") == "ok"
-        stamps: list[float] = []
-        sources = set()
-        while len(stamps) < 60:
-            _, ancdata, _, source = state_sock.recvmsg(2048, socket.CMSG_SPACE(16))
-            sec, nsec = struct.unpack("qq", ancdata[0][2][:16])
-            stamps.append(sec + nsec / 1e9)
-            sources.add(source)
-        gaps = sorted(b - a for a, b in zip(stamps[20:], stamps[21:]))
-        assert sources == set(fleet.addresses)
-        assert gaps[len(gaps) // 2] > 0.005, gaps  # about 10 ms apart, where a burst would be microseconds
+        with UdpClient(fleet.addresses[0]) as client:
+            for address in fleet.addresses:
+                client.drone = address
+                assert client.ask("command") == "ok"
+            stamps: list[float] = []
+            sources = set()
+            while len(stamps) < 60:
+                _, ancdata, _, source = state_sock.recvmsg(2048, socket.CMSG_SPACE(16))
+                sec, nsec = struct.unpack("qq", ancdata[0][2][:16])
+                stamps.append(sec + nsec / 1e9)
+                sources.add(source)
+            gaps = sorted(b - a for a, b in zip(stamps[20:], stamps[21:]))
+            assert sources == set(fleet.addresses)
+            # about 10 ms apart, where a burst would be microseconds
+            assert gaps[len(gaps) // 2] > 0.005, gaps
     finally:
-        client.close()
         fleet.close()
 
 
 @pytest.mark.timeout(20)
 def test_truth_reports_each_commands_kernel_arrival_time_in_order(sim):
-    client = UdpClient(sim.addresses[0])
-    try:
+    with UdpClient(sim.addresses[0]) as client:
         before = time.time()
         assert client.ask("command") == "ok"
         client.send("rc 0 0 0 0")
@@ -175,14 +159,11 @@ def test_truth_reports_each_commands_kernel_arrival_time_in_order(sim):
         assert [(r.seq, r.text) for r in heard] == [(1, "command"), (2, "rc 0 0 0 0"), (3, "rc 0 0 0 1")]
         assert before <= heard[0].t <= heard[1].t <= after
         assert heard[2].t - heard[1].t >= 0.15
-    finally:
-        client.close()
 
 
 @pytest.mark.timeout(20)
 def test_a_read_answered_first_is_recorded_in_truth_and_a_cut_link_answers_none(sim):
-    client = UdpClient(sim.addresses[0])
-    try:
+    with UdpClient(sim.addresses[0]) as client:
         assert client.ask("command") == "ok"
         assert client.ask("battery?") == "100"
         assert client.ask("sn?") == "0TQSIM00000001"
@@ -200,16 +181,13 @@ def test_a_read_answered_first_is_recorded_in_truth_and_a_cut_link_answers_none(
         assert client.ask("battery?") == "100"
         wait_until(lambda: len(received()) >= 4, 3.0, what="the read after the cut in truth")
         assert received()[3] == (4, "battery?")  # the read sent into the cut link was never taken in
-    finally:
-        client.close()
 
 
 @pytest.mark.timeout(20)
 def test_a_hovering_fleet_keeps_its_physics_step_while_the_loop_sleeps_between_state_ticks(sim, monkeypatch):
     # With no task in the fleet the loop wakes only for state ticks; the steps it slept through must
     # still run, each at its own time, or drift, battery and the watchdog would run at another rate.
-    client = UdpClient(sim.addresses[0])
-    try:
+    with UdpClient(sim.addresses[0]) as client:
         assert client.ask("command") == "ok"
         assert client.ask("takeoff") == "ok"
         wait_until(lambda: not sim.world.busy and sim.edge.last("1").z > 0.7, 5.0, what="drone 1 hovering")
@@ -227,8 +205,6 @@ def test_a_hovering_fleet_keeps_its_physics_step_while_the_loop_sleeps_between_s
         monkeypatch.setattr(sim.world, "step", recording_step)
         monkeypatch.setattr(sim.world, "step_many", recording_step_many)
         time.sleep(1.0)
-    finally:
-        client.close()
     gaps = sorted(b - a for a, b in zip(times, times[1:]))
     period = 1.0 / 50.0
     assert len(times) > 40  # about 50 steps in the second, none merged into a longer one
@@ -241,45 +217,46 @@ def test_a_read_to_a_hovering_drone_is_answered_before_the_late_physics_steps_ru
     # The steps a sleeping loop owes run when it wakes; a read must not wait for them: they would add
     # their cost to every `battery?` round trip. One drone: the loop sleeps a whole 100 ms state slot.
     sim = RunningSim(["1"], private_loopback_base(), 8889, state_sock.getsockname()[1])
-    client = UdpClient(sim.addresses[0])
     try:
-        assert client.ask("command") == "ok"
-        assert client.ask("takeoff") == "ok"
-        wait_until(lambda: not sim.world.busy and sim.edge.last("1").z > 0.7, 5.0, what="drone 1 hovering")
-        order: list[str] = []
-        select, step, step_many, read = (
-            sim.server.selector.select,
-            sim.world.step,
-            sim.world.step_many,
-            sim.world.read,
-        )
+        with UdpClient(sim.addresses[0]) as client:
+            assert client.ask("command") == "ok"
+            assert client.ask("takeoff") == "ok"
+            wait_until(
+                lambda: not sim.world.busy and sim.edge.last("1").z > 0.7, 5.0, what="drone 1 hovering"
+            )
+            order: list[str] = []
+            select, step, step_many, read = (
+                sim.server.selector.select,
+                sim.world.step,
+                sim.world.step_many,
+                sim.world.read,
+            )
 
-        def recording_select(timeout: float | None = None) -> list:
-            ready = select(timeout)
-            order.append("wake")
-            return ready
+            def recording_select(timeout: float | None = None) -> list:
+                ready = select(timeout)
+                order.append("wake")
+                return ready
 
-        def recording_step(now: float) -> list:
-            order.append("step")
-            return step(now)
+            def recording_step(now: float) -> list:
+                order.append("step")
+                return step(now)
 
-        def recording_step_many(at: list[float]) -> list:
-            order.extend("step" for _ in at)
-            return step_many(at)
+            def recording_step_many(at: list[float]) -> list:
+                order.extend("step" for _ in at)
+                return step_many(at)
 
-        def recording_read(index: int, name: str, *args: object) -> list:
-            order.append(name)
-            return read(index, name, *args)  # type: ignore[arg-type]
+            def recording_read(index: int, name: str, *args: object) -> list:
+                order.append(name)
+                return read(index, name, *args)  # type: ignore[arg-type]
 
-        monkeypatch.setattr(sim.server.selector, "select", recording_select)
-        monkeypatch.setattr(sim.world, "step", recording_step)
-        monkeypatch.setattr(sim.world, "step_many", recording_step_many)
-        monkeypatch.setattr(sim.world, "read", recording_read)
-        for _ in range(5):
-            time.sleep(0.07)  # the loop sleeps between state ticks and owes its steps
-            assert client.ask("battery?").isdigit()
+            monkeypatch.setattr(sim.server.selector, "select", recording_select)
+            monkeypatch.setattr(sim.world, "step", recording_step)
+            monkeypatch.setattr(sim.world, "step_many", recording_step_many)
+            monkeypatch.setattr(sim.world, "read", recording_read)
+            for _ in range(5):
+                time.sleep(0.07)  # the loop sleeps between state ticks and owes its steps
+                assert client.ask("battery?").isdigit()
     finally:
-        client.close()
         sim.close()
     reads = [k for k, e in enumerate(order) if e == "battery?"]
     assert len(reads) == 5
