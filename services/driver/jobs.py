@@ -86,37 +86,18 @@ class Events:
     ) -> Event:
         if job is not None:
             cmd, token, source = job.text, job.command.token, source or job.command.source
-        # Built as pydantic's model_construct builds a model, leaner: every value is the driver's own
-        # (typed, checked by mypy; a token or source came through a validated Command), so validation
-        # would only spend the half of an event's cost that every command's datagram and answer wait
-        # for. `t` is made a float, the one coercion validation did (a test's clock gives ints).
-        # tests/driver/test_event_payload.py holds each kind of event to the validated model.
-        event = _new_event(Event)
-        _set(
-            event,
-            "__dict__",
-            {
-                "type": type,
-                "id": self.drone_id,
-                "t": float(self.clock()),
-                "cmd": cmd,
-                "reason": reason,
-                "reply": reply,
-                "token": token,
-                "source": source,
-                "action": action,
-                "rtt_ms": rtt_ms,
-                "attempt": attempt,
-                "level": level,
-                "state": state,
-            },
+        return Event(
+            type=type,
+            id=self.drone_id,
+            t=self.clock(),
+            cmd=cmd,
+            reason=reason,
+            reply=reply,
+            token=token,
+            source=source,
+            action=action,
+            rtt_ms=rtt_ms,
+            attempt=attempt,
+            level=level,
+            state=state,
         )
-        _set(event, "__pydantic_fields_set__", set(_EVENT_FIELDS))
-        _set(event, "__pydantic_extra__", None)
-        _set(event, "__pydantic_private__", None)
-        return event
-
-
-_new_event = Event.__new__
-_set = object.__setattr__
-_EVENT_FIELDS = frozenset(Event.model_fields)

@@ -1,4 +1,4 @@
-"""The driver's events are built without validation and packed without codec: both must equal the model's own.
+"""The driver's events are packed by its own Packer, not through codec: the bytes must be the model's own.
 
 A client decodes tello/<id>/events as common.models.Event; what the driver
 publishes must be what a validated Event of the same values encodes to,
