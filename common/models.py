@@ -66,35 +66,6 @@ class Command(_Msg):
         object.__setattr__(self, "args", checked)
         return self
 
-    @classmethod
-    def build(cls, cmd: str, args: tuple[int | str, ...], source: str, token: str) -> Command:
-        """`Command(cmd=cmd, args=args, source=source, token=token)`, cheaper for a client's own commands.
-
-        When every value is of its exact type and within its field's bounds, the
-        model's one check that can still fail is the SDK's (sdk.check_args):
-        run alone, it makes the command without pydantic's pass (on a cold CPU,
-        as after a script's sleep, about 35 us instead of 75). Anything else, a
-        bad argument included, takes the full validation, so it coerces and
-        raises exactly as the model does.
-        """
-        if (
-            type(cmd) is str
-            and len(cmd) <= MAX_CMD_CHARS
-            and type(args) is tuple
-            and all(type(a) is int or type(a) is str for a in args)
-            and type(source) is str
-            and len(source) <= MAX_SOURCE_CHARS
-            and type(token) is str
-            and len(token) <= MAX_TOKEN_CHARS
-        ):
-            try:
-                checked = sdk.check_args(cmd, args)
-            except sdk.CommandError:
-                pass
-            else:
-                return cls.model_construct(cmd=cmd, args=checked, source=source, token=token)
-        return cls(cmd=cmd, args=args, source=source, token=token)
-
     @property
     def spec(self) -> sdk.CommandSpec:
         return sdk.COMMANDS[self.cmd]

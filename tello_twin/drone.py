@@ -94,7 +94,7 @@ class _DroneBase:
 
     def _command(self, name: str, args: tuple[int | str, ...]) -> Command:
         try:
-            return Command.build(name, args, SOURCE, self.link.new_token())
+            return Command(cmd=name, args=args, source=SOURCE, token=self.link.new_token())
         except ValidationError as exc:
             raise CommandRejected(self.id, sdk.to_text(name, args), codec.validation_reason(exc)) from None
 

@@ -2,7 +2,6 @@ import json
 
 import msgpack
 import pytest
-from pydantic import ValidationError
 
 from common import codec
 from common.codec import Rejection, decode_command
@@ -135,50 +134,6 @@ def test_decode_or_none_drops_what_is_not_the_model():
     assert codec.decode_or_none(codec.to_msgpack(pose), Pose) == pose
     assert codec.decode_or_none(b"\xc1", Pose) is None
     assert codec.decode_or_none(b'{"id": "1"}', Pose) is None
-
-
-@pytest.mark.parametrize(
-    "cmd,args",
-    [
-        ("battery?", ()),
-        ("forward", (50,)),
-        ("rc", (0, -10, 0, 100)),
-        ("go", (100, 0, 50, 60)),
-        ("curve", (100, 0, 80, 100, 100, 80, 30, "m-1")),
-        ("flip", ("l",)),
-        ("wifi", ("net", "secret")),
-    ],
-)
-def test_a_built_command_is_the_validated_one_byte_for_byte(cmd, args):
-    built = Command.build(cmd, args, "api", "tt1-0a1b2c3d-7")
-    full = Command(cmd=cmd, args=args, source="api", token="tt1-0a1b2c3d-7")
-    assert built == full and built.model_fields_set == full.model_fields_set
-    assert codec.command_payload(built) == codec.command_payload(full)
-    assert built.model_dump_json() == full.model_dump_json()
-
-
-@pytest.mark.parametrize(
-    "cmd,args,source,token",
-    [
-        ("forward", (5,), "api", "t"),  # out of range
-        ("forward", (True,), "api", "t"),  # a bool is no distance
-        ("fly", (), "api", "t"),  # unknown
-        ("forward", (50,), "api", "t" * 65),  # token too long
-        ("forward", (50,), "s" * 65, "t"),  # source too long
-    ],
-)
-def test_a_built_command_refuses_as_the_model_does(cmd, args, source, token):
-    with pytest.raises(ValidationError) as built:
-        Command.build(cmd, args, source, token)
-    with pytest.raises(ValidationError) as full:
-        Command(cmd=cmd, args=args, source=source, token=token)
-    assert codec.validation_reason(built.value) == codec.validation_reason(full.value)
-
-
-def test_a_built_command_coerces_as_the_model_does():
-    assert Command.build("forward", (50.0,), "api", "t") == Command(
-        cmd="forward", args=(50,), source="api", token="t"
-    )
 
 
 @pytest.mark.parametrize(
