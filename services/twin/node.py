@@ -137,11 +137,11 @@ class TwinNode:
 
         name = key_of(keys.ANY)
         if len(self.twins) > PER_ID_LIMIT:
-            self._declared.append(self._session.declare_subscriber(name, guarded(name, on_sample)))
+            self._declared.append(self._session.declare_subscriber(name, _in_order(guarded(name, on_sample))))
             return
         for i, twin in self.twins.items():
             self._declared.append(
-                self._session.declare_subscriber(key_of(i), guarded(name, on_sample_of(twin)))
+                self._session.declare_subscriber(key_of(i), _in_order(guarded(name, on_sample_of(twin))))
             )
 
     def _answer(
@@ -219,3 +219,12 @@ class TwinNode:
                 log.warning("drone %s: %s", e.id, e.reason)
             if self._session is not None:
                 put_msg(self._session, keys.events(e.id), e)
+
+
+def _in_order(callback: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback[zenoh.Sample]:
+    """Run on Zenoh's receiving thread, not a thread of the subscriber's own (zenoh-python's default):
+    a drone's state frames, commands and events then reach the twin in the order they came, and
+    the estimate, which changes with the flight phase that commands and events set, is the same
+    for the same stream (a live twin and a replay of its recording alike; without it, a loaded
+    test run replayed a recording 1.5 mm off its live poses)."""
+    return zenoh.handlers.Callback(callback, indirect=False)
