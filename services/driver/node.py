@@ -15,7 +15,6 @@ import threading
 import time
 from dataclasses import dataclass
 
-import msgpack
 import zenoh
 
 from common import codec, keys
@@ -31,20 +30,6 @@ log = logging.getLogger(__name__)
 
 _QUIET = {"accepted", "sent", "answered"}
 _LOUD = {"failed", "failsafe", "battery"}
-
-
-# codec.to_msgpack's encoding; one Packer saves building one per event (events are applied under
-# IoLoop.lock only, so one is enough).
-_packer = msgpack.Packer(use_bin_type=True)
-
-
-def event_payload(event: Event) -> bytes:
-    """tello/<id>/events' payload: byte for byte codec.to_msgpack(event).
-
-    An Event holds plain values only (str, int, float, None: no enum, bytes or
-    nested model for codec's `default` to convert), so its fields pack as they stand.
-    """
-    return _packer.pack(event.__dict__)
 
 
 @dataclass(frozen=True)
@@ -105,7 +90,7 @@ class DriverNode:
         for event in out.events:
             self._log(drone.id, event)
             if pubs is not None:
-                self.outbox.put(pubs.events, event_payload(event))
+                self.outbox.put(pubs.events, codec.to_msgpack(event))
         if out.state is not None and pubs is not None:
             self.outbox.put(pubs.state, out.state)
         for frame in out.video:

@@ -1,8 +1,8 @@
-"""The driver's events are packed by its own Packer, not through codec: the bytes must be the model's own.
+"""Every kind of event the driver's core emits is a valid Event that a client decodes back unchanged.
 
 A client decodes tello/<id>/events as common.models.Event; what the driver
-publishes must be what a validated Event of the same values encodes to,
-byte for byte, for every kind of event the safety core emits.
+publishes (codec.to_msgpack of the event) must decode to the validated Event
+of the same values, for every kind of event the safety core emits.
 """
 
 from __future__ import annotations
@@ -10,7 +10,6 @@ from __future__ import annotations
 from common import codec
 from common.models import Event
 from services.driver.jobs import Events
-from services.driver.node import event_payload
 from services.driver.safety import Limits
 from tests.driver.harness import Harness
 
@@ -56,11 +55,10 @@ def test_every_kind_of_event_packs_as_the_validated_model() -> None:
         validated = Event.model_validate(event.model_dump())
         assert event == validated
         assert event.model_fields_set == validated.model_fields_set
-        assert event_payload(event) == codec.to_msgpack(validated)
-        assert codec.decode(event_payload(event), Event) == validated
+        assert codec.decode(codec.to_msgpack(event), Event) == validated
 
 
 def test_an_integer_clock_gives_float_times_as_validation_did() -> None:
     event = Events("3", clock=lambda: 1765000000).of("link", state="up", reason="drone answered command")
     assert type(event.t) is float
-    assert event_payload(event) == codec.to_msgpack(Event.model_validate(event.model_dump()))
+    assert codec.decode(codec.to_msgpack(event), Event) == event
