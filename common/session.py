@@ -7,8 +7,10 @@ is always off, so that nothing leaves loopback by default.
 
 from __future__ import annotations
 
+import ctypes
 import json
 import logging
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -148,3 +150,27 @@ def decoded(model: type[M], handle: Callable[[M], None]) -> Callable[[zenoh.Samp
             handle(msg)
 
     return on_sample
+
+
+_registered = threading.local()
+
+
+def in_arrival_order(callback: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback[zenoh.Sample]:
+    """A subscriber callback run on Zenoh's receiving thread, so that the samples of several subscribers
+    reach it in the order they came over the link (zenoh-python's default runs each subscriber's
+    callbacks on a thread of its own, and those threads race).
+
+    A thread that Python did not start gets a Python thread state for each callback, made and freed
+    by pyo3's GIL guard: about 12 us a sample (bench: 28 against 17 us with the default, 200
+    subscribers' samples at 2000 a second). Taking the GIL state once more, the first time a
+    receiving thread runs a callback, keeps that thread's state for the thread's life (CPython frees
+    it only when its count falls to zero), and the cost is the default's again.
+    """
+
+    def run(sample: zenoh.Sample) -> None:
+        if not getattr(_registered, "kept", False):
+            ctypes.pythonapi.PyGILState_Ensure()
+            _registered.kept = True
+        callback(sample)
+
+    return zenoh.handlers.Callback(run, indirect=False)

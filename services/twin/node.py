@@ -25,7 +25,7 @@ from common import codec, keys
 from common.models import Event, Pose, StateFrame
 from common.pads import PadLayout
 from common.service import BackgroundSession
-from common.session import guarded, msgpack_publisher, put_msg, query_param, reply_msg
+from common.session import guarded, in_arrival_order, msgpack_publisher, put_msg, query_param, reply_msg
 from services.twin.config import TwinConfig
 from services.twin.recording import Recorder
 from services.twin.twin import DroneTwin
@@ -135,13 +135,20 @@ class TwinNode:
         def on_sample_of(twin: DroneTwin) -> Callable[[zenoh.Sample], None]:
             return lambda sample: handler(twin, sample.payload.to_bytes())  # the key is this twin's own
 
+        # In arrival order: a drone's commands and events set the flight phase that gates its estimator,
+        # so the same stream must reach it in the same order for the same estimate, live or replayed
+        # (with a thread per subscriber, a loaded run replayed a recording 1.5 mm off its live poses).
         name = key_of(keys.ANY)
         if len(self.twins) > PER_ID_LIMIT:
-            self._declared.append(self._session.declare_subscriber(name, _in_order(guarded(name, on_sample))))
+            self._declared.append(
+                self._session.declare_subscriber(name, in_arrival_order(guarded(name, on_sample)))
+            )
             return
         for i, twin in self.twins.items():
             self._declared.append(
-                self._session.declare_subscriber(key_of(i), _in_order(guarded(name, on_sample_of(twin))))
+                self._session.declare_subscriber(
+                    key_of(i), in_arrival_order(guarded(name, on_sample_of(twin)))
+                )
             )
 
     def _answer(
@@ -219,12 +226,3 @@ class TwinNode:
                 log.warning("drone %s: %s", e.id, e.reason)
             if self._session is not None:
                 put_msg(self._session, keys.events(e.id), e)
-
-
-def _in_order(callback: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback[zenoh.Sample]:
-    """Run on Zenoh's receiving thread, not a thread of the subscriber's own (zenoh-python's default):
-    a drone's state frames, commands and events then reach the twin in the order they came, and
-    the estimate, which changes with the flight phase that commands and events set, is the same
-    for the same stream (a live twin and a replay of its recording alike; without it, a loaded
-    test run replayed a recording 1.5 mm off its live poses)."""
-    return zenoh.handlers.Callback(callback, indirect=False)

@@ -4,7 +4,7 @@ import zenoh
 
 from common import codec, keys
 from common.models import Command
-from common.session import decoded, put_bytes, put_msg
+from common.session import decoded, in_arrival_order, put_bytes, put_msg
 from tests.support import client_config
 
 
@@ -46,3 +46,31 @@ def test_a_decoded_subscriber_drops_what_does_not_decode_and_hands_on_the_rest(
         sub.undeclare()
     assert [c.sdk_text() for c in got][:1] == ["forward 50"]
     assert all(c.sdk_text() == "forward 50" for c in got)
+
+
+def test_callbacks_in_arrival_order_see_several_keys_samples_in_the_order_they_were_put(
+    router: str, zsession: zenoh.Session
+):
+    sent = [(f"order/{k % 3}", str(k).encode()) for k in range(600)]
+    got: list[tuple[str, bytes]] = []
+    done = threading.Event()
+
+    def on(sample: zenoh.Sample) -> None:
+        got.append((str(sample.key_expr), sample.payload.to_bytes()))
+        if len(got) == len(sent):
+            done.set()
+
+    with zenoh.open(client_config(router)) as other:
+        subs = [other.declare_subscriber(f"order/{k}", in_arrival_order(on)) for k in range(3)]
+        probe = other.declare_subscriber("order/probe", in_arrival_order(lambda s: done.set()))
+        for _ in range(50):  # the subscriptions have reached the router once a probe comes through
+            put_bytes(zsession, "order/probe", b"")
+            if done.wait(0.1):
+                break
+        done.clear()
+        for key, payload in sent:
+            put_bytes(zsession, key, payload)
+        assert done.wait(10.0), f"{len(got)} of {len(sent)} samples arrived"
+        for sub in [*subs, probe]:
+            sub.undeclare()
+    assert got == sent
