@@ -63,6 +63,8 @@ class DroneLink:
         self._pending: dict[str | int, tuple[Waiter, Command]] = {}
         self._tracker = OutcomeTracker()
         self._driver_up = False
+        self._driver_changes = 0  # the driver tokens' comings and goings seen
+        self._gone = f"the driver of drone {drone_id} went away"
         self._state: StateFrame | None = None
         self._state_sub: zenoh.Subscriber | None = None
         self._state_seen = threading.Condition(self._lock)
@@ -91,6 +93,7 @@ class DroneLink:
 
     def _submit(self, command: Command, waiter: W) -> W:
         assert command.token is not None
+        changes = self._driver_changes
         if not self.driver_present():
             raise NoDriver(
                 self.id,
@@ -98,6 +101,10 @@ class DroneLink:
                 f"no driver serves drone {self.id} (no {keys.alive(self.id, 'driver')})",
             )
         with self._lock:
+            # A driver that went between the check and here failed the calls it found waiting, not
+            # this one: without this, the call would wait out its timeout.
+            if self._driver_changes != changes and not self._driver_up:
+                raise NoDriver(self.id, command.sdk_text(), self._gone)
             self._pending[command.token] = (waiter, command)
         self.put(command)
         return waiter
@@ -137,12 +144,13 @@ class DroneLink:
         up = sample.kind == zenoh.SampleKind.PUT
         with self._lock:
             self._driver_up = up
+            self._driver_changes += 1
             self._driver_seen.notify_all()
             gone = [] if up else list(self._pending.values())
             if not up:
                 self._pending.clear()
         for waiter, command in gone:
-            waiter.fail(NoDriver(self.id, command.sdk_text(), f"the driver of drone {self.id} went away"))
+            waiter.fail(NoDriver(self.id, command.sdk_text(), self._gone))
 
     def driver_present(self) -> bool:
         """Whether the driver's token is alive; waits up to DRIVER_CHECK_S for the subscriber's history.
