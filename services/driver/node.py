@@ -19,12 +19,12 @@ import zenoh
 
 from common import codec, keys
 from common.models import Event
+from common.outbox import Outbox
 from common.service import BackgroundSession
 from common.session import MSGPACK_ENCODING, msgpack_publisher, reply_msg
 from services.driver.config import DriverConfig
 from services.driver.guard import Guard
 from services.driver.loop import Drone, Effects, IoLoop
-from services.driver.outbox import Outbox
 
 log = logging.getLogger(__name__)
 
@@ -47,7 +47,7 @@ class DriverNode:
     def __init__(self, cfg: DriverConfig, ids: list[str], zenoh_arg: str | None, guard: Guard | None = None):
         self.loop = IoLoop(cfg, ids, self, guard)
         self.guard = guard
-        self.outbox = Outbox()
+        self.outbox = Outbox("driver")
         self.zenoh = BackgroundSession(zenoh_arg, "driver", on_open=self._declare)
         self._pubs: dict[str, Publishers] = {}
         self._decls: list[object] = []

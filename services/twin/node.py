@@ -15,7 +15,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import msgpack
 import zenoh
@@ -23,9 +23,10 @@ from pydantic import ValidationError
 
 from common import codec, keys
 from common.models import Event, Pose, StateFrame
+from common.outbox import Outbox
 from common.pads import PadLayout
 from common.service import BackgroundSession
-from common.session import guarded, in_arrival_order, msgpack_publisher, put_msg, query_param, reply_msg
+from common.session import guarded, in_arrival_order, msgpack_publisher, query_param, reply_msg
 from services.twin.config import TwinConfig
 from services.twin.recording import Recorder
 from services.twin.twin import DroneTwin
@@ -37,6 +38,13 @@ log = logging.getLogger(__name__)
 
 PER_ID_LIMIT = 16  # above this many ids, one wildcard declaration per key serves them all
 SERVICE = "twin"
+
+
+class Publishers(NamedTuple):
+    """One drone's declared publishers."""
+
+    pose: zenoh.Publisher
+    events: zenoh.Publisher
 
 
 class TwinNode:
@@ -57,7 +65,8 @@ class TwinNode:
             for i in ids
         }
         self._session: zenoh.Session | None = None
-        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._outbox: Outbox | None = None
+        self._publishers: dict[str, Publishers] = {}
         self._declared: list[zenoh.Subscriber | zenoh.Queryable | zenoh.LivelinessToken] = []
         self._bg = BackgroundSession(zenoh_arg, SERVICE, on_open=self._declare, on_close=self._undeclare)
 
@@ -100,8 +109,11 @@ class TwinNode:
 
     def _declare(self, session: zenoh.Session) -> None:
         self._session = session
+        self._outbox = Outbox(SERVICE)
         for i in self.twins:
-            self._publishers[i] = msgpack_publisher(session, keys.twin_pose(i))
+            self._publishers[i] = Publishers(
+                msgpack_publisher(session, keys.twin_pose(i)), msgpack_publisher(session, keys.events(i))
+            )
         self._listen(keys.state, self._on_state)
         self._listen(keys.cmd, self._on_cmd)
         self._listen(keys.events, self._on_event)
@@ -118,8 +130,12 @@ class TwinNode:
         for d in reversed(self._declared):
             d.undeclare()
         self._declared.clear()
+        if self._outbox is not None:
+            self._outbox.close()  # what is queued goes out on the still open session
+            self._outbox = None
         for p in self._publishers.values():
-            p.undeclare()
+            p.pose.undeclare()
+            p.events.undeclare()
         self._publishers.clear()
 
     # ---- declarations -----------------------------------------------------
@@ -212,9 +228,9 @@ class TwinNode:
         reply_msg(query, keys.twin_trajectory(twin.id), twin.trajectory(last))
 
     def _publish(self, pose: Pose) -> None:
-        publisher = self._publishers.get(pose.id)
-        if publisher is not None:
-            publisher.put(codec.to_msgpack(pose))
+        pubs, outbox = self._publishers.get(pose.id), self._outbox
+        if pubs is not None and outbox is not None:
+            outbox.put(pubs.pose, codec.to_msgpack(pose))
 
     def _emit(self, events: list[Event]) -> None:
         for e in events:
@@ -224,5 +240,8 @@ class TwinNode:
                 log.info("drone %s: fresh again", e.id)
             elif e.type == "info":
                 log.warning("drone %s: %s", e.id, e.reason)
-            if self._session is not None:
-                put_msg(self._session, keys.events(e.id), e)
+            pubs, outbox = self._publishers.get(e.id), self._outbox
+            if (
+                pubs is not None and outbox is not None
+            ):  # the poses' outbox: an event keeps its place among them
+                outbox.put(pubs.events, codec.to_msgpack(e))

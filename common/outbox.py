@@ -1,0 +1,79 @@
+"""Publishing on a thread of its own, in bursts when messages come close together.
+
+A put on its own costs Zenoh far more than one of a burst: it wakes the
+link's transmit task for one message (bench/put_cost.py, 2000 puts a
+second: 43 us of the process's CPU a put alone, 17 in bursts of five, 11 of
+ten). A fleet's streams
+come as many small puts spread over the period, so once a burst has gone
+out, what comes within `burst_gap_s` waits to go out with the next one. A
+message that comes after a quiet gap (one drone's stream, a command's
+outcome) goes at once: bursts only ever form where the rate is high.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import queue
+import threading
+import time
+
+import zenoh
+
+log = logging.getLogger(__name__)
+
+BURST_GAP_S = 0.002  # a fleet's pose lag grows by at most this (its goal is 100 ms); one drone's not at all
+
+
+class Outbox:
+    """Puts encoded messages on their publishers in order, from one thread of its own.
+
+    Bounded: when the publisher falls `maxsize` messages behind, new messages
+    are dropped and counted. A SimpleQueue (no Python-level condition
+    variable) keeps the hand-over cheap: every state frame passes here.
+    """
+
+    def __init__(self, name: str, maxsize: int = 20000, burst_gap_s: float = BURST_GAP_S):
+        self.maxsize = maxsize
+        self.burst_gap_s = burst_gap_s
+        self.queue: queue.SimpleQueue[tuple[zenoh.Publisher, bytes] | None] = queue.SimpleQueue()
+        self.dropped = 0
+        self.thread = threading.Thread(target=self._run, name=f"{name}-publish", daemon=True)
+        self.thread.start()
+
+    def put(self, pub: zenoh.Publisher, payload: bytes) -> None:
+        if self.queue.qsize() >= self.maxsize:
+            self.dropped += 1
+            if self.dropped == 1 or self.dropped % 1000 == 0:
+                log.warning("Zenoh is not keeping up: %d message(s) dropped", self.dropped)
+            return
+        self.queue.put((pub, payload))
+
+    def _run(self) -> None:
+        last_burst = -math.inf
+        while (item := self.queue.get()) is not None:
+            wait = last_burst + self.burst_gap_s - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)  # a burst just went: the messages close behind it join the next one
+            last_burst = time.monotonic()
+            if not self._put_all(item):
+                return
+
+    def _put_all(self, item: tuple[zenoh.Publisher, bytes] | None) -> bool:
+        """Put `item` and everything queued behind it; False when the end marker came among them."""
+        while item is not None:
+            pub, payload = item
+            try:
+                pub.put(payload)
+            except zenoh.ZError as exc:
+                log.debug("not published: %s", exc)
+            try:
+                item = self.queue.get_nowait()
+            except queue.Empty:
+                return True
+        return False
+
+    def close(self, timeout: float = 2.0) -> None:
+        """Publish what is queued (into the still open session), then end the thread."""
+        self.queue.put(None)
+        self.thread.join(timeout)
