@@ -3,11 +3,12 @@
 A put on its own costs Zenoh far more than one of a burst: it wakes the
 link's transmit task for one message (bench/put_cost.py, 2000 puts a
 second: 43 us of the process's CPU a put alone, 17 in bursts of five, 11 of
-ten). A fleet's streams
-come as many small puts spread over the period, so once a burst has gone
-out, what comes within `burst_gap_s` waits to go out with the next one. A
-message that comes after a quiet gap (one drone's stream, a command's
-outcome) goes at once: bursts only ever form where the rate is high.
+ten). A fleet's streams come as many small puts spread over the period, so
+once a burst has gone out, what comes within `burst_gap_s` waits to go out
+with the next one. A message that comes after a quiet gap (one drone's
+stream) goes at once, and so does an urgent one (an event: a command's
+outcome is waited for) with everything queued before it: bursts only ever
+form in a stream at a fleet's rate.
 """
 
 from __future__ import annotations
@@ -38,23 +39,28 @@ class Outbox:
         self.burst_gap_s = burst_gap_s
         self.queue: queue.SimpleQueue[tuple[zenoh.Publisher, bytes] | None] = queue.SimpleQueue()
         self.dropped = 0
+        self._urgent = threading.Event()
         self.thread = threading.Thread(target=self._run, name=f"{name}-publish", daemon=True)
         self.thread.start()
 
-    def put(self, pub: zenoh.Publisher, payload: bytes) -> None:
+    def put(self, pub: zenoh.Publisher, payload: bytes, urgent: bool = False) -> None:
+        """Queue `payload` for `pub`; `urgent` puts it, and what is queued before it, without waiting."""
         if self.queue.qsize() >= self.maxsize:
             self.dropped += 1
             if self.dropped == 1 or self.dropped % 1000 == 0:
                 log.warning("Zenoh is not keeping up: %d message(s) dropped", self.dropped)
             return
         self.queue.put((pub, payload))
+        if urgent:
+            self._urgent.set()
 
     def _run(self) -> None:
         last_burst = -math.inf
         while (item := self.queue.get()) is not None:
             wait = last_burst + self.burst_gap_s - time.monotonic()
-            if wait > 0:
-                time.sleep(wait)  # a burst just went: the messages close behind it join the next one
+            if wait > 0:  # a burst just went: the messages close behind it join the next one
+                self._urgent.wait(wait)
+            self._urgent.clear()  # what it was set for is queued, so it goes in this burst
             last_burst = time.monotonic()
             if not self._put_all(item):
                 return

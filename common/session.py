@@ -161,8 +161,8 @@ def in_arrival_order(callback: Callable[[zenoh.Sample], None]) -> zenoh.handlers
     callbacks on a thread of its own, and those threads race).
 
     A thread that Python did not start gets a Python thread state for each callback, made and freed
-    by pyo3's GIL guard: about 12 us a sample (bench: 28 against 17 us with the default, 200
-    subscribers' samples at 2000 a second). Taking the GIL state once more, the first time a
+    by pyo3's GIL guard: about 12 us a sample (bench/callback_cost.py, 2000 samples a second: 30.3 us
+    a sample against 18.4 with the default). Taking the GIL state once more, the first time a
     receiving thread runs a callback, keeps that thread's state for the thread's life (CPython frees
     it only when its count falls to zero), and the cost is the default's again.
     """

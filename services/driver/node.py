@@ -90,7 +90,7 @@ class DriverNode:
         for event in out.events:
             self._log(drone.id, event)
             if pubs is not None:
-                self.outbox.put(pubs.events, codec.to_msgpack(event))
+                self.outbox.put(pubs.events, codec.to_msgpack(event), urgent=True)
         if out.state is not None and pubs is not None:
             self.outbox.put(pubs.state, out.state)
         for frame in out.video:

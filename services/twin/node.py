@@ -240,8 +240,7 @@ class TwinNode:
                 log.info("drone %s: fresh again", e.id)
             elif e.type == "info":
                 log.warning("drone %s: %s", e.id, e.reason)
+            # Through the poses' outbox, so that an event keeps its place among them.
             pubs, outbox = self._publishers.get(e.id), self._outbox
-            if (
-                pubs is not None and outbox is not None
-            ):  # the poses' outbox: an event keeps its place among them
-                outbox.put(pubs.events, codec.to_msgpack(e))
+            if pubs is not None and outbox is not None:
+                outbox.put(pubs.events, codec.to_msgpack(e), urgent=True)

@@ -6,6 +6,7 @@ import threading
 import time
 
 from common.outbox import Outbox
+from tests.support import wait_until
 
 GAP = 0.05
 
@@ -58,3 +59,20 @@ def test_close_puts_what_is_queued_then_ends_the_thread():
     outbox.close()
     assert [p for _, p in pub.puts] == [b"%d" % k for k in range(100)]
     assert not outbox.thread.is_alive()
+
+
+def test_an_urgent_message_goes_at_once_with_what_was_queued_before_it():
+    pub = Recorder()
+    outbox = Outbox("test", burst_gap_s=10.0)
+    try:
+        outbox.put(pub, b"first")  # type: ignore[arg-type]
+        assert pub.seen.wait(2.0)
+        pub.seen.clear()
+        outbox.put(pub, b"frame")  # type: ignore[arg-type]
+        sent = time.monotonic()
+        outbox.put(pub, b"outcome", urgent=True)  # type: ignore[arg-type]
+        wait_until(lambda: len(pub.puts) == 3, 2.0, what="the urgent put")
+        assert pub.puts[-1][0] - sent < 1.0  # not held for the 10 s gap
+        assert [p for _, p in pub.puts] == [b"first", b"frame", b"outcome"]
+    finally:
+        outbox.close()
