@@ -26,6 +26,9 @@ log = logging.getLogger(__name__)
 BURST_GAP_S = 0.002  # a fleet's pose lag grows by at most this (its goal is 100 ms); one drone's not at all
 
 
+_Item = tuple[zenoh.Publisher, bytes, bool]  # a publisher, its payload, whether it is urgent
+
+
 class Outbox:
     """Puts encoded messages on their publishers in order, from one thread of its own.
 
@@ -37,9 +40,9 @@ class Outbox:
     def __init__(self, name: str, maxsize: int = 20000, burst_gap_s: float = BURST_GAP_S):
         self.maxsize = maxsize
         self.burst_gap_s = burst_gap_s
-        self.queue: queue.SimpleQueue[tuple[zenoh.Publisher, bytes] | None] = queue.SimpleQueue()
+        self.queue: queue.SimpleQueue[_Item | None] = queue.SimpleQueue()
         self.dropped = 0
-        self._urgent = threading.Event()
+        self._urgent = threading.Event()  # ends a wait for the gap: an urgent message came behind it
         self.thread = threading.Thread(target=self._run, name=f"{name}-publish", daemon=True)
         self.thread.start()
 
@@ -50,7 +53,7 @@ class Outbox:
             if self.dropped == 1 or self.dropped % 1000 == 0:
                 log.warning("Zenoh is not keeping up: %d message(s) dropped", self.dropped)
             return
-        self.queue.put((pub, payload))
+        self.queue.put((pub, payload, urgent))
         if urgent:
             self._urgent.set()
 
@@ -58,17 +61,17 @@ class Outbox:
         last_burst = -math.inf
         while (item := self.queue.get()) is not None:
             wait = last_burst + self.burst_gap_s - time.monotonic()
-            if wait > 0:  # a burst just went: the messages close behind it join the next one
+            if wait > 0 and not item[2]:  # a burst just went: the messages close behind it join the next
                 self._urgent.wait(wait)
-            self._urgent.clear()  # what it was set for is queued, so it goes in this burst
+            self._urgent.clear()  # the urgent message it was set for is queued: it goes in this burst
             last_burst = time.monotonic()
             if not self._put_all(item):
                 return
 
-    def _put_all(self, item: tuple[zenoh.Publisher, bytes] | None) -> bool:
+    def _put_all(self, item: _Item | None) -> bool:
         """Put `item` and everything queued behind it; False when the end marker came among them."""
         while item is not None:
-            pub, payload = item
+            pub, payload, _ = item
             try:
                 pub.put(payload)
             except zenoh.ZError as exc:
