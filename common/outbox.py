@@ -23,7 +23,9 @@ import zenoh
 
 log = logging.getLogger(__name__)
 
-BURST_GAP_S = 0.002  # a fleet's pose lag grows by at most this (its goal is 100 ms); one drone's not at all
+# A fleet's pose lag grows by at most this (its goal is 100 ms); a lone drone's frames, 100 ms apart,
+# wait only when one comes within it of an event.
+BURST_GAP_S = 0.002
 
 
 _Item = tuple[zenoh.Publisher, bytes, bool]  # a publisher, its payload, whether it is urgent
