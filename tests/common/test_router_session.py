@@ -62,12 +62,12 @@ def test_callbacks_in_arrival_order_see_several_keys_samples_in_the_order_they_w
 
     with zenoh.open(client_config(router)) as other:
         subs = [other.declare_subscriber(f"order/{k}", in_arrival_order(on)) for k in range(3)]
-        probe = other.declare_subscriber("order/probe", in_arrival_order(lambda s: done.set()))
+        probed = threading.Event()
+        probe = other.declare_subscriber("order/probe", in_arrival_order(lambda s: probed.set()))
         for _ in range(50):  # the subscriptions have reached the router once a probe comes through
             put_bytes(zsession, "order/probe", b"")
-            if done.wait(0.1):
+            if probed.wait(0.1):
                 break
-        done.clear()
         for key, payload in sent:
             put_bytes(zsession, key, payload)
         assert done.wait(10.0), f"{len(got)} of {len(sent)} samples arrived"
