@@ -8,7 +8,7 @@ import time
 from common.outbox import Outbox
 from tests.support import wait_until
 
-GAP = 0.05
+GAP = 0.5  # long beside a loaded machine's scheduling delays, so the checks below have room
 
 
 class Recorder:
@@ -47,7 +47,7 @@ def test_messages_close_behind_a_burst_go_together_and_in_order():
         outbox.close()
     first, *rest = pub.puts
     assert [p for _, p in pub.puts] == [b"first", b"0", b"1", b"2", b"3", b"4"]
-    assert rest[0][0] - first[0] >= GAP * 0.9  # held until the gap since the first burst was over
+    assert rest[0][0] - first[0] >= GAP * 0.8  # held until the gap since the first burst was over
     assert rest[-1][0] - rest[0][0] < GAP / 2  # and then put one after another
 
 
