@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -35,6 +33,7 @@ if __package__ in (None, ""):
 import zenoh  # noqa: E402
 
 from bench import reporting  # noqa: E402
+from bench.stack import READY, ready_child  # noqa: E402
 from common.session import in_arrival_order  # noqa: E402
 from tests.support import free_tcp_port  # noqa: E402
 
@@ -63,15 +62,14 @@ def subscriber(mode: str, endpoint: str, seconds: float) -> None:
 
     with zenoh.open(_config(endpoint, listen=True)) as session:
         subs = [_subscribe(session, f"bench/*/{k}", mode, work) for k in ("state", "cmd", "events")]
-        print("ready", flush=True)
+        print(READY, flush=True)
         time.sleep(WARM_UP_S)
-        r0, n0 = resource.getrusage(resource.RUSAGE_SELF), received[0]
+        cpu0, n0 = time.process_time(), received[0]
         time.sleep(seconds)
-        r1, n1 = resource.getrusage(resource.RUSAGE_SELF), received[0]
+        cpu1, n1 = time.process_time(), received[0]
         for sub in subs:
             sub.undeclare()
-    cpu = r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime
-    print(n1 - n0, cpu, flush=True)
+    print(n1 - n0, cpu1 - cpu0, flush=True)
 
 
 def _subscribe(
@@ -86,12 +84,7 @@ def _subscribe(
 
 def measure(mode: str, publishers: int, seconds: float) -> dict[str, float]:
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    cmd = [sys.executable, __file__, "--subscriber", mode, endpoint, "--seconds", str(seconds)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
-    try:
-        assert proc.stdout is not None
-        if proc.stdout.readline().strip() != "ready":
-            raise RuntimeError(f"{mode}: the subscriber did not start")
+    with ready_child(__file__, "--subscriber", mode, endpoint, "--seconds", str(seconds)) as proc:
         with zenoh.open(_config(endpoint, listen=False)) as session:
             pubs = [session.declare_publisher(f"bench/{i}/state") for i in range(publishers)]
             payload = b"x" * 200
@@ -101,10 +94,6 @@ def measure(mode: str, publishers: int, seconds: float) -> dict[str, float]:
                     pub.put(payload)
                 time.sleep(max(0.0, 1.0 / RATE_HZ - (time.monotonic() - start)))
             out, _ = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
     samples, cpu = out.split()
     n = int(samples)
     return {

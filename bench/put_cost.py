@@ -13,8 +13,6 @@ why common.outbox.Outbox puts a fleet's messages in bursts.
 from __future__ import annotations
 
 import argparse
-import resource
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -25,7 +23,7 @@ if __package__ in (None, ""):
 import zenoh  # noqa: E402
 
 from bench import reporting  # noqa: E402
-from bench.stack import Stack, open_session  # noqa: E402
+from bench.stack import READY, Stack, open_session, ready_child  # noqa: E402
 from common.session import msgpack_publisher  # noqa: E402
 
 KEYS = 200
@@ -34,14 +32,9 @@ BURSTS = (1, 2, 5, 10, 20)
 PAYLOAD = b"x" * 150  # about a Pose's msgpack
 
 
-def _cpu() -> float:
-    r = resource.getrusage(resource.RUSAGE_SELF)
-    return r.ru_utime + r.ru_stime
-
-
 def _loop(pubs: list[zenoh.Publisher] | None, burst: int, seconds: float) -> tuple[int, float]:
     """(messages, process CPU seconds) of `seconds` of bursts of `burst`, put when `pubs` is given."""
-    n, cpu0 = 0, _cpu()
+    n, cpu0 = 0, time.process_time()
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         for _ in range(burst):
@@ -49,14 +42,14 @@ def _loop(pubs: list[zenoh.Publisher] | None, burst: int, seconds: float) -> tup
                 pubs[n % KEYS].put(PAYLOAD)
             n += 1
         time.sleep(GAP_S * burst)
-    return n, _cpu() - cpu0
+    return n, time.process_time() - cpu0
 
 
 def sink(endpoint: str) -> None:
     """The subscriber, a process of its own so that its receiving is not counted: until stdin closes."""
     with open_session(endpoint) as session:
         sub = session.declare_subscriber("bench/*/pose", zenoh.handlers.RingChannel(10000))
-        print("ready", flush=True)
+        print(READY, flush=True)
         sys.stdin.read()
         sub.undeclare()
 
@@ -65,34 +58,21 @@ def run(seconds: float) -> dict[str, object]:
     rows = []
     with Stack("put_cost") as stack:
         endpoint = stack.router()
-        proc = subprocess.Popen(
-            [sys.executable, __file__, "--sink", endpoint],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            text=True,
-        )
-        try:
-            assert proc.stdout is not None and proc.stdin is not None
-            if proc.stdout.readline().strip() != "ready":
-                raise RuntimeError("the subscriber did not start")
-            with open_session(endpoint) as session:
-                pubs = [msgpack_publisher(session, f"bench/{i}/pose") for i in range(KEYS)]
-                time.sleep(1.0)
-                for burst in BURSTS:
-                    n_idle, cpu_idle = _loop(None, burst, seconds)
-                    n, cpu = _loop(pubs, burst, seconds)
-                    per_put = 1e6 * (cpu / n - cpu_idle / n_idle)
-                    rows.append(
-                        {"burst": burst, "puts_per_s": round(n / seconds), "us_per_put": round(per_put, 1)}
-                    )
-                for pub in pubs:
-                    pub.undeclare()
-            proc.stdin.close()
+        with ready_child(__file__, "--sink", endpoint) as proc, open_session(endpoint) as session:
+            pubs = [msgpack_publisher(session, f"bench/{i}/pose") for i in range(KEYS)]
+            time.sleep(1.0)
+            for burst in BURSTS:
+                n_idle, cpu_idle = _loop(None, burst, seconds)
+                n, cpu = _loop(pubs, burst, seconds)
+                per_put = 1e6 * (cpu / n - cpu_idle / n_idle)
+                rows.append(
+                    {"burst": burst, "puts_per_s": round(n / seconds), "us_per_put": round(per_put, 1)}
+                )
+            for pub in pubs:
+                pub.undeclare()
+            assert proc.stdin is not None
+            proc.stdin.close()  # the sink's end
             proc.wait(timeout=10)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
     return {"keys": KEYS, "seconds": seconds, "rows": rows}
 
 

@@ -13,8 +13,11 @@ the same wiring); processes go through tests/support's process manager
 from __future__ import annotations
 
 import random
+import subprocess
+import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -26,7 +29,7 @@ from tests.support import Processes, free_tcp_port, start_router, wait_alive
 
 ROOT = Path(__file__).resolve().parents[1]
 
-__all__ = ["ROOT", "Bases", "Stack", "open_session", "private_bases", "wait_alive"]
+__all__ = ["ROOT", "Bases", "Stack", "open_session", "private_bases", "ready_child", "wait_alive"]
 
 
 @dataclass(frozen=True)
@@ -132,3 +135,24 @@ def open_session(endpoint: str) -> zenoh.Session:
     from common.session import make_config
 
     return zenoh.open(make_config(endpoint))
+
+
+READY = "ready"
+
+
+@contextmanager
+def ready_child(script: str, *args: str) -> Iterator[subprocess.Popen[str]]:
+    """`python script args...` with text pipes, once it has printed READY on its first line (a bench's
+    measured half in a process of its own); killed at the end if it is still running."""
+    proc = subprocess.Popen(
+        [sys.executable, script, *args], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert proc.stdout is not None
+        if proc.stdout.readline().strip() != READY:
+            raise RuntimeError(f"{Path(script).name} {' '.join(args)}: the child process did not start")
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
