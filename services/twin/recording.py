@@ -124,6 +124,8 @@ class CsvLog:
     def __init__(self, path: Path, columns: tuple[str, ...]):
         self.path = path
         self._columns = columns
+        # A trajectory file's rows are all numbers and enum values: one format per row (trajectory_line).
+        self._trajectory = columns == TRAJECTORY_COLUMNS
         path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(path, "x", newline="")
         self._writer = csv.writer(self._file, lineterminator="\n")
@@ -131,7 +133,7 @@ class CsvLog:
         self._file.flush()
 
     def write(self, row: BaseModel) -> None:
-        if isinstance(row, TrajectoryRow) and self._columns == TRAJECTORY_COLUMNS:
+        if self._trajectory and isinstance(row, TrajectoryRow):
             self._file.write(trajectory_line(row))
         else:
             self._writer.writerow([_cell(c, getattr(row, c)) for c in self._columns])
