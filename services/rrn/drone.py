@@ -76,11 +76,6 @@ class DroneRrn:
 
     # ---- inputs -----------------------------------------------------------
 
-    def on_pose(self, pose: Pose) -> None:
-        with self._lock:
-            self._pose_payload = self._decoded_payload = None
-            self._fix = fix_of(pose)
-
     def on_pose_payload(self, payload: bytes) -> None:
         """The twin's pose as it came (10 Hz): decoded at once while recording or repeating, else kept.
 

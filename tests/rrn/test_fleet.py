@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from common import codec
 from common.models import Event, FlightState, Pose
 from services.rrn.config import RrnConfig
 from services.rrn.control import Control, parse_control
@@ -74,7 +75,7 @@ def test_one_message_starts_the_route_on_every_drone_named_each_from_its_own_pos
     fleet, clock = fleet_of(tmp_path, ["1", "2", "3"])
     stands = {"2": (3.0, 0.0, 1.0, 0.0), "3": (0.0, -2.0, 0.8, 180.0)}
     for i, (x, y, z, yaw) in stands.items():
-        fleet.drones[i].on_pose(twin(i, clock.now, x, y, z, yaw))
+        fleet.drones[i].on_pose_payload(codec.to_msgpack(twin(i, clock.now, x, y, z, yaw)))
     out = fleet.on_control("1", b"repeat lap closed on 2 3 9")
     assert set(out) == {"1", "2", "3"}
     [refused] = out["1"].events
@@ -95,7 +96,7 @@ def test_one_message_starts_the_route_on_every_drone_named_each_from_its_own_pos
 def test_each_drone_of_a_fleet_repeat_aborts_alone(tmp_path: Path):
     fleet, clock = fleet_of(tmp_path, ["1", "2"])
     for i, x in (("1", 0.0), ("2", 2.0)):
-        fleet.drones[i].on_pose(twin(i, clock.now, x, 0.0, 0.8, 0.0))
+        fleet.drones[i].on_pose_payload(codec.to_msgpack(twin(i, clock.now, x, 0.0, 0.8, 0.0)))
     fleet.on_control("1", b"repeat lap on 1 2")
     out = fleet.on_control("2", b"abort")
     assert list(out) == ["2"]
@@ -107,7 +108,7 @@ def test_each_drone_of_a_fleet_repeat_aborts_alone(tmp_path: Path):
 
 def test_a_fleet_repeat_of_a_missing_route_is_refused_and_nothing_flies(tmp_path: Path):
     fleet, clock = fleet_of(tmp_path, ["1", "2"])
-    fleet.drones["2"].on_pose(twin("2", clock.now, 0.0, 0.0, 0.8, 0.0))
+    fleet.drones["2"].on_pose_payload(codec.to_msgpack(twin("2", clock.now, 0.0, 0.0, 0.8, 0.0)))
     out = fleet.on_control("1", b"repeat nope on 2")
     assert list(out) == ["1"] and not out["1"].commands
     assert "no route 'nope'" in (out["1"].events[0].reason or "")
@@ -116,8 +117,10 @@ def test_a_fleet_repeat_of_a_missing_route_is_refused_and_nothing_flies(tmp_path
 
 def test_a_drone_on_the_ground_cannot_repeat_a_route_that_starts_in_the_air(tmp_path: Path):
     fleet, clock = fleet_of(tmp_path, ["1", "2"])
-    fleet.drones["2"].on_pose(
-        twin("2", clock.now, 0.0, 0.0, 0.0, 0.0).model_copy(update={"flight_state": FlightState.STANDBY})
+    fleet.drones["2"].on_pose_payload(
+        codec.to_msgpack(
+            twin("2", clock.now, 0.0, 0.0, 0.0, 0.0).model_copy(update={"flight_state": FlightState.STANDBY})
+        )
     )
     out = fleet.on_control("1", b"repeat lap on 2")
     assert not out["2"].commands and fleet.drones["2"].status().state == "refused"
@@ -134,10 +137,10 @@ def test_a_single_drone_control_is_that_drones_own(tmp_path: Path):
 def test_a_recording_shows_the_poses_recorded_so_far_and_an_idle_drone_none(tmp_path: Path):
     clock = Clock()
     rrn = DroneRrn("1", RrnConfig(routes_dir=tmp_path), clock)
-    rrn.on_pose(twin("1", clock.now, 1.0, 2.0, 0.8, 0.0))
+    rrn.on_pose_payload(codec.to_msgpack(twin("1", clock.now, 1.0, 2.0, 0.8, 0.0)))
     assert rrn.route_view().points == []
     rrn.on_control(b"record lap")
-    rrn.on_pose(twin("1", clock.now, 1.5, 2.0, 0.8, 0.0))
+    rrn.on_pose_payload(codec.to_msgpack(twin("1", clock.now, 1.5, 2.0, 0.8, 0.0)))
     rrn.on_event(Event(type="accepted", id="1", t=clock.now, cmd="forward 50", source="pilot", token="p1"))
     rrn.on_event(Event(type="accepted", id="1", t=clock.now, cmd="battery?", source="pilot", token="p2"))
     view = rrn.route_view()

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from common import codec
 from common.codec import Rejection
 from common.models import Command, FlightState
 from services.rrn.config import RrnConfig
@@ -19,7 +20,7 @@ def repeating(tmp_path: Path) -> DroneRrn:
     now = [1000.0]
     rrn = DroneRrn("1", RrnConfig(routes_dir=tmp_path), clock=lambda: now[0])
     write_route(rrn.store.path_of("l"))
-    rrn.on_pose(messages.pose("1", now[0], z=0.0, state=FlightState.STANDBY))
+    rrn.on_pose_payload(codec.to_msgpack(messages.pose("1", now[0], z=0.0, state=FlightState.STANDBY)))
     out = rrn.on_control(b"repeat l open")
     assert [c.sdk_text() for c in out.commands] == ["takeoff"] and rrn.repeating
     return rrn
