@@ -51,6 +51,11 @@ def video(drone_id: str) -> str:
     return _key(drone_id, "video")
 
 
+def streams(drone_id: str) -> str:
+    """A drone's keys of one chunk: state, cmd, events and video (a fleet twin's one subscription)."""
+    return _key(drone_id, "*")
+
+
 def events(drone_id: str) -> str:
     return _key(drone_id, "events")
 

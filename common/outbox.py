@@ -21,6 +21,8 @@ import time
 
 import zenoh
 
+from common.session import put_quietly
+
 log = logging.getLogger(__name__)
 
 # A fleet's pose lag grows by at most this (its goal is 100 ms); a lone drone's frames, 100 ms apart,
@@ -74,10 +76,7 @@ class Outbox:
         """Put `item` and everything queued behind it; False when the end marker came among them."""
         while item is not None:
             pub, payload, _ = item
-            try:
-                pub.put(payload)
-            except zenoh.ZError as exc:
-                log.debug("not published: %s", exc)
+            put_quietly(pub, payload)
             try:
                 item = self.queue.get_nowait()
             except queue.Empty:

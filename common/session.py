@@ -108,6 +108,14 @@ def msgpack_publisher(session: zenoh.Session, key: str, block: bool = True) -> z
     )
 
 
+def put_quietly(pub: zenoh.Publisher, payload: bytes) -> None:
+    """Put on a declared publisher from a stream's hot path: a ZError (the session closing) is no news."""
+    try:
+        pub.put(payload)
+    except zenoh.ZError as exc:
+        log.debug("not published on %s: %s", pub.key_expr, exc)
+
+
 def query_format(query: zenoh.Query) -> str:
     """`json` (default) or `msgpack`, from `?format=` in the selector."""
     fmt = query.selector.parameters.get("format")

@@ -3,9 +3,13 @@
 Listens to tello/<id>/state, /cmd, /events and /twin/record; publishes the pose
 on every frame and the stale/fresh and recording events; answers
 twin/pose, twin/state and twin/trajectory on each drone's concrete key, so
-that `tello/*/twin/pose` gets one reply per drone. A few ids get a subscriber
-and queryable each; a fleet shares wildcard ones filtered by id, which is
-cheaper than hundreds of declarations.
+that `tello/*/twin/pose` gets one reply per drone.
+
+A few ids get a subscriber and queryable each, their callbacks run on Zenoh's
+receiving thread and publish from it: one drone's pose leaves with no thread
+hand-over. A fleet shares wildcard declarations filtered by id, which is
+cheaper than hundreds of them, and its streams come through one BatchIntake,
+handled in batches on one thread and published in bursts.
 """
 
 from __future__ import annotations
@@ -22,11 +26,18 @@ import zenoh
 from pydantic import ValidationError
 
 from common import codec, keys
+from common.intake import BatchIntake
 from common.models import Event, Pose, StateFrame
-from common.outbox import Outbox
 from common.pads import PadLayout
 from common.service import BackgroundSession
-from common.session import guarded, in_arrival_order, msgpack_publisher, query_param, reply_msg
+from common.session import (
+    guarded,
+    in_arrival_order,
+    msgpack_publisher,
+    put_quietly,
+    query_param,
+    reply_msg,
+)
 from services.twin.config import TwinConfig
 from services.twin.recording import Recorder
 from services.twin.twin import DroneTwin
@@ -65,9 +76,14 @@ class TwinNode:
             for i in ids
         }
         self._session: zenoh.Session | None = None
-        self._outbox: Outbox | None = None
+        self._intake: BatchIntake | None = None
         self._publishers: dict[str, Publishers] = {}
         self._declared: list[zenoh.Subscriber | zenoh.Queryable | zenoh.LivelinessToken] = []
+        self._stream_handlers: dict[str, Callable[[DroneTwin, bytes], None]] = {
+            "state": self._on_state,
+            "cmd": self._on_cmd,
+            "events": self._on_event,
+        }
         self._bg = BackgroundSession(zenoh_arg, SERVICE, on_open=self._declare, on_close=self._undeclare)
 
     def run(self, stop: threading.Event) -> None:
@@ -109,14 +125,23 @@ class TwinNode:
 
     def _declare(self, session: zenoh.Session) -> None:
         self._session = session
-        self._outbox = Outbox(SERVICE)
         for i in self.twins:
             self._publishers[i] = Publishers(
                 msgpack_publisher(session, keys.twin_pose(i)), msgpack_publisher(session, keys.events(i))
             )
-        self._listen(keys.state, self._on_state)
-        self._listen(keys.cmd, self._on_cmd)
-        self._listen(keys.events, self._on_event)
+        # In arrival order: a drone's commands and events set the flight phase that gates its estimator,
+        # so the same stream must reach it in the same order for the same estimate, live or replayed
+        # (with a thread per subscriber, a loaded run replayed a recording 1.5 mm off its live poses).
+        if len(self.twins) > PER_ID_LIMIT:
+            # One subscription for the three, so one channel keeps their order; it brings the camera
+            # frames too (tello/<id>/video), dropped unread.
+            self._intake = BatchIntake(
+                session, keys.streams(keys.ANY), guarded(SERVICE, self._on_stream), SERVICE
+            )
+        else:
+            self._listen(keys.state, self._on_state)
+            self._listen(keys.cmd, self._on_cmd)
+            self._listen(keys.events, self._on_event)
         self._listen(keys.twin_record, self._on_record)
         self._answer(keys.twin_pose, lambda q, t: reply_msg(q, keys.twin_pose(t.id), t.pose()))
         self._answer(keys.twin_state, lambda q, t: reply_msg(q, keys.twin_state(t.id), t.state()))
@@ -130,9 +155,9 @@ class TwinNode:
         for d in reversed(self._declared):
             d.undeclare()
         self._declared.clear()
-        if self._outbox is not None:
-            self._outbox.close()  # what is queued goes out on the still open session
-            self._outbox = None
+        if self._intake is not None:
+            self._intake.close()  # its last batch goes out on the still open session
+            self._intake = None
         for p in self._publishers.values():
             p.pose.undeclare()
             p.events.undeclare()
@@ -151,9 +176,6 @@ class TwinNode:
         def on_sample_of(twin: DroneTwin) -> Callable[[zenoh.Sample], None]:
             return lambda sample: handler(twin, sample.payload.to_bytes())  # the key is this twin's own
 
-        # In arrival order: a drone's commands and events set the flight phase that gates its estimator,
-        # so the same stream must reach it in the same order for the same estimate, live or replayed
-        # (with a thread per subscriber, a loaded run replayed a recording 1.5 mm off its live poses).
         name = key_of(keys.ANY)
         if len(self.twins) > PER_ID_LIMIT:
             self._declared.append(
@@ -192,6 +214,14 @@ class TwinNode:
 
     # ---- handlers -----------------------------------------------------------
 
+    def _on_stream(self, sample: zenoh.Sample) -> None:
+        """A fleet's sample of tello/<id>/state, /cmd, /events or /video, by its key's last chunk."""
+        _, drone_id, kind = str(sample.key_expr).split("/", 2)
+        twin = self.twins.get(drone_id)
+        handler = self._stream_handlers.get(kind)
+        if twin is not None and handler is not None:
+            handler(twin, sample.payload.to_bytes())
+
     def _on_state(self, twin: DroneTwin, payload: bytes) -> None:
         try:
             frame = StateFrame.model_validate(msgpack.unpackb(payload, raw=False))
@@ -228,9 +258,17 @@ class TwinNode:
         reply_msg(query, keys.twin_trajectory(twin.id), twin.trajectory(last))
 
     def _publish(self, pose: Pose) -> None:
-        pubs, outbox = self._publishers.get(pose.id), self._outbox
-        if pubs is not None and outbox is not None:
-            outbox.put(pubs.pose, codec.to_msgpack(pose))
+        pubs = self._publishers.get(pose.id)
+        if pubs is not None:
+            self._put(pubs.pose, codec.to_msgpack(pose))
+
+    def _put(self, pub: zenoh.Publisher, payload: bytes) -> None:
+        """On the calling thread; a fleet's, at the end of the intake's batch (which keeps their order)."""
+        intake = self._intake
+        if intake is not None:
+            intake.put(pub, payload)
+        else:
+            put_quietly(pub, payload)
 
     def _emit(self, events: list[Event]) -> None:
         for e in events:
@@ -240,7 +278,6 @@ class TwinNode:
                 log.info("drone %s: fresh again", e.id)
             elif e.type == "info":
                 log.warning("drone %s: %s", e.id, e.reason)
-            # Through the poses' outbox, so that an event keeps its place among them.
-            pubs, outbox = self._publishers.get(e.id), self._outbox
-            if pubs is not None and outbox is not None:
-                outbox.put(pubs.events, codec.to_msgpack(e), urgent=True)
+            pubs = self._publishers.get(e.id)
+            if pubs is not None:
+                self._put(pubs.events, codec.to_msgpack(e))

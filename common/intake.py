@@ -1,0 +1,86 @@
+"""A fleet's streams taken in batches on one thread, and what they cause published at each batch's end.
+
+A subscriber callback runs on Zenoh's receiving thread, which must take
+the GIL for every sample; a process that publishes as it handles them has a
+second Python thread (the publisher) contending for the GIL with it at the
+fleet's rate. Here the receiving thread only pushes samples into Zenoh's
+own FIFO channel, without Python, and one thread of this process's own
+takes what has come, handles it, and puts what the batch produced in one
+burst (a put in a burst costs Zenoh a fraction of a put alone:
+bench/put_cost.py). For a 200-drone twin this cut its CPU by about a
+quarter (docs/performance.md).
+
+One subscription and one channel, so samples are handled in the order they
+came over the link, whatever their keys.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable
+
+import zenoh
+
+from common.session import put_quietly
+
+log = logging.getLogger(__name__)
+
+# A batch's first sample waits at most this many others' handling (about 80 us each in a loaded twin)
+# before what it caused is published.
+MAX_BATCH = 64
+
+
+class BatchIntake:
+    """Subscribes to `key` and hands every sample to `handle` on a thread of its own, in arrival order.
+
+    `handle` must not raise. What it publishes through `put` goes out when the
+    batch it belongs to is done. The channel holds `capacity` samples: when the
+    thread falls that far behind, Zenoh waits (the publishers' congestion
+    control decides what that costs them) rather than dropping any.
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        key: str,
+        handle: Callable[[zenoh.Sample], None],
+        name: str,
+        capacity: int = 65536,
+        max_batch: int = MAX_BATCH,
+    ):
+        self._handle = handle
+        self._max_batch = max_batch
+        self._batch_puts: list[tuple[zenoh.Publisher, bytes]] = []
+        self._subscriber = session.declare_subscriber(key, zenoh.handlers.FifoChannel(capacity))
+        self._thread = threading.Thread(
+            target=self._run, args=(self._subscriber.handler,), name=f"{name}-intake", daemon=True
+        )
+        self._thread.start()
+
+    def put(self, pub: zenoh.Publisher, payload: bytes) -> None:
+        """Put `payload` at the end of the batch when `handle` calls this; at once from any other thread."""
+        if threading.current_thread() is self._thread:
+            self._batch_puts.append((pub, payload))
+        else:
+            put_quietly(pub, payload)
+
+    def close(self, timeout: float = 2.0) -> None:
+        """Undeclare the subscriber (which closes the channel and so ends the thread) and wait for it."""
+        self._subscriber.undeclare()
+        self._thread.join(timeout)
+
+    def _run(self, channel: zenoh.handlers.Handler[zenoh.Sample]) -> None:
+        while True:
+            try:
+                sample: zenoh.Sample | None = channel.recv()
+            except zenoh.ZError:
+                return  # undeclared: the channel is closed and empty
+            handled = 0
+            while sample is not None:
+                self._handle(sample)
+                handled += 1
+                sample = channel.try_recv() if handled < self._max_batch else None
+            puts, self._batch_puts = self._batch_puts, []
+            for pub, payload in puts:
+                put_quietly(pub, payload)
