@@ -58,6 +58,7 @@ def run(seconds: float = 30.0, tree: Path | None = None) -> dict[str, object]:
         "seconds": seconds,
         "cpu": usage.cpu_percent,
         "rss_mb": usage.rss_mb,
+        "cpu_threads": usage.threads,
         "total_cpu_percent": round(sum(usage.cpu_percent.values()), 1),
         "total_rss_mb": round(sum(usage.rss_mb.values()), 1),
         "rrn": with_rrn,
@@ -88,6 +89,10 @@ def report(result: dict[str, object]) -> None:
         ["process", *(h for code in runs for h in (f"cpu % {code}", f"rss MB {code}"))],
         rows,
     )
+    for code, r in runs.items():
+        threads = r.get("cpu_threads")
+        if isinstance(threads, dict):
+            print(f"  by thread, {code}: {reporting.threads_line(threads)}")
     total, driver = float(str(result["total_cpu_percent"])), cpus["this tree"].get("driver", float("nan"))
     print(
         f"  stack {total} % of a core (goal <= {GOAL_TOTAL_PERCENT:g}: {'met' if total <= GOAL_TOTAL_PERCENT else 'NOT met'}); "

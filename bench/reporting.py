@@ -56,6 +56,15 @@ def figures(value: object) -> dict[str, float]:
     return {str(k): float(v) for k, v in value.items()}
 
 
+def threads_line(threads: Mapping[str, Mapping[str, float]], order: Sequence[str] = ()) -> str:
+    """`router rx 4.7 tx 2.4 | sim python 14.0 tx 1.4 | ...`: each process's CPU % by kind of thread,
+    the kinds under 0.1 % left out."""
+    names = [*(n for n in order if n in threads), *(n for n in threads if n not in order)]
+    return " | ".join(
+        f"{n} " + " ".join(f"{kind} {v:g}" for kind, v in threads[n].items() if v >= 0.1) for n in names
+    )
+
+
 def print_table(title: str, headers: Sequence[str], rows: Sequence[Sequence[object]], left: int = 1) -> None:
     """A plain-text table; the first `left` columns are aligned left, the others right."""
     cells = [[_fmt(c) for c in r] for r in rows]

@@ -97,6 +97,8 @@ class Row:
     frames_at_driver: int = 0
     state_frames_received: int = 0
     state_lag_p99_ms: float = float("nan")
+    # Per service, its CPU % by kind of thread: Python's ("python") and Zenoh's pools (rx, tx, net, ...)
+    cpu_threads: dict[str, dict[str, float]] = field(default_factory=dict)
 
     @property
     def lost(self) -> int:
@@ -242,6 +244,15 @@ def _by_service(values: dict[str, float]) -> dict[str, float]:
     return {k: round(v, 1) for k, v in out.items()}
 
 
+def _threads_by_service(threads: dict[str, dict[str, float]]) -> dict[str, dict[str, float]]:
+    """`sim.1` + `sim.2` -> `sim`, kind by kind."""
+    out: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
+    for name, kinds in threads.items():
+        for kind, v in kinds.items():
+            out[name.split(".")[0]][kind] += v
+    return {k: {kind: round(v, 1) for kind, v in kinds.items()} for k, kinds in out.items()}
+
+
 def _row(
     n: int, procs: int, code: str, got: Frames, t_start: float, t_end: float, usage: measurement.Usage
 ) -> Row:
@@ -281,6 +292,7 @@ def _row(
         frames_at_driver=sum(c.at_driver for c in counts),
         state_frames_received=sum(c.frames for c in counts),
         state_lag_p99_ms=measurement.percentiles(state_lags)["p99"],
+        cpu_threads=_threads_by_service(usage.threads),
     )
 
 
@@ -422,6 +434,7 @@ def _progress(r: Row) -> None:
         f"{r.us_per_drone_frame} us/frame, cpu {r.cpu}",
         flush=True,
     )
+    print(f"    by thread: {reporting.threads_line(r.cpu_threads, STACK)}", flush=True)
 
 
 def _on_alarm(signum: int, frame: object) -> None:
