@@ -49,6 +49,7 @@ from bench import baseline, measurement, reporting  # noqa: E402
 from bench.stack import Stack, open_session, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.models import Pose, SimTruth, StateFrame  # noqa: E402
+from common.session import declare_keyexprs  # noqa: E402
 from tests.support import wait_until  # noqa: E402
 
 GOAL_LAG_P99_MS = 100.0
@@ -133,6 +134,8 @@ def measure(
             stack.start_sliced(name, procs, env)
         with open_session(endpoint) as session:
             truths, frames, poses = Tap(), Tap(), Tap()
+            tapped = (keys.sim_truth, keys.twin_pose, *((keys.state,) if state_tap else ()))
+            known = declare_keyexprs(session, (k(i) for i in all_ids for k in tapped))
             subs = [
                 session.declare_subscriber(keys.sim_truth(keys.ANY), truths),
                 session.declare_subscriber(keys.twin_pose(keys.ANY), poses),
@@ -163,6 +166,8 @@ def measure(
             stack.check_alive()
             for sub in subs:
                 sub.undeclare()
+            for k in known:
+                session.undeclare(k)
     return _row(n, procs, code, _decode(truths, frames, poses), t_start, t_end, usage)
 
 

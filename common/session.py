@@ -11,7 +11,7 @@ import ctypes
 import json
 import logging
 import threading
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TypeVar
@@ -114,6 +114,19 @@ def put_quietly(pub: zenoh.Publisher, payload: bytes) -> None:
         pub.put(payload)
     except zenoh.ZError as exc:
         log.debug("not published on %s: %s", pub.key_expr, exc)
+
+
+def declare_keyexprs(session: zenoh.Session, names: Iterable[str]) -> list[zenoh.KeyExpr]:
+    """Declare the concrete keys that a wildcard subscriber of this session is to receive at a high rate.
+
+    Zenoh caches the route of an incoming sample on the session's resource for its key. A key the
+    session has not declared has none, so for every one of its samples the receiving thread computes
+    the route again, matching the key against every resource of the session. For a twin serving 200
+    drones (400 publishers, 200 tokens) that took 9.4 % of a core at 10 Hz, and 2.0 % with each
+    served drone's keys declared (bench/scale.py, docs/performance.md). Hold on to what this returns
+    for as long as the samples come: a key expression that is dropped is undeclared.
+    """
+    return [session.declare_keyexpr(name) for name in names]
 
 
 def query_format(query: zenoh.Query) -> str:

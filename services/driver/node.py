@@ -21,7 +21,7 @@ from common import codec, keys
 from common.models import Event
 from common.outbox import Outbox
 from common.service import BackgroundSession
-from common.session import MSGPACK_ENCODING, msgpack_publisher, reply_msg
+from common.session import MSGPACK_ENCODING, declare_keyexprs, msgpack_publisher, reply_msg
 from services.driver.config import DriverConfig
 from services.driver.guard import Guard
 from services.driver.loop import Drone, Effects, IoLoop
@@ -123,6 +123,8 @@ class DriverNode:
             log.log(level, "drone %s: %s %s", drone_id, event.type, details)
 
     def _declare(self, session: zenoh.Session) -> None:
+        heard = (keys.cmd, keys.twin_pose) if self.guard is not None else (keys.cmd,)
+        self._decls += declare_keyexprs(session, (k(i) for i in self.loop.drones for k in heard))
         self._decls.append(session.declare_subscriber(keys.cmd(keys.ANY), self._on_cmd))
         if self.guard is not None:
             self._decls.append(session.declare_subscriber(keys.twin_pose(keys.ANY), self._on_pose))
