@@ -11,7 +11,10 @@ bench/put_cost.py). For a 200-drone twin this cut its CPU by about a
 quarter (docs/performance.md).
 
 One subscription and one channel, so samples are handled in the order they
-came over the link, whatever their keys.
+came over the link, whatever their keys. Each key it brings is declared to
+the session the first time it comes (common.session.declare_keyexprs says
+why): also the keys of drones another process serves, which a wildcard
+brings as well.
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ log = logging.getLogger(__name__)
 # A batch's first sample waits at most this many others' handling (about 80 us each in a loaded twin)
 # before what it caused is published.
 MAX_BATCH = 64
+# Keys declared at most; a publisher making up keys without end gets its samples routed the slow way.
+MAX_KNOWN_KEYS = 20_000
 
 
 class BatchIntake:
@@ -52,6 +57,8 @@ class BatchIntake:
         self._handle = handle
         self._max_batch = max_batch
         self._batch_puts: list[tuple[zenoh.Publisher, bytes]] = []
+        self._session = session
+        self._known: dict[str, zenoh.KeyExpr] = {}
         self._subscriber = session.declare_subscriber(key, zenoh.handlers.FifoChannel(capacity))
         self._thread = threading.Thread(
             target=self._run, args=(self._subscriber.handler,), name=f"{name}-intake", daemon=True
@@ -69,6 +76,9 @@ class BatchIntake:
         """Undeclare the subscriber (which closes the channel and so ends the thread) and wait for it."""
         self._subscriber.undeclare()
         self._thread.join(timeout)
+        for key in self._known.values():
+            self._session.undeclare(key)
+        self._known.clear()
 
     def _run(self, channel: zenoh.handlers.Handler[zenoh.Sample]) -> None:
         while True:
@@ -78,9 +88,17 @@ class BatchIntake:
                 return  # undeclared: the channel is closed and empty
             handled = 0
             while sample is not None:
+                self._know(str(sample.key_expr))
                 self._handle(sample)
                 handled += 1
                 sample = channel.try_recv() if handled < self._max_batch else None
             puts, self._batch_puts = self._batch_puts, []
             for pub, payload in puts:
                 put_quietly(pub, payload)
+
+    def _know(self, key: str) -> None:
+        if key not in self._known and len(self._known) < MAX_KNOWN_KEYS:
+            try:
+                self._known[key] = self._session.declare_keyexpr(key)
+            except zenoh.ZError as exc:  # the session closing
+                log.debug("key %s not declared: %s", key, exc)

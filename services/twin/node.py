@@ -31,7 +31,6 @@ from common.models import Event, Pose, StateFrame
 from common.pads import PadLayout
 from common.service import BackgroundSession
 from common.session import (
-    declare_keyexprs,
     guarded,
     in_arrival_order,
     msgpack_publisher,
@@ -78,7 +77,6 @@ class TwinNode:
         }
         self._session: zenoh.Session | None = None
         self._intake: BatchIntake | None = None
-        self._keyexprs: list[zenoh.KeyExpr] = []
         self._publishers: dict[str, Publishers] = {}
         self._declared: list[zenoh.Subscriber | zenoh.Queryable | zenoh.LivelinessToken] = []
         self._stream_handlers: dict[str, Callable[[DroneTwin, bytes], None]] = {
@@ -137,9 +135,6 @@ class TwinNode:
         if len(self.twins) > PER_ID_LIMIT:
             # One subscription for the three, so one channel keeps their order; it brings the camera
             # frames too (tello/<id>/video), dropped unread.
-            self._keyexprs = declare_keyexprs(
-                session, (k(i) for i in self.twins for k in (keys.state, keys.cmd, keys.events, keys.video))
-            )
             self._intake = BatchIntake(
                 session, keys.streams(keys.ANY), guarded(SERVICE, self._on_stream), SERVICE
             )
@@ -163,9 +158,6 @@ class TwinNode:
         if self._intake is not None:
             self._intake.close()  # its last batch goes out on the still open session
             self._intake = None
-        for k in self._keyexprs:
-            session.undeclare(k)
-        self._keyexprs = []
         for p in self._publishers.values():
             p.pose.undeclare()
             p.events.undeclare()
