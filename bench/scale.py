@@ -98,6 +98,7 @@ class Row:
     frames_at_driver: int = 0
     state_frames_received: int = 0
     state_lag_p99_ms: float = float("nan")
+    truths_missing: int = 0  # DroneCount.truths_missing summed: then `lost` is not known
     # Per service, its CPU % by kind of thread: Python's ("python") and Zenoh's pools (rx, tx, net, ...)
     cpu_threads: dict[str, dict[str, float]] = field(default_factory=dict)
 
@@ -198,6 +199,9 @@ class DroneCount:
     at_driver: int = 0  # of them, received by the driver (its seq numbers the frames it received)
     frames: int = 0  # StateFrames that reached this process
     poses: int = 0  # Poses that reached this process
+    # Frames the driver numbered beyond the sends counted between the anchors: the sends' truths were
+    # dropped (the sim's truth publisher drops rather than stall its loop), so `sent` is short by this.
+    truths_missing: int = 0
 
 
 def _count(
@@ -227,6 +231,7 @@ def _count(
         return DroneCount(sent=sum(1 for t in sends if window[0] <= t < window[1]))
     (lo, k_lo), (hi, k_hi) = anchors[0], anchors[-1]
     count = DroneCount(sent=k_hi - k_lo + 1, at_driver=hi - lo + 1)
+    count.truths_missing = max(0, count.at_driver - count.sent)
     a = 0
     for seq in range(lo, hi + 1):
         while a + 1 < len(anchors) and anchors[a + 1][0] <= seq:
@@ -297,6 +302,7 @@ def _row(
         frames_at_driver=sum(c.at_driver for c in counts),
         state_frames_received=sum(c.frames for c in counts),
         state_lag_p99_ms=measurement.percentiles(state_lags)["p99"],
+        truths_missing=sum(c.truths_missing for c in counts),
         cpu_threads=_threads_by_service(usage.threads),
     )
 
@@ -313,9 +319,17 @@ def verdict(rows: Sequence[Row]) -> list[str]:
     ours = [r for r in rows if r.code == "this tree"]
     out = []
     for r in ours:
-        ok = r.lost <= 0 and r.lag_p99_ms <= GOAL_LAG_P99_MS
+        rate = r.frames_sent / max(r.drones * r.seconds, 1e-9)
+        on_time = rate >= 0.95 * STATE_HZ and r.truths_missing == 0
+        ok = on_time and r.lost <= 0 and r.lag_p99_ms <= GOAL_LAG_P99_MS
+        lost = (
+            f"{r.lost} of {r.frames_sent} frames lost"
+            if r.truths_missing == 0
+            else f"loss not known ({r.truths_missing} frames at the driver had no truth: the sim dropped them)"
+        )
         out.append(
-            f"{r.drones} drones, {r.procs} process(es) each: {r.lost} of {r.frames_sent} frames lost, pose lag "
+            f"{r.drones} drones, {r.procs} process(es) each: the sim sent {rate:.1f} of {STATE_HZ:g} frames a second "
+            f"a drone; {lost}, pose lag "
             f"p99 {r.lag_p99_ms} ms (goal 0 lost, <= {GOAL_LAG_P99_MS:.0f} ms: {'met' if ok else 'NOT met'}); "
             f"{r.us_per_drone_frame} us CPU per drone-frame (goal <= {GOAL_US_PER_FRAME:.0f}: "
             f"{'met' if r.us_per_drone_frame <= GOAL_US_PER_FRAME else 'NOT met'}); {r.kb_per_drone} kB per drone; "
@@ -379,6 +393,7 @@ def report(rows: Sequence[Row], lines: Sequence[str]) -> None:
             r.procs,
             r.frames_sent,
             r.lost,
+            r.truths_missing,
             r.lag_p50_ms,
             r.lag_p99_ms,
             r.us_per_drone_frame,
@@ -397,6 +412,7 @@ def report(rows: Sequence[Row], lines: Sequence[str]) -> None:
             "procs",
             "sent",
             "lost",
+            "no truth",
             "lag p50",
             "lag p99",
             "us/frame",
