@@ -33,7 +33,7 @@ if __package__ in (None, ""):
 import zenoh  # noqa: E402
 
 from bench import reporting  # noqa: E402
-from bench.stack import READY, ready_child  # noqa: E402
+from bench.stack import READY, publish_streams, ready_child  # noqa: E402
 from common.session import in_arrival_order  # noqa: E402
 from tests.support import free_tcp_port  # noqa: E402
 
@@ -86,13 +86,8 @@ def measure(mode: str, publishers: int, seconds: float) -> dict[str, float]:
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     with ready_child(__file__, "--subscriber", mode, endpoint, "--seconds", str(seconds)) as proc:
         with zenoh.open(_config(endpoint, listen=False)) as session:
-            pubs = [session.declare_publisher(f"bench/{i}/state") for i in range(publishers)]
-            payload = b"x" * 200
-            end = time.monotonic() + WARM_UP_S + seconds + 0.5
-            while (start := time.monotonic()) < end:
-                for pub in pubs:
-                    pub.put(payload)
-                time.sleep(max(0.0, 1.0 / RATE_HZ - (time.monotonic() - start)))
+            state_keys = [f"bench/{i}/state" for i in range(publishers)]
+            publish_streams(session, state_keys, RATE_HZ, WARM_UP_S + seconds + 0.5, b"x" * 200)
             out, _ = proc.communicate(timeout=30)
     samples, cpu = out.split()
     n = int(samples)

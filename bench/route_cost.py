@@ -34,7 +34,7 @@ if __package__ in (None, ""):
 import zenoh  # noqa: E402
 
 from bench import reporting  # noqa: E402
-from bench.stack import READY, Stack, open_session, ready_child  # noqa: E402
+from bench.stack import READY, Stack, open_session, publish_streams, ready_child  # noqa: E402
 from common.session import declare_keyexprs  # noqa: E402
 from tests.support.procstat import CLK_TCK, thread_ticks  # noqa: E402
 
@@ -76,16 +76,9 @@ def _drain(channel: zenoh.handlers.Handler[zenoh.Sample]) -> None:
 def measure(endpoint: str, variant: str, seconds: float) -> float:
     with ready_child(__file__, "--subscriber", variant, endpoint, "--seconds", str(seconds)) as proc:
         with open_session(endpoint) as session:
-            pubs = [session.declare_publisher(f"bench/{i}/state") for i in range(KEYS)]
-            payload = b"x" * 150
-            end = time.monotonic() + WARM_UP_S + seconds + 0.5
-            while (start := time.monotonic()) < end:
-                for pub in pubs:
-                    pub.put(payload)
-                time.sleep(max(0.0, 1.0 / RATE_HZ - (time.monotonic() - start)))
+            state_keys = [f"bench/{i}/state" for i in range(KEYS)]
+            publish_streams(session, state_keys, RATE_HZ, WARM_UP_S + seconds + 0.5, b"x" * 150)
             out, _ = proc.communicate(timeout=30)
-            for pub in pubs:
-                pub.undeclare()
     return float(out.strip())
 
 

@@ -16,6 +16,7 @@ import random
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
@@ -29,7 +30,16 @@ from tests.support import Processes, free_tcp_port, start_router, wait_alive
 
 ROOT = Path(__file__).resolve().parents[1]
 
-__all__ = ["ROOT", "Bases", "Stack", "open_session", "private_bases", "ready_child", "wait_alive"]
+__all__ = [
+    "ROOT",
+    "Bases",
+    "Stack",
+    "open_session",
+    "private_bases",
+    "publish_streams",
+    "ready_child",
+    "wait_alive",
+]
 
 
 @dataclass(frozen=True)
@@ -138,6 +148,20 @@ def open_session(endpoint: str) -> zenoh.Session:
 
 
 READY = "ready"
+
+
+def publish_streams(
+    session: zenoh.Session, keys: Sequence[str], rate_hz: float, seconds: float, payload: bytes
+) -> None:
+    """Put `payload` on each of `keys` once a period for `seconds`, as a fleet's streams come."""
+    pubs = [session.declare_publisher(k) for k in keys]
+    end = time.monotonic() + seconds
+    while (start := time.monotonic()) < end:
+        for pub in pubs:
+            pub.put(payload)
+        time.sleep(max(0.0, 1.0 / rate_hz - (time.monotonic() - start)))
+    for pub in pubs:
+        pub.undeclare()
 
 
 @contextmanager
