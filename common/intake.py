@@ -37,10 +37,11 @@ MAX_KNOWN_KEYS = 20_000
 
 
 class BatchIntake:
-    """Subscribes to `key` and hands every sample to `handle` on a thread of its own, in arrival order.
+    """Subscribes to `key` and hands every sample, with its key, to `handle` on a thread of its own, in
+    arrival order.
 
-    `handle` must not raise. What it publishes through `put` goes out when the
-    batch it belongs to is done. The channel holds `capacity` samples: when the
+    A sample whose `handle` raises is logged and the next one handled. What
+    `handle` publishes through `put` goes out when the batch it belongs to is done. The channel holds `capacity` samples: when the
     thread falls that far behind, Zenoh waits (the publishers' congestion
     control decides what that costs them) rather than dropping any.
     """
@@ -49,12 +50,13 @@ class BatchIntake:
         self,
         session: zenoh.Session,
         key: str,
-        handle: Callable[[zenoh.Sample], None],
+        handle: Callable[[str, zenoh.Sample], None],
         name: str,
         capacity: int = 65536,
         max_batch: int = MAX_BATCH,
     ):
         self._handle = handle
+        self._name = name
         self._max_batch = max_batch
         self._batch_puts: list[tuple[zenoh.Publisher, bytes]] = []
         self._session = session
@@ -88,8 +90,12 @@ class BatchIntake:
                 return  # undeclared: the channel is closed and empty
             handled = 0
             while sample is not None:
-                self._know(str(sample.key_expr))
-                self._handle(sample)
+                key = str(sample.key_expr)
+                self._know(key)
+                try:
+                    self._handle(key, sample)
+                except Exception:
+                    log.exception("%s: a sample on %s failed", self._name, key)
                 handled += 1
                 sample = channel.try_recv() if handled < self._max_batch else None
             puts, self._batch_puts = self._batch_puts, []

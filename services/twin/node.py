@@ -135,9 +135,7 @@ class TwinNode:
         if len(self.twins) > PER_ID_LIMIT:
             # One subscription for the three, so one channel keeps their order; it brings the camera
             # frames too (tello/<id>/video), dropped unread.
-            self._intake = BatchIntake(
-                session, keys.streams(keys.ANY), guarded(SERVICE, self._on_stream), SERVICE
-            )
+            self._intake = BatchIntake(session, keys.streams(keys.ANY), self._on_stream, SERVICE)
         else:
             self._listen(keys.state, self._on_state)
             self._listen(keys.cmd, self._on_cmd)
@@ -214,9 +212,9 @@ class TwinNode:
 
     # ---- handlers -----------------------------------------------------------
 
-    def _on_stream(self, sample: zenoh.Sample) -> None:
+    def _on_stream(self, key: str, sample: zenoh.Sample) -> None:
         """A fleet's sample of tello/<id>/state, /cmd, /events or /video, by its key's last chunk."""
-        _, drone_id, kind = str(sample.key_expr).split("/", 2)
+        _, drone_id, kind = key.split("/", 2)
         twin = self.twins.get(drone_id)
         handler = self._stream_handlers.get(kind)
         if twin is not None and handler is not None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import threading
 import time
 
+import pytest
 import zenoh
 
 from common.intake import BatchIntake
@@ -21,8 +22,8 @@ class Handled:
         self.done = threading.Event()
         self.any = threading.Event()
 
-    def __call__(self, sample: zenoh.Sample) -> None:
-        self.items.append((str(sample.key_expr), sample.payload.to_bytes()))
+    def __call__(self, key: str, sample: zenoh.Sample) -> None:
+        self.items.append((key, sample.payload.to_bytes()))
         self.any.set()
         if len(self.items) == self.expected:
             self.done.set()
@@ -68,9 +69,9 @@ def test_what_a_batch_puts_goes_out_when_the_batch_is_done_and_from_elsewhere_at
         ready = Handled()
         intake: BatchIntake
 
-        def handle(sample: zenoh.Sample) -> None:
+        def handle(key: str, sample: zenoh.Sample) -> None:
             if sample.payload.to_bytes() == b"probe":
-                ready(sample)
+                ready(key, sample)
                 return
             intake.put(pub, b"from the batch")
             time.sleep(0.5)  # a put made at once would reach the test's subscriber meanwhile
@@ -104,3 +105,28 @@ def test_close_ends_the_thread_and_nothing_is_handled_after_it(router: str, zses
         time.sleep(0.3)
     assert not intake._thread.is_alive()
     assert handled.items == []
+
+
+def test_a_sample_whose_handling_fails_is_logged_and_the_next_one_handled(
+    router: str, zsession: zenoh.Session, caplog: pytest.LogCaptureFixture
+) -> None:
+    handled = Handled()
+
+    def handle(key: str, sample: zenoh.Sample) -> None:
+        if sample.payload.to_bytes() == b"bad":
+            raise ValueError("a bad sample")
+        handled(key, sample)
+
+    with zenoh.open(client_config(router)) as other:
+        intake = BatchIntake(other, "intake/*/state", handle, "test")
+        try:
+            wait_subscribed(zsession, "intake/3/state", handled)
+            handled.expected = 2
+            handled.done.clear()
+            for payload in (b"bad", b"after", b"bad", b"last"):
+                put_bytes(zsession, "intake/3/state", payload)
+            assert handled.done.wait(5.0), handled.items
+        finally:
+            intake.close()
+    assert [p for _, p in handled.items] == [b"after", b"last"]
+    assert "a sample on intake/3/state failed" in caplog.text
