@@ -319,7 +319,9 @@ def verdict(rows: Sequence[Row]) -> list[str]:
     ours = [r for r in rows if r.code == "this tree"]
     out = []
     for r in ours:
-        rate = r.frames_sent / max(r.drones * r.seconds, 1e-9)
+        rate = (r.frames_sent + r.truths_missing) / max(
+            r.drones * r.seconds, 1e-9
+        )  # what surely left the sim
         on_time = rate >= 0.95 * STATE_HZ and r.truths_missing == 0
         ok = on_time and r.lost <= 0 and r.lag_p99_ms <= GOAL_LAG_P99_MS
         lost = (
