@@ -34,6 +34,9 @@ log = logging.getLogger(__name__)
 MAX_BATCH = 64
 # Keys declared at most; a publisher making up keys without end gets its samples routed the slow way.
 MAX_KNOWN_KEYS = 20_000
+# Samples the channel holds: 1.6 s of a 1000-drone fleet's state. It counts samples, not bytes, and a
+# fleet twin's subscription brings camera frames too (about 10 kB each), so not more.
+CAPACITY = 16_384
 
 
 class BatchIntake:
@@ -52,7 +55,7 @@ class BatchIntake:
         key: str,
         handle: Callable[[str, zenoh.Sample], None],
         name: str,
-        capacity: int = 65536,
+        capacity: int = CAPACITY,
         max_batch: int = MAX_BATCH,
     ):
         self._handle = handle
