@@ -122,9 +122,11 @@ def test_explicit_recording_is_queryable_and_closed_on_sigterm(procs, router, zs
 
 @pytest.mark.timeout(40)
 def test_a_fleet_is_served_by_wildcard_declarations_one_reply_each(procs, router, zsession, tmp_path):
-    start_twin(procs, router, tmp_path, *(str(n) for n in range(1, 21)))
+    twin = start_twin(procs, router, tmp_path, *(str(n) for n in range(1, 21)))
     wait_alive(zsession, ["20"], "twin", timeout=15.0)
     poses = Collector(zsession, "tello/*/twin/pose", Pose)
+    for _ in range(5):  # camera frames come with the fleet's one subscription; they are dropped unread
+        zsession.put(keys.video("7"), b"\x00\x00\x00\x01" + bytes(2000))
     publish(zsession, "7", 3, vgx=5, **AIR)
     poses.wait_for(lambda p: p.seq == 2, 5.0, "pose of drone 7")
     assert {p.id for p in poses.snapshot()} == {"7"}
@@ -132,6 +134,7 @@ def test_a_fleet_is_served_by_wildcard_declarations_one_reply_each(procs, router
     [seven] = get_one(zsession, keys.twin_pose("7"), Pose)
     assert seven.id == "7" and seven.seq == 2
     assert get_one(zsession, "tello/21/twin/pose", Pose, timeout=1.0) == []
+    assert "WARNING" not in twin.log() and "ERROR" not in twin.log(), twin.log()[-2000:]
 
 
 def test_a_bad_config_ends_in_one_line(procs, tmp_path):
