@@ -1,14 +1,14 @@
 """A fleet's streams taken in batches on one thread, and what they cause published at each batch's end.
 
-A subscriber callback runs on Zenoh's receiving thread, which must take
-the GIL for every sample; a process that publishes as it handles them has a
-second Python thread (the publisher) contending for the GIL with it at the
-fleet's rate. Here the receiving thread only pushes samples into Zenoh's
-own FIFO channel, without Python, and one thread of this process's own
-takes what has come, handles it, and puts what the batch produced in one
-burst (a put in a burst costs Zenoh a fraction of a put alone:
-bench/put_cost.py). For a 200-drone twin this cut its CPU by about a
-quarter (docs/performance.md).
+A subscriber callback has a thread take the GIL for every sample (Zenoh's
+receiving thread, or zenoh-python's thread per subscriber), and a process
+that then publishes from a thread of its own has two Python threads
+contending for the GIL at the fleet's rate. Here the receiving thread only
+pushes samples into Zenoh's own FIFO channel, without Python, and one
+thread of this process's own takes what has come, handles it, and puts what
+the batch produced in one burst (a put in a burst costs Zenoh a fraction of
+a put alone: bench/put_cost.py). For a 200-drone twin this cut its CPU by
+about a fifth (docs/performance.md).
 
 One subscription and one channel, so samples are handled in the order they
 came over the link, whatever their keys. Each key it brings is declared to
@@ -44,9 +44,10 @@ class BatchIntake:
     arrival order.
 
     A sample whose `handle` raises is logged and the next one handled. What
-    `handle` publishes through `put` goes out when the batch it belongs to is done. The channel holds `capacity` samples: when the
-    thread falls that far behind, Zenoh waits (the publishers' congestion
-    control decides what that costs them) rather than dropping any.
+    `handle` publishes through `put` goes out when the batch it belongs to is
+    done. The channel holds `capacity` samples: when the thread falls that far
+    behind, Zenoh waits (the publishers' congestion control decides what that
+    costs them) rather than dropping any.
     """
 
     def __init__(
