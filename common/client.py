@@ -32,6 +32,7 @@ from pydantic import ValidationError
 
 from common import codec, keys, readout
 from common.cli import fail, run_main, setup_logging, stop_event
+from common.liveliness import alive_keys, is_alive
 from common.missioncli import ACTIONS as MISSION_ACTIONS
 from common.missioncli import mission_command
 from common.missionfile import load_mission
@@ -278,15 +279,14 @@ class Client:
                 )
 
     def alive(self, key: str, timeout: float) -> list[str]:
-        return sorted(str(r.ok.key_expr) for r in self.session.liveliness().get(key, timeout=timeout) if r.ok)
+        return sorted(alive_keys(self.session, key, timeout))
 
     def send(self, drone_id: str, command: Command) -> None:
         """Put the command (BLOCK congestion control: a congested link delays it, never drops it)."""
         put_bytes(self.session, keys.cmd(drone_id), codec.command_payload(command))
 
     def driver_alive(self, drone_id: str) -> bool:
-        replies = self.session.liveliness().get(keys.alive(drone_id, "driver"), timeout=DRIVER_CHECK_S)
-        return any(r.ok is not None for r in replies)
+        return is_alive(self.session, keys.alive(drone_id, "driver"), DRIVER_CHECK_S)
 
     def send_and_wait(self, drone_id: str, command: Command, timeout: float) -> Outcome | None:
         """Put the command and wait for the driver's outcome of its token (None after `timeout` s)."""

@@ -31,6 +31,7 @@ from typing import TypeVar
 import zenoh
 
 from common import codec, keys
+from common.liveliness import alive_keys, is_alive
 from common.models import Command, Event, StateFrame
 from common.outcome import OutcomeTracker
 from common.session import CONTROLLER_LEASE_MS, DEFAULT_ENDPOINT, make_config, msgpack_publisher
@@ -164,9 +165,8 @@ class DroneLink:
         with self._lock:
             if self._driver_seen.wait_for(lambda: self._driver_up, DRIVER_CHECK_S):
                 return True
-        # a busy router can deliver the history late; its answer to a query settles it
-        replies = self.session.liveliness().get(keys.alive(self.id, "driver"), timeout=DRIVERS_LIST_S)
-        return any(r.ok is not None for r in replies)
+        # a busy router can deliver the history late; a second look settles it
+        return is_alive(self.session, keys.alive(self.id, "driver"), DRIVERS_LIST_S)
 
     # ---- state ---------------------------------------------------------------
 
@@ -236,15 +236,17 @@ class Connection:
     def drivers_up(self, timeout: float = DRIVERS_LIST_S) -> list[str]:
         """The ids whose driver token is alive now.
 
-        An empty answer is asked again until `timeout`: a liveliness query can
-        come back empty while the router is busy (seen in CI with zenoh 1.x),
-        and a fleet of no drones is the one answer a caller cannot act on.
+        An empty answer is asked again until `timeout`: a fleet of no drones is
+        the one answer a caller cannot act on, and a router just started may not
+        hold the drivers' tokens yet. Each look takes common.liveliness.SETTLE_S
+        at least (why: common/liveliness.py).
         """
         deadline = time.monotonic() + timeout
         while True:
             left = max(deadline - time.monotonic(), 0.1)
-            replies = self.session.liveliness().get(keys.alive(keys.ANY, "driver"), timeout=left)
-            ids = {keys.drone_id_of(str(r.ok.key_expr)) for r in replies if r.ok is not None}
+            ids = {
+                keys.drone_id_of(k) for k in alive_keys(self.session, keys.alive(keys.ANY, "driver"), left)
+            }
             if ids or time.monotonic() >= deadline:
                 return sorted(ids, key=_id_order)
             time.sleep(0.1)

@@ -7,6 +7,7 @@ import time
 import zenoh
 
 from common import keys
+from common.liveliness import alive_keys
 from common.models import DriverStatus, Event, Pose, RrnStatus, SimFaults, SimTruth, StateFrame
 from common.session import put_msg
 from tests.support.wait import wait_until
@@ -53,8 +54,7 @@ class Probe:
         """Every liveliness token of this drone: its services' and its controllers'."""
         found: set[str] = set()
         for selector in (keys.alive(self.id, keys.ANY), keys.alive_control_all(self.id)):
-            replies = self.session.liveliness().get(selector, timeout=1.0)
-            found |= {str(r.ok.key_expr) for r in replies if r.ok is not None}
+            found |= alive_keys(self.session, selector, timeout=1.0)
         return found
 
     def last_truth(self) -> SimTruth:

@@ -11,6 +11,7 @@ import zenoh
 from pydantic import BaseModel
 
 from common import codec, keys
+from common.liveliness import alive_keys
 from tests.support.wait import wait_until
 
 M = TypeVar("M", bound=BaseModel)
@@ -100,7 +101,6 @@ def wait_alive(session: zenoh.Session, drone_ids: Sequence[str], service: str, t
     wanted = {keys.alive(i, service) for i in drone_ids}
 
     def all_up() -> bool:
-        replies = session.liveliness().get(keys.alive(keys.ANY, service), timeout=2.0)
-        return wanted <= {str(r.ok.key_expr) for r in replies if r.ok}
+        return wanted <= alive_keys(session, keys.alive(keys.ANY, service), timeout=2.0)
 
     wait_until(all_up, timeout, interval=0.2, what=f"{service} tokens of {len(wanted)} drone(s)")

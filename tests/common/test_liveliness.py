@@ -1,0 +1,39 @@
+"""common.liveliness through a real router: every token alive is in every answer, a token gone is in none."""
+
+from __future__ import annotations
+
+import pytest
+import zenoh
+
+from common.liveliness import alive_keys, is_alive
+from tests.support import client_config, wait_until
+
+TOKENS = [f"live/{n}/alive/driver" for n in range(1, 11)]
+
+
+@pytest.mark.timeout(90)
+def test_every_answer_holds_every_token_alive(router: str, zsession: zenoh.Session) -> None:
+    # A bare liveliness query missed a token in 0.65 % of tries (common/liveliness.py): in 200 tries,
+    # it would miss at least once three times in four.
+    with zenoh.open(client_config(router)) as driver:
+        tokens = [driver.liveliness().declare_token(t) for t in TOKENS]
+        try:
+            wait_until(lambda: is_alive(zsession, TOKENS[-1], timeout=1.0), 10.0, what="the tokens")
+            short = [n for n in range(200) if alive_keys(zsession, "live/*/alive/driver", timeout=2.0) != set(TOKENS)]
+        finally:
+            for t in tokens:
+                t.undeclare()
+    assert short == []
+
+
+@pytest.mark.timeout(30)
+def test_a_token_undeclared_is_not_alive(router: str, zsession: zenoh.Session) -> None:
+    with zenoh.open(client_config(router)) as driver:
+        kept = driver.liveliness().declare_token("gone/1/alive/driver")
+        dropped = driver.liveliness().declare_token("gone/2/alive/driver")
+        wait_until(lambda: is_alive(zsession, "gone/2/alive/driver", timeout=1.0), 10.0, what="token 2")
+        dropped.undeclare()
+        wait_until(lambda: not is_alive(zsession, "gone/2/alive/driver", timeout=1.0), 10.0, what="token 2 gone")
+        assert alive_keys(zsession, "gone/*/alive/driver", timeout=1.0) == {"gone/1/alive/driver"}
+        kept.undeclare()
+    assert alive_keys(zsession, "gone/**", timeout=1.0) == set()
