@@ -63,6 +63,7 @@ from bench.measurement import percentiles
 from bench.reporting import RESULTS, machine, print_table
 from common import codec, keys
 from common.linefile import LineFileError, complete_lines
+from common.liveliness import alive_keys  # noqa: E402
 from common.models import DriverStatus, Pose, RrnStatus, SimFaults, SimTruth
 from common.session import CONTROLLER_LEASE_MS, decoded, make_config
 from services.twin.recording import RecordingFileError, load_trajectory
@@ -497,8 +498,7 @@ class Chaos:
 
     def tokens(self) -> set[str]:
         try:
-            replies = self.session.liveliness().get("tello/*/alive/**", timeout=1.0)
-            return {str(r.ok.key_expr) for r in replies if r.ok is not None}
+            return alive_keys(self.session, "tello/*/alive/**", timeout=1.0)
         except zenoh.ZError:
             return set()
 

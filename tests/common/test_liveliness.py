@@ -19,7 +19,11 @@ def test_every_answer_holds_every_token_alive(router: str, zsession: zenoh.Sessi
         tokens = [driver.liveliness().declare_token(t) for t in TOKENS]
         try:
             wait_until(lambda: is_alive(zsession, TOKENS[-1], timeout=1.0), 10.0, what="the tokens")
-            short = [n for n in range(200) if alive_keys(zsession, "live/*/alive/driver", timeout=2.0) != set(TOKENS)]
+            short = [
+                n
+                for n in range(200)
+                if alive_keys(zsession, "live/*/alive/driver", timeout=2.0) != set(TOKENS)
+            ]
         finally:
             for t in tokens:
                 t.undeclare()
@@ -33,7 +37,9 @@ def test_a_token_undeclared_is_not_alive(router: str, zsession: zenoh.Session) -
         dropped = driver.liveliness().declare_token("gone/2/alive/driver")
         wait_until(lambda: is_alive(zsession, "gone/2/alive/driver", timeout=1.0), 10.0, what="token 2")
         dropped.undeclare()
-        wait_until(lambda: not is_alive(zsession, "gone/2/alive/driver", timeout=1.0), 10.0, what="token 2 gone")
+        wait_until(
+            lambda: not is_alive(zsession, "gone/2/alive/driver", timeout=1.0), 10.0, what="token 2 gone"
+        )
         assert alive_keys(zsession, "gone/*/alive/driver", timeout=1.0) == {"gone/1/alive/driver"}
         kept.undeclare()
     assert alive_keys(zsession, "gone/**", timeout=1.0) == set()

@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from common.liveliness import alive_keys
 from common.models import SimTruth
 from deploy.run_all import Options, build_specs, parse_args
 from deploy.supervisor import RestartBudget, Spec, Supervisor, port_in_use
@@ -38,7 +39,7 @@ def background_services() -> list[str]:
 
 def tokens(endpoint: str) -> set[str]:
     with zenoh.open(client_config(endpoint)) as session:
-        return {str(r.ok.key_expr) for r in session.liveliness().get("tello/*/alive/**", timeout=1.0) if r.ok}
+        return alive_keys(session, "tello/*/alive/**", timeout=1.0)
 
 
 @pytest.mark.timeout(90)

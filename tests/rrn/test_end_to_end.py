@@ -18,6 +18,7 @@ import pytest
 import zenoh
 
 from common import keys
+from common.liveliness import is_alive
 from common.models import Command, Event, Pose, RrnStatus, SimFaults, SimTruth
 from common.session import put_msg
 from services.rrn.repeat import go_commands, rotation_to
@@ -195,7 +196,7 @@ def test_a_pilot_command_during_a_repeat_aborts_it(stack: Stack):
     )
     assert "pilot command 'stop'" in (end.reason or "")
     wait_until(
-        lambda: not list(stack.session.liveliness().get(keys.alive_control("1", "rrn"), timeout=1.0)),
+        lambda: not is_alive(stack.session, keys.alive_control("1", "rrn"), timeout=1.0),
         5,
         what="controller token gone",
     )

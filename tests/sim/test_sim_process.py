@@ -9,6 +9,7 @@ import pytest
 import zenoh
 
 from common import addressing, keys
+from common.liveliness import alive_keys
 from common.models import SimTruth
 from tests.sim.helpers import UdpClient
 from tests.support import (
@@ -49,8 +50,10 @@ def test_two_drones_fly_independently_and_truth_shows_it(procs, router, zsession
     t2 = truth.wait_for(lambda t: t.id == "2" and t.yaw < -89, 3.0, "drone 2 turned")
     assert t1.yaw == pytest.approx(0.0, abs=0.5) and t1.flying
     assert abs(t2.x) < 0.01 and t2.flying
-    tokens = [r.ok.key_expr for r in zsession.liveliness().get("tello/*/alive/sim", timeout=2.0) if r.ok]
-    assert sorted(str(k) for k in tokens) == [keys.alive("1", "sim"), keys.alive("2", "sim")]
+    assert alive_keys(zsession, "tello/*/alive/sim", timeout=2.0) == {
+        keys.alive("1", "sim"),
+        keys.alive("2", "sim"),
+    }
     one.close()
     two.close()
     proc.signal(signal.SIGTERM)

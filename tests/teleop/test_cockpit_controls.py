@@ -8,6 +8,7 @@ import pytest
 import zenoh
 
 from common import keys
+from common.liveliness import alive_keys
 from common.models import Command, DriverStatus, Event
 from common.session import put_msg
 from tests.support import Collector, free_tcp_port, messages
@@ -75,11 +76,7 @@ def test_presence_and_controller_tokens_are_held_for_every_id_while_running(
     cockpit = make_cockpit(router, ["1", "2"], tmp_path)
 
     def tokens() -> set[str]:
-        return {
-            str(r.ok.key_expr)
-            for r in zsession.liveliness().get("tello/*/alive/**", timeout=2.0)
-            if r.ok is not None
-        }
+        return alive_keys(zsession, "tello/*/alive/**", timeout=2.0)
 
     expected = {keys.alive(i, "teleop") for i in ("1", "2")} | {
         keys.alive_control(i, "teleop") for i in ("1", "2")

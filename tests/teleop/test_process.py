@@ -8,17 +8,14 @@ import pytest
 import zenoh
 
 from common import keys
+from common.liveliness import alive_keys
 from common.models import Command
 from tests.support import Collector, run_module, wait_until
 from tests.teleop.harness import PtyTeleop
 
 
 def control_tokens(session: zenoh.Session, drone_id: str) -> set[str]:
-    return {
-        str(r.ok.key_expr)
-        for r in session.liveliness().get(keys.alive_control_all(drone_id), timeout=2.0)
-        if r.ok is not None
-    }
+    return alive_keys(session, keys.alive_control_all(drone_id), timeout=2.0)
 
 
 @pytest.mark.timeout(40)
