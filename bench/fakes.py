@@ -18,11 +18,19 @@ HEIGHT_CM = 80  # hovering
 __all__ = ["FakeDrone", "bench_drone", "state_datagram"]
 
 
-def bench_drone(ip: str, state_hz: float = 10.0) -> FakeDrone:
+def bench_drone(ip: str, state_hz: float = 10.0, driver_ip: str | None = None) -> FakeDrone:
     """A hovering Tello on `ip` that answers every command at once and streams numbered frames once
-    `streaming` is set, to whoever sent `command` (arrivals on time.perf_counter_ns, the puts' clock)."""
+    `streaming` is set, to whoever sent `command` (arrivals on time.perf_counter_ns, the puts' clock);
+    with `driver_ip`, to that address's state port from the start."""
     return FakeDrone(
-        ip, bat=BAT, h=HEIGHT_CM, state_hz=state_hz, answer_moves=True, reads=READS, numbered=True
+        ip,
+        driver_ip,
+        bat=BAT,
+        h=HEIGHT_CM,
+        state_hz=state_hz,
+        answer_moves=True,
+        reads=READS,
+        numbered=True,
     )
 
 

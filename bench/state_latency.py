@@ -6,6 +6,10 @@ StateFrame names the datagram behind it; the twin's Pose carries the
 StateFrame's seq. Send and arrival times are read in this process
 (time.time()), so no clock sync is involved; the driver's own receive time
 (StateFrame.recv_time) splits the path into UDP + driver and Zenoh + twin.
+After the window, a second fake drone streams for as long again through
+two bare relays (bench/zenoh_relay.py) where the driver and the twin stand:
+the same UDP datagram, router hops and Python callbacks, none of the
+services' work. That is the path's floor on this machine in these minutes.
 With --baseline REF (default main) the same run follows on REF's code
 (bench/baseline.py), under the same load; the load average is recorded.
 
@@ -27,9 +31,12 @@ if __package__ in (None, ""):
 import zenoh  # noqa: E402
 
 from bench import baseline, fakes, measurement, reporting  # noqa: E402
-from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: E402
+from bench.stack import ROOT, Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
+from common.addressing import nth_address  # noqa: E402
 from common.models import Pose, StateFrame  # noqa: E402
+from common.sdk import parse_state_text  # noqa: E402
+from tests.support import wait_until  # noqa: E402
 
 
 class Arrivals:
@@ -51,6 +58,53 @@ class Arrivals:
 
 
 GOAL_P99_MS = 2.0
+FLOOR_STATE, FLOOR_POSE = "bench/floor/1/state", "bench/floor/1/pose"
+
+
+def measure_floor(
+    stack: Stack, session: zenoh.Session, drone_ip: str, relay_ip: str, seconds: float
+) -> list[float]:
+    """ms from each datagram's send to its arrival here through the two bare relays."""
+    relay = str(ROOT / "bench" / "zenoh_relay.py")
+    arrivals = Arrivals()
+    with fakes.bench_drone(drone_ip, driver_ip=relay_ip) as drone:
+        stack.procs.start(
+            "relay-udp",
+            relay,
+            "--zenoh",
+            stack.endpoint,
+            "--listen",
+            f"{relay_ip}:{drone.state_port}",
+            "--put-key",
+            FLOOR_STATE,
+        )
+        stack.procs.start(
+            "relay-hop", relay, "--zenoh", stack.endpoint, "--key", FLOOR_STATE, "--put-key", FLOOR_POSE
+        )
+        # the state too, as the services' run takes both: the router's work is the same
+        subs = [
+            session.declare_subscriber(FLOOR_STATE, Arrivals()),
+            session.declare_subscriber(FLOOR_POSE, arrivals),
+        ]
+        try:
+            wait_until(
+                lambda: bool(arrivals.snapshot()), 15.0, interval=0.1, what="a frame through the relays"
+            )
+            time.sleep(1.0)
+            first = max(drone.state_sent)
+            time.sleep(seconds)
+            last = max(drone.state_sent)
+            time.sleep(0.5)
+        finally:
+            for sub in subs:
+                sub.undeclare()
+    sent = {c: t for c, t in drone.state_sent.items() if first < c <= last}
+    out = []
+    for arrival, data in arrivals.snapshot():
+        counter = int(parse_state_text(data)["time"])
+        if counter in sent:
+            out.append((arrival - sent[counter]) * 1000.0)
+    return out
 
 
 def run(seconds: float = 60.0, tree: Path | None = None, name: str = "state_latency") -> dict[str, object]:
@@ -78,6 +132,10 @@ def run(seconds: float = 60.0, tree: Path | None = None, name: str = "state_late
             stack.check_alive()
             for sub in subs:
                 sub.undeclare()
+            drone.streaming.clear()  # the floor runs alone, as the services did
+            floor = measure_floor(
+                stack, session, nth_address(bases.sim, 1), nth_address(bases.driver, 40), seconds
+            )
     sent = {c: t for c, t in drone.state_sent.items() if first < c <= last}
     by_seq: dict[int, tuple[int, float, float]] = {}  # seq -> (counter, driver recv_time, frame arrival here)
     for arrival, frame in measurement.decode_all(frames.snapshot(), StateFrame):
@@ -94,13 +152,16 @@ def run(seconds: float = 60.0, tree: Path | None = None, name: str = "state_late
         to_pose.append((arrival - t0) * 1000.0)
         to_frame.append((frame_arrival - t0) * 1000.0)
         to_driver.append((recv_time - t0) * 1000.0)
-    pose_ms, frame_ms, driver_ms = (measurement.percentiles(v) for v in (to_pose, to_frame, to_driver))
+    pose_ms, frame_ms, driver_ms, floor_ms = (
+        measurement.percentiles(v) for v in (to_pose, to_frame, to_driver, floor)
+    )
     reporting.plot_cdf(
         name,
         {
             "-> driver receive": to_driver,
             "-> StateFrame on Zenoh": to_frame,
             "-> twin Pose on Zenoh": to_pose,
+            "-> two bare relays (the floor)": floor,
         },
         "State latency: datagram sent at the drone -> ...",
     )
@@ -112,6 +173,7 @@ def run(seconds: float = 60.0, tree: Path | None = None, name: str = "state_late
         "pose_ms": pose_ms,
         "state_frame_ms": frame_ms,
         "driver_receive_ms": driver_ms,
+        "floor_ms": floor_ms,
         "load_avg_1m": round(os.getloadavg()[0], 2),
     }
 
@@ -128,8 +190,10 @@ def report(result: dict[str, object]) -> None:
             ("datagram -> driver receive", "driver_receive_ms"),
             ("datagram -> StateFrame on Zenoh", "state_frame_ms"),
             ("datagram -> twin Pose on Zenoh", "pose_ms"),
+            ("datagram -> two bare relays (floor)", "floor_ms"),
         )
         for code, r in runs.items()
+        if key in r
     ]
     reporting.print_table(
         f"State-to-pose latency, {result['n']} of {result['sent']} frames (ms)",
@@ -137,8 +201,10 @@ def report(result: dict[str, object]) -> None:
         rows,
     )
     p99 = reporting.figures(result["pose_ms"])["p99"]
+    floor = reporting.figures(result["floor_ms"])
     print(
-        f"  datagram -> pose p99 {p99} ms (goal <= {GOAL_P99_MS:g}: {'met' if p99 <= GOAL_P99_MS else 'NOT met'})"
+        f"  datagram -> pose p99 {p99} ms (goal <= {GOAL_P99_MS:g}: {'met' if p99 <= GOAL_P99_MS else 'NOT met'}); "
+        f"through two bare relays p50 {floor['p50']} ms, p99 {floor['p99']} ms"
     )
 
 
