@@ -62,7 +62,10 @@ def measure_too(result: dict[str, object], ref: str, run: Callable[[Path], dict[
         return
     with checkout(ref) as tree:
         result["baseline"] = run(tree)
-    result["baseline_code"] = f"{ref} {revision(ref)}"
+    commit = revision(ref)
+    result["baseline_code"] = (
+        commit if commit.startswith(ref) or ref.startswith(commit) else f"{ref} {commit}"
+    )
 
 
 def runs(result: dict[str, object]) -> dict[str, dict[str, object]]:
