@@ -2,12 +2,15 @@
 
 Zenoh 1.10's liveliness query alone is not to be trusted. Against a router
 holding ten drivers' tokens, on a quiet machine, 2549 of 390373 queries
-(0.65 %) came back empty and 261 (0.07 %) came back short of a token; CI
-once saw `Fleet()` miss drone 1 that way. A liveliness subscriber's history
-came complete in 1500 of 1500 tries, within 1.4 ms, but it has no end
-marker. So the answer is the union of both, taken once the query has ended
-and the history has been quiet for `settle` seconds. That union missed a
-token in none of 20000 tries, where the query alone missed in 265.
+asked back to back (0.65 %) came back empty and 261 (0.07 %) came back
+short of a token; CI once saw `Fleet()` miss drone 1 that way. A liveliness
+subscriber's history came complete in 1500 of 1500 tries, within 1.4 ms,
+but it has no end marker. Their union as soon as the query ended missed a
+token once in 20000 tries (an empty answer, the history at 8 of 10). So
+the answer is the union taken once the query has ended and the history has
+been quiet for `settle` seconds: no miss in 4000 tries, where bare queries
+alternated with them missed twice (15 Dec, a throwaway loop against
+tello-router).
 """
 
 from __future__ import annotations
@@ -17,9 +20,8 @@ import time
 
 import zenoh
 
-SETTLE_S = (
-    0.02  # how long the history must be quiet before the answer stands: 14 times its slowest delivery seen
-)
+# How long the history must be quiet before the answer stands: 14 times its slowest delivery seen.
+SETTLE_S = 0.02
 
 
 def alive_keys(session: zenoh.Session, key: str, timeout: float, settle: float = SETTLE_S) -> set[str]:

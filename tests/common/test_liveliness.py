@@ -13,8 +13,8 @@ TOKENS = [f"live/{n}/alive/driver" for n in range(1, 11)]
 
 @pytest.mark.timeout(90)
 def test_every_answer_holds_every_token_alive(router: str, zsession: zenoh.Session) -> None:
-    # A bare liveliness query missed a token in 0.65 % of tries (common/liveliness.py): in 200 tries,
-    # it would miss at least once three times in four.
+    # A bare liveliness query comes back short now and then (common/liveliness.py): answered by the
+    # query alone, this test failed in 3 runs of 3.
     with zenoh.open(client_config(router)) as driver:
         tokens = [driver.liveliness().declare_token(t) for t in TOKENS]
         try:
