@@ -96,6 +96,7 @@ def plot_cdf(name: str, series: dict[str, Sequence[float]], title: str, xlabel: 
         return None
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     fig, ax = plt.subplots(figsize=(7, 4))
     for label, values in series.items():
@@ -104,6 +105,10 @@ def plot_cdf(name: str, series: dict[str, Sequence[float]], title: str, xlabel: 
         a = np.sort(np.asarray(values, dtype=float))
         ax.plot(np.clip(a, 1e-3, None), np.arange(1, len(a) + 1) / len(a), label=f"{label} (n={len(a)})")
     ax.set_xscale("log")
+    # plain numbers, and of the minor ticks only 2x and 5x: the default writes every minor tick as
+    # 3x10^-1, 4x10^-1 ..., which overlap
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if f"{v:e}"[0] in "25" else ""))
     ax.set_xlabel(xlabel)
     ax.set_ylabel("fraction")
     ax.grid(True, which="both", alpha=0.3)
