@@ -35,7 +35,7 @@ if __package__ in (None, ""):
 
 from bench import measurement, reporting  # noqa: E402
 from bench.djitellopy_shim import local_tello  # noqa: E402
-from bench.stack import ROOT, Stack, open_session, private_bases, wait_alive  # noqa: E402
+from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common.addressing import drone_address, nth_address  # noqa: E402
 from tello_twin import Connection, Drone  # noqa: E402
 from tests.support import wait_until  # noqa: E402
@@ -135,11 +135,8 @@ def run(n: int = 300, moves: int = 20) -> dict[str, object]:
         endpoint = stack.router()
         stack.start_service("sim", "--no-noise")
         stack.start_service("driver", "--pacing", str(PACING_MS / 1000.0), ids=["1"])
-        stack.procs.start(
+        stack.start_relay(
             "relay",
-            str(ROOT / "bench" / "zenoh_relay.py"),
-            "--zenoh",
-            endpoint,
             "--key",
             RELAY_CMD,
             "--bind",

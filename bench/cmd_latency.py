@@ -31,7 +31,7 @@ import zenoh  # noqa: E402
 
 from bench import fakes, measurement, reporting  # noqa: E402
 from bench.djitellopy_shim import local_tello  # noqa: E402
-from bench.stack import ROOT, Bases, Stack, open_session, private_bases, wait_alive  # noqa: E402
+from bench.stack import Bases, Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.addressing import nth_address  # noqa: E402
 from tests.support import wait_until  # noqa: E402
@@ -96,11 +96,8 @@ def measure_relay(
     """The same puts through bench/zenoh_relay.py: router hop and one Python callback, no validation or pacing."""
     with Stack("cmd_relay") as stack:
         endpoint = stack.router()
-        stack.procs.start(
+        stack.start_relay(
             "relay",
-            str(ROOT / "bench" / "zenoh_relay.py"),
-            "--zenoh",
-            endpoint,
             "--key",
             keys.cmd("1"),
             "--bind",

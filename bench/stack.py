@@ -132,6 +132,13 @@ class Stack:
         proc = self.procs.service(module, *args, "--zenoh", self.endpoint, "--log-level", "WARNING")
         return proc.popen.pid
 
+    def start_relay(self, name: str, *args: str) -> int:
+        """Start bench/zenoh_relay.py (a latency bench's floor) on the stack's router with `args`;
+        returns the pid."""
+        return self.procs.start(
+            name, str(ROOT / "bench" / "zenoh_relay.py"), "--zenoh", self.endpoint, *args
+        ).popen.pid
+
     def pids(self) -> dict[str, int]:
         return {p.name: p.popen.pid for p in self.procs.procs if p.alive()}
 

@@ -31,7 +31,7 @@ if __package__ in (None, ""):
 import zenoh  # noqa: E402
 
 from bench import baseline, fakes, measurement, reporting  # noqa: E402
-from bench.stack import ROOT, Stack, open_session, private_bases, wait_alive  # noqa: E402
+from bench.stack import Stack, open_session, private_bases, wait_alive  # noqa: E402
 from common import keys  # noqa: E402
 from common.addressing import nth_address  # noqa: E402
 from common.models import Pose, StateFrame  # noqa: E402
@@ -65,22 +65,16 @@ def measure_floor(
     stack: Stack, session: zenoh.Session, drone_ip: str, relay_ip: str, seconds: float
 ) -> list[float]:
     """ms from each datagram's send to its arrival here through the two bare relays."""
-    relay = str(ROOT / "bench" / "zenoh_relay.py")
     arrivals = Arrivals()
     with fakes.bench_drone(drone_ip, driver_ip=relay_ip) as drone:
-        stack.procs.start(
+        stack.start_relay(
             "relay-udp",
-            relay,
-            "--zenoh",
-            stack.endpoint,
             "--listen",
             f"{relay_ip}:{drone.state_port}",
             "--put-key",
             FLOOR_STATE,
         )
-        stack.procs.start(
-            "relay-hop", relay, "--zenoh", stack.endpoint, "--key", FLOOR_STATE, "--put-key", FLOOR_POSE
-        )
+        stack.start_relay("relay-hop", "--key", FLOOR_STATE, "--put-key", FLOOR_POSE)
         # the state too, as the services' run takes both: the router's work is the same
         subs = [
             session.declare_subscriber(FLOOR_STATE, Arrivals()),
