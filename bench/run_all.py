@@ -76,6 +76,7 @@ class StateLatency(Read):
     n: int
     p50_ms: float
     p99_ms: float
+    floor_ms: Spread | None = None  # two bare relays where the driver and the twin stand
 
 
 class ScaleRow(Read):
@@ -193,6 +194,10 @@ def summary() -> list[Row]:
                 _met(s.p99_ms <= 5.0),
             )
         )
+        if f := s.floor_ms:
+            out.append(
+                ("the same through two bare relays (floor) p50 / p99 (ms)", f"{f.p50} / {f.p99}", "", "")
+            )
     if sc := load("scale", Scale):
         for row in sc.rows:
             lost = row.frames_sent - row.frames_received
