@@ -69,6 +69,20 @@ class KeyLog:
             return {k: list(v) for k, v in self.items.items()}
 
 
+# The twin's events on tello/<id>/events (services/twin/twin.py); the driver publishes the others there.
+TWIN_EVENTS = {"info", "recording", "stale", "fresh"}
+
+
+def by_publisher(key: str, messages: list[object]) -> list[list[object]]:
+    """A key's messages, one list per publisher: Zenoh keeps each publisher's order, but two
+    subscribers may see two publishers' messages interleaved differently (the twin's `recording`
+    and the driver's `accepted`, both caused by one takeoff)."""
+    if not key.endswith("/events"):
+        return [messages]
+    twin = [m for m in messages if isinstance(m, dict) and m.get("type") in TWIN_EVENTS]
+    return [twin, [m for m in messages if m not in twin]]
+
+
 # Small chunks flushed often, so that a test's few seconds fill several.
 RECORDER = {"recorder": {"flush_s": 0.2, "chunk_kb": 16}}
 
@@ -103,11 +117,12 @@ def test_a_recorded_flight_has_every_message_in_order_and_replays_into_a_fresh_t
     recorded = read_back(recordings(stack))
 
     for key in (keys.state("1"), keys.cmd("1"), keys.events("1"), keys.twin_pose("1"), keys.sim_truth("1")):
-        want = live[key]
-        got = recorded[key]
-        assert want, key
-        start = got.index(want[0])
-        assert got[start : start + len(want)] == want, f"{key}: the recording differs from what was live"
+        assert live[key], key
+        for want, got in zip(by_publisher(key, live[key]), by_publisher(key, recorded[key])):
+            if not want:
+                continue  # this publisher said nothing on the key while the test listened
+            start = got.index(want[0])
+            assert got[start : start + len(want)] == want, f"{key}: the recording differs from what was live"
     assert "forward 50" in recorded[keys.cmd("1")]
 
     # A fresh twin under another id, fed the recorded driver stream, must estimate the same poses.
