@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 import threading
+import traceback
 from collections import Counter
 from collections.abc import Callable
 from typing import NoReturn
@@ -121,11 +123,35 @@ def stop_event() -> threading.Event:
 
 
 def run_main(fn: Callable[[], int | None]) -> NoReturn:
-    """Run a service's main; errors a user can cause end in one line, not a traceback."""
+    """Run a process's main and end the process; errors a user can cause end in one line, not a traceback.
+
+    The process ends with os._exit once `fn` is done and its sessions are closed,
+    skipping the interpreter's finalization: zenoh's runtime threads may still drop
+    Python callbacks then, and a thread taking the GIL during finalization aborts
+    the process ("FATAL: exception not rethrown", SIGABRT). CI saw it once in the
+    sim and once in teleop, about one run in twenty under load.
+    """
     try:
-        code = fn()
+        code = _exit_code(fn)
+    except BaseException:  # printed as the interpreter would, then the same fast exit
+        traceback.print_exc()
+        code = 1
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+def _exit_code(fn: Callable[[], int | None]) -> int:
+    try:
+        return fn() or 0
     except (ConfigError, SessionConfigError, keys.InvalidDroneId) as exc:
-        fail(str(exc))
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
-        code = 130
-    raise SystemExit(code or 0)
+        return 130
+    except SystemExit as exc:
+        if exc.code is None or isinstance(exc.code, int):
+            return exc.code or 0
+        print(exc.code, file=sys.stderr)
+        return 1

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 import threading
 from pathlib import Path
@@ -81,17 +80,7 @@ def _quit_on(stop: threading.Event, app: CockpitApp) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    try:
-        service_main(SPEC, serve, argv)
-    except SystemExit as exc:
-        # Everything is closed by now. Skip the interpreter's finalization: under load, zenoh's
-        # runtime threads may still drop our callbacks then, and a thread taking the GIL during
-        # finalization aborts the process ("FATAL: exception not rethrown", seen 1 run in ~20).
-        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
-        logging.shutdown()
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
+    service_main(SPEC, serve, argv)
 
 
 if __name__ == "__main__":

@@ -42,4 +42,7 @@ def test_a_token_undeclared_is_not_alive(router: str, zsession: zenoh.Session) -
         )
         assert alive_keys(zsession, "gone/*/alive/driver", timeout=1.0) == {"gone/1/alive/driver"}
         kept.undeclare()
-    assert alive_keys(zsession, "gone/**", timeout=1.0) == set()
+        # The undeclaration travels to the router as any message does; once it has arrived, no later
+        # answer may bring the token back.
+        wait_until(lambda: alive_keys(zsession, "gone/**", timeout=1.0) == set(), 10.0, what="token 1 gone")
+        assert [alive_keys(zsession, "gone/**", timeout=1.0) for _ in range(20)] == [set()] * 20
