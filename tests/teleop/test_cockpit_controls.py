@@ -11,7 +11,7 @@ from common import keys
 from common.liveliness import alive_keys
 from common.models import Command, DriverStatus, Event
 from common.session import put_msg
-from tests.support import Collector, free_tcp_port, messages
+from tests.support import Collector, free_tcp_port, messages, wait_until
 from tests.teleop.harness import make_cockpit, run_cockpit, text_of, until
 
 
@@ -86,7 +86,8 @@ def test_presence_and_controller_tokens_are_held_for_every_id_while_running(
         await until(pilot, lambda: tokens() == expected, 5.0, "presence and controller tokens")
 
     run_cockpit(cockpit, body)
-    assert tokens() == set()
+    # The tokens' undeclarations reach the router as any message does, a moment after the cockpit closes.
+    wait_until(lambda: tokens() == set(), 10.0, what="the tokens gone once the cockpit closed")
 
 
 @pytest.mark.timeout(30)
