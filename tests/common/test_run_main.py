@@ -23,6 +23,8 @@ PROGRAM = textwrap.dedent(
             raise ConfigError("twin.stale_s: must be > 0")
         if how == "exit-message":
             raise SystemExit("stopped: no router")
+        if how == "interrupt":
+            raise KeyboardInterrupt
         if how == "crash":
             raise RuntimeError("boom")
         return None
@@ -46,6 +48,7 @@ def run(how: str) -> subprocess.CompletedProcess[str]:
         ("ok", 0, ""),
         ("config", 2, "error: twin.stale_s: must be > 0\n"),
         ("exit-message", 1, "stopped: no router\n"),
+        ("interrupt", 130, ""),
     ],
 )
 def test_the_exit_code_and_message_are_the_mains(how: str, code: int, err: str) -> None:
