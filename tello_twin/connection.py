@@ -34,13 +34,7 @@ from common import codec, keys
 from common.liveliness import alive_keys, is_alive
 from common.models import Command, Event, StateFrame
 from common.outcome import OutcomeTracker
-from common.session import (
-    CONTROLLER_LEASE_MS,
-    DEFAULT_ENDPOINT,
-    in_arrival_order,
-    make_config,
-    msgpack_publisher,
-)
+from common.session import CONTROLLER_LEASE_MS, DEFAULT_ENDPOINT, make_config, msgpack_publisher
 from tello_twin.errors import NoDriver
 from tello_twin.waiters import AsyncWaiter, ThreadWaiter, Waiter
 
@@ -79,7 +73,7 @@ class DroneLink:
         # Declared once: a put through it skips the key's parsing and routing lookup of session.put.
         self._commands = msgpack_publisher(session, keys.cmd(drone_id))
         self._decls: list[zenoh.Subscriber[None]] = [
-            session.declare_subscriber(keys.events(drone_id), in_arrival_order(self._on_event)),
+            session.declare_subscriber(keys.events(drone_id), self._on_event),
             session.liveliness().declare_subscriber(
                 keys.alive(drone_id, "driver"), self._on_driver, history=True
             ),

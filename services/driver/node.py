@@ -21,7 +21,7 @@ from common import codec, keys
 from common.models import Event
 from common.outbox import Outbox
 from common.service import BackgroundSession
-from common.session import MSGPACK_ENCODING, declare_keyexprs, in_arrival_order, msgpack_publisher, reply_msg
+from common.session import MSGPACK_ENCODING, declare_keyexprs, msgpack_publisher, reply_msg
 from services.driver.config import DriverConfig
 from services.driver.guard import Guard
 from services.driver.loop import Drone, Effects, IoLoop
@@ -125,7 +125,7 @@ class DriverNode:
     def _declare(self, session: zenoh.Session) -> None:
         heard = (keys.cmd, keys.twin_pose) if self.guard is not None else (keys.cmd,)
         self._decls += declare_keyexprs(session, (k(i) for i in self.loop.drones for k in heard))
-        self._decls.append(session.declare_subscriber(keys.cmd(keys.ANY), in_arrival_order(self._on_cmd)))
+        self._decls.append(session.declare_subscriber(keys.cmd(keys.ANY), self._on_cmd))
         if self.guard is not None:
             self._decls.append(session.declare_subscriber(keys.twin_pose(keys.ANY), self._on_pose))
         self._decls.append(
