@@ -63,7 +63,7 @@ from bench.measurement import percentiles
 from bench.reporting import RESULTS, machine, print_table
 from common import codec, keys
 from common.linefile import LineFileError, complete_lines
-from common.liveliness import alive_keys  # noqa: E402
+from common.liveliness import alive_keys
 from common.models import DriverStatus, Pose, RrnStatus, SimFaults, SimTruth
 from common.session import CONTROLLER_LEASE_MS, decoded, make_config
 from services.twin.recording import RecordingFileError, load_trajectory

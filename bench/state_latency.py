@@ -61,6 +61,22 @@ GOAL_P99_MS = 2.0
 FLOOR_STATE, FLOOR_POSE = "bench/floor/1/state", "bench/floor/1/pose"
 
 
+def counted_window(drone: fakes.FakeDrone, seconds: float) -> dict[int, float]:
+    """The send times of the frames a streaming `drone` sends in `seconds`, by counter.
+
+    The window opens 1 s in, so that the path has seen its first frames (the
+    driver its link, the twin its first pose) before counting, and the last
+    frame gets 0.5 s to arrive after it closes.
+    """
+    time.sleep(1.0)
+    first = max(drone.state_sent, default=0)
+    time.sleep(seconds)
+    last = max(drone.state_sent)
+    time.sleep(0.5)
+    sent = dict(drone.state_sent)  # one copy in C: the drone's thread still adds to it
+    return {c: t for c, t in sent.items() if first < c <= last}
+
+
 def measure_floor(
     stack: Stack, session: zenoh.Session, drone_ip: str, relay_ip: str, seconds: float
 ) -> list[float]:
@@ -84,15 +100,10 @@ def measure_floor(
             wait_until(
                 lambda: bool(arrivals.snapshot()), 15.0, interval=0.1, what="a frame through the relays"
             )
-            time.sleep(1.0)
-            first = max(drone.state_sent)
-            time.sleep(seconds)
-            last = max(drone.state_sent)
-            time.sleep(0.5)
+            sent = counted_window(drone, seconds)
         finally:
             for sub in subs:
                 sub.undeclare()
-    sent = {c: t for c, t in drone.state_sent.items() if first < c <= last}
     out = []
     for arrival, data in arrivals.snapshot():
         counter = int(parse_state_text(data)["time"])
@@ -118,11 +129,7 @@ def run(seconds: float = 60.0, tree: Path | None = None, name: str = "state_late
             drone.wait_for_command()
             wait_alive(session, ["1"], "twin")
             drone.streaming.set()
-            time.sleep(1.0)  # let the twin see its first frames (and the driver its link) before counting
-            first = max(drone.state_sent) if drone.state_sent else 0
-            time.sleep(seconds)
-            last = max(drone.state_sent)
-            time.sleep(0.5)
+            sent = counted_window(drone, seconds)
             stack.check_alive()
             for sub in subs:
                 sub.undeclare()
@@ -130,7 +137,6 @@ def run(seconds: float = 60.0, tree: Path | None = None, name: str = "state_late
             floor = measure_floor(
                 stack, session, nth_address(bases.sim, 1), nth_address(bases.driver, 40), seconds
             )
-    sent = {c: t for c, t in drone.state_sent.items() if first < c <= last}
     by_seq: dict[int, tuple[int, float, float]] = {}  # seq -> (counter, driver recv_time, frame arrival here)
     for arrival, frame in measurement.decode_all(frames.snapshot(), StateFrame):
         by_seq[frame.seq] = (frame.time, frame.recv_time, arrival)

@@ -106,8 +106,13 @@ def setup_logging(level: str = "INFO") -> None:
 
 
 def fail(message: str, code: int = 2) -> NoReturn:
-    print(f"error: {message}", file=sys.stderr)
+    print_error(message)
     raise SystemExit(code)
+
+
+def print_error(message: str) -> None:
+    """The one line a user's error ends a process with."""
+    print(f"error: {message}", file=sys.stderr)
 
 
 def stop_event() -> threading.Event:
@@ -146,7 +151,7 @@ def _exit_code(fn: Callable[[], int | None]) -> int:
     try:
         return fn() or 0
     except (ConfigError, SessionConfigError, keys.InvalidDroneId) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print_error(str(exc))
         return 2
     except KeyboardInterrupt:
         return 130
