@@ -46,7 +46,7 @@ def test_ctrl_c_on_the_ground_quits_cleanly(procs, router: str, zsession: zenoh.
     wait_until(lambda: "router up" in tp.output(), 10.0, what="cockpit drawn")
     tp.type(b"\x03")
     assert tp.popen.wait(10) == 0
-    assert control_tokens(zsession, "1") == set()
+    wait_until(lambda: control_tokens(zsession, "1") == set(), 5.0, what="controller token dropped on quit")
 
 
 def test_without_a_terminal_it_says_so_in_one_line(tmp_path):
@@ -72,4 +72,4 @@ def test_sigterm_quits_cleanly_and_drops_the_tokens(procs, router: str, zsession
     wait_until(lambda: "router up" in tp.output(), 10.0, what="cockpit drawn")
     tp.popen.send_signal(signal.SIGTERM)
     assert tp.popen.wait(10) == 0
-    assert control_tokens(zsession, "1") == set()
+    wait_until(lambda: control_tokens(zsession, "1") == set(), 5.0, what="controller token dropped on quit")
