@@ -10,12 +10,11 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 
 import numpy as np
 import pytest
 
-from common.models import FlightState, SimFaults
+from common.models import FlightState, SimFaults, SimTruth
 from tello_twin import (
     AsyncDrone,
     CommandFailed,
@@ -36,9 +35,14 @@ def drone(cstack: ClientStack, drone_id: str) -> Drone:
     return Drone(drone_id, connection=cstack.conn)
 
 
+def truth_now(cstack: ClientStack, drone_id: str) -> SimTruth:
+    """The drone's truth as it is now, not the last one received, which may be from before a call returned."""
+    return cstack.stack.probe(drone_id).truth_now()
+
+
 def in_air(cstack: ClientStack, drone_id: str) -> bool:
-    t = cstack.stack.truth[drone_id].last()
-    return bool(t and t.flying and t.z > 0.7)
+    t = truth_now(cstack, drone_id)
+    return t.flying and t.z > 0.7
 
 
 def landed(cstack: ClientStack, drone_id: str) -> bool:
@@ -56,7 +60,7 @@ def test_reads_answer_typed_values_and_moves_return_once_flown(cstack: ClientSta
     assert in_air(cstack, "1")
     x0 = cstack.truth("1").x
     assert d.forward(50) is None
-    assert cstack.truth("1").x - x0 == pytest.approx(0.5, abs=0.1)  # returned after the move, not before
+    assert truth_now(cstack, "1").x - x0 == pytest.approx(0.5, abs=0.1)  # returned after the move, not before
     assert d.rc(0, 0, 0, 0) is None
     assert d.send("cw 90") is None
     assert d.flight_state() in set(FlightState)
@@ -101,10 +105,7 @@ def test_a_failsafe_landing_refuses_commands_and_says_why(cstack: ClientStack) -
 @pytest.mark.timeout(60)
 def test_lost_link_is_link_lost(cstack: ClientStack) -> None:
     d = drone(cstack, "3")
-    cstack.stack.fault(SimFaults(drop_replies=1.0), drone="3")
-    # The fault and the command go out on two sessions, which nothing orders; the fault has no answer
-    # to wait for, so give it time to reach the sim before the read it must drop (CI saw it arrive late).
-    time.sleep(0.5)
+    cstack.stack.fault_applied(SimFaults(drop_replies=1.0), drone="3")  # before the read it must drop
     try:
         with pytest.raises(LinkLost, match="no answer after 3 tries"):
             d.battery()
@@ -120,8 +121,7 @@ def test_a_call_without_an_outcome_in_time_times_out_and_its_late_answer_reaches
     cstack: ClientStack,
 ) -> None:
     hasty = Drone("3", connection=cstack.conn, timeout=0.2)
-    cstack.stack.fault(SimFaults(reply_delay_s=0.6), drone="3")  # answered late, within the driver's 1 s
-    time.sleep(0.5)  # as above: the fault reaches the sim before the reads it must delay
+    cstack.stack.fault_applied(SimFaults(reply_delay_s=0.6), drone="3")  # late, within the driver's 1 s
     try:
         with hasty.events() as events:
             with pytest.raises(CommandTimeout, match=r"battery\?: no outcome within 0\.2 s"):
@@ -269,7 +269,7 @@ def test_a_fleet_of_five_flies_in_parallel_and_reports_each_outcome(cstack: Clie
         moved = fleet.parallel(lambda d: d.forward(50))
         assert moved.ok and list(moved) == ids and all(r.value is None for r in moved.values())
         for i in ids:
-            assert cstack.truth(i).x - x0[i] == pytest.approx(0.5, abs=0.1)
+            assert truth_now(cstack, i).x - x0[i] == pytest.approx(0.5, abs=0.1)
         batteries = fleet.sequential(lambda d: d.battery())
         assert all(isinstance(v, int) for v in batteries.values_by_id().values())
         bad = fleet.parallel(lambda d: d.forward(5 if d.id == "8" else 20))

@@ -30,12 +30,15 @@ class Handled:
 
 
 def wait_subscribed(sender: zenoh.Session, key: str, handled: Handled) -> None:
-    """Put on `key` until the intake has handled one: its subscription has reached the router."""
+    """Put on `key` until the intake has handled one: its subscription has reached the router. Then a
+    last probe, handled after any earlier one still under way (one sender's puts on one key keep their
+    order), before what was handled is forgotten."""
     for _ in range(50):
         put_bytes(sender, key, b"probe")
         if handled.any.wait(0.1):
             break
-    time.sleep(0.2)  # the probes still under way
+    put_bytes(sender, key, b"probe-last")
+    wait_until(lambda: (key, b"probe-last") in handled.items, 10.0, what="the last probe handled")
     handled.items.clear()
 
 
@@ -70,7 +73,7 @@ def test_what_a_batch_puts_goes_out_when_the_batch_is_done_and_from_elsewhere_at
         intake: BatchIntake
 
         def handle(key: str, sample: zenoh.Sample) -> None:
-            if sample.payload.to_bytes() == b"probe":
+            if sample.payload.to_bytes().startswith(b"probe"):
                 ready(key, sample)
                 return
             intake.put(pub, b"from the batch")

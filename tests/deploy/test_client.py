@@ -5,21 +5,24 @@ from __future__ import annotations
 import json
 import threading
 import time
+from collections.abc import Iterator
 
 import pytest
 import zenoh
 
 from common import codec, keys
 from common.client import decode_payload, parse_rrn, run
+from common.liveliness import is_alive
 from common.models import Command, FlightState, SimFaults
-from common.session import put_msg
-from tests.support import Processes, messages, wait_until
+from common.session import put_bytes, put_msg
+from tests.support import Processes, client_config, messages, wait_until
 
 
 class Inbox:
     """Raw samples received on a key."""
 
     def __init__(self, session: zenoh.Session, key: str):
+        self.key = key
         self.samples: list[tuple[str, bytes, str]] = []
         self._lock = threading.Lock()
         self._sub = session.declare_subscriber(key, self._on)
@@ -33,6 +36,41 @@ class Inbox:
         with self._lock:
             return list(self.samples)
 
+    def has(self, payload: bytes) -> bool:
+        with self._lock:
+            return any(p == payload for _, p, _ in self.samples)
+
+    def marked(self, elsewhere: zenoh.Session, marker: bytes = b"marker") -> list[tuple[str, bytes, str]]:
+        """Put `marker` from `elsewhere` and wait for it: what a put made earlier from anywhere would have
+        brought has come by then (the router forwards in the order it received). Every sample but it."""
+        put_bytes(elsewhere, self.key, marker)
+        wait_until(lambda: self.has(marker), 10.0, what=f"the marker on {self.key}")
+        with self._lock:
+            return [s for s in self.samples if s[1] != marker]
+
+
+@pytest.fixture
+def elsewhere(router: str) -> Iterator[zenoh.Session]:
+    """A second session of the test's own: what it sees has gone through the router."""
+    with zenoh.open(client_config(router)) as session:
+        yield session
+
+
+def subscribed(elsewhere: zenoh.Session, *inboxes: Inbox) -> None:
+    """Put on each inbox's key from `elsewhere` until a probe arrives: its subscription has reached the
+    router. Then a last probe, which comes after any earlier one still under way (one session's puts on
+    one key keep their order), and the probes are forgotten."""
+    for inbox in inboxes:
+        wait_until(
+            lambda inbox=inbox: put_bytes(elsewhere, inbox.key, b"probe") or inbox.has(b"probe"),
+            10.0,
+            interval=0.1,
+            what=f"the subscription to {inbox.key} at the router",
+        )
+        inbox.marked(elsewhere, b"probe-last")
+        with inbox._lock:
+            inbox.samples.clear()
+
 
 def cli(router: str, *argv: str) -> int:
     try:
@@ -41,9 +79,11 @@ def cli(router: str, *argv: str) -> int:
         return int(exc.code or 0)
 
 
-def test_send_puts_a_msgpack_command_with_source_cli(router: str, zsession: zenoh.Session):
+def test_send_puts_a_msgpack_command_with_source_cli(
+    router: str, zsession: zenoh.Session, elsewhere: zenoh.Session
+):
     inbox = Inbox(zsession, keys.cmd("1"))
-    time.sleep(0.3)  # let the subscription reach the router
+    subscribed(elsewhere, inbox)
     assert cli(router, "send", "1", "forward", "50", "--no-wait") == 0
     key, payload, encoding = inbox.wait()[0]
     assert key == "tello/1/cmd"
@@ -52,17 +92,20 @@ def test_send_puts_a_msgpack_command_with_source_cli(router: str, zsession: zeno
     assert (command.sdk_text(), command.source) == ("forward 50", "cli")
 
 
-def test_send_out_of_range_fails_in_one_line_and_sends_nothing(router: str, zsession: zenoh.Session, capsys):
+def test_send_out_of_range_fails_in_one_line_and_sends_nothing(
+    router: str, zsession: zenoh.Session, elsewhere: zenoh.Session, capsys
+):
     inbox = Inbox(zsession, keys.cmd("1"))
-    time.sleep(0.3)
+    subscribed(elsewhere, inbox)
     assert cli(router, "send", "1", "forward", "5000") == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and "5000" in err and "\n" not in err
-    time.sleep(0.3)
-    assert inbox.samples == []
+    assert inbox.marked(elsewhere) == []
 
 
-def test_get_prints_one_json_line_per_reply(router: str, zsession: zenoh.Session, capsys):
+def test_get_prints_one_json_line_per_reply(
+    router: str, zsession: zenoh.Session, elsewhere: zenoh.Session, capsys
+):
     def answer(drone: str):
         def on_query(query: zenoh.Query) -> None:
             payload, enc = codec.encode(messages.pose(drone, 1.0, x=0.5))
@@ -71,7 +114,11 @@ def test_get_prints_one_json_line_per_reply(router: str, zsession: zenoh.Session
         return on_query
 
     queryables = [zsession.declare_queryable(keys.twin_pose(d), answer(d)) for d in ("1", "2")]
-    time.sleep(0.3)
+    wait_until(
+        lambda: len(list(elsewhere.get("tello/*/twin/pose", timeout=1.0))) == 2,
+        10.0,
+        what="both queryables at the router",
+    )
     assert cli(router, "get", "tello/*/twin/pose") == 0
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert sorted(line["key"] for line in lines) == ["tello/1/twin/pose", "tello/2/twin/pose"]
@@ -85,9 +132,11 @@ def test_get_without_replies_says_so_and_fails(router: str, capsys):
     assert "no replies" in capsys.readouterr().err
 
 
-def test_fault_is_validated_and_sent_as_a_json_map(router: str, zsession: zenoh.Session, capsys):
+def test_fault_is_validated_and_sent_as_a_json_map(
+    router: str, zsession: zenoh.Session, elsewhere: zenoh.Session, capsys
+):
     inbox = Inbox(zsession, keys.sim_faults("3"))
-    time.sleep(0.3)
+    subscribed(elsewhere, inbox)
     assert cli(router, "fault", "3", '{"bogus": 1}') == 2
     assert "bogus" in capsys.readouterr().err
     assert cli(router, "fault", "3", '{"drop_replies": true}') == 0
@@ -96,10 +145,12 @@ def test_fault_is_validated_and_sent_as_a_json_map(router: str, zsession: zenoh.
     assert len(inbox.samples) == 1
 
 
-def test_rrn_and_record_put_their_text_on_the_control_keys(router: str, zsession: zenoh.Session):
+def test_rrn_and_record_put_their_text_on_the_control_keys(
+    router: str, zsession: zenoh.Session, elsewhere: zenoh.Session
+):
     rrn = Inbox(zsession, keys.rrn_control("1"))
     record = Inbox(zsession, keys.twin_record("1"))
-    time.sleep(0.3)
+    subscribed(elsewhere, rrn, record)
     assert cli(router, "rrn", "1", "repeat", "last", "closed") == 0
     assert cli(router, "record", "1", "start") == 0
     assert rrn.wait()[0][1] == b"repeat last closed"
@@ -168,9 +219,15 @@ def test_watch_prints_msgpack_and_json_samples_with_their_keys_and_ends_after_co
     assert all(line["value"]["x"] == 0.1 for line in lines)
 
 
-def test_alive_lists_the_liveliness_tokens(router: str, zsession: zenoh.Session, capsys):
+def test_alive_lists_the_liveliness_tokens(
+    router: str, zsession: zenoh.Session, elsewhere: zenoh.Session, capsys
+):
     token = zsession.liveliness().declare_token(keys.alive("4", "twin"))
-    time.sleep(0.3)
+    wait_until(
+        lambda: is_alive(elsewhere, keys.alive("4", "twin"), timeout=1.0),
+        10.0,
+        what="the token at the router",
+    )
     assert cli(router, "alive") == 0
     assert [json.loads(line)["key"] for line in capsys.readouterr().out.splitlines()] == [
         "tello/4/alive/twin"

@@ -111,11 +111,11 @@ def test_only_the_user_with_the_right_puts_on_a_key(
     refused: dict[str, bytes],
     allowed: tuple[str, bytes],
 ):
-    inbox = Inbox(sessions[reader], key)
-    time.sleep(0.5)
-    for user, payload in refused.items():
-        sessions[user].put(key, payload)
     user, payload = allowed
+    inbox = Inbox(sessions[reader], key)
+    inbox.reached_router(sessions[user])
+    for refused_user, refused_payload in refused.items():
+        sessions[refused_user].put(key, refused_payload)
     sessions[user].put(key, payload)
     assert inbox.wait_for(payload) == [payload]
 
@@ -126,24 +126,28 @@ def test_an_observer_reads_poses_but_cannot_answer_pose_queries(sessions: dict[s
 
     fake = sessions["observer"].declare_queryable(keys.twin_pose("1"), answer(b"fake"))
     real = sessions["twin"].declare_queryable(keys.twin_pose("1"), answer(b"twin"))
-    time.sleep(0.5)
-    for reader in ("operator", "driver"):
+
+    def answers(reader: str) -> list[bytes]:
         replies = sessions[reader].get(
             keys.twin_pose("1"), timeout=2.0, consolidation=zenoh.ConsolidationMode.NONE
         )
-        assert [r.ok.payload.to_bytes() for r in replies if r.ok is not None] == [b"twin"]
+        return [r.ok.payload.to_bytes() for r in replies if r.ok is not None]
+
+    wait_until(lambda: b"twin" in answers("operator"), 10.0, what="the twin's queryable at the router")
+    for reader in ("operator", "driver"):
+        assert answers(reader) == [b"twin"]
     fake.undeclare()
     real.undeclare()
 
 
 def test_an_observer_cannot_pose_as_a_controller(sessions: dict[str, zenoh.Session]):
     seen: list[str] = []
+    # With its history: it sees the tokens alive when its subscription reaches the router too.
     watcher = (
         sessions["driver"]
         .liveliness()
-        .declare_subscriber(keys.alive_control_all("1"), lambda s: seen.append(str(s.key_expr)))
+        .declare_subscriber(keys.alive_control_all("1"), lambda s: seen.append(str(s.key_expr)), history=True)
     )
-    time.sleep(0.3)
     tokens = [
         sessions[user].liveliness().declare_token(keys.alive_control("1", user))
         for user in ("observer", "operator")
@@ -195,15 +199,23 @@ def test_two_secured_site_routers_relay_only_what_their_clients_may_send(procs: 
         commands = Inbox(driver_a, keys.cmd("1"))
         states = Inbox(twin_b, keys.state("1"))
         twin_b.declare_queryable(keys.twin_pose("1"), lambda q: q.reply(keys.twin_pose("1"), b"pose-from-b"))
-        time.sleep(1.0)
+        commands.reached_router(operator_b)  # from B to A: the routers' link is up too
+        states.reached_router(driver_a)
         observer_b.put(keys.cmd("1"), b"observer-cmd")
         operator_b.put(keys.cmd("1"), b"operator-cmd")
         observer_a.put(keys.state("1"), b"fake-state")
         driver_a.put(keys.state("1"), b"real-state")
         assert commands.wait_for(b"operator-cmd") == [b"operator-cmd"]
         assert states.wait_for(b"real-state") == [b"real-state"]
-        replies = observer_a.get(keys.twin_pose("1"), timeout=2.0, consolidation=zenoh.ConsolidationMode.NONE)
-        assert [r.ok.payload.to_bytes() for r in replies if r.ok is not None] == [b"pose-from-b"]
+
+        def answers() -> list[bytes]:
+            replies = observer_a.get(
+                keys.twin_pose("1"), timeout=2.0, consolidation=zenoh.ConsolidationMode.NONE
+            )
+            return [r.ok.payload.to_bytes() for r in replies if r.ok is not None]
+
+        wait_until(answers, 10.0, what="the queryable on B at router A")
+        assert answers() == [b"pose-from-b"]
     finally:
         for session in opened:
             session.close()

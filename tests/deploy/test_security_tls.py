@@ -74,7 +74,10 @@ class Tokens:
 
     def __init__(self, session: zenoh.Session, key: str):
         self.seen: set[str] = set()
-        self._sub = session.liveliness().declare_subscriber(key, lambda s: self.seen.add(str(s.key_expr)))
+        # With its history: it sees the tokens alive when its subscription reaches the router too.
+        self._sub = session.liveliness().declare_subscriber(
+            key, lambda s: self.seen.add(str(s.key_expr)), history=True
+        )
 
     def wait_for(self, key: str, timeout: float = 5.0) -> set[str]:
         wait_until(lambda: key in self.seen, timeout, what=key)
@@ -205,7 +208,7 @@ def test_a_password_with_another_users_certificate_gets_no_rights(
     )
     inbox = Inbox(sessions["driver"], keys.cmd("1"))
     with zenoh.open(conf) as half_operator:
-        time.sleep(0.5)
+        inbox.reached_router(sessions["operator"])
         half_operator.put(keys.cmd("1"), b"emergency")
         sessions["operator"].put(keys.cmd("1"), b"takeoff")
         assert inbox.wait_for(b"takeoff") == [b"takeoff"]
@@ -214,7 +217,8 @@ def test_a_password_with_another_users_certificate_gets_no_rights(
 def test_each_pilot_commands_only_its_own_drones(sessions: dict[str, zenoh.Session]):
     inbox1 = Inbox(sessions["driver"], keys.cmd("1"))
     inbox4 = Inbox(sessions["driver"], keys.cmd("4"))
-    time.sleep(0.5)
+    inbox1.reached_router(sessions["operator"])
+    inbox4.reached_router(sessions["operator"])
     sessions["alice"].put(keys.cmd("4"), b"alice-4")
     sessions["bob"].put(keys.cmd("1"), b"bob-1")
     sessions["observer"].put(keys.cmd("1"), b"observer-1")
@@ -231,7 +235,7 @@ def test_no_one_poses_as_the_driver_or_as_a_controller_of_a_drone_it_may_not_fly
     states = Inbox(sessions["twin"], keys.state("1"))
     # The watcher declares no token: a session sees its own tokens without the router.
     tokens = Tokens(sessions["operator"], "tello/*/alive/**")
-    time.sleep(0.5)
+    states.reached_router(sessions["driver"])
     sessions["bob"].put(keys.state("1"), b"bob-state")
     sessions["driver"].put(keys.state("1"), b"driver-state")
     assert states.wait_for(b"driver-state") == [b"driver-state"]
@@ -311,7 +315,8 @@ def test_the_generated_configs_work_unchanged_with_tello_cli_and_zenoh_cli(
     bin_dir = Path(sys.executable).parent
     inbox1 = Inbox(sessions["driver"], keys.cmd("1"))
     inbox4 = Inbox(sessions["driver"], keys.cmd("4"))
-    time.sleep(0.5)
+    inbox1.reached_router(sessions["operator"])
+    inbox4.reached_router(sessions["operator"])
     alice = str(secure.clients["alice"])
     for argv in (
         # --no-wait: no driver here, the test's inboxes stand in for it.

@@ -64,7 +64,7 @@ def test_text_commands_fly_the_sim_and_sigterm_lands_first(
     x0 = stack.truth["1"].last().x
     stack.put("forward 50")
     stack.wait_event("1", 10.0, "forward answered", type="answered", cmd="forward 50", reply="ok")
-    assert stack.truth["1"].last().x - x0 == pytest.approx(0.5, abs=0.1)
+    assert stack.probe().truth_now().x - x0 == pytest.approx(0.5, abs=0.1)
     status = stack.status()
     assert status is not None and status.flying and status.link == "up" and status.last_cmd == "forward 50"
     replies = list(zsession.get(keys.driver_status("1") + "?format=msgpack", timeout=3.0))
@@ -87,14 +87,14 @@ def test_dropped_replies_three_tries_then_land_and_link_lost(
     stack.start_driver(config={"timeout_short_s": 0.5})
     stack.take_off()
 
-    stack.fault(SimFaults(drop_replies=1.0))
-    time.sleep(0.3)
+    stack.fault_applied(SimFaults(drop_replies=1.0))
     zsession.put(keys.cmd("1"), b'{"cmd": "battery?", "token": "b1"}')
     stack.wait_event("1", 6.0, "link lost", type="link", state="lost", reason="link_lost")
     sent = [e for e in stack.events["1"].snapshot() if e.token == "b1" and e.type == "sent"]
     assert [e.attempt for e in sent] == [1, 2, 3]
     assert stack.has_event("1", type="failed", token="b1", reason="no answer after 3 tries")
-    assert stack.has_event("1", type="failsafe", action="land", reason="link_lost")
+    # Put in the same tick as the link event, after it: it may still be on its way.
+    stack.wait_event("1", 5.0, "fail-safe landing", type="failsafe", action="land", reason="link_lost")
     stack.wait_landed(timeout=10.0)
     status = stack.status()
     assert status is not None and status.link == "lost" and status.failed >= 1 and status.retried >= 2
@@ -117,8 +117,7 @@ def test_dropped_replies_a_move_flies_once_then_probes_then_land_and_link_lost(
     before = stack.truth["1"].last()
     assert before is not None
 
-    stack.fault(SimFaults(drop_replies=1.0))
-    time.sleep(0.3)
+    stack.fault_applied(SimFaults(drop_replies=1.0))
     t0 = time.time()
     zsession.put(keys.cmd("1"), b'{"cmd": "forward", "args": [50], "token": "f1"}', congestion_control=BLOCK)
     stack.wait_event("1", 8.0, "link lost", type="link", state="lost", reason="link_lost")
@@ -153,8 +152,7 @@ def test_error_answers_and_low_battery_land(procs: Processes, router: str, zsess
     stack.start_driver()
     stack.take_off()
 
-    stack.fault(SimFaults(error_replies=True))
-    time.sleep(0.3)
+    stack.fault_applied(SimFaults(error_replies=True))
     stack.put("forward 50")
     stack.wait_event("1", 5.0, "error answer", type="answered", cmd="forward 50", reply="error")
     stack.wait_event(
@@ -218,8 +216,8 @@ def test_controller_killed_hover_then_land_and_a_return_cancels(
 
     second = controller("b")
     stack.take_off()
+    stack.events["1"].items.clear()  # before the kill, or its hover may come first and be cleared
     second.signal(signal.SIGKILL)
-    stack.events["1"].items.clear()
     stack.wait_event("1", 5.0, "hover", type="failsafe", action="hover", reason="controller lost")
     controller("c")
     stack.wait_event("1", 5.0, "landing cancelled", type="failsafe", action="cancel")

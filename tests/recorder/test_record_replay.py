@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import json
 import signal
+import struct
 import threading
 import time
 from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
 
 import msgpack
 import pytest
 import zenoh
-from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
+from mcap.exceptions import EndOfFile, McapError, RecordLengthLimitExceeded
 from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 
@@ -91,6 +93,26 @@ def recordings(stack: Stack) -> list[Path]:
     return sorted(stack.record_dir.glob("fleet-*.mcap"))
 
 
+def recorded_so_far(stack: Stack) -> dict[str, list[object]]:
+    """read_back of the files the recorder is still writing: what its flushed chunks hold by now."""
+    try:
+        return read_back(recordings(stack))
+    except (McapError, EOFError, struct.error):  # a file just opened, not even its header yet
+        return {}
+
+
+def wait_recording(stack: Stack, key: str, put: Callable[[], None] | None = None) -> None:
+    """Wait until the recorder's files hold a message on `key` (`put` one before each look): its
+    subscription has reached the router. Its file alone does not say so: it opens that before its session."""
+
+    def recorded() -> bool:
+        if put is not None:
+            put()
+        return bool(recorded_so_far(stack).get(key))
+
+    wait_until(recorded, 30.0, interval=0.2, what=f"{key} in the recording")
+
+
 def fly(zsession: zenoh.Session, events: Collector[Event], drone: str) -> None:
     for text in ("takeoff", "forward 50", "ccw 90", "left 30", "land"):
         zsession.put(keys.cmd(drone), text.encode(), congestion_control=BLOCK)
@@ -107,16 +129,27 @@ def test_a_recorded_flight_has_every_message_in_order_and_replays_into_a_fresh_t
     wait_until(lambda: recordings(stack), 20.0, what="the recorder's file")
     poses = Collector(zsession, keys.twin_pose("1"), Pose)
     poses.wait_for(lambda p: not p.stale, 30.0, "a fresh twin pose")
-    time.sleep(0.5)  # the recorder's subscription is declared with its file
+    wait_recording(stack, keys.twin_pose("1"))
     seen = KeyLog(zsession)
     events = Collector(zsession, keys.events("1"), Event)
     fly(zsession, events, "1")
     time.sleep(1.0)
     live = seen.close()
+    compared = (keys.state("1"), keys.cmd("1"), keys.events("1"), keys.twin_pose("1"), keys.sim_truth("1"))
+    # What the test's subscriber got last reaches the recorder a moment later, perhaps: in its file first.
+    wait_until(
+        lambda: (
+            (now := recorded_so_far(stack))
+            and all(live[k][-1] in now.get(k, []) for k in compared if live.get(k))
+        ),
+        20.0,
+        interval=0.5,
+        what="the recorder holding the last message the test saw on each key",
+    )
     assert recorder.stop() == 0
     recorded = read_back(recordings(stack))
 
-    for key in (keys.state("1"), keys.cmd("1"), keys.events("1"), keys.twin_pose("1"), keys.sim_truth("1")):
+    for key in compared:
         assert live[key], key
         for want, got in zip(by_publisher(key, live[key]), by_publisher(key, recorded[key])):
             if not want:
@@ -143,11 +176,16 @@ def test_a_recorded_flight_has_every_message_in_order_and_replays_into_a_fresh_t
         "2",
     )
     assert replay.popen.wait(120) == 0
-    time.sleep(0.5)
     recorded_by_seq = {
         p["seq"]: p for p in recorded[keys.twin_pose("1")] if isinstance(p, dict) and p.get("seq")
     }
-    pairs = [(recorded_by_seq[p.seq], p) for p in replayed.snapshot() if p.seq in recorded_by_seq]
+
+    def paired() -> list[tuple[dict, Pose]]:
+        return [(recorded_by_seq[p.seq], p) for p in replayed.snapshot() if p.seq in recorded_by_seq]
+
+    # The fresh twin's poses of the last replayed frames come a moment after the replay has ended.
+    wait_until(lambda: len(paired()) >= len(recorded_by_seq) - 1, 10.0, what="the replayed twin's poses")
+    pairs = paired()
     assert len(pairs) >= len(recorded_by_seq) - 1 and len(pairs) > 50
     flown = [(r, p) for r, p in pairs if r["z"] > 0.3]
     assert flown, "the replay covers the flight"
@@ -162,7 +200,10 @@ def test_a_recorder_killed_with_sigkill_leaves_a_file_readable_up_to_its_last_ch
     stack = Stack.start(procs, router, ("recorder",), config=RECORDER, tmp=tmp_path)
     recorder = stack.running["recorder"]
     wait_until(lambda: recordings(stack), 20.0, what="the recorder's file")
-    time.sleep(0.5)
+    probe = msgpack.packb({"id": "8", "seq": 0, "recv_time": time.time()})
+    wait_recording(
+        stack, keys.state("8"), lambda: zsession.put(keys.state("8"), probe, congestion_control=BLOCK)
+    )
     key = keys.state("9")
     sent_at: list[float] = []
     deadline = time.monotonic() + 3.0
@@ -174,7 +215,13 @@ def test_a_recorder_killed_with_sigkill_leaves_a_file_readable_up_to_its_last_ch
         )
         sent_at.append(time.monotonic())
         time.sleep(0.01)
-    time.sleep(1.0)  # more than flush_s: everything sent is in finished chunks
+    # Everything sent is in finished chunks once the last one is.
+    wait_until(
+        lambda: [m["seq"] for m in recorded_so_far(stack).get(key, [])][-1:] == [len(sent_at) - 1],
+        20.0,
+        interval=0.2,
+        what="the last message in a finished chunk",
+    )
     recorder.signal(signal.SIGKILL)
     recorder.popen.wait(10)
     got = [m["seq"] for m in read_back(recordings(stack))[key]]
@@ -191,14 +238,20 @@ def test_a_recorded_camera_stream_reads_back_as_the_same_access_units_and_replay
     stack.start_driver()
     recorder = stack.service("recorder")
     wait_until(lambda: recordings(stack), 20.0, what="the recorder's file")
-    time.sleep(0.5)  # the recorder's subscription is declared with its file
+    wait_recording(stack, keys.state("1"))
     live = Collector(zsession, keys.video("1"), VideoFrame)
     stack.put("streamon")
     stack.wait_event("1", 5.0, "streamon answered", type="answered", cmd="streamon", reply="ok")
     wait_until(lambda: len(live.snapshot()) >= 45, 15.0, what="45 access units")
     stack.put("streamoff")
     stack.wait_event("1", 5.0, "streamoff answered", type="answered", cmd="streamoff", reply="ok")
-    time.sleep(0.5)  # the last units on their way
+    # The last units on their way when the answer came: the driver has put its last one once it has had
+    # none for a while.
+    wait_until(
+        lambda: (s := stack.status("1")) and s.video and s.video.age is not None and s.video.age > 0.5,
+        10.0,
+        what="the driver's video of drone 1 stopped",
+    )
     assert recorder.stop() == 0
 
     published = live.snapshot()

@@ -94,13 +94,18 @@ def test_a_thousand_commands_in_one_second_are_paced_bounded_and_accounted_for(p
         times = drone.times()[first:]  # kernel receive stamps: the wire, not the test's scheduling
         gaps = [b - a for a, b in zip(times, times[1:])]
         assert len(times) > 20 and min(gaps) >= PACING_S - 0.01, sorted(gaps)[:5]
-        answered = {
-            int(e.token)
-            for e in watch.events.snapshot()  # type: ignore[arg-type]
-            if e.type == "answered" and e.source == "flood" and e.token is not None
-        }
+
+        def answered() -> set[int]:
+            return {
+                int(e.token)
+                for e in watch.events.snapshot()  # type: ignore[arg-type]
+                if e.type == "answered" and e.source == "flood" and e.token is not None
+            }
+
         accepted_reads = {i for i, e in seen.items() if e.type == "accepted" and i % 4 != 3}
-        assert answered == accepted_reads  # every read the driver took was sent and answered
+        # The queue shows empty while its last read is still in flight: that read's answer comes after.
+        wait_until(lambda: answered() >= accepted_reads, 5.0, interval=0.1, what="the last read answered")
+        assert answered() == accepted_reads  # every read the driver took was sent and answered
 
         rss_after = rss_mb(driver.popen.pid)
         assert rss_after - rss_before < 20.0, (rss_before, rss_after)

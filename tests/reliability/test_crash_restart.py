@@ -47,7 +47,13 @@ def test_killed_twin_and_driver_while_flying_lose_nothing_and_the_drone_lands_by
     t0 = time.time()
     watch.put("forward 100")
     watch.answered("forward 100", t0, 10.0)
-    time.sleep(0.5)
+    # The twin settles on the state frames after the answer, ten a second: hovering, as its last row must be.
+    wait_until(
+        lambda: (p := watch.pose()) is not None and p.flight_state is FlightState.HOVERING,
+        5.0,
+        interval=0.1,
+        what="the twin seeing the drone hover",
+    )
 
     # The twin dies mid-flight: its files hold every frame up to the kill and load as they are.
     twin.signal(signal.SIGKILL)

@@ -82,8 +82,7 @@ def test_lossy_replies_retry_reads_never_moves_a_stopped_state_stream_recovers_a
     watch.take_off()
 
     # 30 % of the replies dropped, on the sim's seeded dice: the same replies are lost on every run.
-    watch.fault(SimFaults(drop_replies=DROP))
-    time.sleep(0.5)
+    stack.fault_applied(SimFaults(drop_replies=DROP), probe=watch)  # before the first reply it may drop
     start = time.time()
     first = watch.last_truth()
     for text in COMMANDS:

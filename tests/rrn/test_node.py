@@ -30,6 +30,8 @@ class FakeStack:
     def __init__(self, session: zenoh.Session):
         self.session = session
         self.pose = pose(0, 0, 0, state=FlightState.STANDBY)
+        self.last_put: Pose | None = None
+        self.puts_of_last = 0  # how many times in a row `last_put` was put
         self.commands: list[Command] = []
         self.answer = True
         self._lock = threading.Lock()
@@ -70,7 +72,16 @@ class FakeStack:
 
     def _poses(self) -> None:
         while not self._stop.wait(0.1):
-            put_msg(self.session, keys.twin_pose("1"), self.pose.model_copy(update={"t": time.time()}))
+            current = self.pose
+            put_msg(self.session, keys.twin_pose("1"), current.model_copy(update={"t": time.time()}))
+            self.puts_of_last = self.puts_of_last + 1 if current is self.last_put else 1
+            self.last_put = current
+
+    def move_to(self, where: Pose) -> None:
+        """Stand at `where` from now on, and return once poses there have been put for 0.2 s: rrn has
+        taken one in before what the test puts next (it comes on another subscriber's thread)."""
+        self.pose = where
+        wait_until(lambda: self.last_put is where and self.puts_of_last >= 3, 5, what="the new pose put")
 
     def sent_by_rrn(self) -> list[str]:
         with self._lock:
@@ -117,8 +128,7 @@ def record_route(session: zenoh.Session, stack: FakeStack, status: Collector) ->
         session.put(keys.cmd("1"), text)
         wait_until(lambda: stack.commands and stack.commands[-1].sdk_text() == text, 3, what=text)
         time.sleep(0.3)
-        stack.pose = after
-        time.sleep(0.3)
+        stack.move_to(after)
     session.put(keys.rrn_control("1"), "stop")
     status.wait_for(lambda s: s.state == "idle" and s.steps == 3, 5, "route recorded")
 
@@ -134,7 +144,7 @@ def test_a_recorded_route_is_listed_and_repeated_with_the_controller_token(
     routes = json.loads(replies[0].ok.payload.to_bytes())
     assert len(routes) == 1 and routes[0]["commands"] == 3 and routes[0]["start"]["state"] == "ground"
 
-    stack.pose = pose(0, 0, 0, state=FlightState.STANDBY)
+    stack.move_to(pose(0, 0, 0, state=FlightState.STANDBY))
     controllers: list[str] = []
     zsession.liveliness().declare_subscriber(
         keys.alive_control_all("1"), lambda s: controllers.append(f"{s.kind} {s.key_expr}")
@@ -157,8 +167,7 @@ def test_a_repeat_far_from_the_start_is_refused_with_a_reason_and_an_event(
     events = Collector(zsession, keys.events("1"), Event)
     start_rrn(procs, router, zsession, tmp_path)
     record_route(zsession, stack, status)
-    stack.pose = pose(2.0, 0, 0, state=FlightState.STANDBY)
-    time.sleep(0.3)
+    stack.move_to(pose(2.0, 0, 0, state=FlightState.STANDBY))
     zsession.put(keys.rrn_control("1"), "repeat last")
     refused = status.wait_for(
         lambda s: s.state == "refused" and "repeat" in (s.reason or ""), 5, "repeat refused"
@@ -178,9 +187,8 @@ def test_a_pilot_command_during_a_repeat_aborts_it(
     status = Collector(zsession, keys.rrn_status("1"), RrnStatus)
     start_rrn(procs, router, zsession, tmp_path)
     record_route(zsession, stack, status)
-    stack.pose = pose(0, 0, 0, state=FlightState.STANDBY)
     stack.answer = False  # the takeoff never finishes, so the repeat is surely running
-    time.sleep(0.3)
+    stack.move_to(pose(0, 0, 0, state=FlightState.STANDBY))
     zsession.put(keys.rrn_control("1"), "repeat last closed")
     status.wait_for(lambda s: s.state == "repeating", 5, "repeating")
     put_msg(zsession, keys.cmd("1"), Command(cmd="land", source="teleop"))
@@ -199,8 +207,7 @@ def test_a_corrupted_route_is_refused_with_its_line_and_nothing_is_flown(
     lines = path.read_text().splitlines()
     lines[3] = lines[3].replace("forward 50", "forward 5000")
     path.write_text("\n".join(lines) + "\n")
-    stack.pose = pose(0, 0, 0, state=FlightState.STANDBY)
-    time.sleep(0.3)
+    stack.move_to(pose(0, 0, 0, state=FlightState.STANDBY))
     zsession.put(keys.rrn_control("1"), f"repeat {path.stem} open")
     refused = status.wait_for(
         lambda s: s.state == "refused" and "repeat" in (s.reason or ""), 5, "repeat refused"

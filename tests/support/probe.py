@@ -57,6 +57,12 @@ class Probe:
             found |= alive_keys(self.session, selector, timeout=1.0)
         return found
 
+    def truth_now(self, timeout: float = 5.0) -> SimTruth:
+        """The drone's truth as it is now: the first the sim takes from this moment on. The last one
+        received may be older (truth comes over Zenoh at the sim's state rate), from before an answer."""
+        now = time.time()
+        return self.truth.wait_for(lambda t: t.t >= now, timeout, what=f"drone {self.id}'s truth now")
+
     def last_truth(self) -> SimTruth:
         last = self.truth.last()
         assert last is not None, "no sim truth yet"

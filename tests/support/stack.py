@@ -197,6 +197,24 @@ class Stack:
     def fault(self, faults: SimFaults, drone: str = "1") -> None:
         self.probe(drone).fault(faults)
 
+    def fault_applied(
+        self, faults: SimFaults, drone: str = "1", timeout: float = 10.0, probe: Probe | None = None
+    ) -> None:
+        """Put `faults` (through `probe`, the stack's own by default) and wait until the sim's log says
+        it applied them. A fault has no answer, and it and a command travel to two processes (the sim;
+        the driver, then the sim), which nothing orders: a test whose command must meet the fault
+        waits for this first."""
+        sim = self.running["sim"]
+        line = f"drone {drone}: faults now"
+        before = sim.log().count(line)
+        (probe or self.probe(drone)).fault(faults)
+        wait_until(
+            lambda: sim.log().count(line) > before,
+            timeout,
+            interval=0.05,
+            what=f"the sim applying drone {drone}'s faults",
+        )
+
     def status(self, drone: str = "1") -> DriverStatus | None:
         return self.probe(drone).status()
 

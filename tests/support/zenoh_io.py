@@ -70,6 +70,7 @@ class Inbox:
     """Subscribes to a key and keeps every payload as it came, undecoded."""
 
     def __init__(self, session: zenoh.Session, key: str):
+        self.key = key
         self.payloads: list[bytes] = []
         self._lock = threading.Lock()
         self._sub = session.declare_subscriber(key, self._on)
@@ -77,6 +78,26 @@ class Inbox:
     def _on(self, sample: zenoh.Sample) -> None:
         with self._lock:
             self.payloads.append(sample.payload.to_bytes())
+
+    def _has(self, payload: bytes) -> bool:
+        with self._lock:
+            return payload in self.payloads
+
+    def reached_router(self, sender: zenoh.Session, timeout: float = 10.0) -> None:
+        """Put probes on the key from `sender` (another session, one allowed to put there) until one
+        arrives: the subscription has reached the router, and a put from anywhere now comes here. Then a
+        last probe, which comes after every earlier one (one session's puts on one key keep their
+        order), and the probes are forgotten."""
+
+        def probed() -> bool:
+            sender.put(self.key, b"probe", congestion_control=BLOCK)
+            return self._has(b"probe")
+
+        wait_until(probed, timeout, interval=0.1, what=f"the subscription to {self.key} at the router")
+        sender.put(self.key, b"probe-last", congestion_control=BLOCK)
+        wait_until(lambda: self._has(b"probe-last"), timeout, what=f"the last probe on {self.key}")
+        with self._lock:
+            self.payloads.clear()
 
     def wait_for(self, *payloads: bytes, timeout: float = 5.0) -> list[bytes]:
         """Every payload received, once all of `payloads` have arrived (in any order: puts of

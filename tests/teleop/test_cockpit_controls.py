@@ -171,7 +171,11 @@ def test_rejected_reason_and_failsafe_alarm_are_shown(router: str, zsession: zen
         await until(
             pilot, lambda: "out of range 20..500" in text_of(cockpit.app, "#commands"), 5.0, "rejected reason"
         )
-        assert "failsafe land battery" in text_of(cockpit.app, "#commands")
+        # The second event comes on the subscriber's thread after the first: the panel may show it a
+        # refresh later.
+        await until(
+            pilot, lambda: "failsafe land battery" in text_of(cockpit.app, "#commands"), 5.0, "failsafe alarm"
+        )
 
     run_cockpit(cockpit, body)
 

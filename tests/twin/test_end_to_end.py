@@ -39,21 +39,31 @@ def test_takeoff_pose_query_and_stale_on_a_stopped_state_stream(procs, router, z
     events = Collector(zsession, keys.events("1"), Event)
     zsession.put(keys.cmd("1"), b"takeoff")
     events.wait_for(lambda e: e.type == "answered" and e.cmd == "takeoff", 20.0, "takeoff answered")
-    time.sleep(0.5)
 
-    [reply] = list(zsession.get(keys.twin_pose("1"), timeout=3.0))
+    def hovering() -> tuple[zenoh.Reply, Pose] | None:
+        # The twin follows the driver's state frames, ten a second: those after the answer settle it.
+        [reply] = list(zsession.get(keys.twin_pose("1"), timeout=3.0))
+        pose = Pose.model_validate(json.loads(reply.ok.payload.to_bytes()))
+        settled = pose.z == pytest.approx(0.8, abs=0.05) and pose.flight_state is FlightState.HOVERING
+        return (reply, pose) if settled and not pose.stale else None
+
+    reply, _ = wait_until(hovering, 5.0, interval=0.1, what="the twin hovering after the takeoff")
     assert str(reply.ok.key_expr) == "tello/1/twin/pose"
-    pose = Pose.model_validate(json.loads(reply.ok.payload.to_bytes()))
-    assert pose.z == pytest.approx(0.8, abs=0.05)
-    assert pose.flight_state is FlightState.HOVERING and not pose.stale
 
     zsession.put(keys.cmd("1"), b"forward 50")
     events.wait_for(lambda e: e.type == "answered" and e.cmd == "forward 50", 20.0, "forward answered")
-    time.sleep(0.3)
-    [pose] = get_one(zsession, keys.twin_pose("1"), Pose)
-    last = truth.last()
-    assert last is not None
-    assert pose.x == pytest.approx(0.5, abs=0.08)
+    [pose] = wait_until(
+        lambda: (
+            (p := get_one(zsession, keys.twin_pose("1"), Pose))
+            and p[0].x == pytest.approx(0.5, abs=0.08)
+            and p
+        ),
+        5.0,
+        interval=0.1,
+        what="the twin 0.5 m forward",
+    )
+    now = time.time()  # the sim's truth as it is now: the last one received may be from before the answer
+    last = truth.wait_for(lambda t: t.t >= now, 5.0, "the sim's truth now")
     assert abs(pose.x - last.x) < 0.05 and abs(pose.y - last.y) < 0.05
 
     poses = Collector(zsession, keys.twin_pose("1"), Pose)

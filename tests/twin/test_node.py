@@ -66,7 +66,16 @@ def test_wildcard_queries_get_one_reply_per_drone_on_its_own_key(procs, router, 
         publish(zsession, i, 2, period=0.01)
     replies = list(zsession.get("tello/*/twin/pose", timeout=3.0))
     assert sorted(str(r.ok.key_expr) for r in replies) == [f"tello/{i}/twin/pose" for i in ("1", "2", "3")]
-    states = get_one(zsession, "tello/*/twin/state", TwinState)
+    # The frames just put are taken in on the twin's intake thread, the queries on another: wait for them.
+    states = wait_until(
+        lambda: (
+            (got := get_one(zsession, "tello/*/twin/state", TwinState))
+            and all(s.last_frame is not None for s in got)
+            and got
+        ),
+        5.0,
+        what="every drone's frames taken in",
+    )
     assert sorted(s.id for s in states) == ["1", "2", "3"]
     assert all(s.last_frame is not None and s.templ == 60 and s.temph == 62 for s in states)
     assert len(get_one(zsession, "tello/2/twin/pose", Pose)) == 1
@@ -92,7 +101,8 @@ def test_no_frames_for_longer_than_the_threshold_is_stale_and_frames_bring_it_ba
     assert answer.stale
     publish(zsession, "1", 3, start=10)
     events.wait_for(lambda e: e.type == "fresh", 3.0, "fresh event")
-    assert not poses.last().stale
+    # The fresh pose is put before the event, but the test's two subscribers run on threads of their own.
+    wait_until(lambda: not poses.last().stale, 2.0, what="a fresh pose")
     assert [e.type for e in events.snapshot()] == ["stale", "fresh"]
 
 
