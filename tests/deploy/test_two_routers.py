@@ -126,12 +126,13 @@ def fly_across(topo: Topology) -> None:
     router_b.popen.wait(5)
     topo.router_b()
     wait_until(lambda: pose_from_a(topo), 30.0, interval=0.5, what="pose from B after router B restarted")
+
+    def turned() -> bool:
+        return (t := truth(topo)) is not None and t.yaw < -60
+
+    # Sent again only while the drone has not turned: a second cw 90 would carry it past -60 degrees.
     wait_until(
-        lambda: (
-            topo.cli(topo.b, "send", "1", "cw", "90") is not None
-            and (t := truth(topo)) is not None
-            and t.yaw < -60
-        ),
+        lambda: turned() or (topo.cli(topo.b, "send", "1", "cw", "90") is not None and turned()),
         40.0,
         interval=1.5,
         what="cw 90 put on B turning the drone on A after the restart",
