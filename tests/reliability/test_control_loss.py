@@ -16,7 +16,7 @@ import pytest
 import zenoh
 
 from common import keys
-from common.models import Command, FlightState
+from common.models import Command, Event, FlightState
 from common.session import CONTROLLER_LEASE_MS
 from services.rrn.route import Pose4, RouteWriter
 from tests.support import Probe, Stack, client_config, free_tcp_port, start_router, wait_until
@@ -31,6 +31,10 @@ SERVICES = ("sim", "driver", "twin", "rrn")  # the stack these tests start
 def controllers(watch: Probe) -> tuple[str, ...]:
     status = watch.status()
     return status.controllers if status is not None else ()
+
+
+def landings(watch: Probe, after: float) -> list[Event]:
+    return [e for e in watch.events_of("failsafe", after) if e.action == "land"]
 
 
 def moving_forward(watch: Probe, after: float) -> bool:
@@ -84,6 +88,8 @@ def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_
         wait_until(
             lambda: time.time() > hover.t + GRACE_S + 1.0, GRACE_S + 2.0, interval=0.1, what="grace over"
         )
+        # `flying` stays true while a landing descends: the driver's events say whether one began.
+        assert not landings(watch, frozen), "a landing began although the pilot came back"
         assert all(s.flying for s in watch.truth.snapshot() if s.t > frozen), (
             "landed although the pilot came back"
         )
@@ -126,6 +132,7 @@ def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_
         wait_until(
             lambda: time.time() > killed + GRACE_S + 1.5, GRACE_S + 3.0, interval=0.1, what="grace over"
         )
+        assert not landings(watch, killed), "a landing began although the router came back"
         assert all(s.flying for s in watch.truth.snapshot() if s.t > killed), (
             "landed although the router came back"
         )
@@ -142,6 +149,7 @@ def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_
         assert landing.t - frozen > GRACE_S  # not before the grace period
         assert landing.t - frozen < LEASE_S + GRACE_S + 2.0
         watch.landed_after(landing.t, LANDING_S + 3.0)
+        wait_until(lambda: landings(watch, frozen), 2.0, what="the fail-safe landing's event")
         pilot.signal(signal.SIGCONT)
         assert not stack.exited(), stack.exited()
         watch.close()
