@@ -255,8 +255,8 @@ def test_idle_driver_keeps_the_sim_up_idle_limit_lands_and_a_killed_driver_leave
     assert stack.flying("1") and stack.flying("2"), "the drone's 15 s watchdog landed an idle drone"
     assert not stack.has_event("1", type="failsafe") and not stack.has_event("2", type="failsafe")
 
-    main.signal(signal.SIGKILL)
     killed = time.monotonic()
+    main.signal(signal.SIGKILL)
     time.sleep(12.0)
     assert stack.flying("1") and stack.flying("2")
     stack.wait_landed("1", timeout=10.0)

@@ -65,8 +65,8 @@ def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_
         # 1. The pilot freezes during a long move: hover within the lease, no landing yet.
         watch.put("forward 500")
         wait_until(lambda: moving_forward(watch, time.time() - 0.2), 5.0, what="flying forward 500")
+        frozen = time.time()  # before the signal: a descheduled test would stamp it late
         pilot.signal(signal.SIGSTOP)
-        frozen = time.time()
         hover = watch.hover_after(frozen, LEASE_S + 3.0)
         assert hover.t - frozen < LEASE_S + 1.5  # lease, then the stop and the deceleration from 1 m/s
         print(f"frozen pilot: hover {hover.t - frozen:.2f} s after SIGSTOP")
@@ -98,8 +98,8 @@ def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_
         watch.put("forward 500")
         wait_until(lambda: moving_forward(watch, time.time() - 0.2), 5.0, what="flying forward 500 again")
         before = watch.last_truth()
-        router.signal(signal.SIGKILL)
         killed = time.time()
+        router.signal(signal.SIGKILL)
         time.sleep(1.0)
         start_router(procs, port)
         back = time.time()
@@ -139,8 +139,8 @@ def test_a_frozen_pilot_and_a_router_restart_hover_the_drone_and_only_a_lasting_
         assert not stack.exited(), stack.exited()
 
         # 4. The pilot freezes for good: hover, then land once the grace period has run out.
+        frozen = time.time()  # before the signal: a descheduled test would stamp it late
         pilot.signal(signal.SIGSTOP)
-        frozen = time.time()
         landing = watch.truth.wait_for(
             lambda s: s.t > frozen and s.flight_state is FlightState.LANDING,
             LEASE_S + GRACE_S + 5.0,
@@ -181,8 +181,8 @@ def test_rrn_killed_during_a_repeat_hovers_the_drone_then_lands_it(procs, router
     )
     assert "rrn" in controllers(watch)
     before = watch.last_truth()
+    killed = time.time()  # before the kill: stamped after, a descheduled test may put it after the hover
     rrn.signal(signal.SIGKILL)
-    killed = time.time()
     # A killed process's token goes within milliseconds: the drone brakes at once (sim truth, 10 Hz).
     braking = watch.truth.wait_for(lambda s: s.t > killed and s.vx < before.vx - 0.3, 2.0, "braking")
     assert braking.t - killed < 0.5

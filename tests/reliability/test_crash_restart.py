@@ -56,12 +56,13 @@ def test_killed_twin_and_driver_while_flying_lose_nothing_and_the_drone_lands_by
     )
 
     # The twin dies mid-flight: its files hold every frame up to the kill and load as they are.
+    before_kill = time.time()  # the kill lies between the two stamps, however the test is scheduled
     twin.signal(signal.SIGKILL)
     killed = time.time()
     twin.popen.wait(5)
     rows = load_trajectory(recording)
     assert len(rows) > 20
-    assert killed - 0.5 < rows[-1].t <= killed
+    assert before_kill - 0.5 < rows[-1].t <= killed
     assert rows[-1].x == pytest.approx(watch.last_truth().x, abs=0.1)
     assert rows[-1].flight_state is FlightState.HOVERING
     logged = load_command_log(Path(str(recording).replace("-trajectory.csv", "-commands.csv")))
@@ -82,8 +83,8 @@ def test_killed_twin_and_driver_while_flying_lose_nothing_and_the_drone_lands_by
 
     # The driver dies: nothing commands the drone any more, and its own watchdog lands it.
     driver = stack.running["driver"]
-    driver.signal(signal.SIGKILL)
     killed = time.time()
+    driver.signal(signal.SIGKILL)
     landing = watch.truth.wait_for(
         lambda s: s.t > killed and s.flight_state is FlightState.LANDING,
         WATCHDOG_S + 4.0,

@@ -99,8 +99,8 @@ def test_killing_the_station_while_flying_hovers_then_lands_the_drone(
         tp.type("w")
         time.sleep(0.05)
     wait_until(lambda: truth.last().vx > 0.2, 5.0, what="moving forward")
-    tp.popen.send_signal(signal.SIGKILL)
     killed_at = time.time()
+    tp.popen.send_signal(signal.SIGKILL)
     hover = truth.wait_for(
         lambda t: t.t > killed_at and t.flying and abs(t.vx) < 0.05 and abs(t.vy) < 0.05, 5.0, "hover"
     )
