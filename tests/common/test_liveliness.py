@@ -46,3 +46,18 @@ def test_a_token_undeclared_is_not_alive(router: str, zsession: zenoh.Session) -
         # answer may bring the token back.
         wait_until(lambda: alive_keys(zsession, "gone/**", timeout=1.0) == set(), 10.0, what="token 1 gone")
         assert [alive_keys(zsession, "gone/**", timeout=1.0) for _ in range(20)] == [set()] * 20
+
+
+@pytest.mark.timeout(120)
+def test_a_token_undeclared_never_stays_alive_for_a_session_that_keeps_asking(
+    router: str, zsession: zenoh.Session
+) -> None:
+    # The asking session's history can replay a token gone between two of its calls (common/liveliness.py):
+    # with the history taken as true, this test failed 3 runs of 3 under load.
+    with zenoh.open(client_config(router)) as driver:
+        for n in range(300):
+            key = f"ghost/{n}/alive/driver"
+            token = driver.liveliness().declare_token(key)
+            wait_until(lambda: is_alive(zsession, key, timeout=1.0), 10.0, what=f"token {n}")
+            token.undeclare()
+            wait_until(lambda: not is_alive(zsession, key, timeout=1.0), 5.0, what=f"token {n} gone")
