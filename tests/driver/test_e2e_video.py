@@ -143,13 +143,7 @@ def test_streamoff_stops_the_stream(stack: Stack) -> None:
         wait_until(lambda: viewer.samples, 10.0, what="drone 1's video")
         stack.put("streamoff", "1")
         stack.wait_event("1", 5.0, "streamoff answered", type="answered", cmd="streamoff", reply="ok")
-        # Frames already on their way when the answer came: the driver has put its last one once it
-        # has had none for a while.
-        wait_until(
-            lambda: (s := stack.status("1")) and s.video and s.video.age is not None and s.video.age > 0.5,
-            10.0,
-            what="the driver's video of drone 1 stopped",
-        )
+        stack.wait_video_stopped("1")  # frames still on their way when the answer came
         n = len(viewer.samples)
         time.sleep(1.0)
         assert len(viewer.samples) == n

@@ -245,13 +245,7 @@ def test_a_recorded_camera_stream_reads_back_as_the_same_access_units_and_replay
     wait_until(lambda: len(live.snapshot()) >= 45, 15.0, what="45 access units")
     stack.put("streamoff")
     stack.wait_event("1", 5.0, "streamoff answered", type="answered", cmd="streamoff", reply="ok")
-    # The last units on their way when the answer came: the driver has put its last one once it has had
-    # none for a while.
-    wait_until(
-        lambda: (s := stack.status("1")) and s.video and s.video.age is not None and s.video.age > 0.5,
-        10.0,
-        what="the driver's video of drone 1 stopped",
-    )
+    stack.wait_video_stopped("1")  # frames still on their way when the answer came
     assert recorder.stop() == 0
 
     published = live.snapshot()

@@ -233,6 +233,17 @@ class Stack:
     def wait_landed(self, drone: str = "1", timeout: float = 10.0) -> None:
         self.probe(drone).wait_landed(timeout)
 
+    def wait_video_stopped(self, drone: str = "1", quiet_s: float = 0.5, timeout: float = 10.0) -> None:
+        """Wait until the driver has had no video of `drone` for `quiet_s`: after a streamoff's answer,
+        it has then put the last frame that was on its way."""
+
+        def quiet() -> bool:
+            status = self.status(drone)
+            age = status.video.age if status is not None and status.video is not None else None
+            return age is not None and age > quiet_s
+
+        wait_until(quiet, timeout, what=f"the driver's video of drone {drone} stopped")
+
     def close(self) -> None:
         for probe in self.probes.values():
             probe.close()
