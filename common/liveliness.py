@@ -61,7 +61,7 @@ class _Watch:
         self.changed = threading.Condition()
         self.last_change = time.monotonic()
         self.settled = False
-        # Held for as long as the watch: dropped, the subscriber would be undeclared.
+        # Never undeclared here: it lives as long as its session, whose close undeclares it.
         self._subscriber = session.liveliness().declare_subscriber(key, self._on_token, history=True)
 
     def _on_token(self, sample: zenoh.Sample) -> None:
