@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import threading
 import time
 from collections.abc import Iterator
 
@@ -14,39 +13,8 @@ from common import codec, keys
 from common.client import decode_payload, parse_rrn, run
 from common.liveliness import is_alive
 from common.models import Command, FlightState, SimFaults
-from common.session import put_bytes, put_msg
-from tests.support import Processes, client_config, messages, wait_until
-
-
-class Inbox:
-    """Raw samples received on a key."""
-
-    def __init__(self, session: zenoh.Session, key: str):
-        self.key = key
-        self.samples: list[tuple[str, bytes, str]] = []
-        self._lock = threading.Lock()
-        self._sub = session.declare_subscriber(key, self._on)
-
-    def _on(self, sample: zenoh.Sample) -> None:
-        with self._lock:
-            self.samples.append((str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding)))
-
-    def wait(self, timeout: float = 5.0) -> list[tuple[str, bytes, str]]:
-        wait_until(lambda: self.samples, timeout, what="a sample")
-        with self._lock:
-            return list(self.samples)
-
-    def has(self, payload: bytes) -> bool:
-        with self._lock:
-            return any(p == payload for _, p, _ in self.samples)
-
-    def marked(self, elsewhere: zenoh.Session, marker: bytes = b"marker") -> list[tuple[str, bytes, str]]:
-        """Put `marker` from `elsewhere` and wait for it: what a put made earlier from anywhere would have
-        brought has come by then (the router forwards in the order it received). Every sample but it."""
-        put_bytes(elsewhere, self.key, marker)
-        wait_until(lambda: self.has(marker), 10.0, what=f"the marker on {self.key}")
-        with self._lock:
-            return [s for s in self.samples if s[1] != marker]
+from common.session import put_msg
+from tests.support import Inbox, Processes, client_config, messages, wait_until
 
 
 @pytest.fixture
@@ -54,22 +22,6 @@ def elsewhere(router: str) -> Iterator[zenoh.Session]:
     """A second session of the test's own: what it sees has gone through the router."""
     with zenoh.open(client_config(router)) as session:
         yield session
-
-
-def subscribed(elsewhere: zenoh.Session, *inboxes: Inbox) -> None:
-    """Put on each inbox's key from `elsewhere` until a probe arrives: its subscription has reached the
-    router. Then a last probe, which comes after any earlier one still under way (one session's puts on
-    one key keep their order), and the probes are forgotten."""
-    for inbox in inboxes:
-        wait_until(
-            lambda inbox=inbox: put_bytes(elsewhere, inbox.key, b"probe") or inbox.has(b"probe"),
-            10.0,
-            interval=0.1,
-            what=f"the subscription to {inbox.key} at the router",
-        )
-        inbox.marked(elsewhere, b"probe-last")
-        with inbox._lock:
-            inbox.samples.clear()
 
 
 def cli(router: str, *argv: str) -> int:
@@ -83,7 +35,7 @@ def test_send_puts_a_msgpack_command_with_source_cli(
     router: str, zsession: zenoh.Session, elsewhere: zenoh.Session
 ):
     inbox = Inbox(zsession, keys.cmd("1"))
-    subscribed(elsewhere, inbox)
+    inbox.reached_router(elsewhere)
     assert cli(router, "send", "1", "forward", "50", "--no-wait") == 0
     key, payload, encoding = inbox.wait()[0]
     assert key == "tello/1/cmd"
@@ -96,7 +48,7 @@ def test_send_out_of_range_fails_in_one_line_and_sends_nothing(
     router: str, zsession: zenoh.Session, elsewhere: zenoh.Session, capsys
 ):
     inbox = Inbox(zsession, keys.cmd("1"))
-    subscribed(elsewhere, inbox)
+    inbox.reached_router(elsewhere)
     assert cli(router, "send", "1", "forward", "5000") == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and "5000" in err and "\n" not in err
@@ -136,7 +88,7 @@ def test_fault_is_validated_and_sent_as_a_json_map(
     router: str, zsession: zenoh.Session, elsewhere: zenoh.Session, capsys
 ):
     inbox = Inbox(zsession, keys.sim_faults("3"))
-    subscribed(elsewhere, inbox)
+    inbox.reached_router(elsewhere)
     assert cli(router, "fault", "3", '{"bogus": 1}') == 2
     assert "bogus" in capsys.readouterr().err
     assert cli(router, "fault", "3", '{"drop_replies": true}') == 0
@@ -150,7 +102,8 @@ def test_rrn_and_record_put_their_text_on_the_control_keys(
 ):
     rrn = Inbox(zsession, keys.rrn_control("1"))
     record = Inbox(zsession, keys.twin_record("1"))
-    subscribed(elsewhere, rrn, record)
+    rrn.reached_router(elsewhere)
+    record.reached_router(elsewhere)
     assert cli(router, "rrn", "1", "repeat", "last", "closed") == 0
     assert cli(router, "record", "1", "start") == 0
     assert rrn.wait()[0][1] == b"repeat last closed"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable, Sequence
-from typing import Generic, TypeVar
+from typing import Generic, NamedTuple, TypeVar
 
 import zenoh
 from pydantic import BaseModel
@@ -66,22 +66,50 @@ class Collector(Generic[M]):
         self._sub.undeclare()
 
 
+class RawSample(NamedTuple):
+    key: str
+    payload: bytes
+    encoding: str
+
+
 class Inbox:
-    """Subscribes to a key and keeps every payload as it came, undecoded."""
+    """Subscribes to a key and keeps every sample as it came, undecoded."""
 
     def __init__(self, session: zenoh.Session, key: str):
         self.key = key
-        self.payloads: list[bytes] = []
+        self.samples: list[RawSample] = []
         self._lock = threading.Lock()
         self._sub = session.declare_subscriber(key, self._on)
 
     def _on(self, sample: zenoh.Sample) -> None:
         with self._lock:
-            self.payloads.append(sample.payload.to_bytes())
+            self.samples.append(
+                RawSample(str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding))
+            )
+
+    @property
+    def payloads(self) -> list[bytes]:
+        with self._lock:
+            return [s.payload for s in self.samples]
 
     def _has(self, payload: bytes) -> bool:
+        return payload in self.payloads
+
+    def wait(self, timeout: float = 5.0) -> list[RawSample]:
+        """Every sample received, once there is one."""
+        wait_until(lambda: self.samples, timeout, what=f"a sample on {self.key}")
         with self._lock:
-            return payload in self.payloads
+            return list(self.samples)
+
+    def marked(
+        self, sender: zenoh.Session, marker: bytes = b"marker", timeout: float = 10.0
+    ) -> list[RawSample]:
+        """Put `marker` from `sender` and wait for it: what a put made earlier from anywhere would have
+        brought has come by then (the router forwards in the order it received). Every sample but it."""
+        sender.put(self.key, marker, congestion_control=BLOCK)
+        wait_until(lambda: self._has(marker), timeout, what=f"the marker on {self.key}")
+        with self._lock:
+            return [s for s in self.samples if s.payload != marker]
 
     def reached_router(self, sender: zenoh.Session, timeout: float = 10.0) -> None:
         """Put probes on the key from `sender` (another session, one allowed to put there) until one
@@ -94,18 +122,16 @@ class Inbox:
             return self._has(b"probe")
 
         wait_until(probed, timeout, interval=0.1, what=f"the subscription to {self.key} at the router")
-        sender.put(self.key, b"probe-last", congestion_control=BLOCK)
-        wait_until(lambda: self._has(b"probe-last"), timeout, what=f"the last probe on {self.key}")
+        self.marked(sender, b"probe-last", timeout)
         with self._lock:
-            self.payloads.clear()
+            self.samples.clear()
 
     def wait_for(self, *payloads: bytes, timeout: float = 5.0) -> list[bytes]:
         """Every payload received, once all of `payloads` have arrived (in any order: puts of
         different sessions are not ordered) and a little more time for anything else."""
         wait_until(lambda: all(p in self.payloads for p in payloads), timeout, what=f"{payloads!r}")
         time.sleep(0.2)
-        with self._lock:
-            return sorted(self.payloads)
+        return sorted(self.payloads)
 
 
 def get_one(session: zenoh.Session, selector: str, model: type[M], timeout: float = 3.0) -> list[M]:
