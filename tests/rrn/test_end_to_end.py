@@ -30,6 +30,7 @@ from tests.support import (
     client_config,
     start_router,
     stopped_at_the_end,
+    truth_now,
     wait_alive,
     wait_until,
 )
@@ -165,8 +166,7 @@ def test_open_loop_with_drift_aborts_with_stop_and_the_drone_hovers(stack: Stack
     )
     assert len(stack.rrn_commands_since(t0)) == end.step + 1  # the steps before the failed check, then stop
     time.sleep(1.0)
-    now = time.time()  # the drone as it is now, not the last truth received, which may be older
-    truth = stack.truth.wait_for(lambda t: t.t >= now, 5, "the sim's truth now")
+    truth = truth_now(stack.truth)  # the drone as it is now, not the last truth received, which may be older
     own = math.hypot(truth.vx - DRIFT[0], truth.vy - DRIFT[1])  # the wind moves it; the drone itself does not
     assert own < 0.1 and abs(truth.vz) < 0.1
 

@@ -22,7 +22,7 @@ from tests.support.net import (
     udp_port_free,
     wait_for_port,
 )
-from tests.support.probe import Probe
+from tests.support.probe import Probe, truth_now
 from tests.support.processes import ROOT, Proc, Processes, run_module, start_router, stopped_at_the_end
 from tests.support.procstat import ProcSampler, Usage, cpu_seconds, rss_mb
 from tests.support.stack import Stack, start_wired, write_config
@@ -53,6 +53,7 @@ __all__ = [
     "start_router",
     "start_wired",
     "stopped_at_the_end",
+    "truth_now",
     "state_text",
     "udp_port_free",
     "wait_alive",

@@ -14,6 +14,15 @@ from tests.support.wait import wait_until
 from tests.support.zenoh_io import BLOCK, Collector, get_one
 
 
+def truth_now(
+    truth: Collector[SimTruth], timeout: float = 5.0, what: str = "the sim's truth now"
+) -> SimTruth:
+    """The drone's truth as it is now: the first the sim takes from this moment on. The last one
+    received may be older (truth comes over Zenoh at the sim's state rate), from before an answer."""
+    now = time.time()
+    return truth.wait_for(lambda t: t.t >= now, timeout, what=what)
+
+
 class Probe:
     """Collects one drone's sim truth, driver events and state frames; puts its commands and sim faults."""
 
@@ -58,10 +67,7 @@ class Probe:
         return found
 
     def truth_now(self, timeout: float = 5.0) -> SimTruth:
-        """The drone's truth as it is now: the first the sim takes from this moment on. The last one
-        received may be older (truth comes over Zenoh at the sim's state rate), from before an answer."""
-        now = time.time()
-        return self.truth.wait_for(lambda t: t.t >= now, timeout, what=f"drone {self.id}'s truth now")
+        return truth_now(self.truth, timeout, what=f"drone {self.id}'s truth now")
 
     def last_truth(self) -> SimTruth:
         last = self.truth.last()

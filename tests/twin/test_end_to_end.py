@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import json
-import time
 
 import pytest
 import zenoh
 
 from common import keys
 from common.models import Event, FlightState, Pose, SimTruth
-from tests.support import ROOT, Collector, Processes, Stack, get_one, wait_until
+from tests.support import ROOT, Collector, Processes, Stack, get_one, truth_now, wait_until
 
 pytestmark = pytest.mark.skipif(
     not (ROOT / "services" / "driver" / "__main__.py").exists()
@@ -62,8 +61,7 @@ def test_takeoff_pose_query_and_stale_on_a_stopped_state_stream(procs, router, z
         interval=0.1,
         what="the twin 0.5 m forward",
     )
-    now = time.time()  # the sim's truth as it is now: the last one received may be from before the answer
-    last = truth.wait_for(lambda t: t.t >= now, 5.0, "the sim's truth now")
+    last = truth_now(truth)  # the last one received may be from before the answer
     assert abs(pose.x - last.x) < 0.05 and abs(pose.y - last.y) < 0.05
 
     poses = Collector(zsession, keys.twin_pose("1"), Pose)
