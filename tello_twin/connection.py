@@ -168,6 +168,20 @@ class DroneLink:
         # a busy router can deliver the history late; a second look settles it
         return is_alive(self.session, keys.alive(self.id, "driver"), DRIVERS_LIST_S)
 
+    def driver_confirmed(self) -> bool:
+        """Whether a liveliness query still names the driver; if not, forget the subscriber's "up".
+
+        Asked when a call timed out. A history subscriber can miss an
+        undeclaration (common/liveliness.py) and then hold a driver that is
+        gone; without this look, every later call would wait out its timeout.
+        """
+        if is_alive(self.session, keys.alive(self.id, "driver"), DRIVERS_LIST_S):
+            return True
+        with self._lock:
+            self._driver_up = False
+        log.info("drone %s: a call timed out and no driver's token is alive", self.id)
+        return False
+
     # ---- state ---------------------------------------------------------------
 
     def latest_state(self, timeout: float) -> StateFrame | None:

@@ -28,7 +28,14 @@ from common.models import Command, DriverStatus, Event, FlightState, Pose, State
 from common.outcome import Outcome
 from tello_twin import commands
 from tello_twin.connection import Connection, DroneLink
-from tello_twin.errors import CommandFailed, CommandRejected, CommandTimeout, TelloTwinError, error_for
+from tello_twin.errors import (
+    CommandFailed,
+    CommandRejected,
+    CommandTimeout,
+    NoDriver,
+    TelloTwinError,
+    error_for,
+)
 from tello_twin.frames import PICTURES_MAXLEN, Frames
 from tello_twin.streams import DEFAULT_MAXLEN, Buffered, Stream
 
@@ -101,10 +108,14 @@ class _DroneBase:
     def _timeout(self, command: Command) -> float:
         return self.timeout if self.timeout is not None else default_timeout(command.cmd, command.args)
 
-    def _timed_out(self, command: Command) -> CommandTimeout:
-        """Forget the call (a late outcome finds no waiter) and say how long it waited."""
+    def _timed_out(self, command: Command) -> CommandTimeout | NoDriver:
+        """Forget the call (a late outcome finds no waiter) and say why it ended: how long it waited, or no driver."""
         self.link.forget(command.token)  # type: ignore[arg-type]
-        return CommandTimeout(self.id, command.sdk_text(), f"no outcome within {self._timeout(command):g} s")
+        waited = f"{self._timeout(command):g} s"
+        if not self.link.driver_confirmed():
+            key = keys.alive(self.id, "driver")
+            return NoDriver(self.id, command.sdk_text(), f"no outcome within {waited}, and no {key} is alive")
+        return CommandTimeout(self.id, command.sdk_text(), f"no outcome within {waited}")
 
     def _end(self, command: Command, outcome: Outcome) -> Event:
         if not outcome.ok:
@@ -258,7 +269,7 @@ class AsyncDrone(_DroneBase):
         try:
             outcome = await waiter.result(self._timeout(command))
         except TimeoutError:
-            raise self._timed_out(command) from None
+            raise await asyncio.to_thread(self._timed_out, command) from None
         except asyncio.CancelledError:
             self.link.forget(command.token)  # type: ignore[arg-type]
             raise

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import asyncio
 import time
 
 import pytest
 import zenoh
 
 from common import keys
-from tello_twin import Connection, Drone, NoDriver
+from tello_twin import AsyncDrone, Connection, Drone, NoDriver
 from tests.support import wait_until
 
 
@@ -34,5 +35,31 @@ def test_a_driver_gone_while_a_call_checks_for_it_fails_the_call_at_once(
         with pytest.raises(NoDriver, match="the driver of drone 7 went away"):
             Drone("7", connection=conn, timeout=20.0).battery()
         assert time.monotonic() - started < 10.0  # failed, not waited out
+    finally:
+        conn.close()
+
+
+@pytest.mark.timeout(60)
+def test_a_driver_the_subscriber_still_holds_but_is_gone_ends_the_call_as_no_driver(
+    router: str, zsession: zenoh.Session
+):
+    """A history subscriber can miss an undeclaration (common/liveliness.py): the call must not say timeout."""
+    token = zsession.liveliness().declare_token(keys.alive("8", "driver"))
+    conn = Connection(router)
+    try:
+        link = conn.link("8")
+        wait_until(link.driver_present, 10.0, what="the driver's token seen")
+        token.undeclare()
+        wait_until(lambda: not link._driver_up, 10.0, what="the token's end seen")
+        link._driver_up = True  # what the subscriber holds when it missed that end
+        with pytest.raises(NoDriver, match=r"no outcome within 1 s, and no tello/8/alive/driver is alive"):
+            Drone("8", connection=conn, timeout=1.0).battery()
+        link._driver_up = True
+        with pytest.raises(NoDriver, match=r"no outcome within 1 s, and no tello/8/alive/driver is alive"):
+            asyncio.run(AsyncDrone("8", connection=conn, timeout=1.0).battery())
+        started = time.monotonic()
+        with pytest.raises(NoDriver, match="no driver serves drone 8"):
+            Drone("8", connection=conn, timeout=20.0).battery()
+        assert time.monotonic() - started < 10.0  # the second call fails at once, not after its timeout
     finally:
         conn.close()
