@@ -85,6 +85,11 @@ class Fleet:
         connection: Connection | None = None,
         timeout: float | None = None,
     ):
+        if isinstance(ids, str):  # a str is iterable too: its characters would become drone ids
+            raise TypeError(
+                f"Fleet: give the ids as a list (Fleet([1, 2]), or Fleet(zenoh=...) for every drone up), "
+                f"not the string {ids!r}"
+            )
         self.connection = connection or Connection.shared(zenoh)
         chosen = [str(i) for i in ids] if ids is not None else self.connection.drivers_up()
         self._drones = {
