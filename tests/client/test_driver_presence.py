@@ -4,24 +4,38 @@ from __future__ import annotations
 
 import asyncio
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import pytest
 import zenoh
 
 from common import keys
 from tello_twin import AsyncDrone, Connection, Drone, NoDriver
+from tello_twin.connection import DroneLink
 from tests.support import wait_until
+
+
+@contextmanager
+def link_seeing_a_driver(
+    router: str, zsession: zenoh.Session, drone_id: str
+) -> Iterator[tuple[Connection, DroneLink, zenoh.LivelinessToken]]:
+    """A connection whose link to `drone_id` has seen the driver's token, which this test holds."""
+    token = zsession.liveliness().declare_token(keys.alive(drone_id, "driver"))
+    conn = Connection(router)
+    try:
+        link = conn.link(drone_id)
+        wait_until(link.driver_present, 10.0, what="the driver's token seen")
+        yield conn, link, token
+    finally:
+        conn.close()
 
 
 @pytest.mark.timeout(30)
 def test_a_driver_gone_while_a_call_checks_for_it_fails_the_call_at_once(
     router: str, zsession: zenoh.Session
-):
-    token = zsession.liveliness().declare_token(keys.alive("7", "driver"))
-    conn = Connection(router)
-    try:
-        link = conn.link("7")
-        wait_until(link.driver_present, 10.0, what="the driver's token seen")
+) -> None:
+    with link_seeing_a_driver(router, zsession, "7") as (conn, link, token):
         checked = link.driver_present
 
         def token_goes_during_the_check() -> bool:
@@ -35,20 +49,14 @@ def test_a_driver_gone_while_a_call_checks_for_it_fails_the_call_at_once(
         with pytest.raises(NoDriver, match="the driver of drone 7 went away"):
             Drone("7", connection=conn, timeout=20.0).battery()
         assert time.monotonic() - started < 10.0  # failed, not waited out
-    finally:
-        conn.close()
 
 
 @pytest.mark.timeout(60)
 def test_a_driver_the_subscriber_still_holds_but_is_gone_ends_the_call_as_no_driver(
     router: str, zsession: zenoh.Session
-):
+) -> None:
     """A history subscriber can miss an undeclaration (common/liveliness.py): the call must not say timeout."""
-    token = zsession.liveliness().declare_token(keys.alive("8", "driver"))
-    conn = Connection(router)
-    try:
-        link = conn.link("8")
-        wait_until(link.driver_present, 10.0, what="the driver's token seen")
+    with link_seeing_a_driver(router, zsession, "8") as (conn, link, token):
         token.undeclare()
         wait_until(lambda: not link._driver_up, 10.0, what="the token's end seen")
         link._driver_up = True  # what the subscriber holds when it missed that end
@@ -61,5 +69,3 @@ def test_a_driver_the_subscriber_still_holds_but_is_gone_ends_the_call_as_no_dri
         with pytest.raises(NoDriver, match="no driver serves drone 8"):
             Drone("8", connection=conn, timeout=20.0).battery()
         assert time.monotonic() - started < 10.0  # the second call fails at once, not after its timeout
-    finally:
-        conn.close()
