@@ -166,7 +166,11 @@ class DroneLink:
             if self._driver_seen.wait_for(lambda: self._driver_up, DRIVER_CHECK_S):
                 return True
         # a busy router can deliver the history late; a second look settles it
-        return is_alive(self.session, keys.alive(self.id, "driver"), DRIVERS_LIST_S)
+        if not is_alive(self.session, keys.alive(self.id, "driver"), DRIVERS_LIST_S):
+            return False
+        with self._lock:
+            self._driver_up = True  # so that the next call does not wait for the history again
+        return True
 
     def driver_confirmed(self) -> bool:
         """Whether a liveliness query still names the driver; if not, forget the subscriber's "up".

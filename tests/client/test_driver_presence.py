@@ -12,7 +12,7 @@ import zenoh
 
 from common import keys
 from tello_twin import AsyncDrone, Connection, Drone, NoDriver
-from tello_twin.connection import DroneLink
+from tello_twin.connection import DRIVER_CHECK_S, DroneLink
 from tests.support import wait_until
 
 
@@ -69,3 +69,15 @@ def test_a_driver_the_subscriber_still_holds_but_is_gone_ends_the_call_as_no_dri
         with pytest.raises(NoDriver, match="no driver serves drone 8"):
             Drone("8", connection=conn, timeout=20.0).battery()
         assert time.monotonic() - started < 10.0  # the second call fails at once, not after its timeout
+
+
+@pytest.mark.timeout(30)
+def test_a_driver_the_history_did_not_show_is_looked_for_once_not_on_every_call(
+    router: str, zsession: zenoh.Session
+) -> None:
+    with link_seeing_a_driver(router, zsession, "9") as (_, link, _token):
+        link._driver_up = False  # what the link holds while the subscriber's history has not shown it
+        assert link.driver_present()  # found by the query, after waiting DRIVER_CHECK_S for the history
+        started = time.monotonic()
+        assert link.driver_present()
+        assert time.monotonic() - started < DRIVER_CHECK_S / 2  # known now: no second wait
