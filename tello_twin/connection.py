@@ -166,25 +166,21 @@ class DroneLink:
             if self._driver_seen.wait_for(lambda: self._driver_up, DRIVER_CHECK_S):
                 return True
         # a busy router can deliver the history late; a second look settles it
-        if not is_alive(self.session, keys.alive(self.id, "driver"), DRIVERS_LIST_S):
-            return False
-        with self._lock:
-            self._driver_up = True  # so that the next call does not wait for the history again
-        return True
+        return self.driver_confirmed()
 
     def driver_confirmed(self) -> bool:
-        """Whether a liveliness query still names the driver; if not, forget the subscriber's "up".
+        """What a liveliness query says of the driver, which then stands for what the subscriber holds.
 
-        Asked when a call timed out. A history subscriber can miss an
-        undeclaration (common/liveliness.py) and then hold a driver that is
-        gone; without this look, every later call would wait out its timeout.
+        Asked when the subscriber's history has not shown the driver in time
+        (so that the next call does not wait for it again), and when a call
+        timed out: a history subscriber can miss an undeclaration
+        (common/liveliness.py) and hold a driver that is gone, and every later
+        call would wait out its timeout.
         """
-        if is_alive(self.session, keys.alive(self.id, "driver"), DRIVERS_LIST_S):
-            return True
+        up = is_alive(self.session, keys.alive(self.id, "driver"), DRIVERS_LIST_S)
         with self._lock:
-            self._driver_up = False
-        log.info("drone %s: a call timed out and no driver's token is alive", self.id)
-        return False
+            self._driver_up = up
+        return up
 
     # ---- state ---------------------------------------------------------------
 

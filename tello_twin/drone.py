@@ -114,6 +114,7 @@ class _DroneBase:
         waited = f"{self._timeout(command):g} s"
         if not self.link.driver_confirmed():
             key = keys.alive(self.id, "driver")
+            log.info("drone %s: %s timed out and no %s is alive", self.id, command.sdk_text(), key)
             return NoDriver(self.id, command.sdk_text(), f"no outcome within {waited}, and no {key} is alive")
         return CommandTimeout(self.id, command.sdk_text(), f"no outcome within {waited}")
 
