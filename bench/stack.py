@@ -124,7 +124,7 @@ class Stack:
         serving its slice of the stack's drones; one process, named `name`, for procs 1."""
         layout = replace(self.wired.layout(self.ids), procs=procs)
         for proc_name, argv in processes(name, layout, self.endpoint):
-            self.procs.start(proc_name, *argv[1:], *self.wired.dirs(name), "--log-level", "WARNING", env=env)
+            self.procs.start(proc_name, *argv[1:], "--log-level", "WARNING", env=env)
 
     def service(self, module: str, *args: str) -> int:
         """Start `python -m module args... --zenoh <router>` (a module the stack's wiring does not

@@ -20,11 +20,13 @@ from common.session import DEFAULT_ENDPOINT, SessionConfigError
 LOG_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
 
 
-def base_parser(prog: str, description: str) -> argparse.ArgumentParser:
+def base_parser(prog: str, description: str, ids_default: str = "1") -> argparse.ArgumentParser:
     """A parser with the flags every service takes: --id/--ids/--drones, --zenoh, --config, --log-level."""
     parser = argparse.ArgumentParser(prog=prog, description=description)
     ids = parser.add_mutually_exclusive_group()
-    ids.add_argument("--id", nargs="+", metavar="ID", dest="ids", help="drone id(s) to serve (default: 1)")
+    ids.add_argument(
+        "--id", nargs="+", metavar="ID", dest="ids", help=f"drone id(s) to serve (default: {ids_default})"
+    )
     ids.add_argument(
         "--ids",
         metavar="RANGES",
@@ -75,6 +77,11 @@ def parse_id_ranges(text: str) -> list[str]:
     if twice:
         raise ValueError(f"--ids {text!r}: {', '.join(twice[:5])} given twice: each id may appear once")
     return ids
+
+
+def ids_given(args: argparse.Namespace) -> bool:
+    """Whether --id, --ids or --drones is on the command line."""
+    return any(getattr(args, name, None) is not None for name in ("ids", "id_ranges", "drones"))
 
 
 def drone_ids(args: argparse.Namespace) -> list[str]:

@@ -162,8 +162,13 @@ def served_id(key: str) -> str:
 
 
 def fleet() -> str:
-    """Every key of every drone (the flight recorder's subscription)."""
+    """Every key of every drone, and of the fleet (the flight recorder's subscription)."""
     return f"{ROOT}/**"
+
+
+def drone_keys(drone_id: str) -> str:
+    """Every key of one drone (the flight recorder's subscription for a chosen drone)."""
+    return _key(drone_id, "**")
 
 
 def retarget(key: str, drone_id: str) -> str:

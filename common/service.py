@@ -30,7 +30,7 @@ from typing import Generic, NoReturn, TypeVar
 
 import zenoh
 
-from common.cli import base_parser, drone_ids, run_main, setup_logging, stop_event
+from common.cli import base_parser, drone_ids, ids_given, run_main, setup_logging, stop_event
 from common.config import Section, load_section
 from common.session import RETRY, make_config
 
@@ -45,7 +45,7 @@ ATTEMPT_MS = 1000  # one open attempt; short, so that close() waits at most abou
 class ServiceContext(Generic[C]):
     """What a service's `serve` gets: its drone ids, its config, the --zenoh value and the stop signal."""
 
-    ids: list[str]
+    ids: list[str]  # empty for a service of every drone (ServiceSpec.every_drone) given no ids
     config: C
     zenoh_arg: str | None
     stop: threading.Event
@@ -61,9 +61,12 @@ class ServiceSpec(Generic[C]):
     section: str
     config: type[C]
     add_flags: Callable[[argparse.ArgumentParser], None] | None = None
+    every_drone: bool = False  # without --id/--ids/--drones it serves every drone, not drone 1
 
     def parser(self) -> argparse.ArgumentParser:
-        parser = base_parser(self.prog, self.description.strip().splitlines()[0])
+        parser = base_parser(
+            self.prog, self.description.strip().splitlines()[0], "every drone" if self.every_drone else "1"
+        )
         if self.add_flags is not None:
             self.add_flags(parser)
         return parser
@@ -72,7 +75,7 @@ class ServiceSpec(Generic[C]):
         """Parse `argv`, load the config with the flags on top; exits with one line on a user error."""
         args = self.parser().parse_args(argv)
         setup_logging(args.log_level)
-        ids = drone_ids(args)
+        ids = [] if self.every_drone and not ids_given(args) else drone_ids(args)
         config = load_section(self.config, args.config, self.section, flag_overrides(args, self.config))
         return ServiceContext(ids, config, args.zenoh, stop_event(), args)
 

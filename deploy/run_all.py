@@ -66,6 +66,8 @@ class Options:
     no_viz: bool = False
     no_record: bool = False
     record_dir: Path = ROOT / "flights"
+    routes_dir: Path = ROOT / "routes"
+    trajectory_dir: Path = ROOT / "recordings"
     map: str | None = None
     procs: int = 1  # processes of each of sim, driver and twin, each serving a slice of the ids
 
@@ -186,7 +188,8 @@ def parse_args(argv: list[str] | None = None) -> Options:
         help="restart budget window in seconds (default 60)",
     )
     args = parser.parse_args(argv)
-    stack = _stack_section(args.config)
+    data = _read_config(args.config)
+    stack = _stack_section(data, args.config)
     interfaces: list[str] = args.interface or []
     drone_ips: list[str] = args.drone_ip or []
     if interfaces and not args.real:
@@ -220,6 +223,11 @@ def parse_args(argv: list[str] | None = None) -> Options:
     for name in only or []:
         if name not in (*SERVICES, "teleop"):
             _fail(f"--only: unknown service {name!r} (choose from {', '.join((*SERVICES, 'teleop'))})")
+    data_root = Path(args.log_dir).resolve().parent
+    data_dirs = {
+        field_name: _data_dir(data, args.config, section, name, default, data_root)
+        for field_name, (section, name, default) in DATA_DIRS.items()
+    }
     return Options(
         drones=drones,
         headless=args.headless,
@@ -238,24 +246,50 @@ def parse_args(argv: list[str] | None = None) -> Options:
         viz_port=args.viz_port,
         no_viz=args.no_viz,
         no_record=args.no_record,
-        record_dir=Path(args.log_dir).resolve().parent / "flights",
+        record_dir=data_dirs["record_dir"],
+        routes_dir=data_dirs["routes_dir"],
+        trajectory_dir=data_dirs["trajectory_dir"],
         map=str(Path(args.map).resolve()) if args.map else None,
         procs=args.procs,
     )
 
 
-def _stack_section(path: str | None) -> dict[str, object]:
-    """The [stack] table of the stack TOML (the supervisor's own section), {} without one."""
+def _read_config(path: str | None) -> dict[str, object]:
+    """The stack TOML, {} without one."""
     if path is None:
         return {}
     import tomllib
 
     try:
-        data = tomllib.loads(Path(path).read_text())
+        return tomllib.loads(Path(path).read_text())
     except OSError as exc:
         _fail(f"--config {path}: cannot read: {exc.strerror}")
     except tomllib.TOMLDecodeError as exc:
         _fail(f"--config {path}: not valid TOML: {exc}")
+
+
+# The directories the services write to: (section, field, default). A relative one goes beside the
+# log dir, so that a second stack with its own --log-dir keeps its own flights, routes and CSVs.
+DATA_DIRS = {
+    "record_dir": ("recorder", "dir", "flights"),
+    "routes_dir": ("rrn", "routes_dir", "routes"),
+    "trajectory_dir": ("twin", "record_dir", "recordings"),
+}
+
+
+def _data_dir(
+    data: dict[str, object], path: str | None, section: str, name: str, default: str, root: Path
+) -> Path:
+    table = data.get(section, {})
+    value = table.get(name, default) if isinstance(table, dict) else default
+    if not isinstance(value, str) or not value:
+        _fail(f"--config {path} [{section}] {name}: expected a directory, got {value!r}")
+    where = Path(value).expanduser()
+    return where if where.is_absolute() else root / where
+
+
+def _stack_section(data: dict[str, object], path: str | None) -> dict[str, object]:
+    """The [stack] table of the stack TOML (the supervisor's own section), {} without one."""
     stack = data.get("stack", {})
     if not isinstance(stack, dict):
         _fail(f"--config {path}: [stack] must be a table")
@@ -298,6 +332,8 @@ def build_specs(
         drone_ips=opts.drone_ips,
         viz_port=opts.viz_port,
         record_dir=opts.record_dir,
+        routes_dir=opts.routes_dir,
+        trajectory_dir=opts.trajectory_dir,
         log_dir=opts.log_dir,
         config=opts.config,
         map=opts.map,
@@ -344,7 +380,7 @@ def main(argv: list[str] | None = None) -> int:
         files = secure_setup.ensure(ROOT / "deploy" / "secure", opts.port, pilots=pilots)
         endpoint = files.endpoint
         router_config = str(files.router)
-        # The viewer and the recorder only read: they use the observer's credentials.
+        # The recorder only reads: it uses the observer's credentials.
         zenoh_for = {
             name: str(files.clients.get(name, files.clients["observer"])) for name in (*SERVICES, "teleop")
         }

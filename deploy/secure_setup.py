@@ -6,7 +6,7 @@ Writes into deploy/secure/ (all git-ignored, mode 0600 because they hold passwor
   router.json5      router config: mutual TLS, usrpwd authentication, access_control (router.json5.in)
   <user>.json5      a client config per user: operator (may fly every drone), observer (may only
                     read), each pilot (may fly the drones its rights name), and one per service
-                    (driver, sim, twin, rrn, teleop, mission)
+                    (driver, sim, twin, rrn, teleop, mission, viz)
 
 Rights per drone (which pilot may fly which drone ids) come from `--pilot alice=1-3` flags or
 from the [security] table of a tello.toml (`pilots = { alice = "1-3", bob = "4" }`).
@@ -28,7 +28,7 @@ from deploy import secure_certs
 
 SECURE_DIR = Path(__file__).resolve().parent / "secure"
 TEMPLATE = SECURE_DIR / "router.json5.in"
-USERS = ("router", "operator", "observer", "driver", "sim", "twin", "rrn", "teleop", "mission")
+USERS = ("router", "operator", "observer", "driver", "sim", "twin", "rrn", "teleop", "mission", "viz")
 CLIENT_USERS = USERS[1:]
 # Users that fly every drone: the operator, and the services that command (teleop, rrn, mission).
 FLY_ALL = ("operator", "teleop", "rrn", "mission")
@@ -138,16 +138,28 @@ def read_credentials(path: Path) -> dict[str, str]:
 
 
 def ensure_credentials(path: Path, users: Iterable[str] = USERS) -> dict[str, str]:
-    """Existing passwords are kept; users missing from the file get a new random password."""
+    """The password of each of `users`: existing ones are kept, missing ones made. A user of the file
+    who is not among `users` (a pilot taken out of the rights) is dropped, so it can no longer log in."""
     users = tuple(users)
-    creds = read_credentials(path) if path.exists() else {}
-    if all(u in creds for u in users):
+    old = read_credentials(path) if path.exists() else {}
+    creds = {u: old.get(u) or secrets.token_urlsafe(18) for u in users}
+    if creds == old:
         os.chmod(path, 0o600)
-        return creds
-    for user in users:
-        creds.setdefault(user, secrets.token_urlsafe(18))
-    write_private(path, "".join(f"{u}:{p}\n" for u, p in creds.items()))
+    else:
+        write_private(path, "".join(f"{u}:{p}\n" for u, p in creds.items()))
     return creds
+
+
+def revoke(secure_dir: Path, users: Iterable[str]) -> None:
+    """Delete what `users` (taken out of the rights) held here: their client configs and their
+    certificates and keys. Their passwords are already gone from the router's dictionary."""
+    for user in users:
+        for path in (
+            secure_dir / f"{user}.json5",
+            secure_dir / "tls" / f"{user}.pem",
+            secure_dir / "tls" / f"{user}.key",
+        ):
+            path.unlink(missing_ok=True)
 
 
 def _fly_rule(user: str, drones: tuple[str, ...]) -> str:
@@ -280,7 +292,9 @@ def ensure(
     endpoint = f"tls/{host}:{port}"
     users = [*USERS, *(p.user for p in pilots)]
     cred_path = secure_dir / "credentials.txt"
+    before = set(read_credentials(cred_path)) if cred_path.exists() else set()
     creds = ensure_credentials(cred_path, users)
+    revoke(secure_dir, sorted(before - set(users)))
     tls = ensure_tls(secure_dir / "tls", users, host)
     router_path = secure_dir / "router.json5"
     write_private(

@@ -14,7 +14,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SERVICES = ("sim", "driver", "twin", "rrn", "mission", "viz", "recorder")  # start order; teleop comes last
+# Start order; teleop comes last. They stop in the reverse order, so the recorder, first, keeps the
+# driver's landings at shutdown.
+SERVICES = ("recorder", "sim", "driver", "twin", "rrn", "mission", "viz")
 # The per-frame services: with `procs` > 1 each runs as that many processes, each serving one slice
 # of the ids, so that a large fleet uses every core (one Python process runs on one at a time).
 SLICED = ("sim", "driver", "twin")
@@ -35,7 +37,9 @@ class Layout:
     interfaces: Sequence[str] = field(default_factory=tuple)  # real: one Wi-Fi adapter per drone
     drone_ips: Sequence[str] = field(default_factory=tuple)  # station mode: one address per drone
     viz_port: int = DEFAULT_VIZ_PORT
-    record_dir: Path = ROOT / "flights"
+    record_dir: Path = ROOT / "flights"  # the recorder's MCAP files
+    routes_dir: Path = ROOT / "routes"  # rrn's recorded routes
+    trajectory_dir: Path = ROOT / "recordings"  # the twin's trajectory and command-log CSVs
     log_dir: Path = ROOT / "logs"
     config: str | None = None  # the stack TOML every service reads its own section of
     map: str | None = None  # the GeoJSON map (docs/map.md) of every service that reads one
@@ -99,8 +103,8 @@ def service_argv(name: str, layout: Layout, zenoh: str) -> list[str]:
         + (["--real"] if layout.real else ["--local-ip", layout.local_ip])
         + _driver_addresses(layout)
         + (["--interface", *layout.interfaces] if layout.interfaces else []),
-        "twin": drone_flags(layout.ids),
-        "rrn": drone_flags(layout.ids),
+        "twin": [*drone_flags(layout.ids), "--record-dir", str(layout.trajectory_dir)],
+        "rrn": [*drone_flags(layout.ids), "--routes-dir", str(layout.routes_dir)],
         "mission": drone_flags(layout.ids),
         "viz": [*drone_flags(layout.ids), "--viz-port", str(layout.viz_port)],
         "recorder": ["--dir", str(layout.record_dir)],  # records every key of every drone

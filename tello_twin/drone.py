@@ -116,7 +116,12 @@ class _DroneBase:
             key = keys.alive(self.id, "driver")
             log.info("drone %s: %s timed out and no %s is alive", self.id, command.sdk_text(), key)
             return NoDriver(self.id, command.sdk_text(), f"no outcome within {waited}, and no {key} is alive")
-        return CommandTimeout(self.id, command.sdk_text(), f"no outcome within {waited}")
+        return CommandTimeout(
+            self.id,
+            command.sdk_text(),
+            f"no outcome within {waited}, though its driver is alive: the driver or the router stalled, "
+            f"or a secured router dropped the command (your rights do not cover drone {self.id})",
+        )
 
     def _end(self, command: Command, outcome: Outcome) -> Event:
         if not outcome.ok:

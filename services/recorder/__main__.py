@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from common import keys
 from common.cli import fail, run_main, setup_logging, stop_event
 from common.service import ServiceContext, ServiceSpec, service_main
 from services.recorder.config import RecorderConfig
-from services.recorder.node import RecorderNode, ReplayPlan, replay
+from services.recorder.node import RecorderNode, ReplayPlan, ReplayRefused, replay
 
 
 def _flags(parser: argparse.ArgumentParser) -> None:
@@ -20,15 +21,17 @@ def _flags(parser: argparse.ArgumentParser) -> None:
 
 SPEC = ServiceSpec(
     "tello-record",
-    "Record every key of the fleet (tello/**) into rotating MCAP files.",
+    "Record every key of the fleet (tello/**), or of the drones given, into rotating MCAP files; "
+    "play one back with `replay FILE...` (tello-replay; `replay --help`).",
     "recorder",
     RecorderConfig,
     add_flags=_flags,
+    every_drone=True,
 )
 
 
 def serve(ctx: ServiceContext[RecorderConfig]) -> None:
-    RecorderNode(ctx.config, ctx.zenoh_arg).run(ctx.stop)
+    RecorderNode(ctx.config, ctx.zenoh_arg, ctx.ids).run(ctx.stop)
 
 
 def _rename(pairs: list[str]) -> dict[str, str]:
@@ -41,9 +44,12 @@ def _rename(pairs: list[str]) -> dict[str, str]:
     return out
 
 
-def _replay() -> int:
+def _replay(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="tello-replay", description="Play MCAP recordings back onto Zenoh, at their pace or faster."
+        prog="tello-replay",
+        description="Play MCAP recordings back onto Zenoh, at their pace or faster. Refused onto a drone "
+        "whose driver or sim is live (it would fly the recorded commands again): replay under another "
+        "id with --as.",
     )
     parser.add_argument("files", nargs="+", type=Path, metavar="FILE", help="MCAP recording(s), in order")
     parser.add_argument(
@@ -65,7 +71,7 @@ def _replay() -> int:
     )
     parser.add_argument("--zenoh", metavar="CONFIG", help="Zenoh JSON5 config file, or a router endpoint")
     parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     setup_logging(args.log_level)
     if args.speed < 0:
         fail("--speed must be 0 or more")
@@ -74,22 +80,24 @@ def _replay() -> int:
             fail(f"{f}: no such recording")
     only = frozenset(s.strip() for s in args.only.split(",") if s.strip()) if args.only else frozenset()
     plan = ReplayPlan(files=list(args.files), speed=args.speed, only=only, rename=_rename(args.rename))
-    replay(plan, args.zenoh, stop_event())
+    try:
+        replay(plan, args.zenoh, stop_event())
+    except ReplayRefused as exc:
+        fail(str(exc))
     return 0
 
 
 def main(argv: list[str] | None = None) -> None:
+    """tello-record; `tello-record replay ...` is tello-replay."""
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["replay"]:
+        replay_main(argv[1:])
     service_main(SPEC, serve, argv)
 
 
-def replay_main() -> None:
-    run_main(_replay)
+def replay_main(argv: list[str] | None = None) -> None:
+    run_main(lambda: _replay(argv))
 
 
 if __name__ == "__main__":
-    import sys
-
-    if len(sys.argv) > 1 and sys.argv[1] == "replay":
-        del sys.argv[1]
-        replay_main()
     main()

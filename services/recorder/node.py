@@ -12,25 +12,31 @@ from pathlib import Path
 import zenoh
 
 from common import keys
+from common.liveliness import alive_keys
 from common.service import BackgroundSession
 from common.session import guarded, put_bytes
 from services.recorder.archive import Outgoing, Pacer, Record, to_outgoing, to_record
 from services.recorder.config import RecorderConfig
-from services.recorder.reader import read_recording
+from services.recorder.reader import read_recording, recorded_keys
 from services.recorder.writer import FlightWriter
 
 log = logging.getLogger(__name__)
 
 TICK_S = 0.1
+# The services that act on what a drone's keys carry: the driver flies its cmd, the sim takes its faults.
+ACTING_SERVICES = ("driver", "sim")
+LIVELINESS_TIMEOUT_S = 2.0
 
 
 class RecorderNode:
-    """One subscriber on `tello/**` once the background session opens; the writer behind one lock."""
+    """One subscriber on `tello/**` (or one per drone given) once the background session opens; the
+    writer behind one lock."""
 
-    def __init__(self, cfg: RecorderConfig, zenoh_arg: str | None):
+    def __init__(self, cfg: RecorderConfig, zenoh_arg: str | None, ids: list[str] | None = None):
         self.writer = FlightWriter(cfg)
         self._lock = threading.Lock()  # Zenoh calls back on several threads
-        self._sub: zenoh.Subscriber | None = None
+        self._keys = [keys.drone_keys(i) for i in ids] if ids else [keys.fleet()]
+        self._subs: list[zenoh.Subscriber] = []
         self._bg = BackgroundSession(zenoh_arg, "recorder", on_open=self._declare, on_close=self._undeclare)
 
     def run(self, stop: threading.Event) -> None:
@@ -43,12 +49,13 @@ class RecorderNode:
             self.close()
 
     def _declare(self, session: zenoh.Session) -> None:
-        self._sub = session.declare_subscriber(keys.fleet(), guarded("recorder", self._on_sample))
+        on_sample = guarded("recorder", self._on_sample)
+        self._subs = [session.declare_subscriber(key, on_sample) for key in self._keys]
 
     def _undeclare(self, session: zenoh.Session) -> None:
-        if self._sub is not None:
-            self._sub.undeclare()
-            self._sub = None
+        for sub in self._subs:
+            sub.undeclare()
+        self._subs = []
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         self.apply(to_record(str(sample.key_expr), sample.payload.to_bytes(), time.time()))
@@ -75,6 +82,35 @@ class ReplayPlan:
     rename: dict[str, str] = field(default_factory=dict)  # recorded id -> id to replay under
 
 
+class ReplayRefused(Exception):
+    """The replay would put a recording onto a drone that is live on this router."""
+
+
+def target_ids(plan: ReplayPlan) -> set[str]:
+    """The ids the plan's messages go to, renames applied."""
+    ids = {keys.drone_id_of(key) for path in plan.files for key in recorded_keys(path)}
+    return {plan.rename.get(i, i) for i in ids}
+
+
+def refuse_live_targets(plan: ReplayPlan, session: zenoh.Session) -> None:
+    """ReplayRefused if a target id has a live driver or sim: its recorded commands would be flown
+    again, its recorded faults injected, and its state and poses would mix with the live ones."""
+    targets = target_ids(plan)
+    live: dict[str, list[str]] = {}
+    for service in ACTING_SERVICES:
+        for key in alive_keys(session, keys.alive(keys.ANY, service), LIVELINESS_TIMEOUT_S):
+            drone = keys.drone_id_of(key)
+            if drone in targets:
+                live.setdefault(drone, []).append(service)
+    if live:
+        which = ", ".join(f"{d} ({' and '.join(s)})" for d, s in sorted(live.items()))
+        example = sorted(live)[0]
+        raise ReplayRefused(
+            f"live on this router: drone {which}; the replay would fly the recorded commands again and mix "
+            f"old state with the live one: replay under another id, e.g. --as {example}=r{example}"
+        )
+
+
 def outgoing(plan: ReplayPlan) -> Iterable[Outgoing]:
     """The recording's messages in file order, filtered and renamed as the plan asks."""
     for path in plan.files:
@@ -88,11 +124,13 @@ def outgoing(plan: ReplayPlan) -> Iterable[Outgoing]:
 
 
 def replay(plan: ReplayPlan, zenoh_arg: str | None, stop: threading.Event) -> int:
-    """Put every planned message at its pace; returns how many were put."""
+    """Put every planned message at its pace; returns how many were put. ReplayRefused, before
+    anything is put, if a drone it would go to is live."""
     with BackgroundSession(zenoh_arg, "replay") as bg:
         session = bg.wait(stop)
         if session is None:
             return 0
+        refuse_live_targets(plan, session)
         sent = 0
         pacer: Pacer | None = None
         start = time.monotonic()

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mcap.exceptions import McapError
+from mcap.reader import make_reader
 from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 
@@ -54,3 +55,16 @@ def read_recording(path: Path) -> Iterator[Stored]:
                     record.data,
                     record.log_time,
                 )
+
+
+def recorded_keys(path: Path) -> set[str]:
+    """The Zenoh keys the file holds messages of: from its summary, or, for a killed recorder's file
+    that has none, from a walk through its records."""
+    with open(path, "rb") as f:
+        try:
+            summary = make_reader(f).get_summary()
+        except (McapError, EOFError, struct.error, OSError):
+            summary = None
+    if summary is not None:
+        return {ch.metadata.get("key", ch.topic) for ch in summary.channels.values()}
+    return {stored.key for stored in read_recording(path)}

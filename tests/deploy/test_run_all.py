@@ -260,3 +260,32 @@ def test_a_map_goes_to_every_service_that_reads_one_and_to_no_other(tmp_path: Pa
     assert given == {"sim", "driver", "twin", "viz"}
     _, services, _ = build_specs(opts(headless=True), zenoh_for, "r")
     assert not any("--map" in s.argv for s in services)
+
+
+def _dir_flag(argv: list[str], flag: str) -> Path:
+    return Path(argv[argv.index(flag) + 1])
+
+
+def test_flights_routes_and_trajectories_go_beside_the_log_dir_unless_the_config_names_them(tmp_path: Path):
+    zenoh_for = {n: "e" for n in (*SERVICES, "teleop")}
+    own = tmp_path / "stack-b"
+    _, services, _ = build_specs(parse_args(["--headless", "--log-dir", str(own / "logs")]), zenoh_for, "r")
+    by_name = {s.name: s.argv for s in services}
+    assert _dir_flag(by_name["recorder"], "--dir") == own / "flights"
+    assert _dir_flag(by_name["rrn"], "--routes-dir") == own / "routes"
+    assert _dir_flag(by_name["twin"], "--record-dir") == own / "recordings"
+
+    config = tmp_path / "tello.toml"
+    config.write_text(f'[rrn]\nroutes_dir = "{tmp_path / "shared-routes"}"\n[twin]\nrecord_dir = "csv"\n')
+    argv = ["--headless", "--log-dir", str(own / "logs"), "--config", str(config)]
+    _, services, _ = build_specs(parse_args(argv), zenoh_for, "r")
+    by_name = {s.name: s.argv for s in services}
+    assert _dir_flag(by_name["rrn"], "--routes-dir") == tmp_path / "shared-routes"
+    assert _dir_flag(by_name["twin"], "--record-dir") == own / "csv"
+
+
+def test_the_recorder_starts_first_so_that_it_stops_after_the_driver_has_landed_the_drones():
+    names = [
+        s.name for s in build_specs(opts(headless=True), {n: "e" for n in (*SERVICES, "teleop")}, "r")[1]
+    ]
+    assert names[0] == "recorder" and names.index("recorder") < names.index("driver") < names.index("twin")

@@ -44,7 +44,7 @@ def secure(procs: Processes, tmp_path: Path) -> SecureFiles:
 def sessions(secure: SecureFiles) -> Iterator[dict[str, zenoh.Session]]:
     opened = {
         user: zenoh.open(secure_config(secure, user))
-        for user in ("operator", "observer", "driver", "twin", "mission")
+        for user in ("operator", "observer", "driver", "twin", "mission", "viz")
     }
     try:
         yield opened
@@ -89,6 +89,13 @@ def test_a_wrong_password_fails_at_session_open(secure: SecureFiles):
             {"operator": b"fake-from-operator", "observer": b"fake-from-observer"},
             ("driver", b"real"),
         ),
+        # Only the driver publishes the camera.
+        (
+            keys.video("1"),
+            "observer",
+            {"operator": b"fake-frame", "twin": b"fake-frame-2"},
+            ("driver", b"frame"),
+        ),
         # The mission service flies every drone.
         (keys.cmd("2"), "driver", {"observer": b"land"}, ("mission", b"takeoff")),
         # Only those who may fly every drone start a fleet mission.
@@ -99,6 +106,7 @@ def test_a_wrong_password_fails_at_session_open(secure: SecureFiles):
     ids=[
         "only-the-operator-commands",
         "only-the-driver-publishes-state",
+        "only-the-driver-publishes-video",
         "the-mission-service-flies",
         "only-the-operator-starts-a-mission",
         "only-the-mission-service-reports",
@@ -138,6 +146,25 @@ def test_an_observer_reads_poses_but_cannot_answer_pose_queries(sessions: dict[s
         assert answers(reader) == [b"twin"]
     fake.undeclare()
     real.undeclare()
+
+
+def test_the_viewer_declares_its_presence_and_the_observer_cannot(sessions: dict[str, zenoh.Session]):
+    seen: list[str] = []
+    watcher = (
+        sessions["driver"]
+        .liveliness()
+        .declare_subscriber(keys.alive("*", "viz"), lambda s: seen.append(str(s.key_expr)), history=True)
+    )
+    tokens = [
+        sessions["observer"].liveliness().declare_token(keys.alive("2", "viz")),
+        sessions["viz"].liveliness().declare_token(keys.alive("1", "viz")),
+    ]
+    wait_until(lambda: keys.alive("1", "viz") in seen, 5.0, what="the viewer's token")
+    time.sleep(0.2)
+    assert set(seen) == {keys.alive("1", "viz")}
+    for token in tokens:
+        token.undeclare()
+    watcher.undeclare()
 
 
 def test_an_observer_cannot_pose_as_a_controller(sessions: dict[str, zenoh.Session]):

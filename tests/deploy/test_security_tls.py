@@ -149,6 +149,20 @@ def test_certificates_are_private_per_user_and_rotate(tmp_path: Path):
     assert all(rotated[name] != kept[name] for name in kept)
 
 
+def test_a_pilot_taken_out_of_the_rights_loses_its_password_config_and_certificate(tmp_path: Path):
+    first = ensure(tmp_path, 7000, pilots=PILOTS)
+    kept = read_credentials(first.credentials)
+    alice_only = tuple(p for p in PILOTS if p.user == "alice")
+    second = ensure(tmp_path, 7000, pilots=alice_only)
+    now = read_credentials(second.credentials)
+    assert "bob" not in now and now == {u: p for u, p in kept.items() if u != "bob"}
+    assert "bob" not in second.clients
+    assert not (tmp_path / "bob.json5").exists()
+    assert not (tmp_path / "tls" / "bob.pem").exists() and not (tmp_path / "tls" / "bob.key").exists()
+    assert (tmp_path / "alice.json5").exists() and (tmp_path / "tls" / "alice.pem").exists()
+    assert '"bob"' not in second.router.read_text()
+
+
 def test_pilot_rights_parse_ranges_and_refuse_bad_entries(tmp_path: Path):
     assert parse_pilot("alice=1-3,alpha") == Pilot("alice", ("1", "2", "3", "alpha"))
     for bad in ("alice", "driver=1", "alice=*", "alice=3-1", "a/b=1", "alice=1/2"):

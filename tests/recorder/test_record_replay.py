@@ -21,8 +21,12 @@ from mcap.stream_reader import StreamReader
 from common import codec, keys
 from common.models import Event, Pose, VideoFrame
 from common.video import Decoder
+from services.recorder.archive import to_record
+from services.recorder.config import RecorderConfig
 from services.recorder.reader import read_recording
+from services.recorder.writer import FlightWriter
 from tests.support import BLOCK, Collector, Processes, Stack, wait_alive, wait_until
+from tests.support.stack import write_config
 
 
 def read_back(files: list[Path]) -> dict[str, list[object]]:
@@ -268,3 +272,66 @@ def test_a_recorded_camera_stream_reads_back_as_the_same_access_units_and_replay
     decoder = Decoder()
     pictures = [p for f in replayed.snapshot() for p in decoder.decode(f)]
     assert len(pictures) >= 30 and pictures[0].shape == (120, 160, 3) and decoder.errors == 0
+
+
+def _write_recording(directory: Path, drone: str) -> list[Path]:
+    """A short recording of a flight's commands and state, written by the recorder's own writer."""
+    writer = FlightWriter(RecorderConfig(dir=directory))
+    t0 = time.time() - 10.0
+    for n, text in enumerate(("takeoff", "forward 100", "land")):
+        writer.write(to_record(keys.cmd(drone), text.encode(), t0 + n))
+        frame = {"id": drone, "seq": n, "recv_time": t0 + n + 0.5, "h": 80}
+        writer.write(to_record(keys.state(drone), msgpack.packb(frame), t0 + n + 0.5))
+    writer.close()
+    return sorted(directory.glob("fleet-*.mcap"))
+
+
+@pytest.mark.timeout(60)
+def test_a_replay_onto_a_drone_whose_driver_is_live_is_refused_and_puts_nothing(
+    procs: Processes, router, zsession, tmp_path
+):
+    files = _write_recording(tmp_path / "flights", "1")
+    driver = zsession.liveliness().declare_token(keys.alive("1", "driver"))
+    heard = KeyLog(zsession)
+    try:
+        refused = procs.service(
+            "services.recorder", "replay", *map(str, files), "--zenoh", router, "--speed", "0"
+        )
+        assert refused.popen.wait(30) == 2
+        assert "live on this router: drone 1 (driver)" in refused.log() and "--as 1=r1" in refused.log()
+
+        # Under another id the same recording plays, every message of it.
+        renamed = procs.service(
+            "services.recorder", "replay", *map(str, files), "--zenoh", router, "--speed", "0", "--as", "1=r1"
+        )
+        assert renamed.popen.wait(30) == 0
+        wait_until(lambda: len(heard.items.get(keys.cmd("r1"), [])) == 3, 5.0, what="the replayed commands")
+    finally:
+        seen = heard.close()
+        driver.undeclare()
+    assert seen[keys.cmd("r1")] == ["takeoff", "forward 100", "land"]
+    assert not any(keys.parse(k).drone_id == "1" for k in seen), "nothing reached the live drone"
+
+
+@pytest.mark.timeout(60)
+def test_a_recorder_given_an_id_records_that_drone_only(procs: Processes, router, zsession, tmp_path):
+    flights = tmp_path / "flights"
+    config = write_config(tmp_path / "stack.toml", RECORDER)
+    recorder = procs.service(
+        "services.recorder", "--id", "2", "--dir", str(flights), "--zenoh", router, "--config", str(config)
+    )
+
+    def recorded() -> dict[str, list[object]]:
+        try:
+            return read_back(sorted(flights.glob("fleet-*.mcap")))
+        except (McapError, EOFError, struct.error):
+            return {}
+
+    def put_both() -> bool:
+        for drone in ("1", "2"):
+            zsession.put(keys.cmd(drone), b"battery?")
+        return bool(recorded().get(keys.cmd("2")))
+
+    wait_until(put_both, 30.0, interval=0.3, what="drone 2's commands in the recording")
+    assert recorder.stop() == 0
+    assert set(recorded()) == {keys.cmd("2")}

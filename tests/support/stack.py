@@ -117,6 +117,8 @@ class Stack:
             drone_ips=self.drone_ips,
             viz_port=self.viz_port,
             record_dir=self.record_dir,
+            routes_dir=self.routes_dir,
+            trajectory_dir=self.record_dir,
             log_dir=self.tmp,
             config=str(self.config),
         )
@@ -126,17 +128,9 @@ class Stack:
     ) -> Proc:
         """Start one service as run_all.sh does, plus `extra` flags (later flags win) and `env`."""
         layout = self.layout(ids or self.ids)
-        proc = start_wired(self.procs, name, layout, self.endpoint, *self.dirs(name), *extra, env=env)
+        proc = start_wired(self.procs, name, layout, self.endpoint, *extra, env=env)
         self.running[name] = proc
         return proc
-
-    def dirs(self, name: str) -> list[str]:
-        """The stack's own directories for a service that writes files: the twin's recordings, rrn's routes."""
-        flags = {
-            "twin": ["--record-dir", str(self.record_dir)],
-            "rrn": ["--routes-dir", str(self.routes_dir)],
-        }
-        return flags.get(name, [])
 
     def controller(self, name: str = "pilot", rc: str | None = None) -> Proc:
         """A stand-in pilot holding a controller token (tests/reliability/controller.py)."""
