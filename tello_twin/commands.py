@@ -39,11 +39,14 @@ class Method:
     name: str  # the Python name
     spec: sdk.CommandSpec
     params: tuple[str, ...]
+    optional: tuple[str, ...] = ()  # given all together or not at all (`go`'s pad: mid)
 
     def signature(self) -> inspect.Signature:
+        kind = inspect.Parameter.POSITIONAL_OR_KEYWORD
         return inspect.Signature(
-            [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
-            + [inspect.Parameter(p, inspect.Parameter.POSITIONAL_OR_KEYWORD) for p in self.params]
+            [inspect.Parameter("self", kind)]
+            + [inspect.Parameter(p, kind) for p in self.params]
+            + [inspect.Parameter(p, kind, default=None) for p in self.optional]
         )
 
     def arguments(
@@ -55,10 +58,16 @@ class Method:
         usual one) needs no binding; any other goes through the signature,
         which raises the messages of a Python function.
         """
-        if not kwargs and len(args) == len(self.params):
+        if not kwargs and len(args) in (len(self.params), len(self.params) + len(self.optional)):
             return args
         bound = self.signature().bind(obj, *args, **kwargs)
-        return tuple(bound.arguments[p] for p in self.params)
+        given = tuple(bound.arguments[p] for p in self.params)
+        extra = [bound.arguments.get(p) for p in self.optional]
+        if all(v is None for v in extra):
+            return given
+        if any(v is None for v in extra):
+            raise TypeError(f"{self.name}() takes {', '.join(self.optional)} all together or not at all")
+        return given + tuple(v for v in extra if v is not None)
 
     def doc(self) -> str:
         if self.spec.reply is sdk.Reply.VALUE:
@@ -68,7 +77,8 @@ class Method:
             returns = "None once the driver has sent it (the drone never answers it)"
         else:
             returns = "None once the drone has answered ok"
-        args = f" {' '.join(a.name for a in self.spec.args)}" if self.spec.args else ""
+        words = [a.name for a in self.spec.args] + [f"[{a.name}]" for a in self.spec.optional]
+        args = f" {' '.join(words)}" if words else ""
         return (
             f"`{self.spec.name}{args}`: {self.spec.doc}.\n\nReturns {returns}; "
             "raises a tello_twin.TelloTwinError subclass with the driver's reason otherwise."
@@ -87,7 +97,14 @@ def methods() -> list[Method]:
             name = spec.name.removesuffix("?")
         else:
             name = f"set_{spec.name}" if spec.name in reads else spec.name
-        out.append(Method(name, spec, tuple(_param(a.name) for a in spec.args)))
+        out.append(
+            Method(
+                name,
+                spec,
+                tuple(_param(a.name) for a in spec.args),
+                tuple(_param(a.name) for a in spec.optional),
+            )
+        )
     return out
 
 

@@ -7,8 +7,8 @@ the driver's pacing, its per-command timeouts instead of blind re-sends of
 moves, and its fail-safes; errors are raised as TelloException, as
 djitellopy raises them, with the driver's reason (the typed
 tello_twin error is the exception's __cause__). What the twin cannot do
-raises NotSupported, a TelloException that says so: the video settings,
-mission pads, and the SDK words the driver's table (common/sdk.py) lacks.
+raises NotSupported, a TelloException that says so: the SDK words the
+driver's table (common/sdk.py) lacks, and the ports the driver owns.
 `get_frame_read()` decodes the driver's tello/<id>/video (tello_twin.frames)
 instead of opening UDP 11111, which the driver owns.
 docs/client.md maps every method.
@@ -201,13 +201,14 @@ class Tello:
         self.send_control_command("command")
 
     def turn_motor_on(self) -> None:
-        raise _not_in_table("motoron")
+        self.send_control_command("motoron")
 
     def turn_motor_off(self) -> None:
-        raise _not_in_table("motoroff")
+        self.send_control_command("motoroff")
 
     def initiate_throw_takeoff(self) -> None:
-        raise _not_in_table("throwfly")
+        self.send_control_command("throwfly")
+        self.is_flying = True
 
     def takeoff(self) -> None:
         self.send_control_command("takeoff", timeout=Tello.TAKEOFF_TIMEOUT)
@@ -281,26 +282,26 @@ class Tello:
         self.send_control_command(f"curve {x1} {y1} {z1} {x2} {y2} {z2} {speed}")
 
     def go_xyz_speed_mid(self, x: int, y: int, z: int, speed: int, mid: int) -> None:
-        raise NotSupported("go_xyz_speed_mid", "mission pads are not simulated")
+        self.send_control_command(f"go {x} {y} {z} {speed} m{mid}")
 
     def curve_xyz_speed_mid(
         self, x1: int, y1: int, z1: int, x2: int, y2: int, z2: int, speed: int, mid: int
     ) -> None:
-        raise NotSupported("curve_xyz_speed_mid", "mission pads are not simulated")
+        self.send_control_command(f"curve {x1} {y1} {z1} {x2} {y2} {z2} {speed} m{mid}")
 
     def go_xyz_speed_yaw_mid(
         self, x: int, y: int, z: int, speed: int, yaw: int, mid1: int, mid2: int
     ) -> None:
-        raise NotSupported("go_xyz_speed_yaw_mid", "mission pads are not simulated")
+        self.send_control_command(f"jump {x} {y} {z} {speed} {yaw} m{mid1} m{mid2}")
 
     def enable_mission_pads(self) -> None:
-        raise NotSupported("enable_mission_pads", "mission pads are not simulated")
+        self.send_control_command("mon")
 
     def disable_mission_pads(self) -> None:
-        raise NotSupported("disable_mission_pads", "mission pads are not simulated")
+        self.send_control_command("moff")
 
     def set_mission_pad_detection_direction(self, x: int) -> None:
-        raise NotSupported("set_mission_pad_detection_direction", "mission pads are not simulated")
+        self.send_control_command(f"mdirection {x}")
 
     def set_speed(self, x: int) -> None:
         self.send_control_command(f"speed {x}")
@@ -328,25 +329,26 @@ class Tello:
         self.send_control_command(f"wifi {ssid} {password}")
 
     def connect_to_wifi(self, ssid: str, password: str) -> None:
-        raise _not_in_table("ap")
+        """Passed to the driver, which refuses it unless its config allows network changes."""
+        self.send_control_command(f"ap {ssid} {password}")
 
     def set_network_ports(self, state_packet_port: int, video_stream_port: int) -> None:
         raise NotSupported("set_network_ports", "the driver owns the drone's ports")
 
     def reboot(self) -> None:
-        raise _not_in_table("reboot")
+        self.send_command_without_return("reboot")
 
     def set_video_bitrate(self, bitrate: int) -> None:
-        raise _not_in_table("setbitrate")
+        self.send_control_command(f"setbitrate {bitrate}")
 
     def set_video_resolution(self, resolution: str) -> None:
-        raise _not_in_table("setresolution")
+        self.send_control_command(f"setresolution {resolution}")
 
     def set_video_fps(self, fps: str) -> None:
-        raise _not_in_table("setfps")
+        self.send_control_command(f"setfps {fps}")
 
     def set_video_direction(self, direction: int) -> None:
-        raise _not_in_table("downvision")
+        self.send_control_command(f"downvision {direction}")
 
     def send_expansion_command(self, expansion_cmd: str) -> None:
         raise _not_in_table("EXT")
@@ -446,19 +448,24 @@ class Tello:
         except TelloTwinError:
             raise TelloException("Did not receive a state packet from the Tello") from None
 
-    def get_current_state(self) -> dict[str, int | float]:
-        """The latest state frame as djitellopy's dict (SDK names and units)."""
+    def get_current_state(self) -> dict[str, int | float | str]:
+        """The latest state frame as djitellopy's dict (SDK names and units; a Tello EDU's pad fields
+        mid, x, y, z and mpry, the last as its text "p,r,y", when the drone sends them)."""
         frame = self._frame()
-        state: dict[str, int | float] = {
+        state: dict[str, int | float | str] = {
             k: getattr(frame, k)
             for k in (*Tello.INT_STATE_FIELDS, *Tello.FLOAT_STATE_FIELDS)
             if hasattr(frame, k)
         }
-        if frame.mid is None:
-            state.pop("mid", None)
+        if frame.mid is not None:
+            state["mid"] = frame.mid
+            pad = {"x": frame.pad_x, "y": frame.pad_y, "z": frame.pad_z}
+            state.update({k: v for k, v in pad.items() if v is not None})
+            if frame.mpry is not None:
+                state["mpry"] = ",".join(str(v) for v in frame.mpry)
         return state
 
-    def get_state_field(self, key: str) -> int | float:
+    def get_state_field(self, key: str) -> int | float | str:
         state = self.get_current_state()
         if key in state:
             return state[key]
@@ -468,13 +475,13 @@ class Tello:
         return int(self.get_state_field("mid"))
 
     def get_mission_pad_distance_x(self) -> int:
-        raise NotSupported("get_mission_pad_distance_x", "mission pads are not simulated")
+        return int(self.get_state_field("x"))
 
     def get_mission_pad_distance_y(self) -> int:
-        raise NotSupported("get_mission_pad_distance_y", "mission pads are not simulated")
+        return int(self.get_state_field("y"))
 
     def get_mission_pad_distance_z(self) -> int:
-        raise NotSupported("get_mission_pad_distance_z", "mission pads are not simulated")
+        return int(self.get_state_field("z"))
 
     def get_pitch(self) -> int:
         return self._frame().pitch

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import math
 from collections.abc import Callable, Coroutine
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -26,6 +25,7 @@ from pydantic import BaseModel, ValidationError
 from common import codec, keys, sdk
 from common.models import Command, DriverStatus, Event, FlightState, Pose, StateFrame
 from common.outcome import Outcome
+from common.timeouts import DEFAULT_TIMES, DEFAULT_TRIES, answer_timeout
 from tello_twin import commands
 from tello_twin.connection import Connection, DroneLink
 from tello_twin.errors import (
@@ -53,23 +53,13 @@ SLOWEST_CM_S = 10.0  # the lowest `speed`: a move's timeout allows for it
 
 
 def default_timeout(name: str, args: tuple[int | str, ...]) -> float:
-    """How long a call waits for its outcome: the driver's three tries of its own timeout, at the slowest speed.
+    """How long a call waits for its outcome: the driver's tries of its own timeout (common.timeouts)
+    at its default times and the slowest speed, plus a margin.
 
     The driver reports an outcome for every command it accepts, so this only
     bounds the wait when the driver or the router stalls.
     """
-    if name in ("takeoff", "land"):
-        one = 10.0
-    elif name in ("up", "down", "left", "right", "forward", "back"):
-        one = 5.0 + float(args[0]) / SLOWEST_CM_S
-    elif name in ("cw", "ccw"):
-        one = 5.0 + float(args[0]) / 30.0
-    elif name in ("go", "curve"):
-        xyz = [float(a) for a in args[:-1]]
-        one = 5.0 + 2.0 * math.hypot(*xyz) / float(args[-1])
-    else:
-        one = 1.0
-    return 3 * one + MARGIN_S
+    return DEFAULT_TRIES * answer_timeout(name, args, SLOWEST_CM_S, DEFAULT_TIMES) + MARGIN_S
 
 
 class _DroneBase:

@@ -12,6 +12,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from common.config import Section
+from common.timeouts import DEFAULT_TIMES, DEFAULT_TRIES, AnswerTimes
 
 
 class Limits(Section):
@@ -20,15 +21,15 @@ class Limits(Section):
     pacing_s: float = Field(0.1, ge=0.02, le=5.0)  # at most one datagram per interval
     # Sends of a command harmless to repeat (sdk `repeatable`), and of the probe that follows a
     # command that is not (a move): that many unanswered and the link is lost.
-    tries: int = Field(3, ge=1, le=10)
-    timeout_short_s: float = Field(1.0, gt=0.0, le=30.0)  # reads and simple commands
-    timeout_takeoff_land_s: float = Field(10.0, gt=0.0, le=60.0)
-    timeout_move_s: float = Field(5.0, gt=0.0, le=60.0)  # base of a move's timeout, plus distance / speed
+    tries: int = Field(DEFAULT_TRIES, ge=1, le=10)
+    # How long each try waits for its answer (common/timeouts.py has the rule and the defaults).
+    timeout_short_s: float = Field(DEFAULT_TIMES.short_s, gt=0.0, le=30.0)  # reads and simple commands
+    timeout_takeoff_land_s: float = Field(DEFAULT_TIMES.takeoff_land_s, gt=0.0, le=60.0)
+    timeout_move_s: float = Field(DEFAULT_TIMES.move_s, gt=0.0, le=60.0)  # plus distance / speed
     move_speed_cm_s: float = Field(50.0, ge=10.0, le=100.0)  # assumed until `speed x` is answered
-    rotate_deg_s: float = Field(30.0, gt=0.0, le=360.0)
-    throw_window_s: float = Field(5.0, gt=0.0, le=60.0)  # `throwfly` waits this long for the throw
-    # How far from a pad the drone may start when it flies in the pad's frame (added to the distance).
-    pad_reach_cm: float = Field(150.0, ge=0.0, le=1000.0)
+    rotate_deg_s: float = Field(DEFAULT_TIMES.rotate_deg_s, gt=0.0, le=360.0)
+    throw_window_s: float = Field(DEFAULT_TIMES.throw_window_s, gt=0.0, le=60.0)
+    pad_reach_cm: float = Field(DEFAULT_TIMES.pad_reach_cm, ge=0.0, le=1000.0)
     allow_network_change: bool = False  # forward `wifi` and `ap`, which change how the drone is reached
     queue_max: int = Field(32, ge=1, le=1000)
     battery_warn: int = Field(10, ge=0, le=100)  # warnings below this %
@@ -47,3 +48,13 @@ class Limits(Section):
         if self.battery_critical > self.battery_warn:
             raise ValueError("battery_critical must not exceed battery_warn")
         return self
+
+    def answer_times(self) -> AnswerTimes:
+        return AnswerTimes(
+            short_s=self.timeout_short_s,
+            takeoff_land_s=self.timeout_takeoff_land_s,
+            move_s=self.timeout_move_s,
+            rotate_deg_s=self.rotate_deg_s,
+            throw_window_s=self.throw_window_s,
+            pad_reach_cm=self.pad_reach_cm,
+        )

@@ -16,7 +16,7 @@ Pacing and the queue (scheduler.py)
   the command in flight (the drone never answers an interrupted move);
 - `rc` is latest-wins and is sent even while a long move is in flight; under
   a continuous rc stream a queued command gets every other slot;
-- each kind of command has its timeout (timeouts.py).
+- each kind of command has its timeout (common/timeouts.py).
 
 Which commands are re-sent, and why (scheduler.py)
 - only a command harmless to repeat (`sdk.CommandSpec.repeatable`: `command`,
@@ -65,11 +65,11 @@ from collections.abc import Callable
 
 from common import codec, sdk
 from common.models import Command, DriverStatus, Event
+from common.timeouts import answer_timeout
 from services.driver.failsafe import FailSafes
 from services.driver.jobs import Events, Job
 from services.driver.limits import Limits
 from services.driver.scheduler import Action, Scheduler, Send
-from services.driver.timeouts import timeout
 
 __all__ = ["Action", "DroneSafety", "Event", "Limits", "Send"]
 
@@ -81,6 +81,7 @@ class DroneSafety:
 
     def __init__(self, limits: Limits, drone_id: str, clock: Callable[[], float] = time.time):
         self.limits = limits
+        self._times = limits.answer_times()
         self.ev = Events(drone_id, clock)
         self.sched = Scheduler(limits, self.ev)
         self.fs = FailSafes(limits, self.ev, self.sched)
@@ -112,7 +113,7 @@ class DroneSafety:
         refusal = self._refusal(name)
         if refusal is not None:
             return self.reject(refusal, command.sdk_text(), command.token, command.source)
-        job = Job(command, timeout(self.limits, command, self.sched.speed_cm_s))
+        job = Job(command, answer_timeout(command.cmd, command.args, self.sched.speed_cm_s, self._times))
         out: list[Action] = [self.ev.of("accepted", job)]
         self.fs.command_received(now, out)
         if name == "emergency":

@@ -32,3 +32,33 @@ def test_a_wrong_call_raises_the_type_error_of_its_signature(name: str, args: tu
     with pytest.raises(TypeError) as got:
         m.arguments(None, args, kwargs)
     assert str(got.value) == str(expected.value)
+
+
+def test_a_pad_is_an_optional_last_argument_by_position_or_by_name() -> None:
+    go, curve = METHODS["go"], METHODS["curve"]
+    assert go.arguments(None, (100, 0, 50, 60, "m1"), {}) == (100, 0, 50, 60, "m1")
+    assert go.arguments(None, (100, 0, 50), {"speed": 60, "mid": "m2"}) == (100, 0, 50, 60, "m2")
+    assert go.arguments(None, (100, 0, 50), {"speed": 60}) == (100, 0, 50, 60)
+    assert curve.arguments(None, (50, 50, 0, 100, 0, 0, 30), {"mid": "m3"})[-1] == "m3"
+    assert "[mid]" in go.doc()
+    with pytest.raises(TypeError):
+        go.arguments(None, (100, 0, 50, 60, "m1", "m2"), {})
+
+
+def test_every_command_waits_longer_than_the_driver_would_and_a_pad_adds_its_reach() -> None:
+    from common.timeouts import DEFAULT_TIMES, answer_timeout
+    from tello_twin.drone import SLOWEST_CM_S, default_timeout
+
+    cases = [
+        ("jump", (100, 0, 100, 10, 90, "m1", "m2")),
+        ("go", (100, 0, 50, 60, "m1")),
+        ("curve", (50, 50, 0, 100, 0, 0, 30, "m1")),
+        ("throwfly", ()),
+        ("forward", (500,)),
+        ("battery?", ()),
+    ]
+    for name, args in cases:
+        assert default_timeout(name, args) > answer_timeout(name, args, SLOWEST_CM_S, DEFAULT_TIMES), name
+    # jump at 10 cm/s flies 141 cm and twice a pad's reach, and turns up to a full circle
+    assert default_timeout(*cases[0]) > 5 + (141 + 300) / 10 + 12
+    assert default_timeout("go", (100, 0, 50, 60, "m1")) > default_timeout("go", (100, 0, 50, 60))
