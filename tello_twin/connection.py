@@ -86,16 +86,20 @@ class DroneLink:
 
     def submit(self, command: Command) -> ThreadWaiter:
         """Put `command` (which carries a fresh token) on tello/<id>/cmd; the waiter's `result(timeout)` is its outcome."""
-        return self._submit(command, ThreadWaiter())
-
-    def submit_async(self, command: Command) -> AsyncWaiter:
-        """As submit, from a coroutine of the running loop: `await waiter.result(timeout)`."""
-        return self._submit(command, AsyncWaiter(asyncio.get_running_loop()))
-
-    def _submit(self, command: Command, waiter: W) -> W:
-        assert command.token is not None
         changes = self._driver_changes
-        if not self.driver_present():
+        return self._submit(command, ThreadWaiter(), changes, self.driver_present())
+
+    async def submit_async(self, command: Command) -> AsyncWaiter:
+        """As submit, from a coroutine of the running loop: `await waiter.result(timeout)`. A driver not
+        known to be up is looked for on a worker thread, so that the loop's other tasks run meanwhile."""
+        changes = self._driver_changes
+        present = self._driver_up or await asyncio.to_thread(self.driver_present)
+        return self._submit(command, AsyncWaiter(asyncio.get_running_loop()), changes, present)
+
+    def _submit(self, command: Command, waiter: W, changes: int, present: bool) -> W:
+        """`changes`: the driver tokens' changes counted before `present` was looked up."""
+        assert command.token is not None
+        if not present:
             raise NoDriver(
                 self.id,
                 command.sdk_text(),

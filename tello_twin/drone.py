@@ -84,6 +84,7 @@ class _DroneBase:
         self.timeout = timeout
         self.controller = name or self.connection.controller_name()
         self._token = None
+        self._entered = 0  # `with` blocks open on this drone: the outermost one's end releases the token
         self._streams: list[Buffered[Any]] = []
 
     def __repr__(self) -> str:
@@ -157,7 +158,11 @@ class _DroneBase:
             if reply.ok is not None:
                 return codec.decode(reply.ok.payload.to_bytes(), model)
         service = "twin" if "/twin/" in key else "driver"
-        raise CommandTimeout(self.id, None, f"no {service} answered {key} within {QUERY_TIMEOUT_S:g} s")
+        raise CommandTimeout(
+            self.id,
+            None,
+            f"no {service} answered {key}: none serves drone {self.id}, or none within {QUERY_TIMEOUT_S:g} s",
+        )
 
     def _pose(self) -> Pose:
         return self._query(keys.twin_pose(self.id), Pose)
@@ -189,6 +194,17 @@ class _DroneBase:
         for stream in list(self._streams):
             stream.close()
         self._release()
+
+    def _enter(self) -> None:
+        self._entered += 1
+        self._hold()
+
+    def _leave(self) -> None:
+        """The end of a `with` block: an inner block (`with fleet[3] as d:` inside `with fleet:`) leaves
+        the token held, or the deadman would land the drone while the outer block still flies it."""
+        self._entered = max(0, self._entered - 1)
+        if self._entered == 0:
+            self.close()
 
 
 class Drone(_DroneBase):
@@ -245,11 +261,11 @@ class Drone(_DroneBase):
         return self._status()
 
     def __enter__(self) -> Drone:
-        self._hold()
+        self._enter()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self.close()
+        self._leave()
 
 
 class AsyncDrone(_DroneBase):
@@ -261,7 +277,7 @@ class AsyncDrone(_DroneBase):
 
     async def call(self, name: str, *args: int | str) -> Event:
         command = self._command(name, args)
-        waiter = self.link.submit_async(command)
+        waiter = await self.link.submit_async(command)
         try:
             outcome = await waiter.result(self._timeout(command))
         except TimeoutError:
@@ -284,11 +300,11 @@ class AsyncDrone(_DroneBase):
         return await asyncio.to_thread(self._state, timeout)
 
     async def __aenter__(self) -> AsyncDrone:
-        self._hold()
+        self._enter()
         return self
 
     async def __aexit__(self, *exc: object) -> None:
-        self.close()
+        self._leave()
 
 
 def _sync_method(m: commands.Method) -> Callable[..., Reply]:

@@ -16,7 +16,7 @@ class TelloTwinError(Exception):
         self.drone_id = drone_id
         self.cmd = cmd
         self.reason = reason
-        super().__init__(f"drone {drone_id}: {cmd or 'command'}: {reason}")
+        super().__init__(f"drone {drone_id}: {cmd}: {reason}" if cmd else f"drone {drone_id}: {reason}")
 
 
 class CommandRejected(TelloTwinError):

@@ -141,7 +141,8 @@ class Fleet:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self.close()
+        for drone in self:
+            drone.__exit__()
 
     def close(self) -> None:
         for drone in self:

@@ -59,7 +59,7 @@ class Buffered(Generic[T]):
             self._cond.notify()
             loop, wake = self._loop, self._wake
         if loop is not None and wake is not None:
-            loop.call_soon_threadsafe(wake.set)
+            _wake_up(loop, wake)
 
     def _stop_feeding(self) -> None:
         """Called once by close(), after the buffer is closed: undeclare what feeds it."""
@@ -77,8 +77,8 @@ class Buffered(Generic[T]):
             self._cond.notify_all()
             loop, wake = self._loop, self._wake
         self._stop_feeding()
-        if loop is not None and wake is not None and not loop.is_closed():
-            loop.call_soon_threadsafe(wake.set)
+        if loop is not None and wake is not None:
+            _wake_up(loop, wake)
         if self._on_close is not None:
             self._on_close(self)
 
@@ -111,10 +111,11 @@ class Buffered(Generic[T]):
         return self
 
     async def __anext__(self) -> T:
+        loop = asyncio.get_running_loop()
         with self._cond:
-            if self._wake is None:
-                self._loop = asyncio.get_running_loop()
-                self._wake = asyncio.Event()
+            if self._loop is not loop or self._wake is None:
+                # A stream may be read from one asyncio.run after another: wake the loop reading now.
+                self._loop, self._wake = loop, asyncio.Event()
             wake = self._wake
         deadline = None if self.idle_timeout is None else time.monotonic() + self.idle_timeout
         while True:
@@ -131,6 +132,14 @@ class Buffered(Generic[T]):
                 await asyncio.wait_for(wake.wait(), remaining)
             except TimeoutError:
                 raise StopAsyncIteration from None
+
+
+def _wake_up(loop: asyncio.AbstractEventLoop, wake: asyncio.Event) -> None:
+    """Set `wake` in its loop, unless that loop has ended (its reader is gone; a sync reader may follow)."""
+    try:
+        loop.call_soon_threadsafe(wake.set)
+    except RuntimeError:  # the loop is closed
+        pass
 
 
 class Stream(Buffered[M]):

@@ -81,3 +81,34 @@ def test_a_driver_the_history_did_not_show_is_looked_for_once_not_on_every_call(
         started = time.monotonic()
         assert link.driver_present()
         assert time.monotonic() - started < DRIVER_CHECK_S / 2  # known now: no second wait
+
+
+@pytest.mark.timeout(30)
+def test_an_async_call_to_a_drone_without_a_driver_leaves_the_event_loop_running(router: str) -> None:
+    """While the call looks for a driver that is not there (DRIVER_CHECK_S, then a query), the
+    loop's other tasks go on: a mission's other drones are not held up by one drone's missing driver."""
+    conn = Connection(router)
+    try:
+
+        async def main() -> float:
+            gaps: list[float] = []
+            done = asyncio.Event()
+
+            async def ticker() -> None:
+                last = time.monotonic()
+                while not done.is_set():
+                    await asyncio.sleep(0.01)
+                    now = time.monotonic()
+                    gaps.append(now - last)
+                    last = now
+
+            ticking = asyncio.create_task(ticker())
+            with pytest.raises(NoDriver, match="no driver serves drone 98"):
+                await AsyncDrone("98", connection=conn).battery()
+            done.set()
+            await ticking
+            return max(gaps)
+
+        assert asyncio.run(main()) < 0.8 * DRIVER_CHECK_S
+    finally:
+        conn.close()
