@@ -125,6 +125,8 @@ class FailSafes:
         if self.idle_since is not None and now - self.idle_since >= self.limits.grace_s:
             self.idle_since = None
             self.land(f"idle for {self.limits.idle_limit_s:g} s", out)
+        if self.sched.working_for_a_client():
+            self.last_activity = now  # idle counts from the end of the last command, not its arrival
         if (
             self.flying
             and not self.controllers

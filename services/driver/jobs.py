@@ -18,7 +18,9 @@ class Job:
     """One command and its scheduling: what the SDK says of it comes from the `Command`."""
 
     command: Command
-    timeout: float = 1.0
+    # How long each send waits for its answer; None: common.timeouts' rule, worked out when it is
+    # first sent, at the speed then in force (a `speed` queued before a move has been answered by then).
+    timeout: float | None = None
     attempt: int = 0
     last_sent: float = 0.0
     deadline: float = math.inf
@@ -59,6 +61,25 @@ def is_answer(job: Job, reply: str) -> bool:
     if job.command.spec.reply is sdk.Reply.VALUE:
         return word != "ok"
     return word == "ok" or word.startswith("ok,")  # `ap`: "OK,drone will reboot in 3s"
+
+
+# Of the time a move takes at its speed, the share that no real flight of it is quicker than: the
+# drone accelerates and brakes, and `speed` is what it flies at most.
+SOONEST_SHARE = 0.5
+
+
+def soonest_answer_s(job: Job, speed_cm_s: float) -> float:
+    """How soon after its send the drone can have flown `job` and answered `ok`; 0 where not known
+    (a turn's rate, a flip, what does not move)."""
+    name, args = job.name, job.command.args
+    if name in sdk.STRAIGHT_MOVES:
+        return SOONEST_SHARE * float(args[0]) / speed_cm_s
+    if name in ("go", "jump"):
+        return SOONEST_SHARE * math.hypot(*(float(a) for a in args[:3])) / float(args[3])
+    if name == "curve":
+        p1, p2 = [float(a) for a in args[0:3]], [float(a) for a in args[3:6]]
+        return SOONEST_SHARE * (math.hypot(*p1) + math.dist(p1, p2)) / float(args[6])
+    return 0.0
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,8 @@ Pacing and the queue (scheduler.py)
   the command in flight (the drone never answers an interrupted move);
 - `rc` is latest-wins and is sent even while a long move is in flight; under
   a continuous rc stream a queued command gets every other slot;
-- each kind of command has its timeout (common/timeouts.py).
+- each kind of command has its timeout (common/timeouts.py), worked out when it
+  is sent, at the speed then in force;
 
 Which commands are re-sent, and why (scheduler.py)
 - only a command harmless to repeat (`sdk.CommandSpec.repeatable`: `command`,
@@ -30,6 +31,10 @@ Probes (scheduler.py)
   when the keepalive is `rc`, never answered) probes the link, `tries` sends:
   answered, the command is `failed` (not repeated, outcome unknown) and the
   queue goes on; a late `ok` of the move is not the probe's answer;
+- the drone may still be flying a move given up on, and its `ok` may come
+  after the next command went out: within twice its timeout, one `ok` that
+  comes sooner than the next move can have been flown (half its distance over
+  its speed; jobs.soonest_answer_s) is taken as the late one, not the move's;
 - after the last send of a repeatable command or probe without answer the
   link is lost: the queue is discarded, `land` is fired every
   `land_repeat_s` while the drone flies and was heard within `gone_s`, then
@@ -43,8 +48,10 @@ Admission (this module)
 The fail-safe ladder (failsafe.py): hover (`stop`), then land
 - deadman: once a controller was seen in a flight, losing the last one (or
   the router) hovers at once and lands after `grace_s` unless it returns;
-- idle: flying, no controller and no command for `idle_limit_s`: hover,
-  then land after `grace_s` unless a command or a controller arrives;
+- idle: flying, no controller and no command for `idle_limit_s` (counted
+  from the end of the last client command in flight or waiting, not from its
+  arrival): hover, then land after `grace_s` unless a command or a controller
+  arrives;
 - an `error` answer to a flight command while flying lands, except the
   mission-pad answer "Not valid marker" (the drone did not see the pad and
   hovers where it is); an `error` to `land` is followed by another `land`
@@ -65,7 +72,6 @@ from collections.abc import Callable
 
 from common import codec, sdk
 from common.models import Command, DriverStatus, Event
-from common.timeouts import answer_timeout
 from services.driver.failsafe import FailSafes
 from services.driver.jobs import Events, Job
 from services.driver.limits import Limits
@@ -81,7 +87,6 @@ class DroneSafety:
 
     def __init__(self, limits: Limits, drone_id: str, clock: Callable[[], float] = time.time):
         self.limits = limits
-        self._times = limits.answer_times()
         self.ev = Events(drone_id, clock)
         self.sched = Scheduler(limits, self.ev)
         self.fs = FailSafes(limits, self.ev, self.sched)
@@ -113,7 +118,7 @@ class DroneSafety:
         refusal = self._refusal(name)
         if refusal is not None:
             return self.reject(refusal, command.sdk_text(), command.token, command.source)
-        job = Job(command, answer_timeout(command.cmd, command.args, self.sched.speed_cm_s, self._times))
+        job = Job(command)
         out: list[Action] = [self.ev.of("accepted", job)]
         self.fs.command_received(now, out)
         if name == "emergency":

@@ -11,8 +11,10 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+from common import sdk
 from common.models import Event, LinkState
-from services.driver.jobs import DRIVER, Events, Job, driver_job, is_answer
+from common.timeouts import answer_timeout
+from services.driver.jobs import DRIVER, Events, Job, driver_job, is_answer, soonest_answer_s
 from services.driver.limits import Limits
 
 
@@ -37,6 +39,9 @@ class Scheduler:
     inflight: Job | None = None
     # A command whose answer was late and that must not be repeated: the probe decides how it is reported.
     unanswered: Job | None = None
+    # Until then the `ok` of such a command, given up on, may still come (the drone may still be
+    # flying it): one `ok` sooner than the next move can have been flown is that one, not the move's.
+    owed_ok_until: float = -math.inf
     last_send: float = -math.inf
     last_was_rc: bool = False  # a queued command gets every other slot of a continuous rc stream
     last_rx: float = -math.inf
@@ -50,10 +55,17 @@ class Scheduler:
 
     def __post_init__(self) -> None:
         self.speed_cm_s = self.limits.move_speed_cm_s
+        self._times = self.limits.answer_times()
 
     @property
     def waiting(self) -> int:
         return len(self.queue) + (self.rc is not None) + (self.urgent is not None)
+
+    def working_for_a_client(self) -> bool:
+        """A client's command is in flight, waiting, or being probed for."""
+        if self.queue or self.rc is not None or self.unanswered is not None:
+            return True
+        return any(job is not None and not job.internal for job in (self.urgent, self.inflight))
 
     def landing(self) -> bool:
         """A `land` is next or in flight."""
@@ -106,7 +118,10 @@ class Scheduler:
         job, self.unanswered = self.unanswered, None
         if job is None:
             return
-        reason = f"no answer within {job.timeout:.1f} s; not repeated, outcome unknown ({verdict})"
+        timeout = job.timeout or 0.0
+        if job.command.spec.reply is not sdk.Reply.VALUE:
+            self.owed_ok_until = job.last_sent + 2.0 * timeout
+        reason = f"no answer within {timeout:.1f} s; not repeated, outcome unknown ({verdict})"
         self.fail(job, reason, out)
 
     # ---- what the drone says -----------------------------------------------
@@ -119,6 +134,14 @@ class Scheduler:
             self.link = "up"
             out.append(self.ev.of("link", state="up", reason="drone answers again"))
         job = self.inflight
+        owed = now < self.owed_ok_until and reply.lower() == "ok"
+        if owed and (
+            job is None
+            or not is_answer(job, reply)
+            or now - job.last_sent < soonest_answer_s(job, self.speed_cm_s)
+        ):
+            self.owed_ok_until = -math.inf  # the late `ok` of the command given up on: it has come
+            return None
         if job is None or not is_answer(job, reply):
             return None
         self.inflight = None
@@ -218,6 +241,8 @@ class Scheduler:
         out.append(self.ev.of("sent", cmd=text, source=DRIVER, attempt=1))
 
     def send(self, job: Job, now: float, out: list[Action]) -> Job:
+        if job.timeout is None:
+            job.timeout = answer_timeout(job.name, job.command.args, self.speed_cm_s, self._times)
         job.attempt += 1
         job.last_sent = now
         self.last_send = now

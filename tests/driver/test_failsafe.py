@@ -121,6 +121,23 @@ def test_idle_policy_hovers_then_lands() -> None:
     assert h.of("failsafe")[-1].reason == "idle for 10 s"
 
 
+def test_idle_counts_from_the_end_of_the_last_command_not_its_arrival() -> None:
+    h = Harness.flying(Limits(idle_limit_s=10.0, grace_s=2.0, move_speed_cm_s=10.0))
+    t0 = h.now
+    h.cmd("forward 300")  # 30 s at 10 cm/s, longer than the idle limit
+    h.cmd("back 300")
+    h.advance(31.0)
+    h.reply("ok")
+    h.advance(29.0)  # back 300 in flight, 29 s after the last command arrived
+    assert "stop" not in h.texts(since=t0) and not h.of("failsafe")
+    assert h.last_sent() == "back 300"
+    h.reply("ok")
+    h.answer_until_quiet(9.5)
+    assert "stop" not in h.texts(since=t0)
+    h.answer_until_quiet(1.0)  # now 10 s after back 300 ended
+    assert h.of("failsafe")[-1].action == "hover"
+
+
 def test_a_command_during_the_idle_hover_cancels_the_landing() -> None:
     h = Harness.flying(Limits(idle_limit_s=10.0, grace_s=2.0))
     h.answer_until_quiet(10.5)

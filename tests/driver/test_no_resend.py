@@ -142,3 +142,33 @@ def test_the_probe_is_a_read_when_the_keepalive_is_an_rc() -> None:
     t0 = h.now
     h.cmd("cw 90", wait=8.05)
     assert h.texts(since=t0 - 1e-6) == ["cw 90", "battery?"]
+
+
+def test_the_late_ok_of_a_move_given_up_on_is_not_the_next_moves_answer() -> None:
+    h = Harness.flying()
+    h.cmd("forward 50", token="first", wait=6.05)  # unanswered: the probe goes out
+    h.reply("80")  # the link is up; forward 50 is given up on, and may still be flying
+    h.cmd("forward 500", token="second", wait=0.2)
+    h.cmd("cw 90", token="third")
+    assert h.last_sent() == "forward 500"
+    h.advance(1.8)
+    h.reply("ok")  # forward 50's late ok: 5 m cannot have been flown in 2 s at 50 cm/s
+    h.advance(0.2)
+    assert h.last_sent() == "forward 500", "cw 90 must not go out while the drone flies 5 m"
+    assert not [e for e in h.of("answered") if e.token == "second"]
+    h.advance(8.0)
+    h.reply("ok")  # forward 500's own
+    assert [e.token for e in h.of("answered")][-1] == "second"
+    h.advance(0.2)
+    assert h.last_sent() == "cw 90"
+
+
+def test_after_the_late_ok_has_come_the_next_quick_ok_is_the_moves_own() -> None:
+    h = Harness.flying()
+    h.cmd("forward 50", wait=6.05)
+    h.reply("80")
+    h.reply("ok")  # forward 50's late ok arrives while nothing is in flight
+    h.cmd("forward 500", token="second", wait=0.2)
+    h.advance(1.0)
+    h.reply("ok")  # sooner than the drone could fly it, but no earlier ok is owed any more
+    assert [e.token for e in h.of("answered")][-1] == "second"

@@ -171,3 +171,22 @@ def test_a_continuous_rc_stream_does_not_starve_queued_commands() -> None:
         h.cmd(f"rc 0 {k % 2 * 10} 0 0", wait=0.05)
     assert "cw 90" in h.texts()
     assert sum(t.startswith("rc") for t in h.texts()) >= 4
+
+
+def test_a_move_queued_behind_a_speed_waits_as_long_as_it_flies_at_that_speed() -> None:
+    h = Harness.flying()
+    t0 = h.now
+    h.cmd("speed 10")
+    h.cmd("forward 300")  # 30 s at 10 cm/s; queued while 50 cm/s was still in force
+    h.cmd("cw 90")
+    h.advance(0.05)
+    assert h.last_sent() == "speed 10"
+    h.reply("ok")
+    h.advance(0.2)
+    assert h.last_sent() == "forward 300"
+    h.advance(34.0)  # 5 s base + 30 s of flight: still awaited
+    assert h.texts(since=t0 - 1e-6) == ["speed 10", "forward 300"]
+    assert not h.of("failed")
+    h.reply("ok")
+    h.advance(0.2)
+    assert h.last_sent() == "cw 90"
