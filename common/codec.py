@@ -175,7 +175,8 @@ def decode_command(payload: bytes) -> Command | Rejection:
             return Rejection("undecodable payload: not SDK text, JSON or msgpack")
     if not isinstance(obj, dict):
         return Rejection(f"command must be a map, got {type(obj).__name__}")
-    token = obj.get("token") if isinstance(obj.get("token"), (str, int)) else None
+    raw_token = obj.get("token")
+    token = raw_token if isinstance(raw_token, (str, int)) and not isinstance(raw_token, bool) else None
     source = obj.get("source") if isinstance(obj.get("source"), str) else None
     try:
         return Command.model_validate(obj)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from enum import Enum
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr, field_validator, model_validator
 
 from common import sdk
 
@@ -37,9 +37,10 @@ class Command(_Msg):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     cmd: str = Field(max_length=MAX_CMD_CHARS)
-    args: tuple[int | str, ...] = ()
+    # Strict: JSON's and msgpack's true is not the integer 1 (`cw [true]` must not fly `cw 1`).
+    args: tuple[StrictInt | StrictStr, ...] = ()
     source: str | None = Field(default=None, max_length=MAX_SOURCE_CHARS)
-    token: str | int | None = None
+    token: StrictStr | StrictInt | None = None
 
     @field_validator("args", mode="before")
     @classmethod
@@ -53,8 +54,6 @@ class Command(_Msg):
     def _short_token(cls, v: str | int | None) -> str | int | None:
         if isinstance(v, str) and len(v) > MAX_TOKEN_CHARS:
             raise ValueError(f"token longer than {MAX_TOKEN_CHARS} characters")
-        if isinstance(v, bool):
-            raise ValueError("token must be a string or an integer")
         return v
 
     @model_validator(mode="after")
