@@ -3,14 +3,19 @@
 Pure: the edge hands in twin poses and commands with the monotonic `now`,
 and executes what comes back through the drone's safety core. Rules:
 
-- `forward`/`back`/`left`/`right`/`up`/`down`, `go`, `curve` and `takeoff`
-  are refused (a `rejected` event with the reason) when their path, from
-  the twin's pose, leaves the fence or passes within `margin_m` of an
-  obstacle, or passes within `separation_m` of another drone (where it is,
-  and where its last accepted move takes it);
+- `forward`/`back`/`left`/`right`/`up`/`down`, `go`, `curve`, `jump`,
+  `flip` and `takeoff` are refused (a `rejected` event with the reason) when
+  their path, from the twin's pose, leaves the fence or passes within
+  `margin_m` of an obstacle, or passes within `separation_m` of another
+  drone (where it is, and where its last accepted move takes it);
+- a command flown in a mission pad's frame (`go`/`curve` with a pad, `jump`)
+  is checked for every heading the pad may lie at (the map places a pad, not
+  its rocket), from each pad of the map with that number; a pad the map
+  does not hold is refused, since nothing says where the command flies;
 - `rc` that would carry the drone into the fence or an obstacle within
   `lookahead_s`, or closer than `separation_m` to a drone it converges on,
-  is answered with a hover (`rc 0 0 0 0`, a `guard` event);
+  is answered with a hover (`rc 0 0 0 0`, a `guard` event), and the rc itself
+  ends `rejected` with the reason, so its caller hears of it;
 - on every check (`check_s`): a flying drone under `rc` is held the same
   way (and, under `stale_policy` `refuse`, when its pose has gone stale), and a drone found outside the fence (its sides or ceiling; below the
   floor is the ground) hovers (`stop`), then lands after `outside_hover_s`
@@ -37,7 +42,9 @@ pose shows it, or when a pose is newer than the time the intent needs.
 Another drone counts where its pose puts it, grown by how far it can have
 flown since (`max_speed_mps` x (its pose's age + `pose_lag_s`)): a stale
 neighbour is not skipped, it is a wider one (forgotten after
-`plan_memory_s`).
+`plan_memory_s`). Only a neighbour known to stand on the ground is skipped:
+Standby, or Unknown (a stale pose's state) at its last height within
+`ground_m` of the floor.
 
 Commands that do not move the drone (`land`, `stop`, `emergency`, reads,
 `speed`, turns) always pass: the guard never stands between a pilot and
@@ -54,7 +61,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from common import codec, paths
+from common import codec, paths, sdk
 from common.models import Command, Event, FlightState, Pose
 from services.driver.jobs import Events
 from services.driver.safety import Action, DroneSafety
@@ -75,7 +82,9 @@ _BODY = {
     "up": (0.0, 0.0, 1.0),
     "down": (0.0, 0.0, -1.0),
 }
-_GROUNDED = (FlightState.STANDBY, FlightState.UNKNOWN)
+PAD_HEADINGS = 16  # headings a pad is tried at when the map does not say where its rocket points
+FLIP_REACH_M = 0.5  # how far a flip carries the drone, up and to its side (more than the Tello's)
+_FLIP = {"l": (0.0, 1.0), "r": (0.0, -1.0), "f": (1.0, 0.0), "b": (-1.0, 0.0)}
 # An intent (commands accepted, not yet in the pose) lasts as long as the slowest drone needs to fly it
 # (moves at 0.3 m/s, turns at 30 deg/s: below the Tello's and the sim's rates) and a settling time, unless a
 # pose shows it first (within these tolerances).
@@ -101,6 +110,7 @@ class GuardParams:
     plan_memory_s: float = 30.0  # another drone's accepted move counts this long
     max_speed_mps: float = 1.0  # the fastest a drone flies (SDK moves top out at 100 cm/s, as full-stick rc)
     pose_lag_s: float = 0.2  # the poses' lag behind the drone even when fresh: separation grows by its travel
+    ground_m: float = 0.3  # a neighbour of unknown state this close to the floor stands on it
 
 
 @dataclass(frozen=True)
@@ -108,7 +118,7 @@ class Verdict:
     """What to do with one command: submit `command` (the original or a hover), or refuse it."""
 
     command: Command | None
-    refusal: str | None = None
+    refusal: str | None = None  # why it is refused, or replaced by a hover
     events: tuple[Event, ...] = ()
 
 
@@ -163,7 +173,7 @@ class Guard:
         if name in ("cw", "ccw"):
             self._turned(drone_id, int(command.args[0]) * (-1 if name == "cw" else 1))
             return Verdict(command)
-        if name not in _BODY and name not in ("go", "curve", "takeoff", "rc"):
+        if name not in _BODY and name not in ("go", "curve", "jump", "flip", "takeoff", "rc"):
             return Verdict(command)
         if name == "rc" and all(int(v) == 0 for v in command.args):
             self._rc(drone_id, None)
@@ -176,10 +186,9 @@ class Guard:
                 # Refused, an rc would leave the drone's last stick in force, flown blind (bench/guard.py
                 # saw drones fly on into each other that way): hold it instead.
                 self._rc(drone_id, None)
-                event = self._event(
-                    drone_id, cmd=text, action="hover", reason=f"rc: {why} (stale_policy refuse)"
-                )
-                return Verdict(HOVER, events=(event,))
+                reason = f"rc: {why} (stale_policy refuse)"
+                event = self._event(drone_id, cmd=text, action="hover", reason=reason)
+                return Verdict(HOVER, f"guard: {reason}: held with a hover", (event,))
             if self.params.stale_policy == "refuse":
                 return Verdict(None, f"guard: {why} (stale_policy refuse)")
             event = self._event(drone_id, cmd=text, reason=f"{why}: passed unchecked (stale_policy warn)")
@@ -188,15 +197,23 @@ class Guard:
             return self._check_rc(drone_id, seen, command, now)
         points: list[Vec3] = []
         for start, yaw in self._starts(seen):
-            points = self._path(start, yaw, command)
-            conflict = self.worldmap.path_conflict(points, self.params.margin_m)
-            if conflict is None:
-                conflict = self._crowding(drone_id, points, now)
-            if conflict is not None:
-                return Verdict(None, f"guard: {text} {conflict}")
-        seen.plan, seen.plan_at = points[-1], now
+            paths_ = self._paths(start, yaw, command)
+            if not paths_:
+                pad = sdk.pad_of(name, command.args)
+                return Verdict(
+                    None, f"guard: {text}: pad {pad} is not in the map, so where it flies is not known"
+                )
+            for points in paths_:
+                conflict = self.worldmap.path_conflict(points, self.params.margin_m)
+                if conflict is None:
+                    conflict = self._crowding(drone_id, points, now)
+                if conflict is not None:
+                    return Verdict(None, f"guard: {text} {conflict}")
+        # In a pad's frame the end is one of many: where the drone will be is left to its poses.
+        end = points[-1] if len(paths_) == 1 else None
+        seen.plan, seen.plan_at = end, now
         seen.rc = None
-        seen.intent = points[-1]
+        seen.intent = end
         self._extend_intent(seen, _length(points) / _INTENT_SPEED_MPS)
         return Verdict(command)
 
@@ -250,7 +267,7 @@ class Guard:
             return Verdict(command)
         seen.rc = None
         event = self._event(drone_id, cmd=command.sdk_text(), action="hover", reason=f"rc {why}")
-        return Verdict(HOVER, events=(event,))
+        return Verdict(HOVER, f"guard: rc {why}: held with a hover", (event,))
 
     def _rc_conflict(
         self, drone_id: str, seen: _Seen, velocity: Vec3, here: Vec3 | None = None
@@ -274,7 +291,7 @@ class Guard:
     def _crowding(self, drone_id: str, points: Sequence[Vec3], now: float) -> str | None:
         p = self.params
         for other_id, other, reach in self._neighbours(drone_id):
-            if other.pose.flight_state in _GROUNDED:
+            if self._on_the_ground(other.pose):
                 continue
             spots = [_xyz(other.pose)]
             if other.plan is not None and now - other.plan_at <= p.plan_memory_s:
@@ -316,6 +333,12 @@ class Guard:
     def _event(self, drone_id: str, reason: str, cmd: str | None = None, action: str | None = None) -> Event:
         return Events(drone_id, self.clock).of("guard", cmd=cmd, reason=reason, action=action)
 
+    def _on_the_ground(self, pose: Pose) -> bool:
+        if pose.flight_state is FlightState.STANDBY:
+            return True
+        low = pose.z - self.worldmap.fence.floor < self.params.ground_m
+        return pose.flight_state is FlightState.UNKNOWN and low
+
     def _age(self, pose: Pose) -> float:
         return max(0.0, self.clock() - pose.t)
 
@@ -349,24 +372,54 @@ class Guard:
         if seen is not None:
             seen.rc = velocity
 
-    def _path(self, here: Vec3, yaw: float, command: Command) -> list[Vec3]:
-        name = command.cmd
+    def _paths(self, here: Vec3, yaw: float, command: Command) -> list[list[Vec3]]:
+        """The paths the command may fly from `here` at heading `yaw`: one in the drone's own frame;
+        in a pad's frame one per pad of that number and heading it may lie at (none: not in the map)."""
+        name, args = command.cmd, command.args
         if name == "takeoff":
             low = max(here[2], self.worldmap.fence.floor)
-            return [(here[0], here[1], low), (here[0], here[1], max(low, self.params.takeoff_height_m))]
-        ints = [int(v) for v in command.args]
-        if name in _BODY:
-            body = [tuple(ints[0] / 100.0 * u for u in _BODY[name])]
-        elif name == "go":
-            body = [tuple(w.tolist()) for w in paths.go_waypoints(ints[0], ints[1], ints[2])]
-        else:
-            legs = paths.curve_waypoints((ints[0], ints[1], ints[2]), (ints[3], ints[4], ints[5]))
-            body = [tuple(w.tolist()) for w in legs]
-        points: list[Vec3] = [here]
-        for b in body:
-            d = _to_world(yaw, b)  # type: ignore[arg-type]
-            points.append((here[0] + d[0], here[1] + d[1], here[2] + d[2]))
-        return points
+            return [[(here[0], here[1], low), (here[0], here[1], max(low, self.params.takeoff_height_m))]]
+        pad = sdk.pad_of(name, args)
+        ints = [int(v) for v in args if isinstance(v, int)]
+        if pad is None:
+            return [_offset(here, [_to_world(yaw, b) for b in _body_legs(name, args, ints)])]
+        out: list[list[Vec3]] = []
+        for spot in (p for p in self.worldmap.pads if f"m{p.mid}" == pad):
+            origin = (spot.x, spot.y, self.worldmap.fence.floor)
+            for k in range(PAD_HEADINGS):
+                heading = 360.0 * k / PAD_HEADINGS
+                out.append(self._pad_path(here, origin, heading, name, args, ints))
+        return out
+
+    def _pad_path(
+        self,
+        here: Vec3,
+        origin: Vec3,
+        heading: float,
+        name: str,
+        args: tuple[int | str, ...],
+        ints: list[int],
+    ) -> list[Vec3]:
+        """One path of a command in a pad's frame, the pad at `origin` with its rocket at `heading`."""
+
+        def in_world(p_cm: Sequence[int]) -> Vec3:
+            d = _to_world(heading, (p_cm[0] / 100.0, p_cm[1] / 100.0, p_cm[2] / 100.0))
+            return (origin[0] + d[0], origin[1] + d[1], origin[2] + d[2])
+
+        if name == "go":
+            return [here, in_world(ints[:3])]
+        if name == "curve":
+            p1, p2 = in_world(ints[0:3]), in_world(ints[3:6])
+            rel = [tuple(round((q[i] - here[i]) * 100.0) for i in range(3)) for q in (p1, p2)]
+            legs = paths.curve_waypoints(rel[0], rel[1])  # type: ignore[arg-type]
+            return _offset(here, [tuple(w.tolist()) for w in legs])
+        # jump: to the point in mid1's frame, then over the nearest mid2 of the map at that height
+        there = in_world(ints[:3])
+        second = [p for p in self.worldmap.pads if f"m{p.mid}" == str(args[6])]
+        if not second:
+            return [here, there]
+        over = min(second, key=lambda p: math.hypot(p.x - there[0], p.y - there[1]))
+        return [here, there, (over.x, over.y, there[2])]
 
 
 def guarded_submit(
@@ -378,8 +431,9 @@ def guarded_submit(
         return safety.submit_decoded(decoded, now)
     verdict = guard.check(drone_id, decoded, now)
     out: list[Action] = list(verdict.events)
-    if verdict.command is None:
+    if verdict.command is not decoded:  # refused, or held with a hover: the caller's command ends here
         out += safety.reject(verdict.refusal or "guard", decoded.sdk_text(), decoded.token, decoded.source)
+    if verdict.command is None:
         return out
     return out + safety.submit(verdict.command, now)
 
@@ -395,6 +449,23 @@ def guard_tick(
     for drone_id, command, event in guard.tick(now, flying):
         out.setdefault(drone_id, []).extend([event, *safeties[drone_id].submit(command, now)])
     return out
+
+
+def _body_legs(name: str, args: tuple[int | str, ...], ints: list[int]) -> list[Vec3]:
+    """A command's waypoints in the drone's own frame (m, x forward, y left, z up)."""
+    if name in _BODY:
+        return [tuple(ints[0] / 100.0 * u for u in _BODY[name])]  # type: ignore[list-item]
+    if name == "flip":
+        fx, fy = _FLIP[str(args[0])]
+        return [(fx * FLIP_REACH_M, fy * FLIP_REACH_M, FLIP_REACH_M)]
+    if name == "go":
+        return [tuple(w.tolist()) for w in paths.go_waypoints(ints[0], ints[1], ints[2])]
+    legs = paths.curve_waypoints((ints[0], ints[1], ints[2]), (ints[3], ints[4], ints[5]))
+    return [tuple(w.tolist()) for w in legs]
+
+
+def _offset(here: Vec3, steps: Sequence[Vec3]) -> list[Vec3]:
+    return [here, *((here[0] + d[0], here[1] + d[1], here[2] + d[2]) for d in steps)]
 
 
 def _xyz(pose: Pose) -> Vec3:

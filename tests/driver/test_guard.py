@@ -37,12 +37,13 @@ def pose(
     yaw: float = 0.0,
     t: float = 0.0,
     stale: bool = False,
+    flight_state: FlightState | None = None,
     **kw: float,
 ) -> Pose:
+    """A twin pose; a stale one's flight state is Unknown, as the twin publishes it (docs/design.md)."""
     fields = {"vx": 0.0, "vy": 0.0, "vz": 0.0, **kw}
-    return Pose(
-        id=drone_id, t=t, x=x, y=y, z=z, yaw=yaw, flight_state=FlightState.HOVERING, stale=stale, **fields
-    )
+    state = flight_state or (FlightState.UNKNOWN if stale else FlightState.HOVERING)
+    return Pose(id=drone_id, t=t, x=x, y=y, z=z, yaw=yaw, flight_state=state, stale=stale, **fields)
 
 
 def cmd(text: str) -> Command:
@@ -267,3 +268,49 @@ def test_rc_toward_a_stale_neighbour_is_answered_with_a_hover() -> None:
     verdict = guard.check("1", cmd("rc -100 0 0 0"), 0.0)  # full stick left, toward drone 2
     assert verdict.command == Command(cmd="rc", args=(0, 0, 0, 0), source="guard")
     assert "converges on drone 2" in (verdict.events[0].reason or "")
+
+
+def test_a_neighbour_stale_in_the_air_counts_and_one_stale_on_the_floor_does_not() -> None:
+    guard = make()
+    guard.on_pose(pose("1", 0.0, -1.5), now=0.0)
+    guard.on_pose(pose("2", 1.5, -1.5, z=1.0, stale=True), now=0.0)  # lost while flying
+    assert "drone 2" in (guard.check("1", cmd("forward 200"), 0.0).refusal or "")
+    guard.on_pose(pose("2", 1.5, -1.5, z=0.0, stale=True), now=0.0)  # lost where it stands
+    assert guard.check("1", cmd("forward 200"), 0.0).command is not None
+    guard.on_pose(pose("2", 1.5, -1.5, z=0.0, flight_state=FlightState.STANDBY), now=0.0)
+    assert guard.check("1", cmd("forward 200"), 0.0).command is not None
+
+
+def test_commands_in_a_pads_frame_are_checked_for_every_heading_of_the_pad() -> None:
+    guard = make()
+    guard.on_pose(pose("1", 0.0, 0.0), now=0.0)
+    # pad 1 lies at (1, 0): 0.5 m from it is clear whichever way its rocket points
+    assert guard.check("1", cmd("go 50 0 100 50 m1"), 0.0).command is not None
+    # 150 cm from it may be the pillar at (2.5, 0), or the fence at x = -1 beyond the start
+    refusal = guard.check("1", cmd("go 150 0 100 50 m1"), 0.0).refusal or ""
+    assert "go 150 0 100 50 m1" in refusal and ("pillar" in refusal or "fence" in refusal)
+    guard.on_pose(pose("1", 1.0, 0.0), now=0.0)  # over the pad: a small arc there is clear at any heading
+    assert guard.check("1", cmd("curve 30 30 100 0 60 100 30 m1"), 0.0).command is not None
+    assert guard.check("1", cmd("curve 150 50 100 0 150 100 30 m1"), 0.0).command is None
+    assert guard.check("1", cmd("jump 50 0 100 50 0 m1 m1"), 0.0).command is not None
+    assert guard.check("1", cmd("jump 500 0 80 50 0 m1 m2"), 0.0).command is None  # out of the fence
+    missing = guard.check("1", cmd("go 50 0 100 50 m2"), 0.0).refusal or ""
+    assert "pad m2 is not in the map" in missing
+
+
+def test_a_flip_toward_a_wall_is_refused() -> None:
+    guard = make()
+    guard.on_pose(pose("1", 0.0, 2.4), now=0.0)  # 0.6 m inside the fence's y = 3 side
+    assert "fence" in (guard.check("1", cmd("flip l"), 0.0).refusal or "")
+    assert guard.check("1", cmd("flip r"), 0.0).command is not None
+
+
+def test_an_rc_held_with_a_hover_ends_rejected_for_its_caller() -> None:
+    safety = DroneSafety(Limits(), "1")
+    guard = make()
+    guard.on_pose(pose("1", 0.0, 2.7), now=0.0)
+    out = guarded_submit(guard, safety, "1", b'{"cmd": "rc", "args": [-100, 0, 0, 0], "token": "mine"}', 0.1)
+    events = [a for a in out if isinstance(a, Event)]
+    mine = [e for e in events if e.token == "mine"]
+    assert [e.type for e in mine] == ["rejected"] and "held with a hover" in (mine[0].reason or "")
+    assert any(e.type == "accepted" and e.cmd == "rc 0 0 0 0" for e in events)
