@@ -54,7 +54,7 @@ from dataclasses import dataclass, field
 from common.models import Command, Event, FlightState, MissionState, MissionStatus, Pose
 from services.mission.config import MissionConfig
 from services.mission.control import Control
-from services.mission.plan import SOURCE, GoTo, Hover, PlanStep, Send, go_legs, plan_of
+from services.mission.plan import LAND_STEP, SOURCE, GoTo, Hover, PlanStep, Send, go_legs, plan_of
 
 log = logging.getLogger(__name__)
 
@@ -315,8 +315,19 @@ class FleetMission:
         return Effects()
 
     def _stop(self, reason: str) -> Effects:
-        log.warning("mission %s (run %d) stopped, the fleet hovers: %s", self._name, self._run, reason)
-        out = Effects(commands=[(i, HOVER) for i in self._drones], status_changed=True)
+        if self._step_name() == LAND_STEP and self._state == "running":
+            # A stop would supersede the landings under way: whoever is landing keeps landing (the
+            # driver lands again after an error answer to land, and lands a drone whose link is lost).
+            log.warning(
+                "mission %s (run %d) stopped in its landing, the fleet lands: %s",
+                self._name,
+                self._run,
+                reason,
+            )
+            out = Effects(status_changed=True)
+        else:
+            log.warning("mission %s (run %d) stopped, the fleet hovers: %s", self._name, self._run, reason)
+            out = Effects(commands=[(i, HOVER) for i in self._drones], status_changed=True)
         for d in self._drones.values():
             d.queue, d.token, d.hover_until = [], None, None
         self._set("aborted", self._name, reason)

@@ -34,6 +34,7 @@ class GoTo:
 
 
 Action = Send | Hover | GoTo
+LAND_STEP = "land"  # the last step's name: every drone's landing
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,7 @@ def plan_of(mission: Mission) -> list[PlanStep]:
         for n, shape in enumerate(mission.formation, 1):
             goals: dict[str, Action] = {i: GoTo(p, mission.speed) for i, p in shape.positions.items()}
             steps.append(PlanStep(f"formation {shape.name or n}", goals, shape.at))
-    steps.append(PlanStep("land", {i: _send("land") for i in ids}))
+    steps.append(PlanStep(LAND_STEP, {i: _send("land") for i in ids}))
     return steps
 
 

@@ -102,6 +102,25 @@ def test_failed_and_error_answers_stop_the_mission():
     assert rig.core.status().reason == "takeoff: drone 2: takeoff failed: no answer after 3 tries"
 
 
+def test_a_drone_failing_its_landing_leaves_the_others_landing():
+    rig = Rig(["1", "2", "3"])
+    mission = Mission.model_validate(
+        {"name": "m", "drones": {"1": ["up 50"], "2": ["up 50"], "3": ["up 50"]}}
+    )
+    for drone, c in by_drone(rig.run(mission)).items():
+        rig.poses(FlightState.HOVERING)
+        step1 = rig.ok(drone, c)
+    land = None
+    for drone, c in by_drone(step1).items():
+        land = rig.ok(drone, c)
+    assert land is not None and texts(land) == {"1": ["land"], "2": ["land"], "3": ["land"]}
+    landings = by_drone(land)
+    out = rig.event("2", "answered", landings["2"], reply="error")
+    assert texts(out) == {}, "a stop would supersede the landings of drones 1 and 3"
+    status = rig.core.status()
+    assert status.state == "aborted" and status.reason == "land: drone 2: land answered 'error'"
+
+
 def test_no_outcome_in_time_and_a_stale_twin_stop_the_mission():
     rig = Rig(["1", "2", "3"])
     rig.run(SEQUENCE)
