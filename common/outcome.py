@@ -100,7 +100,7 @@ class OutcomeTracker:
             return Outcome(token, _rejection_kind(event.reason or ""), event, event.reason)
         if event.type == "failed":
             reason = event.reason or ""
-            if reason == LINK_LOST or reason.startswith(NO_ANSWER):
+            if reason.startswith(LINK_LOST) or reason.startswith(NO_ANSWER):
                 return Outcome(token, "link_lost", event, reason)
             if self._failsafe is not None:
                 return Outcome(token, "failsafe", event, f"{reason} ({self._failsafe})")
@@ -111,6 +111,6 @@ class OutcomeTracker:
 def _rejection_kind(reason: str) -> OutcomeKind:
     if reason.startswith(FAILSAFE_REJECTION):
         return "failsafe"
-    if reason == LINK_LOST:
+    if reason.startswith(LINK_LOST):
         return "link_lost"
     return "rejected"

@@ -58,9 +58,10 @@ The fail-safe ladder (failsafe.py): hover (`stop`), then land
   after `land_repeat_s`;
 - battery: one warning per new lowest level below `battery_warn`; below
   `battery_critical` while flying: land; no takeoff below it;
-- during a fail-safe landing, a lost link or a stop only `land` and
-  `emergency` are accepted; on stop a flying drone lands first (at most
-  `land_wait_s`);
+- during a fail-safe landing or a stop only `land` and `emergency` are
+  accepted; while the link is lost only `emergency` (a `land` is rejected
+  at once: the driver already fires its own); on stop a flying drone lands
+  first (at most `land_wait_s`);
 - keepalive: after `keepalive_s` without a datagram, a harmless command
   keeps the drone's own 15 s watchdog from landing it.
 """
@@ -72,6 +73,7 @@ from collections.abc import Callable
 
 from common import codec, sdk
 from common.models import Command, DriverStatus, Event
+from common.outcome import LINK_LOST
 from services.driver.failsafe import FailSafes
 from services.driver.jobs import Events, Job
 from services.driver.limits import Limits
@@ -138,6 +140,11 @@ class DroneSafety:
                 f"{name} is not forwarded: it changes the drone's network and cuts the link"
                 " (start the driver with --allow-network-change to allow it)"
             )
+        if name == "land" and self.sched.link == "lost":
+            # It could not go out, and the driver already fires `land` while the drone flies.
+            return (
+                f"{LINK_LOST}: the driver lands the drone itself (land every {self.limits.land_repeat_s:g} s)"
+            )
         if name in ("emergency", "land"):
             return None
         if self.fs.stopping_since is not None:
@@ -145,7 +152,7 @@ class DroneSafety:
         if self.fs.failsafe is not None:
             return f"fail-safe landing in progress ({self.fs.failsafe})"
         if self.sched.link == "lost":
-            return "link lost"
+            return LINK_LOST
         if name in ("reboot", "ap") and self.fs.flying:
             return f"{name} restarts the drone: not while it flies"
         battery = self.fs.battery

@@ -174,6 +174,8 @@ class Scheduler:
             self.link = "lost"
             out.append(self.ev.of("link", state="lost", reason="link_lost"))
             self.flush("link lost", out)
+            if self.urgent is not None:
+                self.fail(self.urgent, "link lost", out)
             self.urgent = None
             self.next_lost_land = now
             self.next_connect = now

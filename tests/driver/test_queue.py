@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from common.models import Event
 from services.driver.safety import Limits, Send
 from tests.driver.harness import Harness
 
@@ -190,3 +191,31 @@ def test_a_move_queued_behind_a_speed_waits_as_long_as_it_flies_at_that_speed() 
     h.reply("ok")
     h.advance(0.2)
     assert h.last_sent() == "cw 90"
+
+
+def test_a_land_while_the_link_is_lost_ends_at_once_and_the_driver_goes_on_landing() -> None:
+    h = Harness.flying(Limits(timeout_short_s=1.0))
+    h.cmd("battery?", wait=3.5)
+    assert h.safety.sched.link == "lost"
+    out = h.cmd("land", token="userland")
+    ended = [e for e in out if isinstance(e, Event) and e.token == "userland"]
+    assert [e.type for e in ended] == ["rejected"]
+    assert (ended[0].reason or "").startswith("link lost: the driver lands the drone itself")
+    t = h.now
+    for _ in range(20):
+        h.advance(0.1)
+        h.state(h=80)
+    assert h.texts(since=t).count("land") >= 2  # its own landings, every land_repeat_s
+    h.reply("ok")  # the drone answers again: the user's land must not go out now, long after
+    h.advance(0.5)
+    assert not [e for e in h.of("sent") if e.token == "userland"]
+
+
+def test_a_land_waiting_to_go_out_when_the_link_is_lost_ends_failed() -> None:
+    h = Harness.flying(Limits(timeout_short_s=1.0, pacing_s=0.1))
+    h.cmd("battery?", wait=2.95)  # its third try is out: the link is lost at 3.0 s
+    h.safety.sched.last_send = h.now  # a datagram just went: the land waits for the next pacing slot
+    h.cmd("land", token="late")
+    h.advance(0.2)
+    ends = [e for e in h.notes if e.token == "late" and e.type in ("failed", "answered", "rejected")]
+    assert h.safety.sched.link == "lost" and [e.type for e in ends] == ["failed"]
