@@ -49,6 +49,7 @@ class FlightStateClassifier:
         self.phase = Phase.GROUND
         self.state = FlightState.UNKNOWN
         self._takeoff_seen: float | None = None
+        self._land_ended = False  # the land failed or was superseded (a stop) while the drone came down
         self._smooth = [0.0, 0.0, 0.0, 0.0]  # forward, left, up, yaw rate
         self._last_t: float | None = None
         self._candidate: FlightState | None = None
@@ -72,6 +73,7 @@ class FlightStateClassifier:
             self._takeoff_seen = t
             self._enter(Phase.TAKEOFF, FlightState.TAKING_OFF)
         elif name in ("land", "emergency") and self.phase in (Phase.TAKEOFF, Phase.AIR):
+            self._land_ended = False
             self._enter(Phase.LANDING, FlightState.LANDING)
 
     def outcome(self, name: str, kind: str, reply: str | None) -> None:
@@ -88,6 +90,8 @@ class FlightStateClassifier:
                 self._enter(Phase.GROUND, FlightState.STANDBY)
             elif refused and self._smooth[2] > -self._cfg.climb_exit:
                 self._enter(Phase.AIR, FlightState.HOVERING)  # still up there, not coming down
+            elif refused:
+                self._land_ended = True  # coming down still: in the air again once it stops sinking
 
     def mark_stale(self) -> FlightState:
         """No fresh state: the flight state is Unknown until frames return (the phase is kept)."""
@@ -117,6 +121,8 @@ class FlightStateClassifier:
         elif self.phase is Phase.LANDING:
             if down:
                 return self._enter(Phase.GROUND, FlightState.STANDBY)
+            if self._land_ended and vz > -cfg.climb_exit:
+                return self._enter(Phase.AIR, FlightState.HOVERING)
             return self._set(FlightState.LANDING)
         elif down:
             return self._enter(Phase.GROUND, FlightState.STANDBY)  # landed without a land seen

@@ -176,3 +176,14 @@ def test_a_land_that_fails_while_still_hovering_is_back_in_the_air():
     f.twin.on_event(Event(type="failed", id="1", t=T0, cmd="land", reason="no answer after 3 tries"))
     assert f.state is FS.HOVERING
     assert f.frames(1.0, **AIR, vgx=5)[-1] is FS.MOVING_FORWARDS
+
+
+def test_a_land_stopped_part_way_down_is_in_the_air_again_once_the_descent_ends():
+    f = Flight()
+    f.airborne()
+    f.cmd("land")
+    assert set(f.frames(0.4, vgz=5, h=70, tof=80, baro=100.7)) == {FS.LANDING}  # coming down
+    f.twin.on_event(Event(type="failed", id="1", t=T0, cmd="land", reason="superseded by stop"))
+    assert f.state is FS.LANDING  # still sinking: a landing as far as anyone can see
+    assert f.frames(1.5, h=60, tof=70, baro=100.6)[-1] is FS.HOVERING  # it stopped at 0.6 m
+    assert f.frames(1.0, h=60, tof=70, baro=100.6, vgx=5)[-1] is FS.MOVING_FORWARDS
