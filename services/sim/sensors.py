@@ -66,7 +66,7 @@ class Sensors:
         vel_n, scalar_n = self._noise(n)
         odo = physics.odo[rows].tolist()
         own_vel = physics.vel[rows].tolist()
-        dist = (physics.wind[rows] + physics.drift_vel[rows]).tolist()
+        dist = ((physics.wind[rows] + physics.drift_vel[rows]) * ~physics.held[rows, None]).tolist()
         acc = physics.acc[rows].tolist()
         modes = physics.mode[rows].tolist()
         yaws = physics.yaw[rows].tolist()
@@ -81,7 +81,7 @@ class Sensors:
             on = modes[k] != OFF
             airborne, flying = on and z_odo > 0.0, on or z_odo > 0.0
             vx, vy, vz = own_vel[k]
-            if airborne:  # the true velocity: what the drone does not know about moves it too
+            if airborne:  # the true velocity: what the drone does not know about moves it too (unless held)
                 vx, vy = vx + dist[k][0], vy + dist[k][1]
             vx, vy, vz = vx + vel_n[3 * k], vy + vel_n[3 * k + 1], vz + vel_n[3 * k + 2]
             yaw = yaws[k]

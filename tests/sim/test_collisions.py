@@ -77,3 +77,17 @@ def test_truth_without_collision_field_still_decodes() -> None:
     with_hit.run(4.0)
     back = codec.decode(codec.to_msgpack(truth(with_hit)), SimTruth)
     assert back.collision is not None and back.collision.crashed
+
+
+def test_a_drone_the_wind_presses_against_a_wall_reports_no_ground_speed() -> None:
+    from common.models import SimFaults
+
+    sim = flying(["1"])  # starts at y = 1, the wall at y = 3
+    sim.world.apply_faults(0, SimFaults(drift=(0.0, 0.4)))
+    sim.run(3.0)
+    assert sim.world.states([0])[0]["vgy"] == pytest.approx(-4.0)  # drifting left at 0.4 m/s: vgy right
+    sim.run(4.0)  # at the wall by now, held there
+    t = truth(sim)
+    assert t.collision is not None and t.collision.what == "wall" and t.y == pytest.approx(2.9, abs=0.05)
+    values = sim.world.states([0])[0]
+    assert (values["vgx"], values["vgy"]) == (0.0, 0.0), "its optical flow sees the floor stand still"
