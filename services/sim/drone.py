@@ -131,7 +131,8 @@ class SimDrone:
         self.p = params
         self.rng = rng
         self.faults = FaultState()
-        self.state_addr: Addr | None = None
+        self.state_addr: Addr | None = None  # None: not in SDK mode (before `command`, after a reboot)
+        self.joined_other_network = False  # after `ap`: it answers no more at this address
         self.video_on = False  # between `streamon` and `streamoff`
         self.motors_idle = False  # between `motoron` and `motoroff` (SDK 3.0), on the ground
         self.video_settings: dict[str, int | str] = {}  # setfps, setbitrate, setresolution, downvision
@@ -236,13 +237,16 @@ class SimDrone:
 
         `arrived` (the kernel's receive time, else `now`) is what the truth reports as its arrival.
         """
-        if self.faults.link_cut:
+        if self.faults.link_cut or self.joined_other_network:
             return []
         words = text.split()
         if not words:
             return []
         self.hear(text, now, arrived)
         name = words[0].lower()
+        if self.state_addr is None and name != "command":
+            log.info("drone %s: %r before `command` (not in SDK mode): ignored", self.id, text[:40])
+            return []
         try:
             args = sdk.check_args(name, sdk.parse_args_text(name, words[1:]))
         except sdk.CommandError as exc:
@@ -265,7 +269,7 @@ class SimDrone:
         arguments) of a drone without a task, the short way, without recording the datagram: the
         caller sends the answer, then records it (`hear`), so that nothing waits before it leaves."""
         assert self.task is None, self.task
-        if self.faults.link_cut:
+        if self.faults.link_cut or self.joined_other_network or self.state_addr is None:
             return []
         return self._reply(self._read(name), addr)
 
@@ -452,11 +456,15 @@ class SimDrone:
                 return self._reply(ERROR_FLYING, addr)
             self.motors_idle = name == "motoron"
             return self._reply("ok", addr)
+        if name == "ap" and not self.edu:
+            return self._reply(ERROR, addr)  # station mode is a Tello EDU's
         if name in ("reboot", "ap"):
             if self.flying:
                 return self._reply(ERROR_FLYING, addr)
             out = self._reply(AP_REPLY if name == "ap" else "ok", addr)
             self._reboot()
+            # It joins the named network instead of opening its own: gone from this address for good.
+            self.joined_other_network = name == "ap"
             return out
         if name in ("setfps", "setbitrate", "setresolution", "downvision"):
             self.video_settings[name] = args[0]

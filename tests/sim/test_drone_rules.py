@@ -54,8 +54,17 @@ def test_takeoff_while_flying_is_an_error():
     assert sim.send("takeoff")[0].startswith("error")
 
 
+def test_nothing_but_command_is_answered_before_sdk_mode():
+    sim = Clocked()
+    assert sim.send("battery?") == [] and sim.send("takeoff") == []
+    assert sim.world.read(0, "battery?", ("127.0.0.1", 9000)) == []  # the short way of reads too
+    assert sim.send("command") == ["ok"]
+    assert sim.send("battery?") == ["100"]
+
+
 def test_reads_answer_values_as_real_drones():
     sim = Clocked()
+    sim.send("command")
     assert sim.send("battery?") == ["100"]
     assert sim.send("speed?") == ["100.0"]
     assert sim.send("time?") == ["0s"]
@@ -148,6 +157,7 @@ def test_dropped_replies_return_after_clear():
 def test_reply_drop_probability_uses_the_seeded_dice():
     def pattern(seed: int) -> list[bool]:
         sim = Clocked(seed=seed)
+        sim.send("command")
         sim.world.drones[0].apply_faults(SimFaults(drop_replies=0.5))
         return [bool(sim.send("battery?")) for _ in range(40)]
 
@@ -244,17 +254,26 @@ def test_throwfly_takes_off_as_if_thrown():
     assert sim.truth().flying and sim.truth().z > 0.5
 
 
-@pytest.mark.parametrize(
-    ("text", "answer"), [("reboot", "ok"), ("ap fleet secret", "OK,drone will reboot in 3s")]
-)
-def test_reboot_and_ap_answer_then_leave_sdk_mode(text, answer):
+def test_a_reboot_answers_then_leaves_sdk_mode_until_the_next_command():
     sim = Clocked()
     sim.send("command")
     assert sim.world.drones[0].state_addr is not None
-    assert sim.send(text) == [answer]
+    assert sim.send("reboot") == ["ok"]
     assert sim.world.drones[0].state_addr is None  # no state until the next `command`
+    assert sim.send("battery?") == []
     sim.airborne()
-    assert sim.send(text) == ["error already flying"]
+    assert sim.send("reboot") == ["error already flying"]
+
+
+def test_ap_makes_an_edu_leave_for_the_other_network_and_a_plain_tello_refuses_it():
+    edu = Clocked(mission_pad=True)
+    edu.send("command")
+    assert edu.send("ap fleet secret") == ["OK,drone will reboot in 3s"]
+    assert edu.send("command") == [] and edu.send("battery?") == []  # gone from this address
+    plain = Clocked()
+    plain.send("command")
+    assert plain.send("ap fleet secret") == ["error"]
+    assert plain.send("battery?") == ["100"]
 
 
 def test_each_truth_lists_the_commands_received_since_the_previous_one_in_order():

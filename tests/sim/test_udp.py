@@ -63,6 +63,7 @@ def test_state_runs_at_about_10_hz(sim, state_sock):
 @pytest.mark.timeout(20)
 def test_garbage_gets_error_or_is_ignored_and_the_sim_keeps_answering(sim):
     with UdpClient(sim.addresses[0]) as client:
+        assert client.ask("command") == "ok"
         assert client.ask(b"\xff\xfe\x00garbage") == "error"
         assert client.ask(b"bat\x00tery?") == "error"
         assert client.ask(b"", timeout=0.3) is None
