@@ -80,6 +80,7 @@ class Physics:
         # Held by a wall or an obstacle in the last step (set by the world's collision check): the
         # wind presses it there, and its ground speed, what its optical flow sees, is zero.
         self.held = np.zeros(n, dtype=bool)
+        self.any_held = False
         # What a resting fleet's steps would otherwise ask numpy again at every step, kept until
         # a command or a step not at rest changes the arrays: at_rest(), None
         # until asked; which drones are in the air then; acc, arrived and turned zeroed since.

@@ -66,7 +66,10 @@ class Sensors:
         vel_n, scalar_n = self._noise(n)
         odo = physics.odo[rows].tolist()
         own_vel = physics.vel[rows].tolist()
-        dist = ((physics.wind[rows] + physics.drift_vel[rows]) * ~physics.held[rows, None]).tolist()
+        disturbance = physics.wind[rows] + physics.drift_vel[rows]
+        if physics.any_held:  # a plain bool: the usual sample pays no array op for it
+            disturbance *= ~physics.held[rows, None]
+        dist = disturbance.tolist()
         acc = physics.acc[rows].tolist()
         modes = physics.mode[rows].tolist()
         yaws = physics.yaw[rows].tolist()

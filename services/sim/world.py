@@ -170,7 +170,9 @@ class World:
         assert self.map is not None
         ph = self.physics
         odo, offset = before
-        ph.held[:] = False
+        if ph.any_held:
+            ph.held[:] = False
+            ph.any_held = False
         moved = ph.position() - np.column_stack([odo[:, :2] + offset, odo[:, 2]])
         speeds = np.linalg.norm(moved, axis=1) / dt
         airborne = (ph.mode != OFF) & (ph.odo[:, 2] > 0.0)
@@ -186,6 +188,7 @@ class World:
             ph.odo[i], ph.offset[i] = odo[i], offset[i]
             ph.vel[i] = 0.0
             ph.held[i] = True
+            ph.any_held = True
             ph.changed()
             self.drones[i].collided(hit.what, hit.speed, hit.crashed, now)
 
