@@ -81,6 +81,8 @@ class StateLatency(Read):
 
 class ScaleRow(Read):
     drones: int
+    code: str = "this tree"
+    truths_missing: int = 0  # frames the driver got that the sim sent no truth for: their loss is unknown
     frames_sent: int
     frames_received: int
     lag_p50_ms: float
@@ -151,6 +153,11 @@ def load(name: str, form: type[R]) -> R | None:
 Row = tuple[str, str, str, str]  # figure, measured, goal, met ("yes", "NO" or "")
 
 
+def _code(label: str) -> str:
+    """A baseline's label once (scale.py wrote some as 'eb4d2d6 eb4d2d6')."""
+    return " ".join(dict.fromkeys(label.split()))
+
+
 def _met(ok: bool) -> str:
     return "yes" if ok else "NO"
 
@@ -200,15 +207,23 @@ def summary() -> list[Row]:
             )
     if sc := load("scale", Scale):
         for row in sc.rows:
+            ours = row.code == "this tree"
+            known = row.truths_missing == 0
             lost = row.frames_sent - row.frames_received
             cpu = ", ".join(f"{k} {v:.0f}" for k, v in row.cpu.items() if k != "bench")
             rss = ", ".join(f"{k} {v:.0f}" for k, v in row.rss_mb.items() if k != "bench")
-            goal = "0 lost, p99 <= 50" if row.drones == 200 else ""
-            met = _met(lost == 0 and row.lag_p99_ms <= 50.0) if goal else ""
+            goal = "0 lost, p99 <= 50" if row.drones == 200 and ours else ""
+            met = _met(known and lost == 0 and row.lag_p99_ms <= 50.0) if goal else ""
+            loss = (
+                f"{lost} of {row.frames_sent}"
+                if known
+                else f"not known ({row.truths_missing} frames had no truth)"
+            )
             out.append(
                 (
-                    f"{row.drones} drones: lost of sent; pose lag p50 / p99 (ms); CPU %; RSS MB",
-                    f"{lost} of {row.frames_sent}; {row.lag_p50_ms} / {row.lag_p99_ms}; {cpu}; {rss}",
+                    f"{row.drones} drones{'' if ours else f' ({_code(row.code)})'}: lost of sent; "
+                    "pose lag p50 / p99 (ms); CPU %; RSS MB",
+                    f"{loss}; {row.lag_p50_ms} / {row.lag_p99_ms}; {cpu}; {rss}",
                     goal,
                     met,
                 )

@@ -21,6 +21,7 @@ class Job:
     # How long each send waits for its answer; None: common.timeouts' rule, worked out when it is
     # first sent, at the speed then in force (a `speed` queued before a move has been answered by then).
     timeout: float | None = None
+    queued_at: float = -math.inf  # when it was submitted (monotonic s)
     attempt: int = 0
     last_sent: float = 0.0
     deadline: float = math.inf

@@ -120,7 +120,7 @@ class DroneSafety:
         refusal = self._refusal(name)
         if refusal is not None:
             return self.reject(refusal, command.sdk_text(), command.token, command.source)
-        job = Job(command)
+        job = Job(command, queued_at=now)
         out: list[Action] = [self.ev.of("accepted", job)]
         self.fs.command_received(now, out)
         if name == "emergency":

@@ -98,6 +98,8 @@ class Scheduler:
             self.fail(self.inflight, "superseded by emergency", out)
             self.inflight = None
         self.give_up("superseded by emergency", out)
+        if self.urgent is not None:
+            self.fail(self.urgent, "superseded by emergency", out)
         self.urgent = None
         self.send(job, now, out)
 
@@ -157,7 +159,14 @@ class Scheduler:
 
     def expire(self, now: float, out: list[Action]) -> bool:
         """The command in flight past its deadline: re-send, probe or give up. True when the link is lost."""
+        if self.link == "connecting" and (self.queue or self.rc is not None):
+            self._expire_waiting(now, out)
         job = self.inflight
+        if job is not None and self.link == "lost" and now >= job.deadline:
+            # Sent while the link was lost (an emergency): the lost link's dispatch re-sends nothing.
+            self.inflight = None
+            self.fail(job, "link lost", out)
+            return False
         if job is None or job.resend or now < job.deadline:
             return False
         if job.name == "command" and self.link != "up":
@@ -181,6 +190,23 @@ class Scheduler:
             self.next_connect = now
             return True
         return False
+
+    def _expire_waiting(self, now: float, out: list[Action]) -> None:
+        """While the drone has never answered `command`, a queued command ends once it has waited as long
+        as its tries would take: sent after that, a takeoff would fly long after its caller gave up."""
+
+        def overdue(job: Job) -> bool:
+            bound = self.limits.tries * answer_timeout(
+                job.name, job.command.args, self.speed_cm_s, self._times
+            )
+            if now - job.queued_at < bound:
+                return False
+            self.fail(job, f"the drone has not answered `command` for {bound:.1f} s: not sent", out)
+            return True
+
+        self.queue = deque(job for job in self.queue if not overdue(job))
+        if self.rc is not None and overdue(self.rc):
+            self.rc = None
 
     def dispatch(self, now: float, flying: bool, out: list[Action]) -> Job | None:
         """Send what is due in this pacing slot, if anything; returns the job sent."""

@@ -1,4 +1,4 @@
-"""Whatever happens, in any order: pacing holds, every command gets an answer of its own, nothing crashes."""
+"""Whatever happens, in any order: pacing holds, every command gets one outcome of its own, nothing crashes."""
 
 from __future__ import annotations
 
@@ -51,7 +51,7 @@ def test_pacing_and_outcomes_hold_for_any_sequence(sequence: list[tuple[str, obj
     for op, arg in sequence:
         if op == "cmd":
             submitted += 1
-            h.cmd(str(arg))
+            h.cmd(str(arg), token=submitted)
         elif op == "reply":
             h.reply(str(arg))
         elif op == "state":
@@ -74,3 +74,24 @@ def test_pacing_and_outcomes_hold_for_any_sequence(sequence: list[tuple[str, obj
     assert len([n for n in user_notes if n.type in ("accepted", "rejected")]) == submitted
     if h.safety.sched.inflight is not None:
         assert h.safety.sched.inflight.answered
+
+    # Drained (the drone silent: what is in flight times out, the link goes, the rest is discarded),
+    # every command has ended exactly once, and an answer goes only to a command that was sent.
+    h.advance(30.0)
+    by_token: dict[object, list[str]] = {}
+    sent: set[object] = set()
+    for n in h.notes:
+        if n.token is None:
+            continue
+        if n.type == "sent":
+            sent.add(n.token)
+        if n.type == "answered":
+            assert n.token in sent, f"an answer for {n.cmd} (token {n.token}) that was never sent"
+        # An `error` answer is followed by the command's `failed`, which ends it.
+        answered_ok = n.type == "answered" and not (n.reply or "").lower().startswith("error")
+        rc_out = n.type == "sent" and (n.cmd or "").startswith("rc")
+        ended = answered_ok or rc_out or n.type in ("failed", "rejected")
+        if ended:
+            by_token.setdefault(n.token, []).append(n.type)
+    for token in range(1, submitted + 1):
+        assert len(by_token.get(token, [])) == 1, (token, by_token.get(token), h.notes)
