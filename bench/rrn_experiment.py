@@ -19,7 +19,7 @@ Figures:
   before sending it) and the position recorded with it; the twin's position
   (what the thesis measured, its agent's) and the sim's truth (against the
   truth at the same command of the recording), flown with no abort (radius
-  100 m), printed beside Table 7.1's m_s;
+  5 m, the widest rrn takes), printed beside Table 7.1's m_s;
 - for radii 0.3 / 0.4 / 0.5 m, the command (1-14, as in Table 7.1) at which
   each repeat aborted (rrn's check of the twin's deviation, 3D), beside
   section 7.2.2's counts.
@@ -154,6 +154,7 @@ class Stack:
         self.ticks = 0
         self.seq = 0
         self.replies: list[str] = []
+        self.world.handle(0, "command", ADDR, self.now)  # SDK mode first, as the driver's link does
 
     def step(self) -> None:
         self.now += PHYSICS_DT

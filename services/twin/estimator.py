@@ -357,6 +357,8 @@ class ThesisEstimator:
     _t_prev: float | None = None
 
     def update(self, frame: StateFrame, state: FlightState) -> tuple[float, float]:
+        if frame.recv_time == self._t_prev:
+            return self.x, self.y  # the thesis twins only a new state (Fig. 6.6: a repeated ts is skipped)
         t_prev, self._t_prev = self._t_prev, frame.recv_time
         if t_prev is None or state not in MOVING:
             return self.x, self.y  # the first frame only starts the clock of 6.1

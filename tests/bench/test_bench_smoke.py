@@ -41,3 +41,16 @@ def test_percentiles_of_known_values():
     assert p["max"] == 100.0
     assert 50.0 <= p["p50"] <= 51.0
     assert 99.0 <= p["p99"] <= 100.0
+
+
+@pytest.mark.timeout(120)
+def test_the_rrn_experiment_records_and_repeats_the_thesis_l_in_both_modes(tmp_path):
+    from bench import rrn_experiment
+
+    _, results = rrn_experiment.experiment(
+        1, 7, rrn_experiment.SLOW_DRIFT_MPS, "dm/s", tmp_path / "route.csv"
+    )
+    for mode in ("open", "closed"):
+        summary = results[mode].summary()
+        assert summary["repeats"] == 1, mode
+        assert len(summary["mean_twin_deviation_per_command"]) == len(rrn_experiment.TABLE_7_1), mode

@@ -76,3 +76,8 @@ def test_it_updates_only_while_moving():
     for k, state in enumerate((FlightState.HOVERING, FlightState.TAKING_OFF, FlightState.LANDING)):
         assert fly(est, [k / 10], state, vgx=5) == (0.0, 0.0)
     assert fly(est, [0.3], FlightState.MOVING_LEFT, vgx=5)[0] == pytest.approx(0.05)
+
+
+def test_a_frame_with_the_time_of_the_last_is_not_a_new_state_and_moves_nothing():
+    x, _ = fly(ThesisEstimator(), [0.0, 0.1, 0.1], vgx=5)
+    assert x == pytest.approx(0.05)
