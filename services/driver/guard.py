@@ -10,8 +10,9 @@ and executes what comes back through the drone's safety core. Rules:
   drone (where it is, and where its last accepted move takes it);
 - a command flown in a mission pad's frame (`go`/`curve` with a pad, `jump`)
   is checked for every heading the pad may lie at (the map places a pad, not
-  its rocket), from each pad of the map with that number; a pad the map
-  does not hold is refused, since nothing says where the command flies;
+  its rocket), from each pad of the map with that number (any pad for `m-1`,
+  the first seen, and `m-2`, the nearest); a pad the map does not hold is
+  refused, since nothing says where the command flies;
 - `rc` that would carry the drone into the fence or an obstacle within
   `lookahead_s`, or closer than `separation_m` to a drone it converges on,
   is answered with a hover (`rc 0 0 0 0`, a `guard` event), and the rc itself
@@ -34,9 +35,10 @@ makes poses look younger than they are (the age is never below zero).
 
 Commands the driver accepted but the pose does not show yet (a turn or a
 move still flying, or the pose lagging behind its end) are the drone's
-intent: a move is checked from the pose *and* from the pose advanced by
-that intent (the end of the accepted moves, the heading after the accepted
-turns), and passes only if both paths are clear. The intent ends when a
+intent: a move is checked from the pose *and* from every place that intent
+may end at (the end of the accepted moves, one per pad and heading after a
+pad-frame command; the heading after the accepted turns), and passes only if
+every path is clear. Other drones see every such end as where it may be. The intent ends when a
 pose shows it, or when a pose is newer than the time the intent needs.
 
 Another drone counts where its pose puts it, grown by how far it can have
@@ -67,7 +69,7 @@ from services.driver.jobs import Events
 from services.driver.safety import Action, DroneSafety
 
 if TYPE_CHECKING:  # shapely loads only in a process given a map
-    from common.worldmap import Vec3, WorldMap
+    from common.worldmap import Pad, Vec3, WorldMap
 
 SOURCE = "guard"
 HOVER = Command(cmd="rc", args=(0, 0, 0, 0), source=SOURCE)
@@ -127,11 +129,11 @@ class _Seen:
     pose: Pose
     at: float  # monotonic time it arrived
     rc: Vec3 | None = None  # world velocity commanded by the last non-zero rc, m/s
-    plan: Vec3 | None = None  # end of the last accepted move
+    plans: tuple[Vec3, ...] = ()  # where the last accepted move may end (several in a pad's frame)
     plan_at: float = 0.0
     outside_since: float | None = None
     landing: bool = False
-    intent: Vec3 | None = None  # where the accepted moves end, until a pose shows it
+    intent: tuple[Vec3, ...] = ()  # where the accepted moves may end, until a pose shows it
     intent_yaw: float | None = None  # the heading after the accepted turns, until a pose shows it
     intent_until: float = 0.0  # Unix s: a pose newer than this shows the intent, whatever it says
 
@@ -154,10 +156,10 @@ class Guard:
             return
         old.pose, old.at = pose, at
         if pose.t >= old.intent_until:
-            old.intent, old.intent_yaw = None, None
+            old.intent, old.intent_yaw = (), None
             return
-        if old.intent is not None and _dist(_xyz(pose), old.intent) < _INTENT_REACHED_M:
-            old.intent = None
+        if any(_dist(_xyz(pose), end) < _INTENT_REACHED_M for end in old.intent):
+            old.intent = ()
         if old.intent_yaw is not None and _angle(pose.yaw, old.intent_yaw) < _INTENT_TURNED_DEG:
             old.intent_yaw = None
 
@@ -195,26 +197,29 @@ class Guard:
             return Verdict(command, events=(event,))
         if name == "rc":
             return self._check_rc(drone_id, seen, command, now)
-        points: list[Vec3] = []
-        for start, yaw in self._starts(seen):
-            paths_ = self._paths(start, yaw, command)
-            if not paths_:
-                pad = sdk.pad_of(name, command.args)
-                return Verdict(
-                    None, f"guard: {text}: pad {pad} is not in the map, so where it flies is not known"
-                )
-            for points in paths_:
+        missing = [pad for pad in _pads_named(name, command.args) if not self._pads(pad)]
+        if missing:
+            return Verdict(
+                None, f"guard: {text}: pad {missing[0]} is not in the map, so where it flies is not known"
+            )
+        # From the pose, and from each end of the moves accepted before (their intent): all must be clear.
+        starts = self._starts(seen)
+        ends: list[Vec3] = []
+        longest = 0.0
+        for k, (start, yaw) in enumerate(starts):
+            for points in self._paths(start, yaw, command):
                 conflict = self.worldmap.path_conflict(points, self.params.margin_m)
                 if conflict is None:
                     conflict = self._crowding(drone_id, points, now)
                 if conflict is not None:
                     return Verdict(None, f"guard: {text} {conflict}")
-        # In a pad's frame the end is one of many: where the drone will be is left to its poses.
-        end = points[-1] if len(paths_) == 1 else None
-        seen.plan, seen.plan_at = end, now
+                if k > 0 or len(starts) == 1:  # where it ends: from the intent's ends, else from the pose
+                    ends.append(points[-1])
+                longest = max(longest, _length(points))
+        seen.plans, seen.plan_at = tuple(ends), now
         seen.rc = None
-        seen.intent = end
-        self._extend_intent(seen, _length(points) / _INTENT_SPEED_MPS)
+        seen.intent = tuple(ends)
+        self._extend_intent(seen, longest / _INTENT_SPEED_MPS)
         return Verdict(command)
 
     def tick(self, now: float, flying: Mapping[str, bool]) -> list[tuple[str, Command, Event]]:
@@ -294,8 +299,8 @@ class Guard:
             if self._on_the_ground(other.pose):
                 continue
             spots = [_xyz(other.pose)]
-            if other.plan is not None and now - other.plan_at <= p.plan_memory_s:
-                spots.append(other.plan)
+            if now - other.plan_at <= p.plan_memory_s:
+                spots += other.plans
             for spot in spots:
                 d = min(_segment_distance(a, b, spot) for a, b in zip(points, points[1:]))
                 # already that close (drones start 1.2 m apart): only a path that closes in is refused
@@ -343,12 +348,12 @@ class Guard:
         return max(0.0, self.clock() - pose.t)
 
     def _starts(self, seen: _Seen) -> list[tuple[Vec3, float]]:
-        """Where a new command starts from: the pose, and the pose advanced by the intent if any."""
+        """Where a new command starts from: the pose, and each place the intent may end at (the last)."""
         here = (_xyz(seen.pose), seen.pose.yaw)
-        if seen.intent is None and seen.intent_yaw is None:
+        if not seen.intent and seen.intent_yaw is None:
             return [here]
-        start = seen.intent if seen.intent is not None else here[0]
-        return [here, (start, seen.intent_yaw if seen.intent_yaw is not None else here[1])]
+        yaw = seen.intent_yaw if seen.intent_yaw is not None else here[1]
+        return [here, *((end, yaw) for end in (seen.intent or (here[0],)))]
 
     def _turned(self, drone_id: str, degrees: int) -> None:
         seen = self.seen.get(drone_id)
@@ -384,12 +389,18 @@ class Guard:
         if pad is None:
             return [_offset(here, [_to_world(yaw, b) for b in _body_legs(name, args, ints)])]
         out: list[list[Vec3]] = []
-        for spot in (p for p in self.worldmap.pads if f"m{p.mid}" == pad):
+        for spot in self._pads(pad):
             origin = (spot.x, spot.y, self.worldmap.fence.floor)
             for k in range(PAD_HEADINGS):
                 heading = 360.0 * k / PAD_HEADINGS
                 out.append(self._pad_path(here, origin, heading, name, args, ints))
         return out
+
+    def _pads(self, pad: str) -> list[Pad]:
+        """The map's pads a pad argument can mean: `m-1` (the first found) and `m-2` (the nearest) any."""
+        if pad in ("m-1", "m-2"):
+            return list(self.worldmap.pads)
+        return [p for p in self.worldmap.pads if f"m{p.mid}" == pad]
 
     def _pad_path(
         self,
@@ -415,7 +426,7 @@ class Guard:
             return _offset(here, [tuple(w.tolist()) for w in legs])
         # jump: to the point in mid1's frame, then over the nearest mid2 of the map at that height
         there = in_world(ints[:3])
-        second = [p for p in self.worldmap.pads if f"m{p.mid}" == str(args[6])]
+        second = self._pads(str(args[6]))
         if not second:
             return [here, there]
         over = min(second, key=lambda p: math.hypot(p.x - there[0], p.y - there[1]))
@@ -449,6 +460,12 @@ def guard_tick(
     for drone_id, command, event in guard.tick(now, flying):
         out.setdefault(drone_id, []).extend([event, *safeties[drone_id].submit(command, now)])
     return out
+
+
+def _pads_named(name: str, args: tuple[int | str, ...]) -> list[str]:
+    """The pad arguments of a command (`go`/`curve`: mid; `jump`: mid1 and mid2)."""
+    spec = sdk.COMMANDS[name]
+    return [str(v) for a, v in zip(spec.args + spec.optional, args) if a.choices == sdk.MID_CHOICES]
 
 
 def _body_legs(name: str, args: tuple[int | str, ...], ints: list[int]) -> list[Vec3]:

@@ -9,7 +9,7 @@ import pytest
 
 from common.models import Command, Event, FlightState, Pose
 from common.worldmap import load_map
-from services.driver.guard import Guard, GuardParams, guard_tick, guarded_submit
+from services.driver.guard import Guard, GuardParams, Verdict, guard_tick, guarded_submit
 from services.driver.safety import DroneSafety, Limits
 
 ROOM = load_map(Path(__file__).resolve().parents[2] / "deploy" / "room.geojson")
@@ -282,20 +282,38 @@ def test_a_neighbour_stale_in_the_air_counts_and_one_stale_on_the_floor_does_not
 
 
 def test_commands_in_a_pads_frame_are_checked_for_every_heading_of_the_pad() -> None:
-    guard = make()
-    guard.on_pose(pose("1", 0.0, 0.0), now=0.0)
+    def verdict(text: str, x: float = 0.0, y: float = 0.0) -> Verdict:
+        guard = make()  # a fresh one each: nothing accepted before stands in the way
+        guard.on_pose(pose("1", x, y), now=0.0)
+        return guard.check("1", cmd(text), 0.0)
+
     # pad 1 lies at (1, 0): 0.5 m from it is clear whichever way its rocket points
-    assert guard.check("1", cmd("go 50 0 100 50 m1"), 0.0).command is not None
+    assert verdict("go 50 0 100 50 m1").command is not None
     # 150 cm from it may be the pillar at (2.5, 0), or the fence at x = -1 beyond the start
-    refusal = guard.check("1", cmd("go 150 0 100 50 m1"), 0.0).refusal or ""
+    refusal = verdict("go 150 0 100 50 m1").refusal or ""
     assert "go 150 0 100 50 m1" in refusal and ("pillar" in refusal or "fence" in refusal)
-    guard.on_pose(pose("1", 1.0, 0.0), now=0.0)  # over the pad: a small arc there is clear at any heading
-    assert guard.check("1", cmd("curve 30 30 100 0 60 100 30 m1"), 0.0).command is not None
-    assert guard.check("1", cmd("curve 150 50 100 0 150 100 30 m1"), 0.0).command is None
-    assert guard.check("1", cmd("jump 50 0 100 50 0 m1 m1"), 0.0).command is not None
-    assert guard.check("1", cmd("jump 500 0 80 50 0 m1 m2"), 0.0).command is None  # out of the fence
-    missing = guard.check("1", cmd("go 50 0 100 50 m2"), 0.0).refusal or ""
-    assert "pad m2 is not in the map" in missing
+    # over the pad a small arc is clear at any heading; a wide one is not
+    assert verdict("curve 30 30 100 0 60 100 30 m1", x=1.0).command is not None
+    assert verdict("curve 150 50 100 0 150 100 30 m1").command is None
+    assert verdict("jump 50 0 100 50 0 m1 m1").command is not None
+    assert verdict("jump 500 0 80 50 0 m1 m1").command is None  # out of the fence
+    # m-1 (the first pad seen) and m-2 (the nearest) may be any pad of the map
+    assert verdict("go 50 0 100 50 m-2").command is not None
+    assert verdict("go 150 0 100 50 m-1").command is None
+    for text in ("go 50 0 100 50 m2", "jump 50 0 100 50 0 m1 m2"):
+        assert "pad m2 is not in the map" in (verdict(text).refusal or ""), text
+
+
+def test_a_move_after_a_pad_command_is_checked_from_every_place_that_one_may_end() -> None:
+    guard = make()
+    guard.on_pose(pose("1", -0.5, -2.0), now=0.0)
+    assert guard.check("1", cmd("go 0 0 100 20 m1"), 0.0).command is not None  # ends over pad 1, (1, 0)
+    refusal = guard.check("1", cmd("forward 200"), 0.0).refusal or ""  # from there: into the pillar
+    assert "pillar" in refusal
+    other = make()
+    other.on_pose(pose("2", 1.0, 0.0), now=0.0)
+    other.on_pose(pose("1", -0.5, -2.0), now=0.0)
+    assert other.check("1", cmd("go 0 0 100 20 m1"), 0.0).command is None, "drone 2 is over pad 1"
 
 
 def test_a_flip_toward_a_wall_is_refused() -> None:
