@@ -8,10 +8,20 @@ counter-clockwise positive, degrees).
 
 from __future__ import annotations
 
+import numbers
 from enum import Enum
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    StrictInt,
+    StrictStr,
+    field_validator,
+    model_validator,
+)
 
 from common import sdk
 
@@ -31,14 +41,28 @@ MAX_SOURCE_CHARS = 64
 MAX_TOKEN_CHARS = 64
 
 
+def _sdk_arg(value: object) -> object:
+    """An SDK argument as given: an integer of any integral type (a numpy one too), or a word."""
+    if isinstance(value, bool):
+        raise ValueError(f"an SDK argument is an integer or a word, not {value!r}")
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, str):
+        return value
+    raise ValueError(f"an SDK argument is an integer or a word, not {value!r} ({type(value).__name__})")
+
+
+SdkArg = Annotated[StrictInt | StrictStr, BeforeValidator(_sdk_arg)]
+
+
 class Command(_Msg):
     """One SDK command, validated against the SDK ranges (common.sdk)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     cmd: str = Field(max_length=MAX_CMD_CHARS)
-    # Strict: JSON's and msgpack's true is not the integer 1 (`cw [true]` must not fly `cw 1`).
-    args: tuple[StrictInt | StrictStr, ...] = ()
+    # JSON's and msgpack's true is not the integer 1 (`cw [true]` must not fly `cw 1`), nor 50.0.
+    args: tuple[SdkArg, ...] = ()
     source: str | None = Field(default=None, max_length=MAX_SOURCE_CHARS)
     token: StrictStr | StrictInt | None = None
 

@@ -62,3 +62,16 @@ def test_every_command_waits_longer_than_the_driver_would_and_a_pad_adds_its_rea
     # jump at 10 cm/s flies 141 cm and twice a pad's reach, and turns up to a full circle
     assert default_timeout(*cases[0]) > 5 + (141 + 300) / 10 + 12
     assert default_timeout("go", (100, 0, 50, 60, "m1")) > default_timeout("go", (100, 0, 50, 60))
+
+
+def test_numpy_integers_are_integers_and_booleans_and_floats_are_refused_with_a_reason() -> None:
+    import numpy as np
+    from pydantic import ValidationError
+
+    from common.models import Command
+
+    command = Command(cmd="forward", args=(np.int64(50),))
+    assert command.args == (50,) and type(command.args[0]) is int and command.sdk_text() == "forward 50"
+    for bad in (True, 50.0):
+        with pytest.raises(ValidationError, match="an SDK argument is an integer or a word"):
+            Command(cmd="forward", args=(bad,))
