@@ -87,9 +87,14 @@ class ReplayRefused(Exception):
 
 
 def target_ids(plan: ReplayPlan) -> set[str]:
-    """The ids the plan's messages go to, renames applied."""
-    ids = {keys.drone_id_of(key) for path in plan.files for key in recorded_keys(path)}
+    """The drone ids the plan's messages go to, renames applied (the fleet's keys are no drone's)."""
+    ids = {keys.drone_id_of(key) for path in plan.files for key in recorded_keys(path)} - {keys.FLEET}
     return {plan.rename.get(i, i) for i in ids}
+
+
+def mission_live(session: zenoh.Session) -> bool:
+    """Whether a mission service is live: a recorded `abort` on the fleet's keys would stop its mission."""
+    return bool(alive_keys(session, keys.alive(keys.ANY, "mission"), LIVELINESS_TIMEOUT_S))
 
 
 def refuse_live_targets(plan: ReplayPlan, session: zenoh.Session) -> None:
@@ -111,12 +116,15 @@ def refuse_live_targets(plan: ReplayPlan, session: zenoh.Session) -> None:
         )
 
 
-def outgoing(plan: ReplayPlan) -> Iterable[Outgoing]:
-    """The recording's messages in file order, filtered and renamed as the plan asks."""
+def outgoing(plan: ReplayPlan, without_fleet: bool = False) -> Iterable[Outgoing]:
+    """The recording's messages in file order, filtered and renamed as the plan asks (`without_fleet`:
+    the fleet's keys, tello/fleet/..., left out)."""
     for path in plan.files:
         for stored in read_recording(path):
             parsed = keys.parse(stored.key)
             if plan.only and parsed.suffix not in plan.only:
+                continue
+            if without_fleet and parsed.drone_id == keys.FLEET:
                 continue
             renamed = plan.rename.get(parsed.drone_id)
             key = stored.key if renamed is None else keys.retarget(stored.key, renamed)
@@ -131,10 +139,15 @@ def replay(plan: ReplayPlan, zenoh_arg: str | None, stop: threading.Event) -> in
         if session is None:
             return 0
         refuse_live_targets(plan, session)
+        without_fleet = mission_live(session)
+        if without_fleet:
+            log.warning(
+                "replay: a mission service is live: the recording's tello/fleet/... keys are left out"
+            )
         sent = 0
         pacer: Pacer | None = None
         start = time.monotonic()
-        for out in outgoing(plan):
+        for out in outgoing(plan, without_fleet):
             if pacer is None:
                 pacer = Pacer(plan.speed, out.log_time_ns)
             wait = pacer.due_in(out.log_time_ns, time.monotonic() - start)

@@ -335,3 +335,28 @@ def test_a_recorder_given_an_id_records_that_drone_only(procs: Processes, router
     wait_until(put_both, 30.0, interval=0.3, what="drone 2's commands in the recording")
     assert recorder.stop() == 0
     assert set(recorded()) == {keys.cmd("2")}
+
+
+@pytest.mark.timeout(60)
+def test_a_replay_leaves_out_the_fleets_keys_while_a_mission_service_is_live(
+    procs: Processes, router, zsession, tmp_path
+):
+    files = _write_recording(tmp_path / "flights", "1")
+    writer = FlightWriter(RecorderConfig(dir=tmp_path / "fleet"))
+    writer.write(to_record(keys.mission_control(), b"abort", time.time() - 5.0))
+    writer.write(to_record(keys.cmd("1"), b"land", time.time() - 4.0))
+    writer.close()
+    files += sorted((tmp_path / "fleet").glob("fleet-*.mcap"))
+    mission = zsession.liveliness().declare_token(keys.alive("1", "mission"))
+    heard = KeyLog(zsession)
+    try:
+        replay = procs.service(
+            "services.recorder", "replay", *map(str, files), "--zenoh", router, "--speed", "0", "--as", "1=r1"
+        )
+        assert replay.popen.wait(30) == 0
+        wait_until(lambda: len(heard.items.get(keys.cmd("r1"), [])) == 4, 5.0, what="the replayed commands")
+    finally:
+        seen = heard.close()
+        mission.undeclare()
+    assert keys.mission_control() not in seen, "a recorded abort would stop the live mission"
+    assert "tello/fleet/... keys are left out" in replay.log()
