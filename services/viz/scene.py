@@ -120,6 +120,7 @@ class _Drone:
     trail: deque[tuple[float, float, float]]
     last_scene_t: float = -math.inf
     last_truth_t: float = -math.inf
+    shown: tuple[bool, str] | None = None  # (stale, flight state) of the body last drawn
 
 
 @dataclass
@@ -165,8 +166,10 @@ class FleetScene:
                 t,
             ),
         ]
-        if pose.t - d.last_scene_t >= 1.0 / self.scene_hz:
-            d.last_scene_t = pose.t
+        # A change of staleness or state is drawn at once: the one stale pose carries the last frame's t.
+        looks = (pose.stale, str(pose.flight_state))
+        if looks != d.shown or pose.t - d.last_scene_t >= 1.0 / self.scene_hz:
+            d.last_scene_t, d.shown = pose.t, looks
             out.append(Publication(SCENE_TOPIC, self._drone_scene(pose, d, stamp), t))
         return out
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from foxglove.messages import CompressedVideo, FrameTransform, Log, LogLevel, PoseInFrame, SceneUpdate
 
-from common.models import Event, Pose, RoutePoint, RrnRoute, VideoFrame
+from common.models import Event, FlightState, Pose, RoutePoint, RrnRoute, VideoFrame
 from common.worldmap import PAD_SIDE_M, load_map
 from services.viz.mapscene import map_scene
 from services.viz.scene import (
@@ -155,3 +155,18 @@ def test_the_map_is_drawn_fence_obstacles_and_pads_where_the_file_puts_them():
     [pad] = entities["map/pad/pad-1"].cubes
     assert (pad.pose.position.x, pad.pose.position.y, pad.size.x) == (1.0, 0.0, PAD_SIDE_M)
     assert entities["map/pad/pad-1"].texts[0].text == "m1"
+
+
+def test_the_body_turns_grey_at_the_first_stale_pose_whatever_the_throttle():
+    def body(pubs):  # type: ignore[no-untyped-def]
+        update = by_topic(pubs).get(SCENE_TOPIC)
+        assert update is not None, "no scene update"
+        return next(e for e in decoded(update.message).entities if e.id.endswith("/body"))
+
+    scene = FleetScene(scene_hz=2.0)
+    live = body(scene.on_pose(pose(100.0)))
+    for i in range(1, 4):
+        scene.on_pose(pose(100.0 + i * 0.1))
+    # The twin's one stale pose carries the last frame's time: 0.3 s after the last drawing, inside 1/2 Hz.
+    stale = messages.pose("7", 100.3, x=1.0, y=2.0, yaw=90.0, state=FlightState.UNKNOWN, stale=True)
+    assert body(scene.on_pose(stale)).cubes[0].color != live.cubes[0].color
