@@ -46,6 +46,8 @@ PANELS = (
     "confirm",
     "footer",
 )
+# Keys that act even while the quit question is up: they are what a pilot presses when things go wrong.
+ALWAYS_HEARD = frozenset({Action.EMERGENCY, Action.LAND, Action.STOP})
 LAND_FLUSH_S = 0.3  # let the last puts leave before the session closes
 LAND_WAIT_S = 12.0  # quitting with "land first": wait this long at most for the landings to finish
 
@@ -153,6 +155,12 @@ class CockpitApp(App[None], inherit_bindings=False):
             self.exit()  # a second quit while waiting for the landings: go now
             return
         if self.confirming_quit:
+            if action in ALWAYS_HEARD:
+                # Trouble while the question is up: the safety key acts (and ends the question), it
+                # does not merely dismiss it.
+                self._answer_quit("")
+                self.handle(action)
+                return
             self._answer_quit(event.key)
             return
         if action is None:

@@ -196,3 +196,28 @@ def test_without_a_router_the_cockpit_says_no_link_and_keeps_running(tmp_path):
 
     run_cockpit(cockpit, body, connect=False)
     assert cockpit.log_rows() == []
+
+
+@pytest.mark.timeout(30)
+def test_the_emergency_keys_act_while_the_quit_question_is_up(router: str, zsession: zenoh.Session, tmp_path):
+    got = Collector(zsession, keys.cmd("1"), Command)
+    status = flying_status("1")
+    queryable = zsession.declare_queryable(
+        keys.driver_status("1"), lambda q: q.reply(keys.driver_status("1"), status.model_dump_json().encode())
+    )
+    cockpit = make_cockpit(router, ["1"], tmp_path)
+
+    async def body(pilot) -> None:  # type: ignore[no-untyped-def]
+        app = cockpit.app
+        await until(pilot, lambda: cockpit.fleet.flying("1"), 5.0, "driver says flying")
+        await pilot.press("ctrl+q")
+        assert "land first? y/n" in text_of(app, "#confirm")
+        await pilot.press("p")
+        await pilot.press("p")  # armed, then sent: as without the question
+        got.wait_for(lambda c: c.cmd == "emergency", 3.0, "emergency")
+        assert app.is_running and not cockpit.app.confirming_quit
+
+    try:
+        run_cockpit(cockpit, body)
+    finally:
+        queryable.undeclare()
