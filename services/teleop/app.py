@@ -59,7 +59,7 @@ class CockpitApp(App[None], inherit_bindings=False):
     # inherit_bindings=False: every key, Ctrl-C and Ctrl-Q included, goes through the keymap
     ENABLE_COMMAND_PALETTE = False
     CSS = """
-    Screen { layout: vertical; }
+    Screen { layout: vertical; layers: base help; }
     #header { height: 1; background: $boost; }
     #main { height: 1fr; }
     #left { width: 52; }
@@ -76,9 +76,11 @@ class CockpitApp(App[None], inherit_bindings=False):
     #notice { height: 1; padding: 0 1; }
     #confirm { height: 1; padding: 0 1; background: $warning; color: black; text-style: bold; display: none; }
     #confirm.shown { display: block; }
-    #help { display: none; border: round $accent; padding: 0 1; height: 1fr; width: 1fr; }
+    #help {
+        display: none; layer: help; dock: top; offset-y: 1; width: 100%; height: auto;
+        border: round $accent; padding: 0 1; background: $panel;
+    }
     #help.shown { display: block; }
-    #track.hidden { display: none; }
     #footer { height: 1; color: $text-muted; }
     """
 
@@ -124,7 +126,7 @@ class CockpitApp(App[None], inherit_bindings=False):
             with Vertical(id="right"):  # the twin's estimate beside the drone's readings, above its track
                 yield p["twin"]
                 yield p["track"]
-                yield p["help"]
+        yield p["help"]  # over the panels, on a layer of its own: every key still flies meanwhile
         for name in ("commands", "notice", "confirm", "footer"):
             yield p[name]
 
@@ -181,9 +183,7 @@ class CockpitApp(App[None], inherit_bindings=False):
             if index < len(self.ids):
                 self._select(self.ids[index])
         elif action is Action.HELP:
-            shown = not self.panels["help"].has_class("shown")
-            self.panels["help"].set_class(shown, "shown")
-            self.panels["track"].set_class(shown, "hidden")
+            self.panels["help"].toggle_class("shown")
         elif action is Action.QUIT:
             self.request_quit()
         self.refresh_view()

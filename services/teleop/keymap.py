@@ -83,7 +83,7 @@ DEFAULT_BINDINGS: tuple[Binding, ...] = (
     Binding(Action.SPEED_DOWN, ("minus",), "speed -10"),
     Binding(Action.TOGGLE_MODE, ("m",), "stick / step mode"),
     Binding(Action.HELP, ("h", "question_mark", "f1"), "help panel"),
-    Binding(Action.QUIT, ("ctrl+q", "ctrl+c"), "quit (asks to land first when flying)"),
+    Binding(Action.QUIT, ("ctrl+q", "ctrl+c"), "quit (flying: land first?)"),
 )
 
 

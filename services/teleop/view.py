@@ -239,13 +239,26 @@ def rrn(s: Snapshot) -> str:
     return "  ".join(parts)
 
 
-def help_text(keymap: Keymap, cfg: TeleopConfig) -> str:
-    emergency = dict((b.help, b) for b in keymap.bindings if b.action is Action.EMERGENCY)
-    note = f" (press twice within {cfg.emergency_window_s:g} s)" if cfg.emergency_confirm else " (at once!)"
-    rows = [(k, d + note if d in emergency else d) for k, d in keymap.help_rows()]
-    width = max(len(k) for k, _ in rows)
+def help_text(keymap: Keymap, cfg: TeleopConfig, columns: int = 2) -> str:
+    """Every key and what it does, in `columns` side by side, each as wide as its own longest row
+    (two fit 80 columns and 24 rows), then how the emergency key works."""
+    rows = keymap.help_rows()
+    per_column = -(-len(rows) // columns)
+    chunks = [rows[i : i + per_column] for i in range(0, len(rows), per_column)]
+    key_widths = [max(len(k) for k, _ in chunk) for chunk in chunks]
+    cell_widths = [w + 2 + max(len(d) for _, d in chunk) + 2 for w, chunk in zip(key_widths, chunks)]
     lines = ["[b]stick mode[/]: hold a key to fly  [b]step mode[/]: one move per press"]
-    lines += [f"[b]{escape(k.ljust(width))}[/]  {escape(d)}" for k, d in rows]
+    for r in range(per_column):
+        parts = []
+        for chunk, key_width, cell_width in zip(chunks, key_widths, cell_widths):
+            if r < len(chunk):
+                k, d = chunk[r]
+                pad = " " * (cell_width - key_width - 2 - len(d))
+                parts.append(f"[b]{escape(k.ljust(key_width))}[/]  {escape(d)}{pad}")
+        lines.append("".join(parts).rstrip())
+    emergency = "/".join(key_label(k) for k in keymap.keys_for(Action.EMERGENCY)) or "emergency"
+    how = f"press twice within {cfg.emergency_window_s:g} s" if cfg.emergency_confirm else "at once!"
+    lines.append(f"[b]{escape(emergency)}[/] EMERGENCY stops the motors: {how}")
     return "\n".join(lines)
 
 

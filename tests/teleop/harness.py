@@ -71,11 +71,16 @@ def make_cockpit(endpoint: str, ids: list[str], log_dir: Path, **cfg: object) ->
     return Cockpit(app, node, fleet, cmdlog)
 
 
-def run_cockpit(cockpit: Cockpit, body: Callable[..., Awaitable[None]], connect: bool = True) -> None:
-    """Start the node, run the app headless, call `await body(pilot)`, then close everything."""
+def run_cockpit(
+    cockpit: Cockpit,
+    body: Callable[..., Awaitable[None]],
+    connect: bool = True,
+    size: tuple[int, int] = SIZE,
+) -> None:
+    """Start the node, run the app headless at `size`, call `await body(pilot)`, then close everything."""
 
     async def main() -> None:
-        async with cockpit.app.run_test(size=SIZE) as pilot:
+        async with cockpit.app.run_test(size=size) as pilot:
             if connect:
                 await until(pilot, lambda: cockpit.node.connected, 10.0, "session open")
             await body(pilot)

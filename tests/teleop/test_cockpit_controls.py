@@ -221,3 +221,25 @@ def test_the_emergency_keys_act_while_the_quit_question_is_up(router: str, zsess
         run_cockpit(cockpit, body)
     finally:
         queryable.undeclare()
+
+
+@pytest.mark.timeout(30)
+def test_help_shows_every_key_at_80x24_and_the_keys_still_fly(router: str, zsession: zenoh.Session, tmp_path):
+    from services.teleop.keymap import build_keymap
+
+    got = Collector(zsession, keys.cmd("1"), Command)
+    cockpit = make_cockpit(router, ["1"], tmp_path)
+
+    async def body(pilot) -> None:  # type: ignore[no-untyped-def]
+        await pilot.press("h")
+        await pilot.pause(0.2)
+        shown = text_of(cockpit.app, "#help")
+        region = cockpit.app.query_one("#help").region
+        # Every line whole (a wrapped one would make the panel taller) and the panel on the screen.
+        assert region.height == len(shown.splitlines()) + 2 and region.bottom <= 24
+        for k, _ in build_keymap().help_rows():
+            assert k in shown, k
+        await pilot.press("t")  # the keys fly meanwhile
+        got.wait_for(lambda c: c.cmd == "takeoff", 3.0, "takeoff")
+
+    run_cockpit(cockpit, body, size=(80, 24))

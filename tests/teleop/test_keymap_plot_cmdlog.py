@@ -85,8 +85,8 @@ def test_command_log_rows_are_on_disk_as_soon_as_written(tmp_path):
 
 
 def test_help_says_how_emergency_is_confirmed():
-    assert "EMERGENCY: motors off (press twice within 1 s)" in help_text(build_keymap(), TeleopConfig())
-    assert "EMERGENCY: motors off (at once!)" in help_text(
+    assert "EMERGENCY stops the motors: press twice within 1 s" in help_text(build_keymap(), TeleopConfig())
+    assert "EMERGENCY stops the motors: at once!" in help_text(
         build_keymap(), TeleopConfig(emergency_confirm=False)
     )
 
