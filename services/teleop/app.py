@@ -273,7 +273,9 @@ class CockpitApp(App[None], inherit_bindings=False):
         s = self.fleet.snapshot(self.active)
         pilot = self.pilots[self.active]
         batteries = (
-            {i: view.battery_level(self.fleet.snapshot(i)) for i in self.ids} if len(self.ids) > 1 else None
+            {i: view.battery_level(self.fleet.snapshot(i), self.cfg) for i in self.ids}
+            if len(self.ids) > 1
+            else None
         )
         self._show("header", view.header(self.ids, self.active, pilot.mode, pilot.speed, s.router, batteries))
         self._show("drone", view.drone(s, self.cfg))

@@ -54,21 +54,34 @@ def header(
     return f"[b]tello-teleop[/]  drone {tabs}   mode [b]{mode.value.upper()}[/]  speed [b]{speed}[/] {unit}   {link}"
 
 
-def battery_level(s: Snapshot) -> int | None:
-    """The freshest battery reading: the state stream, else the twin, else the driver's status."""
+def battery_reading(s: Snapshot) -> tuple[int, float] | None:
+    """The freshest battery reading and its age (s): the state stream, else the twin, else the driver's status."""
     if s.state is not None:
-        return s.state.bat
+        return s.state.bat, s.state_age or 0.0
     if s.pose is not None and s.pose.battery is not None:
-        return s.pose.battery
-    if s.status is not None:
-        return s.status.battery
+        return s.pose.battery, s.pose_age or 0.0
+    if s.status is not None and s.status.battery is not None:
+        return s.status.battery, s.status_age or 0.0
     return None
 
 
+def battery_level(s: Snapshot, cfg: TeleopConfig) -> int | None:
+    """The battery now: None when the freshest reading is older than `state_timeout_s` (not known now)."""
+    reading = battery_reading(s)
+    return reading[0] if reading is not None and reading[1] <= cfg.state_timeout_s else None
+
+
 def battery(s: Snapshot, cfg: TeleopConfig) -> BatteryView:
-    level = battery_level(s)
-    if level is None:
+    reading = battery_reading(s)
+    if reading is None:
         return BatteryView(None, "unknown", f"battery [dim]{'░' * BAR_CELLS}[/]  {DASH}", "")
+    level, age = reading
+    if age > cfg.state_timeout_s:  # the last reading, marked as such: not shown as the battery now
+        bar = f"battery [dim]{'░' * BAR_CELLS}[/]  [dim]{level} % {age:.0f} s ago[/]"
+        low = level < cfg.battery_critical
+        return BatteryView(
+            None, "unknown", bar, f"!! BATTERY {level}% {age:.0f} s ago - LAND NOW !!" if low else ""
+        )
     grade = "critical" if level < cfg.battery_critical else "warn" if level < cfg.battery_warn else "ok"
     colour = {"critical": "red", "warn": "yellow", "ok": "green"}[grade]
     filled = max(0, min(BAR_CELLS, round(level * BAR_CELLS / 100)))

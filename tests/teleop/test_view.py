@@ -26,6 +26,20 @@ def test_battery_is_yellow_under_20_and_red_with_a_warning_under_10():
     assert red.grade == "critical" and "[red" in red.bar and red.warning == "!! BATTERY 9% - LAND NOW !!"
 
 
+def test_a_battery_reading_older_than_the_state_timeout_is_shown_as_the_last_one_not_as_now():
+    from services.teleop.view import battery_level
+
+    now = [100.0]
+    fleet = Fleet(["1"], clock=lambda: now[0])
+    fleet.on_state(state_frame("1", bat=100))
+    cfg = TeleopConfig()
+    assert battery(fleet.snapshot("1"), cfg).grade == "ok" and battery_level(fleet.snapshot("1"), cfg) == 100
+    now[0] += cfg.state_timeout_s + 5.0
+    old = battery(fleet.snapshot("1"), cfg)
+    assert old.grade == "unknown" and old.level is None and "100 %" in old.bar and "s ago" in old.bar
+    assert battery_level(fleet.snapshot("1"), cfg) is None  # the header tab shows no figure
+
+
 def test_no_battery_reading_is_shown_as_unknown():
     assert battery(Fleet(["1"]).snapshot("1"), TeleopConfig()).grade == "unknown"
 
