@@ -148,43 +148,40 @@ def test_an_observer_reads_poses_but_cannot_answer_pose_queries(sessions: dict[s
     real.undeclare()
 
 
-def test_the_viewer_declares_its_presence_and_the_observer_cannot(sessions: dict[str, zenoh.Session]):
+def tokens_that_reach(
+    sessions: dict[str, zenoh.Session], watched: str, declared: list[tuple[str, str]], allowed: str
+) -> set[str]:
+    """The tokens on `watched` the driver's session sees once `allowed` has arrived, of those declared
+    as (user, key). With its history: it sees the tokens alive when its subscription reaches the router too."""
     seen: list[str] = []
     watcher = (
         sessions["driver"]
         .liveliness()
-        .declare_subscriber(keys.alive("*", "viz"), lambda s: seen.append(str(s.key_expr)), history=True)
+        .declare_subscriber(watched, lambda s: seen.append(str(s.key_expr)), history=True)
     )
-    tokens = [
-        sessions["observer"].liveliness().declare_token(keys.alive("2", "viz")),
-        sessions["viz"].liveliness().declare_token(keys.alive("1", "viz")),
-    ]
-    wait_until(lambda: keys.alive("1", "viz") in seen, 5.0, what="the viewer's token")
-    time.sleep(0.2)
-    assert set(seen) == {keys.alive("1", "viz")}
-    for token in tokens:
-        token.undeclare()
-    watcher.undeclare()
+    tokens = [sessions[user].liveliness().declare_token(key) for user, key in declared]
+    try:
+        wait_until(lambda: allowed in seen, 5.0, what=allowed)
+        time.sleep(0.2)
+        return set(seen)
+    finally:
+        for token in tokens:
+            token.undeclare()
+        watcher.undeclare()
+
+
+def test_the_viewer_declares_its_presence_and_the_observer_cannot(sessions: dict[str, zenoh.Session]):
+    declared = [("observer", keys.alive("2", "viz")), ("viz", keys.alive("1", "viz"))]
+    seen = tokens_that_reach(sessions, keys.alive("*", "viz"), declared, keys.alive("1", "viz"))
+    assert seen == {keys.alive("1", "viz")}
 
 
 def test_an_observer_cannot_pose_as_a_controller(sessions: dict[str, zenoh.Session]):
-    seen: list[str] = []
-    # With its history: it sees the tokens alive when its subscription reaches the router too.
-    watcher = (
-        sessions["driver"]
-        .liveliness()
-        .declare_subscriber(keys.alive_control_all("1"), lambda s: seen.append(str(s.key_expr)), history=True)
+    declared = [(user, keys.alive_control("1", user)) for user in ("observer", "operator")]
+    seen = tokens_that_reach(
+        sessions, keys.alive_control_all("1"), declared, keys.alive_control("1", "operator")
     )
-    tokens = [
-        sessions[user].liveliness().declare_token(keys.alive_control("1", user))
-        for user in ("observer", "operator")
-    ]
-    wait_until(lambda: keys.alive_control("1", "operator") in seen, 5.0, what="operator token")
-    time.sleep(0.2)
-    assert set(seen) == {keys.alive_control("1", "operator")}
-    for token in tokens:
-        token.undeclare()
-    watcher.undeclare()
+    assert seen == {keys.alive_control("1", "operator")}
 
 
 @pytest.mark.timeout(90)

@@ -26,6 +26,7 @@ from services.recorder.config import RecorderConfig
 from services.recorder.reader import read_recording
 from services.recorder.writer import FlightWriter
 from tests.support import BLOCK, Collector, Processes, Stack, wait_alive, wait_until
+from tests.support.processes import Proc
 from tests.support.stack import write_config
 
 
@@ -274,6 +275,13 @@ def test_a_recorded_camera_stream_reads_back_as_the_same_access_units_and_replay
     assert len(pictures) >= 30 and pictures[0].shape == (120, 160, 3) and decoder.errors == 0
 
 
+def replay_at_once(procs: Processes, files: list[Path], router: str, *flags: str) -> Proc:
+    """tello-replay of `files` at once (--speed 0)."""
+    return procs.service(
+        "services.recorder", "replay", *map(str, files), "--zenoh", router, "--speed", "0", *flags
+    )
+
+
 def _write_recording(directory: Path, drone: str) -> list[Path]:
     """A short recording of a flight's commands and state, written by the recorder's own writer."""
     writer = FlightWriter(RecorderConfig(dir=directory))
@@ -294,16 +302,12 @@ def test_a_replay_onto_a_drone_whose_driver_is_live_is_refused_and_puts_nothing(
     driver = zsession.liveliness().declare_token(keys.alive("1", "driver"))
     heard = KeyLog(zsession)
     try:
-        refused = procs.service(
-            "services.recorder", "replay", *map(str, files), "--zenoh", router, "--speed", "0"
-        )
+        refused = replay_at_once(procs, files, router)
         assert refused.popen.wait(30) == 2
         assert "live on this router: drone 1 (driver)" in refused.log() and "--as 1=r1" in refused.log()
 
         # Under another id the same recording plays, every message of it.
-        renamed = procs.service(
-            "services.recorder", "replay", *map(str, files), "--zenoh", router, "--speed", "0", "--as", "1=r1"
-        )
+        renamed = replay_at_once(procs, files, router, "--as", "1=r1")
         assert renamed.popen.wait(30) == 0
         wait_until(lambda: len(heard.items.get(keys.cmd("r1"), [])) == 3, 5.0, what="the replayed commands")
     finally:
@@ -350,9 +354,7 @@ def test_a_replay_leaves_out_the_fleets_keys_while_a_mission_service_is_live(
     mission = zsession.liveliness().declare_token(keys.alive("1", "mission"))
     heard = KeyLog(zsession)
     try:
-        replay = procs.service(
-            "services.recorder", "replay", *map(str, files), "--zenoh", router, "--speed", "0", "--as", "1=r1"
-        )
+        replay = replay_at_once(procs, files, router, "--as", "1=r1")
         assert replay.popen.wait(30) == 0
         wait_until(lambda: len(heard.items.get(keys.cmd("r1"), [])) == 4, 5.0, what="the replayed commands")
     finally:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import pytest
 import zenoh
@@ -17,6 +19,26 @@ from tests.teleop.harness import make_cockpit, run_cockpit, text_of, until
 
 def flying_status(drone_id: str) -> DriverStatus:
     return messages.driver_status(drone_id, battery=70)
+
+
+@contextmanager
+def driver_saying_flying(zsession: zenoh.Session, drone_id: str = "1") -> Iterator[None]:
+    """A stand-in driver whose status query says the drone flies."""
+    status = flying_status(drone_id)
+    queryable = zsession.declare_queryable(
+        keys.driver_status(drone_id),
+        lambda q: q.reply(keys.driver_status(drone_id), status.model_dump_json().encode()),
+    )
+    try:
+        yield
+    finally:
+        queryable.undeclare()
+
+
+async def ask_to_quit_while_flying(pilot, cockpit) -> None:  # type: ignore[no-untyped-def]
+    await until(pilot, lambda: cockpit.fleet.flying("1"), 5.0, "driver says flying")
+    await pilot.press("ctrl+q")
+    assert "land first? y/n" in text_of(cockpit.app, "#confirm")
 
 
 @pytest.mark.timeout(30)
@@ -95,18 +117,12 @@ def test_quitting_while_flying_asks_and_y_lands_then_quits_once_landed(
     router: str, zsession: zenoh.Session, tmp_path
 ):
     got = Collector(zsession, keys.cmd("1"), Command)
-    status = flying_status("1")
-    queryable = zsession.declare_queryable(
-        keys.driver_status("1"), lambda q: q.reply(keys.driver_status("1"), status.model_dump_json().encode())
-    )
     cockpit = make_cockpit(router, ["1"], tmp_path)
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
         app = cockpit.app
-        await until(pilot, lambda: cockpit.fleet.flying("1"), 5.0, "driver says flying")
-        await pilot.press("ctrl+q")
+        await ask_to_quit_while_flying(pilot, cockpit)
         assert app.query_one("#confirm").display
-        assert "land first? y/n" in text_of(app, "#confirm")
         assert got.snapshot() == []
         await pilot.press("y")
         land = got.wait_for(lambda c: c.cmd == "land", 3.0, "land")
@@ -119,10 +135,8 @@ def test_quitting_while_flying_asks_and_y_lands_then_quits_once_landed(
         )
         await until(pilot, lambda: not app.is_running, 5.0, "app exit once landed")
 
-    try:
+    with driver_saying_flying(zsession):
         run_cockpit(cockpit, body)
-    finally:
-        queryable.undeclare()
     assert [c.sdk_text() for c in got.snapshot()] == ["land"]
 
 
@@ -201,26 +215,18 @@ def test_without_a_router_the_cockpit_says_no_link_and_keeps_running(tmp_path):
 @pytest.mark.timeout(30)
 def test_the_emergency_keys_act_while_the_quit_question_is_up(router: str, zsession: zenoh.Session, tmp_path):
     got = Collector(zsession, keys.cmd("1"), Command)
-    status = flying_status("1")
-    queryable = zsession.declare_queryable(
-        keys.driver_status("1"), lambda q: q.reply(keys.driver_status("1"), status.model_dump_json().encode())
-    )
     cockpit = make_cockpit(router, ["1"], tmp_path)
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
         app = cockpit.app
-        await until(pilot, lambda: cockpit.fleet.flying("1"), 5.0, "driver says flying")
-        await pilot.press("ctrl+q")
-        assert "land first? y/n" in text_of(app, "#confirm")
+        await ask_to_quit_while_flying(pilot, cockpit)
         await pilot.press("p")
         await pilot.press("p")  # armed, then sent: as without the question
         got.wait_for(lambda c: c.cmd == "emergency", 3.0, "emergency")
         assert app.is_running and not cockpit.app.confirming_quit
 
-    try:
+    with driver_saying_flying(zsession):
         run_cockpit(cockpit, body)
-    finally:
-        queryable.undeclare()
 
 
 @pytest.mark.timeout(30)
