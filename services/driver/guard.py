@@ -85,6 +85,7 @@ _BODY = {
     "down": (0.0, 0.0, -1.0),
 }
 PAD_HEADINGS = 16  # headings a pad is tried at when the map does not say where its rocket points
+MAX_ENDS = 48  # places a drone may be in after its accepted moves; beyond, wait for its pose
 FLIP_REACH_M = 0.5  # how far a flip carries the drone, up and to its side (more than the Tello's)
 _FLIP = {"l": (0.0, 1.0), "r": (0.0, -1.0), "f": (1.0, 0.0), "b": (-1.0, 0.0)}
 # An intent (commands accepted, not yet in the pose) lasts as long as the slowest drone needs to fly it
@@ -113,6 +114,7 @@ class GuardParams:
     max_speed_mps: float = 1.0  # the fastest a drone flies (SDK moves top out at 100 cm/s, as full-stick rc)
     pose_lag_s: float = 0.2  # the poses' lag behind the drone even when fresh: separation grows by its travel
     ground_m: float = 0.3  # a neighbour of unknown state this close to the floor stands on it
+    pad_reach_m: float = 3.0  # a pad the drone flies by lies this close to it (twice the driver's pad_reach)
 
 
 @dataclass(frozen=True)
@@ -158,7 +160,8 @@ class Guard:
         if pose.t >= old.intent_until:
             old.intent, old.intent_yaw = (), None
             return
-        if any(_dist(_xyz(pose), end) < _INTENT_REACHED_M for end in old.intent):
+        # One end reached: it is there. Near one of a pad command's many ends says nothing: only time does.
+        if len(old.intent) == 1 and _dist(_xyz(pose), old.intent[0]) < _INTENT_REACHED_M:
             old.intent = ()
         if old.intent_yaw is not None and _angle(pose.yaw, old.intent_yaw) < _INTENT_TURNED_DEG:
             old.intent_yaw = None
@@ -197,25 +200,34 @@ class Guard:
             return Verdict(command, events=(event,))
         if name == "rc":
             return self._check_rc(drone_id, seen, command, now)
-        missing = [pad for pad in _pads_named(name, command.args) if not self._pads(pad)]
-        if missing:
-            return Verdict(
-                None, f"guard: {text}: pad {missing[0]} is not in the map, so where it flies is not known"
-            )
         # From the pose, and from each end of the moves accepted before (their intent): all must be clear.
         starts = self._starts(seen)
-        ends: list[Vec3] = []
+        ends: dict[Vec3, None] = {}
         longest = 0.0
         for k, (start, yaw) in enumerate(starts):
-            for points in self._paths(start, yaw, command):
+            paths_ = self._paths(start, yaw, command)
+            if not paths_:
+                pad = " or ".join(_pads_named(name, command.args))
+                reach = self.params.pad_reach_m
+                return Verdict(
+                    None,
+                    f"guard: {text}: no pad {pad} of the map within {reach:g} m, so where it flies is not known",
+                )
+            for points in paths_:
                 conflict = self.worldmap.path_conflict(points, self.params.margin_m)
                 if conflict is None:
                     conflict = self._crowding(drone_id, points, now)
                 if conflict is not None:
                     return Verdict(None, f"guard: {text} {conflict}")
                 if k > 0 or len(starts) == 1:  # where it ends: from the intent's ends, else from the pose
-                    ends.append(points[-1])
+                    ends[_cm(points[-1])] = None
                 longest = max(longest, _length(points))
+        if len(ends) > MAX_ENDS:
+            return Verdict(
+                None,
+                f"guard: {text}: after the pad-frame moves before it the drone may end in {len(ends)} places; "
+                "wait for its pose to show where it is",
+            )
         seen.plans, seen.plan_at = tuple(ends), now
         seen.rc = None
         seen.intent = tuple(ends)
@@ -389,18 +401,25 @@ class Guard:
         if pad is None:
             return [_offset(here, [_to_world(yaw, b) for b in _body_legs(name, args, ints)])]
         out: list[list[Vec3]] = []
-        for spot in self._pads(pad):
+        for spot in self._pads(pad, here):
             origin = (spot.x, spot.y, self.worldmap.fence.floor)
             for k in range(PAD_HEADINGS):
                 heading = 360.0 * k / PAD_HEADINGS
-                out.append(self._pad_path(here, origin, heading, name, args, ints))
+                path = self._pad_path(here, origin, heading, name, args, ints)
+                if path:
+                    out.append(path)
         return out
 
-    def _pads(self, pad: str) -> list[Pad]:
-        """The map's pads a pad argument can mean: `m-1` (the first found) and `m-2` (the nearest) any."""
-        if pad in ("m-1", "m-2"):
-            return list(self.worldmap.pads)
-        return [p for p in self.worldmap.pads if f"m{p.mid}" == pad]
+    def _pads(self, pad: str, near: Vec3) -> list[Pad]:
+        """The map's pads within pad_reach_m of `near` that a pad argument can mean: that number, or any
+        for `m-1` (the first seen) and `m-2` (the nearest)."""
+        reach = self.params.pad_reach_m
+        return [
+            p
+            for p in self.worldmap.pads
+            if (pad in ("m-1", "m-2") or f"m{p.mid}" == pad)
+            and math.hypot(p.x - near[0], p.y - near[1]) <= reach
+        ]
 
     def _pad_path(
         self,
@@ -426,9 +445,9 @@ class Guard:
             return _offset(here, [tuple(w.tolist()) for w in legs])
         # jump: to the point in mid1's frame, then over the nearest mid2 of the map at that height
         there = in_world(ints[:3])
-        second = self._pads(str(args[6]))
+        second = self._pads(str(args[6]), there)
         if not second:
-            return [here, there]
+            return []  # no such pad near the point: nothing says where the drone goes from there
         over = min(second, key=lambda p: math.hypot(p.x - there[0], p.y - there[1]))
         return [here, there, (over.x, over.y, there[2])]
 
@@ -479,6 +498,11 @@ def _body_legs(name: str, args: tuple[int | str, ...], ints: list[int]) -> list[
         return [tuple(w.tolist()) for w in paths.go_waypoints(ints[0], ints[1], ints[2])]
     legs = paths.curve_waypoints((ints[0], ints[1], ints[2]), (ints[3], ints[4], ints[5]))
     return [tuple(w.tolist()) for w in legs]
+
+
+def _cm(p: Vec3) -> Vec3:
+    """A point to the centimetre: ends that differ by less are one place."""
+    return (round(p[0], 2), round(p[1], 2), round(p[2], 2))
 
 
 def _offset(here: Vec3, steps: Sequence[Vec3]) -> list[Vec3]:

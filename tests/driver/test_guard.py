@@ -300,8 +300,9 @@ def test_commands_in_a_pads_frame_are_checked_for_every_heading_of_the_pad() -> 
     # m-1 (the first pad seen) and m-2 (the nearest) may be any pad of the map
     assert verdict("go 50 0 100 50 m-2").command is not None
     assert verdict("go 150 0 100 50 m-1").command is None
-    for text in ("go 50 0 100 50 m2", "jump 50 0 100 50 0 m1 m2"):
-        assert "pad m2 is not in the map" in (verdict(text).refusal or ""), text
+    assert "no pad m2 of the map within 3 m" in (verdict("go 50 0 100 50 m2").refusal or "")
+    assert "no pad m1 or m2 of the map within 3 m" in (verdict("jump 50 0 100 50 0 m1 m2").refusal or "")
+    assert "no pad m1 of the map within 3 m" in (verdict("go 50 0 100 50 m1", x=4.5, y=2.8).refusal or "")
 
 
 def test_a_move_after_a_pad_command_is_checked_from_every_place_that_one_may_end() -> None:
@@ -332,3 +333,19 @@ def test_an_rc_held_with_a_hover_ends_rejected_for_its_caller() -> None:
     mine = [e for e in events if e.token == "mine"]
     assert [e.type for e in mine] == ["rejected"] and "held with a hover" in (mine[0].reason or "")
     assert any(e.type == "accepted" and e.cmd == "rc 0 0 0 0" for e in events)
+
+
+def test_pad_commands_one_after_another_keep_one_set_of_ends_not_a_product_of_them() -> None:
+    guard = make()
+    guard.on_pose(pose("1", 1.0, 0.0), now=0.0)
+    for _ in range(4):
+        assert guard.check("1", cmd("go 0 0 100 20 m1"), 0.0).command is not None
+        assert len(guard.seen["1"].intent) == 1  # over pad 1 whatever its heading and wherever it started
+
+
+def test_a_pose_near_one_of_a_pad_commands_ends_does_not_end_its_intent() -> None:
+    guard = make()
+    guard.on_pose(pose("1", 1.5, 0.0), now=0.0)
+    assert guard.check("1", cmd("go 50 0 100 50 m1"), 0.0).command is not None  # 0.5 m from pad 1, any way
+    guard.on_pose(pose("1", 1.5, 0.0, t=0.1), now=0.1)  # where it stands is one of those ends
+    assert "fence" in (guard.check("1", cmd("back 150"), 0.1).refusal or "")  # from (0.5, 0): x = -1
