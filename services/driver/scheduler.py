@@ -162,10 +162,13 @@ class Scheduler:
         if self.link == "connecting" and (self.queue or self.rc is not None):
             self._expire_waiting(now, out)
         job = self.inflight
-        if job is not None and self.link == "lost" and now >= job.deadline:
-            # Sent while the link was lost (an emergency): the lost link's dispatch re-sends nothing.
-            self.inflight = None
-            self.fail(job, "link lost", out)
+        if job is not None and self.link == "lost" and not job.resend and now >= job.deadline:
+            # Sent while the link was lost (an emergency): its tries go out, then it ends.
+            if job.repeatable and job.attempt < self.limits.tries:
+                job.resend = True
+            else:
+                self.inflight = None
+                self.fail(job, f"link lost: no answer after {job.attempt} tries", out)
             return False
         if job is None or job.resend or now < job.deadline:
             return False
@@ -192,16 +195,16 @@ class Scheduler:
         return False
 
     def _expire_waiting(self, now: float, out: list[Action]) -> None:
-        """While the drone has never answered `command`, a queued command ends once it has waited as long
-        as its tries would take: sent after that, a takeoff would fly long after its caller gave up."""
+        """While the drone has never answered `command`, a queued command ends once the driver's tries of
+        `command` (tries x connect_retry_s) have gone unanswered: sent later, a takeoff would fly after
+        its caller gave up (a client waits the command's own time and a few seconds more)."""
+
+        bound = self.limits.tries * self.limits.connect_retry_s  # the driver's tries of `command`
 
         def overdue(job: Job) -> bool:
-            bound = self.limits.tries * answer_timeout(
-                job.name, job.command.args, self.speed_cm_s, self._times
-            )
             if now - job.queued_at < bound:
                 return False
-            self.fail(job, f"the drone has not answered `command` for {bound:.1f} s: not sent", out)
+            self.fail(job, f"the drone has not answered `command` for {bound:g} s: not sent", out)
             return True
 
         self.queue = deque(job for job in self.queue if not overdue(job))
@@ -213,6 +216,9 @@ class Scheduler:
         if now - self.last_send < self.limits.pacing_s - 1e-9:
             return None
         if self.link == "lost":
+            late = self.inflight
+            if late is not None and late.resend:
+                return self._resend(late, now, out)
             self._lost_dispatch(now, flying, out)
             return None
         if self.urgent is not None:
@@ -223,10 +229,7 @@ class Scheduler:
             return self.send(job, now, out)
         late = self.inflight
         if late is not None and late.resend:
-            late.resend = False
-            self.retried += 1
-            out.append(self.ev.of("retried", late, attempt=late.attempt + 1))
-            return self.send(late, now, out)
+            return self._resend(late, now, out)
         if self.unanswered is not None and late is None:
             return self.send(self._probe(), now, out)
         if self.link == "connecting":
@@ -243,6 +246,12 @@ class Scheduler:
         if self.inflight is None and now - self.last_send >= self.limits.keepalive_s:
             return self.send(driver_job(self.limits.keepalive_cmd, self.limits.timeout_short_s), now, out)
         return None
+
+    def _resend(self, job: Job, now: float, out: list[Action]) -> Job:
+        job.resend = False
+        self.retried += 1
+        out.append(self.ev.of("retried", job, attempt=job.attempt + 1))
+        return self.send(job, now, out)
 
     def _probe(self) -> Job:
         """The keepalive read, or `battery?` when the keepalive is `rc` (never answered, so it cannot probe)."""

@@ -219,3 +219,28 @@ def test_a_land_waiting_to_go_out_when_the_link_is_lost_ends_failed() -> None:
     h.advance(0.2)
     ends = [e for e in h.notes if e.token == "late" and e.type in ("failed", "answered", "rejected")]
     assert h.safety.sched.link == "lost" and [e.type for e in ends] == ["failed"]
+
+
+def test_an_emergency_while_the_link_is_lost_goes_out_its_tries_then_ends() -> None:
+    h = Harness.flying(Limits(timeout_short_s=1.0))
+    h.cmd("battery?", wait=3.5)
+    assert h.safety.sched.link == "lost"
+    t = h.now
+    h.cmd("emergency", token="e")
+    h.advance(4.0)
+    assert h.texts(since=t - 1e-6).count("emergency") == 3
+    ends = [e for e in h.notes if e.token == "e" and e.type in ("failed", "answered")]
+    assert [e.type for e in ends] == ["failed"] and (ends[0].reason or "").startswith("link lost")
+
+
+def test_a_command_waiting_for_a_drone_that_never_answered_command_ends_after_the_drivers_tries() -> None:
+    h = Harness(Limits(connect_retry_s=1.0, tries=3))
+    h.cmd("takeoff", token="t")
+    h.advance(2.9)
+    assert not [e for e in h.notes if e.token == "t" and e.type == "failed"]
+    h.advance(0.2)
+    failed = [e for e in h.notes if e.token == "t" and e.type == "failed"]
+    assert failed and "has not answered `command` for 3 s" in (failed[0].reason or "")
+    h.reply("ok")  # the drone answers at last: the takeoff must not go out now
+    h.advance(0.5)
+    assert "takeoff" not in h.texts()
