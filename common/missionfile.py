@@ -68,6 +68,8 @@ def _drone_id(drone_id: str) -> str:
     return keys.validate_id(drone_id)
 
 
+MAX_AT_S = 3600.0  # the latest a step may be scheduled, s after takeoff (a formation's `at` as well)
+
 Step = Annotated[str, AfterValidator(_step)]
 DroneId = Annotated[str, AfterValidator(_drone_id)]
 Position = tuple[float, float, float]  # world frame (REP-103), m: x forward, y left, z up
@@ -81,7 +83,7 @@ class Formation(_File):
     """One shape of the fleet: where each drone goes, and optionally when the change starts."""
 
     name: str = Field("", max_length=64)
-    at: float | None = Field(None, ge=0.0, le=3600.0)  # s after the takeoff began; None: once all are done
+    at: float | None = Field(None, ge=0.0, le=MAX_AT_S)  # s after the takeoff began; None: once all are done
     positions: dict[DroneId, Position]
 
     @model_validator(mode="after")
@@ -99,7 +101,9 @@ class Mission(_File):
 
     name: str = Field(max_length=64)
     drones: dict[DroneId, list[Step]] | None = None
-    at: dict[int, float] = {}  # sequences: step number (1-based) -> scheduled start, s after takeoff began
+    # sequences: step number (1-based) -> scheduled start, s after takeoff began (finite: an endless
+    # wait would hover the fleet, the mission holding its tokens, until the batteries ran down)
+    at: dict[int, Annotated[float, Field(ge=0.0, le=MAX_AT_S, allow_inf_nan=False)]] = {}
     formation: list[Formation] | None = None
     speed: int = Field(50, ge=10, le=100)  # cm/s of a formation's `go` moves
     separation: float | None = Field(None, gt=0.0, le=20.0)  # m: least distance within every formation

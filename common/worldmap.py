@@ -40,7 +40,8 @@ class MapError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    # JSON's NaN and Infinity are no place: a NaN top made the sim's pillar endless and the guard's absent.
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class _PointGeometry(_Strict):

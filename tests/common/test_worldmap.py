@@ -66,6 +66,13 @@ def test_top_below_bottom_is_refused() -> None:
     assert "feature 2 (id 'table')" in msg and "top 0.5 must be above bottom 1.0" in msg
 
 
+def test_nan_and_infinity_are_refused_where_a_number_must_be_finite() -> None:
+    msg = _broken(lambda d: d["features"][1]["properties"].update(top=float("nan")))
+    assert "feature 1 (id 'pillar')" in msg and "finite" in msg
+    msg = _broken(lambda d: d["features"][0]["properties"].update(ceiling=float("inf")))
+    assert "feature 0 (id 'room')" in msg and "finite" in msg
+
+
 def test_self_intersecting_fence_is_refused_with_shapely_reason() -> None:
     bow = [[[0.0, 0.0], [2.0, 2.0], [2.0, 0.0], [0.0, 2.0], [0.0, 0.0]]]
     msg = _broken(lambda d: d["features"][0]["geometry"].update(coordinates=bow))

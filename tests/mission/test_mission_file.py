@@ -76,6 +76,14 @@ def write(tmp_path: Path, text: str) -> Path:
             "positions.1: z = 0.1 m is not in the air",
         ),
         ('name = "m"\n[drones]\n"a/b" = ["up 30"]\n', "invalid drone id 'a/b'"),
+        (
+            'name = "m"\nat = { 1 = inf }\n[drones]\n1 = ["forward 50"]\n',
+            "at.1: Input should be a finite number",
+        ),
+        (
+            'name = "m"\nat = { 1 = -5.0 }\n[drones]\n1 = ["forward 50"]\n',
+            "at.1: Input should be greater than",
+        ),
         ("name = [", "not TOML"),
     ],
 )
