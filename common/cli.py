@@ -123,14 +123,15 @@ def print_error(message: str) -> None:
 
 
 def stop_event() -> threading.Event:
-    """An event set by SIGINT or SIGTERM: services run until it is set, then clean up."""
+    """An event set by SIGINT, SIGTERM or SIGHUP (the terminal or ssh session went): services run until it
+    is set, then clean up (the driver lands its drones first)."""
     stop = threading.Event()
 
     def handler(signum: int, frame: object) -> None:
         stop.set()
 
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, handler)
     return stop
 
 

@@ -54,6 +54,8 @@ def make_config(zenoh_arg: str | None = None, lease_ms: int | None = None) -> ze
         except Exception as exc:
             raise SessionConfigError(f"--zenoh {zenoh_arg}: invalid Zenoh config: {exc}") from None
     else:
+        if zenoh_arg:
+            _check_endpoint(zenoh_arg)
         conf = zenoh.Config()
         conf.insert_json5("mode", '"client"')
         conf.insert_json5("connect/endpoints", json.dumps([zenoh_arg or DEFAULT_ENDPOINT]))
@@ -68,6 +70,19 @@ def make_config(zenoh_arg: str | None = None, lease_ms: int | None = None) -> ze
 
 def _is_endpoint(value: str) -> bool:
     return value.split("/", 1)[0] in ("tcp", "udp", "tls", "quic", "unixsock-stream", "ws")
+
+
+def _check_endpoint(value: str) -> None:
+    """SessionConfigError for an endpoint no router can ever answer at (a retry would wait for ever):
+    an IP transport's address must end in a port 1..65535."""
+    proto, _, address = value.partition("/")
+    if proto == "unixsock-stream":
+        return
+    host, colon, port = address.split("#", 1)[0].rpartition(":")
+    if not colon or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise SessionConfigError(
+            f"--zenoh {value}: not an endpoint (write it as {proto}/HOST:PORT, e.g. {DEFAULT_ENDPOINT})"
+        )
 
 
 def _set_default(conf: zenoh.Config, key: str, value: str) -> None:

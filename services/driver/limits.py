@@ -41,7 +41,9 @@ class Limits(Section):
     land_repeat_s: float = Field(1.0, gt=0.0, le=10.0)  # interval of repeated fail-safe landings
     gone_s: float = Field(20.0, gt=0.0, le=600.0)  # nothing heard this long: stop landing, reconnect
     connect_retry_s: float = Field(1.0, gt=0.0, le=30.0)  # `command` re-sent until answered
-    land_wait_s: float = Field(10.0, ge=0.0, le=60.0)  # on SIGINT/SIGTERM: wait this long for landing
+    land_wait_s: float = Field(
+        10.0, ge=0.0, le=60.0
+    )  # on SIGINT, SIGTERM, SIGHUP: wait this long for landing
 
     @model_validator(mode="after")
     def _levels(self) -> Limits:

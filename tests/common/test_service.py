@@ -80,3 +80,28 @@ def test_a_router_that_starts_later_is_found_and_on_open_runs_once(procs: Proces
         assert session is not None and opened == [session]
         wait_until(lambda: len(session.info.routers_zid()) == 1, 10.0, what="router zid")
     assert bg.session is None
+
+
+@pytest.mark.parametrize("endpoint", ["tcp/127.0.0.1:99999", "tcp/127.0.0.1", "tls/:7447"])
+def test_an_endpoint_no_router_can_answer_at_is_the_callers_one_line_error(endpoint: str) -> None:
+    from common.session import SessionConfigError, make_config
+
+    with pytest.raises(SessionConfigError, match=f"--zenoh {endpoint}: not an endpoint"):
+        make_config(endpoint)
+    make_config("tcp/[::1]:7447")  # an IPv6 host keeps its colons
+
+
+def test_sighup_stops_a_service_as_sigterm_does() -> None:
+    import os
+    import signal
+
+    from common.cli import stop_event
+
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    try:
+        stop = stop_event()
+        os.kill(os.getpid(), signal.SIGHUP)
+        assert stop.wait(2.0)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
