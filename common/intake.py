@@ -87,7 +87,8 @@ class BatchIntake:
         self._known.clear()
 
     def _run(self, channel: zenoh.handlers.Handler[zenoh.Sample]) -> None:
-        while True:
+        closed = False
+        while not closed:
             try:
                 sample: zenoh.Sample | None = channel.recv()
             except zenoh.ZError:
@@ -101,7 +102,12 @@ class BatchIntake:
                 except Exception:
                     log.exception("%s: a sample on %s failed", self._name, key)
                 handled += 1
-                sample = channel.try_recv() if handled < self._max_batch else None
+                sample = None
+                if handled < self._max_batch:
+                    try:
+                        sample = channel.try_recv()
+                    except zenoh.ZError:  # closed while this batch ran: its puts still go out
+                        closed = True
             puts, self._batch_puts = self._batch_puts, []
             for pub, payload in puts:
                 put_quietly(pub, payload)

@@ -133,3 +133,39 @@ def test_a_sample_whose_handling_fails_is_logged_and_the_next_one_handled(
             intake.close()
     assert [p for _, p in handled.items] == [b"after", b"last"]
     assert "a sample on intake/3/state failed" in caplog.text
+
+
+def test_a_close_during_a_batch_lets_that_batch_finish_and_its_puts_go_out(
+    router: str, zsession: zenoh.Session
+) -> None:
+    out: list[bytes] = []
+    listener = zsession.declare_subscriber("intake/closing/out", lambda s: out.append(s.payload.to_bytes()))
+    with zenoh.open(client_config(router)) as other:
+        pub = other.declare_publisher("intake/closing/out")
+        ready = Handled()
+        started = threading.Event()
+        intake: BatchIntake
+
+        def handle(key: str, sample: zenoh.Sample) -> None:
+            payload = sample.payload.to_bytes()
+            if payload.startswith(b"probe"):
+                ready(key, sample)
+                return
+            started.set()
+            intake.put(pub, b"out of " + payload)
+            time.sleep(0.2)  # the close comes while the batch runs
+
+        intake = BatchIntake(other, "intake/*/state", handle, "test")
+        try:
+            wait_subscribed(zsession, "intake/3/state", ready)
+            for k in range(3):
+                put_bytes(zsession, "intake/3/state", b"frame %d" % k)
+            assert started.wait(5.0)
+            time.sleep(0.05)  # the other frames are in the channel by now
+            intake.close()
+            assert not intake._thread.is_alive()
+            wait_until(lambda: len(out) == 3, 5.0, what="the closing batch's puts")
+        finally:
+            pub.undeclare()
+            listener.undeclare()
+    assert out == [b"out of frame 0", b"out of frame 1", b"out of frame 2"]
