@@ -432,6 +432,13 @@ def main(argv: list[str] | None = None) -> int:
             if fg is not None and fg.finished:
                 sup.say("teleop quit: stopping")
                 break
+            if fg is not None and fg.given_up:
+                # The cockpit refused to start or kept crashing: without it the stack would run on,
+                # unseen, behind a terminal that shows nothing.
+                sup.quiet = False
+                sup.say(f"the cockpit cannot run (see {opts.log_dir / 'teleop-run.log'}): stopping")
+                code = 1
+                break
             time.sleep(POLL_S)
     finally:
         sup.quiet = False
