@@ -2,7 +2,8 @@
 
 `run` validates the file here first (a bad step fails before anything is sent), puts it on
 tello/fleet/mission/control and prints the status that answers it: exit 0 once it runs (with
-`--wait`, once it is done), 1 if it was refused or aborted, or no mission service answers.
+`--wait`, once it is done), 1 if it was refused or aborted, or no mission service answers (or, with
+`--wait`, the service went away or restarted before the end).
 """
 
 from __future__ import annotations
@@ -15,12 +16,14 @@ from collections.abc import Callable
 import zenoh
 
 from common import codec, keys
+from common.liveliness import alive_keys
 from common.missionfile import Mission, run_payload
 from common.models import MissionStatus
 from common.session import put_bytes
 
 ACTIONS = ("run", "abort", "status")
 ANSWER_S = 5.0  # a mission service answers a run within this (refused or running)
+SERVICE_CHECK_S = 2.0  # while waiting for the end, how often to look whether the service is still there
 ENDS = ("done", "aborted", "refused")
 
 
@@ -69,12 +72,32 @@ def mission_command(session: zenoh.Session, action: str, mission: Mission | None
         print(answer.model_dump_json(), flush=True)
         if answer.state == "refused" or not wait:
             return 1 if answer.state == "refused" else 0
-        end = _next(statuses, lambda s: s.run == answer.run and s.state in ENDS, None)
-        assert end is not None
+        end, why = _wait_end(session, statuses, answer.run)
+        if end is None:
+            print(f"error: mission {answer.name} (run {answer.run}): {why}", file=sys.stderr)
+            return 1
         print(end.model_dump_json(), flush=True)
         return 0 if end.state == "done" else 1
     finally:
         sub.undeclare()
+
+
+def _wait_end(
+    session: zenoh.Session, statuses: queue.Queue[MissionStatus], run: int
+) -> tuple[MissionStatus | None, str]:
+    """The status that ends mission run `run`, or None and why it never will: the service restarted
+    (its run counter began again) or went away (its liveliness tokens are gone)."""
+    while True:
+        status = _next(statuses, lambda s: s.run != run or s.state in ENDS, SERVICE_CHECK_S)
+        if status is not None and status.run == run:
+            return status, ""
+        if status is not None:
+            return None, f"the mission service restarted (it reports run {status.run}): this run is lost"
+        if not alive_keys(session, keys.alive(keys.ANY, "mission"), SERVICE_CHECK_S):
+            return (
+                None,
+                "the mission service went away (no tello/*/alive/mission): the drivers land the drones",
+            )
 
 
 def _next(
