@@ -19,11 +19,13 @@ from __future__ import annotations
 import argparse
 import base64
 import json
+import os
 import queue
 import sys
 import time
 import uuid
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import TypeVar
 
 import msgpack
@@ -88,6 +90,12 @@ def parse_rrn(action: str, rest: list[str]) -> str:
     """The text put on tello/<id>/rrn/control; ValueError with a reason for a bad one."""
     if action not in RRN_ACTIONS:
         raise ValueError(f"rrn: unknown action {action!r} (choose from {', '.join(RRN_ACTIONS)})")
+    if action == "record":
+        if len(rest) > 1:
+            raise ValueError("rrn record: takes at most a route name")
+        if rest:
+            keys.validate_id(rest[0])  # a route name is a file name under the drone's routes dir
+        return " ".join(["record", *rest])
     if action != "repeat":
         if rest:
             raise ValueError(f"rrn {action}: takes no arguments")
@@ -98,7 +106,8 @@ def parse_rrn(action: str, rest: list[str]) -> str:
         if not on:
             raise ValueError("rrn repeat ... on: name the drones that fly the route")
         for drone in on:
-            keys.validate_id(drone)
+            if keys.validate_id(drone) == keys.ANY:
+                raise ValueError("rrn repeat ... on: name the drones, not '*'")
     if not 1 <= len(rest) <= 2:
         raise ValueError("rrn repeat: give a route name (e.g. last), optionally open|closed, then on ID ...")
     if len(rest) == 2 and rest[1] not in REPEAT_MODES:
@@ -429,6 +438,8 @@ def run(argv: list[str] | None = None) -> int:
             if args.every <= 0 or args.timeout < 0:
                 raise ValueError("status: --every must be positive and --timeout not negative")
         if args.command == "send":
+            if not args.no_wait and args.timeout <= 0:
+                raise ValueError("send: --timeout must be positive (or --no-wait)")
             token = args.token or f"cli-{uuid.uuid4().hex[:12]}"
             command = Command.from_text(" ".join(args.words), source=SOURCE, token=token)
         elif args.command == "fault":
@@ -441,10 +452,18 @@ def run(argv: list[str] | None = None) -> int:
                 raise ValueError("mission run: give the mission FILE")
         elif args.command == "video" and not (args.out or args.snapshot):
             raise ValueError("video: give --out FILE.mp4, --snapshot FILE.png or both")
+        elif args.command == "video":
+            for out in (args.out, args.snapshot):
+                if out and not Path(out).resolve().parent.is_dir():
+                    raise ValueError(f"video: {out}: no such directory")
+        if args.command in ("watch", "get", "alive"):
+            zenoh.KeyExpr(args.key if args.command != "get" else args.selector.split("?", 1)[0])
     except ValidationError as exc:
         fail(f"{args.command}: {codec.validation_reason(exc)}")
     except ValueError as exc:  # a MissionError too: it names the file, the step and the field
         fail(str(exc))
+    except zenoh.ZError as exc:
+        fail(f"{args.command}: not a key expression: {exc}")
 
     conf = make_config(args.zenoh)
     conf.insert_json5("connect/timeout_ms", str(int(args.connect_timeout * 1000)))
@@ -481,12 +500,21 @@ def run(argv: list[str] | None = None) -> int:
                 client.send(drone, command)
                 return 0
             return report_outcome(client, drone, command, args.timeout)
-        elif args.command == "fault":
-            client.put_json(keys.sim_faults(drone), faults.model_dump(mode="json", exclude_unset=True))
-        elif args.command == "rrn":
-            client.put_text(keys.rrn_control(drone), rrn_text)
-        elif args.command == "record":
-            client.put_text(keys.twin_record(drone), args.action)
+        elif args.command in ("fault", "rrn", "record"):
+            # Nothing answers these puts: at least say when no service would hear them.
+            service = {"fault": "sim", "rrn": "rrn", "record": "twin"}[args.command]
+            if not alive_keys(session, keys.alive(drone, service), 2.0):
+                print(
+                    f"error: no {service} serves drone {drone} (no {keys.alive(drone, service)})",
+                    file=sys.stderr,
+                )
+                return 1
+            if args.command == "fault":
+                client.put_json(keys.sim_faults(drone), faults.model_dump(mode="json", exclude_unset=True))
+            elif args.command == "rrn":
+                client.put_text(keys.rrn_control(drone), rrn_text)
+            else:
+                client.put_text(keys.twin_record(drone), args.action)
         elif args.command == "mission":
             return mission_command(session, args.action, mission, args.wait)
         elif args.command == "video":
@@ -495,6 +523,10 @@ def run(argv: list[str] | None = None) -> int:
             if not done["frames"]:
                 print(f"no video frames on {keys.video(drone)}: did the drone get streamon?", file=sys.stderr)
                 return 1
+    except BrokenPipeError:
+        # `tello-cli watch ... | head`: the reader went, which ends the output; it is no error.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     finally:
         session.close()
     return 0

@@ -208,6 +208,8 @@ def load_mission(path: str | Path) -> Mission:
         data = tomllib.loads(p.read_text())
     except OSError as exc:
         raise MissionError(f"mission {p}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise MissionError(f"mission {p}: not UTF-8 text (byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise MissionError(f"mission {p}: not TOML: {exc}") from None
     return parse_mission(data, f"mission {p}")

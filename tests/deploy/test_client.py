@@ -91,7 +91,11 @@ def test_fault_is_validated_and_sent_as_a_json_map(
     inbox.reached_router(elsewhere)
     assert cli(router, "fault", "3", '{"bogus": 1}') == 2
     assert "bogus" in capsys.readouterr().err
+    assert cli(router, "fault", "3", '{"drop_replies": true}') == 1  # no sim serves drone 3 yet
+    assert "no sim serves drone 3" in capsys.readouterr().err and not inbox.samples
+    sim = elsewhere.liveliness().declare_token(keys.alive("3", "sim"))
     assert cli(router, "fault", "3", '{"drop_replies": true}') == 0
+    sim.undeclare()
     _, payload, _ = inbox.wait()[0]
     assert SimFaults.model_validate_json(payload).drop_replies == 1.0
     assert len(inbox.samples) == 1
@@ -104,8 +108,14 @@ def test_rrn_and_record_put_their_text_on_the_control_keys(
     record = Inbox(zsession, keys.twin_record("1"))
     rrn.reached_router(elsewhere)
     record.reached_router(elsewhere)
-    assert cli(router, "rrn", "1", "repeat", "last", "closed") == 0
-    assert cli(router, "record", "1", "start") == 0
+    assert cli(router, "rrn", "1", "stop") == 1 and cli(router, "record", "1", "start") == 1  # none serves 1
+    tokens = [elsewhere.liveliness().declare_token(keys.alive("1", s)) for s in ("rrn", "twin")]
+    try:
+        assert cli(router, "rrn", "1", "repeat", "last", "closed") == 0
+        assert cli(router, "record", "1", "start") == 0
+    finally:
+        for token in tokens:
+            token.undeclare()
     assert rrn.wait()[0][1] == b"repeat last closed"
     assert record.wait()[0][1] == b"start"
 
@@ -114,6 +124,7 @@ def test_rrn_and_record_put_their_text_on_the_control_keys(
     "action,rest,expected",
     [
         ("record", [], "record"),
+        ("record", ["square"], "record square"),
         ("abort", [], "abort"),
         ("repeat", ["last"], "repeat last"),
         ("repeat", ["r1", "open"], "repeat r1 open"),
@@ -133,6 +144,8 @@ def test_rrn_control_text(action: str, rest: list[str], expected: str):
         ("stop", ["x"]),
         ("repeat", ["last", "on"]),
         ("repeat", ["last", "on", "a/b"]),
+        ("repeat", ["last", "on", "*"]),
+        ("record", ["a", "b"]),
     ],
 )
 def test_rrn_control_refuses_bad_arguments(action: str, rest: list[str]):
@@ -186,3 +199,19 @@ def test_alive_lists_the_liveliness_tokens(
         "tello/4/alive/twin"
     ]
     token.undeclare()
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["watch", "a//b"], "watch: not a key expression"),
+        (["send", "1", "battery?", "--timeout", "0"], "--timeout must be positive"),
+        (["video", "1", "--out", "/nonexistent-dir/v.mp4"], "no such directory"),
+    ],
+)
+def test_cli_mistakes_end_in_one_line_before_connecting(argv: list[str], message: str, capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        run(["--zenoh", "tcp/127.0.0.1:9", *argv])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err

@@ -130,3 +130,10 @@ def test_tello_cli_refuses_a_bad_mission_file_before_connecting(
     with pytest.raises(SystemExit):
         cli(["--zenoh", "tcp/127.0.0.1:9", "mission", "run"])
     assert "mission run: give the mission FILE" in capsys.readouterr().err
+
+
+def test_a_mission_file_that_is_not_text_is_named_in_the_error(tmp_path: Path):
+    path = tmp_path / "m.toml"
+    path.write_bytes(b'name = "m"\n\xff\xfe')
+    with pytest.raises(MissionError, match=rf"mission {path}: not UTF-8 text \(byte 11\)"):
+        load_mission(path)
