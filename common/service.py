@@ -39,6 +39,7 @@ log = logging.getLogger(__name__)
 C = TypeVar("C", bound=Section)
 
 ATTEMPT_MS = 1000  # one open attempt; short, so that close() waits at most about this long
+DECLARE_RETRY_S = 5.0  # after a failed on_open, a new session is tried this much later
 
 
 @dataclass(frozen=True)
@@ -200,10 +201,20 @@ class BackgroundSession:
                     if self._on_open is not None:
                         self._on_open(session)
                 except Exception:
-                    log.exception("%s: declaring on the new Zenoh session failed; closing it", self._name)
+                    # Retried, loudly: given up, the service would run on without Zenoh, unseen.
+                    log.exception(
+                        "%s: declaring on the new Zenoh session failed; closing it, again in %g s",
+                        self._name,
+                        DECLARE_RETRY_S,
+                    )
                     session.close()
-                    return
-                self._session = session
+                    failed = True
+                else:
+                    failed = False
+                    self._session = session
+            if failed:
+                self._closed.wait(DECLARE_RETRY_S)
+                continue
             log.info("%s: Zenoh session %s open", self._name, session.zid())
             self._opened.set()
             return

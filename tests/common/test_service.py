@@ -105,3 +105,21 @@ def test_sighup_stops_a_service_as_sigterm_does() -> None:
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+
+
+@pytest.mark.timeout(30)
+def test_a_failed_declaration_is_tried_again_on_a_new_session(router: str, monkeypatch) -> None:
+    import common.service as service
+
+    monkeypatch.setattr(service, "DECLARE_RETRY_S", 0.2)
+    calls: list[str] = []
+
+    def on_open(session) -> None:  # type: ignore[no-untyped-def]
+        calls.append(str(session.zid()))
+        if len(calls) == 1:
+            raise RuntimeError("a declaration that fails once")
+
+    with BackgroundSession(router, "test", on_open=on_open) as bg:
+        session = bg.wait(threading.Event())
+        assert session is not None and bg.session is session
+    assert len(calls) == 2 and calls[0] != calls[1]  # the second try on a session of its own
