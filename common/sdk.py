@@ -289,15 +289,18 @@ def check_args(name: str, args: tuple[int | str, ...]) -> tuple[int | str, ...]:
     return tuple(out)
 
 
-def pad_of(name: str, args: tuple[int | str, ...]) -> str | None:
-    """The mission pad a command is flown against (`jump`: the first), None for the drone's own frame."""
+def pads_of(name: str, args: tuple[int | str, ...]) -> list[str]:
+    """The mission pads a command names, in order (`go`/`curve`: mid; `jump`: mid1, mid2); [] for none."""
     spec = COMMANDS.get(name)
     if spec is None:
-        return None
-    for arg, value in zip(spec.args + spec.optional, args):
-        if arg.choices == MID_CHOICES:
-            return str(value)
-    return None
+        return []
+    return [str(value) for arg, value in zip(spec.args + spec.optional, args) if arg.choices == MID_CHOICES]
+
+
+def pad_of(name: str, args: tuple[int | str, ...]) -> str | None:
+    """The mission pad a command is flown against (`jump`: the first), None for the drone's own frame."""
+    pads = pads_of(name, args)
+    return pads[0] if pads else None
 
 
 def _check_curve(a: list[int | str]) -> None:

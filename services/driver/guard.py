@@ -65,6 +65,7 @@ import numpy as np
 
 from common import codec, paths, sdk
 from common.models import Command, Event, FlightState, Pose
+from common.timeouts import DEFAULT_TIMES
 from services.driver.jobs import Events
 from services.driver.safety import Action, DroneSafety
 
@@ -114,7 +115,8 @@ class GuardParams:
     max_speed_mps: float = 1.0  # the fastest a drone flies (SDK moves top out at 100 cm/s, as full-stick rc)
     pose_lag_s: float = 0.2  # the poses' lag behind the drone even when fresh: separation grows by its travel
     ground_m: float = 0.3  # a neighbour of unknown state this close to the floor stands on it
-    pad_reach_m: float = 3.0  # a pad the drone flies by lies this close to it (twice the driver's pad_reach)
+    # A pad the drone flies by lies this close to it: twice the driver's pad_reach (common.timeouts).
+    pad_reach_m: float = 2.0 * DEFAULT_TIMES.pad_reach_cm / 100.0
 
 
 @dataclass(frozen=True)
@@ -207,7 +209,7 @@ class Guard:
         for k, (start, yaw) in enumerate(starts):
             paths_ = self._paths(start, yaw, command)
             if not paths_:
-                pad = " or ".join(_pads_named(name, command.args))
+                pad = " or ".join(sdk.pads_of(name, command.args))
                 reach = self.params.pad_reach_m
                 return Verdict(
                     None,
@@ -479,12 +481,6 @@ def guard_tick(
     for drone_id, command, event in guard.tick(now, flying):
         out.setdefault(drone_id, []).extend([event, *safeties[drone_id].submit(command, now)])
     return out
-
-
-def _pads_named(name: str, args: tuple[int | str, ...]) -> list[str]:
-    """The pad arguments of a command (`go`/`curve`: mid; `jump`: mid1 and mid2)."""
-    spec = sdk.COMMANDS[name]
-    return [str(v) for a, v in zip(spec.args + spec.optional, args) if a.choices == sdk.MID_CHOICES]
 
 
 def _body_legs(name: str, args: tuple[int | str, ...], ints: list[int]) -> list[Vec3]:
