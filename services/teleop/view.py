@@ -67,8 +67,7 @@ def battery_reading(s: Snapshot) -> tuple[int, float] | None:
 
 def battery_level(s: Snapshot, cfg: TeleopConfig) -> int | None:
     """The battery now: None when the freshest reading is older than `state_timeout_s` (not known now)."""
-    reading = battery_reading(s)
-    return reading[0] if reading is not None and reading[1] <= cfg.state_timeout_s else None
+    return battery(s, cfg).level
 
 
 def battery(s: Snapshot, cfg: TeleopConfig) -> BatteryView:
@@ -259,15 +258,14 @@ def help_text(keymap: Keymap, cfg: TeleopConfig, columns: int = 2) -> str:
     per_column = -(-len(rows) // columns)
     chunks = [rows[i : i + per_column] for i in range(0, len(rows), per_column)]
     key_widths = [max(len(k) for k, _ in chunk) for chunk in chunks]
-    cell_widths = [w + 2 + max(len(d) for _, d in chunk) + 2 for w, chunk in zip(key_widths, chunks)]
+    what_widths = [max(len(d) for _, d in chunk) for chunk in chunks]
     lines = ["[b]stick mode[/]: hold a key to fly  [b]step mode[/]: one move per press"]
     for r in range(per_column):
         parts = []
-        for chunk, key_width, cell_width in zip(chunks, key_widths, cell_widths):
+        for chunk, key_width, what_width in zip(chunks, key_widths, what_widths):
             if r < len(chunk):
                 k, d = chunk[r]
-                pad = " " * (cell_width - key_width - 2 - len(d))
-                parts.append(f"[b]{escape(k.ljust(key_width))}[/]  {escape(d)}{pad}")
+                parts.append(f"[b]{escape(k.ljust(key_width))}[/]  {escape(d.ljust(what_width + 2))}")
         lines.append("".join(parts).rstrip())
     emergency = "/".join(key_label(k) for k in keymap.keys_for(Action.EMERGENCY)) or "emergency"
     how = f"press twice within {cfg.emergency_window_s:g} s" if cfg.emergency_confirm else "at once!"
